@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# Installs every Debian 12 package semfuse needs to build, test and run its demo.
+# Idempotent: packages already present are not touched, and apt is not called at all
+# when nothing is missing. Needs root (or sudo) and Debian's package archive.
+set -euo pipefail
+
+packages=(
+  build-essential cmake pkg-config git
+  libeigen3-dev           # geometry, linear algebra
+  libopencv-dev           # images (imgcodecs, imgproc), later DNN
+  libyaml-cpp-dev         # configs, label spaces, sequence manifests
+  nlohmann-json3-dev      # metrics.json, Ouster metadata
+  libcli11-dev            # the semfuse command line
+  libgtest-dev libgmock-dev
+  libbenchmark-dev
+  libpcap-dev             # Ouster UDP packet captures
+  libembree-dev libtbb-dev  # simulator ray casting
+  robin-map-dev           # voxel hash map
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "install-deps: all ${#packages[@]} packages present"
+  exit 0
+fi
+
+echo "install-deps: installing ${missing[*]}"
+sudo_cmd=()
+[ "$(id -u)" -ne 0 ] && sudo_cmd=(sudo)
+apt_opts=(-o DPkg::Lock::Timeout=600 -y --no-install-recommends)
+export DEBIAN_FRONTEND=noninteractive
+"${sudo_cmd[@]}" apt-get -o DPkg::Lock::Timeout=600 update -q
+"${sudo_cmd[@]}" apt-get "${apt_opts[@]}" install "${missing[@]}"

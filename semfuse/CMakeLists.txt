@@ -1,0 +1,4 @@
+# Modules in dependency order: a module links only those above it.
+add_subdirectory(core)
+add_subdirectory(geometry)
+add_subdirectory(io)

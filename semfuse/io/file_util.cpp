@@ -1,0 +1,93 @@
+#include "semfuse/io/file_util.hpp"
+
+#include <unistd.h>
+
+#include <atomic>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "semfuse/core/error.hpp"
+
+namespace semfuse::io {
+
+using core::FileError;
+
+std::vector<char> readBinaryFile(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
+  if (!in) throw FileError(path, "cannot open for reading");
+  const std::streamsize size = in.tellg();
+  if (size < 0) throw FileError(path, "cannot determine size");
+  std::vector<char> bytes(static_cast<std::size_t>(size));
+  in.seekg(0);
+  if (size > 0 && !in.read(bytes.data(), size)) throw FileError(path, "read failed");
+  return bytes;
+}
+
+std::string readTextFile(const std::filesystem::path& path) {
+  const std::vector<char> bytes = readBinaryFile(path);
+  return std::string(bytes.begin(), bytes.end());
+}
+
+void atomicWrite(const std::filesystem::path& path,
+                 const std::function<void(std::ostream&)>& write) {
+  static std::atomic<unsigned> counter{0};
+  std::error_code ec;
+  if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path(), ec);
+  if (ec) throw FileError(path, "cannot create folder: " + ec.message());
+  const std::filesystem::path tmp = path.string() + ".tmp-" + std::to_string(::getpid()) +
+                                    "-" + std::to_string(counter++);
+  try {
+    {
+      std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+      if (!out) throw FileError(path, "cannot open temporary " + tmp.string() + " for writing");
+      write(out);
+      out.flush();
+      if (!out) throw FileError(path, "write failed (disk full?)");
+    }
+    std::filesystem::rename(tmp, path, ec);
+    if (ec) throw FileError(path, "cannot rename temporary into place: " + ec.message());
+  } catch (...) {
+    std::filesystem::remove(tmp, ec);
+    throw;
+  }
+}
+
+void atomicWriteBytes(const std::filesystem::path& path, const void* data, std::size_t size) {
+  atomicWrite(path, [&](std::ostream& out) {
+    out.write(static_cast<const char*>(data), static_cast<std::streamsize>(size));
+  });
+}
+
+void atomicWriteText(const std::filesystem::path& path, const std::string& text) {
+  atomicWriteBytes(path, text.data(), text.size());
+}
+
+std::vector<std::string> splitWhitespace(const std::string& line) {
+  std::istringstream ss(line);
+  std::vector<std::string> out;
+  for (std::string tok; ss >> tok;) out.push_back(tok);
+  return out;
+}
+
+double parseDouble(const std::string& token, const std::filesystem::path& path,
+                   std::size_t line_no, std::size_t column) {
+  std::size_t used = 0;
+  double value = 0.0;
+  try {
+    value = std::stod(token, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used != token.size() || token.empty()) {
+    throw FileError(path, "line " + std::to_string(line_no) + ", value " +
+                              std::to_string(column + 1) + ": '" + token + "' is not a number");
+  }
+  if (!std::isfinite(value)) {
+    throw FileError(path, "line " + std::to_string(line_no) + ", value " +
+                              std::to_string(column + 1) + ": '" + token + "' is not finite");
+  }
+  return value;
+}
+
+}  // namespace semfuse::io

@@ -1,0 +1,34 @@
+#pragma once
+/// Reading whole files with errors that name them, and atomic writes: results appear under
+/// their final name only when complete (written to a temporary beside it, then renamed), so
+/// a crash or a full disk never leaves a truncated result behind.
+
+#include <filesystem>
+#include <functional>
+#include <ostream>
+#include <string>
+#include <vector>
+
+namespace semfuse::io {
+
+/// The bytes of a file; core::FileError when it cannot be opened or read.
+std::vector<char> readBinaryFile(const std::filesystem::path& path);
+/// The text of a file; core::FileError when it cannot be opened or read.
+std::string readTextFile(const std::filesystem::path& path);
+
+/// Writes via `write` into "<path>.tmp-<pid>-<n>" and renames it onto `path`. Creates the
+/// parent folder. On any failure (the callback throws, the stream fails) the temporary is
+/// removed, `path` is left as it was, and core::FileError names the path.
+void atomicWrite(const std::filesystem::path& path,
+                 const std::function<void(std::ostream&)>& write);
+void atomicWriteBytes(const std::filesystem::path& path, const void* data, std::size_t size);
+void atomicWriteText(const std::filesystem::path& path, const std::string& text);
+
+/// Splits a line on white space.
+std::vector<std::string> splitWhitespace(const std::string& line);
+/// Parses a whole token as a finite double; core::FileError naming path, line and column
+/// for anything else (garbage, trailing characters, nan, inf).
+double parseDouble(const std::string& token, const std::filesystem::path& path,
+                   std::size_t line_no, std::size_t column);
+
+}  // namespace semfuse::io
