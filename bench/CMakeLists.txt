@@ -1,1 +1,3 @@
-
+add_executable(bench_core bench_core.cpp)
+target_link_libraries(bench_core PRIVATE semfuse::geometry benchmark::benchmark)
+semfuse_target_options(bench_core)

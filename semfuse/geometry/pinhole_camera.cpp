@@ -63,7 +63,7 @@ std::optional<Eigen::Vector2d> PinholeCamera::project(const Eigen::Vector3d& p_C
                                                       double min_depth_m) const {
   if (!(p_C.z() >= min_depth_m)) return std::nullopt;  // also rejects NaN
   const Eigen::Vector2d xn = p_C.head<2>() / p_C.z();
-  if (xn.squaredNorm() > max_r2_) return std::nullopt;
+  if (!(xn.squaredNorm() <= max_r2_)) return std::nullopt;  // also rejects NaN
   const Eigen::Vector2d xd = distort(xn);
   return Eigen::Vector2d(k_.fx * xd.x() + k_.cx, k_.fy * xd.y() + k_.cy);
 }

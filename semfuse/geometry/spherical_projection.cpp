@@ -40,8 +40,9 @@ SphericalProjection::SphericalProjection(SphericalProjectionConfig config)
   config_.validate();
 }
 
-Eigen::Vector2d SphericalProjection::continuousPixel(const Eigen::Vector3f& p) const {
-  const double r = p.cast<double>().norm();
+Eigen::Vector2d SphericalProjection::continuousPixel(const Eigen::Vector3f& p_f) const {
+  const Eigen::Vector3d p = p_f.cast<double>();
+  const double r = p.norm();
   const double f = config_.fov_up_rad + config_.fov_down_rad;
   // Eq. (18)
   const double u = 0.5 * (1.0 - std::atan2(p.y(), p.x()) / M_PI) * config_.width;
@@ -74,9 +75,10 @@ int SphericalProjection::rowOf(double elevation) const {
   return row;
 }
 
-std::optional<RangePixel> SphericalProjection::pixelOf(const Eigen::Vector3f& p) const {
-  if (!p.allFinite()) return std::nullopt;
-  const double r = p.cast<double>().norm();
+std::optional<RangePixel> SphericalProjection::pixelOf(const Eigen::Vector3f& p_f) const {
+  if (!p_f.allFinite()) return std::nullopt;
+  const Eigen::Vector3d p = p_f.cast<double>();
+  const double r = p.norm();
   if (r < config_.min_range_m || r > config_.max_range_m || r == 0.0) return std::nullopt;
   const int v = rowOf(std::asin(p.z() / r));
   if (v < 0) return std::nullopt;

@@ -1,0 +1,61 @@
+# semfuse top-level entry points. `make test` and `make demo` install missing Debian
+# packages (scripts/install-deps.sh), configure, build and run.
+BUILD      ?= build
+ASAN_BUILD ?= build-asan
+JOBS       ?= $(shell nproc)
+PREFIX     ?= /usr/local
+CMAKE_ARGS ?=
+
+.PHONY: all deps configure build test test-asan package-test ci demo bench install clean
+
+all: build
+
+deps:
+	@bash scripts/install-deps.sh
+
+$(BUILD)/CMakeCache.txt:
+	cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release $(CMAKE_ARGS)
+
+configure: deps $(BUILD)/CMakeCache.txt
+
+build: configure
+	cmake --build $(BUILD) -j$(JOBS)
+
+# The whole test suite (unit, real-data and command-line tests).
+test: build
+	cd $(BUILD) && ctest --output-on-failure -j$(JOBS)
+
+# core, geometry and io tests under AddressSanitizer + UndefinedBehaviorSanitizer.
+test-asan: deps
+	cmake -S . -B $(ASAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSEMFUSE_SANITIZE=ON \
+	  -DSEMFUSE_BUILD_BENCH=OFF $(CMAKE_ARGS)
+	cmake --build $(ASAN_BUILD) -j$(JOBS) --target test_core test_geometry test_io
+	cd $(ASAN_BUILD) && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
+	  ctest --output-on-failure -j$(JOBS) -L '^(core|geometry|io)$$'
+
+# Installs into a temporary prefix and builds a consumer project with find_package(semfuse).
+package-test: build
+	rm -rf $(BUILD)/pkg-prefix $(BUILD)/pkg-consumer
+	cmake --install $(BUILD) --prefix $(CURDIR)/$(BUILD)/pkg-prefix
+	cmake -S tests/package -B $(BUILD)/pkg-consumer -DCMAKE_PREFIX_PATH=$(CURDIR)/$(BUILD)/pkg-prefix
+	cmake --build $(BUILD)/pkg-consumer -j$(JOBS)
+	$(BUILD)/pkg-consumer/consumer
+
+# What CI runs (.ci/run).
+ci: test test-asan package-test
+
+# The demo. Until the simulator and pipeline land (issues 3 and 7), it summarises the
+# built-in label space and every real recording in ../shared/data with `semfuse info`.
+demo: build
+	@$(BUILD)/apps/semfuse info config/labels/semfuse15.yaml
+	@if [ -d ../shared/data ]; then $(BUILD)/apps/semfuse info ../shared/data; \
+	  else echo "../shared/data not present: nothing more to show"; fi
+
+bench: build
+	$(BUILD)/bench/bench_core --benchmark_min_time=0.2
+
+install: build
+	cmake --install $(BUILD) --prefix $(PREFIX)
+
+clean:
+	rm -rf $(BUILD) $(ASAN_BUILD)

@@ -1,0 +1,68 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "semfuse/geometry/se3.hpp"
+#include "semfuse/geometry/trajectory.hpp"
+#include "test_utils/test_utils.hpp"
+
+namespace semfuse::geometry {
+namespace {
+
+TEST(SE3, ComposesAndInvertsWithFrameNames) {
+  const SE3 T_W_B = SE3::fromYawPitchRoll(M_PI / 2, 0, 0, {1, 0, 0});
+  const SE3 T_B_L = SE3::fromYawPitchRoll(0, 0, 0, {0, 0, 0.5});
+  const Eigen::Vector3d p_L(1, 0, 0);
+  // L's x axis is B's x axis, which the base's yaw of 90 deg turns into W's y axis.
+  const Eigen::Vector3d p_W = (T_W_B * T_B_L) * p_L;
+  EXPECT_TRUE(p_W.isApprox(Eigen::Vector3d(1, 1, 0.5), 1e-12)) << p_W.transpose();
+  EXPECT_TRUE(((T_W_B.inverse() * T_W_B) * p_L).isApprox(p_L, 1e-12));
+  EXPECT_TRUE(SE3::fromMatrix4(T_W_B.matrix()).matrix().isApprox(T_W_B.matrix(), 1e-12));
+}
+
+TEST(SE3, RejectsMatricesThatAreNoRotation) {
+  Eigen::Matrix<double, 3, 4> m = Eigen::Matrix<double, 3, 4>::Zero();
+  m.leftCols<3>() = 2.0 * Eigen::Matrix3d::Identity();
+  SEMFUSE_EXPECT_THROW_WITH(SE3::fromMatrix(m), "not a rotation");
+  m.leftCols<3>() = -Eigen::Matrix3d::Identity();  // a reflection, det -1
+  SEMFUSE_EXPECT_THROW_WITH(SE3::fromMatrix(m), "det");
+}
+
+TEST(Trajectory, InterpolatesBetweenSamplesAgainstHandComputedPoses) {
+  Trajectory traj;
+  traj.append(0.0, SE3::fromYawPitchRoll(0, 0, 0, {0, 0, 10}));
+  traj.append(1.0, SE3::fromYawPitchRoll(M_PI / 2, 0, 0, {4, 2, 10}));
+  traj.append(3.0, SE3::fromYawPitchRoll(M_PI / 2, 0, 0, {4, 6, 12}));
+  const SE3 mid = traj.poseAt(0.5);  // halfway: yaw 45 deg, translation (2, 1, 10)
+  EXPECT_TRUE(mid.translation().isApprox(Eigen::Vector3d(2, 1, 10), 1e-12));
+  const Eigen::Vector3d x_axis = mid.rotation() * Eigen::Vector3d::UnitX();
+  EXPECT_TRUE(x_axis.isApprox(Eigen::Vector3d(std::sqrt(0.5), std::sqrt(0.5), 0), 1e-12));
+  const SE3 late = traj.poseAt(2.5);  // 3/4 of the way from t=1 to t=3
+  EXPECT_TRUE(late.translation().isApprox(Eigen::Vector3d(4, 5, 11.5), 1e-12));
+  EXPECT_TRUE(traj.poseAt(3.0).translation().isApprox(Eigen::Vector3d(4, 6, 12), 1e-12));
+  EXPECT_TRUE(traj.poseAt(0.0).translation().isApprox(Eigen::Vector3d(0, 0, 10), 1e-12));
+  // Relative motion between two stamps, the middle term of Eq. (1).
+  const SE3 rel = *traj.relative(1.0, 3.0);
+  EXPECT_TRUE(rel.translation().isApprox(Eigen::Vector3d(4, 0, 2), 1e-12))
+      << rel.translation().transpose();
+}
+
+TEST(Trajectory, QueriesOutsideTheSpanAreErrorsNotExtrapolations) {
+  Trajectory traj({{1.0, SE3()}, {2.0, SE3()}});
+  SEMFUSE_EXPECT_THROW_WITH(traj.poseAt(2.5), "outside");
+  SEMFUSE_EXPECT_THROW_WITH(traj.poseAt(0.999), "outside");
+  EXPECT_FALSE(traj.tryPoseAt(2.0001).has_value());
+  EXPECT_FALSE(traj.relative(1.5, 3.0).has_value());
+  SEMFUSE_EXPECT_THROW_WITH(Trajectory().poseAt(0.0), "empty");
+}
+
+TEST(Trajectory, OutOfOrderSamplesNameTheirIndex) {
+  SEMFUSE_EXPECT_THROW_WITH(Trajectory({{0.0, SE3()}, {1.0, SE3()}, {1.0, SE3()}}), "sample 2");
+  Trajectory traj;
+  traj.append(5.0, SE3());
+  SEMFUSE_EXPECT_THROW_WITH(traj.append(4.0, SE3()), "not later");
+  SEMFUSE_EXPECT_THROW_WITH(traj.append(std::nan(""), SE3()), "non-finite");
+}
+
+}  // namespace
+}  // namespace semfuse::geometry

@@ -1,0 +1,129 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "semfuse/core/label_space.hpp"
+#include "semfuse/core/log_prob.hpp"
+#include "semfuse/io/file_util.hpp"
+#include "semfuse/io/pcd.hpp"
+#include "semfuse/io/ply.hpp"
+#include "test_utils/test_utils.hpp"
+
+namespace semfuse::io {
+namespace {
+
+using test::TempDir;
+
+core::PointCloud labelledCloud() {
+  core::PointCloud c;
+  c.stamp_s = 3.0;
+  for (int i = 0; i < 50; ++i) {
+    c.push_back(Eigen::Vector3f(i * 0.1f, -i * 0.2f, 1.0f + i), 0.001f * i, 10.0f + i,
+                static_cast<std::uint16_t>(i % 16));
+  }
+  c.initLogProbs(15);
+  for (std::size_t i = 0; i < c.size(); ++i) core::maxEntropyLog(i % 15, 0.7f, c.logProbs(i), 15);
+  return c;
+}
+
+void expectSameCloud(const core::PointCloud& a, const core::PointCloud& b, bool probs) {
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a.positions[i], b.positions[i]) << i;
+    EXPECT_EQ(a.intensity[i], b.intensity[i]);
+    EXPECT_EQ(a.ring[i], b.ring[i]);
+    EXPECT_EQ(a.time_offset_s[i], b.time_offset_s[i]);
+  }
+  EXPECT_EQ(b.labels, a.argmaxLabels());
+  if (!probs) return;
+  ASSERT_EQ(b.numClasses(), 15u);
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    for (std::size_t k = 0; k < 15; ++k) {
+      EXPECT_NEAR(std::exp(b.logProbs(i)[k]), std::exp(a.logProbs(i)[k]), 1e-6);
+    }
+  }
+}
+
+TEST(Ply, BinaryRoundTripWithProbabilitiesAndColours) {
+  TempDir dir;
+  const auto space = core::LabelSpace::semfuse15();
+  const core::PointCloud c = labelledCloud();
+  writePly(dir / "c.ply", c, &space, {/*probabilities=*/true, /*colors=*/true});
+  expectSameCloud(c, readPly(dir / "c.ply"), true);
+  const auto cols = readPlyColumns(dir / "c.ply");
+  const auto red = std::find_if(cols.begin(), cols.end(), [](auto& col) { return col.name == "red"; });
+  ASSERT_NE(red, cols.end());
+  EXPECT_EQ(red->values[11], space.colorOf(11)[0]);  // point 11 is class 11 (car)
+}
+
+TEST(Ply, ReadsAsciiFromOtherTools) {
+  TempDir dir;
+  test::writeBytes(dir / "a.ply",
+                   "ply\nformat ascii 1.0\ncomment from CloudCompare\nelement vertex 2\n"
+                   "property double x\nproperty double y\nproperty double z\n"
+                   "property float scalar_intensity\nproperty uchar label\n"
+                   "element face 0\nproperty list uchar int vertex_indices\nend_header\n"
+                   "1 2 3 0.5 4\n-1 -2 -3 0.25 9\n");
+  const auto c = readPly(dir / "a.ply");
+  ASSERT_EQ(c.size(), 2u);
+  EXPECT_EQ(c.positions[1], Eigen::Vector3f(-1, -2, -3));
+  EXPECT_FLOAT_EQ(c.intensity[0], 0.5f);
+  EXPECT_EQ(c.labels[1], 9);
+}
+
+TEST(Ply, MalformedFilesNameWhatIsWrong) {
+  TempDir dir;
+  const auto path = dir / "c.ply";
+  writePly(path, labelledCloud());
+  const auto size = std::filesystem::file_size(path);
+  test::truncateFile(path, size - 10);
+  SEMFUSE_EXPECT_THROW_WITH(readPly(path), "vertex 49 is incomplete");
+  test::writeBytes(path, "ply\nformat binary_big_endian 1.0\nelement vertex 1\nend_header\n");
+  SEMFUSE_EXPECT_THROW_WITH(readPly(path), "binary_big_endian");
+  test::writeBytes(path, "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n");
+  SEMFUSE_EXPECT_THROW_WITH(readPly(path), "no end_header");
+  test::writeBytes(path, "PLY?\n");
+  SEMFUSE_EXPECT_THROW_WITH(readPly(path), "does not start with 'ply'");
+  test::writeBytes(path, "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n"
+                         "property float y\nproperty float z\nproperty float prob_0\n"
+                         "property float prob_1\nend_header\n0 0 0 0.9 0.9\n");
+  SEMFUSE_EXPECT_THROW_WITH(readPly(path), "probabilities sum to");
+  test::writeBytes(path, "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n"
+                         "property float y\nproperty float z\nend_header\n0 nan 0\n");
+  SEMFUSE_EXPECT_THROW_WITH(readPly(path), "not finite");
+}
+
+TEST(Pcd, BinaryRoundTripAndAscii) {
+  TempDir dir;
+  const auto space = core::LabelSpace::semfuse15();
+  const core::PointCloud c = labelledCloud();
+  writePcd(dir / "c.pcd", c, &space, {true, true});
+  expectSameCloud(c, readPcd(dir / "c.pcd"), true);
+  test::writeBytes(dir / "a.pcd",
+                   "# .PCD v0.7\nVERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\n"
+                   "TYPE F F F F\nCOUNT 1 1 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA ascii\n"
+                   "1 2 3 7\n4 5 6 8\n");
+  const auto a = readPcd(dir / "a.pcd");
+  ASSERT_EQ(a.size(), 2u);
+  EXPECT_EQ(a.positions[1], Eigen::Vector3f(4, 5, 6));
+  EXPECT_FLOAT_EQ(a.intensity[1], 8.0f);
+}
+
+TEST(Pcd, MalformedFilesNameWhatIsWrong) {
+  TempDir dir;
+  const auto path = dir / "c.pcd";
+  const std::string head = "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 2\nHEIGHT 1\nPOINTS 2\n";
+  test::writeBytes(path, head + "DATA binary_compressed\n");
+  SEMFUSE_EXPECT_THROW_WITH(readPcd(path), "binary_compressed is not supported");
+  test::writeBytes(path, head + "DATA binary\n" + std::string(20, '\0'));
+  SEMFUSE_EXPECT_THROW_WITH(readPcd(path), "truncated");
+  test::writeBytes(path, head + "DATA ascii\n1 2 3\nnan 0 0\n");
+  SEMFUSE_EXPECT_THROW_WITH(readPcd(path), "point 1 has a non-finite coordinate");
+  test::writeBytes(path, "VERSION 0.7\nFIELDS x y z\nSIZE 4 4\nTYPE F F F\nPOINTS 0\nDATA ascii\n");
+  SEMFUSE_EXPECT_THROW_WITH(readPcd(path), "differ in length");
+  test::writeBytes(path, "VERSION 0.7\nFIELDS x y z\n");
+  SEMFUSE_EXPECT_THROW_WITH(readPcd(path), "no DATA line");
+}
+
+}  // namespace
+}  // namespace semfuse::io

@@ -1,0 +1,39 @@
+#include "test_utils/test_utils.hpp"
+
+#include <unistd.h>
+
+#include <atomic>
+#include <fstream>
+#include <random>
+
+namespace semfuse::test {
+
+TempDir::TempDir() {
+  static std::atomic<int> counter{0};
+  path_ = std::filesystem::temp_directory_path() /
+          ("semfuse-test-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
+  std::filesystem::remove_all(path_);
+  std::filesystem::create_directories(path_);
+}
+
+TempDir::~TempDir() {
+  std::error_code ec;
+  std::filesystem::remove_all(path_, ec);
+}
+
+std::optional<std::filesystem::path> sharedDataDir() {
+  const std::filesystem::path dir = std::filesystem::path(SEMFUSE_SHARED_DIR) / "data";
+  if (std::filesystem::is_directory(dir)) return dir;
+  return std::nullopt;
+}
+
+void writeBytes(const std::filesystem::path& path, const std::string& bytes) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+}
+
+void truncateFile(const std::filesystem::path& path, std::size_t size) {
+  std::filesystem::resize_file(path, size);
+}
+
+}  // namespace semfuse::test

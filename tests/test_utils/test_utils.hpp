@@ -1,0 +1,53 @@
+#pragma once
+/// Helpers shared by the test suites: temporary folders, the shared real data, files.
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace semfuse::test {
+
+/// A fresh folder under the system temp dir, removed when the object goes.
+class TempDir {
+ public:
+  TempDir();
+  ~TempDir();
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  const std::filesystem::path& path() const { return path_; }
+  std::filesystem::path operator/(const std::string& name) const { return path_ / name; }
+
+ private:
+  std::filesystem::path path_;
+};
+
+/// The shared real-data folder (../shared/data beside the checkout), if present.
+std::optional<std::filesystem::path> sharedDataDir();
+
+/// Writes raw bytes to a file (for malformed-input tests).
+void writeBytes(const std::filesystem::path& path, const std::string& bytes);
+/// Truncates a file to its first `size` bytes.
+void truncateFile(const std::filesystem::path& path, std::size_t size);
+
+/// Expects `statement` to throw a std::exception whose what() contains `needle`.
+#define SEMFUSE_EXPECT_THROW_WITH(statement, needle)                                     \
+  do {                                                                                   \
+    try {                                                                                \
+      statement;                                                                         \
+      ADD_FAILURE() << "expected an exception containing '" << (needle) << "'";          \
+    } catch (const std::exception& e) {                                                  \
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos)                   \
+          << "message: " << e.what();                                                    \
+    }                                                                                    \
+  } while (0)
+
+}  // namespace semfuse::test
+
+/// Skips the test cleanly when ../shared/data is absent; else binds `var` to its path.
+#define SEMFUSE_REQUIRE_SHARED_DATA(var)                                   \
+  const auto var##_opt = ::semfuse::test::sharedDataDir();                 \
+  if (!var##_opt) GTEST_SKIP() << "../shared/data not present";            \
+  const std::filesystem::path var = *var##_opt
