@@ -1,5 +1,8 @@
 #include "info_command.hpp"
 
+#include "commands.hpp"
+#include <iostream>
+
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
@@ -273,6 +276,33 @@ void printInfo(const fs::path& path, const core::LabelSpace& space, const InfoOp
   }
   if (!fs::exists(path)) throw core::FileError(path, "no such file or folder");
   printFile(path, space, options, out);
+}
+
+core::LabelSpace loadLabelSpace(const GlobalOptions& global) {
+  return global.labels_path.empty() ? core::LabelSpace::semfuse15() : core::LabelSpace::fromYaml(global.labels_path);
+}
+
+void addInfoCommand(CLI::App& app, const GlobalOptions& global) {
+  auto* cmd = app.add_subcommand("info", "Summarise files: clouds, labels, images, calibration, Ouster pcaps, sequences");
+  auto files = std::make_shared<std::vector<std::string>>();
+  auto metadata = std::make_shared<std::string>();
+  cmd->add_option("files", *files, "files or folders")->required();
+  cmd->add_option("--metadata", *metadata, "Ouster metadata JSON for .pcap files");
+  cmd->callback([files, metadata, &global] {
+    const core::LabelSpace space = loadLabelSpace(global);
+    InfoOptions options;
+    if (!metadata->empty()) options.ouster_metadata = *metadata;
+    int failures = 0;
+    for (const auto& f : *files) {
+      try {
+        printInfo(f, space, options, std::cout);
+      } catch (const std::exception& e) {
+        std::cerr << "semfuse info: " << e.what() << "\n";
+        ++failures;
+      }
+    }
+    if (failures) throw CLI::RuntimeError(1);
+  });
 }
 
 }  // namespace semfuse::apps

@@ -18,4 +18,8 @@ struct InfoOptions {
 void printInfo(const std::filesystem::path& path, const core::LabelSpace& space,
                const InfoOptions& options, std::ostream& out);
 
+struct GlobalOptions;
+/// The label space of --labels, or the built-in semfuse15.
+core::LabelSpace loadLabelSpace(const GlobalOptions& global);
+
 }  // namespace semfuse::apps

@@ -16,6 +16,7 @@ packages=(
   libpcap-dev             # Ouster UDP packet captures
   libembree-dev libtbb-dev  # simulator ray casting
   robin-map-dev           # voxel hash map
+  zlib1g-dev              # deflate for .npz sequence files
 )
 
 missing=()

@@ -2,3 +2,6 @@
 add_subdirectory(core)
 add_subdirectory(geometry)
 add_subdirectory(io)
+add_subdirectory(sim)
+add_subdirectory(perception)
+add_subdirectory(eval)

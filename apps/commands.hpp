@@ -1,0 +1,19 @@
+#pragma once
+/// Subcommands of the `semfuse` command. Each adds itself to the CLI11 app and runs in its
+/// callback; errors propagate as exceptions to main(), which prints them.
+
+#include <CLI/CLI.hpp>
+#include <string>
+
+namespace semfuse::apps {
+
+struct GlobalOptions {
+  std::string log_level = "info";
+  std::string labels_path;  ///< empty: built-in semfuse15
+};
+
+void addInfoCommand(CLI::App& app, const GlobalOptions& global);
+void addSimulateCommand(CLI::App& app, const GlobalOptions& global);
+void addPreviewCommand(CLI::App& app, const GlobalOptions& global);
+
+}  // namespace semfuse::apps

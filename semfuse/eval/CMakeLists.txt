@@ -1,0 +1,4 @@
+semfuse_add_module(eval
+  SOURCES confusion_matrix.cpp pictures.cpp error_model_eval.cpp
+  PUBLIC_DEPS semfuse::sim semfuse::io semfuse::core opencv_core
+  PRIVATE_DEPS opencv_imgproc)

@@ -1,0 +1,57 @@
+#include "semfuse/eval/pictures.hpp"
+
+#include <opencv2/imgproc.hpp>
+#include <stdexcept>
+
+namespace semfuse::eval {
+
+cv::Mat colorizeLabels(const cv::Mat& labels, const core::LabelSpace& space) {
+  if (labels.type() != CV_8UC1) throw std::invalid_argument("colorizeLabels: expects 8UC1 class ids");
+  cv::Mat lut(1, 256, CV_8UC3);
+  for (int i = 0; i < 256; ++i) {
+    const auto c = space.colorOf(static_cast<core::ClassId>(i));
+    lut.at<cv::Vec3b>(0, i) = cv::Vec3b(c[2], c[1], c[0]);
+  }
+  cv::Mat bgr;
+  cv::cvtColor(labels, bgr, cv::COLOR_GRAY2BGR);
+  cv::LUT(bgr, lut, bgr);
+  return bgr;
+}
+
+namespace {
+cv::Mat turbo(const cv::Mat& values_m, double max_m) {
+  cv::Mat scaled;
+  values_m.convertTo(scaled, CV_8U, 255.0 / max_m);
+  cv::Mat out;
+  cv::applyColorMap(scaled, out, cv::COLORMAP_TURBO);
+  out.setTo(cv::Scalar(0, 0, 0), values_m <= 0);
+  return out;
+}
+}  // namespace
+
+cv::Mat colorizeDepth(const cv::Mat& depth, double unit_m, double max_m) {
+  cv::Mat m;
+  depth.convertTo(m, CV_32F, unit_m);
+  return turbo(m, max_m);
+}
+
+cv::Mat rangeScanLabels(const io::RangeScan& scan, const core::LabelSpace& space) {
+  cv::Mat labels(scan.height, scan.width, CV_8UC1, const_cast<core::ClassId*>(scan.label.data()));
+  cv::Mat bgr = colorizeLabels(labels, space);
+  cv::Mat range(scan.height, scan.width, CV_32FC1, const_cast<float*>(scan.range_m.data()));
+  bgr.setTo(cv::Scalar(0, 0, 0), range <= 0);
+  return bgr;
+}
+
+cv::Mat rangeScanRanges(const io::RangeScan& scan, double max_m) {
+  cv::Mat range(scan.height, scan.width, CV_32FC1, const_cast<float*>(scan.range_m.data()));
+  return turbo(range, max_m);
+}
+
+cv::Mat overlay(const cv::Mat& image, const cv::Mat& labels_bgr, double alpha) {
+  cv::Mat out;
+  cv::addWeighted(image, 1.0 - alpha, labels_bgr, alpha, 0.0, out);
+  return out;
+}
+
+}  // namespace semfuse::eval

@@ -1,0 +1,22 @@
+#pragma once
+/// Pictures for people: labels in class colours, depth and range in a colour map, overlays.
+
+#include <opencv2/core.hpp>
+
+#include "semfuse/core/label_space.hpp"
+#include "semfuse/io/sequence.hpp"
+
+namespace semfuse::eval {
+
+/// 8UC1 class ids to a BGR image in the label space's colours (unknown: black).
+cv::Mat colorizeLabels(const cv::Mat& labels, const core::LabelSpace& space);
+/// A 16UC1 depth image (in `unit_m`) in the turbo colour map up to max_m; no depth black.
+cv::Mat colorizeDepth(const cv::Mat& depth, double unit_m, double max_m);
+/// A range scan's ground-truth classes as an image (rows = beams), no return black.
+cv::Mat rangeScanLabels(const io::RangeScan& scan, const core::LabelSpace& space);
+/// A range scan's ranges in the turbo colour map up to max_m.
+cv::Mat rangeScanRanges(const io::RangeScan& scan, double max_m);
+/// Blends a BGR label picture over a BGR image.
+cv::Mat overlay(const cv::Mat& image, const cv::Mat& labels_bgr, double alpha = 0.5);
+
+}  // namespace semfuse::eval

@@ -1,0 +1,160 @@
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "semfuse/sim/random.hpp"
+#include "semfuse/sim/sensors.hpp"
+
+namespace semfuse::sim {
+
+double hashUniform(std::uint64_t seed, std::uint64_t index) {
+  return static_cast<double>(mix64(seed ^ mix64(index)) >> 11) * 0x1.0p-53;
+}
+
+double hashNormal(std::uint64_t seed, std::uint64_t index) {
+  // Irwin-Hall: the sum of four 16-bit uniforms of one hash, scaled to unit variance. Close
+  // to normal (tails end at 3.5 sigma) and a fifth of the cost of Box-Muller per pixel.
+  const std::uint64_t h = mix64(seed ^ mix64(index ^ 0x632be59bd9b4e019ull));
+  const double sum = static_cast<double>((h & 0xffff) + ((h >> 16) & 0xffff) + ((h >> 32) & 0xffff) + (h >> 48));
+  return (sum / 65535.0 - 2.0) * 1.7320508075688772;
+}
+
+void LidarModel::validate() const {
+  auto bad = [this](const std::string& f, const std::string& why) {
+    throw std::invalid_argument("LidarModel '" + name + "'." + f + ": " + why);
+  };
+  if (columns < 16 || columns > 8192) bad("columns", "must be in [16, 8192]");
+  if (beam_elevations_deg.size() < 2) bad("beam_elevations_deg", "needs at least two beams");
+  for (std::size_t i = 1; i < beam_elevations_deg.size(); ++i) {
+    if (!(beam_elevations_deg[i] < beam_elevations_deg[i - 1])) bad("beam_elevations_deg", "must decrease from the top beam");
+  }
+  if (!(rate_hz > 0 && rate_hz <= 50)) bad("rate_hz", "must be in (0, 50]");
+  if (!(min_range_m >= 0 && max_range_m > min_range_m)) bad("min_range_m/max_range_m", "need 0 <= min < max");
+  if (!(range_noise_m >= 0)) bad("range_noise_m", "must be >= 0");
+  if (columns_per_block < 1 || columns % columns_per_block != 0) bad("columns_per_block", "must divide columns");
+}
+
+geometry::SphericalProjectionConfig LidarModel::projection() const {
+  return stream(geometry::SE3()).projection();
+}
+
+io::LidarStream LidarModel::stream(const geometry::SE3& T_B_S) const {
+  io::LidarStream s;
+  s.name = name;
+  s.model = name;
+  s.width = columns;
+  s.height = static_cast<int>(beam_elevations_deg.size());
+  s.rate_hz = rate_hz;
+  for (double e : beam_elevations_deg) s.beam_elevations_rad.push_back(e * M_PI / 180.0);
+  s.T_B_S = T_B_S;
+  s.range_unit_m = 0.004;
+  s.intensity_scale = intensity_scale;
+  return s;
+}
+
+LidarModel LidarModel::os0_128(int columns) {
+  LidarModel m;
+  m.name = "os0-128";
+  m.columns = columns;
+  for (int i = 0; i < 128; ++i) m.beam_elevations_deg.push_back(45.0 - 90.0 * i / 127.0);
+  m.max_range_m = 100.0;
+  m.detection_range_m = 75.0;
+  m.range_noise_m = 0.015;
+  m.response = IntensityResponse::kOusterReflectivity;
+  m.intensity_scale = 1.0;
+  m.columns_per_block = columns / 32;
+  return m;
+}
+
+LidarModel LidarModel::hdl64e() {
+  LidarModel m;
+  m.name = "hdl-64e";
+  m.columns = 2048;
+  for (int i = 0; i < 32; ++i) m.beam_elevations_deg.push_back(2.0 - (2.0 + 8.33) * i / 31.0);
+  for (int i = 0; i < 32; ++i) m.beam_elevations_deg.push_back(-8.83 - (24.9 - 8.83) * i / 31.0);
+  m.max_range_m = 120.0;
+  m.detection_range_m = 80.0;
+  m.range_noise_m = 0.02;
+  m.response = IntensityResponse::kVelodyneRemission;
+  m.intensity_scale = 0.001;
+  m.columns_per_block = 64;
+  return m;
+}
+
+io::RangeScan simulateLidarScan(RayCaster& caster, const geometry::Trajectory& T_W_B, const geometry::SE3& T_B_L,
+                                const LidarModel& m, double t0_s, std::uint64_t seed) {
+  m.validate();
+  const geometry::SphericalProjection proj(m.projection());
+  const int W = m.columns, H = static_cast<int>(m.beam_elevations_deg.size());
+  io::RangeScan scan;
+  scan.width = W;
+  scan.height = H;
+  const std::size_t n = static_cast<std::size_t>(W) * H;
+  scan.range_m.assign(n, 0.0f);
+  scan.intensity.assign(n, 0);
+  scan.label.assign(n, core::kUnknownClass);
+  scan.instance.assign(n, 0);
+  scan.column_time_s.resize(W);
+  // Directions in L are the same every scan: pixel centres of Eq. (18) with the beam table.
+  std::vector<Eigen::Vector3f> dir_L(n);
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) dir_L[static_cast<std::size_t>(u) * H + v] = proj.unproject(u, v, 1.0f);
+  const int block = m.columns_per_block;
+  std::vector<Ray> rays(static_cast<std::size_t>(block) * H);
+  std::vector<RayHit> hits(rays.size());
+  const World& world = caster.world();
+  for (int c0 = 0; c0 < W; c0 += block) {
+    // Dynamic objects: one pose per block, at the block's middle column (the time quantum).
+    caster.setTime(t0_s + (c0 + 0.5 * block) / (W * m.rate_hz));
+    for (int c = c0; c < c0 + block; ++c) {
+      const double t = t0_s + c / (W * m.rate_hz);
+      scan.column_time_s[c] = t;
+      const geometry::SE3 T_W_L = T_W_B.poseAt(t) * T_B_L;
+      const Eigen::Matrix3f R = T_W_L.rotationMatrix().cast<float>();
+      const Eigen::Vector3f o = T_W_L.translation().cast<float>();
+      for (int v = 0; v < H; ++v) {
+        Ray& r = rays[static_cast<std::size_t>(c - c0) * H + v];
+        r.origin_W = o;
+        r.direction_W = R * dir_L[static_cast<std::size_t>(c) * H + v];
+        r.t_max = static_cast<float>(m.max_range_m);
+      }
+    }
+    caster.intersect(rays.data(), hits.data(), rays.size());
+    for (int c = c0; c < c0 + block; ++c) {
+      for (int v = 0; v < H; ++v) {
+        const std::size_t ri = static_cast<std::size_t>(c - c0) * H + v;
+        const RayHit& h = hits[ri];
+        if (!h.hit() || h.distance < m.min_range_m) continue;
+        const std::size_t k = static_cast<std::size_t>(v) * W + c;
+        const std::uint64_t key = static_cast<std::uint64_t>(k);
+        const WorldObject* obj = world.object(h.instance_id);
+        const double rho = obj->material.reflectivity;
+        const double cos_i = std::clamp(static_cast<double>(-h.normal_W.dot(rays[ri].direction_W)), 0.0, 1.0);
+        // Detection: the return's strength falls as rho / r^2 and with incidence (rough
+        // surfaces scatter back more than Lambert's cosine), so the range at which it drops
+        // out scales with sqrt(rho (0.35 + 0.65 cos)). Dark, grazing, far surfaces vanish.
+        const double reach = m.detection_range_m * std::sqrt(std::max(rho * (0.35 + 0.65 * cos_i), 1e-4) / 0.8);
+        const double p_return = 1.0 / (1.0 + std::exp((h.distance - reach) / m.detection_softness_m));
+        if (hashUniform(seed, 3 * key) > p_return * (1.0 - m.random_dropout)) continue;
+        const double range = h.distance + m.range_noise_m * hashNormal(seed, 3 * key + 1);
+        if (range < m.min_range_m) continue;
+        double intensity;
+        const double noise = hashNormal(seed, 3 * key + 2);
+        if (m.response == IntensityResponse::kOusterReflectivity) {
+          intensity = 255.0 * rho * (0.6 + 0.4 * cos_i) * (1.0 + 0.05 * noise);
+          intensity = std::clamp(std::round(intensity), 1.0, 255.0);
+        } else {
+          const double rem = std::pow(rho, 0.7) * cos_i * (1.0 - 0.3 * std::min(range / 60.0, 1.0)) + 0.03 * noise;
+          intensity = std::round(std::clamp(rem, 0.0, 1.0) / m.intensity_scale);
+        }
+        scan.range_m[k] = static_cast<float>(range);
+        scan.intensity[k] = static_cast<std::uint16_t>(intensity);
+        scan.label[k] = obj->class_id;
+        scan.instance[k] = h.instance_id;
+      }
+    }
+  }
+  return scan;
+}
+
+}  // namespace semfuse::sim

@@ -1,0 +1,48 @@
+#pragma once
+/// Portable, seeded randomness: the same seed gives the same world and the same sensor
+/// noise on every machine (std:: distributions differ between standard libraries).
+
+#include <cmath>
+#include <cstdint>
+#include <random>
+
+namespace semfuse::sim {
+
+class Rng {
+ public:
+  explicit Rng(std::uint64_t seed) : engine_(seed) {}
+  /// Uniform in [0, 1).
+  double uniform() { return static_cast<double>(engine_() >> 11) * 0x1.0p-53; }
+  double uniform(double lo, double hi) { return lo + (hi - lo) * uniform(); }
+  /// Uniform integer in [lo, hi].
+  int integer(int lo, int hi) { return lo + static_cast<int>(uniform() * (hi - lo + 1)); }
+  bool chance(double p) { return uniform() < p; }
+  /// Standard normal (Box-Muller).
+  double normal() {
+    const double u1 = 1.0 - uniform(), u2 = uniform();
+    return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * M_PI * u2);
+  }
+  double normal(double mean, double sigma) { return mean + sigma * normal(); }
+  std::uint64_t next() { return engine_(); }
+
+ private:
+  std::mt19937_64 engine_;
+};
+
+/// A 64-bit mix (splitmix64 finaliser): decorrelates seeds derived from indices.
+inline std::uint64_t mix64(std::uint64_t x) {
+  x += 0x9e3779b97f4a7c15ull;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
+  return x ^ (x >> 31);
+}
+
+/// A seed for stream `stream` of item `index` under a base seed.
+inline std::uint64_t deriveSeed(std::uint64_t seed, std::uint64_t stream, std::uint64_t index) {
+  return mix64(seed ^ mix64(stream * 0x100000001b3ull ^ mix64(index)));
+}
+
+/// Smooth value noise in [-1, 1] on a unit lattice (trilinear over hashed corners).
+float valueNoise(float x, float y, float z, std::uint64_t seed);
+
+}  // namespace semfuse::sim
