@@ -20,6 +20,7 @@
 #include "semfuse/io/kitti.hpp"
 #include "semfuse/io/ouster.hpp"
 #include "semfuse/io/pcd.hpp"
+#include "semfuse/io/sequence.hpp"
 #include "semfuse/io/ply.hpp"
 
 namespace semfuse::apps {
@@ -210,8 +211,35 @@ void printJson(const fs::path& path, std::ostream& out) {
   out << path.string() << ": JSON with " << j.size() << " top-level entries\n";
 }
 
+void printSequence(const fs::path& dir, std::ostream& out) {
+  const io::Sequence seq = io::Sequence::open(dir);
+  const auto& m = seq.manifest();
+  out << (dir / "sequence.yaml").string() << ": semfuse sequence '" << m.name << "' (format " << m.format_version
+      << ", labels " << m.label_space << ")\n";
+  for (const auto& [k, v] : m.source) out << "  source." << k << ": " << v << "\n";
+  const auto& traj = seq.trajectory();
+  double length = 0;
+  for (std::size_t i = 1; i < traj.size(); ++i) {
+    length += (traj.samples()[i].T_W_B.translation() - traj.samples()[i - 1].T_W_B.translation()).norm();
+  }
+  out << "  trajectory: " << traj.size() << " poses over [" << traj.startTime() << ", " << traj.endTime() << "] s, "
+      << length << " m\n";
+  for (const auto& l : m.lidars) {
+    out << "  lidar " << l.name << ": " << l.model << ", " << l.width << "x" << l.height << ", " << l.rate_hz << " Hz, "
+        << l.stamps_s.size() << " scans\n";
+  }
+  for (const auto& c : m.cameras) {
+    out << "  camera " << c.name << ": " << c.kind << ", " << c.intrinsics.width << "x" << c.intrinsics.height << ", "
+        << c.rate_hz << " Hz, " << c.stamps_s.size() << " frames\n";
+  }
+}
+
 void printYaml(const fs::path& path, std::ostream& out) {
   const YAML::Node root = YAML::LoadFile(path.string());
+  if (root["format_version"] && root["lidars"]) {
+    printSequence(path.parent_path().empty() ? fs::path(".") : path.parent_path(), out);
+    return;
+  }
   if (root["classes"]) {
     const auto space = core::LabelSpace::fromYaml(path);
     out << path.string() << ": label space '" << space.name() << "', " << space.size()
@@ -263,6 +291,10 @@ void printFile(const fs::path& path, const core::LabelSpace& space, const InfoOp
 
 void printInfo(const fs::path& path, const core::LabelSpace& space, const InfoOptions& options,
                std::ostream& out) {
+  if (fs::is_directory(path) && fs::exists(path / "sequence.yaml")) {
+    printSequence(path, out);
+    return;
+  }
   if (fs::is_directory(path)) {
     std::vector<fs::path> files;
     for (const auto& e : fs::recursive_directory_iterator(path)) {

@@ -28,6 +28,13 @@ semfuse_add_test(test_io
   SOURCES io/test_kitti.cpp io/test_ply_pcd.cpp io/test_image_ouster.cpp io/test_real_data.cpp
   LIBS semfuse::io opencv_imgcodecs)
 
+semfuse_add_test(test_sim
+  SOURCES sim/test_raycast_lidar.cpp sim/test_world_simulation.cpp
+  LIBS semfuse::sim)
+semfuse_add_test(test_eval
+  SOURCES eval/test_eval_agc.cpp
+  LIBS semfuse::eval semfuse::perception)
+
 # The command line on good and bad input: exit status and what it prints.
 add_test(NAME cli.version COMMAND semfuse --version)
 set_tests_properties(cli.version PROPERTIES PASS_REGULAR_EXPRESSION "semfuse [0-9]+\\.[0-9]+")
@@ -35,3 +42,15 @@ add_test(NAME cli.info_label_space COMMAND semfuse info ${SEMFUSE_CONFIG_DIR}/la
 set_tests_properties(cli.info_label_space PROPERTIES PASS_REGULAR_EXPRESSION "15 classes")
 add_test(NAME cli.info_missing_file COMMAND semfuse info /nonexistent/scan.bin)
 set_tests_properties(cli.info_missing_file PROPERTIES WILL_FAIL TRUE)
+# A short simulated flight end to end, read back by `semfuse info` and `semfuse preview`.
+add_test(NAME cli.simulate COMMAND semfuse simulate --world disaster --seed 2 --duration 0.5
+         --lidar-columns 512 --out ${CMAKE_CURRENT_BINARY_DIR}/cli-sim)
+set_tests_properties(cli.simulate PROPERTIES PASS_REGULAR_EXPRESSION "simulated 5 scans and 15 camera frames"
+                     FIXTURES_SETUP cli_sim)
+add_test(NAME cli.info_sequence COMMAND semfuse info ${CMAKE_CURRENT_BINARY_DIR}/cli-sim/sequence.yaml)
+set_tests_properties(cli.info_sequence PROPERTIES FIXTURES_REQUIRED cli_sim PASS_REGULAR_EXPRESSION "semfuse sequence")
+add_test(NAME cli.preview COMMAND semfuse preview --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --frame 4
+         --out ${CMAKE_CURRENT_BINARY_DIR}/cli-preview)
+set_tests_properties(cli.preview PROPERTIES FIXTURES_REQUIRED cli_sim PASS_REGULAR_EXPRESSION "os0-128_range_labels.png")
+add_test(NAME cli.simulate_bad_world COMMAND semfuse simulate --world ${CMAKE_CURRENT_SOURCE_DIR}/data/bad_world.yaml --out ${CMAKE_CURRENT_BINARY_DIR}/cli-bad)
+set_tests_properties(cli.simulate_bad_world PROPERTIES PASS_REGULAR_EXPRESSION "field 'trees' is not a world setting")

@@ -32,9 +32,14 @@ cv::Mat thermalAgc(const cv::Mat& raw, const ThermalAgcConfig& c) {
   }
   // Plateau equalisation over [lo, hi]: clipped histogram, cumulated.
   const double plateau = c.plateau * n;
+  // Each raw value maps to the middle of its share of the clipped histogram.
   std::vector<double> cdf(static_cast<std::size_t>(hi - lo + 1));
   double acc = 0;
-  for (int r = lo; r <= hi; ++r) cdf[r - lo] = (acc += std::min<double>(hist[r], plateau));
+  for (int r = lo; r <= hi; ++r) {
+    const double bin = std::min<double>(hist[r], plateau);
+    cdf[r - lo] = acc + 0.5 * bin;
+    acc += bin;
+  }
   std::vector<std::uint8_t> lut(65536);
   for (int r = 0; r < 65536; ++r) {
     const int k = std::clamp(r, lo, hi);

@@ -40,14 +40,20 @@ GroundTruthVoxels voxelizeStaticWorld(const World& world, double voxel_size_m, s
       // sample spacing: long, thin ground quads then cost samples in proportion to their
       // area, not to their longest edge squared.
       Eigen::Vector3f a = o.mesh.vertices[t[0]], b = o.mesh.vertices[t[1]], c = o.mesh.vertices[t[2]];
+      // Faces lying on the ground and looking down (the bottoms of things standing there)
+      // are no visible surface: they would steal the ground's voxels.
+      if (std::max({a.z(), b.z(), c.z()}) < 1e-4f && (b - a).cross(c - a).z() < 0) continue;
       const float ab = (b - a).squaredNorm(), bc = (c - b).squaredNorm(), ca = (a - c).squaredNorm();
       if (ab >= bc && ab >= ca) std::swap(a, c);  // longest edge a-b: make c the corner
       else if (ca >= ab && ca >= bc) std::swap(a, b);
       const int nu = std::max(1, static_cast<int>(std::ceil((b - a).norm() / spacing)));
       const int nv = std::max(1, static_cast<int>(std::ceil((c - a).norm() / spacing)));
-      for (int i = 0; i <= nu; ++i) {
-        for (int j = 0; j <= nv && static_cast<float>(i) / nu + static_cast<float>(j) / nv <= 1.0f + 1e-6f; ++j) {
-          const Eigen::Vector3f p = a + (b - a) * (static_cast<float>(i) / nu) + (c - a) * (static_cast<float>(j) / nv);
+      // Samples at the centres of the grid cells, so that a face's far edge does not reach
+      // into the next voxel.
+      for (int i = 0; i < nu; ++i) {
+        const float si = (i + 0.5f) / nu;
+        for (int j = 0; j < nv && si + (j + 0.5f) / nv <= 1.0f + 1e-6f; ++j) {
+          const Eigen::Vector3f p = a + (b - a) * si + (c - a) * ((j + 0.5f) / nv);
           const Eigen::Vector3i v((p * inv).array().floor().cast<int>());
           // A point exactly on the ground plane z = 0 belongs to the voxel below it, so that
           // the ground is one voxel layer and objects standing on it start one above.

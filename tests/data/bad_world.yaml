@@ -1,0 +1,3 @@
+preset: campus
+seed: 3
+trees: 12
