@@ -52,7 +52,8 @@ demo: build
 	  else echo "../shared/data not present: nothing more to show"; fi
 
 bench: build
-	$(BUILD)/bench/bench_core --benchmark_min_time=0.2
+	$(BUILD)/bench/bench_core --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+	$(BUILD)/bench/bench_sim --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 
 install: build
 	cmake --install $(BUILD) --prefix $(PREFIX)

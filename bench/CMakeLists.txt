@@ -1,3 +1,7 @@
 add_executable(bench_core bench_core.cpp)
 target_link_libraries(bench_core PRIVATE semfuse::geometry benchmark::benchmark)
 semfuse_target_options(bench_core)
+
+add_executable(bench_sim bench_sim.cpp)
+target_link_libraries(bench_sim PRIVATE semfuse::sim benchmark::benchmark TBB::tbb)
+semfuse_target_options(bench_sim)

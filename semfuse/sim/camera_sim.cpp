@@ -94,9 +94,13 @@ float textureAt(const Material& m, const Eigen::Vector3f& p, const Eigen::Vector
       return 0.0f;
     }
   }
+  // Two octaves of 2D value noise on the plane the surface faces most (a cheap tri-planar
+  // mapping: half the hashing of 3D noise, and no stretching on walls or roofs).
+  const Eigen::Vector3f a = n.cwiseAbs();
+  const float x = a.x() >= a.y() && a.x() >= a.z() ? p.y() : p.x();
+  const float y = a.z() >= a.x() && a.z() >= a.y() ? p.y() : p.z();
   const float s = m.texture_scale_m;
-  const float noise = 0.65f * valueNoise(p.x() / s, p.y() / s, p.z() / s, seed) +
-                      0.35f * valueNoise(p.x() / (0.37f * s), p.y() / (0.37f * s), p.z() / (0.37f * s), seed + 1);
+  const float noise = 0.65f * valueNoise2(x / s, y / s, seed) + 0.35f * valueNoise2(x / (0.37f * s), y / (0.37f * s), seed + 1);
   return m.texture_amplitude * noise;
 }
 
@@ -113,7 +117,14 @@ void CameraRenderer::shadePixels(const RayCaster& caster, const std::vector<Ray>
       const std::size_t k = static_cast<std::size_t>(v) * w + u;
       const RayHit& hit = hits[k];
       const Eigen::Vector3f& d = rays[k].direction_W;
-      const double n1 = hashNormal(seed, 4 * k), n2 = hashNormal(seed, 4 * k + 1), n3 = hashNormal(seed, 4 * k + 2);
+      // Three unit-variance noise values from one hash: each the sum of two 10-bit uniforms
+      // (a triangular distribution, sqrt(6) scales it to unit variance).
+      const std::uint64_t hn = mix64(seed ^ mix64(static_cast<std::uint64_t>(k)));
+      auto tri = [hn](int shift) {
+        return ((static_cast<double>((hn >> shift) & 1023) + static_cast<double>((hn >> (shift + 10)) & 1023)) / 1023.0 - 1.0) *
+               2.449489742783178;
+      };
+      const double n1 = tri(0), n2 = tri(20), n3 = tri(40);
       if (!hit.hit()) {
         const float e = std::clamp(std::asin(std::clamp(d.z(), -1.0f, 1.0f)) / 0.8f, 0.0f, 1.0f);
         f.label.at<std::uint8_t>(v, u) = sky_class_;
@@ -154,7 +165,7 @@ void CameraRenderer::shadePixels(const RayCaster& caster, const std::vector<Ray>
           const double fb = model_.intrinsics.fx * model_.stereo_baseline_m;
           // Block matching correlates disparity errors over its window: a smooth noise field
           // (a few pixels across) plus a small independent part.
-          const double field = 1.7 * valueNoise(u / 4.0f, v / 4.0f, 0.0f, seed ^ 0x5bd1e995ull);
+          const double field = 1.7 * valueNoise2(u / 4.0f, v / 4.0f, seed ^ 0x5bd1e995ull);
           const double d = fb / z + model_.disparity_noise_px * (0.95 * field + 0.3 * n3);
           const double dq = std::max(model_.disparity_step_px, std::round(d / model_.disparity_step_px) * model_.disparity_step_px);
           f.depth.at<std::uint16_t>(v, u) = static_cast<std::uint16_t>(std::clamp(std::lround(fb / dq / 0.001), 1L, 65535L));
@@ -224,11 +235,13 @@ CameraFrame CameraRenderer::render(RayCaster& caster, const geometry::Trajectory
   const geometry::SE3 T_W_C = T_W_B.poseAt(t_s) * T_B_C_;
   const Eigen::Matrix3f R = T_W_C.rotationMatrix().cast<float>();
   const Eigen::Vector3f o = T_W_C.translation().cast<float>();
-  std::vector<Ray> rays(dir_C_.size());
+  std::vector<Ray>& rays = rays_;
+  rays.resize(dir_C_.size());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rays.size(), 4096), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t k = r.begin(); k < r.end(); ++k) rays[k] = {o, R * dir_C_[k], 1e4f};
   });
-  std::vector<RayHit> hits(rays.size());
+  std::vector<RayHit>& hits = hits_;
+  hits.resize(rays.size());
   caster.intersect(rays.data(), hits.data(), rays.size());
   CameraFrame f;
   f.stamp_s = t_s;

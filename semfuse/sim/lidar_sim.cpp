@@ -1,3 +1,6 @@
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -81,10 +84,21 @@ LidarModel LidarModel::hdl64e() {
   return m;
 }
 
-io::RangeScan simulateLidarScan(RayCaster& caster, const geometry::Trajectory& T_W_B, const geometry::SE3& T_B_L,
-                                const LidarModel& m, double t0_s, std::uint64_t seed) {
-  m.validate();
-  const geometry::SphericalProjection proj(m.projection());
+LidarSimulator::LidarSimulator(LidarModel model) : model_(std::move(model)) {
+  model_.validate();
+  // Directions in L are the same every scan: pixel centres of Eq. (18) with the beam table,
+  // column-major so that a packet of 16 rays holds neighbouring beams of one column.
+  const geometry::SphericalProjection proj(model_.projection());
+  const int W = model_.columns, H = static_cast<int>(model_.beam_elevations_deg.size());
+  dir_L_.resize(static_cast<std::size_t>(W) * H);
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) dir_L_[static_cast<std::size_t>(u) * H + v] = proj.unproject(u, v, 1.0f);
+}
+
+io::RangeScan LidarSimulator::scan(RayCaster& caster, const geometry::Trajectory& T_W_B, const geometry::SE3& T_B_L,
+                                   double t0_s, std::uint64_t seed) const {
+  const LidarModel& m = model_;
+  const std::vector<Eigen::Vector3f>& dir_L = dir_L_;
   const int W = m.columns, H = static_cast<int>(m.beam_elevations_deg.size());
   io::RangeScan scan;
   scan.width = W;
@@ -95,10 +109,6 @@ io::RangeScan simulateLidarScan(RayCaster& caster, const geometry::Trajectory& T
   scan.label.assign(n, core::kUnknownClass);
   scan.instance.assign(n, 0);
   scan.column_time_s.resize(W);
-  // Directions in L are the same every scan: pixel centres of Eq. (18) with the beam table.
-  std::vector<Eigen::Vector3f> dir_L(n);
-  for (int v = 0; v < H; ++v)
-    for (int u = 0; u < W; ++u) dir_L[static_cast<std::size_t>(u) * H + v] = proj.unproject(u, v, 1.0f);
   const int block = m.columns_per_block;
   std::vector<Ray> rays(static_cast<std::size_t>(block) * H);
   std::vector<RayHit> hits(rays.size());
@@ -106,7 +116,7 @@ io::RangeScan simulateLidarScan(RayCaster& caster, const geometry::Trajectory& T
   for (int c0 = 0; c0 < W; c0 += block) {
     // Dynamic objects: one pose per block, at the block's middle column (the time quantum).
     caster.setTime(t0_s + (c0 + 0.5 * block) / (W * m.rate_hz));
-    for (int c = c0; c < c0 + block; ++c) {
+    tbb::parallel_for(c0, c0 + block, [&](int c) {
       const double t = t0_s + c / (W * m.rate_hz);
       scan.column_time_s[c] = t;
       const geometry::SE3 T_W_L = T_W_B.poseAt(t) * T_B_L;
@@ -118,9 +128,9 @@ io::RangeScan simulateLidarScan(RayCaster& caster, const geometry::Trajectory& T
         r.direction_W = R * dir_L[static_cast<std::size_t>(c) * H + v];
         r.t_max = static_cast<float>(m.max_range_m);
       }
-    }
+    });
     caster.intersect(rays.data(), hits.data(), rays.size());
-    for (int c = c0; c < c0 + block; ++c) {
+    tbb::parallel_for(c0, c0 + block, [&](int c) {
       for (int v = 0; v < H; ++v) {
         const std::size_t ri = static_cast<std::size_t>(c - c0) * H + v;
         const RayHit& h = hits[ri];
@@ -152,7 +162,7 @@ io::RangeScan simulateLidarScan(RayCaster& caster, const geometry::Trajectory& T
         scan.label[k] = obj->class_id;
         scan.instance[k] = h.instance_id;
       }
-    }
+    });
   }
   return scan;
 }

@@ -44,5 +44,7 @@ inline std::uint64_t deriveSeed(std::uint64_t seed, std::uint64_t stream, std::u
 
 /// Smooth value noise in [-1, 1] on a unit lattice (trilinear over hashed corners).
 float valueNoise(float x, float y, float z, std::uint64_t seed);
+/// The same in two dimensions (bilinear over four hashed corners).
+float valueNoise2(float x, float y, std::uint64_t seed);
 
 }  // namespace semfuse::sim

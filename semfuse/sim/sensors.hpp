@@ -51,12 +51,21 @@ struct LidarModel {
   static LidarModel hdl64e();
 };
 
-/// Casts one scan of a rolling LiDAR: column c is measured at t0 + c / (W rate) from the
-/// sensor pose at that instant, so that the scan is motion-distorted as a real one; dynamic
-/// objects move once per block of `columns_per_block` columns. Ground truth per pixel.
-io::RangeScan simulateLidarScan(RayCaster& caster, const geometry::Trajectory& T_W_B,
-                                const geometry::SE3& T_B_L, const LidarModel& model, double t0_s,
-                                std::uint64_t noise_seed);
+/// Casts scans of a rolling LiDAR. Holds the beam directions of every pixel.
+class LidarSimulator {
+ public:
+  explicit LidarSimulator(LidarModel model);
+  const LidarModel& model() const { return model_; }
+  /// One scan: column c is measured at t0 + c / (W rate) from the sensor pose at that
+  /// instant, so that the scan is motion-distorted as a real one; dynamic objects move once
+  /// per block of `columns_per_block` columns. Ground truth per pixel.
+  io::RangeScan scan(RayCaster& caster, const geometry::Trajectory& T_W_B, const geometry::SE3& T_B_L,
+                     double t0_s, std::uint64_t noise_seed) const;
+
+ private:
+  LidarModel model_;
+  std::vector<Eigen::Vector3f> dir_L_;  ///< unit ray per pixel, column-major (u * H + v)
+};
 
 struct CameraModel {
   std::string name = "rgb_front";
@@ -101,7 +110,8 @@ class CameraRenderer {
                  std::vector<core::ClassId> box_classes, int min_box_pixels = 20);
   const CameraModel& model() const { return model_; }
   const geometry::SE3& T_B_C() const { return T_B_C_; }
-  /// One frame at time t: the camera at T_W_B(t) T_B_C, the world as it is at t.
+  /// One frame at time t: the camera at T_W_B(t) T_B_C, the world as it is at t. Reuses
+  /// the renderer's ray buffers: one render at a time per renderer.
   CameraFrame render(RayCaster& caster, const geometry::Trajectory& T_W_B, double t_s,
                      std::uint64_t noise_seed) const;
 
@@ -117,6 +127,10 @@ class CameraRenderer {
   std::vector<core::ClassId> box_classes_;
   int min_box_pixels_;
   std::vector<Eigen::Vector3f> dir_C_;  ///< unit ray per pixel, row-major
+  // Buffers kept between frames: allocating 2 x 11 MB a frame costs more in page faults
+  // than the shading of it.
+  mutable std::vector<Ray> rays_;
+  mutable std::vector<RayHit> hits_;
 };
 
 /// Deterministic per-index noise: the same (seed, index) gives the same value in any thread.

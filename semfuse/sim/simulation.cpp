@@ -187,11 +187,12 @@ SimulationStats runSimulation(const SimulationConfig& cfg, const core::LabelSpac
   const double period = 1.0 / cfg.rig.lidar.rate_hz;
   const auto n_scans = static_cast<std::size_t>(std::floor(cfg.duration_s / period + 1e-9));
   std::vector<std::size_t> next_frame(cams.size(), 0);
+  const LidarSimulator lidar_sim(cfg.rig.lidar);
   AsyncWriter async(8);
   for (std::size_t k = 0; k < n_scans; ++k) {
     const double t0 = k * period;
     auto t = Clock::now();
-    io::RangeScan scan = simulateLidarScan(caster, T_W_B, cfg.rig.T_B_L, cfg.rig.lidar, t0, deriveSeed(cfg.noise_seed, 100, k));
+    io::RangeScan scan = lidar_sim.scan(caster, T_W_B, cfg.rig.T_B_L, t0, deriveSeed(cfg.noise_seed, 100, k));
     stats.seconds_lidar += since(t);
     stats.lidar_rays += scan.range_m.size();
     for (std::size_t i = 0; i < scan.label.size(); ++i) {

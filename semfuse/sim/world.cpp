@@ -27,6 +27,21 @@ float valueNoise(float x, float y, float z, std::uint64_t seed) {
   return lerp(lerp(c00, c10, ty), lerp(c01, c11, ty), tz);
 }
 
+float valueNoise2(float x, float y, std::uint64_t seed) {
+  const float fx = std::floor(x), fy = std::floor(y);
+  const auto ix = static_cast<std::int64_t>(fx), iy = static_cast<std::int64_t>(fy);
+  auto corner = [&](std::int64_t dx, std::int64_t dy) {
+    const std::uint64_t h = mix64(seed ^ (static_cast<std::uint64_t>(ix + dx) * 0x9e3779b97f4a7c15ull) ^
+                                  (static_cast<std::uint64_t>(iy + dy) * 0xc2b2ae3d27d4eb4full));
+    return static_cast<float>(h >> 40) * (2.0f / 16777216.0f) - 1.0f;
+  };
+  auto smooth = [](float t) { return t * t * (3.0f - 2.0f * t); };
+  const float tx = smooth(x - fx), ty = smooth(y - fy);
+  const float c0 = corner(0, 0) + (corner(1, 0) - corner(0, 0)) * tx;
+  const float c1 = corner(0, 1) + (corner(1, 1) - corner(0, 1)) * tx;
+  return c0 + (c1 - c0) * ty;
+}
+
 double MotionPath::length() const {
   double l = 0;
   for (std::size_t i = 0; i < waypoints.size(); ++i) {

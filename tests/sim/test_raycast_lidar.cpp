@@ -86,7 +86,7 @@ TEST(LidarSim, BeamElevationsColumnTimesAndLabelsMatchTheModel) {
   m.range_noise_m = 0.0;
   m.random_dropout = 0.0;
   const io::LidarStream stream = m.stream(geometry::SE3());
-  const io::RangeScan scan = simulateLidarScan(rc, hover(10.0), geometry::SE3(), m, 0.2, 1);
+  const io::RangeScan scan = LidarSimulator(m).scan(rc, hover(10.0), geometry::SE3(), 0.2, 1);
   ASSERT_EQ(scan.width, 512);
   ASSERT_EQ(scan.height, 128);
   for (int c = 0; c < 512; ++c) EXPECT_NEAR(scan.column_time_s[c], 0.2 + c / (512 * 10.0), 1e-12);
@@ -122,7 +122,7 @@ TEST(LidarSim, ScansAreRollingAndMotionDistorted) {
   m.range_noise_m = 0.0;
   const io::LidarStream stream = m.stream(geometry::SE3());
   const geometry::Trajectory traj = hover(1.5, 5.0, 0.8);
-  const io::RangeScan scan = simulateLidarScan(rc, traj, geometry::SE3(), m, 0.0, 2);
+  const io::RangeScan scan = LidarSimulator(m).scan(rc, traj, geometry::SE3(), 0.0, 2);
   const core::PointCloud cloud = io::rangeScanToCloud(scan, stream);
   const geometry::SE3 T0 = traj.poseAt(0.0);
   double worst_rolling = 0, worst_static = 0;
