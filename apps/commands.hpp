@@ -15,5 +15,6 @@ struct GlobalOptions {
 void addInfoCommand(CLI::App& app, const GlobalOptions& global);
 void addSimulateCommand(CLI::App& app, const GlobalOptions& global);
 void addPreviewCommand(CLI::App& app, const GlobalOptions& global);
+void addExportKittiCommand(CLI::App& app, const GlobalOptions& global);
 
 }  // namespace semfuse::apps

@@ -66,8 +66,27 @@ void printCloud(const core::PointCloud& cloud, const core::LabelSpace& space, st
   out.unsetf(std::ios::floatfield);
 }
 
+/// True for labels written by `semfuse export-kitti`: DATASET/<space>.yaml beside
+/// DATASET/sequences/NN/labels/.
+bool isSemfuseExport(const fs::path& label_file, const core::LabelSpace& space) {
+  const fs::path root = label_file.parent_path().parent_path().parent_path().parent_path();
+  return fs::exists(root / (space.name() + ".yaml"));
+}
+
 void printLabels(const fs::path& path, const core::LabelSpace& space, std::ostream& out) {
   const auto labels = io::readKittiLabels(path);
+  if (isSemfuseExport(path, space)) {
+    std::map<std::uint16_t, std::size_t> hist;
+    for (const auto& l : labels) ++hist[l.semantic];
+    out << path.string() << ": " << space.name() << " labels in SemanticKITTI layout (id = class + 1)\n  points: "
+        << labels.size() << "\n";
+    for (const auto& [id, count] : hist) {
+      out << "    " << std::setw(3) << id << " " << std::left << std::setw(14)
+          << (id == 0 ? std::string("unlabelled") : space.nameOf(static_cast<core::ClassId>(id - 1))) << std::right
+          << std::setw(9) << count << "\n";
+    }
+    return;
+  }
   out << path.string() << ": SemanticKITTI labels\n  points: " << labels.size() << "\n";
   std::map<std::uint16_t, std::size_t> raw;
   std::map<std::pair<std::uint16_t, std::uint16_t>, bool> instances;

@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   apps::addInfoCommand(app, global);
   apps::addSimulateCommand(app, global);
   apps::addPreviewCommand(app, global);
+  apps::addExportKittiCommand(app, global);
   try {
     app.parse(argc, argv);
   } catch (const CLI::RuntimeError& e) {

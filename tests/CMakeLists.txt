@@ -52,5 +52,12 @@ set_tests_properties(cli.info_sequence PROPERTIES FIXTURES_REQUIRED cli_sim PASS
 add_test(NAME cli.preview COMMAND semfuse preview --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --frame 4
          --out ${CMAKE_CURRENT_BINARY_DIR}/cli-preview)
 set_tests_properties(cli.preview PROPERTIES FIXTURES_REQUIRED cli_sim PASS_REGULAR_EXPRESSION "os0-128_range_labels.png")
+add_test(NAME cli.export_kitti COMMAND semfuse export-kitti --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim
+         --out ${CMAKE_CURRENT_BINARY_DIR}/cli-kitti)
+set_tests_properties(cli.export_kitti PROPERTIES FIXTURES_REQUIRED cli_sim FIXTURES_SETUP cli_kitti
+                     PASS_REGULAR_EXPRESSION "exported 5 scans")
+add_test(NAME cli.info_exported_labels COMMAND semfuse info ${CMAKE_CURRENT_BINARY_DIR}/cli-kitti/sequences/00/labels/000004.label)
+set_tests_properties(cli.info_exported_labels PROPERTIES FIXTURES_REQUIRED cli_kitti
+                     PASS_REGULAR_EXPRESSION "semfuse15 labels in SemanticKITTI layout.*building")
 add_test(NAME cli.simulate_bad_world COMMAND semfuse simulate --world ${CMAKE_CURRENT_SOURCE_DIR}/data/bad_world.yaml --out ${CMAKE_CURRENT_BINARY_DIR}/cli-bad)
 set_tests_properties(cli.simulate_bad_world PROPERTIES PASS_REGULAR_EXPRESSION "field 'trees' is not a world setting")

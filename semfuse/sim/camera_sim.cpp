@@ -166,7 +166,7 @@ void CameraRenderer::shadePixels(const RayCaster& caster, const std::vector<Ray>
           // Block matching correlates disparity errors over its window: a smooth noise field
           // (a few pixels across) plus a small independent part.
           const double field = 1.7 * valueNoise2(u / 4.0f, v / 4.0f, seed ^ 0x5bd1e995ull);
-          const double d = fb / z + model_.disparity_noise_px * (0.95 * field + 0.3 * n3);
+          const double d = fb / z + model_.disparity_noise_px * (0.98 * field + 0.2 * n3);
           const double dq = std::max(model_.disparity_step_px, std::round(d / model_.disparity_step_px) * model_.disparity_step_px);
           f.depth.at<std::uint16_t>(v, u) = static_cast<std::uint16_t>(std::clamp(std::lround(fb / dq / 0.001), 1L, 65535L));
         }
