@@ -44,12 +44,17 @@ package-test: build
 # What CI runs (.ci/run).
 ci: test test-asan package-test
 
-# The demo. Until the simulator and pipeline land (issues 3 and 7), it summarises the
-# built-in label space and every real recording in ../shared/data with `semfuse info`.
+# The demo. Until the online pipeline lands (issue 7): simulate a 10 s campus flight with
+# the OS0-128, two RGB-D cameras and the thermal camera (cached in demo-out/), summarise it,
+# and write pictures of one frame (RGB, depth, thermal after AGC, labels, range image).
+DEMO_DIR ?= demo-out
 demo: build
-	@$(BUILD)/apps/semfuse info config/labels/semfuse15.yaml
-	@if [ -d ../shared/data ]; then $(BUILD)/apps/semfuse info ../shared/data; \
-	  else echo "../shared/data not present: nothing more to show"; fi
+	@if [ ! -f $(DEMO_DIR)/campus-10s/sequence.yaml ]; then \
+	  $(BUILD)/apps/semfuse simulate --world campus --seed 1 --duration 10 --out $(DEMO_DIR)/campus-10s; \
+	else echo "using the cached simulation in $(DEMO_DIR)/campus-10s"; fi
+	@$(BUILD)/apps/semfuse info $(DEMO_DIR)/campus-10s
+	@$(BUILD)/apps/semfuse preview --sequence $(DEMO_DIR)/campus-10s --frame 60 --out $(DEMO_DIR)/pictures
+	@echo "demo: pictures of frame 60 are in $(DEMO_DIR)/pictures/, the sequence in $(DEMO_DIR)/campus-10s/"
 
 bench: build
 	$(BUILD)/bench/bench_core --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
