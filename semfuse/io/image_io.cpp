@@ -23,11 +23,11 @@ cv::Mat readImage(const std::filesystem::path& path, int imread_flags) {
   return image;
 }
 
-void writeImage(const std::filesystem::path& path, const cv::Mat& image) {
+void writeImage(const std::filesystem::path& path, const cv::Mat& image, const std::vector<int>& params) {
   if (image.empty()) throw core::FileError(path, "refusing to write an empty image");
   std::vector<uchar> buffer;
   try {
-    if (!cv::imencode(path.extension().string(), image, buffer)) {
+    if (!cv::imencode(path.extension().string(), image, buffer, params)) {
       throw core::FileError(path, "cannot encode image as " + path.extension().string());
     }
   } catch (const cv::Exception& e) {

@@ -14,6 +14,8 @@
 #include "semfuse/io/kitti.hpp"
 #include "semfuse/io/npz.hpp"
 
+#include <opencv2/imgcodecs.hpp>
+
 namespace semfuse::io {
 
 namespace fs = std::filesystem;
@@ -36,6 +38,15 @@ geometry::SphericalProjectionConfig LidarStream::projection() const {
     c.fov_down_rad = -beam_elevations_rad.back() + 0.5 * gap;
   }
   return c;
+}
+
+namespace {
+std::string indexName(std::size_t index, const char* ext);
+}  // namespace
+
+std::string CameraStream::imagePath(const std::string& what, std::size_t index) const {
+  const char* ext = what == "boxes" ? ".json" : (what == "rgb" && rgb_jpeg_quality > 0) ? ".jpg" : ".png";
+  return "cameras/" + name + "/" + what + "/" + indexName(index, ext);
 }
 
 const LidarStream& SequenceManifest::lidar(const std::string& n) const {
@@ -61,7 +72,7 @@ fs::path scanPath(const fs::path& dir, const LidarStream& s, std::size_t i) {
 }
 
 fs::path cameraPath(const fs::path& dir, const CameraStream& s, const std::string& what, std::size_t i) {
-  return dir / "cameras" / s.name / what / indexName(i, what == "boxes" ? ".json" : ".png");
+  return dir / s.imagePath(what, i);
 }
 
 void emitPose(YAML::Emitter& out, const geometry::SE3& T) {
@@ -138,7 +149,12 @@ void SequenceWriter::writeCameraFrame(const CameraStream& stream, std::size_t in
   const std::pair<const char*, const cv::Mat*> images[] = {
       {"rgb", &rgb}, {"depth", &depth}, {"thermal", &thermal}, {"label", &label}, {"instance", &instance}};
   for (const auto& [what, img] : images) {
-    if (!img->empty()) writeImage(cameraPath(dir_, stream, what, index), *img);
+    if (img->empty()) continue;
+    if (std::string(what) == "rgb" && stream.rgb_jpeg_quality > 0) {
+      writeImage(cameraPath(dir_, stream, what, index), *img, {cv::IMWRITE_JPEG_QUALITY, stream.rgb_jpeg_quality});
+    } else {
+      writeImage(cameraPath(dir_, stream, what, index), *img);
+    }
   }
   nlohmann::json j = nlohmann::json::array();
   for (const auto& b : boxes) {
@@ -198,7 +214,8 @@ void SequenceWriter::writeManifest(const SequenceManifest& m) {
     emitPose(out, c.T_B_S);
     out << YAML::Key << "depth_unit_m" << YAML::Value << c.depth_unit_m << YAML::Key << "thermal_unit_K"
         << YAML::Value << c.thermal_unit_K << YAML::Key << "images" << YAML::Value
-        << ("cameras/" + c.name + "/<rgb|depth|thermal|label|instance>/%06d.png") << YAML::Key << "boxes"
+        << ("cameras/" + c.name + "/<rgb|depth|thermal|label|instance>/%06d.png") << YAML::Key << "rgb_jpeg_quality"
+        << YAML::Value << c.rgb_jpeg_quality << YAML::Key << "boxes"
         << YAML::Value << ("cameras/" + c.name + "/boxes/%06d.json") << YAML::Key << "stamps" << YAML::Value
         << ("cameras/" + c.name + "/stamps.txt") << YAML::Key << "count" << YAML::Value << c.stamps_s.size()
         << YAML::EndMap;
@@ -274,6 +291,10 @@ Sequence Sequence::open(const fs::path& dir) {
     c.T_B_S = f.pose(cameras[i], w);
     c.depth_unit_m = f.as<double>(cameras[i], "depth_unit_m", w);
     c.thermal_unit_K = f.as<double>(cameras[i], "thermal_unit_K", w);
+    c.rgb_jpeg_quality = cameras[i]["rgb_jpeg_quality"] ? f.as<int>(cameras[i], "rgb_jpeg_quality", w) : 0;
+    if (c.rgb_jpeg_quality < 0 || c.rgb_jpeg_quality > 100) {
+      throw FileError(path, "field '" + w + "rgb_jpeg_quality': must be 0 (PNG) or a JPEG quality 1..100");
+    }
     c.stamps_s = readStamps(dir / f.as<std::string>(cameras[i], "stamps", w));
     m.cameras.push_back(std::move(c));
   }

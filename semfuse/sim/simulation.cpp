@@ -182,6 +182,7 @@ SimulationStats runSimulation(const SimulationConfig& cfg, const core::LabelSpac
   const std::vector<core::ClassId> box_classes = {space.id("person"), space.id("bicycle"), space.id("car"), space.id("truck")};
   for (const auto& c : cfg.rig.cameras) {
     cams.push_back(c.model.stream(c.T_B_C));
+    cams.back().rgb_jpeg_quality = cfg.rgb_jpeg_quality;
     renderers.emplace_back(c.model, c.T_B_C, sky, box_classes);
   }
   const double period = 1.0 / cfg.rig.lidar.rate_hz;

@@ -44,6 +44,7 @@ struct SimulationConfig {
   double duration_s = 30.0;
   double gt_voxel_size_m = 0.25;
   bool ground_truth_map = true;
+  int rgb_jpeg_quality = 0;  ///< 0: RGB as lossless PNG; else JPEG of this quality
   std::uint64_t noise_seed = 1;
   void validate() const;
 };

@@ -189,6 +189,19 @@ TEST(Simulation, SequenceReadsBackWithGroundTruth) {
   SEMFUSE_EXPECT_THROW_WITH(io::Sequence::open(dir.path()), "field 'lidars[0].rate_hz' missing");
 }
 
+TEST(Simulation, RgbAsJpegIsRecordedAndReadBack) {
+  test::TempDir dir;
+  SimulationConfig cfg = tinyConfig();
+  cfg.rgb_jpeg_quality = 90;
+  runSimulation(cfg, space(), dir.path());
+  const io::Sequence seq = io::Sequence::open(dir.path());
+  const auto& cam = seq.manifest().camera("rgb_top");
+  EXPECT_EQ(cam.rgb_jpeg_quality, 90);
+  EXPECT_TRUE(std::filesystem::exists(dir / "cameras/rgb_top/rgb/000000.jpg"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "cameras/rgb_top/depth/000000.png"));
+  EXPECT_EQ(seq.readCameraImage(cam, "rgb", 0).type(), CV_8UC3);
+}
+
 TEST(ErrorModels, PerfectSettingsReproduceTheGroundTruthAndRecallFallsWithSize) {
   cv::Mat label(240, 320, CV_8UC1, cv::Scalar(6));
   label(cv::Rect(40, 40, 120, 80)).setTo(2);
