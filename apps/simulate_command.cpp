@@ -27,7 +27,8 @@ struct SimulateOptions {
   std::string out;
   bool no_gt_map = false;
   int threads = 0;
-  int rgb_jpeg_quality = 0;
+  int rgb_jpeg_quality = 95;
+  bool rgb_png = false;
   std::size_t eval_stride = 10;
 };
 
@@ -53,7 +54,7 @@ void runSimulate(const SimulateOptions& o, const GlobalOptions& global) {
   cfg.drive_config.seed = traj_seed;
   cfg.rig = o.drive ? sim::SensorRig::car() : sim::SensorRig::uav(o.lidar_columns);
   cfg.ground_truth_map = !o.no_gt_map;
-  cfg.rgb_jpeg_quality = o.rgb_jpeg_quality;
+  cfg.rgb_jpeg_quality = o.rgb_png ? 0 : o.rgb_jpeg_quality;
   cfg.noise_seed = sim::deriveSeed(cfg.world.seed, 7, traj_seed);
   cfg.name = cfg.world.preset + (o.drive ? "-drive-" : "-flight-") + std::to_string(cfg.world.seed) + "-" + std::to_string(traj_seed);
   std::cerr << "semfuse simulate: " << cfg.name << ", " << o.duration_s << " s, LiDAR " << cfg.rig.lidar.name << " "
@@ -114,8 +115,9 @@ void addSimulateCommand(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--lidar-columns", o->lidar_columns, "OS0 columns: 512, 1024 or 2048")->capture_default_str()->check(CLI::IsMember({512, 1024, 2048}));
   cmd->add_option("--out", o->out, "output folder")->required();
   cmd->add_flag("--no-gt-map", o->no_gt_map, "skip the ground-truth voxel map");
-  cmd->add_option("--rgb-jpeg", o->rgb_jpeg_quality, "store RGB as JPEG of this quality (1-100) instead of PNG")
-      ->check(CLI::Range(1, 100));
+  cmd->add_option("--rgb-jpeg", o->rgb_jpeg_quality, "JPEG quality of the stored RGB images")
+      ->capture_default_str()->check(CLI::Range(1, 100));
+  cmd->add_flag("--rgb-png", o->rgb_png, "store RGB as lossless PNG (about 3 times the disk)");
   cmd->add_option("--threads", o->threads, "worker threads (0: all cores)")->capture_default_str();
   cmd->add_option("--eval-every", o->eval_stride, "error models are measured on every N-th camera frame")->capture_default_str();
   cmd->callback([o, &global] { runSimulate(*o, global); });

@@ -54,8 +54,8 @@ struct CameraStream {
   geometry::SE3 T_B_S;
   double depth_unit_m = 0.001;      ///< depth PNG: millimetres
   double thermal_unit_K = 0.01;     ///< thermal PNG: centikelvin
-  /// RGB storage: 0 = lossless PNG (default); 1..100 = JPEG of that quality (a third of the
-  /// disk). Depth, thermal and ground truth are always lossless PNG.
+  /// RGB storage: 0 = lossless PNG; 1..100 = JPEG of that quality. Depth, thermal and
+  /// ground truth are always lossless PNG.
   int rgb_jpeg_quality = 0;
   std::vector<double> stamps_s;
   /// The file of an image of frame `index` ("rgb", "depth", ...) relative to the sequence.

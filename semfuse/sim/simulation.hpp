@@ -44,7 +44,10 @@ struct SimulationConfig {
   double duration_s = 30.0;
   double gt_voxel_size_m = 0.25;
   bool ground_truth_map = true;
-  int rgb_jpeg_quality = 0;  ///< 0: RGB as lossless PNG; else JPEG of this quality
+  /// RGB storage: JPEG of this quality, or 0 for lossless PNG. JPEG by default: a third of
+  /// the disk, and no measurement uses simulated RGB pixels (the error models work from the
+  /// ground truth); depth, thermal and ground truth are always lossless.
+  int rgb_jpeg_quality = 95;
   std::uint64_t noise_seed = 1;
   void validate() const;
 };

@@ -193,12 +193,15 @@ TEST(Simulation, RgbAsJpegIsRecordedAndReadBack) {
   test::TempDir dir;
   SimulationConfig cfg = tinyConfig();
   cfg.rgb_jpeg_quality = 90;
-  runSimulation(cfg, space(), dir.path());
-  const io::Sequence seq = io::Sequence::open(dir.path());
+  runSimulation(cfg, space(), dir / "jpg");
+  cfg.rgb_jpeg_quality = 0;
+  runSimulation(cfg, space(), dir / "png");
+  EXPECT_TRUE(std::filesystem::exists(dir / "png/cameras/rgb_top/rgb/000000.png"));
+  const io::Sequence seq = io::Sequence::open(dir / "jpg");
   const auto& cam = seq.manifest().camera("rgb_top");
   EXPECT_EQ(cam.rgb_jpeg_quality, 90);
-  EXPECT_TRUE(std::filesystem::exists(dir / "cameras/rgb_top/rgb/000000.jpg"));
-  EXPECT_TRUE(std::filesystem::exists(dir / "cameras/rgb_top/depth/000000.png"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "jpg/cameras/rgb_top/rgb/000000.jpg"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "jpg/cameras/rgb_top/depth/000000.png"));
   EXPECT_EQ(seq.readCameraImage(cam, "rgb", 0).type(), CV_8UC3);
 }
 
