@@ -110,60 +110,64 @@ io::RangeScan LidarSimulator::scan(RayCaster& caster, const geometry::Trajectory
   scan.instance.assign(n, 0);
   scan.column_time_s.resize(W);
   const int block = m.columns_per_block;
-  std::vector<Ray> rays(static_cast<std::size_t>(block) * H);
-  std::vector<RayHit> hits(rays.size());
-  const World& world = caster.world();
+  std::vector<Ray>& rays = rays_;
+  std::vector<RayHit>& hits = hits_;
+  rays.resize(n);
+  hits.resize(n);
+  // Rays of every column from the sensor pose at that column's time (the rolling shutter).
+  tbb::parallel_for(0, W, [&](int c) {
+    const double t = t0_s + c / (W * m.rate_hz);
+    scan.column_time_s[c] = t;
+    const geometry::SE3 T_W_L = T_W_B.poseAt(t) * T_B_L;
+    const Eigen::Matrix3f R = T_W_L.rotationMatrix().cast<float>();
+    const Eigen::Vector3f o = T_W_L.translation().cast<float>();
+    for (int v = 0; v < H; ++v) {
+      Ray& r = rays[static_cast<std::size_t>(c) * H + v];
+      r.origin_W = o;
+      r.direction_W = R * dir_L[static_cast<std::size_t>(c) * H + v];
+      r.t_max = static_cast<float>(m.max_range_m);
+    }
+  });
+  // Dynamic objects: one pose per block of columns, at the block's middle (the time quantum).
   for (int c0 = 0; c0 < W; c0 += block) {
-    // Dynamic objects: one pose per block, at the block's middle column (the time quantum).
     caster.setTime(t0_s + (c0 + 0.5 * block) / (W * m.rate_hz));
-    tbb::parallel_for(c0, c0 + block, [&](int c) {
-      const double t = t0_s + c / (W * m.rate_hz);
-      scan.column_time_s[c] = t;
-      const geometry::SE3 T_W_L = T_W_B.poseAt(t) * T_B_L;
-      const Eigen::Matrix3f R = T_W_L.rotationMatrix().cast<float>();
-      const Eigen::Vector3f o = T_W_L.translation().cast<float>();
-      for (int v = 0; v < H; ++v) {
-        Ray& r = rays[static_cast<std::size_t>(c - c0) * H + v];
-        r.origin_W = o;
-        r.direction_W = R * dir_L[static_cast<std::size_t>(c) * H + v];
-        r.t_max = static_cast<float>(m.max_range_m);
-      }
-    });
-    caster.intersect(rays.data(), hits.data(), rays.size());
-    tbb::parallel_for(c0, c0 + block, [&](int c) {
-      for (int v = 0; v < H; ++v) {
-        const std::size_t ri = static_cast<std::size_t>(c - c0) * H + v;
-        const RayHit& h = hits[ri];
-        if (!h.hit() || h.distance < m.min_range_m) continue;
-        const std::size_t k = static_cast<std::size_t>(v) * W + c;
-        const std::uint64_t key = static_cast<std::uint64_t>(k);
-        const WorldObject* obj = world.object(h.instance_id);
-        const double rho = obj->material.reflectivity;
-        const double cos_i = std::clamp(static_cast<double>(-h.normal_W.dot(rays[ri].direction_W)), 0.0, 1.0);
-        // Detection: the return's strength falls as rho / r^2 and with incidence (rough
-        // surfaces scatter back more than Lambert's cosine), so the range at which it drops
-        // out scales with sqrt(rho (0.35 + 0.65 cos)). Dark, grazing, far surfaces vanish.
-        const double reach = m.detection_range_m * std::sqrt(std::max(rho * (0.35 + 0.65 * cos_i), 1e-4) / 0.8);
-        const double p_return = 1.0 / (1.0 + std::exp((h.distance - reach) / m.detection_softness_m));
-        if (hashUniform(seed, 3 * key) > p_return * (1.0 - m.random_dropout)) continue;
-        const double range = h.distance + m.range_noise_m * hashNormal(seed, 3 * key + 1);
-        if (range < m.min_range_m) continue;
-        double intensity;
-        const double noise = hashNormal(seed, 3 * key + 2);
-        if (m.response == IntensityResponse::kOusterReflectivity) {
-          intensity = 255.0 * rho * (0.6 + 0.4 * cos_i) * (1.0 + 0.05 * noise);
-          intensity = std::clamp(std::round(intensity), 1.0, 255.0);
-        } else {
-          const double rem = std::pow(rho, 0.7) * cos_i * (1.0 - 0.3 * std::min(range / 60.0, 1.0)) + 0.03 * noise;
-          intensity = std::round(std::clamp(rem, 0.0, 1.0) / m.intensity_scale);
-        }
-        scan.range_m[k] = static_cast<float>(range);
-        scan.intensity[k] = static_cast<std::uint16_t>(intensity);
-        scan.label[k] = obj->class_id;
-        scan.instance[k] = h.instance_id;
-      }
-    });
+    const std::size_t first = static_cast<std::size_t>(c0) * H;
+    caster.intersect(rays.data() + first, hits.data() + first, static_cast<std::size_t>(block) * H);
   }
+  const World& world = caster.world();
+  tbb::parallel_for(0, W, [&](int c) {
+    for (int v = 0; v < H; ++v) {
+      const std::size_t ri = static_cast<std::size_t>(c) * H + v;
+      const RayHit& h = hits[ri];
+      if (!h.hit() || h.distance < m.min_range_m) continue;
+      const std::size_t k = static_cast<std::size_t>(v) * W + c;
+      const std::uint64_t key = static_cast<std::uint64_t>(k);
+      const WorldObject* obj = world.object(h.instance_id);
+      const double rho = obj->material.reflectivity;
+      const double cos_i = std::clamp(static_cast<double>(-h.normal_W.dot(rays[ri].direction_W)), 0.0, 1.0);
+      // Detection: the return's strength falls as rho / r^2 and with incidence (rough
+      // surfaces scatter back more than Lambert's cosine), so the range at which it drops
+      // out scales with sqrt(rho (0.35 + 0.65 cos)). Dark, grazing, far surfaces vanish.
+      const double reach = m.detection_range_m * std::sqrt(std::max(rho * (0.35 + 0.65 * cos_i), 1e-4) / 0.8);
+      const double p_return = 1.0 / (1.0 + std::exp((h.distance - reach) / m.detection_softness_m));
+      if (hashUniform(seed, 3 * key) > p_return * (1.0 - m.random_dropout)) continue;
+      const double range = h.distance + m.range_noise_m * hashNormal(seed, 3 * key + 1);
+      if (range < m.min_range_m) continue;
+      double intensity;
+      const double noise = hashNormal(seed, 3 * key + 2);
+      if (m.response == IntensityResponse::kOusterReflectivity) {
+        intensity = 255.0 * rho * (0.6 + 0.4 * cos_i) * (1.0 + 0.05 * noise);
+        intensity = std::clamp(std::round(intensity), 1.0, 255.0);
+      } else {
+        const double rem = std::pow(rho, 0.7) * cos_i * (1.0 - 0.3 * std::min(range / 60.0, 1.0)) + 0.03 * noise;
+        intensity = std::round(std::clamp(rem, 0.0, 1.0) / m.intensity_scale);
+      }
+      scan.range_m[k] = static_cast<float>(range);
+      scan.intensity[k] = static_cast<std::uint16_t>(intensity);
+      scan.label[k] = obj->class_id;
+      scan.instance[k] = h.instance_id;
+    }
+  });
   return scan;
 }
 

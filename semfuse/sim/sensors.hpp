@@ -58,13 +58,16 @@ class LidarSimulator {
   const LidarModel& model() const { return model_; }
   /// One scan: column c is measured at t0 + c / (W rate) from the sensor pose at that
   /// instant, so that the scan is motion-distorted as a real one; dynamic objects move once
-  /// per block of `columns_per_block` columns. Ground truth per pixel.
+  /// per block of `columns_per_block` columns. Ground truth per pixel. Reuses the
+  /// simulator's ray buffers: one scan at a time per simulator.
   io::RangeScan scan(RayCaster& caster, const geometry::Trajectory& T_W_B, const geometry::SE3& T_B_L,
                      double t0_s, std::uint64_t noise_seed) const;
 
  private:
   LidarModel model_;
   std::vector<Eigen::Vector3f> dir_L_;  ///< unit ray per pixel, column-major (u * H + v)
+  mutable std::vector<Ray> rays_;
+  mutable std::vector<RayHit> hits_;
 };
 
 struct CameraModel {
