@@ -31,6 +31,9 @@ semfuse_add_test(test_io
 semfuse_add_test(test_sim
   SOURCES sim/test_raycast_lidar.cpp sim/test_world_simulation.cpp
   LIBS semfuse::sim)
+semfuse_add_test(test_fusion
+  SOURCES fusion/test_cloud_fusion.cpp
+  LIBS semfuse::fusion)
 semfuse_add_test(test_eval
   SOURCES eval/test_eval_agc.cpp
   LIBS semfuse::eval semfuse::perception)

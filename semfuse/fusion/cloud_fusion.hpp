@@ -1,0 +1,71 @@
+#pragma once
+/// Late fusion of image semantics into a LiDAR point cloud (paper Sec. 3.3): every point,
+/// at its own stamp, is moved into every camera at the camera's stamp through the
+/// continuous trajectory (Eq. 1), projected with distortion, the image's class scores are
+/// interpolated bilinearly and turned into a distribution (soft-max, Eq. 2), and fused with
+/// the point's LiDAR distribution by Bayes' rule in log space (Eq. 3). Detections add a
+/// Gaussian-weighted, maximum-entropy-completed distribution (Eq. 4).
+/// Not yet here: the clustering of box points before detection fusion (Eq. 5).
+
+#include <vector>
+
+#include "semfuse/core/point_cloud.hpp"
+#include "semfuse/core/prob_image.hpp"
+#include "semfuse/geometry/pinhole_camera.hpp"
+#include "semfuse/geometry/trajectory.hpp"
+
+namespace semfuse::fusion {
+
+enum class FusionMode {
+  kFused,       ///< LiDAR network and cameras (the paper's output)
+  kCameraOnly,  ///< cameras alone, from a uniform prior (label propagation's source)
+  kLidarOnly,   ///< the LiDAR network alone (cameras ignored)
+};
+
+/// One camera frame as fusion sees it. The pointers must outlive the call.
+struct CameraObservation {
+  const geometry::PinholeCamera* camera = nullptr;
+  geometry::SE3 T_B_C;        ///< camera in the base frame
+  double stamp_s = 0.0;       ///< the image's stamp t_c
+  const core::ProbImage* scores = nullptr;  ///< class scores; null: detections only
+  std::vector<core::Detection2D> detections;  ///< classes in the label space
+};
+
+struct CloudFusionConfig {
+  FusionMode mode = FusionMode::kFused;
+  double min_depth_m = 0.3;  ///< points closer to a camera are not projected into it
+  void validate() const;
+};
+
+struct CloudFusionStats {
+  std::size_t points = 0;
+  std::size_t in_any_camera = 0;     ///< got at least one image observation
+  std::size_t detection_updates = 0;
+  std::size_t outside_trajectory = 0;  ///< point or image stamp outside the trajectory: skipped
+  std::size_t non_finite = 0;          ///< skipped
+};
+
+/// Fuses in place: `cloud` holds points in the LiDAR frame L with per-point times and, for
+/// kFused and kLidarOnly, the LiDAR network's log-probabilities (C per point). kCameraOnly
+/// starts every point from the uniform distribution. `in_camera`, if given, is set per
+/// point. Throws std::invalid_argument for a score image whose size does not match its
+/// camera or whose channel count is not C, and for a mode that needs LiDAR probabilities
+/// the cloud lacks.
+CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t num_classes,
+                           const geometry::Trajectory& T_W_B, const geometry::SE3& T_B_L,
+                           const std::vector<CameraObservation>& cameras, const CloudFusionConfig& config,
+                           std::vector<bool>* in_camera = nullptr);
+
+/// Bilinear interpolation of the C scores at a continuous pixel (pixel centres at
+/// integers); the pixel must lie inside the image.
+void interpolateScores(const core::ProbImage& image, double u, double v, float* out);
+
+/// A score vector as log-probabilities: soft-max of logits (Eq. 2), log of probabilities,
+/// or re-normalised log-probabilities.
+void scoresToLogProbs(core::ScoreKind kind, const float* scores, float* out, std::size_t n);
+
+/// The detection probability of Eq. (4)'s input: score times a Gaussian with its mean at
+/// the box centre and sigma half the box width and height.
+float detectionProbability(const core::Detection2D& d, double u, double v);
+
+}  // namespace semfuse::fusion
