@@ -59,6 +59,7 @@ demo: build
 bench: build
 	$(BUILD)/bench/bench_core --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 	$(BUILD)/bench/bench_sim --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+	$(BUILD)/bench/bench_fusion --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 
 install: build
 	cmake --install $(BUILD) --prefix $(PREFIX)

@@ -5,3 +5,7 @@ semfuse_target_options(bench_core)
 add_executable(bench_sim bench_sim.cpp)
 target_link_libraries(bench_sim PRIVATE semfuse::sim benchmark::benchmark TBB::tbb)
 semfuse_target_options(bench_sim)
+
+add_executable(bench_fusion bench_fusion.cpp)
+target_link_libraries(bench_fusion PRIVATE semfuse::fusion semfuse::sim benchmark::benchmark)
+semfuse_target_options(bench_fusion)

@@ -5,6 +5,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <unordered_map>
 
 #include "semfuse/core/log_prob.hpp"
 
@@ -12,6 +13,70 @@ namespace semfuse::fusion {
 
 void CloudFusionConfig::validate() const {
   if (!(min_depth_m > 0)) throw std::invalid_argument("CloudFusionConfig.min_depth_m: must be positive");
+  if (!(seed_quantile >= 0 && seed_quantile <= 1)) throw std::invalid_argument("CloudFusionConfig.seed_quantile: must be in [0, 1]");
+  if (!(tolerance_scale > 0)) throw std::invalid_argument("CloudFusionConfig.tolerance_scale: must be positive");
+  if (!(lidar_line_spacing_rad > 0)) throw std::invalid_argument("CloudFusionConfig.lidar_line_spacing_rad: must be positive");
+  if (!(depth_band_m > 0)) throw std::invalid_argument("CloudFusionConfig.depth_band_m: must be positive");
+}
+
+double clusterTolerance(const CloudFusionConfig& c, double seed_distance_m) {
+  return c.tolerance_scale * seed_distance_m * c.lidar_line_spacing_rad;  // Eq. (5)
+}
+
+std::vector<std::size_t> clusterBox(const std::vector<BoxPoint>& pts, const CloudFusionConfig& cfg) {
+  std::vector<std::size_t> out;
+  if (pts.empty()) return out;
+  if (cfg.clustering == BoxClustering::kNone) {
+    for (std::size_t i = 0; i < pts.size(); ++i) out.push_back(i);
+    return out;
+  }
+  // The seed: the point at the quantile of camera distance (foreground objects are near).
+  std::vector<std::size_t> order(pts.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  const std::size_t q = std::min(pts.size() - 1, static_cast<std::size_t>(cfg.seed_quantile * (pts.size() - 1) + 0.5));
+  std::nth_element(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(q), order.end(),
+                   [&](std::size_t a, std::size_t b) { return pts[a].p_C.norm() < pts[b].p_C.norm(); });
+  const std::size_t seed = order[q];
+  const double d_seed = pts[seed].p_C.norm();
+  if (cfg.clustering == BoxClustering::kDepthBand) {
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+      if (std::abs(pts[i].p_C.norm() - d_seed) <= cfg.depth_band_m) out.push_back(i);
+    }
+    return out;
+  }
+  // Euclidean growth with tolerance tau (Eq. 5), neighbours found in a hash grid of cells
+  // of size tau: linear in the box's points.
+  const double tau = clusterTolerance(cfg, d_seed);
+  auto cellOf = [tau](const Eigen::Vector3d& p) { return Eigen::Vector3i((p / tau).array().floor().cast<int>()); };
+  auto key = [](const Eigen::Vector3i& c) {
+    return (static_cast<std::uint64_t>(c.x() + (1 << 20)) << 42) ^ (static_cast<std::uint64_t>(c.y() + (1 << 20)) << 21) ^
+           static_cast<std::uint64_t>(c.z() + (1 << 20));
+  };
+  std::unordered_map<std::uint64_t, std::vector<std::size_t>> grid;
+  for (std::size_t i = 0; i < pts.size(); ++i) grid[key(cellOf(pts[i].p_C))].push_back(i);
+  std::vector<bool> taken(pts.size(), false);
+  std::vector<std::size_t> frontier{seed};
+  taken[seed] = true;
+  while (!frontier.empty()) {
+    const std::size_t i = frontier.back();
+    frontier.pop_back();
+    out.push_back(i);
+    const Eigen::Vector3i c = cellOf(pts[i].p_C);
+    for (int dx = -1; dx <= 1; ++dx)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dz = -1; dz <= 1; ++dz) {
+          const auto it = grid.find(key(c + Eigen::Vector3i(dx, dy, dz)));
+          if (it == grid.end()) continue;
+          for (std::size_t j : it->second) {
+            if (!taken[j] && (pts[j].p_C - pts[i].p_C).norm() <= tau) {
+              taken[j] = true;
+              frontier.push_back(j);
+            }
+          }
+        }
+  }
+  std::sort(out.begin(), out.end());
+  return out;
 }
 
 void interpolateScores(const core::ProbImage& img, double u, double v, float* out) {
@@ -83,23 +148,32 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometr
     if (auto T = T_W_B.tryPoseAt(cameras[c].stamp_s)) T_C_W[c] = cameras[c].T_B_C.inverse() * T->inverse();
   }
   std::vector<float> scores(C), obs(C);
-  double cached_t = std::nan("");
-  geometry::SE3 T_W_L;
+  // The LiDAR-only distributions, to reset box points outside a detection's cluster.
+  const std::vector<float> lidar_only = cloud.logProbData();
+  struct Seen {
+    BoxPoint point;
+    Eigen::Vector2d uv;
+  };
+  std::vector<std::vector<std::vector<Seen>>> box_points(cameras.size());
+  for (std::size_t c = 0; c < cameras.size(); ++c) box_points[c].resize(cameras[c].detections.size());
+  // T_W_B(t_l) * T_B_L, the second half of Eq. (1), once per distinct stamp: the points of
+  // one LiDAR column share theirs, whatever order the cloud is in.
+  std::unordered_map<float, std::optional<geometry::SE3>> T_W_L_at;
   for (std::size_t i = 0; i < cloud.size(); ++i) {
     if (!cloud.positions[i].allFinite()) {
       ++st.non_finite;
       continue;
     }
-    const double t_l = cloud.pointTime(i);
-    if (t_l != cached_t) {  // points of one column share a stamp
-      const auto T = T_W_B.tryPoseAt(t_l);
-      if (!T) {
-        ++st.outside_trajectory;
-        continue;
-      }
-      T_W_L = *T * T_B_L;  // T_W_B(t_l) * T_B_L, the second half of Eq. (1)
-      cached_t = t_l;
+    auto it = T_W_L_at.find(cloud.time_offset_s[i]);
+    if (it == T_W_L_at.end()) {
+      const auto T = T_W_B.tryPoseAt(cloud.pointTime(i));
+      it = T_W_L_at.emplace(cloud.time_offset_s[i], T ? std::optional<geometry::SE3>(*T * T_B_L) : std::nullopt).first;
     }
+    if (!it->second) {
+      ++st.outside_trajectory;
+      continue;
+    }
+    const geometry::SE3& T_W_L = *it->second;
     const Eigen::Vector3d p_W = T_W_L * Eigen::Vector3d(cloud.positions[i].cast<double>());
     bool seen = false;
     for (std::size_t c = 0; c < cameras.size(); ++c) {
@@ -113,16 +187,41 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometr
         scoresToLogProbs(cameras[c].scores->kind(), scores.data(), obs.data(), C);
         core::bayesUpdateLog(post, obs.data(), C);  // Eq. (3), in log space (Eq. 13, 14, 17)
       }
-      for (const auto& d : cameras[c].detections) {
-        if (d.class_id >= C || !d.box.contains(static_cast<float>(uv->x()), static_cast<float>(uv->y()))) continue;
-        core::maxEntropyLog(d.class_id, detectionProbability(d, uv->x(), uv->y()), obs.data(), C);
-        core::bayesUpdateLog(post, obs.data(), C);  // Eq. (4)
-        ++st.detection_updates;
+      for (std::size_t j = 0; j < cameras[c].detections.size(); ++j) {
+        const auto& d = cameras[c].detections[j];
+        if (d.class_id < C && d.box.contains(static_cast<float>(uv->x()), static_cast<float>(uv->y()))) {
+          box_points[c][j].push_back({{i, *T_C_W[c] * p_W}, *uv});
+        }
       }
     }
     if (seen) {
       ++st.in_any_camera;
       if (in_camera) (*in_camera)[i] = true;
+    }
+  }
+  // Detection fusion, Eq. (4), on each box's cluster; box points outside the cluster that
+  // carry the box's class are reset to their LiDAR-only distribution.
+  for (std::size_t c = 0; c < cameras.size(); ++c) {
+    for (std::size_t j = 0; j < cameras[c].detections.size(); ++j) {
+      const auto& d = cameras[c].detections[j];
+      const auto& seen_pts = box_points[c][j];
+      std::vector<BoxPoint> pts;
+      pts.reserve(seen_pts.size());
+      for (const auto& s : seen_pts) pts.push_back(s.point);
+      const std::vector<std::size_t> cluster = clusterBox(pts, config);
+      std::vector<bool> in_cluster(pts.size(), false);
+      for (std::size_t k : cluster) in_cluster[k] = true;
+      for (std::size_t k = 0; k < pts.size(); ++k) {
+        float* post = cloud.logProbs(pts[k].index);
+        if (in_cluster[k]) {
+          core::maxEntropyLog(d.class_id, detectionProbability(d, seen_pts[k].uv.x(), seen_pts[k].uv.y()), obs.data(), C);
+          core::bayesUpdateLog(post, obs.data(), C);  // Eq. (4)
+          ++st.detection_updates;
+        } else if (core::argmax(post, C) == d.class_id) {
+          std::copy_n(lidar_only.data() + pts[k].index * C, C, post);
+          ++st.detection_resets;
+        }
+      }
     }
   }
   return st;

@@ -5,8 +5,11 @@
 /// interpolated bilinearly and turned into a distribution (soft-max, Eq. 2), and fused with
 /// the point's LiDAR distribution by Bayes' rule in log space (Eq. 3). Detections add a
 /// Gaussian-weighted, maximum-entropy-completed distribution (Eq. 4).
-/// Not yet here: the clustering of box points before detection fusion (Eq. 5).
+/// Before detection fusion the points in a box are clustered (Eq. 5): only the cluster
+/// gets the detection, and points outside it that carry the box's class are reset to their
+/// LiDAR-only distribution.
 
+#include <cmath>
 #include <vector>
 
 #include "semfuse/core/point_cloud.hpp"
@@ -31,16 +34,43 @@ struct CameraObservation {
   std::vector<core::Detection2D> detections;  ///< classes in the label space
 };
 
+/// How the points inside a detection box are chosen before detection fusion.
+enum class BoxClustering {
+  kNone,       ///< every point in the box (the naive variant: background bleeds in)
+  kDepthBand,  ///< within depth_band_m of the seed's camera distance (the authors' earlier work)
+  kEuclidean,  ///< Euclidean growth from the seed with tolerance Eq. (5) (the paper)
+};
+
 struct CloudFusionConfig {
   FusionMode mode = FusionMode::kFused;
   double min_depth_m = 0.3;  ///< points closer to a camera are not projected into it
+  BoxClustering clustering = BoxClustering::kEuclidean;
+  double seed_quantile = 0.25;   ///< the seed is the point at this quantile of camera distance
+  double tolerance_scale = 1.5;  ///< s of Eq. (5)
+  /// FoV_vert / Res_vert of Eq. (5): the LiDAR's angle between scan lines (OS0-128: pi/2/128).
+  double lidar_line_spacing_rad = M_PI / 2 / 128;
+  double depth_band_m = 1.0;     ///< kDepthBand: accepted distance beyond the seed's
   void validate() const;
 };
+
+/// Eq. (5): tau = s * d_seed * FoV_vert / Res_vert.
+double clusterTolerance(const CloudFusionConfig& config, double seed_distance_m);
+
+/// One point seen inside a box: its index, position in the camera frame and distance.
+struct BoxPoint {
+  std::size_t index;
+  Eigen::Vector3d p_C;
+};
+
+/// The points of a box that belong to its object, by the configured clustering (indices
+/// into `points`). One cluster per box, grown from the seed at the distance quantile.
+std::vector<std::size_t> clusterBox(const std::vector<BoxPoint>& points, const CloudFusionConfig& config);
 
 struct CloudFusionStats {
   std::size_t points = 0;
   std::size_t in_any_camera = 0;     ///< got at least one image observation
-  std::size_t detection_updates = 0;
+  std::size_t detection_updates = 0;  ///< point updates by a detection (cluster points)
+  std::size_t detection_resets = 0;   ///< box points outside the cluster reset to LiDAR-only
   std::size_t outside_trajectory = 0;  ///< point or image stamp outside the trajectory: skipped
   std::size_t non_finite = 0;          ///< skipped
 };

@@ -146,3 +146,93 @@ TEST(CloudFusion, BadInputIsNamedOrCounted) {
 
 }  // namespace
 }  // namespace semfuse::fusion
+
+namespace semfuse::fusion {
+namespace {
+
+/// A person (0.6 x 1.8 m) at `d` m in front of a wall 4 m behind, in the camera frame,
+/// sampled at the LiDAR's spacing at that range. Person points first.
+std::vector<BoxPoint> personBeforeWall(double d, std::size_t* persons) {
+  std::vector<BoxPoint> pts;
+  const double step = d * M_PI / 2 / 128;  // the OS0-128's line spacing at range d
+  for (double x = -0.3; x <= 0.3; x += step / 2)
+    for (double y = -0.9; y <= 0.9; y += step / 2) pts.push_back({pts.size(), {x, y, d}});
+  *persons = pts.size();
+  for (double x = -1.5; x <= 1.5; x += step)
+    for (double y = -1.5; y <= 1.5; y += step) pts.push_back({pts.size(), {x * (d + 4) / d, y * (d + 4) / d, d + 4}});
+  return pts;
+}
+
+TEST(BoxClustering, ToleranceFollowsEq5AndScalesWithDistance) {
+  const CloudFusionConfig cfg;
+  EXPECT_NEAR(clusterTolerance(cfg, 10.0), 1.5 * 10.0 * M_PI / 256, 1e-12);
+  for (double d : {5.0, 10.0, 20.0}) {
+    std::size_t persons = 0;
+    const auto pts = personBeforeWall(d, &persons);
+    ASSERT_GT(persons, pts.size() / 4) << "the person must hold the 25 % quantile";
+    const auto cluster = clusterBox(pts, cfg);
+    ASSERT_EQ(cluster.size(), persons) << "at " << d << " m";
+    for (std::size_t k : cluster) EXPECT_LT(k, persons);
+    // A fixed tolerance tuned for 5 m breaks the person apart at 20 m.
+    if (d == 20.0) {
+      CloudFusionConfig fixed = cfg;
+      fixed.lidar_line_spacing_rad = cfg.lidar_line_spacing_rad / 4;
+      EXPECT_LT(clusterBox(pts, fixed).size(), persons);
+    }
+  }
+  CloudFusionConfig band = cfg;
+  band.clustering = BoxClustering::kDepthBand;
+  std::size_t persons = 0;
+  EXPECT_EQ(clusterBox(personBeforeWall(10.0, &persons), band).size(), persons);
+  band.clustering = BoxClustering::kNone;
+  EXPECT_EQ(clusterBox(personBeforeWall(10.0, &persons), band).size(), personBeforeWall(10.0, &persons).size());
+}
+
+TEST(BoxClustering, OnlyTheClusterGetsTheDetectionAndBleedingIsReset) {
+  // The camera looks along the base's +x; the scene of the test above, in the LiDAR frame.
+  geometry::PinholeIntrinsics k;
+  k.width = 640;
+  k.height = 480;
+  k.fx = k.fy = 400;
+  k.cx = 319.5;
+  k.cy = 239.5;
+  const geometry::PinholeCamera cam(k);
+  std::size_t persons = 0;
+  const auto pts = personBeforeWall(10.0, &persons);
+  core::PointCloud cloud;
+  for (const auto& p : pts) cloud.push_back(Eigen::Vector3f(p.p_C.z(), -p.p_C.x(), -p.p_C.y()), 0, 0, 0);
+  cloud.initLogProbs(kC);
+  const float lidar[3] = {0.7f, 0.2f, 0.1f};  // the LiDAR network sees "class 0" everywhere
+  for (std::size_t i = 0; i < cloud.size(); ++i) core::probToLog(lidar, cloud.logProbs(i), kC);
+  const core::PointCloud start = cloud;
+  // The image segmentation bleeds the person (class 2) over the wall inside the box.
+  core::ProbImage scores(640, 480, kC, core::ScoreKind::kProbabilities, 0.0f);
+  for (int v = 0; v < 480; ++v)
+    for (int u = 0; u < 640; ++u) scores.at(u, v)[0] = 0.05f, scores.at(u, v)[1] = 0.05f, scores.at(u, v)[2] = 0.9f;
+  core::Detection2D det;
+  det.box = {0, 0, 640, 480};
+  det.class_id = 2;
+  det.score = 0.9f;
+  const std::vector<CameraObservation> cams = {{&cam, lookForward(), 0.0, &scores, {det}}};
+  const auto st = fuseCloud(cloud, kC, line(0.0), geometry::SE3(), cams, {});
+  EXPECT_EQ(st.detection_updates, persons);
+  EXPECT_EQ(st.detection_resets, pts.size() - persons);
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    const auto cls = core::argmax(cloud.logProbs(i), kC);
+    if (i < persons) {
+      EXPECT_EQ(cls, 2) << "person point " << i;
+    } else {
+      EXPECT_EQ(cls, 0) << "wall point " << i;
+      EXPECT_FLOAT_EQ(cloud.logProbs(i)[0], start.logProbs(i)[0]);  // back to LiDAR-only
+    }
+  }
+  // Without clustering the whole box becomes a person.
+  core::PointCloud naive = start;
+  CloudFusionConfig none;
+  none.clustering = BoxClustering::kNone;
+  fuseCloud(naive, kC, line(0.0), geometry::SE3(), cams, none);
+  EXPECT_EQ(core::argmax(naive.logProbs(pts.size() - 1), kC), 2);
+}
+
+}  // namespace
+}  // namespace semfuse::fusion

@@ -1,0 +1,80 @@
+// Point-cloud fusion (paper Sec. 3.3) of a simulated 1024x128 OS0-128 scan with two RGB
+// cameras (848x480, 15-class logits from the error model), the thermal camera and 10
+// detections. The paper spends about 25 ms of CPU per scan for this (Table 2).
+//   bench_fusion --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+#include <benchmark/benchmark.h>
+
+#include "semfuse/core/log_prob.hpp"
+#include "semfuse/fusion/cloud_fusion.hpp"
+#include "semfuse/io/sequence.hpp"
+#include "semfuse/sim/error_models.hpp"
+#include "semfuse/sim/simulation.hpp"
+
+namespace {
+
+using namespace semfuse;
+
+struct Fixture {
+  core::LabelSpace space = core::LabelSpace::semfuse15();
+  sim::World world = sim::generateWorld(sim::presetWorldConfig("campus", 1), space);
+  sim::RayCaster caster{world};
+  geometry::Trajectory flight = sim::generateFlight(world, sim::FlightConfig{});
+  sim::SensorRig rig = sim::SensorRig::uav();
+  core::PointCloud cloud;
+  std::vector<geometry::PinholeCamera> cameras;
+  std::vector<core::ProbImage> logits;
+  std::vector<fusion::CameraObservation> observations;
+
+  Fixture() {
+    const double t = 6.0;
+    const io::RangeScan scan = sim::LidarSimulator(rig.lidar).scan(caster, flight, rig.T_B_L, t, 1);
+    cloud = io::rangeScanToCloud(scan, rig.lidar.stream(rig.T_B_L));
+    cloud.initLogProbs(space.size());  // stands in for the LiDAR network's output
+    const sim::SegmentationErrorModel seg({}, space);
+    for (const auto& c : rig.cameras) cameras.emplace_back(c.model.intrinsics);
+    for (std::size_t c = 0; c < rig.cameras.size(); ++c) {
+      const auto& mc = rig.cameras[c];
+      sim::CameraRenderer r(mc.model, mc.T_B_C, space.id("sky"), {space.id("person"), space.id("car")});
+      const auto frame = r.render(caster, flight, t + mc.phase_s, 1);
+      fusion::CameraObservation obs{&cameras[c], mc.T_B_C, t + mc.phase_s, nullptr, {}};
+      if (mc.model.kind == sim::CameraModel::Kind::kRgbd) logits.push_back(seg.apply(frame.label, cv::Mat(), frame.boxes, 0));
+      observations.push_back(obs);
+    }
+    observations[0].scores = &logits[0];
+    observations[1].scores = &logits[1];
+    for (int k = 0; k < 10; ++k) {  // ten detections spread over the three images
+      core::Detection2D d;
+      d.box = {40.0f * k, 100.0f, 40.0f * k + 60, 220.0f};
+      d.class_id = space.id("person");
+      d.score = 0.8f;
+      observations[static_cast<std::size_t>(k) % 3].detections.push_back(d);
+    }
+  }
+};
+
+Fixture& fixture() {
+  static Fixture f;
+  return f;
+}
+
+void BM_CloudFusion(benchmark::State& state) {
+  Fixture& f = fixture();
+  fusion::CloudFusionConfig cfg;
+  cfg.clustering = static_cast<fusion::BoxClustering>(state.range(0));
+  std::size_t in_camera = 0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    core::PointCloud cloud = f.cloud;
+    state.ResumeTiming();
+    in_camera = fusion::fuseCloud(cloud, f.space.size(), f.flight, f.rig.T_B_L, f.observations, cfg).in_any_camera;
+    benchmark::DoNotOptimize(cloud.logProbData().data());
+  }
+  state.counters["points"] = static_cast<double>(f.cloud.size());
+  state.counters["in_camera"] = static_cast<double>(in_camera);
+}
+BENCHMARK(BM_CloudFusion)->Arg(static_cast<int>(fusion::BoxClustering::kEuclidean))
+    ->Arg(static_cast<int>(fusion::BoxClustering::kNone))->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
