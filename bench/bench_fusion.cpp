@@ -8,18 +8,13 @@
 #include "semfuse/fusion/cloud_fusion.hpp"
 #include "semfuse/io/sequence.hpp"
 #include "semfuse/sim/error_models.hpp"
-#include "semfuse/sim/simulation.hpp"
+#include "campus_scene.hpp"
 
 namespace {
 
 using namespace semfuse;
 
-struct Fixture {
-  core::LabelSpace space = core::LabelSpace::semfuse15();
-  sim::World world = sim::generateWorld(sim::presetWorldConfig("campus", 1), space);
-  sim::RayCaster caster{world};
-  geometry::Trajectory flight = sim::generateFlight(world, sim::FlightConfig{});
-  sim::SensorRig rig = sim::SensorRig::uav();
+struct Fixture : bench::CampusScene {
   core::PointCloud cloud;
   std::vector<geometry::PinholeCamera> cameras;
   std::vector<core::ProbImage> logits;

@@ -5,18 +5,13 @@
 #include <benchmark/benchmark.h>
 #include <tbb/global_control.h>
 
-#include "semfuse/sim/simulation.hpp"
+#include "campus_scene.hpp"
 
 namespace {
 
 using namespace semfuse;
 
-struct Scene {
-  core::LabelSpace space = core::LabelSpace::semfuse15();
-  sim::World world = sim::generateWorld(sim::presetWorldConfig("campus", 1), space);
-  sim::RayCaster caster{world};
-  geometry::Trajectory flight = sim::generateFlight(world, sim::FlightConfig{});
-};
+using Scene = bench::CampusScene;
 
 /// Ten fixed instants along the default flight: every run measures the same views.
 const std::vector<double> kTimes = {1.0, 3.7, 6.4, 9.1, 11.8, 14.5, 17.2, 19.9, 22.6, 25.3};

@@ -11,13 +11,14 @@ namespace {
 
 constexpr std::size_t kC = 3;
 
-geometry::PinholeCamera camera() {
+/// An undistorted camera of the given size and focal length, principal point (cx, cy).
+geometry::PinholeCamera camera(int w = 64, int h = 48, double f = 50, double cx = 32, double cy = 24) {
   geometry::PinholeIntrinsics k;
-  k.width = 64;
-  k.height = 48;
-  k.fx = k.fy = 50;
-  k.cx = 32;
-  k.cy = 24;
+  k.width = w;
+  k.height = h;
+  k.fx = k.fy = f;
+  k.cx = cx;
+  k.cy = cy;
   return geometry::PinholeCamera(k);
 }
 
@@ -190,13 +191,7 @@ TEST(BoxClustering, ToleranceFollowsEq5AndScalesWithDistance) {
 
 TEST(BoxClustering, OnlyTheClusterGetsTheDetectionAndBleedingIsReset) {
   // The camera looks along the base's +x; the scene of the test above, in the LiDAR frame.
-  geometry::PinholeIntrinsics k;
-  k.width = 640;
-  k.height = 480;
-  k.fx = k.fy = 400;
-  k.cx = 319.5;
-  k.cy = 239.5;
-  const geometry::PinholeCamera cam(k);
+  const geometry::PinholeCamera cam = camera(640, 480, 400, 319.5, 239.5);
   std::size_t persons = 0;
   const auto pts = personBeforeWall(10.0, &persons);
   core::PointCloud cloud;
