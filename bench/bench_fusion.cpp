@@ -6,6 +6,7 @@
 
 #include "semfuse/core/log_prob.hpp"
 #include "semfuse/fusion/cloud_fusion.hpp"
+#include "semfuse/fusion/image_fusion.hpp"
 #include "semfuse/io/sequence.hpp"
 #include "semfuse/sim/error_models.hpp"
 #include "campus_scene.hpp"
@@ -19,6 +20,8 @@ struct Fixture : bench::CampusScene {
   std::vector<geometry::PinholeCamera> cameras;
   std::vector<core::ProbImage> logits;
   std::vector<fusion::CameraObservation> observations;
+  cv::Mat depth_m;            // the first RGB camera's depth, metres
+  geometry::SE3 T_W_C;        // and its pose
 
   Fixture() {
     const double t = 6.0;
@@ -33,6 +36,10 @@ struct Fixture : bench::CampusScene {
       const auto frame = r.render(caster, flight, t + mc.phase_s, 1);
       fusion::CameraObservation obs{&cameras[c], mc.T_B_C, t + mc.phase_s, nullptr, {}};
       if (mc.model.kind == sim::CameraModel::Kind::kRgbd) logits.push_back(seg.apply(frame.label, cv::Mat(), frame.boxes, 0));
+      if (c == 0) {
+        frame.depth.convertTo(depth_m, CV_32F, 0.001);
+        T_W_C = flight.poseAt(t + mc.phase_s) * mc.T_B_C;
+      }
       observations.push_back(obs);
     }
     observations[0].scores = &logits[0];
@@ -69,6 +76,24 @@ void BM_CloudFusion(benchmark::State& state) {
 }
 BENCHMARK(BM_CloudFusion)->Arg(static_cast<int>(fusion::BoxClustering::kEuclidean))
     ->Arg(static_cast<int>(fusion::BoxClustering::kNone))->Unit(benchmark::kMillisecond);
+
+// The fused semantic image at 848x480, 15 classes: soft-max, warping of the previous fused
+// image by depth and pose, Eq. (6) smoothing, RGB and thermal detections (Eq. 7).
+void BM_ImageFusion(benchmark::State& state) {
+  Fixture& f = fixture();
+  const auto& rgb = f.rig.cameras[0];
+  const auto& th = f.rig.cameras[2];
+  fusion::ImageFusion image(fusion::ImageFusionConfig{}, f.space, f.cameras[0]);
+  const fusion::ThermalView thermal{&f.cameras[2], rgb.T_B_C.inverse() * th.T_B_C, f.observations[2].detections};
+  fusion::ImageFusionStats st;
+  image.fuse(f.logits[0], f.depth_m, f.T_W_C, f.observations[0].detections, thermal, &st);  // a previous frame
+  for (auto _ : state) {
+    auto out = image.fuse(f.logits[0], f.depth_m, f.T_W_C, f.observations[0].detections, thermal, &st);
+    benchmark::DoNotOptimize(out.data().data());
+  }
+  state.counters["smoothed_share"] = static_cast<double>(st.smoothed) / st.pixels;
+}
+BENCHMARK(BM_ImageFusion)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

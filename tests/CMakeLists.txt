@@ -32,7 +32,7 @@ semfuse_add_test(test_sim
   SOURCES sim/test_raycast_lidar.cpp sim/test_world_simulation.cpp
   LIBS semfuse::sim)
 semfuse_add_test(test_fusion
-  SOURCES fusion/test_cloud_fusion.cpp
+  SOURCES fusion/test_cloud_fusion.cpp fusion/test_image_fusion.cpp
   LIBS semfuse::fusion)
 semfuse_add_test(test_eval
   SOURCES eval/test_eval_agc.cpp

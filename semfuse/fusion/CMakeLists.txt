@@ -1,3 +1,3 @@
 semfuse_add_module(fusion
-  SOURCES cloud_fusion.cpp
-  PUBLIC_DEPS semfuse::geometry semfuse::core)
+  SOURCES cloud_fusion.cpp image_fusion.cpp
+  PUBLIC_DEPS semfuse::geometry semfuse::core opencv_core)

@@ -31,10 +31,13 @@ class SE3 {
 
   SE3 inverse() const;
   SE3 operator*(const SE3& other) const { return SE3(q_ * other.q_, q_ * other.t_ + t_); }
-  Eigen::Vector3d operator*(const Eigen::Vector3d& p) const { return q_ * p + t_; }
-  /// Float points are transformed in double and rounded once.
-  Eigen::Vector3f operator*(const Eigen::Vector3f& p) const {
-    return (q_ * p.cast<double>() + t_).cast<float>();
+  /// Transforms a point (any 3-vector expression). Float points are transformed in double
+  /// and rounded once; the result has the point's scalar type.
+  template <typename Derived>
+  Eigen::Matrix<typename Derived::Scalar, 3, 1> operator*(const Eigen::MatrixBase<Derived>& p) const {
+    static_assert(Derived::RowsAtCompileTime == 3 && Derived::ColsAtCompileTime == 1, "SE3 transforms 3-vectors");
+    const Eigen::Vector3d pd = p.template cast<double>();
+    return (q_ * pd + t_).template cast<typename Derived::Scalar>();
   }
 
   /// Rotation angle between the two rotations, radians, in [0, pi].

@@ -1,0 +1,142 @@
+#include "semfuse/fusion/image_fusion.hpp"
+
+#include <algorithm>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include "semfuse/core/log_prob.hpp"
+#include "semfuse/fusion/cloud_fusion.hpp"
+
+namespace semfuse::fusion {
+
+void ImageFusionConfig::validate() const {
+  auto in01 = [](float a) { return a >= 0.0f && a <= 1.0f; };
+  if (!in01(alpha_dynamic) || !in01(alpha_static)) throw std::invalid_argument("ImageFusionConfig.alpha_dynamic/alpha_static: must be in [0, 1]");
+  if (!(max_relative_depth_error > 0)) throw std::invalid_argument("ImageFusionConfig.max_relative_depth_error: must be positive");
+}
+
+ImageFusion::ImageFusion(ImageFusionConfig config, const core::LabelSpace& space, geometry::PinholeCamera camera)
+    : config_(config), camera_(std::move(camera)), classes_(space.size()) {
+  config_.validate();
+  for (std::size_t c = 0; c < classes_; ++c) {
+    alpha_.push_back(space.isDynamic(static_cast<core::ClassId>(c)) ? config_.alpha_dynamic : config_.alpha_static);
+  }
+  rays_.reserve(static_cast<std::size_t>(camera_.width()) * camera_.height());
+  for (int v = 0; v < camera_.height(); ++v)
+    for (int u = 0; u < camera_.width(); ++u) rays_.push_back(camera_.unproject({u, v}));
+}
+
+void ImageFusion::reset() { prev_.reset(); }
+
+std::vector<int> ImageFusion::warpPrevious(const cv::Mat& depth_m, const geometry::SE3& T_W_C) const {
+  // Forward warping with a z-buffer: every previous pixel with depth goes to the current
+  // frame through T_Ccur_Cprev; the nearest lands.
+  const int w = camera_.width(), h = camera_.height();
+  std::vector<int> source(static_cast<std::size_t>(w) * h, -1);
+  std::vector<float> zbuf(source.size(), std::numeric_limits<float>::infinity());
+  const geometry::SE3 T_cur_prev = T_W_C.inverse() * prev_T_W_C_;
+  for (int v = 0; v < h; ++v) {
+    const float* d = prev_depth_.ptr<float>(v);
+    for (int u = 0; u < w; ++u) {
+      if (!(d[u] > 0)) continue;
+      const Eigen::Vector3d p = T_cur_prev * (rays_[static_cast<std::size_t>(v) * w + u] * d[u]);
+      const auto uv = camera_.project(p);
+      if (!uv || !camera_.inImage(*uv)) continue;
+      const int cu = static_cast<int>(std::lround(uv->x())), cv_ = static_cast<int>(std::lround(uv->y()));
+      const std::size_t k = static_cast<std::size_t>(cv_) * w + cu;
+      if (p.z() < zbuf[k]) zbuf[k] = static_cast<float>(p.z()), source[k] = v * w + u;
+    }
+  }
+  // A correspondence needs the current depth to agree with the warped one.
+  for (int v = 0; v < h; ++v) {
+    const float* d = depth_m.ptr<float>(v);
+    for (int u = 0; u < w; ++u) {
+      const std::size_t k = static_cast<std::size_t>(v) * w + u;
+      if (source[k] >= 0 && !(d[u] > 0 && std::abs(zbuf[k] - d[u]) <= config_.max_relative_depth_error * d[u])) source[k] = -1;
+    }
+  }
+  return source;
+}
+
+core::ProbImage ImageFusion::fuse(const core::ProbImage& scores, const cv::Mat& depth_m, const geometry::SE3& T_W_C,
+                                  const std::vector<core::Detection2D>& rgb_dets, const std::optional<ThermalView>& thermal,
+                                  ImageFusionStats* stats_out) {
+  const int w = camera_.width(), h = camera_.height();
+  const std::size_t C = classes_;
+  if (scores.width() != w || scores.height() != h || static_cast<std::size_t>(scores.channels()) != C) {
+    throw std::invalid_argument("ImageFusion: scores are " + std::to_string(scores.width()) + "x" + std::to_string(scores.height()) +
+                                "x" + std::to_string(scores.channels()) + ", the camera needs " + std::to_string(w) + "x" +
+                                std::to_string(h) + "x" + std::to_string(C));
+  }
+  if (!depth_m.empty() && (depth_m.cols != w || depth_m.rows != h || depth_m.type() != CV_32FC1)) {
+    throw std::invalid_argument("ImageFusion: depth must be 32FC1 of the camera's size");
+  }
+  ImageFusionStats st;
+  st.pixels = static_cast<std::size_t>(w) * h;
+  core::ProbImage out(w, h, static_cast<int>(C), core::ScoreKind::kProbabilities);
+  const std::vector<int> source = (prev_ && !depth_m.empty() && !prev_depth_.empty()) ? warpPrevious(depth_m, T_W_C) : std::vector<int>();
+  std::vector<float> det(C);
+  for (int v = 0; v < h; ++v) {
+    for (int u = 0; u < w; ++u) {
+      float* p = out.at(u, v);
+      // Eq. (2) straight into probabilities (one exp per class, no round trip through logs).
+      const float* sc = scores.at(u, v);
+      float sum = 0;
+      if (scores.kind() == core::ScoreKind::kProbabilities) {
+        for (std::size_t c = 0; c < C; ++c) sum += (p[c] = std::max(sc[c], 0.0f));
+      } else {
+        const float m = *std::max_element(sc, sc + C);
+        for (std::size_t c = 0; c < C; ++c) sum += (p[c] = std::exp(sc[c] - m));  // logits or log-probs alike
+      }
+      for (std::size_t c = 0; c < C; ++c) p[c] = sum > 0 ? p[c] / sum : 1.0f / static_cast<float>(C);
+      const std::size_t k = static_cast<std::size_t>(v) * w + u;
+      if (!source.empty() && source[k] >= 0) {
+        // Eq. (6): p = normalize(alpha o p_img + (1 - alpha) o p_prev).
+        const float* q = prev_->data().data() + static_cast<std::size_t>(source[k]) * C;
+        float norm = 0;
+        for (std::size_t c = 0; c < C; ++c) norm += (p[c] = alpha_[c] * p[c] + (1 - alpha_[c]) * q[c]);
+        for (std::size_t c = 0; c < C; ++c) p[c] /= norm;
+        ++st.smoothed;
+      }
+    }
+  }
+  // Eq. (7): Bayes with the detections, RGB boxes directly, thermal boxes through depth.
+  auto applyDetection = [&](float* p, const core::Detection2D& d, double du, double dv) {
+    core::maxEntropyLog(d.class_id, detectionProbability(d, du, dv), det.data(), C);
+    float sum = 0;
+    for (std::size_t c = 0; c < C; ++c) sum += (p[c] *= std::exp(det[c]));
+    for (std::size_t c = 0; c < C; ++c) p[c] /= sum;
+  };
+  for (const auto& d : rgb_dets) {
+    if (d.class_id >= C) continue;
+    const int u0 = std::max(0, static_cast<int>(std::ceil(d.box.x_min - 0.5f))), u1 = std::min(w, static_cast<int>(std::ceil(d.box.x_max - 0.5f)));
+    const int v0 = std::max(0, static_cast<int>(std::ceil(d.box.y_min - 0.5f))), v1 = std::min(h, static_cast<int>(std::ceil(d.box.y_max - 0.5f)));
+    for (int v = v0; v < v1; ++v)
+      for (int u = u0; u < u1; ++u) applyDetection(out.at(u, v), d, u, v), ++st.rgb_detection_pixels;
+  }
+  if (thermal && thermal->camera && !thermal->detections.empty() && !depth_m.empty()) {
+    const geometry::SE3 T_T_C = thermal->T_C_T.inverse();
+    for (int v = 0; v < h; ++v) {
+      const float* d = depth_m.ptr<float>(v);
+      for (int u = 0; u < w; ++u) {
+        if (!(d[u] > 0)) continue;
+        const auto uv = thermal->camera->project(T_T_C * (rays_[static_cast<std::size_t>(v) * w + u] * d[u]));
+        if (!uv) continue;
+        for (const auto& td : thermal->detections) {
+          if (td.class_id < C && td.box.contains(static_cast<float>(uv->x()), static_cast<float>(uv->y()))) {
+            applyDetection(out.at(u, v), td, uv->x(), uv->y());
+            ++st.thermal_detection_pixels;
+          }
+        }
+      }
+    }
+  }
+  prev_ = out;
+  prev_depth_ = depth_m.empty() ? cv::Mat() : depth_m.clone();
+  prev_T_W_C_ = T_W_C;
+  if (stats_out) *stats_out = st;
+  return out;
+}
+
+}  // namespace semfuse::fusion
