@@ -7,5 +7,5 @@ target_link_libraries(bench_sim PRIVATE semfuse::sim benchmark::benchmark TBB::t
 semfuse_target_options(bench_sim)
 
 add_executable(bench_fusion bench_fusion.cpp)
-target_link_libraries(bench_fusion PRIVATE semfuse::fusion semfuse::sim benchmark::benchmark)
+target_link_libraries(bench_fusion PRIVATE semfuse::fusion semfuse::sim benchmark::benchmark TBB::tbb)
 semfuse_target_options(bench_fusion)

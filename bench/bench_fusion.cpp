@@ -3,6 +3,7 @@
 // detections. The paper spends about 25 ms of CPU per scan for this (Table 2).
 //   bench_fusion --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
+#include <tbb/global_control.h>
 
 #include "semfuse/core/log_prob.hpp"
 #include "semfuse/fusion/cloud_fusion.hpp"
@@ -63,6 +64,7 @@ void BM_CloudFusion(benchmark::State& state) {
   Fixture& f = fixture();
   fusion::CloudFusionConfig cfg;
   cfg.clustering = static_cast<fusion::BoxClustering>(state.range(0));
+  const tbb::global_control threads(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(1)));
   std::size_t in_camera = 0;
   for (auto _ : state) {
     state.PauseTiming();
@@ -74,13 +76,16 @@ void BM_CloudFusion(benchmark::State& state) {
   state.counters["points"] = static_cast<double>(f.cloud.size());
   state.counters["in_camera"] = static_cast<double>(in_camera);
 }
-BENCHMARK(BM_CloudFusion)->Arg(static_cast<int>(fusion::BoxClustering::kEuclidean))
-    ->Arg(static_cast<int>(fusion::BoxClustering::kNone))->Unit(benchmark::kMillisecond);
+// Args: clustering, threads.
+BENCHMARK(BM_CloudFusion)->ArgNames({"clustering", "threads"})
+    ->Args({static_cast<int>(fusion::BoxClustering::kEuclidean), 1})->Args({static_cast<int>(fusion::BoxClustering::kNone), 1})
+    ->Args({static_cast<int>(fusion::BoxClustering::kEuclidean), 2})->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // The fused semantic image at 848x480, 15 classes: soft-max, warping of the previous fused
 // image by depth and pose, Eq. (6) smoothing, RGB and thermal detections (Eq. 7).
 void BM_ImageFusion(benchmark::State& state) {
   Fixture& f = fixture();
+  const tbb::global_control threads(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
   const auto& rgb = f.rig.cameras[0];
   const auto& th = f.rig.cameras[2];
   fusion::ImageFusion image(fusion::ImageFusionConfig{}, f.space, f.cameras[0]);
@@ -88,12 +93,12 @@ void BM_ImageFusion(benchmark::State& state) {
   fusion::ImageFusionStats st;
   image.fuse(f.logits[0], f.depth_m, f.T_W_C, f.observations[0].detections, thermal, &st);  // a previous frame
   for (auto _ : state) {
-    auto out = image.fuse(f.logits[0], f.depth_m, f.T_W_C, f.observations[0].detections, thermal, &st);
+    const auto& out = image.fuse(f.logits[0], f.depth_m, f.T_W_C, f.observations[0].detections, thermal, &st);
     benchmark::DoNotOptimize(out.data().data());
   }
   state.counters["smoothed_share"] = static_cast<double>(st.smoothed) / st.pixels;
 }
-BENCHMARK(BM_ImageFusion)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ImageFusion)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 

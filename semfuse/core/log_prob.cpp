@@ -3,21 +3,28 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <limits>
 
 namespace semfuse::core {
 
 float logSumExp(const float* x, std::size_t n) {
   assert(n > 0);
-  // Eq. (15)-(16): factor out the largest summand x_m.
-  std::size_t m = 0;
-  for (std::size_t i = 1; i < n; ++i) {
-    if (x[i] > x[m]) m = i;
-  }
-  const float x_m = x[m];
-  if (!std::isfinite(x_m)) return x_m;  // all -inf (or +inf / NaN): nothing to factor
+  bool nan = false;
+  for (std::size_t i = 0; i < n; ++i) nan |= x[i] != x[i];
+  if (nan) return std::numeric_limits<float>::quiet_NaN();
+  const float x_m = max4(x, n);
+  if (!std::isfinite(x_m)) return x_m;  // all -inf, or +inf: nothing to factor
+  // Eq. (15)-(16): factor out the largest summand x_m (its first occurrence, m), then
+  // log(1 + sum_{i != m} exp(x_i - x_m)), in chunks through a stack buffer.
+  const std::size_t m = static_cast<std::size_t>(std::find(x, x + n, x_m) - x);
+  constexpr std::size_t kChunk = 64;
+  float e[kChunk];
   float sum = 0.0f;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (i != m) sum += std::exp(x[i] - x_m);
+  for (std::size_t off = 0; off < n; off += kChunk) {
+    const std::size_t len = std::min(kChunk, n - off);
+    expShifted(x + off, x_m, e, len);
+    if (m >= off && m < off + len) e[m - off] = 0.0f;
+    sum += sum4(e, len);
   }
   return x_m + std::log1p(sum);
 }
@@ -40,7 +47,7 @@ void probToLog(const float* p, float* out_log, std::size_t n) {
 }
 
 void logToProb(const float* log_p, float* out_p, std::size_t n) {
-  for (std::size_t i = 0; i < n; ++i) out_p[i] = std::exp(log_p[i]);
+  for (std::size_t i = 0; i < n; ++i) out_p[i] = expFast(log_p[i]);
 }
 
 void bayesUpdateLog(float* prior, const float* observation, std::size_t n) {
@@ -65,7 +72,7 @@ ClassId argmax(const float* x, std::size_t n) {
 
 float entropyLog(const float* log_p, std::size_t n) {
   float h = 0.0f;
-  for (std::size_t i = 0; i < n; ++i) h -= std::exp(log_p[i]) * log_p[i];
+  for (std::size_t i = 0; i < n; ++i) h -= expFast(log_p[i]) * log_p[i];
   return h;
 }
 

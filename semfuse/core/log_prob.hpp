@@ -7,9 +7,11 @@
 
 #include <cstddef>
 
+#include "semfuse/core/fast_math.hpp"
 #include "semfuse/core/label_space.hpp"
 
 namespace semfuse::core {
+
 
 /// Lowest log-probability kept. Bayes updates clamp at it so that a voxel or point that saw
 /// 1,000 confident observations of one class can still change its mind after a few dozen

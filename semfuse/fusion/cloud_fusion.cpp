@@ -5,6 +5,11 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <cstring>
+#include <limits>
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
 #include <unordered_map>
 
 #include "semfuse/core/log_prob.hpp"
@@ -91,15 +96,21 @@ void interpolateScores(const core::ProbImage& img, double u, double v, float* ou
   }
 }
 
-void scoresToLogProbs(core::ScoreKind kind, const float* s, float* out, std::size_t n) {
-  switch (kind) {
-    case core::ScoreKind::kLogits: core::logSoftmax(s, out, n); break;  // Eq. (2)
-    case core::ScoreKind::kProbabilities: core::probToLog(s, out, n); break;
-    case core::ScoreKind::kLogProbabilities:
-      for (std::size_t i = 0; i < n; ++i) out[i] = s[i];
-      core::normalizeLog(out, n);
-      break;
+void bayesUpdateScores(core::ScoreKind kind, const float* s, float* post, std::size_t n) {
+  // Eq. (2) and (3) in one step: log softmax(s)_i = s_i - logsumexp(s), and the constant
+  // logsumexp(s) cancels in the normalisation of Eq. (13), so the posterior is
+  // normalize(L_i + s_i): one logsumexp instead of two.
+  if (kind == core::ScoreKind::kProbabilities) {
+    for (std::size_t i = 0; i < n; ++i) post[i] += s[i] > 0.0f ? std::max(std::log(s[i]), core::kLogProbFloor) : core::kLogProbFloor;
+  } else {
+    for (std::size_t i = 0; i < n; ++i) post[i] += s[i];
   }
+  core::normalizeLog(post, n);  // Eq. (13), (17)
+}
+
+void scoresToLogProbs(core::ScoreKind kind, const float* s, float* out, std::size_t n) {
+  std::fill_n(out, n, 0.0f);  // a flat prior: the update leaves the scores' own distribution
+  bayesUpdateScores(kind, s, out, n);
 }
 
 float detectionProbability(const core::Detection2D& d, double u, double v) {
@@ -127,11 +138,63 @@ void checkCamera(const CameraObservation& cam, std::size_t c, std::size_t index)
 
 }  // namespace
 
+namespace {
+
+/// A point's pixel in one camera.
+struct Hit {
+  std::uint32_t point;
+  std::uint32_t camera;
+  float u, v;
+};
+
+/// A point inside detection `det` of `camera`, with its position in that camera's frame.
+struct BoxHit {
+  std::uint32_t camera, det, point;
+  float u, v;
+  Eigen::Vector3d p_C;
+};
+
+/// One block of points, processed by one task.
+struct Block {
+  std::vector<Hit> hits;
+  std::vector<BoxHit> box_hits;
+  std::vector<std::uint32_t> saved_points;  ///< points in a box (sorted) ...
+  std::vector<float> saved_probs;           ///< ... and their LiDAR-only distributions
+  CloudFusionStats stats;
+};
+
+/// T_W_L per point stamp, direct-mapped: a slot holds one stamp and is overwritten on a
+/// collision (then the pose is just interpolated again).
+struct PoseSlot {
+  bool filled = false, valid = false;
+  float offset = 0.0f;
+  Eigen::Matrix<double, 3, 4> T_W_L;
+};
+
+class PoseCache {
+ public:
+  PoseCache() : slots_(kSlots) {}
+  PoseSlot& slot(float offset) {
+    std::uint32_t bits;
+    std::memcpy(&bits, &offset, sizeof bits);
+    return slots_[(bits * 0x9E3779B1u) >> (32 - kSlotBits)];  // Fibonacci hashing
+  }
+
+ private:
+  static constexpr int kSlotBits = 11;  // 2048 slots: an OS0 scan has 512-2048 columns
+  static constexpr std::size_t kSlots = std::size_t{1} << kSlotBits;
+  std::vector<PoseSlot> slots_;
+};
+
+constexpr std::size_t kBlockPoints = 4096;
+}  // namespace
+
 CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometry::Trajectory& T_W_B,
                            const geometry::SE3& T_B_L, const std::vector<CameraObservation>& cameras,
                            const CloudFusionConfig& config, std::vector<bool>* in_camera) {
   config.validate();
   for (std::size_t i = 0; i < cameras.size(); ++i) checkCamera(cameras[i], C, i);
+  if (cloud.size() >= std::numeric_limits<std::uint32_t>::max()) throw std::invalid_argument("fuseCloud: more than 2^32 points");
   CloudFusionStats st;
   st.points = cloud.size();
   if (config.mode == FusionMode::kCameraOnly) {
@@ -142,83 +205,123 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometr
   }
   if (in_camera) in_camera->assign(cloud.size(), false);
   if (config.mode == FusionMode::kLidarOnly) return st;
-  // Per camera: T_C_W(t_c) = T_C_B * T_W_B(t_c)^-1, the first half of Eq. (1).
+  // Per camera: T_C_W(t_c) = T_C_B * T_W_B(t_c)^-1, the first half of Eq. (1). A frame
+  // whose stamp the trajectory does not cover is skipped and counted.
   std::vector<std::optional<geometry::SE3>> T_C_W(cameras.size());
   for (std::size_t c = 0; c < cameras.size(); ++c) {
-    if (auto T = T_W_B.tryPoseAt(cameras[c].stamp_s)) T_C_W[c] = cameras[c].T_B_C.inverse() * T->inverse();
+    if (auto T = T_W_B.tryPoseAt(cameras[c].stamp_s)) {
+      T_C_W[c] = cameras[c].T_B_C.inverse() * T->inverse();
+    } else {
+      ++st.cameras_outside_trajectory;
+    }
   }
-  std::vector<float> scores(C), obs(C);
-  // The LiDAR-only distributions, to reset box points outside a detection's cluster.
-  const std::vector<float> lidar_only = cloud.logProbData();
-  struct Seen {
-    BoxPoint point;
-    Eigen::Vector2d uv;
-  };
-  std::vector<std::vector<std::vector<Seen>>> box_points(cameras.size());
-  for (std::size_t c = 0; c < cameras.size(); ++c) box_points[c].resize(cameras[c].detections.size());
-  // T_W_B(t_l) * T_B_L, the second half of Eq. (1), once per distinct stamp: the points of
-  // one LiDAR column share theirs, whatever order the cloud is in.
-  std::unordered_map<float, std::optional<geometry::SE3>> T_W_L_at;
-  for (std::size_t i = 0; i < cloud.size(); ++i) {
-    if (!cloud.positions[i].allFinite()) {
-      ++st.non_finite;
-      continue;
-    }
-    auto it = T_W_L_at.find(cloud.time_offset_s[i]);
-    if (it == T_W_L_at.end()) {
-      const auto T = T_W_B.tryPoseAt(cloud.pointTime(i));
-      it = T_W_L_at.emplace(cloud.time_offset_s[i], T ? std::optional<geometry::SE3>(*T * T_B_L) : std::nullopt).first;
-    }
-    if (!it->second) {
-      ++st.outside_trajectory;
-      continue;
-    }
-    const geometry::SE3& T_W_L = *it->second;
-    const Eigen::Vector3d p_W = T_W_L * Eigen::Vector3d(cloud.positions[i].cast<double>());
-    bool seen = false;
-    for (std::size_t c = 0; c < cameras.size(); ++c) {
-      if (!T_C_W[c]) continue;
-      const auto uv = cameras[c].camera->project(*T_C_W[c] * p_W, config.min_depth_m);
-      if (!uv || !cameras[c].camera->inImage(*uv)) continue;
-      seen = true;
-      float* post = cloud.logProbs(i);
-      if (cameras[c].scores) {
-        interpolateScores(*cameras[c].scores, uv->x(), uv->y(), scores.data());
-        scoresToLogProbs(cameras[c].scores->kind(), scores.data(), obs.data(), C);
-        core::bayesUpdateLog(post, obs.data(), C);  // Eq. (3), in log space (Eq. 13, 14, 17)
-      }
-      for (std::size_t j = 0; j < cameras[c].detections.size(); ++j) {
-        const auto& d = cameras[c].detections[j];
-        if (d.class_id < C && d.box.contains(static_cast<float>(uv->x()), static_cast<float>(uv->y()))) {
-          box_points[c][j].push_back({{i, *T_C_W[c] * p_W}, *uv});
+  std::vector<Eigen::Matrix<double, 3, 4>> M_C_W(cameras.size());
+  for (std::size_t c = 0; c < cameras.size(); ++c) {
+    if (T_C_W[c]) M_C_W[c] = T_C_W[c]->matrix3x4();
+  }
+  const std::size_t n_blocks = (cloud.size() + kBlockPoints - 1) / kBlockPoints;
+  std::vector<Block> blocks(n_blocks);
+  tbb::enumerable_thread_specific<PoseCache> caches;  // one per thread, kept over its blocks
+  // Blocks are independent (each point's updates stay in its block), so they run in
+  // parallel; the result does not depend on the number of threads.
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_blocks, 1), [&](const tbb::blocked_range<std::size_t>& range) {
+    PoseCache& cache = caches.local();
+    std::vector<float> scores(C);
+    for (std::size_t b = range.begin(); b != range.end(); ++b) {
+      Block& blk = blocks[b];
+      const std::size_t first = b * kBlockPoints, last = std::min(cloud.size(), first + kBlockPoints);
+      // Pass 1: every point into every camera. T_C_L(t_l) = T_C_W(t_c) * T_W_B(t_l) * T_B_L
+      // is Eq. (1). T_W_L is interpolated once per distinct stamp (the points of one LiDAR
+      // column share theirs) and kept in a direct-mapped cache keyed by the stamp's bits, so
+      // that any point order hits it.
+      for (std::size_t i = first; i < last; ++i) {
+        if (!cloud.positions[i].allFinite()) {
+          ++blk.stats.non_finite;
+          continue;
+        }
+        PoseSlot& slot = cache.slot(cloud.time_offset_s[i]);
+        if (!slot.filled || !(slot.offset == cloud.time_offset_s[i])) {
+          const auto T = T_W_B.tryPoseAt(cloud.pointTime(i));
+          slot.filled = true;
+          slot.offset = cloud.time_offset_s[i];
+          slot.valid = T.has_value();
+          if (slot.valid) slot.T_W_L = (*T * T_B_L).matrix3x4();
+        }
+        if (!slot.valid) {
+          ++blk.stats.outside_trajectory;
+          continue;
+        }
+        const Eigen::Vector3d p_W = slot.T_W_L.leftCols<3>() * cloud.positions[i].cast<double>() + slot.T_W_L.col(3);
+        bool seen = false, in_box = false;
+        for (std::size_t c = 0; c < cameras.size(); ++c) {
+          if (!T_C_W[c]) continue;
+          const Eigen::Vector3d p_C = M_C_W[c].leftCols<3>() * p_W + M_C_W[c].col(3);
+          if (!(p_C.z() >= config.min_depth_m)) continue;  // behind the camera: most points
+          const auto uv = cameras[c].camera->project(p_C, config.min_depth_m);
+          if (!uv || !cameras[c].camera->inImage(*uv)) continue;
+          seen = true;
+          const float u = static_cast<float>(uv->x()), v = static_cast<float>(uv->y());
+          if (cameras[c].scores) blk.hits.push_back({static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(c), u, v});
+          for (std::size_t j = 0; j < cameras[c].detections.size(); ++j) {
+            const auto& d = cameras[c].detections[j];
+            if (d.class_id < C && d.box.contains(u, v)) {
+              blk.box_hits.push_back({static_cast<std::uint32_t>(c), static_cast<std::uint32_t>(j), static_cast<std::uint32_t>(i), u, v, p_C});
+              in_box = true;
+            }
+          }
+        }
+        if (in_box) {  // the LiDAR-only distribution, for the reset after clustering
+          blk.saved_points.push_back(static_cast<std::uint32_t>(i));
+          blk.saved_probs.insert(blk.saved_probs.end(), cloud.logProbs(i), cloud.logProbs(i) + C);
+        }
+        if (seen) {
+          ++blk.stats.in_any_camera;
+          if (in_camera) (*in_camera)[i] = true;  // distinct blocks never share a vector<bool> word: 4096 % 64 == 0
         }
       }
+      // Pass 2: bilinear score lookup and the Bayes update of Eq. (2)-(3).
+      for (const Hit& h : blk.hits) {
+        const core::ProbImage& img = *cameras[h.camera].scores;
+        interpolateScores(img, h.u, h.v, scores.data());
+        bayesUpdateScores(img.kind(), scores.data(), cloud.logProbs(h.point), C);
+      }
     }
-    if (seen) {
-      ++st.in_any_camera;
-      if (in_camera) (*in_camera)[i] = true;
-    }
+  });
+  // Gather the blocks in order (deterministic) and run detection fusion, Eq. (4), on each
+  // box's cluster; box points outside the cluster that carry the box's class are reset to
+  // their LiDAR-only distribution.
+  std::vector<std::vector<std::vector<const BoxHit*>>> box_points(cameras.size());
+  for (std::size_t c = 0; c < cameras.size(); ++c) box_points[c].resize(cameras[c].detections.size());
+  for (const Block& blk : blocks) {
+    st.in_any_camera += blk.stats.in_any_camera;
+    st.outside_trajectory += blk.stats.outside_trajectory;
+    st.non_finite += blk.stats.non_finite;
+    for (const BoxHit& h : blk.box_hits) box_points[h.camera][h.det].push_back(&h);
   }
-  // Detection fusion, Eq. (4), on each box's cluster; box points outside the cluster that
-  // carry the box's class are reset to their LiDAR-only distribution.
+  auto savedProbs = [&](std::uint32_t point) -> const float* {
+    const Block& blk = blocks[point / kBlockPoints];
+    const auto it = std::lower_bound(blk.saved_points.begin(), blk.saved_points.end(), point);
+    return blk.saved_probs.data() + static_cast<std::size_t>(it - blk.saved_points.begin()) * C;
+  };
+  std::vector<float> obs(C);
   for (std::size_t c = 0; c < cameras.size(); ++c) {
     for (std::size_t j = 0; j < cameras[c].detections.size(); ++j) {
       const auto& d = cameras[c].detections[j];
       const auto& seen_pts = box_points[c][j];
       std::vector<BoxPoint> pts;
       pts.reserve(seen_pts.size());
-      for (const auto& s : seen_pts) pts.push_back(s.point);
+      for (const BoxHit* h : seen_pts) pts.push_back({h->point, h->p_C});
       const std::vector<std::size_t> cluster = clusterBox(pts, config);
       std::vector<bool> in_cluster(pts.size(), false);
       for (std::size_t k : cluster) in_cluster[k] = true;
       for (std::size_t k = 0; k < pts.size(); ++k) {
         float* post = cloud.logProbs(pts[k].index);
         if (in_cluster[k]) {
-          core::maxEntropyLog(d.class_id, detectionProbability(d, seen_pts[k].uv.x(), seen_pts[k].uv.y()), obs.data(), C);
+          core::maxEntropyLog(d.class_id, detectionProbability(d, seen_pts[k]->u, seen_pts[k]->v), obs.data(), C);
           core::bayesUpdateLog(post, obs.data(), C);  // Eq. (4)
           ++st.detection_updates;
         } else if (core::argmax(post, C) == d.class_id) {
-          std::copy_n(lidar_only.data() + pts[k].index * C, C, post);
+          std::copy_n(savedProbs(seen_pts[k]->point), C, post);
           ++st.detection_resets;
         }
       }

@@ -71,8 +71,9 @@ struct CloudFusionStats {
   std::size_t in_any_camera = 0;     ///< got at least one image observation
   std::size_t detection_updates = 0;  ///< point updates by a detection (cluster points)
   std::size_t detection_resets = 0;   ///< box points outside the cluster reset to LiDAR-only
-  std::size_t outside_trajectory = 0;  ///< point or image stamp outside the trajectory: skipped
-  std::size_t non_finite = 0;          ///< skipped
+  std::size_t outside_trajectory = 0;  ///< points whose stamp the trajectory does not cover: skipped
+  std::size_t cameras_outside_trajectory = 0;  ///< camera frames likewise: skipped
+  std::size_t non_finite = 0;          ///< points with a NaN or infinite coordinate: skipped
 };
 
 /// Fuses in place: `cloud` holds points in the LiDAR frame L with per-point times and, for
@@ -80,7 +81,9 @@ struct CloudFusionStats {
 /// starts every point from the uniform distribution. `in_camera`, if given, is set per
 /// point. Throws std::invalid_argument for a score image whose size does not match its
 /// camera or whose channel count is not C, and for a mode that needs LiDAR probabilities
-/// the cloud lacks.
+/// the cloud lacks. Points are processed in parallel blocks on the calling TBB arena (limit
+/// it with tbb::global_control or a task_arena); the result does not depend on the thread
+/// count.
 CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t num_classes,
                            const geometry::Trajectory& T_W_B, const geometry::SE3& T_B_L,
                            const std::vector<CameraObservation>& cameras, const CloudFusionConfig& config,
@@ -89,6 +92,10 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t num_classes,
 /// Bilinear interpolation of the C scores at a continuous pixel (pixel centres at
 /// integers); the pixel must lie inside the image.
 void interpolateScores(const core::ProbImage& image, double u, double v, float* out);
+
+/// The Bayes update of a log distribution `post` with a score vector of the given kind:
+/// Eq. (2) (soft-max of logits; probabilities or log-probabilities as they are) and Eq. (3).
+void bayesUpdateScores(core::ScoreKind kind, const float* scores, float* post, std::size_t n);
 
 /// A score vector as log-probabilities: soft-max of logits (Eq. 2), log of probabilities,
 /// or re-normalised log-probabilities.

@@ -1,9 +1,12 @@
 #include "semfuse/fusion/image_fusion.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include "semfuse/core/log_prob.hpp"
 #include "semfuse/fusion/cloud_fusion.hpp"
@@ -27,7 +30,7 @@ ImageFusion::ImageFusion(ImageFusionConfig config, const core::LabelSpace& space
     for (int u = 0; u < camera_.width(); ++u) rays_.push_back(camera_.unproject({u, v}));
 }
 
-void ImageFusion::reset() { prev_.reset(); }
+void ImageFusion::reset() { has_prev_ = false; }
 
 std::vector<int> ImageFusion::warpPrevious(const cv::Mat& depth_m, const geometry::SE3& T_W_C) const {
   // Forward warping with a z-buffer: every previous pixel with depth goes to the current
@@ -59,7 +62,7 @@ std::vector<int> ImageFusion::warpPrevious(const cv::Mat& depth_m, const geometr
   return source;
 }
 
-core::ProbImage ImageFusion::fuse(const core::ProbImage& scores, const cv::Mat& depth_m, const geometry::SE3& T_W_C,
+const core::ProbImage& ImageFusion::fuse(const core::ProbImage& scores, const cv::Mat& depth_m, const geometry::SE3& T_W_C,
                                   const std::vector<core::Detection2D>& rgb_dets, const std::optional<ThermalView>& thermal,
                                   ImageFusionStats* stats_out) {
   const int w = camera_.width(), h = camera_.height();
@@ -73,37 +76,49 @@ core::ProbImage ImageFusion::fuse(const core::ProbImage& scores, const cv::Mat& 
     throw std::invalid_argument("ImageFusion: depth must be 32FC1 of the camera's size");
   }
   ImageFusionStats st;
+  std::atomic<std::size_t> smoothed_total{0};
   st.pixels = static_cast<std::size_t>(w) * h;
-  core::ProbImage out(w, h, static_cast<int>(C), core::ScoreKind::kProbabilities);
-  const std::vector<int> source = (prev_ && !depth_m.empty() && !prev_depth_.empty()) ? warpPrevious(depth_m, T_W_C) : std::vector<int>();
+  if (cur_.width() != w || cur_.height() != h) cur_ = core::ProbImage(w, h, static_cast<int>(C), core::ScoreKind::kProbabilities);
+  core::ProbImage& out = cur_;  // every pixel is written below
+  const std::vector<int> source = (has_prev_ && !depth_m.empty() && !prev_depth_.empty()) ? warpPrevious(depth_m, T_W_C) : std::vector<int>();
   std::vector<float> det(C);
-  for (int v = 0; v < h; ++v) {
-    for (int u = 0; u < w; ++u) {
-      float* p = out.at(u, v);
-      // Eq. (2) straight into probabilities (one exp per class, no round trip through logs).
-      const float* sc = scores.at(u, v);
-      float sum = 0;
-      if (scores.kind() == core::ScoreKind::kProbabilities) {
-        for (std::size_t c = 0; c < C; ++c) sum += (p[c] = std::max(sc[c], 0.0f));
-      } else {
-        const float m = *std::max_element(sc, sc + C);
-        for (std::size_t c = 0; c < C; ++c) sum += (p[c] = std::exp(sc[c] - m));  // logits or log-probs alike
-      }
-      for (std::size_t c = 0; c < C; ++c) p[c] = sum > 0 ? p[c] / sum : 1.0f / static_cast<float>(C);
-      const std::size_t k = static_cast<std::size_t>(v) * w + u;
-      if (!source.empty() && source[k] >= 0) {
-        // Eq. (6): p = normalize(alpha o p_img + (1 - alpha) o p_prev).
-        const float* q = prev_->data().data() + static_cast<std::size_t>(source[k]) * C;
-        float norm = 0;
-        for (std::size_t c = 0; c < C; ++c) norm += (p[c] = alpha_[c] * p[c] + (1 - alpha_[c]) * q[c]);
-        for (std::size_t c = 0; c < C; ++c) p[c] /= norm;
-        ++st.smoothed;
+  // Rows are independent here: parallel on the calling TBB arena.
+  tbb::parallel_for(tbb::blocked_range<int>(0, h, 16), [&](const tbb::blocked_range<int>& rows) {
+    std::size_t smoothed = 0;
+    for (int v = rows.begin(); v != rows.end(); ++v) {
+      for (int u = 0; u < w; ++u) {
+        float* p = out.at(u, v);
+        // Eq. (2) straight into probabilities (one exp per class, no round trip through logs).
+        const float* sc = scores.at(u, v);
+        if (scores.kind() == core::ScoreKind::kProbabilities) {
+          for (std::size_t c = 0; c < C; ++c) p[c] = std::max(sc[c], 0.0f);
+        } else {
+          core::expShifted(sc, core::max4(sc, C), p, C);  // logits or log-probabilities alike
+        }
+        const float sum = core::sum4(p, C);
+        if (sum > 0) {
+          const float inv = 1.0f / sum;
+          for (std::size_t c = 0; c < C; ++c) p[c] *= inv;
+        } else {
+          std::fill_n(p, C, 1.0f / static_cast<float>(C));
+        }
+        const std::size_t k = static_cast<std::size_t>(v) * w + u;
+        if (!source.empty() && source[k] >= 0) {
+          // Eq. (6): p = normalize(alpha o p_img + (1 - alpha) o p_prev).
+          const float* q = prev_.data().data() + static_cast<std::size_t>(source[k]) * C;
+          for (std::size_t c = 0; c < C; ++c) p[c] = alpha_[c] * p[c] + (1 - alpha_[c]) * q[c];
+          const float inv = 1.0f / core::sum4(p, C);
+          for (std::size_t c = 0; c < C; ++c) p[c] *= inv;
+          ++smoothed;
+        }
       }
     }
-  }
+    smoothed_total += smoothed;
+  });
+  st.smoothed = smoothed_total;
   // Eq. (7): Bayes with the detections, RGB boxes directly, thermal boxes through depth.
-  auto applyDetection = [&](float* p, const core::Detection2D& d, double du, double dv) {
-    core::maxEntropyLog(d.class_id, detectionProbability(d, du, dv), det.data(), C);
+  auto applyDetection = [C](float* p, const core::Detection2D& d, double du, double dv, float* det) {
+    core::maxEntropyLog(d.class_id, detectionProbability(d, du, dv), det, C);
     float sum = 0;
     for (std::size_t c = 0; c < C; ++c) sum += (p[c] *= std::exp(det[c]));
     for (std::size_t c = 0; c < C; ++c) p[c] /= sum;
@@ -113,30 +128,38 @@ core::ProbImage ImageFusion::fuse(const core::ProbImage& scores, const cv::Mat& 
     const int u0 = std::max(0, static_cast<int>(std::ceil(d.box.x_min - 0.5f))), u1 = std::min(w, static_cast<int>(std::ceil(d.box.x_max - 0.5f)));
     const int v0 = std::max(0, static_cast<int>(std::ceil(d.box.y_min - 0.5f))), v1 = std::min(h, static_cast<int>(std::ceil(d.box.y_max - 0.5f)));
     for (int v = v0; v < v1; ++v)
-      for (int u = u0; u < u1; ++u) applyDetection(out.at(u, v), d, u, v), ++st.rgb_detection_pixels;
+      for (int u = u0; u < u1; ++u) applyDetection(out.at(u, v), d, u, v, det.data()), ++st.rgb_detection_pixels;
   }
   if (thermal && thermal->camera && !thermal->detections.empty() && !depth_m.empty()) {
     const geometry::SE3 T_T_C = thermal->T_C_T.inverse();
-    for (int v = 0; v < h; ++v) {
-      const float* d = depth_m.ptr<float>(v);
-      for (int u = 0; u < w; ++u) {
-        if (!(d[u] > 0)) continue;
-        const auto uv = thermal->camera->project(T_T_C * (rays_[static_cast<std::size_t>(v) * w + u] * d[u]));
-        if (!uv) continue;
-        for (const auto& td : thermal->detections) {
-          if (td.class_id < C && td.box.contains(static_cast<float>(uv->x()), static_cast<float>(uv->y()))) {
-            applyDetection(out.at(u, v), td, uv->x(), uv->y());
-            ++st.thermal_detection_pixels;
+    std::atomic<std::size_t> thermal_pixels{0};
+    tbb::parallel_for(tbb::blocked_range<int>(0, h, 16), [&](const tbb::blocked_range<int>& rows) {
+      std::vector<float> det_local(C);
+      std::size_t n = 0;
+      for (int v = rows.begin(); v != rows.end(); ++v) {
+        const float* d = depth_m.ptr<float>(v);
+        for (int u = 0; u < w; ++u) {
+          if (!(d[u] > 0)) continue;
+          const auto uv = thermal->camera->project(T_T_C * (rays_[static_cast<std::size_t>(v) * w + u] * d[u]));
+          if (!uv) continue;
+          for (const auto& td : thermal->detections) {
+            if (td.class_id < C && td.box.contains(static_cast<float>(uv->x()), static_cast<float>(uv->y()))) {
+              applyDetection(out.at(u, v), td, uv->x(), uv->y(), det_local.data());
+              ++n;
+            }
           }
         }
       }
-    }
+      thermal_pixels += n;
+    });
+    st.thermal_detection_pixels = thermal_pixels;
   }
-  prev_ = out;
-  prev_depth_ = depth_m.empty() ? cv::Mat() : depth_m.clone();
+  std::swap(cur_, prev_);  // the fused image is the next frame's previous one: no copy
+  has_prev_ = true;
+  depth_m.copyTo(prev_depth_);
   prev_T_W_C_ = T_W_C;
   if (stats_out) *stats_out = st;
-  return out;
+  return prev_;
 }
 
 }  // namespace semfuse::fusion

@@ -42,10 +42,11 @@ class ImageFusion {
 
   /// Fuses one frame. `scores`: the CNN output at the camera's size (any ScoreKind);
   /// `depth_m`: 32FC1 metres, 0 where invalid (empty: no smoothing, no thermal); `T_W_C`:
-  /// the camera pose at the frame's stamp. Returns probabilities (ScoreKind::kProbabilities)
-  /// and keeps them, with depth and pose, for the next frame. Throws std::invalid_argument
-  /// naming the input whose size does not match the camera.
-  core::ProbImage fuse(const core::ProbImage& scores, const cv::Mat& depth_m, const geometry::SE3& T_W_C,
+  /// the camera pose at the frame's stamp. Returns probabilities (ScoreKind::kProbabilities),
+  /// valid until the next call, and keeps them, with depth and pose, for the next frame.
+  /// Throws std::invalid_argument naming the input whose size does not match the camera.
+  /// Rows run in parallel on the calling TBB arena.
+  const core::ProbImage& fuse(const core::ProbImage& scores, const cv::Mat& depth_m, const geometry::SE3& T_W_C,
                        const std::vector<core::Detection2D>& rgb_detections,
                        const std::optional<ThermalView>& thermal, ImageFusionStats* stats = nullptr);
   /// Forgets the previous frame (a new sequence, or a gap in the stream).
@@ -61,7 +62,8 @@ class ImageFusion {
   std::vector<float> alpha_;  ///< per class
   std::vector<Eigen::Vector3d> rays_;  ///< per pixel, on the plane z = 1 (undistorted once)
   std::size_t classes_;
-  std::optional<core::ProbImage> prev_;
+  core::ProbImage cur_, prev_;  ///< two buffers, swapped every frame
+  bool has_prev_ = false;
   cv::Mat prev_depth_;
   geometry::SE3 prev_T_W_C_;
 };

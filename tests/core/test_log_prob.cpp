@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numeric>
 #include <random>
@@ -134,6 +135,19 @@ TEST(LogProb, ProbToLogHandlesZerosAndEntropy) {
   float back[3];
   logToProb(l, back, 3);
   EXPECT_NEAR(back[2], 0.5f, 1e-6);
+}
+
+TEST(LogProb, ExpFastMatchesStdExp) {
+  double worst = 0.0;
+  for (float x = -87.0f; x <= 88.0f; x += 0.0137f) {
+    const double ref = std::exp(static_cast<double>(x));
+    worst = std::max(worst, std::abs(expFast(x) - ref) / ref);
+  }
+  EXPECT_LT(worst, 2e-7);
+  EXPECT_EQ(expFast(0.0f), 1.0f);
+  EXPECT_GT(expFast(-1000.0f), 0.0f);  // clamped, never 0 or denormal garbage
+  EXPECT_LT(expFast(-1000.0f), 1e-37f);
+  EXPECT_TRUE(std::isfinite(expFast(1000.0f)));
 }
 
 }  // namespace

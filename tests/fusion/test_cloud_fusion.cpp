@@ -143,6 +143,12 @@ TEST(CloudFusion, BadInputIsNamedOrCounted) {
   const auto st = fuseCloud(late, kC, line(0), geometry::SE3(), {{&cam, lookForward(), 0.0, nullptr, {}}}, {});
   EXPECT_EQ(st.outside_trajectory, 1u);
   EXPECT_EQ(st.non_finite, 1u);
+  // A camera frame the trajectory does not cover is skipped and counted; points keep theirs.
+  core::PointCloud early = onePoint({5, 0, 0}, 0.0f, {0.5f, 0.3f, 0.2f});
+  const auto st2 = fuseCloud(early, kC, line(0), geometry::SE3(), {{&cam, lookForward(), -3.0, nullptr, {}}}, {});
+  EXPECT_EQ(st2.cameras_outside_trajectory, 1u);
+  EXPECT_EQ(st2.in_any_camera, 0u);
+  EXPECT_NEAR(std::exp(early.logProbs(0)[0]), 0.5, 1e-6);
 }
 
 }  // namespace
