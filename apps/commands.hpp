@@ -16,5 +16,6 @@ void addInfoCommand(CLI::App& app, const GlobalOptions& global);
 void addSimulateCommand(CLI::App& app, const GlobalOptions& global);
 void addPreviewCommand(CLI::App& app, const GlobalOptions& global);
 void addExportKittiCommand(CLI::App& app, const GlobalOptions& global);
+void addFuseCommand(CLI::App& app, const GlobalOptions& global);
 
 }  // namespace semfuse::apps

@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   apps::addSimulateCommand(app, global);
   apps::addPreviewCommand(app, global);
   apps::addExportKittiCommand(app, global);
+  apps::addFuseCommand(app, global);
   try {
     app.parse(argc, argv);
   } catch (const CLI::RuntimeError& e) {

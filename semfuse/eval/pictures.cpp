@@ -1,7 +1,13 @@
 #include "semfuse/eval/pictures.hpp"
 
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
+#include <string>
+
+#include "semfuse/core/log_prob.hpp"
+#include "semfuse/io/image_io.hpp"
+#include "semfuse/io/npz.hpp"
 
 namespace semfuse::eval {
 
@@ -52,6 +58,40 @@ cv::Mat overlay(const cv::Mat& image, const cv::Mat& labels_bgr, double alpha) {
   cv::Mat out;
   cv::addWeighted(image, 1.0 - alpha, labels_bgr, alpha, 0.0, out);
   return out;
+}
+
+}  // namespace semfuse::eval
+
+namespace semfuse::eval {
+
+std::vector<std::filesystem::path> writeSemanticImage(const std::filesystem::path& stem, const core::ProbImage& probs,
+                                                      const core::LabelSpace& space, const cv::Mat& rgb) {
+  const int w = probs.width(), h = probs.height();
+  const std::size_t C = static_cast<std::size_t>(probs.channels());
+  if (C != space.size()) {
+    throw std::invalid_argument("writeSemanticImage: " + std::to_string(C) + " channels for " + std::to_string(space.size()) + " classes");
+  }
+  if (!rgb.empty() && (rgb.cols != w || rgb.rows != h || rgb.type() != CV_8UC3)) {
+    throw std::invalid_argument("writeSemanticImage: the RGB image must be 8UC3 of the scores' size");
+  }
+  std::vector<float> p(probs.data());
+  if (probs.kind() != core::ScoreKind::kProbabilities) {  // logits or log-probabilities
+    for (std::size_t k = 0; k < p.size(); k += C) {
+      core::logSoftmax(p.data() + k, p.data() + k, C);
+      core::logToProb(p.data() + k, p.data() + k, C);
+    }
+  }
+  const std::vector<core::ClassId> labels = probs.argmaxLabels();
+  const auto H = static_cast<std::size_t>(h), W = static_cast<std::size_t>(w);
+  std::vector<std::filesystem::path> written{stem.string() + ".npz", stem.string() + "_label.png"};
+  io::writeNpz(written[0], {{"probs", io::makeNpyArray(p, {H, W, C})}, {"label", io::makeNpyArray(labels, {H, W})}});
+  const cv::Mat colour = colorizeLabels(cv::Mat(h, w, CV_8UC1, const_cast<core::ClassId*>(labels.data())), space);
+  io::writeImage(written[1], colour);
+  if (!rgb.empty()) {
+    written.push_back(stem.string() + "_overlay.jpg");
+    io::writeImage(written[2], overlay(rgb, colour), {cv::IMWRITE_JPEG_QUALITY, 90});
+  }
+  return written;
 }
 
 }  // namespace semfuse::eval

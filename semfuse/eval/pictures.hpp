@@ -1,9 +1,12 @@
 #pragma once
 /// Pictures for people: labels in class colours, depth and range in a colour map, overlays.
 
+#include <filesystem>
 #include <opencv2/core.hpp>
+#include <vector>
 
 #include "semfuse/core/label_space.hpp"
+#include "semfuse/core/prob_image.hpp"
 #include "semfuse/io/sequence.hpp"
 
 namespace semfuse::eval {
@@ -18,5 +21,12 @@ cv::Mat rangeScanLabels(const io::RangeScan& scan, const core::LabelSpace& space
 cv::Mat rangeScanRanges(const io::RangeScan& scan, double max_m);
 /// Blends a BGR label picture over a BGR image.
 cv::Mat overlay(const cv::Mat& image, const cv::Mat& labels_bgr, double alpha = 0.5);
+
+/// The files of a semantic image, written atomically with `stem` as the common prefix:
+/// stem.npz (probs: H x W x C float32 probabilities, label: H x W uint8 argmax),
+/// stem_label.png (class colours) and, when `rgb` is given, stem_overlay.jpg.
+/// Returns the paths written.
+std::vector<std::filesystem::path> writeSemanticImage(const std::filesystem::path& stem, const core::ProbImage& probs,
+                                                      const core::LabelSpace& space, const cv::Mat& rgb = cv::Mat());
 
 }  // namespace semfuse::eval

@@ -33,32 +33,32 @@ ImageFusion::ImageFusion(ImageFusionConfig config, const core::LabelSpace& space
 void ImageFusion::reset() { has_prev_ = false; }
 
 std::vector<int> ImageFusion::warpPrevious(const cv::Mat& depth_m, const geometry::SE3& T_W_C) const {
-  // Forward warping with a z-buffer: every previous pixel with depth goes to the current
-  // frame through T_Ccur_Cprev; the nearest lands.
+  // Eq. (6)'s correspondence by backward warping: every current pixel with depth goes into
+  // the previous frame through T_prev_cur and takes the previous pixel it lands on. Unlike
+  // forward warping this leaves no holes and needs no z-buffer (rows run in parallel);
+  // occlusions and disocclusions fail the check of the landing point's depth against the
+  // previous depth image.
   const int w = camera_.width(), h = camera_.height();
   std::vector<int> source(static_cast<std::size_t>(w) * h, -1);
-  std::vector<float> zbuf(source.size(), std::numeric_limits<float>::infinity());
-  const geometry::SE3 T_cur_prev = T_W_C.inverse() * prev_T_W_C_;
-  for (int v = 0; v < h; ++v) {
-    const float* d = prev_depth_.ptr<float>(v);
-    for (int u = 0; u < w; ++u) {
-      if (!(d[u] > 0)) continue;
-      const Eigen::Vector3d p = T_cur_prev * (rays_[static_cast<std::size_t>(v) * w + u] * d[u]);
-      const auto uv = camera_.project(p);
-      if (!uv || !camera_.inImage(*uv)) continue;
-      const int cu = static_cast<int>(std::lround(uv->x())), cv_ = static_cast<int>(std::lround(uv->y()));
-      const std::size_t k = static_cast<std::size_t>(cv_) * w + cu;
-      if (p.z() < zbuf[k]) zbuf[k] = static_cast<float>(p.z()), source[k] = v * w + u;
+  const geometry::SE3 T_prev_cur = prev_T_W_C_.inverse() * T_W_C;
+  const Eigen::Matrix3d R = T_prev_cur.rotation().toRotationMatrix();
+  const Eigen::Vector3d t = T_prev_cur.translation();
+  tbb::parallel_for(tbb::blocked_range<int>(0, h, 16), [&](const tbb::blocked_range<int>& rows) {
+    for (int v = rows.begin(); v != rows.end(); ++v) {
+      const float* d = depth_m.ptr<float>(v);
+      for (int u = 0; u < w; ++u) {
+        if (!(d[u] > 0)) continue;
+        const Eigen::Vector3d p = R * (rays_[static_cast<std::size_t>(v) * w + u] * d[u]) + t;
+        const auto uv = camera_.project(p);
+        if (!uv || !camera_.inImage(*uv)) continue;
+        const int pu = static_cast<int>(std::lround(uv->x())), pv = static_cast<int>(std::lround(uv->y()));
+        const float dp = prev_depth_.at<float>(pv, pu);
+        if (dp > 0 && std::abs(dp - p.z()) <= config_.max_relative_depth_error * p.z()) {
+          source[static_cast<std::size_t>(v) * w + u] = pv * w + pu;
+        }
+      }
     }
-  }
-  // A correspondence needs the current depth to agree with the warped one.
-  for (int v = 0; v < h; ++v) {
-    const float* d = depth_m.ptr<float>(v);
-    for (int u = 0; u < w; ++u) {
-      const std::size_t k = static_cast<std::size_t>(v) * w + u;
-      if (source[k] >= 0 && !(d[u] > 0 && std::abs(zbuf[k] - d[u]) <= config_.max_relative_depth_error * d[u])) source[k] = -1;
-    }
-  }
+  });
   return source;
 }
 

@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
+#include "semfuse/core/log_prob.hpp"
 #include "semfuse/sim/random.hpp"
 #include "semfuse/sim/sensors.hpp"
 
@@ -23,6 +24,26 @@ void DetectionErrorConfig::validate() const {
   if (!(max_recall > 0 && max_recall <= 1)) bad("max_recall", "must be in (0, 1]");
   if (!(height_softness_px > 0)) bad("height_softness_px", "must be positive");
   if (!(false_positives_per_frame >= 0)) bad("false_positives_per_frame", "must be >= 0");
+}
+
+SegmentationErrorConfig SegmentationErrorConfig::lidar() {
+  SegmentationErrorConfig c;
+  c.sharpness = 2.2f;
+  c.far_range_m = 25.0f;
+  c.confusions = {{"vegetation", "terrain"}, {"terrain", "road"},      {"sidewalk", "road"},
+                  {"road", "terrain"},       {"barrier", "vegetation"}, {"other-object", "vegetation"},
+                  {"truck", "building"},     {"car", "vegetation"},    {"person", "vegetation"},
+                  {"bicycle", "vegetation"}, {"pole", "vegetation"},   {"traffic-sign", "vegetation"},
+                  {"water", "terrain"},      {"building", "vegetation"}};
+  c.confusion_rate = 0.3f;
+  c.confusion_scale_px = 40.0f;  // a range-image pixel spans ~0.35 x 0.7 deg
+  c.min_person_height_px = 0;
+  c.border_blur_px = 1;
+  c.blobs_per_frame = 3;
+  c.blob_radius_px = 10.0f;
+  c.jitter = 1.0f;
+  c.seed = 17;
+  return c;
 }
 
 DetectionErrorConfig DetectionErrorConfig::thermal() {
@@ -123,6 +144,12 @@ core::ProbImage SegmentationErrorModel::apply(const cv::Mat& label, const cv::Ma
   return out;
 }
 
+core::ProbImage SegmentationErrorModel::applyToScan(const io::RangeScan& scan, std::uint64_t frame) const {
+  const cv::Mat label(scan.height, scan.width, CV_8UC1, const_cast<core::ClassId*>(scan.label.data()));
+  const cv::Mat range(scan.height, scan.width, CV_32FC1, const_cast<float*>(scan.range_m.data()));
+  return apply(label, range, {}, frame);
+}
+
 DetectionErrorModel::DetectionErrorModel(DetectionErrorConfig config, const core::LabelSpace& space)
     : config_(std::move(config)), space_(space) {
   config_.validate();
@@ -176,6 +203,36 @@ std::vector<core::Detection2D> DetectionErrorModel::apply(const std::vector<core
     out.push_back(d);
   }
   return out;
+}
+
+SimulatedPerception::SimulatedPerception(SimulatedPerceptionConfig config, const core::LabelSpace& space)
+    : lidar_(std::move(config.lidar), space), image_(std::move(config.image), space),
+      rgb_(std::move(config.rgb_detector), space), thermal_(std::move(config.thermal_detector), space) {}
+
+core::PointCloud SimulatedPerception::lidar(const io::RangeScan& scan, const io::LidarStream& stream, std::uint64_t frame) const {
+  const core::ProbImage logits = lidar_.applyToScan(scan, frame);
+  core::PointCloud cloud = io::rangeScanToCloud(scan, stream);
+  const std::size_t C = static_cast<std::size_t>(logits.channels());
+  cloud.initLogProbs(C);
+  std::size_t i = 0;  // rangeScanToCloud keeps the returns in row-major order
+  for (int v = 0; v < scan.height; ++v)
+    for (int u = 0; u < scan.width; ++u) {
+      if (!(scan.range_m[static_cast<std::size_t>(v) * scan.width + u] > 0)) continue;
+      core::logSoftmax(logits.at(u, v), cloud.logProbs(i++), C);  // Eq. (2)
+    }
+  return cloud;
+}
+
+core::ProbImage SimulatedPerception::segment(const cv::Mat& label, const cv::Mat& depth_m,
+                                             const std::vector<core::Detection2D>& boxes, std::uint64_t frame) const {
+  return image_.apply(label, depth_m, boxes, frame);
+}
+
+std::vector<core::Detection2D> SimulatedPerception::detect(const io::CameraStream& stream,
+                                                           const std::vector<core::Detection2D>& boxes,
+                                                           std::uint64_t frame) const {
+  const auto& model = stream.kind == "thermal" ? thermal_ : rgb_;
+  return model.apply(boxes, stream.intrinsics.width, stream.intrinsics.height, frame);
 }
 
 }  // namespace semfuse::sim

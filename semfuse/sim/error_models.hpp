@@ -10,7 +10,9 @@
 #include <vector>
 
 #include "semfuse/core/label_space.hpp"
+#include "semfuse/core/point_cloud.hpp"
 #include "semfuse/core/prob_image.hpp"
+#include "semfuse/io/sequence.hpp"
 
 namespace semfuse::sim {
 
@@ -33,6 +35,11 @@ struct SegmentationErrorConfig {
   float jitter = 0.9f;               ///< per-frame low-frequency logit noise (temporal jitter)
   std::uint64_t seed = 7;
   void validate() const;
+  /// The LiDAR network applied across domains (trained on a car's LiDAR, run on the UAV's
+  /// OS0-128: the paper's starting point), on the range image: confident only near, ground
+  /// classes and small objects confused in large patches, coarse borders. Pixel units are
+  /// range-image pixels.
+  static SegmentationErrorConfig lidar();
 };
 
 /// Turns a ground-truth label image into CNN-like logits (H x W x C, ScoreKind::kLogits).
@@ -43,6 +50,8 @@ class SegmentationErrorModel {
   /// boxes: ground-truth boxes (for the small-person rule); frame: for the per-frame noise.
   core::ProbImage apply(const cv::Mat& label, const cv::Mat& depth_m,
                         const std::vector<core::Detection2D>& boxes, std::uint64_t frame) const;
+  /// The same on a range scan's label and range images (H x W x C logits).
+  core::ProbImage applyToScan(const io::RangeScan& scan, std::uint64_t frame) const;
   const SegmentationErrorConfig& config() const { return config_; }
 
  private:
@@ -81,6 +90,34 @@ class DetectionErrorModel {
   DetectionErrorConfig config_;
   std::vector<core::ClassId> classes_;
   const core::LabelSpace& space_;
+};
+
+/// The perception stand-ins, fed from a sequence's ground truth: the LiDAR network, the
+/// image CNN and the RGB and thermal detectors. Real models (issue 9) replace them through
+/// the same outputs.
+struct SimulatedPerceptionConfig {
+  SegmentationErrorConfig lidar = SegmentationErrorConfig::lidar();
+  SegmentationErrorConfig image;
+  DetectionErrorConfig rgb_detector;
+  DetectionErrorConfig thermal_detector = DetectionErrorConfig::thermal();
+};
+
+class SimulatedPerception {
+ public:
+  SimulatedPerception(SimulatedPerceptionConfig config, const core::LabelSpace& space);
+  /// The scan's points in the sensor frame (io::rangeScanToCloud: ground-truth labels) with
+  /// the LiDAR network's log-probabilities.
+  core::PointCloud lidar(const io::RangeScan& scan, const io::LidarStream& stream, std::uint64_t frame) const;
+  /// Class logits of an RGB frame from its ground-truth label and depth (32FC1 metres).
+  core::ProbImage segment(const cv::Mat& label, const cv::Mat& depth_m, const std::vector<core::Detection2D>& boxes,
+                          std::uint64_t frame) const;
+  /// Detections of a frame of `stream`: the thermal detector for a thermal camera, else RGB.
+  std::vector<core::Detection2D> detect(const io::CameraStream& stream, const std::vector<core::Detection2D>& boxes,
+                                        std::uint64_t frame) const;
+
+ private:
+  SegmentationErrorModel lidar_, image_;
+  DetectionErrorModel rgb_, thermal_;
 };
 
 }  // namespace semfuse::sim

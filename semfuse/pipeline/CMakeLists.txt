@@ -1,0 +1,3 @@
+semfuse_add_module(pipeline
+  SOURCES scan_fusion.cpp
+  PUBLIC_DEPS semfuse::fusion semfuse::sim semfuse::io semfuse::core)

@@ -1,0 +1,67 @@
+#include "semfuse/pipeline/scan_fusion.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace semfuse::pipeline {
+
+ScanFusion::ScanFusion(const io::Sequence& sequence, const core::LabelSpace& space,
+                       sim::SimulatedPerceptionConfig perception, const std::string& lidar)
+    : sequence_(sequence), space_(space), perception_(std::move(perception), space) {
+  const auto& m = sequence.manifest();
+  if (m.lidars.empty()) throw std::invalid_argument(sequence.dir().string() + ": the sequence has no LiDAR stream");
+  lidar_ = lidar.empty() ? &m.lidars.front() : &m.lidar(lidar);
+  for (const auto& c : m.cameras) cameras_.emplace_back(c.intrinsics);
+}
+
+std::optional<std::size_t> ScanFusion::nearestFrame(std::size_t camera, double t) const {
+  const auto& stamps = sequence_.manifest().cameras.at(camera).stamps_s;
+  if (stamps.empty()) return std::nullopt;
+  const auto it = std::lower_bound(stamps.begin(), stamps.end(), t);
+  std::size_t k = static_cast<std::size_t>(it - stamps.begin());
+  if (k == stamps.size() || (k > 0 && t - stamps[k - 1] < stamps[k] - t)) --k;
+  return k;
+}
+
+CameraFrame ScanFusion::loadFrame(std::size_t camera, std::size_t index) const {
+  const auto& stream = sequence_.manifest().cameras.at(camera);
+  CameraFrame f;
+  f.camera = camera;
+  f.index = index;
+  f.stamp_s = stream.stamps_s.at(index);
+  const auto boxes = sequence_.readBoxes(stream, index);
+  f.detections = perception_.detect(stream, boxes, index);
+  if (stream.kind == "rgbd") {
+    sequence_.readCameraImage(stream, "depth", index).convertTo(f.depth_m, CV_32F, stream.depth_unit_m);
+    f.label = sequence_.readCameraImage(stream, "label", index);
+    f.scores = perception_.segment(f.label, f.depth_m, boxes, index);
+  }
+  return f;
+}
+
+ScanInputs ScanFusion::load(std::size_t scan) const {
+  ScanInputs in;
+  in.scan = scan;
+  const io::RangeScan range = sequence_.readScan(*lidar_, scan);
+  in.cloud = perception_.lidar(range, *lidar_, scan);
+  const double middle = 0.5 * (range.column_time_s.front() + range.column_time_s.back());
+  for (std::size_t c = 0; c < cameras_.size(); ++c) {
+    if (const auto k = nearestFrame(c, middle)) in.frames.push_back(loadFrame(c, *k));
+  }
+  return in;
+}
+
+FusedScan ScanFusion::fuse(const ScanInputs& in, const fusion::CloudFusionConfig& config) const {
+  const auto& m = sequence_.manifest();
+  std::vector<fusion::CameraObservation> obs;
+  for (const CameraFrame& f : in.frames) {
+    obs.push_back({&cameras_[f.camera], m.cameras[f.camera].T_B_S, f.stamp_s, f.scores ? &*f.scores : nullptr, f.detections});
+  }
+  FusedScan out;
+  out.cloud = in.cloud;
+  out.stats = fusion::fuseCloud(out.cloud, space_.size(), sequence_.trajectory(), lidar_->T_B_S, obs, config, &out.in_camera);
+  return out;
+}
+
+}  // namespace semfuse::pipeline

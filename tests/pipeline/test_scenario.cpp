@@ -1,0 +1,138 @@
+// Scenario tests on a simulated flight (paper Sec. 4): the fused cloud against LiDAR-only
+// and image-only, and temporal smoothing of the fused image. Perception comes from the
+// simulator's error models (sim/error_models.hpp); the ground truth from the simulator.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+#include "semfuse/core/log_prob.hpp"
+#include "semfuse/eval/confusion_matrix.hpp"
+#include "semfuse/pipeline/scan_fusion.hpp"
+#include "semfuse/sim/simulation.hpp"
+#include "test_utils/test_utils.hpp"
+
+namespace semfuse::pipeline {
+namespace {
+
+class Flight : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new test::TempDir;
+    space_ = new core::LabelSpace(core::LabelSpace::semfuse15());
+    sim::SimulationConfig cfg;
+    cfg.world = sim::presetWorldConfig("campus", 1);
+    cfg.duration_s = 2.0;
+    cfg.ground_truth_map = false;
+    sim::runSimulation(cfg, *space_, dir_->path());
+    sequence_ = new io::Sequence(io::Sequence::open(dir_->path()));
+  }
+  static void TearDownTestSuite() {
+    delete sequence_;
+    delete space_;
+    delete dir_;
+  }
+  static test::TempDir* dir_;
+  static core::LabelSpace* space_;
+  static io::Sequence* sequence_;
+};
+test::TempDir* Flight::dir_ = nullptr;
+core::LabelSpace* Flight::space_ = nullptr;
+io::Sequence* Flight::sequence_ = nullptr;
+
+void addPoints(eval::ConfusionMatrix& cm, const FusedScan& f, bool only_in_camera) {
+  const auto pred = f.cloud.argmaxLabels();
+  for (std::size_t i = 0; i < f.cloud.size(); ++i) {
+    if (!only_in_camera || f.in_camera[i]) cm.add(f.cloud.labels[i], pred[i]);
+  }
+}
+
+TEST_F(Flight, FusedCloudBeatsLidarOnlyAndImageOnly) {
+  const ScanFusion fusion(*sequence_, *space_);
+  const std::size_t C = space_->size();
+  eval::ConfusionMatrix lidar_all(C), fused_all(C), camera_fov(C), fused_fov(C);
+  fusion::CloudFusionConfig fused_cfg, lidar_cfg, camera_cfg;
+  lidar_cfg.mode = fusion::FusionMode::kLidarOnly;
+  camera_cfg.mode = fusion::FusionMode::kCameraOnly;
+  for (std::size_t s = 2; s < fusion.numScans(); s += 3) {
+    const ScanInputs in = fusion.load(s);
+    const FusedScan fused = fusion.fuse(in, fused_cfg);
+    ASSERT_GT(fused.stats.in_any_camera, fused.cloud.size() / 20) << "scan " << s;
+    addPoints(lidar_all, fusion.fuse(in, lidar_cfg), false);
+    addPoints(fused_all, fused, false);
+    addPoints(camera_fov, fusion.fuse(in, camera_cfg), true);
+    addPoints(fused_fov, fused, true);
+  }
+  std::printf("point-wise mIoU: LiDAR-only %.1f %%, fused %.1f %% (all points); camera-only %.1f %%, fused %.1f %% (camera FoV)\n",
+              100 * lidar_all.meanIou(), 100 * fused_all.meanIou(), 100 * camera_fov.meanIou(), 100 * fused_fov.meanIou());
+  EXPECT_GT(fused_all.meanIou(), lidar_all.meanIou() + 0.02);
+  EXPECT_GT(fused_fov.meanIou(), camera_fov.meanIou());
+}
+
+TEST_F(Flight, TemporalSmoothingReducesStaticFlipsAndKeepsDynamicIou) {
+  // The same fused image with Eq. (6) smoothing and without it (alpha = 1), detections in
+  // both, on the lower RGB-D camera (most of its pixels have depth).
+  const ScanFusion fusion(*sequence_, *space_);
+  const std::size_t cam = 1;
+  const auto& stream = sequence_->manifest().cameras.at(cam);
+  ASSERT_EQ(stream.kind, "rgbd");
+  const geometry::PinholeCamera camera(stream.intrinsics);
+  fusion::ImageFusionConfig none_cfg;
+  none_cfg.alpha_dynamic = none_cfg.alpha_static = 1.0f;
+  fusion::ImageFusion smoothed(fusion::ImageFusionConfig{}, *space_, camera), plain(none_cfg, *space_, camera);
+  const std::size_t C = space_->size();
+  struct Tally {
+    eval::ConfusionMatrix dynamic;
+    std::size_t flips = 0;
+    cv::Mat prev;
+  };
+  Tally with{eval::ConfusionMatrix(C), 0, {}}, without{eval::ConfusionMatrix(C), 0, {}};
+  std::size_t static_pairs = 0, smoothed_pixels = 0, pixels = 0;
+  cv::Mat prev_gt;
+  const std::size_t frames = std::min<std::size_t>(30, stream.stamps_s.size());
+  for (std::size_t k = 0; k < frames; ++k) {
+    const CameraFrame f = fusion.loadFrame(cam, k);
+    const geometry::SE3 T_W_C = sequence_->trajectory().poseAt(f.stamp_s) * stream.T_B_S;
+    fusion::ImageFusionStats st;
+    auto labels = [](const core::ProbImage& p) {
+      std::vector<core::ClassId> l = p.argmaxLabels();
+      return cv::Mat(p.height(), p.width(), CV_8UC1, l.data()).clone();
+    };
+    const cv::Mat a = labels(smoothed.fuse(*f.scores, f.depth_m, T_W_C, f.detections, std::nullopt, &st));
+    const cv::Mat b = labels(plain.fuse(*f.scores, f.depth_m, T_W_C, f.detections, std::nullopt));
+    smoothed_pixels += st.smoothed, pixels += st.pixels;
+    for (int v = 0; v < f.label.rows; ++v)
+      for (int u = 0; u < f.label.cols; ++u) {
+        const std::uint8_t gt = f.label.at<std::uint8_t>(v, u);
+        if (gt >= C) continue;
+        if (space_->isDynamic(gt)) {
+          with.dynamic.add(gt, a.at<std::uint8_t>(v, u));
+          without.dynamic.add(gt, b.at<std::uint8_t>(v, u));
+        } else if (k > 0 && prev_gt.at<std::uint8_t>(v, u) == gt) {
+          // A flip: a static pixel whose ground truth stays, but whose label changes.
+          ++static_pairs;
+          with.flips += a.at<std::uint8_t>(v, u) != with.prev.at<std::uint8_t>(v, u);
+          without.flips += b.at<std::uint8_t>(v, u) != without.prev.at<std::uint8_t>(v, u);
+        }
+      }
+    with.prev = a, without.prev = b, prev_gt = f.label;
+  }
+  // Dynamic-class IoU: the mean over the dynamic classes present (pixel-wise).
+  auto dynamicIou = [&](const eval::ConfusionMatrix& cm) {
+    double sum = 0;
+    int n = 0;
+    for (std::size_t c = 0; c < C; ++c) {
+      if (space_->isDynamic(static_cast<core::ClassId>(c)) && cm.iou(c)) sum += *cm.iou(c), ++n;
+    }
+    return n ? sum / n : 0.0;
+  };
+  std::printf("%zu frames, %.0f %% of pixels smoothed; static-pixel flips per frame pair: %.2f %% without smoothing, "
+              "%.2f %% with; dynamic-class pixel-wise IoU %.1f %% without, %.1f %% with\n",
+              frames, 100.0 * smoothed_pixels / pixels, 100.0 * without.flips / static_pairs, 100.0 * with.flips / static_pairs,
+              100 * dynamicIou(without.dynamic), 100 * dynamicIou(with.dynamic));
+  ASSERT_GT(static_pairs, 100000u);
+  EXPECT_LT(with.flips, without.flips * 0.8);
+  EXPECT_GE(dynamicIou(with.dynamic), dynamicIou(without.dynamic) - 0.005);
+}
+
+}  // namespace
+}  // namespace semfuse::pipeline
