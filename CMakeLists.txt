@@ -10,6 +10,10 @@ option(SEMFUSE_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(SEMFUSE_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(SEMFUSE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(SEMFUSE_WERROR "Treat warnings as errors on semfuse targets" ON)
+# The portable default targets the compiler's baseline (x86-64: SSE2, no FMA). On the robot's
+# own computer, -DSEMFUSE_ARCH=native (or x86-64-v3, armv8.2-a, ...) lets the vectorised
+# log-space kernels use AVX2/FMA or NEON; docs/performance.md has both figures.
+set(SEMFUSE_ARCH "" CACHE STRING "Target CPU for -march= (empty: the compiler's portable default)")
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

@@ -81,6 +81,22 @@ BENCHMARK(BM_CloudFusion)->ArgNames({"clustering", "threads"})
     ->Args({static_cast<int>(fusion::BoxClustering::kEuclidean), 1})->Args({static_cast<int>(fusion::BoxClustering::kNone), 1})
     ->Args({static_cast<int>(fusion::BoxClustering::kEuclidean), 2})->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// The same without score images: projection, pose cache and detections only (what the
+// score lookup and Bayes update cost is the difference).
+void BM_CloudFusionGeometryOnly(benchmark::State& state) {
+  Fixture& f = fixture();
+  const tbb::global_control threads(tbb::global_control::max_allowed_parallelism, 1);
+  auto observations = f.observations;
+  for (auto& o : observations) o.scores = nullptr;
+  for (auto _ : state) {
+    state.PauseTiming();
+    core::PointCloud cloud = f.cloud;
+    state.ResumeTiming();
+    benchmark::DoNotOptimize(fusion::fuseCloud(cloud, f.space.size(), f.flight, f.rig.T_B_L, observations, {}).in_any_camera);
+  }
+}
+BENCHMARK(BM_CloudFusionGeometryOnly)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 // The fused semantic image at 848x480, 15 classes: soft-max, warping of the previous fused
 // image by depth and pose, Eq. (6) smoothing, RGB and thermal detections (Eq. 7).
 void BM_ImageFusion(benchmark::State& state) {

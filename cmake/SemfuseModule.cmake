@@ -1,6 +1,9 @@
 # Compile options shared by every semfuse target (libraries, apps, tests, benchmarks).
 function(semfuse_target_options target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic)
+  if(SEMFUSE_ARCH)
+    target_compile_options(${target} PRIVATE -march=${SEMFUSE_ARCH})
+  endif()
   if(SEMFUSE_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()

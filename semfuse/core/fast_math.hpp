@@ -6,6 +6,7 @@
 /// GCC/Clang vector extensions: SSE2 on x86-64, NEON on aarch64, no intrinsics.
 
 #include <algorithm>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -55,12 +56,20 @@ inline float expFast(float x) { return expFast4(Float4{x, x, x, x})[0]; }
 inline void expShifted(const float* x, float shift, float* out, std::size_t n) {
   std::size_t i = 0;
   for (; i + 4 <= n; i += 4) store4(out + i, expFast4(load4(x + i) - shift));
-  if (i < n) {  // the tail through one padded vector
-    float tail[4] = {0.0f, 0.0f, 0.0f, 0.0f};
-    std::memcpy(tail, x + i, (n - i) * sizeof(float));
-    store4(tail, expFast4(load4(tail) - shift));
-    std::memcpy(out + i, tail, (n - i) * sizeof(float));
+  if (i < n) {  // the tail through one padded vector (element loops: no memcpy call)
+    Float4 tail = {};
+    for (std::size_t j = 0; i + j < n; ++j) tail[j] = x[i + j];
+    tail = expFast4(tail - shift);
+    for (std::size_t j = 0; i + j < n; ++j) out[i + j] = tail[j];
   }
+}
+
+/// log(1 + s) for s >= 0, as Eq. (17) needs it: the series where s is small (where
+/// log(1 + s) would lose s to rounding), std::log elsewhere. glibc's log1pf costs several
+/// times logf.
+inline float log1pFast(float s) {
+  if (s < 1e-3f) return s * (1.0f - s * (0.5f - s * (1.0f / 3.0f)));  // error < s^4 / 4
+  return std::log(1.0f + s);
 }
 
 /// Sum of n floats in four lanes (a float sum the compiler may not reorder by itself).

@@ -9,24 +9,46 @@ namespace semfuse::core {
 
 float logSumExp(const float* x, std::size_t n) {
   assert(n > 0);
-  bool nan = false;
-  for (std::size_t i = 0; i < n; ++i) nan |= x[i] != x[i];
-  if (nan) return std::numeric_limits<float>::quiet_NaN();
-  const float x_m = max4(x, n);
-  if (!std::isfinite(x_m)) return x_m;  // all -inf, or +inf: nothing to factor
-  // Eq. (15)-(16): factor out the largest summand x_m (its first occurrence, m), then
-  // log(1 + sum_{i != m} exp(x_i - x_m)), in chunks through a stack buffer.
-  const std::size_t m = static_cast<std::size_t>(std::find(x, x + n, x_m) - x);
+  constexpr float kNegInf = -std::numeric_limits<float>::infinity();
+  // In four-lane vectors, the tail padded with -inf. Chunks of 64 keep any n on the stack.
   constexpr std::size_t kChunk = 64;
-  float e[kChunk];
-  float sum = 0.0f;
+  Float4 v[kChunk / 4];
+  auto loadChunk = [&](std::size_t off, std::size_t len) {
+    const std::size_t full = len / 4;
+    for (std::size_t k = 0; k < full; ++k) v[k] = load4(x + off + 4 * k);
+    if (len % 4) {
+      Float4 t = {kNegInf, kNegInf, kNegInf, kNegInf};
+      for (std::size_t j = 0; j < len % 4; ++j) t[j] = x[off + 4 * full + j];
+      v[full] = t;
+    }
+    return (len + 3) / 4;
+  };
+  // The largest summand x_m; NaN anywhere gives NaN.
+  Float4 mx = {kNegInf, kNegInf, kNegInf, kNegInf};
+  Int4 nan = {};
   for (std::size_t off = 0; off < n; off += kChunk) {
-    const std::size_t len = std::min(kChunk, n - off);
-    expShifted(x + off, x_m, e, len);
-    if (m >= off && m < off + len) e[m - off] = 0.0f;
-    sum += sum4(e, len);
+    const std::size_t nv = loadChunk(off, std::min(kChunk, n - off));
+    for (std::size_t k = 0; k < nv; ++k) mx = max4(mx, v[k]), nan |= v[k] != v[k];
   }
-  return x_m + std::log1p(sum);
+  if (nan[0] | nan[1] | nan[2] | nan[3]) return std::numeric_limits<float>::quiet_NaN();
+  const float x_m = std::max(std::max(mx[0], mx[1]), std::max(mx[2], mx[3]));
+  if (!std::isfinite(x_m)) return x_m;  // all -inf, or +inf: nothing to factor
+  // Eq. (15)-(17): log sum exp(x) = x_m + log(1 + sum_{i != m} exp(x_i - x_m)). The terms
+  // equal to x_m are left out of the vector sum and counted instead (all but one of them
+  // contribute exp(0) = 1), so that the small remainder keeps its precision.
+  Float4 rest = {};
+  Int4 ties = {};
+  for (std::size_t off = 0; off < n; off += kChunk) {
+    const std::size_t nv = loadChunk(off, std::min(kChunk, n - off));
+    for (std::size_t k = 0; k < nv; ++k) {
+      const Int4 is_max = v[k] == x_m;
+      const Float4 e = expFast4(v[k] - x_m);
+      rest += is_max ? Float4{} : e;
+      ties -= is_max;  // true is -1
+    }
+  }
+  const float sum = (rest[0] + rest[1]) + (rest[2] + rest[3]) + static_cast<float>(ties[0] + ties[1] + ties[2] + ties[3] - 1);
+  return x_m + log1pFast(sum);
 }
 
 void normalizeLog(float* log_p, std::size_t n) {

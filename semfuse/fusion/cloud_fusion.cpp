@@ -6,12 +6,14 @@
 #include <stdexcept>
 #include <string>
 #include <cstring>
+#include <deque>
 #include <limits>
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
-#include <unordered_map>
+#include <tsl/robin_map.h>
 
+#include "semfuse/core/hash.hpp"
 #include "semfuse/core/log_prob.hpp"
 
 namespace semfuse::fusion {
@@ -49,16 +51,25 @@ std::vector<std::size_t> clusterBox(const std::vector<BoxPoint>& pts, const Clou
     }
     return out;
   }
-  // Euclidean growth with tolerance tau (Eq. 5), neighbours found in a hash grid of cells
-  // of size tau: linear in the box's points.
+  // Euclidean growth with tolerance tau (Eq. 5). Neighbours come from a grid of cells of
+  // size tau: the points sorted by cell, a hash map from a cell to its run. Linear in the
+  // box's points.
   const double tau = clusterTolerance(cfg, d_seed);
   auto cellOf = [tau](const Eigen::Vector3d& p) { return Eigen::Vector3i((p / tau).array().floor().cast<int>()); };
-  auto key = [](const Eigen::Vector3i& c) {
-    return (static_cast<std::uint64_t>(c.x() + (1 << 20)) << 42) ^ (static_cast<std::uint64_t>(c.y() + (1 << 20)) << 21) ^
-           static_cast<std::uint64_t>(c.z() + (1 << 20));
-  };
-  std::unordered_map<std::uint64_t, std::vector<std::size_t>> grid;
-  for (std::size_t i = 0; i < pts.size(); ++i) grid[key(cellOf(pts[i].p_C))].push_back(i);
+  std::vector<std::pair<std::uint64_t, std::size_t>> by_cell(pts.size());
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    const Eigen::Vector3i c = cellOf(pts[i].p_C);
+    if (!core::packableCell(c)) throw std::invalid_argument("clusterBox: point " + std::to_string(i) + " is too far for the cell grid");
+    by_cell[i] = {core::packCell(c), i};
+  }
+  std::sort(by_cell.begin(), by_cell.end());
+  tsl::robin_map<std::uint64_t, std::pair<std::size_t, std::size_t>, core::MixHash> runs;
+  for (std::size_t k = 0; k < by_cell.size();) {
+    std::size_t e = k;
+    while (e < by_cell.size() && by_cell[e].first == by_cell[k].first) ++e;
+    runs.emplace(by_cell[k].first, std::make_pair(k, e));
+    k = e;
+  }
   std::vector<bool> taken(pts.size(), false);
   std::vector<std::size_t> frontier{seed};
   taken[seed] = true;
@@ -70,10 +81,13 @@ std::vector<std::size_t> clusterBox(const std::vector<BoxPoint>& pts, const Clou
     for (int dx = -1; dx <= 1; ++dx)
       for (int dy = -1; dy <= 1; ++dy)
         for (int dz = -1; dz <= 1; ++dz) {
-          const auto it = grid.find(key(c + Eigen::Vector3i(dx, dy, dz)));
-          if (it == grid.end()) continue;
-          for (std::size_t j : it->second) {
-            if (!taken[j] && (pts[j].p_C - pts[i].p_C).norm() <= tau) {
+          const Eigen::Vector3i n = c + Eigen::Vector3i(dx, dy, dz);
+          if (!core::packableCell(n)) continue;
+          const auto it = runs.find(core::packCell(n));
+          if (it == runs.end()) continue;
+          for (std::size_t k = it->second.first; k < it->second.second; ++k) {
+            const std::size_t j = by_cell[k].second;
+            if (!taken[j] && (pts[j].p_C - pts[i].p_C).squaredNorm() <= tau * tau) {
               taken[j] = true;
               frontier.push_back(j);
             }
@@ -163,27 +177,51 @@ struct Block {
   CloudFusionStats stats;
 };
 
-/// T_W_L per point stamp, direct-mapped: a slot holds one stamp and is overwritten on a
-/// collision (then the pose is just interpolated again).
-struct PoseSlot {
-  bool filled = false, valid = false;
-  float offset = 0.0f;
-  Eigen::Matrix<double, 3, 4> T_W_L;
-};
-
+/// T_W_L (3x4) per distinct point stamp: an open-addressing hash from the stamp's bits to
+/// the pose, so that each stamp is interpolated once per thread whatever the point order.
 class PoseCache {
  public:
-  PoseCache() : slots_(kSlots) {}
-  PoseSlot& slot(float offset) {
-    std::uint32_t bits;
-    std::memcpy(&bits, &offset, sizeof bits);
-    return slots_[(bits * 0x9E3779B1u) >> (32 - kSlotBits)];  // Fibonacci hashing
+  /// The pose at the stamp offset, or null when the trajectory does not cover it.
+  const Eigen::Matrix<double, 3, 4>* find(float offset, const core::PointCloud& cloud, std::size_t i,
+                                          const geometry::Trajectory& T_W_B, const geometry::SE3& T_B_L) {
+    std::uint32_t key;
+    std::memcpy(&key, &offset, sizeof key);
+    if (slots_.empty() || 2 * (size_ + 1) > slots_.size()) grow();
+    const std::size_t mask = slots_.size() - 1;
+    for (std::size_t k = hash(key) & mask;; k = (k + 1) & mask) {
+      Slot& s = slots_[k];
+      if (s.pose == kEmpty) {  // first sight of this stamp: interpolate (Eq. 1, T_W_B(t_l) T_B_L)
+        s.key = key;
+        const auto T = T_W_B.tryPoseAt(cloud.pointTime(i));
+        s.pose = T ? static_cast<std::uint32_t>(poses_.size()) : kInvalid;
+        if (T) poses_.push_back((*T * T_B_L).matrix3x4());
+        ++size_;
+        return T ? &poses_.back() : nullptr;
+      }
+      if (s.key == key) return s.pose == kInvalid ? nullptr : &poses_[s.pose];
+    }
   }
 
  private:
-  static constexpr int kSlotBits = 11;  // 2048 slots: an OS0 scan has 512-2048 columns
-  static constexpr std::size_t kSlots = std::size_t{1} << kSlotBits;
-  std::vector<PoseSlot> slots_;
+  struct Slot {
+    std::uint32_t key = 0, pose = kEmpty;
+  };
+  static constexpr std::uint32_t kEmpty = 0xffffffffu, kInvalid = 0xfffffffeu;
+  static std::size_t hash(std::uint32_t key) { return core::MixHash()(key); }
+  void grow() {
+    std::vector<Slot> old = std::move(slots_);
+    slots_.assign(std::max<std::size_t>(4096, old.size() * 2), Slot{});
+    const std::size_t mask = slots_.size() - 1;
+    for (const Slot& s : old) {
+      if (s.pose == kEmpty) continue;
+      std::size_t k = hash(s.key) & mask;
+      while (slots_[k].pose != kEmpty) k = (k + 1) & mask;
+      slots_[k] = s;
+    }
+  }
+  std::vector<Slot> slots_;
+  std::deque<Eigen::Matrix<double, 3, 4>> poses_;  ///< stable addresses
+  std::size_t size_ = 0;
 };
 
 constexpr std::size_t kBlockPoints = 4096;
@@ -232,26 +270,23 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometr
       const std::size_t first = b * kBlockPoints, last = std::min(cloud.size(), first + kBlockPoints);
       // Pass 1: every point into every camera. T_C_L(t_l) = T_C_W(t_c) * T_W_B(t_l) * T_B_L
       // is Eq. (1). T_W_L is interpolated once per distinct stamp (the points of one LiDAR
-      // column share theirs) and kept in a direct-mapped cache keyed by the stamp's bits, so
-      // that any point order hits it.
+      // column share theirs), whatever the point order.
+      float last_offset = std::numeric_limits<float>::quiet_NaN();
+      const Eigen::Matrix<double, 3, 4>* T_W_L = nullptr;
       for (std::size_t i = first; i < last; ++i) {
         if (!cloud.positions[i].allFinite()) {
           ++blk.stats.non_finite;
           continue;
         }
-        PoseSlot& slot = cache.slot(cloud.time_offset_s[i]);
-        if (!slot.filled || !(slot.offset == cloud.time_offset_s[i])) {
-          const auto T = T_W_B.tryPoseAt(cloud.pointTime(i));
-          slot.filled = true;
-          slot.offset = cloud.time_offset_s[i];
-          slot.valid = T.has_value();
-          if (slot.valid) slot.T_W_L = (*T * T_B_L).matrix3x4();
+        if (!(cloud.time_offset_s[i] == last_offset)) {  // column-ordered clouds skip the lookup
+          last_offset = cloud.time_offset_s[i];
+          T_W_L = cache.find(last_offset, cloud, i, T_W_B, T_B_L);
         }
-        if (!slot.valid) {
+        if (!T_W_L) {
           ++blk.stats.outside_trajectory;
           continue;
         }
-        const Eigen::Vector3d p_W = slot.T_W_L.leftCols<3>() * cloud.positions[i].cast<double>() + slot.T_W_L.col(3);
+        const Eigen::Vector3d p_W = T_W_L->leftCols<3>() * cloud.positions[i].cast<double>() + T_W_L->col(3);
         bool seen = false, in_box = false;
         for (std::size_t c = 0; c < cameras.size(); ++c) {
           if (!T_C_W[c]) continue;

@@ -38,13 +38,6 @@ PinholeCamera::PinholeCamera(const PinholeIntrinsics& intrinsics) : k_(intrinsic
   max_r2_ = 1.44 * r2;
 }
 
-Eigen::Vector2d PinholeCamera::distort(const Eigen::Vector2d& xn) const {
-  const double x = xn.x(), y = xn.y();
-  const double r2 = x * x + y * y;
-  const double radial = 1.0 + r2 * (k_.k1 + r2 * (k_.k2 + r2 * k_.k3));
-  return {x * radial + 2.0 * k_.p1 * x * y + k_.p2 * (r2 + 2.0 * x * x),
-          y * radial + k_.p1 * (r2 + 2.0 * y * y) + 2.0 * k_.p2 * x * y};
-}
 
 Eigen::Vector2d PinholeCamera::undistort(const Eigen::Vector2d& xd) const {
   if (!k_.hasDistortion()) return xd;
@@ -59,14 +52,6 @@ Eigen::Vector2d PinholeCamera::undistort(const Eigen::Vector2d& xd) const {
   return x;
 }
 
-std::optional<Eigen::Vector2d> PinholeCamera::project(const Eigen::Vector3d& p_C,
-                                                      double min_depth_m) const {
-  if (!(p_C.z() >= min_depth_m)) return std::nullopt;  // also rejects NaN
-  const Eigen::Vector2d xn = p_C.head<2>() / p_C.z();
-  if (!(xn.squaredNorm() <= max_r2_)) return std::nullopt;  // also rejects NaN
-  const Eigen::Vector2d xd = distort(xn);
-  return Eigen::Vector2d(k_.fx * xd.x() + k_.cx, k_.fy * xd.y() + k_.cy);
-}
 
 Eigen::Vector3d PinholeCamera::unproject(const Eigen::Vector2d& uv) const {
   const Eigen::Vector2d xd((uv.x() - k_.cx) / k_.fx, (uv.y() - k_.cy) / k_.fy);
@@ -74,10 +59,5 @@ Eigen::Vector3d PinholeCamera::unproject(const Eigen::Vector2d& uv) const {
   return {xn.x(), xn.y(), 1.0};
 }
 
-bool PinholeCamera::inImage(const Eigen::Vector2d& uv, double margin_px) const {
-  // Pixel centres at integers: the image spans [-0.5, width - 0.5).
-  return uv.x() >= -0.5 + margin_px && uv.x() < k_.width - 0.5 - margin_px &&
-         uv.y() >= -0.5 + margin_px && uv.y() < k_.height - 0.5 - margin_px;
-}
 
 }  // namespace semfuse::geometry

@@ -8,28 +8,13 @@
 #include <array>
 #include <cmath>
 
-namespace semfuse::sim {
+#include "semfuse/core/hash.hpp"
 
-namespace {
-/// libstdc++'s std::hash<uint64_t> is the identity: packed voxel keys would then differ
-/// only in their high bits and all fall into a few buckets. Mix them.
-struct MixHash {
-  std::size_t operator()(std::uint64_t k) const { return static_cast<std::size_t>(mix64(k)); }
-};
-std::uint64_t packKey(const Eigen::Vector3i& v) {
-  return (static_cast<std::uint64_t>(v.x() + (1 << 20)) << 42) | (static_cast<std::uint64_t>(v.y() + (1 << 20)) << 21) |
-         static_cast<std::uint64_t>(v.z() + (1 << 20));
-}
-Eigen::Vector3i unpackKey(std::uint64_t k) {
-  const auto mask = (1ull << 21) - 1;
-  return {static_cast<int>((k >> 42) & mask) - (1 << 20), static_cast<int>((k >> 21) & mask) - (1 << 20),
-          static_cast<int>(k & mask) - (1 << 20)};
-}
-}  // namespace
+namespace semfuse::sim {
 
 GroundTruthVoxels voxelizeStaticWorld(const World& world, double voxel_size_m, std::size_t num_classes) {
   using Counts = std::array<std::uint32_t, 16>;
-  tsl::robin_map<std::uint64_t, Counts, MixHash> cells;
+  tsl::robin_map<std::uint64_t, Counts, core::MixHash> cells;
   const double spacing = voxel_size_m / 3.0;
   const float inv = static_cast<float>(1.0 / voxel_size_m);
   for (const WorldObject& o : world.objects) {
@@ -58,8 +43,8 @@ GroundTruthVoxels voxelizeStaticWorld(const World& world, double voxel_size_m, s
           // A point exactly on the ground plane z = 0 belongs to the voxel below it, so that
           // the ground is one voxel layer and objects standing on it start one above.
           const Eigen::Vector3i key(v.x(), v.y(), p.z() == 0.0f ? -1 : v.z());
-          auto it = cells.find(packKey(key));
-          if (it == cells.end()) it = cells.emplace(packKey(key), Counts{}).first;
+          auto it = cells.find(core::packCell(key));
+          if (it == cells.end()) it = cells.emplace(core::packCell(key), Counts{}).first;
           ++it.value()[cls];
         }
       }
@@ -75,7 +60,7 @@ GroundTruthVoxels voxelizeStaticWorld(const World& world, double voxel_size_m, s
   gt.label.reserve(keys.size());
   for (std::uint64_t k : keys) {
     const Counts& c = cells.at(k);
-    gt.index.push_back(unpackKey(k));
+    gt.index.push_back(core::unpackCell(k));
     gt.label.push_back(static_cast<core::ClassId>(std::max_element(c.begin(), c.end()) - c.begin()));
   }
   return gt;

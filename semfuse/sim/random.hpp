@@ -6,6 +6,8 @@
 #include <cstdint>
 #include <random>
 
+#include "semfuse/core/hash.hpp"
+
 namespace semfuse::sim {
 
 class Rng {
@@ -29,13 +31,7 @@ class Rng {
   std::mt19937_64 engine_;
 };
 
-/// A 64-bit mix (splitmix64 finaliser): decorrelates seeds derived from indices.
-inline std::uint64_t mix64(std::uint64_t x) {
-  x += 0x9e3779b97f4a7c15ull;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
-  return x ^ (x >> 31);
-}
+using core::mix64;
 
 /// A seed for stream `stream` of item `index` under a base seed.
 inline std::uint64_t deriveSeed(std::uint64_t seed, std::uint64_t stream, std::uint64_t index) {

@@ -150,5 +150,13 @@ TEST(LogProb, ExpFastMatchesStdExp) {
   EXPECT_TRUE(std::isfinite(expFast(1000.0f)));
 }
 
+TEST(LogProb, Log1pFastIsAccurateSmallAndLarge) {
+  for (float s : {0.0f, 1e-9f, 1e-6f, 9.9e-4f, 1e-3f, 0.5f, 14.0f, 1e6f}) {
+    const double ref = std::log1p(static_cast<double>(s));
+    EXPECT_NEAR(log1pFast(s), ref, 2e-7 * std::max(1.0, ref) + 1e-7 * ref) << s;
+  }
+  EXPECT_GT(log1pFast(1e-9f), 0.0f);  // log(1 + 1e-9f) in float would be exactly 0
+}
+
 }  // namespace
 }  // namespace semfuse::core
