@@ -70,7 +70,8 @@ void run(const FuseOptions& o, const core::LabelSpace& space) {
   const auto& fs = fused.stats;
   metrics["fusion_stats"] = {{"in_any_camera", fs.in_any_camera}, {"detection_updates", fs.detection_updates},
                              {"detection_resets", fs.detection_resets}, {"outside_trajectory", fs.outside_trajectory},
-                             {"cameras_outside_trajectory", fs.cameras_outside_trajectory}, {"non_finite", fs.non_finite}};
+                             {"cameras_outside_trajectory", fs.cameras_outside_trajectory}, {"non_finite", fs.non_finite},
+                             {"unknown_class_detections", fs.unknown_class_detections}};
   std::cout << "\nfused, per class (all points):\n" << eval::iouTableMarkdown(fused_all, space, "point-wise");
   std::vector<std::filesystem::path> written;
   char stem[32];

@@ -67,3 +67,13 @@ set_tests_properties(cli.info_exported_labels PROPERTIES FIXTURES_REQUIRED cli_k
                      PASS_REGULAR_EXPRESSION "semfuse15 labels in SemanticKITTI layout.*building")
 add_test(NAME cli.simulate_bad_world COMMAND semfuse simulate --world ${CMAKE_CURRENT_SOURCE_DIR}/data/bad_world.yaml --out ${CMAKE_CURRENT_BINARY_DIR}/cli-bad)
 set_tests_properties(cli.simulate_bad_world PROPERTIES PASS_REGULAR_EXPRESSION "field 'trees' is not a world setting")
+# Fusion of one scan of the short flight: the three modes' table and every output file.
+add_test(NAME cli.fuse COMMAND semfuse fuse --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --scan 3 --history 2
+         --out ${CMAKE_CURRENT_BINARY_DIR}/cli-fuse)
+set_tests_properties(cli.fuse PROPERTIES FIXTURES_REQUIRED cli_sim FIXTURES_SETUP cli_fuse
+                     PASS_REGULAR_EXPRESSION "\\| fused \\|.*scan_000003_fused.ply.*rgb_top_[0-9]+_fused.npz.*_fused_overlay.jpg.*fusion.json")
+add_test(NAME cli.info_fused_cloud COMMAND semfuse info ${CMAKE_CURRENT_BINARY_DIR}/cli-fuse/scan_000003_fused.ply)
+set_tests_properties(cli.info_fused_cloud PROPERTIES FIXTURES_REQUIRED cli_fuse PASS_REGULAR_EXPRESSION "class probabilities: 15 per point")
+add_test(NAME cli.fuse_scan_out_of_range COMMAND semfuse fuse --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --scan 99
+         --out ${CMAKE_CURRENT_BINARY_DIR}/cli-fuse-bad)
+set_tests_properties(cli.fuse_scan_out_of_range PROPERTIES FIXTURES_REQUIRED cli_sim PASS_REGULAR_EXPRESSION "--scan 99: the sequence has 5 scans")

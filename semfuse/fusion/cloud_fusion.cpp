@@ -235,6 +235,9 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometr
   if (cloud.size() >= std::numeric_limits<std::uint32_t>::max()) throw std::invalid_argument("fuseCloud: more than 2^32 points");
   CloudFusionStats st;
   st.points = cloud.size();
+  for (const auto& cam : cameras) {
+    for (const auto& d : cam.detections) st.unknown_class_detections += d.class_id >= C;
+  }
   if (config.mode == FusionMode::kCameraOnly) {
     cloud.initLogProbs(C);
   } else if (cloud.numClasses() != C) {

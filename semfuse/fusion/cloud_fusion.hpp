@@ -74,6 +74,7 @@ struct CloudFusionStats {
   std::size_t outside_trajectory = 0;  ///< points whose stamp the trajectory does not cover: skipped
   std::size_t cameras_outside_trajectory = 0;  ///< camera frames likewise: skipped
   std::size_t non_finite = 0;          ///< points with a NaN or infinite coordinate: skipped
+  std::size_t unknown_class_detections = 0;  ///< detections of a class outside the label space: skipped
 };
 
 /// Fuses in place: `cloud` holds points in the LiDAR frame L with per-point times and, for

@@ -2,6 +2,7 @@
 
 #include "semfuse/core/error.hpp"
 #include "semfuse/eval/confusion_matrix.hpp"
+#include "semfuse/eval/pictures.hpp"
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/io/npz.hpp"
 #include "semfuse/perception/thermal_agc.hpp"
@@ -57,6 +58,30 @@ TEST(Npz, RoundTripAndCorruptFiles) {
   EXPECT_THROW(io::readNpz(dir / "b.npz"), core::FileError);
   io::atomicWriteText(dir / "c.npz", bytes.substr(0, bytes.size() / 2));
   SEMFUSE_EXPECT_THROW_WITH(io::readNpz(dir / "c.npz"), "c.npz");
+}
+
+TEST(SemanticImage, WritesProbabilitiesLabelsAndPictures) {
+  const core::LabelSpace space = core::LabelSpace::semfuse15();
+  const int w = 8, h = 6;
+  core::ProbImage logits(w, h, static_cast<int>(space.size()), core::ScoreKind::kLogits, 0.0f);
+  for (int v = 0; v < h; ++v)
+    for (int u = 0; u < w; ++u) logits.at(u, v)[u < 4 ? 2 : 11] = 3.0f;  // building | car
+  test::TempDir dir;
+  const auto written = eval::writeSemanticImage(dir / "frame", logits, space, cv::Mat(h, w, CV_8UC3, cv::Scalar(90, 90, 90)));
+  ASSERT_EQ(written.size(), 3u);
+  for (const auto& p : written) EXPECT_TRUE(std::filesystem::exists(p)) << p;
+  const auto npz = io::readNpz(written[0]);
+  const auto probs = npz.at("probs").as<float>();
+  const auto label = npz.at("label").as<std::uint8_t>();
+  EXPECT_EQ(npz.at("probs").shape, (std::vector<std::size_t>{6, 8, 15}));
+  EXPECT_EQ(label[0], 2);
+  EXPECT_EQ(label[7], 11);
+  const float e3 = std::exp(3.0f);
+  EXPECT_NEAR(probs[2], e3 / (e3 + 14), 1e-5);  // soft-max of the logits, Eq. (2)
+  double sum = 0;
+  for (std::size_t c = 0; c < 15; ++c) sum += probs[c];
+  EXPECT_NEAR(sum, 1.0, 1e-5);
+  SEMFUSE_EXPECT_THROW_WITH(eval::writeSemanticImage(dir / "bad", logits, space, cv::Mat(2, 2, CV_8UC3)), "RGB image");
 }
 
 }  // namespace

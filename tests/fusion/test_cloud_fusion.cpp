@@ -147,6 +147,15 @@ TEST(CloudFusion, BadInputIsNamedOrCounted) {
   core::PointCloud early = onePoint({5, 0, 0}, 0.0f, {0.5f, 0.3f, 0.2f});
   const auto st2 = fuseCloud(early, kC, line(0), geometry::SE3(), {{&cam, lookForward(), -3.0, nullptr, {}}}, {});
   EXPECT_EQ(st2.cameras_outside_trajectory, 1u);
+  // A detection of a class outside the label space is skipped and counted.
+  core::Detection2D alien;
+  alien.box = {0, 0, 64, 48};
+  alien.class_id = 200;
+  alien.score = 0.9f;
+  core::PointCloud one = onePoint({5, 0, 0}, 0.0f, {0.5f, 0.3f, 0.2f});
+  const auto st3 = fuseCloud(one, kC, line(0), geometry::SE3(), {{&cam, lookForward(), 0.0, nullptr, {alien}}}, {});
+  EXPECT_EQ(st3.unknown_class_detections, 1u);
+  EXPECT_EQ(st3.detection_updates, 0u);
   EXPECT_EQ(st2.in_any_camera, 0u);
   EXPECT_NEAR(std::exp(early.logProbs(0)[0]), 0.5, 1e-6);
 }
