@@ -3,6 +3,7 @@
 // leading to it; writes the outputs and prints point-wise IoU against the ground truth.
 #include <iomanip>
 #include <iostream>
+#include <sstream>
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
@@ -41,7 +42,7 @@ void run(const FuseOptions& o, const core::LabelSpace& space) {
   nlohmann::json metrics = {{"sequence", o.sequence}, {"scan", o.scan}, {"points", in.cloud.size()},
                             {"iou_kind", "point-wise IoU against the simulator's ground-truth point labels"}};
   std::cout << "scan " << o.scan << ": " << in.cloud.size() << " points, " << in.frames.size() << " camera frames\n\n"
-            << "| mode | mIoU, all points | mIoU, camera FoV |\n|---|---|---|\n";
+            << "| mode | point-wise mIoU, all points | point-wise mIoU, camera FoV |\n|---|---|---|\n";
   const std::pair<const char*, fusion::FusionMode> modes[] = {
       {"lidar-only", fusion::FusionMode::kLidarOnly}, {"camera-only", fusion::FusionMode::kCameraOnly}, {"fused", fusion::FusionMode::kFused}};
   std::vector<pipeline::FusedScan> results;
@@ -62,9 +63,13 @@ void run(const FuseOptions& o, const core::LabelSpace& space) {
       all.add(in.cloud.labels[i], pred[i]);
       if (fused.in_camera[i]) fov.add(in.cloud.labels[i], pred[i]);
     }
-    std::cout << "| " << modes[m].first << " | " << std::fixed << std::setprecision(1) << 100 * all.meanIou() << " % | "
-              << 100 * fov.meanIou() << " % |\n";
-    metrics["modes"][modes[m].first] = {{"miou_all_points", all.meanIou()}, {"miou_camera_fov", fov.meanIou()}};
+    const bool camera_only = modes[m].second == fusion::FusionMode::kCameraOnly;
+    std::ostringstream all_text;
+    all_text << std::fixed << std::setprecision(1) << 100 * all.meanIou() << " %";
+    std::cout << "| " << modes[m].first << " | " << (camera_only ? "n/a" : all_text.str()) << " | " << std::fixed
+              << std::setprecision(1) << 100 * fov.meanIou() << " % |\n";
+    metrics["modes"][modes[m].first] = {{"miou_camera_fov", fov.meanIou()}};
+    if (!camera_only) metrics["modes"][modes[m].first]["miou_all_points"] = all.meanIou();
     fused_all = all;
   }
   const auto& fs = fused.stats;
