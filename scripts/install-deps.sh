@@ -16,6 +16,7 @@ packages=(
   libpcap-dev             # Ouster UDP packet captures
   libembree-dev libtbb-dev  # simulator ray casting
   robin-map-dev           # voxel hash map
+  liboctomap-dev          # bench_mapping: the OctoMap comparison
   zlib1g-dev              # deflate for .npz sequence files
 )
 

@@ -1,6 +1,7 @@
 #include "semfuse/io/ply.hpp"
 
 #include <sstream>
+#include <stdexcept>
 
 #include "semfuse/core/error.hpp"
 #include "semfuse/io/file_util.hpp"
@@ -159,21 +160,24 @@ core::PointCloud readPly(const std::filesystem::path& path) {
   return cloudFromColumns(readPlyColumns(path), path);
 }
 
-void writePly(const std::filesystem::path& path, const core::PointCloud& cloud,
-              const core::LabelSpace* space, const CloudColumnsOptions& options) {
-  const std::vector<Column> cols = columnsFromCloud(cloud, space, options);
+void writePlyColumns(const std::filesystem::path& path, std::size_t n, const std::vector<Column>& cols,
+                     const std::string& comment) {
   std::ostringstream header;
-  header << "ply\nformat binary_little_endian 1.0\ncomment semfuse point cloud\n"
-         << "element vertex " << cloud.size() << "\n";
+  header << "ply\nformat binary_little_endian 1.0\ncomment " << comment << "\n"
+         << "element vertex " << n << "\n";
   std::size_t stride = 0;
   for (const auto& c : cols) {
+    if (c.values.size() != n) {
+      throw std::invalid_argument("writePlyColumns: column " + c.name + " has " + std::to_string(c.values.size()) + " values for " +
+                                  std::to_string(n) + " vertices");
+    }
     header << "property " << plyTypeName(c.type) << " " << c.name << "\n";
     stride += scalarSize(c.type);
   }
   header << "end_header\n";
-  std::vector<char> body(stride * cloud.size());
+  std::vector<char> body(stride * n);
   char* p = body.data();
-  for (std::size_t i = 0; i < cloud.size(); ++i) {
+  for (std::size_t i = 0; i < n; ++i) {
     for (const auto& c : cols) {
       writeScalar(c.type, c.values[i], p);
       p += scalarSize(c.type);
@@ -184,6 +188,11 @@ void writePly(const std::filesystem::path& path, const core::PointCloud& cloud,
     out.write(head.data(), static_cast<std::streamsize>(head.size()));
     out.write(body.data(), static_cast<std::streamsize>(body.size()));
   });
+}
+
+void writePly(const std::filesystem::path& path, const core::PointCloud& cloud,
+              const core::LabelSpace* space, const CloudColumnsOptions& options) {
+  writePlyColumns(path, cloud.size(), columnsFromCloud(cloud, space, options));
 }
 
 }  // namespace semfuse::io
