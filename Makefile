@@ -29,9 +29,9 @@ test: build
 test-asan: deps
 	cmake -S . -B $(ASAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSEMFUSE_SANITIZE=ON \
 	  -DSEMFUSE_BUILD_BENCH=OFF $(CMAKE_ARGS)
-	cmake --build $(ASAN_BUILD) -j$(JOBS) --target test_core test_geometry test_io test_fusion
+	cmake --build $(ASAN_BUILD) -j$(JOBS) --target test_core test_geometry test_io test_fusion test_mapping
 	cd $(ASAN_BUILD) && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
-	  ctest --output-on-failure -j$(JOBS) -L '^(core|geometry|io|fusion)$$'
+	  ctest --output-on-failure -j$(JOBS) -L '^(core|geometry|io|fusion|mapping)$$'
 
 # Installs into a temporary prefix and builds a consumer project with find_package(semfuse).
 package-test: build
@@ -62,6 +62,7 @@ bench: build
 	$(BUILD)/bench/bench_core --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 	$(BUILD)/bench/bench_sim --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 	$(BUILD)/bench/bench_fusion --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+	$(BUILD)/bench/bench_mapping --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 
 install: build
 	cmake --install $(BUILD) --prefix $(PREFIX)

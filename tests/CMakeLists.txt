@@ -34,6 +34,9 @@ semfuse_add_test(test_sim
 semfuse_add_test(test_fusion
   SOURCES fusion/test_cloud_fusion.cpp fusion/test_image_fusion.cpp
   LIBS semfuse::fusion)
+semfuse_add_test(test_mapping
+  SOURCES mapping/test_semantic_map.cpp
+  LIBS semfuse::mapping)
 semfuse_add_test(test_pipeline
   SOURCES pipeline/test_scenario.cpp
   LIBS semfuse::pipeline semfuse::eval)

@@ -21,6 +21,8 @@ void PointCloud::push_back(const Eigen::Vector3f& p, float dt_s, float value,
   time_offset_s.push_back(dt_s);
   intensity.push_back(value);
   ring.push_back(beam);
+  // Present log-probabilities stay one row per point: the new point starts uniform.
+  if (num_classes_ > 0) log_probs_.resize(log_probs_.size() + num_classes_, -std::log(static_cast<float>(num_classes_)));
 }
 
 void PointCloud::resize(std::size_t n) {

@@ -23,7 +23,8 @@ class PointCloud {
   std::size_t size() const { return positions.size(); }
   bool empty() const { return positions.empty(); }
   void reserve(std::size_t n);
-  /// Appends a point to the always-present fields (positions, times, intensity, ring).
+  /// Appends a point to the always-present fields (positions, times, intensity, ring), and
+  /// a uniform distribution when the cloud has log-probabilities. Labels are the caller's.
   void push_back(const Eigen::Vector3f& p, float time_offset_s, float intensity,
                  std::uint16_t ring);
   /// Resizes every present field (labels and log-probabilities only when present).

@@ -30,6 +30,9 @@ TEST(PointCloud, FieldsStayAlignedAndTimesAreAbsolute) {
   c.logProbs(1)[2] = 0.0f;
   normalizeLog(c.logProbs(1), 4);
   EXPECT_EQ(c.argmaxLabels()[1], 2);
+  c.push_back({1, 1, 1}, 0.04f, 8.0f, 3);  // a point added later starts uniform
+  ASSERT_EQ(c.logProbData().size(), 4u * 4u);
+  EXPECT_NEAR(std::exp(c.logProbs(3)[0]), 0.25, 1e-6);
   EXPECT_NO_THROW(c.validate());
   c.intensity.pop_back();
   SEMFUSE_EXPECT_THROW_WITH(c.validate(), "intensity");

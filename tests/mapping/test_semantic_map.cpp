@@ -1,0 +1,236 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+
+#include "semfuse/core/error.hpp"
+#include "semfuse/core/log_prob.hpp"
+#include "semfuse/io/file_util.hpp"
+#include "semfuse/io/kitti.hpp"
+#include "semfuse/io/ply.hpp"
+#include "semfuse/mapping/map_export.hpp"
+#include "semfuse/mapping/semantic_map.hpp"
+#include "test_utils/test_utils.hpp"
+
+namespace semfuse::mapping {
+namespace {
+
+constexpr std::size_t kC = 3;
+
+/// A cloud of points at the given positions, each with the distribution p.
+core::PointCloud cloudAt(const std::vector<Eigen::Vector3f>& pts, const std::vector<float>& p) {
+  core::PointCloud c;
+  for (const auto& x : pts) c.push_back(x, 0, 0, 0);
+  c.initLogProbs(p.size());
+  for (std::size_t i = 0; i < c.size(); ++i) core::probToLog(p.data(), c.logProbs(i), p.size());
+  return c;
+}
+
+std::vector<double> probsAt(const SemanticMap& m, const Eigen::Vector3d& x, Horizon h = Horizon::kShort) {
+  const auto v = m.at(x, h);
+  EXPECT_TRUE(v.has_value());
+  std::vector<float> lp(m.numClasses());
+  m.logProbs(v->index, lp.data(), h);
+  std::vector<double> p;
+  for (float l : lp) p.push_back(std::exp(static_cast<double>(l)));
+  return p;
+}
+
+SemanticMapConfig infinite() {
+  SemanticMapConfig c;
+  c.horizon_scans = 0;
+  return c;
+}
+
+TEST(SemanticMap, KIdenticalObservationsGiveTheClosedFormPosterior) {
+  const std::vector<float> p = {0.5f, 0.3f, 0.2f};
+  for (const SemanticMapConfig& cfg : {infinite(), SemanticMapConfig{}}) {  // n = 0 and n = 10 >= k
+    SemanticMap map(cfg, kC);
+    const int k = 4;
+    for (int s = 0; s < k; ++s) map.integrate(cloudAt({{1.1f, 2.1f, 0.1f}}, p), geometry::SE3());
+    // P(l_i | X_1:k) = p_i^k / sum_j p_j^k (Eq. 8 applied k times).
+    double z = 0;
+    for (float v : p) z += std::pow(v, k);
+    const auto post = probsAt(map, {1.1, 2.1, 0.1});
+    for (std::size_t i = 0; i < kC; ++i) EXPECT_NEAR(post[i], std::pow(p[i], k) / z, 1e-5) << i;
+    EXPECT_EQ(map.size(), 1u);
+    EXPECT_EQ(map.stats().voxel_updates, 4u);
+  }
+}
+
+TEST(SemanticMap, ConfidentContradictionsDoNotCollapse) {
+  // The paper's failure case for a naive product: P(a | X_1) ~ 1, P(b | X_2) ~ 1.
+  SemanticMap map(infinite(), kC);
+  map.integrate(cloudAt({{0, 0, 0}}, {1.0f - 1e-7f, 1e-7f, 0.0f}), geometry::SE3());
+  map.integrate(cloudAt({{0, 0, 0}}, {1e-7f, 1.0f - 1e-7f, 0.0f}), geometry::SE3());
+  const auto post = probsAt(map, {0, 0, 0});
+  double sum = 0;
+  for (double v : post) {
+    EXPECT_TRUE(std::isfinite(v));
+    sum += v;
+  }
+  EXPECT_NEAR(sum, 1.0, 1e-6);
+  EXPECT_NEAR(post[0], 0.5, 1e-3);  // equal evidence both ways: undecided, not lost
+  EXPECT_NEAR(post[1], 0.5, 1e-3);
+  // ... and it can still change its mind.
+  map.integrate(cloudAt({{0, 0, 0}}, {0.2f, 0.8f, 0.0f}), geometry::SE3());
+  EXPECT_EQ(map.at({0, 0, 0})->label, 1);
+}
+
+TEST(SemanticMap, PointsOfOneScanMergeBeforeTheUpdate) {
+  SemanticMap map(SemanticMapConfig{}, kC);
+  const std::vector<float> p = {0.6f, 0.3f, 0.1f};
+  map.integrate(cloudAt({{0.05f, 0.05f, 0.05f}, {0.15f, 0.15f, 0.15f}, {5, 5, 5}}, p), geometry::SE3(Eigen::Quaterniond::Identity(), {10, 0, 0}));
+  EXPECT_EQ(map.size(), 2u);
+  EXPECT_EQ(map.stats().voxel_updates, 2u);  // one per voxel, not per point
+  const auto v = map.at({10.1, 0.1, 0.1});
+  ASSERT_TRUE(v);
+  EXPECT_EQ(v->count, 2u);
+  EXPECT_TRUE(v->mean.isApprox(Eigen::Vector3f(10.1f, 0.1f, 0.1f), 1e-5f));  // world frame, pose applied
+  const auto post = probsAt(map, {10.1, 0.1, 0.1});
+  const double z = 0.36 + 0.09 + 0.01;  // the two points' product
+  EXPECT_NEAR(post[0], 0.36 / z, 1e-5);
+}
+
+TEST(SemanticMap, DequeHorizonDropsOrFoldsTheOldestScan) {
+  const std::vector<float> first = {0.9f, 0.05f, 0.05f}, flat = {1.0f / 3, 1.0f / 3, 1.0f / 3};
+  for (HorizonMode mode : {HorizonMode::kDrop, HorizonMode::kFold}) {
+    SemanticMapConfig cfg;
+    cfg.horizon_scans = 2;
+    cfg.horizon_mode = mode;
+    SemanticMap map(cfg, kC);
+    map.integrate(cloudAt({{0, 0, 0}}, first), geometry::SE3());
+    map.integrate(cloudAt({{0, 0, 0}}, flat), geometry::SE3());
+    EXPECT_NEAR(probsAt(map, {0, 0, 0})[0], 0.9, 1e-5);  // still inside the horizon
+    map.integrate(cloudAt({{0, 0, 0}}, flat), geometry::SE3());  // scan n + 1
+    EXPECT_NEAR(probsAt(map, {0, 0, 0})[0], 1.0 / 3, 1e-5) << "the first scan left the short horizon";
+    if (mode == HorizonMode::kFold) {
+      EXPECT_NEAR(probsAt(map, {0, 0, 0}, Horizon::kInfinite)[0], 0.9, 1e-5) << "... into the infinite one";
+    } else {
+      std::vector<float> lp(kC);
+      SEMFUSE_EXPECT_THROW_WITH(map.logProbs(0, lp.data(), Horizon::kInfinite), "drop mode");
+    }
+  }
+}
+
+TEST(SemanticMap, QueriesByPointRayAndBox) {
+  SemanticMap map(SemanticMapConfig{}, kC);
+  std::vector<Eigen::Vector3f> wall;
+  for (int y = 0; y < 8; ++y) wall.push_back({2.1f, 0.25f * y + 0.1f, 0.1f});
+  map.integrate(cloudAt(wall, {0.1f, 0.8f, 0.1f}), geometry::SE3());
+  map.integrate(cloudAt({{1.1f, 0.1f, 0.1f}}, {0.7f, 0.2f, 0.1f}), geometry::SE3());
+  EXPECT_FALSE(map.at({-3, 0, 0}).has_value());
+  EXPECT_EQ(map.at({2.2, 0.1, 0.1})->label, 1);
+  const auto ray = map.alongRay({0.1, 0.1, 0.1}, {3.0, 0.1, 0.1});
+  ASSERT_EQ(ray.size(), 2u);  // the voxel at x = 1.1, then the wall, in order
+  EXPECT_EQ(ray[0].label, 0);
+  EXPECT_EQ(ray[1].label, 1);
+  EXPECT_EQ(map.alongRay({3.0, 0.1, 0.1}, {0.1, 0.1, 0.1}).front().label, 1);  // and backwards
+  EXPECT_EQ(map.inBox({2.0, 0.0, 0.0}, {2.5, 1.0, 0.25}).size(), 4u);  // wall voxels with centres y < 1
+  EXPECT_EQ(map.inBox({-100, -100, -100}, {100, 100, 100}).size(), map.size());
+}
+
+TEST(SemanticMap, CropAndVoxelCapBoundMemory) {
+  SemanticMapConfig cfg;
+  cfg.crop_radius_m = 10;
+  SemanticMap cropped(cfg, kC);
+  cropped.integrate(cloudAt({{1, 0, 0}, {5, 0, 0}}, {0.5f, 0.3f, 0.2f}), geometry::SE3());
+  cropped.integrate(cloudAt({{1, 0, 0}}, {0.5f, 0.3f, 0.2f}), geometry::SE3(Eigen::Quaterniond::Identity(), {12, 0, 0}));
+  EXPECT_EQ(cropped.size(), 2u);  // (1,0,0) is 11 m away now, (5,0,0) 7 m, (13,0,0) 1 m
+  EXPECT_EQ(cropped.stats().voxels_cropped, 1u);
+  EXPECT_FALSE(cropped.at({1, 0, 0}).has_value());
+  cfg = {};
+  cfg.max_voxels = 3;
+  SemanticMap capped(cfg, kC);
+  for (int s = 0; s < 5; ++s) capped.integrate(cloudAt({{static_cast<float>(s), 0, 0}}, {0.5f, 0.3f, 0.2f}), geometry::SE3());
+  EXPECT_EQ(capped.size(), 3u);
+  EXPECT_EQ(capped.stats().voxels_evicted, 2u);
+  EXPECT_FALSE(capped.at({0.1, 0, 0}).has_value());  // the least recently observed went
+  EXPECT_TRUE(capped.at({4.1, 0, 0}).has_value());
+  EXPECT_GT(capped.bytesPerVoxel(), 0.0);
+}
+
+TEST(SemanticMap, BadInputIsNamedOrCounted) {
+  SemanticMap map(SemanticMapConfig{}, kC);
+  core::PointCloud c = cloudAt({{0, 0, 0}, {std::nanf(""), 0, 0}, {1e9f, 0, 0}}, {0.5f, 0.3f, 0.2f});
+  map.integrate(c, geometry::SE3());
+  EXPECT_EQ(map.stats().points_integrated, 1u);
+  EXPECT_EQ(map.stats().points_non_finite, 1u);
+  EXPECT_EQ(map.stats().points_out_of_range, 1u);
+  core::PointCloud four = cloudAt({{0, 0, 0}}, {0.25f, 0.25f, 0.25f, 0.25f});
+  SEMFUSE_EXPECT_THROW_WITH(map.integrate(four, geometry::SE3()), "4 class log-probabilities");
+  SemanticMapConfig bad;
+  bad.voxel_size_m = 0;
+  SEMFUSE_EXPECT_THROW_WITH(SemanticMap(bad, kC), "voxel_size_m");
+}
+
+SemanticMap sampleMap(HorizonMode mode) {
+  SemanticMapConfig cfg;
+  cfg.horizon_scans = 3;
+  cfg.horizon_mode = mode;
+  SemanticMap map(cfg, kC);
+  for (int s = 0; s < 6; ++s) {
+    std::vector<Eigen::Vector3f> pts;
+    for (int k = 0; k < 50; ++k) pts.push_back({0.3f * k, 0.1f * s, std::sin(0.1f * k)});
+    map.integrate(cloudAt(pts, {0.2f + 0.1f * s, 0.5f, 0.3f - 0.1f * s + 0.05f}), geometry::SE3());
+  }
+  return map;
+}
+
+TEST(SemanticMap, SaveLoadIsBitExactAndCorruptFilesAreRejected) {
+  test::TempDir dir;
+  for (HorizonMode mode : {HorizonMode::kDrop, HorizonMode::kFold}) {
+    const SemanticMap map = sampleMap(mode);
+    map.save(dir / "map.sfmap");
+    const SemanticMap back = SemanticMap::load(dir / "map.sfmap");
+    EXPECT_TRUE(back.identical(map));
+    EXPECT_EQ(back.stats().scans, 6u);
+    const auto a = map.at({0.31, 0.11, 0.11}), b = back.at({0.31, 0.11, 0.11});
+    ASSERT_TRUE(a && b);
+    EXPECT_EQ(a->label, b->label);
+    EXPECT_EQ(a->confidence, b->confidence);
+  }
+  const auto bytes = io::readBinaryFile(dir / "map.sfmap");
+  std::string s(bytes.begin(), bytes.end());
+  std::string flipped = s;
+  flipped[s.size() / 2] ^= 0x10;
+  test::writeBytes(dir / "flipped.sfmap", flipped);
+  SEMFUSE_EXPECT_THROW_WITH(SemanticMap::load(dir / "flipped.sfmap"), "checksum mismatch");
+  test::writeBytes(dir / "short.sfmap", s.substr(0, s.size() - 100));
+  SEMFUSE_EXPECT_THROW_WITH(SemanticMap::load(dir / "short.sfmap"), "checksum mismatch");
+  test::writeBytes(dir / "tiny.sfmap", s.substr(0, 10));
+  SEMFUSE_EXPECT_THROW_WITH(SemanticMap::load(dir / "tiny.sfmap"), "truncated");
+  test::writeBytes(dir / "foreign.sfmap", "ply\nformat ascii 1.0\n");
+  SEMFUSE_EXPECT_THROW_WITH(SemanticMap::load(dir / "foreign.sfmap"), "not a semfuse map");
+  SEMFUSE_EXPECT_THROW_WITH(SemanticMap::load(dir / "missing.sfmap"), "missing.sfmap");
+}
+
+TEST(SemanticMap, ExportsPlyAndSemanticKitti) {
+  const core::LabelSpace space = core::LabelSpace::semfuse15();
+  SemanticMap map(SemanticMapConfig{}, space.size());
+  std::vector<float> p(space.size(), 0.02f);
+  p[space.id("car")] = 1.0f - 0.02f * (space.size() - 1);
+  map.integrate(cloudAt({{1, 2, 3}, {4, 5, 6}}, p), geometry::SE3());
+  test::TempDir dir;
+  writeMapPly(dir / "map.ply", map, space, {Horizon::kShort, true});
+  const auto cols = io::readPlyColumns(dir / "map.ply");
+  auto column = [&](const std::string& name) -> const io::Column& {
+    for (const auto& c : cols) {
+      if (c.name == name) return c;
+    }
+    throw std::runtime_error("no column " + name);
+  };
+  EXPECT_EQ(column("label").values.size(), 2u);
+  EXPECT_EQ(column("label").values[0], space.id("car"));
+  EXPECT_NEAR(column("confidence").values[0], p[space.id("car")], 1e-5);
+  EXPECT_NEAR(column("prob_" + std::to_string(space.id("car"))).values[1], p[space.id("car")], 1e-5);
+  EXPECT_GT(column("entropy").values[0], 0.0);
+  EXPECT_EQ(column("red").values[0], space.colorOf(space.id("car"))[0]);
+  writeMapKitti(dir / "map.bin", dir / "map.label", map);
+  const auto labels = io::readKittiLabels(dir / "map.label", 2);
+  EXPECT_EQ(labels[0].semantic, space.id("car") + 1);
+  EXPECT_EQ(io::readKittiBin(dir / "map.bin").size(), 2u);
+}
+
+}  // namespace
+}  // namespace semfuse::mapping
