@@ -56,6 +56,11 @@ void normalizeLog(float* log_p, std::size_t n) {
   for (std::size_t i = 0; i < n; ++i) log_p[i] = std::max(log_p[i] - s, kLogProbFloor);
 }
 
+void shiftToMaxLog(float* log_p, std::size_t n) {
+  const float m = max4(log_p, n);
+  for (std::size_t i = 0; i < n; ++i) log_p[i] = std::max(log_p[i] - m, kLogProbFloor);
+}
+
 void logSoftmax(const float* logits, float* out, std::size_t n) {
   const float s = logSumExp(logits, n);  // Eq. (2): p_i = exp(c_i) / sum_j exp(c_j)
   for (std::size_t i = 0; i < n; ++i) out[i] = std::max(logits[i] - s, kLogProbFloor);

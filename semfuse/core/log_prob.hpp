@@ -25,6 +25,12 @@ float logSumExp(const float* x, std::size_t n);
 /// In-place L_i -= logsumexp(L): makes the distribution sum to one.
 void normalizeLog(float* log_p, std::size_t n);
 
+/// In-place L_i -= max_j L_j, clamped at kLogProbFloor: the distribution up to its
+/// normaliser (at most log n away from normalizeLog), without a single exp. Where a
+/// normalisation follows anyway (Eq. 13 cancels any constant), this is all a stored
+/// distribution needs to stay bounded.
+void shiftToMaxLog(float* log_p, std::size_t n);
+
 /// Soft-max of class scores, Eq. (2), in log space: out_i = c_i - logsumexp(c).
 /// `out` may alias `logits`.
 void logSoftmax(const float* logits, float* out, std::size_t n);

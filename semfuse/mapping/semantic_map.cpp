@@ -39,8 +39,7 @@ double SemanticMap::bytesPerVoxel() const {
                         (counts_.capacity() + last_scan_.capacity() + local_of_.capacity()) * sizeof(std::uint32_t) +
                         ring_head_.capacity() + ring_len_.capacity() + (ring_.capacity() + infinite_.capacity()) * sizeof(float);
   // robin_map buckets: the key-value pair plus its probe distance and truncated hash.
-  const double hash = static_cast<double>(index_.bucket_count()) * (sizeof(std::pair<std::uint64_t, std::uint32_t>) + 8);
-  return (arrays + hash) / static_cast<double>(keys_.size());
+  return (arrays + static_cast<double>(index_.bytes())) / static_cast<double>(keys_.size());
 }
 
 Eigen::Vector3i SemanticMap::cellOf(const Eigen::Vector3d& p) const {
@@ -51,17 +50,18 @@ Eigen::Vector3d SemanticMap::cellCenter(const Eigen::Vector3i& c) const {
   return (c.cast<double>().array() + 0.5) * config_.voxel_size_m;
 }
 
-std::size_t SemanticMap::insert(std::uint64_t key) {
-  const auto [it, added] = index_.emplace(key, static_cast<std::uint32_t>(keys_.size()));
-  if (!added) return it->second;
-  keys_.push_back(key);
+std::size_t SemanticMap::insert(const Eigen::Vector3i& cell) {
+  std::uint32_t& slot = index_.slot(cell);
+  if (slot != VoxelIndex::kNone) return slot;
+  slot = static_cast<std::uint32_t>(keys_.size());
+  keys_.push_back(core::packCell(cell));
   means_.emplace_back(Eigen::Vector3f::Zero());
   counts_.push_back(0);
   last_scan_.push_back(0);
   ring_head_.push_back(0);
   ring_len_.push_back(0);
   ring_.resize(ring_.size() + ringSize() * classes_, 0.0f);
-  if (hasInfinite()) infinite_.resize(infinite_.size() + classes_, -std::log(static_cast<float>(classes_)));
+  if (hasInfinite()) infinite_.resize(infinite_.size() + classes_, 0.0f);  // uniform, up to its normaliser
   local_of_.push_back(kNone);
   return keys_.size() - 1;
 }
@@ -69,7 +69,7 @@ std::size_t SemanticMap::insert(std::uint64_t key) {
 void SemanticMap::remove(std::size_t i) {
   // Swap with the last voxel, so that the arrays stay dense.
   const std::size_t last = keys_.size() - 1;
-  index_.erase(keys_[i]);
+  index_.erase(core::unpackCell(keys_[i]));
   if (i != last) {
     keys_[i] = keys_[last];
     means_[i] = means_[last];
@@ -84,7 +84,7 @@ void SemanticMap::remove(std::size_t i) {
       std::copy_n(infinite_.begin() + static_cast<std::ptrdiff_t>(last * classes_), classes_,
                   infinite_.begin() + static_cast<std::ptrdiff_t>(i * classes_));
     }
-    index_[keys_[i]] = static_cast<std::uint32_t>(i);
+    index_.slot(core::unpackCell(keys_[i])) = static_cast<std::uint32_t>(i);
   }
   keys_.pop_back();
   means_.pop_back();
@@ -99,13 +99,20 @@ void SemanticMap::remove(std::size_t i) {
 
 void SemanticMap::fuseScan(std::size_t i, const float* scan) {
   const std::size_t n = ringSize(), C = classes_;
+  // Stored distributions are kept relative to their maximum (core::shiftToMaxLog): the
+  // normaliser S of Eq. (13) is a constant that every read cancels, so integration needs no
+  // exp at all; reads apply Eq. (13)-(17) in full.
+  auto fold = [C](float* inf, const float* obs) {
+    for (std::size_t c = 0; c < C; ++c) inf[c] += obs[c];  // Eq. (14)
+    core::shiftToMaxLog(inf, C);
+  };
   if (n == 0) {
-    core::bayesUpdateLog(&infinite_[i * C], scan, C);  // Eq. (13), (14), (17)
+    fold(&infinite_[i * C], scan);
     return;
   }
   float* ring = &ring_[i * n * C];
   if (ring_len_[i] == n) {  // the oldest scan leaves the horizon
-    if (config_.horizon_mode == HorizonMode::kFold) core::bayesUpdateLog(&infinite_[i * C], ring + ring_head_[i] * C, C);
+    if (config_.horizon_mode == HorizonMode::kFold) fold(&infinite_[i * C], ring + ring_head_[i] * C);
     ring_head_[i] = static_cast<std::uint8_t>((ring_head_[i] + 1) % n);
     --ring_len_[i];
   }
@@ -144,7 +151,7 @@ void SemanticMap::integrate(const core::PointCloud& cloud, const geometry::SE3& 
     const std::uint64_t key = core::packCell(cell);
     if (key != last_key || last_index == std::numeric_limits<std::size_t>::max()) {
       last_key = key;
-      last_index = insert(key);  // neighbouring points mostly share a voxel: one lookup for a run
+      last_index = insert(cell);  // neighbouring points mostly share a voxel: one lookup for a run
     }
     std::uint32_t& local = local_of_[last_index];
     if (local == kNone) {
@@ -165,7 +172,7 @@ void SemanticMap::integrate(const core::PointCloud& cloud, const geometry::SE3& 
   for (std::size_t j = 0; j < touched_.size(); ++j) {
     const std::size_t i = touched_[j];
     float* scan = &acc_probs_[j * C];
-    core::normalizeLog(scan, C);  // Eq. (13), (17): the per-scan distribution
+    core::shiftToMaxLog(scan, C);  // the per-scan distribution, up to its normaliser
     fuseScan(i, scan);
     const double n_old = counts_[i], n_new = acc_n_[j];
     means_[i] = ((means_[i].cast<double>() * n_old + acc_pos_[j]) / (n_old + n_new)).cast<float>();
@@ -206,6 +213,7 @@ void SemanticMap::logProbs(std::size_t i, float* out, Horizon h) const {
   const std::size_t n = ringSize(), C = classes_;
   if (n == 0) {
     std::copy_n(&infinite_[i * C], C, out);
+    core::normalizeLog(out, C);  // Eq. (13), (17)
     return;
   }
   if (h == Horizon::kInfinite) {
@@ -240,9 +248,9 @@ Voxel SemanticMap::voxel(std::size_t i, Horizon h) const {
 std::optional<Voxel> SemanticMap::at(const Eigen::Vector3d& p, Horizon h) const {
   const Eigen::Vector3i cell = cellOf(p);
   if (!core::packableCell(cell)) return std::nullopt;
-  const auto it = index_.find(core::packCell(cell));
-  if (it == index_.end()) return std::nullopt;
-  return voxel(it->second, h);
+  const std::uint32_t i = index_.find(cell);
+  if (i == VoxelIndex::kNone) return std::nullopt;
+  return voxel(i, h);
 }
 
 std::vector<Voxel> SemanticMap::alongRay(const Eigen::Vector3d& from, const Eigen::Vector3d& to, Horizon h) const {
@@ -262,8 +270,8 @@ std::vector<Voxel> SemanticMap::alongRay(const Eigen::Vector3d& from, const Eige
   const std::size_t max_steps = static_cast<std::size_t>((last - cell).cwiseAbs().sum()) + 1;
   for (std::size_t s = 0; s < max_steps; ++s) {
     if (core::packableCell(cell)) {
-      const auto it = index_.find(core::packCell(cell));
-      if (it != index_.end()) out.push_back(voxel(it->second, h));
+      const std::uint32_t i = index_.find(cell);
+      if (i != VoxelIndex::kNone) out.push_back(voxel(i, h));
     }
     if (cell == last) break;
     int a = 0;
@@ -290,8 +298,8 @@ std::vector<Voxel> SemanticMap::inBox(const Eigen::Vector3d& min, const Eigen::V
         for (int z = c0.z(); z <= c1.z(); ++z) {
           const Eigen::Vector3i c(x, y, z);
           if (!core::packableCell(c) || !inside(c)) continue;
-          const auto it = index_.find(core::packCell(c));
-          if (it != index_.end()) out.push_back(voxel(it->second, h));
+          const std::uint32_t i = index_.find(c);
+          if (i != VoxelIndex::kNone) out.push_back(voxel(i, h));
         }
   } else {  // a large one: visit the voxels
     for (std::size_t i = 0; i < keys_.size(); ++i) {
@@ -441,9 +449,9 @@ SemanticMap SemanticMap::load(const std::filesystem::path& path) {
     if (map.ring_len_[i] > map.ringSize() || (map.ringSize() > 0 && map.ring_head_[i] >= map.ringSize())) {
       throw core::FileError(path, "voxel " + std::to_string(i) + ": deque state out of range");
     }
-    if (!map.index_.emplace(map.keys_[i], static_cast<std::uint32_t>(i)).second) {
-      throw core::FileError(path, "voxel " + std::to_string(i) + ": duplicate cell");
-    }
+    std::uint32_t& slot = map.index_.slot(core::unpackCell(map.keys_[i]));
+    if (slot != VoxelIndex::kNone) throw core::FileError(path, "voxel " + std::to_string(i) + ": duplicate cell");
+    slot = static_cast<std::uint32_t>(i);
   }
   map.local_of_.assign(n, kNone);
   return map;

@@ -7,21 +7,22 @@
 /// finite time horizon; entries leaving it are dropped or folded into an infinite-horizon
 /// estimate.
 ///
-/// Storage is structure-of-arrays over a dense voxel index (the hash map holds cell key ->
-/// index), so that integration, queries and export stream through contiguous memory.
+/// Storage is structure-of-arrays over a dense voxel index (VoxelIndex maps a cell to it),
+/// so that integration, queries and export stream through contiguous memory.
 
 #include <Eigen/Core>
 #include <cstdint>
 #include <filesystem>
 #include <optional>
 #include <string>
-#include <tsl/robin_map.h>
 #include <vector>
 
 #include "semfuse/core/hash.hpp"
+#include "semfuse/mapping/voxel_index.hpp"
 #include "semfuse/core/label_space.hpp"
 #include "semfuse/core/point_cloud.hpp"
 #include "semfuse/geometry/se3.hpp"
+#include "semfuse/mapping/voxel_index.hpp"
 
 namespace semfuse::mapping {
 
@@ -113,7 +114,7 @@ class SemanticMap {
  private:
   std::size_t ringSize() const { return config_.horizon_scans; }
   bool hasInfinite() const { return config_.horizon_scans == 0 || config_.horizon_mode == HorizonMode::kFold; }
-  std::size_t insert(std::uint64_t key);
+  std::size_t insert(const Eigen::Vector3i& cell);
   void remove(std::size_t i);
   void fuseScan(std::size_t i, const float* scan_log_probs);
   void crop(const Eigen::Vector3d& centre);
@@ -122,7 +123,7 @@ class SemanticMap {
   SemanticMapConfig config_;
   std::size_t classes_;
   double inv_voxel_;
-  tsl::robin_map<std::uint64_t, std::uint32_t, core::MixHash> index_;
+  VoxelIndex index_;
   // Per voxel, structure of arrays.
   std::vector<std::uint64_t> keys_;
   std::vector<Eigen::Vector3f> means_;

@@ -150,6 +150,15 @@ TEST(LogProb, ExpFastMatchesStdExp) {
   EXPECT_TRUE(std::isfinite(expFast(1000.0f)));
 }
 
+TEST(LogProb, ShiftToMaxKeepsTheDistributionUpToItsNormaliser) {
+  float l[3] = {std::log(0.2f) + 7.0f, std::log(0.5f) + 7.0f, -5000.0f};
+  shiftToMaxLog(l, 3);
+  EXPECT_EQ(l[1], 0.0f);
+  EXPECT_EQ(l[2], kLogProbFloor);  // bounded
+  normalizeLog(l, 3);
+  EXPECT_NEAR(std::exp(l[0]), 0.2 / 0.7, 1e-6);
+}
+
 TEST(LogProb, Log1pFastIsAccurateSmallAndLarge) {
   for (float s : {0.0f, 1e-9f, 1e-6f, 9.9e-4f, 1e-3f, 0.5f, 14.0f, 1e6f}) {
     const double ref = std::log1p(static_cast<double>(s));
