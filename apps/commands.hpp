@@ -17,5 +17,6 @@ void addSimulateCommand(CLI::App& app, const GlobalOptions& global);
 void addPreviewCommand(CLI::App& app, const GlobalOptions& global);
 void addExportKittiCommand(CLI::App& app, const GlobalOptions& global);
 void addFuseCommand(CLI::App& app, const GlobalOptions& global);
+void addEvalCommand(CLI::App& app, const GlobalOptions& global);
 
 }  // namespace semfuse::apps

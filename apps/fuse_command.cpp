@@ -10,6 +10,7 @@
 #include "info_command.hpp"
 #include "semfuse/eval/confusion_matrix.hpp"
 #include "semfuse/eval/pictures.hpp"
+#include "semfuse/eval/report.hpp"
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/io/ply.hpp"
 #include "semfuse/pipeline/scan_fusion.hpp"
@@ -77,7 +78,7 @@ void run(const FuseOptions& o, const core::LabelSpace& space) {
                              {"detection_resets", fs.detection_resets}, {"outside_trajectory", fs.outside_trajectory},
                              {"cameras_outside_trajectory", fs.cameras_outside_trajectory}, {"non_finite", fs.non_finite},
                              {"unknown_class_detections", fs.unknown_class_detections}};
-  std::cout << "\nfused, per class (all points):\n" << eval::iouTableMarkdown(fused_all, space, "point-wise");
+  std::cout << "\n" << eval::iouTableMarkdown({{"fused, all points", "point-wise", fused_all}}, space);
   std::vector<std::filesystem::path> written;
   char stem[32];
   std::snprintf(stem, sizeof stem, "scan_%06zu_fused.ply", o.scan);

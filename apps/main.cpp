@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   apps::addPreviewCommand(app, global);
   apps::addExportKittiCommand(app, global);
   apps::addFuseCommand(app, global);
+  apps::addEvalCommand(app, global);
   try {
     app.parse(argc, argv);
   } catch (const CLI::RuntimeError& e) {

@@ -68,21 +68,4 @@ double ConfusionMatrix::accuracy() const {
   return t ? static_cast<double>(tp) / t : 0.0;
 }
 
-std::string iouTableMarkdown(const ConfusionMatrix& cm, const core::LabelSpace& space, const std::string& kind) {
-  std::ostringstream ss;
-  ss << "| class | IoU (" << kind << ") | ground truth |\n|---|---|---|\n" << std::fixed << std::setprecision(1);
-  for (std::size_t c = 0; c < cm.numClasses(); ++c) {
-    const auto v = cm.iou(c);
-    ss << "| " << space.nameOf(static_cast<core::ClassId>(c)) << " | ";
-    if (v) {
-      ss << 100.0 * *v;
-    } else {
-      ss << "absent";
-    }
-    ss << " | " << cm.groundTruthCount(c) << " |\n";
-  }
-  ss << "| **mean** | **" << 100.0 * cm.meanIou() << "** | " << cm.total() << " |\n";
-  return ss.str();
-}
-
 }  // namespace semfuse::eval

@@ -36,7 +36,5 @@ class ConfusionMatrix {
   std::vector<std::uint64_t> missed_;  ///< per ground-truth class: predicted unknown
 };
 
-/// A Markdown table of per-class IoU; `kind` names what was counted ("pixel-wise", ...).
-std::string iouTableMarkdown(const ConfusionMatrix& cm, const core::LabelSpace& space, const std::string& kind);
 
 }  // namespace semfuse::eval

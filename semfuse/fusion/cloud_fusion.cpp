@@ -6,7 +6,6 @@
 #include <stdexcept>
 #include <string>
 #include <cstring>
-#include <deque>
 #include <limits>
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
@@ -15,6 +14,7 @@
 
 #include "semfuse/core/hash.hpp"
 #include "semfuse/core/log_prob.hpp"
+#include "semfuse/geometry/pose_cache.hpp"
 
 namespace semfuse::fusion {
 
@@ -177,53 +177,6 @@ struct Block {
   CloudFusionStats stats;
 };
 
-/// T_W_L (3x4) per distinct point stamp: an open-addressing hash from the stamp's bits to
-/// the pose, so that each stamp is interpolated once per thread whatever the point order.
-class PoseCache {
- public:
-  /// The pose at the stamp offset, or null when the trajectory does not cover it.
-  const Eigen::Matrix<double, 3, 4>* find(float offset, const core::PointCloud& cloud, std::size_t i,
-                                          const geometry::Trajectory& T_W_B, const geometry::SE3& T_B_L) {
-    std::uint32_t key;
-    std::memcpy(&key, &offset, sizeof key);
-    if (slots_.empty() || 2 * (size_ + 1) > slots_.size()) grow();
-    const std::size_t mask = slots_.size() - 1;
-    for (std::size_t k = hash(key) & mask;; k = (k + 1) & mask) {
-      Slot& s = slots_[k];
-      if (s.pose == kEmpty) {  // first sight of this stamp: interpolate (Eq. 1, T_W_B(t_l) T_B_L)
-        s.key = key;
-        const auto T = T_W_B.tryPoseAt(cloud.pointTime(i));
-        s.pose = T ? static_cast<std::uint32_t>(poses_.size()) : kInvalid;
-        if (T) poses_.push_back((*T * T_B_L).matrix3x4());
-        ++size_;
-        return T ? &poses_.back() : nullptr;
-      }
-      if (s.key == key) return s.pose == kInvalid ? nullptr : &poses_[s.pose];
-    }
-  }
-
- private:
-  struct Slot {
-    std::uint32_t key = 0, pose = kEmpty;
-  };
-  static constexpr std::uint32_t kEmpty = 0xffffffffu, kInvalid = 0xfffffffeu;
-  static std::size_t hash(std::uint32_t key) { return core::MixHash()(key); }
-  void grow() {
-    std::vector<Slot> old = std::move(slots_);
-    slots_.assign(std::max<std::size_t>(4096, old.size() * 2), Slot{});
-    const std::size_t mask = slots_.size() - 1;
-    for (const Slot& s : old) {
-      if (s.pose == kEmpty) continue;
-      std::size_t k = hash(s.key) & mask;
-      while (slots_[k].pose != kEmpty) k = (k + 1) & mask;
-      slots_[k] = s;
-    }
-  }
-  std::vector<Slot> slots_;
-  std::deque<Eigen::Matrix<double, 3, 4>> poses_;  ///< stable addresses
-  std::size_t size_ = 0;
-};
-
 constexpr std::size_t kBlockPoints = 4096;
 }  // namespace
 
@@ -262,11 +215,12 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometr
   }
   const std::size_t n_blocks = (cloud.size() + kBlockPoints - 1) / kBlockPoints;
   std::vector<Block> blocks(n_blocks);
-  tbb::enumerable_thread_specific<PoseCache> caches;  // one per thread, kept over its blocks
+  // One pose cache per thread, kept over its blocks: T_W_L(t_l) = T_W_B(t_l) T_B_L of Eq. (1).
+  tbb::enumerable_thread_specific<geometry::StampPoseCache> caches(T_W_B, T_B_L, cloud.stamp_s);
   // Blocks are independent (each point's updates stay in its block), so they run in
   // parallel; the result does not depend on the number of threads.
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_blocks, 1), [&](const tbb::blocked_range<std::size_t>& range) {
-    PoseCache& cache = caches.local();
+    geometry::StampPoseCache& cache = caches.local();
     std::vector<float> scores(C);
     for (std::size_t b = range.begin(); b != range.end(); ++b) {
       Block& blk = blocks[b];
@@ -283,7 +237,7 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometr
         }
         if (!(cloud.time_offset_s[i] == last_offset)) {  // column-ordered clouds skip the lookup
           last_offset = cloud.time_offset_s[i];
-          T_W_L = cache.find(last_offset, cloud, i, T_W_B, T_B_L);
+          T_W_L = cache.find(last_offset);
         }
         if (!T_W_L) {
           ++blk.stats.outside_trajectory;

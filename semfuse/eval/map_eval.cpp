@@ -1,0 +1,68 @@
+#include "semfuse/eval/map_eval.hpp"
+
+#include <stdexcept>
+
+namespace semfuse::eval {
+
+GroundTruthMap::GroundTruthMap(double voxel_size_m, const std::vector<Eigen::Vector3i>& cells,
+                               const std::vector<core::ClassId>& labels)
+    : voxel_size_m_(voxel_size_m), cells_(cells), labels_(labels) {
+  if (!(voxel_size_m > 0)) throw std::invalid_argument("GroundTruthMap: voxel size must be positive");
+  if (cells.size() != labels.size()) throw std::invalid_argument("GroundTruthMap: one label per cell needed");
+  index_.reserve(cells.size());
+  for (std::size_t i = 0; i < cells.size(); ++i) {
+    if (!core::packableCell(cells[i])) throw std::invalid_argument("GroundTruthMap: cell " + std::to_string(i) + " out of range");
+    index_.emplace(core::packCell(cells[i]), labels[i]);
+  }
+}
+
+core::ClassId GroundTruthMap::at(const Eigen::Vector3d& p) const {
+  const Eigen::Vector3i c = (p / voxel_size_m_).array().floor().cast<int>();
+  if (!core::packableCell(c)) return core::kUnknownClass;
+  const auto it = index_.find(core::packCell(c));
+  return it == index_.end() ? core::kUnknownClass : it->second;
+}
+
+namespace {
+
+void checkSizes(const core::PointCloud& cloud, const std::vector<core::ClassId>& predicted, PointSelection sel) {
+  if (predicted.size() != cloud.size()) {
+    throw std::invalid_argument("evaluation: " + std::to_string(predicted.size()) + " predictions for " + std::to_string(cloud.size()) + " points");
+  }
+  if (sel.mask && sel.mask->size() != cloud.size()) throw std::invalid_argument("evaluation: the FoV mask does not match the cloud");
+}
+
+}  // namespace
+
+void addPointWise(ConfusionMatrix& cm, const core::PointCloud& cloud, const std::vector<core::ClassId>& predicted,
+                  PointSelection sel) {
+  checkSizes(cloud, predicted, sel);
+  if (cloud.labels.size() != cloud.size()) throw std::invalid_argument("point-wise evaluation: the cloud has no ground-truth labels");
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    if (sel.counts(i)) cm.add(cloud.labels[i], predicted[i]);  // unknown ground truth is not counted
+  }
+}
+
+void addPointVsMap(ConfusionMatrix& cm, const GroundTruthMap& gt, const core::PointCloud& cloud, const geometry::SE3& T_W_S,
+                   const std::vector<core::ClassId>& predicted, PointSelection sel) {
+  checkSizes(cloud, predicted, sel);
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    if (!sel.counts(i) || !cloud.positions[i].allFinite()) continue;
+    cm.add(gt.at(T_W_S * cloud.positions[i].cast<double>()), predicted[i]);  // no ground-truth voxel: not counted
+  }
+}
+
+MapVsMap mapVsMap(const mapping::SemanticMap& map, const GroundTruthMap& gt, mapping::Horizon horizon) {
+  MapVsMap r{ConfusionMatrix(map.numClasses()), gt.size(), 0};
+  const double half = 0.5 * gt.voxelSize();
+  for (std::size_t i = 0; i < gt.size(); ++i) {
+    const Eigen::Vector3d centre = gt.cells()[i].cast<double>() * gt.voxelSize() + Eigen::Vector3d::Constant(half);
+    const auto v = map.at(centre, horizon);
+    if (!v) continue;  // never observed: coverage, not accuracy
+    ++r.observed;
+    r.cm.add(gt.labels()[i], v->label);
+  }
+  return r;
+}
+
+}  // namespace semfuse::eval

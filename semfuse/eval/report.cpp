@@ -1,0 +1,125 @@
+#include "semfuse/eval/report.hpp"
+
+#include <iomanip>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+
+#include "semfuse/io/image_io.hpp"
+
+namespace semfuse::eval {
+namespace {
+
+std::string percent(const std::optional<double>& v) {
+  if (!v) return "";
+  std::ostringstream ss;
+  ss << std::fixed << std::setprecision(1) << 100.0 * *v;
+  return ss.str();
+}
+
+}  // namespace
+
+std::string iouTableMarkdown(const std::vector<IouResult>& results, const core::LabelSpace& space) {
+  std::ostringstream ss;
+  ss << "| class |";
+  for (const auto& r : results) ss << " " << r.name << " (" << r.kind << " IoU, %) |";
+  ss << "\n|---|";
+  for (std::size_t k = 0; k < results.size(); ++k) ss << "---|";
+  ss << "\n";
+  for (std::size_t c = 0; c < space.size(); ++c) {
+    ss << "| " << space.nameOf(static_cast<core::ClassId>(c)) << " |";
+    for (const auto& r : results) {
+      const auto v = r.cm.iou(c);
+      ss << " " << (v ? percent(v) : "absent") << " |";
+    }
+    ss << "\n";
+  }
+  ss << "| **mean** |";
+  for (const auto& r : results) ss << " **" << percent(r.cm.meanIou()) << "** |";
+  ss << "\n";
+  for (const auto& r : results) {
+    const auto absent = r.cm.absentClasses();
+    if (absent.empty()) continue;
+    ss << "\n" << r.name << ": absent from the ground truth, left out of the mean:";
+    for (std::size_t c : absent) ss << " " << space.nameOf(static_cast<core::ClassId>(c));
+  }
+  if (!results.empty()) ss << "\n";
+  return ss.str();
+}
+
+std::string iouTableCsv(const std::vector<IouResult>& results, const core::LabelSpace& space) {
+  std::ostringstream ss;
+  ss << "class";
+  for (const auto& r : results) ss << ",\"" << r.name << " (" << r.kind << " IoU %)\"";
+  ss << "\n";
+  for (std::size_t c = 0; c < space.size(); ++c) {
+    ss << space.nameOf(static_cast<core::ClassId>(c));
+    for (const auto& r : results) ss << "," << percent(r.cm.iou(c));
+    ss << "\n";
+  }
+  ss << "mean";
+  for (const auto& r : results) ss << "," << percent(r.cm.meanIou());
+  ss << "\n";
+  return ss.str();
+}
+
+std::string iouJson(const std::vector<IouResult>& results, const core::LabelSpace& space) {
+  nlohmann::json j = nlohmann::json::array();
+  for (const auto& r : results) {
+    nlohmann::json per_class = nlohmann::json::object(), counts = nlohmann::json::object(), absent = nlohmann::json::array();
+    for (std::size_t c = 0; c < space.size(); ++c) {
+      const std::string name = space.nameOf(static_cast<core::ClassId>(c));
+      counts[name] = r.cm.groundTruthCount(c);
+      if (const auto v = r.cm.iou(c)) {
+        per_class[name] = *v;
+      } else {
+        absent.push_back(name);
+      }
+    }
+    j.push_back({{"name", r.name}, {"iou_kind", r.kind}, {"miou", r.cm.meanIou()}, {"accuracy", r.cm.accuracy()},
+                 {"samples", r.cm.total()}, {"iou", per_class}, {"ground_truth_counts", counts}, {"absent_classes", absent}});
+  }
+  return j.dump(2) + "\n";
+}
+
+void writeIouBarChart(const std::filesystem::path& path, const std::vector<IouResult>& results, const core::LabelSpace& space,
+                      const std::string& title) {
+  const int C = static_cast<int>(space.size()), R = std::max<int>(1, static_cast<int>(results.size()));
+  const int bar = 10, group = R * bar + 12, left = 60, top = 40 + 18 * R, plot_h = 300, bottom = 110;
+  const int width = left + C * group + 20, height = top + plot_h + bottom;
+  cv::Mat img(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
+  const cv::Scalar palette[] = {{180, 119, 31}, {14, 127, 255}, {44, 160, 44}, {40, 39, 214}, {189, 103, 148}, {75, 86, 140}};
+  const auto font = cv::FONT_HERSHEY_SIMPLEX;
+  cv::putText(img, title.empty() ? "per-class IoU" : title, {left, 22}, font, 0.55, {0, 0, 0}, 1, cv::LINE_AA);
+  for (int k = 0; k <= 10; ++k) {  // the axis: 0 .. 100 %
+    const int y = top + plot_h - k * plot_h / 10;
+    cv::line(img, {left, y}, {width - 20, y}, k == 0 ? cv::Scalar(0, 0, 0) : cv::Scalar(225, 225, 225), 1);
+    cv::putText(img, std::to_string(10 * k), {left - 32, y + 4}, font, 0.38, {0, 0, 0}, 1, cv::LINE_AA);
+  }
+  for (int r = 0; r < static_cast<int>(results.size()); ++r) {  // the legend
+    const cv::Scalar colour = palette[r % 6];
+    const int y = 34 + 18 * r;
+    cv::rectangle(img, {left, y}, {left + 12, y + 10}, colour, cv::FILLED);
+    std::ostringstream label;
+    label << results[r].name << " (" << results[r].kind << "), mIoU " << percent(results[r].cm.meanIou()) << " %";
+    cv::putText(img, label.str(), {left + 18, y + 10}, font, 0.42, {0, 0, 0}, 1, cv::LINE_AA);
+    for (int c = 0; c < C; ++c) {
+      const auto v = results[r].cm.iou(static_cast<std::size_t>(c));
+      if (!v) continue;  // absent: no bar
+      const int x = left + 6 + c * group + r * bar, h = static_cast<int>(std::lround(*v * plot_h));
+      cv::rectangle(img, {x, top + plot_h - h}, {x + bar - 2, top + plot_h}, colour, cv::FILLED);
+    }
+  }
+  for (int c = 0; c < C; ++c) {  // class names, written vertically
+    const std::string name = space.nameOf(static_cast<core::ClassId>(c));
+    cv::Mat text(16, 110, CV_8UC3, cv::Scalar(255, 255, 255));
+    cv::putText(text, name, {2, 12}, font, 0.4, {0, 0, 0}, 1, cv::LINE_AA);
+    cv::Mat rotated;
+    cv::rotate(text, rotated, cv::ROTATE_90_COUNTERCLOCKWISE);
+    const int x = left + c * group + group / 2 - 8, h = std::min(rotated.rows, bottom - 4);
+    rotated(cv::Rect(0, rotated.rows - h, rotated.cols, h)).copyTo(img(cv::Rect(x, top + plot_h + 2, rotated.cols, h)));
+  }
+  io::writeImage(path, img);
+}
+
+}  // namespace semfuse::eval

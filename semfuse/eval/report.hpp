@@ -1,0 +1,35 @@
+#pragma once
+/// Reports of IoU results: Markdown and CSV tables, metrics.json, a bar chart. Every table
+/// and chart names the kind of IoU it shows (point-wise, point-vs-map, voxel-wise,
+/// pixel-wise).
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "semfuse/core/label_space.hpp"
+#include "semfuse/eval/confusion_matrix.hpp"
+
+namespace semfuse::eval {
+
+/// One named result: e.g. {"fused, all points", "point-vs-map", cm}.
+struct IouResult {
+  std::string name;
+  std::string kind;  ///< "point-wise", "point-vs-map", "voxel-wise", "pixel-wise"
+  ConfusionMatrix cm;
+};
+
+/// One row per class and one column per result; classes absent from a result's ground
+/// truth are marked "absent", left out of its mean and listed below the table.
+std::string iouTableMarkdown(const std::vector<IouResult>& results, const core::LabelSpace& space);
+/// The same as CSV: class, then one IoU column (percent; empty when absent) per result,
+/// then a "mean" row.
+std::string iouTableCsv(const std::vector<IouResult>& results, const core::LabelSpace& space);
+/// metrics.json content: per result its kind, mIoU, accuracy, samples, per-class IoU and
+/// ground-truth counts, and the absent classes.
+std::string iouJson(const std::vector<IouResult>& results, const core::LabelSpace& space);
+/// A grouped bar chart of per-class IoU, one colour per result, as a PNG (atomically).
+void writeIouBarChart(const std::filesystem::path& path, const std::vector<IouResult>& results, const core::LabelSpace& space,
+                      const std::string& title = "");
+
+}  // namespace semfuse::eval
