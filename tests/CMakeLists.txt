@@ -41,8 +41,8 @@ semfuse_add_test(test_pipeline
   SOURCES pipeline/test_scenario.cpp
   LIBS semfuse::pipeline semfuse::eval)
 semfuse_add_test(test_eval
-  SOURCES eval/test_eval_agc.cpp
-  LIBS semfuse::eval semfuse::perception)
+  SOURCES eval/test_eval_agc.cpp eval/test_map_eval.cpp
+  LIBS semfuse::eval semfuse::perception nlohmann_json::nlohmann_json opencv_imgcodecs)
 
 # The command line on good and bad input: exit status and what it prints.
 add_test(NAME cli.version COMMAND semfuse --version)
@@ -80,3 +80,9 @@ set_tests_properties(cli.info_fused_cloud PROPERTIES FIXTURES_REQUIRED cli_fuse 
 add_test(NAME cli.fuse_scan_out_of_range COMMAND semfuse fuse --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --scan 99
          --out ${CMAKE_CURRENT_BINARY_DIR}/cli-fuse-bad)
 set_tests_properties(cli.fuse_scan_out_of_range PROPERTIES FIXTURES_REQUIRED cli_sim PASS_REGULAR_EXPRESSION "--scan 99: the sequence has 5 scans")
+# The evaluation of the short flight: every table, the charts and the map.
+add_test(NAME cli.eval COMMAND semfuse eval --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CMAKE_CURRENT_BINARY_DIR}/cli-eval)
+set_tests_properties(cli.eval PROPERTIES FIXTURES_REQUIRED cli_sim FIXTURES_SETUP cli_eval
+                     PASS_REGULAR_EXPRESSION "Point-wise IoU.*Point-vs-map IoU.*Voxel-wise IoU.*Coverage.*iou_point_vs_map.png.*map.sfmap.*map.ply")
+add_test(NAME cli.info_map_ply COMMAND semfuse info ${CMAKE_CURRENT_BINARY_DIR}/cli-eval/map.ply)
+set_tests_properties(cli.info_map_ply PROPERTIES FIXTURES_REQUIRED cli_eval PASS_REGULAR_EXPRESSION "PLY point cloud")
