@@ -36,24 +36,32 @@ SemanticMap::SemanticMap(SemanticMapConfig config, std::size_t num_classes)
 double SemanticMap::bytesPerVoxel() const {
   if (keys_.empty()) return 0.0;
   const double arrays = keys_.capacity() * sizeof(std::uint64_t) + means_.capacity() * sizeof(Eigen::Vector3f) +
-                        (counts_.capacity() + last_scan_.capacity() + local_of_.capacity()) * sizeof(std::uint32_t) +
+                        (counts_.capacity() + last_scan_.capacity()) * sizeof(std::uint32_t) +
                         ring_head_.capacity() + ring_len_.capacity() + (ring_.capacity() + infinite_.capacity()) * sizeof(float);
   // robin_map buckets: the key-value pair plus its probe distance and truncated hash.
   return (arrays + static_cast<double>(index_.bytes())) / static_cast<double>(keys_.size());
 }
 
 Eigen::Vector3i SemanticMap::cellOf(const Eigen::Vector3d& p) const {
-  return (p * inv_voxel_).array().floor().cast<int>();
+  // floor() by truncation and correction: std::floor is a libm call on the x86-64 baseline
+  // (no SSE4.1 round), and this runs once per point. Out-of-range values saturate far
+  // outside the packable range and are rejected there.
+  auto fl = [](double x) {
+    if (!(std::abs(x) < 1e9)) return x < 0 ? -(1 << 30) : (1 << 30);
+    const int i = static_cast<int>(x);
+    return i - (x < i);
+  };
+  return {fl(p.x() * inv_voxel_), fl(p.y() * inv_voxel_), fl(p.z() * inv_voxel_)};
 }
 
 Eigen::Vector3d SemanticMap::cellCenter(const Eigen::Vector3i& c) const {
   return (c.cast<double>().array() + 0.5) * config_.voxel_size_m;
 }
 
-std::size_t SemanticMap::insert(const Eigen::Vector3i& cell) {
-  std::uint32_t& slot = index_.slot(cell);
-  if (slot != VoxelIndex::kNone) return slot;
-  slot = static_cast<std::uint32_t>(keys_.size());
+VoxelIndex::Entry& SemanticMap::insert(const Eigen::Vector3i& cell) {
+  VoxelIndex::Entry& slot = index_.slot(cell);
+  if (slot.voxel != VoxelIndex::kNone) return slot;
+  slot.voxel = static_cast<std::uint32_t>(keys_.size());
   keys_.push_back(core::packCell(cell));
   means_.emplace_back(Eigen::Vector3f::Zero());
   counts_.push_back(0);
@@ -62,8 +70,7 @@ std::size_t SemanticMap::insert(const Eigen::Vector3i& cell) {
   ring_len_.push_back(0);
   ring_.resize(ring_.size() + ringSize() * classes_, 0.0f);
   if (hasInfinite()) infinite_.resize(infinite_.size() + classes_, 0.0f);  // uniform, up to its normaliser
-  local_of_.push_back(kNone);
-  return keys_.size() - 1;
+  return slot;
 }
 
 void SemanticMap::remove(std::size_t i) {
@@ -77,14 +84,13 @@ void SemanticMap::remove(std::size_t i) {
     last_scan_[i] = last_scan_[last];
     ring_head_[i] = ring_head_[last];
     ring_len_[i] = ring_len_[last];
-    local_of_[i] = local_of_[last];
     std::copy_n(ring_.begin() + static_cast<std::ptrdiff_t>(last * ringSize() * classes_), ringSize() * classes_,
                 ring_.begin() + static_cast<std::ptrdiff_t>(i * ringSize() * classes_));
     if (hasInfinite()) {
       std::copy_n(infinite_.begin() + static_cast<std::ptrdiff_t>(last * classes_), classes_,
                   infinite_.begin() + static_cast<std::ptrdiff_t>(i * classes_));
     }
-    index_.slot(core::unpackCell(keys_[i])) = static_cast<std::uint32_t>(i);
+    index_.slot(core::unpackCell(keys_[i])).voxel = static_cast<std::uint32_t>(i);
   }
   keys_.pop_back();
   means_.pop_back();
@@ -92,7 +98,6 @@ void SemanticMap::remove(std::size_t i) {
   last_scan_.pop_back();
   ring_head_.pop_back();
   ring_len_.pop_back();
-  local_of_.pop_back();
   ring_.resize(ring_.size() - ringSize() * classes_);
   if (hasInfinite()) infinite_.resize(infinite_.size() - classes_);
 }
@@ -136,7 +141,7 @@ void SemanticMap::integrate(const core::PointCloud& cloud, const geometry::SE3& 
   acc_n_.clear();
   // Merge the scan's points per voxel: the product of their distributions, a sum of logs.
   std::uint64_t last_key = 0;
-  std::size_t last_index = std::numeric_limits<std::size_t>::max();
+  std::uint32_t local = kNone;  // the accumulator of the current run's voxel
   for (std::size_t k = 0; k < cloud.size(); ++k) {
     if (!cloud.positions[k].allFinite()) {
       ++stats_.points_non_finite;
@@ -149,17 +154,18 @@ void SemanticMap::integrate(const core::PointCloud& cloud, const geometry::SE3& 
       continue;
     }
     const std::uint64_t key = core::packCell(cell);
-    if (key != last_key || last_index == std::numeric_limits<std::size_t>::max()) {
+    if (key != last_key || local == kNone) {  // neighbouring points mostly share a voxel: one lookup a run
       last_key = key;
-      last_index = insert(cell);  // neighbouring points mostly share a voxel: one lookup for a run
-    }
-    std::uint32_t& local = local_of_[last_index];
-    if (local == kNone) {
-      local = static_cast<std::uint32_t>(touched_.size());
-      touched_.push_back(static_cast<std::uint32_t>(last_index));
-      acc_probs_.resize(acc_probs_.size() + C, 0.0f);
-      acc_pos_.emplace_back(Eigen::Vector3d::Zero());
-      acc_n_.push_back(0);
+      VoxelIndex::Entry& e = insert(cell);
+      if (e.scan != scan_no) {  // first point of this scan in the voxel
+        e.scan = scan_no;
+        e.local = static_cast<std::uint32_t>(touched_.size());
+        touched_.push_back(e.voxel);
+        acc_probs_.resize(acc_probs_.size() + C, 0.0f);
+        acc_pos_.emplace_back(Eigen::Vector3d::Zero());
+        acc_n_.push_back(0);
+      }
+      local = e.local;
     }
     float* acc = &acc_probs_[static_cast<std::size_t>(local) * C];
     const float* lp = cloud.logProbs(k);
@@ -178,7 +184,6 @@ void SemanticMap::integrate(const core::PointCloud& cloud, const geometry::SE3& 
     means_[i] = ((means_[i].cast<double>() * n_old + acc_pos_[j]) / (n_old + n_new)).cast<float>();
     counts_[i] += acc_n_[j];
     last_scan_[i] = scan_no;
-    local_of_[i] = kNone;
     ++stats_.voxel_updates;
   }
   if (config_.crop_radius_m > 0) crop(t);
@@ -449,11 +454,10 @@ SemanticMap SemanticMap::load(const std::filesystem::path& path) {
     if (map.ring_len_[i] > map.ringSize() || (map.ringSize() > 0 && map.ring_head_[i] >= map.ringSize())) {
       throw core::FileError(path, "voxel " + std::to_string(i) + ": deque state out of range");
     }
-    std::uint32_t& slot = map.index_.slot(core::unpackCell(map.keys_[i]));
-    if (slot != VoxelIndex::kNone) throw core::FileError(path, "voxel " + std::to_string(i) + ": duplicate cell");
-    slot = static_cast<std::uint32_t>(i);
+    VoxelIndex::Entry& slot = map.index_.slot(core::unpackCell(map.keys_[i]));
+    if (slot.voxel != VoxelIndex::kNone) throw core::FileError(path, "voxel " + std::to_string(i) + ": duplicate cell");
+    slot.voxel = static_cast<std::uint32_t>(i);
   }
-  map.local_of_.assign(n, kNone);
   return map;
 }
 

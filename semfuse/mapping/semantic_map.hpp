@@ -114,7 +114,7 @@ class SemanticMap {
  private:
   std::size_t ringSize() const { return config_.horizon_scans; }
   bool hasInfinite() const { return config_.horizon_scans == 0 || config_.horizon_mode == HorizonMode::kFold; }
-  std::size_t insert(const Eigen::Vector3i& cell);
+  VoxelIndex::Entry& insert(const Eigen::Vector3i& cell);
   void remove(std::size_t i);
   void fuseScan(std::size_t i, const float* scan_log_probs);
   void crop(const Eigen::Vector3d& centre);
@@ -134,7 +134,6 @@ class SemanticMap {
   std::vector<float> infinite_;  ///< C per voxel, when hasInfinite()
   MapStats stats_;
   // Per-scan scratch, kept to avoid allocation.
-  std::vector<std::uint32_t> local_of_;  ///< voxel -> slot in this scan's accumulators
   std::vector<std::uint32_t> touched_;
   std::vector<float> acc_probs_;
   std::vector<Eigen::Vector3d> acc_pos_;

@@ -17,14 +17,21 @@ class VoxelIndex {
  public:
   static constexpr std::uint32_t kNone = 0xffffffffu;
 
+  /// A cell's entry: its voxel index and, in the same cache line, scratch that the map
+  /// uses while integrating one scan (which scan last touched it, its accumulator there).
+  struct Entry {
+    std::uint32_t voxel = kNone;
+    std::uint32_t scan = 0, local = 0;
+  };
+
   /// The voxel index of `cell`, or kNone. Cells must be core::packableCell().
   std::uint32_t find(const Eigen::Vector3i& cell) const {
     const auto it = blocks_.find(blockKey(cell));
-    return it == blocks_.end() ? kNone : slots_[it->second * kVolume + local(cell)];
+    return it == blocks_.end() ? kNone : slots_[it->second * kVolume + local(cell)].voxel;
   }
-  /// The slot of `cell`, kNone when the cell is new (the caller stores the index); valid
-  /// until the next call.
-  std::uint32_t& slot(const Eigen::Vector3i& cell) {
+  /// The entry of `cell`, voxel kNone when the cell is new (the caller stores the index);
+  /// valid until the next call.
+  Entry& slot(const Eigen::Vector3i& cell) {
     const std::uint64_t key = blockKey(cell);
     if (key != last_key_ || last_block_ == kNone) {
       last_key_ = key;
@@ -36,8 +43,8 @@ class VoxelIndex {
         blocks_.emplace(key, last_block_);
       }
     }
-    std::uint32_t& s = slots_[last_block_ * kVolume + local(cell)];
-    if (s == kNone) ++used_[last_block_];
+    Entry& s = slots_[last_block_ * kVolume + local(cell)];
+    if (s.voxel == kNone) ++used_[last_block_];
     return s;
   }
   /// Forgets `cell`; a block that empties goes back to the free list.
@@ -46,9 +53,9 @@ class VoxelIndex {
     const auto it = blocks_.find(key);
     if (it == blocks_.end()) return;
     const std::uint32_t b = it->second;
-    std::uint32_t& s = slots_[b * kVolume + local(cell)];
-    if (s == kNone) return;
-    s = kNone;
+    Entry& s = slots_[b * kVolume + local(cell)];
+    if (s.voxel == kNone) return;
+    s = Entry{};
     if (--used_[b] == 0) {
       blocks_.erase(it);
       free_.push_back(b);
@@ -57,7 +64,7 @@ class VoxelIndex {
   }
   std::size_t blocks() const { return blocks_.size(); }
   std::size_t bytes() const {
-    return slots_.capacity() * sizeof(std::uint32_t) + used_.capacity() * sizeof(std::uint16_t) +
+    return slots_.capacity() * sizeof(Entry) + used_.capacity() * sizeof(std::uint16_t) +
            free_.capacity() * sizeof(std::uint32_t) + blocks_.bucket_count() * (sizeof(std::pair<std::uint64_t, std::uint32_t>) + 8);
   }
 
@@ -74,10 +81,10 @@ class VoxelIndex {
     if (!free_.empty()) {
       b = free_.back();
       free_.pop_back();
-      std::fill_n(slots_.begin() + static_cast<std::ptrdiff_t>(b * kVolume), kVolume, kNone);
+      std::fill_n(slots_.begin() + static_cast<std::ptrdiff_t>(b * kVolume), kVolume, Entry{});
     } else {
       b = static_cast<std::uint32_t>(used_.size());
-      slots_.resize(slots_.size() + kVolume, kNone);
+      slots_.resize(slots_.size() + kVolume, Entry{});
       used_.push_back(0);
     }
     used_[b] = 0;
@@ -85,7 +92,7 @@ class VoxelIndex {
   }
 
   tsl::robin_map<std::uint64_t, std::uint32_t, core::MixHash> blocks_;
-  std::vector<std::uint32_t> slots_;  ///< kVolume per block
+  std::vector<Entry> slots_;  ///< kVolume per block
   std::vector<std::uint16_t> used_;   ///< voxels per block
   std::vector<std::uint32_t> free_;   ///< emptied blocks, for reuse
   std::uint64_t last_key_ = 0;
