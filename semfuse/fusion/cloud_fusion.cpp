@@ -178,6 +178,7 @@ struct Block {
 };
 
 constexpr std::size_t kBlockPoints = 4096;
+
 }  // namespace
 
 CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometry::Trajectory& T_W_B,

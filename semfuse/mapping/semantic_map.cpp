@@ -58,11 +58,8 @@ Eigen::Vector3d SemanticMap::cellCenter(const Eigen::Vector3i& c) const {
   return (c.cast<double>().array() + 0.5) * config_.voxel_size_m;
 }
 
-VoxelIndex::Entry& SemanticMap::insert(const Eigen::Vector3i& cell) {
-  VoxelIndex::Entry& slot = index_.slot(cell);
-  if (slot.voxel != VoxelIndex::kNone) return slot;
-  slot.voxel = static_cast<std::uint32_t>(keys_.size());
-  keys_.push_back(core::packCell(cell));
+std::uint32_t SemanticMap::newVoxel(std::uint64_t key) {
+  keys_.push_back(key);
   means_.emplace_back(Eigen::Vector3f::Zero());
   counts_.push_back(0);
   last_scan_.push_back(0);
@@ -70,7 +67,7 @@ VoxelIndex::Entry& SemanticMap::insert(const Eigen::Vector3i& cell) {
   ring_len_.push_back(0);
   ring_.resize(ring_.size() + ringSize() * classes_, 0.0f);
   if (hasInfinite()) infinite_.resize(infinite_.size() + classes_, 0.0f);  // uniform, up to its normaliser
-  return slot;
+  return static_cast<std::uint32_t>(keys_.size() - 1);
 }
 
 void SemanticMap::remove(std::size_t i) {
@@ -140,39 +137,50 @@ void SemanticMap::integrate(const core::PointCloud& cloud, const geometry::SE3& 
   acc_pos_.clear();
   acc_n_.clear();
   // Merge the scan's points per voxel: the product of their distributions, a sum of logs.
-  std::uint64_t last_key = 0;
-  std::uint32_t local = kNone;  // the accumulator of the current run's voxel
-  for (std::size_t k = 0; k < cloud.size(); ++k) {
-    if (!cloud.positions[k].allFinite()) {
-      ++stats_.points_non_finite;
-      continue;
-    }
-    const Eigen::Vector3d p = R * cloud.positions[k].cast<double>() + t;
-    const Eigen::Vector3i cell = cellOf(p);
-    if (!core::packableCell(cell)) {
-      ++stats_.points_out_of_range;
-      continue;
-    }
-    const std::uint64_t key = core::packCell(cell);
-    if (key != last_key || local == kNone) {  // neighbouring points mostly share a voxel: one lookup a run
-      last_key = key;
-      VoxelIndex::Entry& e = insert(cell);
-      if (e.scan != scan_no) {  // first point of this scan in the voxel
-        e.scan = scan_no;
-        e.local = static_cast<std::uint32_t>(touched_.size());
-        touched_.push_back(e.voxel);
-        acc_probs_.resize(acc_probs_.size() + C, 0.0f);
-        acc_pos_.emplace_back(Eigen::Vector3d::Zero());
-        acc_n_.push_back(0);
+  // In chunks: first every point's cell and index position (the block hash is small and
+  // stays in cache), then the entries, prefetched a few points ahead: the entries and the
+  // accumulators are where the cache misses are.
+  constexpr std::size_t kChunk = 2048, kAhead = 8;
+  std::uint32_t last_position = kNone, local = kNone;
+  for (std::size_t first = 0; first < cloud.size(); first += kChunk) {
+    items_.clear();
+    for (std::size_t k = first; k < std::min(cloud.size(), first + kChunk); ++k) {
+      if (!cloud.positions[k].allFinite()) {
+        ++stats_.points_non_finite;
+        continue;
       }
-      local = e.local;
+      const Eigen::Vector3d p = R * cloud.positions[k].cast<double>() + t;
+      const Eigen::Vector3i cell = cellOf(p);
+      if (!core::packableCell(cell)) {
+        ++stats_.points_out_of_range;
+        continue;
+      }
+      items_.push_back({static_cast<std::uint32_t>(k), index_.position(cell), core::packCell(cell), p});
     }
-    float* acc = &acc_probs_[static_cast<std::size_t>(local) * C];
-    const float* lp = cloud.logProbs(k);
-    for (std::size_t c = 0; c < C; ++c) acc[c] += lp[c];  // Eq. (14) over the scan's points
-    acc_pos_[local] += p;
-    ++acc_n_[local];
-    ++stats_.points_integrated;
+    for (std::size_t j = 0; j < items_.size(); ++j) {
+      if (j + kAhead < items_.size()) __builtin_prefetch(&index_.entry(items_[j + kAhead].position));
+      const Item& it = items_[j];
+      if (it.position != last_position || local == kNone) {  // neighbouring points mostly share a voxel
+        last_position = it.position;
+        VoxelIndex::Entry& e = index_.entry(it.position);
+        if (e.voxel == kNone) index_.occupy(it.position, newVoxel(it.key));
+        if (e.scan != scan_no) {  // the scan's first point in the voxel
+          e.scan = scan_no;
+          e.local = static_cast<std::uint32_t>(touched_.size());
+          touched_.push_back(e.voxel);
+          acc_probs_.resize(acc_probs_.size() + C, 0.0f);
+          acc_pos_.emplace_back(Eigen::Vector3d::Zero());
+          acc_n_.push_back(0);
+        }
+        local = e.local;
+      }
+      float* acc = &acc_probs_[static_cast<std::size_t>(local) * C];
+      const float* lp = cloud.logProbs(it.point);
+      for (std::size_t c = 0; c < C; ++c) acc[c] += lp[c];  // Eq. (14) over the scan's points
+      acc_pos_[local] += it.p_W;
+      ++acc_n_[local];
+      ++stats_.points_integrated;
+    }
   }
   // Then one Bayes update per voxel with the scan's distribution.
   for (std::size_t j = 0; j < touched_.size(); ++j) {
@@ -332,6 +340,7 @@ void put(std::string& out, const T& v) {
 }
 template <typename T>
 void putArray(std::string& out, const std::vector<T>& v) {
+  if (v.empty()) return;  // data() may be null
   out.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
 }
 
@@ -350,7 +359,7 @@ class Reader {
   void getArray(std::vector<T>& v, std::size_t n, const char* what) {
     if (n > (data_.size() - pos_) / sizeof(T)) throw core::FileError(path_, std::string("truncated in ") + what);
     v.resize(n);
-    std::memcpy(v.data(), data_.data() + pos_, n * sizeof(T));
+    if (n > 0) std::memcpy(v.data(), data_.data() + pos_, n * sizeof(T));
     pos_ += n * sizeof(T);
   }
   std::size_t pos() const { return pos_; }
@@ -463,7 +472,7 @@ SemanticMap SemanticMap::load(const std::filesystem::path& path) {
 
 bool SemanticMap::identical(const SemanticMap& o) const {
   auto same = [](const auto& a, const auto& b) {
-    return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(a[0])) == 0;
+    return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(a[0])) == 0);
   };
   return classes_ == o.classes_ && config_.horizon_scans == o.config_.horizon_scans &&
          config_.horizon_mode == o.config_.horizon_mode && config_.voxel_size_m == o.config_.voxel_size_m &&

@@ -114,7 +114,7 @@ class SemanticMap {
  private:
   std::size_t ringSize() const { return config_.horizon_scans; }
   bool hasInfinite() const { return config_.horizon_scans == 0 || config_.horizon_mode == HorizonMode::kFold; }
-  VoxelIndex::Entry& insert(const Eigen::Vector3i& cell);
+  std::uint32_t newVoxel(std::uint64_t key);
   void remove(std::size_t i);
   void fuseScan(std::size_t i, const float* scan_log_probs);
   void crop(const Eigen::Vector3d& centre);
@@ -135,6 +135,12 @@ class SemanticMap {
   MapStats stats_;
   // Per-scan scratch, kept to avoid allocation.
   std::vector<std::uint32_t> touched_;
+  struct Item {
+    std::uint32_t point, position;
+    std::uint64_t key;
+    Eigen::Vector3d p_W;
+  };
+  std::vector<Item> items_;
   std::vector<float> acc_probs_;
   std::vector<Eigen::Vector3d> acc_pos_;
   std::vector<std::uint32_t> acc_n_;

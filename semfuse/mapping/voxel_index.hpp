@@ -29,9 +29,10 @@ class VoxelIndex {
     const auto it = blocks_.find(blockKey(cell));
     return it == blocks_.end() ? kNone : slots_[it->second * kVolume + local(cell)].voxel;
   }
-  /// The entry of `cell`, voxel kNone when the cell is new (the caller stores the index);
-  /// valid until the next call.
-  Entry& slot(const Eigen::Vector3i& cell) {
+  /// The position of `cell`'s entry, its block created if needed. Positions stay valid
+  /// until the cell is erased; a new block may move the entries (use entry(), not
+  /// references, across calls).
+  std::uint32_t position(const Eigen::Vector3i& cell) {
     const std::uint64_t key = blockKey(cell);
     if (key != last_key_ || last_block_ == kNone) {
       last_key_ = key;
@@ -43,8 +44,20 @@ class VoxelIndex {
         blocks_.emplace(key, last_block_);
       }
     }
-    Entry& s = slots_[last_block_ * kVolume + local(cell)];
-    if (s.voxel == kNone) ++used_[last_block_];
+    return static_cast<std::uint32_t>(last_block_ * kVolume + local(cell));
+  }
+  Entry& entry(std::uint32_t position) { return slots_[position]; }
+  /// Stores a voxel index into an empty entry.
+  void occupy(std::uint32_t position, std::uint32_t voxel) {
+    slots_[position].voxel = voxel;
+    ++used_[position / kVolume];
+  }
+  /// The entry of `cell`, voxel kNone when the cell is new (then the caller must store an
+  /// index: it counts as occupied); valid until the next call.
+  Entry& slot(const Eigen::Vector3i& cell) {
+    const std::uint32_t pos = position(cell);
+    Entry& s = slots_[pos];
+    if (s.voxel == kNone) ++used_[pos / kVolume];
     return s;
   }
   /// Forgets `cell`; a block that empties goes back to the free list.
