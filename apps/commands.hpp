@@ -18,5 +18,6 @@ void addPreviewCommand(CLI::App& app, const GlobalOptions& global);
 void addExportKittiCommand(CLI::App& app, const GlobalOptions& global);
 void addFuseCommand(CLI::App& app, const GlobalOptions& global);
 void addEvalCommand(CLI::App& app, const GlobalOptions& global);
+void addLidarStatsCommand(CLI::App& app, const GlobalOptions& global);
 
 }  // namespace semfuse::apps

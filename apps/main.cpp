@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
   apps::addExportKittiCommand(app, global);
   apps::addFuseCommand(app, global);
   apps::addEvalCommand(app, global);
+  apps::addLidarStatsCommand(app, global);
   try {
     app.parse(argc, argv);
   } catch (const CLI::RuntimeError& e) {

@@ -34,6 +34,9 @@ semfuse_add_test(test_sim
 semfuse_add_test(test_fusion
   SOURCES fusion/test_cloud_fusion.cpp fusion/test_image_fusion.cpp
   LIBS semfuse::fusion)
+semfuse_add_test(test_perception
+  SOURCES perception/test_range_image.cpp
+  LIBS semfuse::perception)
 semfuse_add_test(test_mapping
   SOURCES mapping/test_semantic_map.cpp
   LIBS semfuse::mapping)
@@ -86,3 +89,8 @@ set_tests_properties(cli.eval PROPERTIES FIXTURES_REQUIRED cli_sim FIXTURES_SETU
                      PASS_REGULAR_EXPRESSION "Point-wise IoU.*Point-vs-map IoU.*Voxel-wise IoU.*Coverage.*iou_point_vs_map.png.*map.sfmap.*map.ply")
 add_test(NAME cli.info_map_ply COMMAND semfuse info ${CMAKE_CURRENT_BINARY_DIR}/cli-eval/map.ply)
 set_tests_properties(cli.info_map_ply PROPERTIES FIXTURES_REQUIRED cli_eval PASS_REGULAR_EXPRESSION "PLY point cloud")
+# The LiDAR input statistics of the short flight (adapted normalisation).
+add_test(NAME cli.lidar_stats COMMAND semfuse lidar-stats --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --every 1
+         --out ${CMAKE_CURRENT_BINARY_DIR}/cli-lidar-stats.yaml)
+set_tests_properties(cli.lidar_stats PROPERTIES FIXTURES_REQUIRED cli_sim
+                     PASS_REGULAR_EXPRESSION "from 5 scans.*256x64.*name: z, mean: -?[0-9.]+, std: [0-9.]+")

@@ -1,0 +1,189 @@
+#include "semfuse/perception/range_image_input.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "semfuse/core/log_prob.hpp"
+
+namespace semfuse::perception {
+
+const char* lidarChannelName(LidarChannel c) {
+  switch (c) {
+    case LidarChannel::kRange: return "range";
+    case LidarChannel::kX: return "x";
+    case LidarChannel::kY: return "y";
+    case LidarChannel::kZ: return "z";
+    case LidarChannel::kIntensity: return "intensity";
+  }
+  return "?";
+}
+
+LidarChannel parseLidarChannel(const std::string& name) {
+  for (LidarChannel c : {LidarChannel::kRange, LidarChannel::kX, LidarChannel::kY, LidarChannel::kZ, LidarChannel::kIntensity}) {
+    if (name == lidarChannelName(c)) return c;
+  }
+  throw std::invalid_argument("LiDAR input channel '" + name + "' is not one of range, x, y, z, intensity");
+}
+
+void RangeInputConfig::validate() const {
+  auto bad = [](const std::string& f, const std::string& why) { throw std::invalid_argument("RangeInputConfig." + f + ": " + why); };
+  projection.validate();
+  if (subsample != 1 && subsample != 2) bad("subsample", "must be 1 or 2");
+  if (projection.width % subsample || projection.height % subsample) bad("subsample", "must divide the image size");
+  if (channels.empty()) bad("channels", "at least one");
+  if (!norm.empty() && norm.size() != channels.size()) {
+    bad("norm", std::to_string(norm.size()) + " entries for " + std::to_string(channels.size()) + " channels");
+  }
+  for (const auto& n : norm) {
+    if (!(n.std > 0) || !std::isfinite(n.mean)) bad("norm", "std must be positive and mean finite");
+  }
+}
+
+geometry::SphericalProjectionConfig RangeInputConfig::networkProjection() const {
+  geometry::SphericalProjectionConfig p = projection;
+  p.width /= subsample;
+  p.height /= subsample;
+  if (!p.beam_elevations_rad.empty() && subsample > 1) {  // every second beam: the others go to their nearest kept row
+    std::vector<double> kept;
+    for (std::size_t b = 0; b < projection.beam_elevations_rad.size(); b += static_cast<std::size_t>(subsample)) {
+      kept.push_back(projection.beam_elevations_rad[b]);
+    }
+    p.beam_elevations_rad = kept;
+  }
+  return p;
+}
+
+namespace {
+
+/// The value of one input channel for point i.
+float channelValue(LidarChannel c, const core::PointCloud& cloud, std::size_t i, float range) {
+  switch (c) {
+    case LidarChannel::kRange: return range;
+    case LidarChannel::kX: return cloud.positions[i].x();
+    case LidarChannel::kY: return cloud.positions[i].y();
+    case LidarChannel::kZ: return cloud.positions[i].z();
+    case LidarChannel::kIntensity: return cloud.intensity.empty() ? 0.0f : cloud.intensity[i];
+  }
+  return 0.0f;
+}
+
+}  // namespace
+
+RangeImagePipeline::RangeImagePipeline(RangeInputConfig config)
+    : config_((config.validate(), std::move(config))), projection_(config_.networkProjection()) {}
+
+RangeInput RangeImagePipeline::prepare(const core::PointCloud& cloud) const {
+  RangeInput in;
+  in.width = projection_.width();
+  in.height = projection_.height();
+  in.channels = static_cast<int>(config_.channels.size());
+  in.image = projection_.project(cloud.positions);
+  const std::size_t hw = static_cast<std::size_t>(in.width) * in.height;
+  in.data.assign(hw * config_.channels.size(), 0.0f);
+  in.mask.assign(hw, 0);
+  for (std::size_t pix = 0; pix < hw; ++pix) {
+    const std::int32_t i = in.image.index[pix];
+    if (i < 0) continue;
+    in.mask[pix] = 1;
+    for (std::size_t c = 0; c < config_.channels.size(); ++c) {
+      float v = channelValue(config_.channels[c], cloud, static_cast<std::size_t>(i), in.image.range_m[pix]);
+      if (!config_.norm.empty()) v = (v - config_.norm[c].mean) / config_.norm[c].std;
+      in.data[c * hw + pix] = v;
+    }
+  }
+  return in;
+}
+
+std::size_t RangeImagePipeline::backProject(const RangeInput& in, const std::vector<float>& logits, std::size_t C,
+                                            core::PointCloud& cloud, const KnnConfig& knn) const {
+  const std::size_t hw = static_cast<std::size_t>(in.width) * in.height;
+  if (logits.size() != C * hw) {
+    throw std::invalid_argument("backProject: " + std::to_string(logits.size()) + " scores for " + std::to_string(C) + " classes x " +
+                                std::to_string(in.height) + " x " + std::to_string(in.width) + " pixels");
+  }
+  if (in.image.point_pixel.size() != cloud.size()) throw std::invalid_argument("backProject: the input was prepared from another cloud");
+  if (knn.enabled && (knn.window < 1 || knn.window % 2 == 0 || knn.k < 1 || !(knn.cutoff_m > 0))) {
+    throw std::invalid_argument("KnnConfig: window must be odd and positive, k positive, cutoff_m positive");
+  }
+  // Per pixel, the soft-max distribution (Eq. 2), pixel-major.
+  std::vector<float> probs(hw * C), tmp(C);
+  for (std::size_t pix = 0; pix < hw; ++pix) {
+    for (std::size_t c = 0; c < C; ++c) tmp[c] = logits[c * hw + pix];
+    core::logSoftmax(tmp.data(), tmp.data(), C);
+    core::logToProb(tmp.data(), &probs[pix * C], C);
+  }
+  cloud.initLogProbs(C);
+  std::size_t without = 0;
+  std::vector<std::pair<float, std::size_t>> candidates;
+  std::vector<float> mean(C);
+  const int half = knn.window / 2;
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    const geometry::RangePixel px = in.image.point_pixel[i];
+    if (px.u < 0) {
+      ++without;  // stays uniform
+      continue;
+    }
+    const std::size_t own = static_cast<std::size_t>(px.v) * in.width + px.u;
+    const float* p = &probs[own * C];
+    if (knn.enabled) {
+      // RangeNet++'s refinement: the pixels around the point closest to it in range vote,
+      // so that a point hidden behind an occluder does not take the occluder's class.
+      const float r = cloud.positions[i].norm();
+      candidates.clear();
+      for (int dv = -half; dv <= half; ++dv) {
+        const int v = px.v + dv;
+        if (v < 0 || v >= in.height) continue;
+        for (int du = -half; du <= half; ++du) {
+          const int u = (px.u + du + in.width) % in.width;  // columns wrap around 360 deg
+          const std::size_t pix = static_cast<std::size_t>(v) * in.width + u;
+          if (!in.mask[pix]) continue;
+          const float d = std::abs(in.image.range_m[pix] - r);
+          if (d <= knn.cutoff_m) candidates.emplace_back(d, pix);
+        }
+      }
+      if (!candidates.empty()) {
+        const std::size_t k = std::min<std::size_t>(static_cast<std::size_t>(knn.k), candidates.size());
+        std::partial_sort(candidates.begin(), candidates.begin() + static_cast<std::ptrdiff_t>(k), candidates.end());
+        std::fill(mean.begin(), mean.end(), 0.0f);
+        for (std::size_t n = 0; n < k; ++n) {
+          for (std::size_t c = 0; c < C; ++c) mean[c] += probs[candidates[n].second * C + c] / static_cast<float>(k);
+        }
+        p = mean.data();
+      }
+    }
+    core::probToLog(p, cloud.logProbs(i), C);
+  }
+  return without;
+}
+
+std::vector<ChannelNorm> channelStatistics(const std::vector<core::PointCloud>& clouds, const RangeInputConfig& config) {
+  RangeInputConfig raw = config;
+  raw.norm.clear();  // statistics of the raw values
+  const RangeImagePipeline pipeline(raw);
+  const std::size_t C = raw.channels.size();
+  std::vector<double> sum(C, 0.0), sum2(C, 0.0);
+  std::size_t n = 0;
+  for (const auto& cloud : clouds) {
+    const RangeInput in = pipeline.prepare(cloud);
+    const std::size_t hw = in.mask.size();
+    for (std::size_t pix = 0; pix < hw; ++pix) {
+      if (!in.mask[pix]) continue;
+      ++n;
+      for (std::size_t c = 0; c < C; ++c) {
+        const double v = in.data[c * hw + pix];
+        sum[c] += v;
+        sum2[c] += v * v;
+      }
+    }
+  }
+  if (n < 2) throw std::invalid_argument("channelStatistics: fewer than two projected points");
+  std::vector<ChannelNorm> out(C);
+  for (std::size_t c = 0; c < C; ++c) {
+    const double mean = sum[c] / n, var = std::max(0.0, sum2[c] / n - mean * mean);
+    out[c] = {static_cast<float>(mean), static_cast<float>(std::max(std::sqrt(var), 1e-6))};
+  }
+  return out;
+}
+
+}  // namespace semfuse::perception
