@@ -19,5 +19,6 @@ void addExportKittiCommand(CLI::App& app, const GlobalOptions& global);
 void addFuseCommand(CLI::App& app, const GlobalOptions& global);
 void addEvalCommand(CLI::App& app, const GlobalOptions& global);
 void addLidarStatsCommand(CLI::App& app, const GlobalOptions& global);
+void addRangeImageCommand(CLI::App& app, const GlobalOptions& global);
 
 }  // namespace semfuse::apps

@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
   apps::addFuseCommand(app, global);
   apps::addEvalCommand(app, global);
   apps::addLidarStatsCommand(app, global);
+  apps::addRangeImageCommand(app, global);
   try {
     app.parse(argc, argv);
   } catch (const CLI::RuntimeError& e) {

@@ -36,7 +36,7 @@ semfuse_add_test(test_fusion
   LIBS semfuse::fusion)
 semfuse_add_test(test_perception
   SOURCES perception/test_range_image.cpp
-  LIBS semfuse::perception)
+  LIBS semfuse::perception semfuse::io)
 semfuse_add_test(test_mapping
   SOURCES mapping/test_semantic_map.cpp
   LIBS semfuse::mapping)

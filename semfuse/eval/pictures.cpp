@@ -50,7 +50,12 @@ cv::Mat rangeScanLabels(const io::RangeScan& scan, const core::LabelSpace& space
 }
 
 cv::Mat rangeScanRanges(const io::RangeScan& scan, double max_m) {
-  cv::Mat range(scan.height, scan.width, CV_32FC1, const_cast<float*>(scan.range_m.data()));
+  return colorizeRange(scan.range_m, scan.width, scan.height, max_m);
+}
+
+cv::Mat colorizeRange(const std::vector<float>& range_m, int width, int height, double max_m) {
+  if (range_m.size() != static_cast<std::size_t>(width) * height) throw std::invalid_argument("colorizeRange: size mismatch");
+  const cv::Mat range(height, width, CV_32FC1, const_cast<float*>(range_m.data()));
   return turbo(range, max_m);
 }
 

@@ -19,6 +19,8 @@ cv::Mat colorizeDepth(const cv::Mat& depth, double unit_m, double max_m);
 cv::Mat rangeScanLabels(const io::RangeScan& scan, const core::LabelSpace& space);
 /// A range scan's ranges in the turbo colour map up to max_m.
 cv::Mat rangeScanRanges(const io::RangeScan& scan, double max_m);
+/// Any H x W range image (metres, 0 = none) in the turbo colour map up to max_m.
+cv::Mat colorizeRange(const std::vector<float>& range_m, int width, int height, double max_m);
 /// Blends a BGR label picture over a BGR image.
 cv::Mat overlay(const cv::Mat& image, const cv::Mat& labels_bgr, double alpha = 0.5);
 

@@ -3,6 +3,8 @@
 #include <cmath>
 
 #include "semfuse/core/log_prob.hpp"
+#include "semfuse/io/kitti.hpp"
+#include "semfuse/io/ouster.hpp"
 #include "semfuse/perception/range_image_input.hpp"
 #include "test_utils/test_utils.hpp"
 
@@ -146,6 +148,38 @@ TEST(RangeImage, BadInputIsNamed) {
   SEMFUSE_EXPECT_THROW_WITH(pipeline.backProject(in, std::vector<float>(7), kC, cloud), "7 scores for 4 classes");
   EXPECT_EQ(pipeline.backProject(in, std::vector<float>(kC * 64 * 16), kC, cloud), 1u);  // the NaN point: no pixel
   EXPECT_NEAR(std::exp(cloud.logProbs(1)[0]), 0.25, 1e-6);
+}
+
+TEST(RangeImage, RealOusterAndSemanticKittiScans) {
+  SEMFUSE_REQUIRE_SHARED_DATA(data);
+  // The OS0-128 frame with its own beam table, full resolution and subsampled.
+  const auto dir = data / "ouster_os0_128";
+  const auto meta = io::OusterMetadata::read(dir / "OS-0-128-U1_v2.3.0_1024x10.json");
+  const core::PointCloud os0 = io::ousterToCloud(io::readOusterPcap(dir / "OS-0-128-U1_v2.3.0_1024x10.pcap", meta).at(0), meta);
+  RangeInputConfig c;
+  c.projection = meta.projectionConfig();
+  const RangeInput full = RangeImagePipeline(c).prepare(os0);
+  EXPECT_EQ(full.width, 1024);
+  EXPECT_EQ(full.height, 128);
+  EXPECT_EQ(full.image.num_projected, os0.size());  // every return inside the sensor's own FoV
+  EXPECT_LT(full.image.num_occluded, os0.size() / 10);  // re-projection collisions stay rare
+  c.subsample = 2;
+  const RangeInput half = RangeImagePipeline(c).prepare(os0);
+  EXPECT_EQ(half.width, 512);
+  EXPECT_EQ(half.height, 64);
+  // The SemanticKITTI scan: every point goes back to a pixel, z-buffer losers included.
+  const core::PointCloud kitti = io::readKittiBin(data / "semantickitti_seq01" / "velodyne" / "000000.bin");
+  RangeInputConfig k;
+  k.projection.width = 2048;
+  k.projection.height = 64;
+  k.projection.fov_up_rad = 3.0 * M_PI / 180;
+  k.projection.fov_down_rad = 25.0 * M_PI / 180;
+  const RangeImagePipeline pipeline(k);
+  const RangeInput in = pipeline.prepare(kitti);
+  EXPECT_GT(in.image.num_projected, kitti.size() * 99 / 100);
+  core::PointCloud out = kitti;
+  const std::size_t without = pipeline.backProject(in, std::vector<float>(kC * in.mask.size(), 0.0f), kC, out);
+  EXPECT_EQ(without, kitti.size() - in.image.num_projected);
 }
 
 }  // namespace
