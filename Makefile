@@ -46,8 +46,9 @@ ci: test test-asan package-test
 
 # The demo. Until the online pipeline lands (issue 7): simulate a 10 s campus flight with
 # the OS0-128, two RGB-D cameras and the thermal camera (cached in demo-out/), summarise it,
-# write pictures of one frame (RGB, depth, thermal after AGC, labels, range image), and fuse
-# one scan with its camera frames (semantic cloud, fused semantic images, point-wise IoU).
+# write pictures of one frame (RGB, depth, thermal after AGC, labels, range image), fuse one
+# scan with its camera frames (semantic cloud, fused semantic images, point-wise IoU), and
+# evaluate every 10th scan with the semantic map (IoU tables, bar charts, map.sfmap/ply).
 DEMO_DIR ?= demo-out
 demo: build
 	@if [ ! -f $(DEMO_DIR)/campus-10s/sequence.yaml ]; then \
@@ -56,7 +57,8 @@ demo: build
 	@$(BUILD)/apps/semfuse info $(DEMO_DIR)/campus-10s
 	@$(BUILD)/apps/semfuse preview --sequence $(DEMO_DIR)/campus-10s --frame 60 --out $(DEMO_DIR)/pictures
 	@$(BUILD)/apps/semfuse fuse --sequence $(DEMO_DIR)/campus-10s --scan 60 --out $(DEMO_DIR)/fusion
-	@echo "demo: pictures of frame 60 are in $(DEMO_DIR)/pictures/, the fused scan 60 and images in $(DEMO_DIR)/fusion/, the sequence in $(DEMO_DIR)/campus-10s/"
+	@$(BUILD)/apps/semfuse eval --sequence $(DEMO_DIR)/campus-10s --step 10 --out $(DEMO_DIR)/eval
+	@echo "demo: pictures of frame 60 in $(DEMO_DIR)/pictures/, the fused scan 60 and images in $(DEMO_DIR)/fusion/, IoU tables, charts and the semantic map in $(DEMO_DIR)/eval/, the sequence in $(DEMO_DIR)/campus-10s/"
 
 bench: build
 	$(BUILD)/bench/bench_core --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
