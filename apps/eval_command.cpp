@@ -59,6 +59,9 @@ void run(const EvalOptions& o, const core::LabelSpace& space) {
   ProgressBar bar("evaluating", total);
   for (std::size_t s = o.first; s < last; s += o.step) {
     const pipeline::ScanInputs in = sf.load(s);
+    // The points in W, de-skewed once: the modes change the distributions, not the points.
+    core::PointCloud world_points = in.cloud;
+    outside += geometry::deskewToWorld(world_points, seq.trajectory(), sf.lidar().T_B_S);
     std::vector<bool> fov;
     for (int m = 2; m >= 0; --m) {  // fused first: its camera mask serves all three
       fusion::CloudFusionConfig cfg;
@@ -69,9 +72,8 @@ void run(const EvalOptions& o, const core::LabelSpace& space) {
       const eval::PointSelection in_fov{&fov};
       eval::addPointWise(pw_all[m], f.cloud, pred);
       eval::addPointWise(pw_fov[m], f.cloud, pred, in_fov);
-      core::PointCloud world = f.cloud;  // de-skewed into W
-      const std::size_t off = geometry::deskewToWorld(world, seq.trajectory(), sf.lidar().T_B_S);
-      if (m == 2) outside += off;
+      core::PointCloud& world = f.cloud;
+      world.positions = world_points.positions;
       if (gt) {
         eval::addPointVsMap(pm_all[m], *gt, world, geometry::SE3(), pred);
         eval::addPointVsMap(pm_fov[m], *gt, world, geometry::SE3(), pred, in_fov);

@@ -30,7 +30,7 @@ void SemanticMapConfig::validate() const {
 SemanticMap::SemanticMap(SemanticMapConfig config, std::size_t num_classes)
     : config_(config), classes_(num_classes), inv_voxel_(1.0 / config.voxel_size_m) {
   config_.validate();
-  if (classes_ < 2) throw std::invalid_argument("SemanticMap: needs at least 2 classes");
+  if (classes_ < 2 || classes_ > 255) throw std::invalid_argument("SemanticMap: needs 2 to 255 classes");
 }
 
 double SemanticMap::bytesPerVoxel() const {
@@ -245,7 +245,7 @@ void SemanticMap::logProbs(std::size_t i, float* out, Horizon h) const {
 }
 
 Voxel SemanticMap::voxel(std::size_t i, Horizon h) const {
-  std::vector<float> lp(classes_);
+  std::array<float, 256> lp;  // C < 256 (ClassId is 8 bits): no allocation per query
   logProbs(i, lp.data(), h);
   Voxel v;
   v.index = i;
