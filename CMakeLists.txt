@@ -33,6 +33,9 @@ find_package(ZLIB REQUIRED)
 find_package(embree 3 REQUIRED)
 find_package(TBB REQUIRED)
 find_package(tsl-robin-map REQUIRED)
+# LibTorch (Debian libtorch-dev, CPU): the LiDAR network. Its headers compile slowly, so only
+# perception/lidar_segmenter.cpp and learning/trainer.cpp include them.
+find_package(Torch REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(PCAP REQUIRED IMPORTED_TARGET libpcap)
 

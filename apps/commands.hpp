@@ -20,5 +20,7 @@ void addFuseCommand(CLI::App& app, const GlobalOptions& global);
 void addEvalCommand(CLI::App& app, const GlobalOptions& global);
 void addLidarStatsCommand(CLI::App& app, const GlobalOptions& global);
 void addRangeImageCommand(CLI::App& app, const GlobalOptions& global);
+/// train, eval-lidar, segment, export-torchscript
+void addLidarNetCommands(CLI::App& app, const GlobalOptions& global);
 
 }  // namespace semfuse::apps

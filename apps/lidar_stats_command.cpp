@@ -39,15 +39,13 @@ void addLidarStatsCommand(CLI::App& app, const GlobalOptions&) {
     }
     bar.finish();
     const auto stats = perception::channelStatistics(clouds, cfg);
-    std::ostringstream yaml;
-    yaml << "# LiDAR input normalisation from " << clouds.size() << " scans of " << *seq_dir << " (" << lidar.model << ", "
-         << cfg.networkProjection().width << "x" << cfg.networkProjection().height << ")\nchannels:\n" << std::setprecision(6);
-    for (std::size_t c = 0; c < stats.size(); ++c) {
-      yaml << "  - {name: " << perception::lidarChannelName(cfg.channels[c]) << ", mean: " << stats[c].mean << ", std: " << stats[c].std << "}\n";
-    }
-    std::cout << yaml.str();
+    std::ostringstream comment;
+    comment << "LiDAR input normalisation from " << clouds.size() << " scans of " << *seq_dir << " (" << lidar.model << ", "
+            << cfg.networkProjection().width << "x" << cfg.networkProjection().height << ")";
+    const std::string yaml = perception::normYaml(cfg.channels, stats, comment.str());
+    std::cout << yaml;
     if (!out->empty()) {
-      io::atomicWriteText(*out, yaml.str());
+      io::atomicWriteText(*out, yaml);
       std::cout << *out << "\n";
     }
   });

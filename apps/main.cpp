@@ -26,6 +26,7 @@ int main(int argc, char** argv) {
   apps::addEvalCommand(app, global);
   apps::addLidarStatsCommand(app, global);
   apps::addRangeImageCommand(app, global);
+  apps::addLidarNetCommands(app, global);
   try {
     app.parse(argc, argv);
   } catch (const CLI::RuntimeError& e) {

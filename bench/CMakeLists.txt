@@ -15,3 +15,7 @@ add_executable(bench_mapping bench_mapping.cpp)
 target_link_libraries(bench_mapping PRIVATE semfuse::mapping semfuse::sim benchmark::benchmark ${OCTOMAP_LIBRARIES})
 target_include_directories(bench_mapping SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 semfuse_target_options(bench_mapping)
+
+add_executable(bench_lidar bench_lidar.cpp)
+target_link_libraries(bench_lidar PRIVATE semfuse::perception benchmark::benchmark)
+semfuse_target_options(bench_lidar)

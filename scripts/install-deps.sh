@@ -18,6 +18,8 @@ packages=(
   robin-map-dev           # voxel hash map
   liboctomap-dev          # bench_mapping: the OctoMap comparison
   zlib1g-dev              # deflate for .npz sequence files
+  libtorch-dev            # the LiDAR network (SalsaNext), CPU
+  libopenblas0            # BLAS for LibTorch: the reference BLAS is about 4x slower
 )
 
 missing=()

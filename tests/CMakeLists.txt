@@ -43,6 +43,9 @@ semfuse_add_test(test_mapping
 semfuse_add_test(test_pipeline
   SOURCES pipeline/test_scenario.cpp
   LIBS semfuse::pipeline semfuse::eval)
+semfuse_add_test(test_learning
+  SOURCES learning/test_lidar_net.cpp learning/test_datasets.cpp
+  LIBS semfuse::learning semfuse::io)
 semfuse_add_test(test_eval
   SOURCES eval/test_eval_agc.cpp eval/test_map_eval.cpp
   LIBS semfuse::eval semfuse::perception nlohmann_json::nlohmann_json opencv_imgcodecs)

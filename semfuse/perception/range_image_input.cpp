@@ -2,8 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iomanip>
+#include <sstream>
 #include <stdexcept>
+#include <yaml-cpp/yaml.h>
 
+#include "semfuse/core/error.hpp"
 #include "semfuse/core/log_prob.hpp"
 
 namespace semfuse::perception {
@@ -106,12 +110,13 @@ std::size_t RangeImagePipeline::backProject(const RangeInput& in, const std::vec
   if (knn.enabled && (knn.window < 1 || knn.window % 2 == 0 || knn.k < 1 || !(knn.cutoff_m > 0))) {
     throw std::invalid_argument("KnnConfig: window must be odd and positive, k positive, cutoff_m positive");
   }
-  // Per pixel, the soft-max distribution (Eq. 2), pixel-major.
-  std::vector<float> probs(hw * C), tmp(C);
+  // Per pixel, the log soft-max (Eq. 2), pixel-major: a point without kNN refinement copies
+  // its pixel's row; the kNN vote averages probabilities.
+  std::vector<float> logp(hw * C), probs(knn.enabled ? hw * C : 0), tmp(C);
   for (std::size_t pix = 0; pix < hw; ++pix) {
     for (std::size_t c = 0; c < C; ++c) tmp[c] = logits[c * hw + pix];
-    core::logSoftmax(tmp.data(), tmp.data(), C);
-    core::logToProb(tmp.data(), &probs[pix * C], C);
+    core::logSoftmax(tmp.data(), &logp[pix * C], C);
+    if (knn.enabled) core::logToProb(&logp[pix * C], &probs[pix * C], C);
   }
   cloud.initLogProbs(C);
   std::size_t without = 0;
@@ -125,7 +130,6 @@ std::size_t RangeImagePipeline::backProject(const RangeInput& in, const std::vec
       continue;
     }
     const std::size_t own = static_cast<std::size_t>(px.v) * in.width + px.u;
-    const float* p = &probs[own * C];
     if (knn.enabled) {
       // RangeNet++'s refinement: the pixels around the point closest to it in range vote,
       // so that a point hidden behind an occluder does not take the occluder's class.
@@ -142,17 +146,22 @@ std::size_t RangeImagePipeline::backProject(const RangeInput& in, const std::vec
           if (d <= knn.cutoff_m) candidates.emplace_back(d, pix);
         }
       }
-      if (!candidates.empty()) {
+      if (candidates.size() > 1) {
         const std::size_t k = std::min<std::size_t>(static_cast<std::size_t>(knn.k), candidates.size());
         std::partial_sort(candidates.begin(), candidates.begin() + static_cast<std::ptrdiff_t>(k), candidates.end());
         std::fill(mean.begin(), mean.end(), 0.0f);
         for (std::size_t n = 0; n < k; ++n) {
           for (std::size_t c = 0; c < C; ++c) mean[c] += probs[candidates[n].second * C + c] / static_cast<float>(k);
         }
-        p = mean.data();
+        core::probToLog(mean.data(), cloud.logProbs(i), C);
+        continue;
+      }
+      if (candidates.size() == 1) {
+        std::copy_n(&logp[candidates.front().second * C], C, cloud.logProbs(i));
+        continue;
       }
     }
-    core::probToLog(p, cloud.logProbs(i), C);
+    std::copy_n(&logp[own * C], C, cloud.logProbs(i));
   }
   return without;
 }
@@ -184,6 +193,50 @@ std::vector<ChannelNorm> channelStatistics(const std::vector<core::PointCloud>& 
     out[c] = {static_cast<float>(mean), static_cast<float>(std::max(std::sqrt(var), 1e-6))};
   }
   return out;
+}
+
+std::string normYaml(const std::vector<LidarChannel>& channels, const std::vector<ChannelNorm>& norm, const std::string& comment) {
+  if (channels.size() != norm.size()) throw std::invalid_argument("normYaml: one statistic per channel");
+  std::ostringstream yaml;
+  yaml << "# " << comment << "\nchannels:\n" << std::setprecision(6);
+  for (std::size_t c = 0; c < norm.size(); ++c) {
+    yaml << "  - {name: " << lidarChannelName(channels[c]) << ", mean: " << norm[c].mean << ", std: " << norm[c].std << "}\n";
+  }
+  return yaml.str();
+}
+
+std::vector<std::pair<LidarChannel, ChannelNorm>> readNormYaml(const std::filesystem::path& path) {
+  std::vector<std::pair<LidarChannel, ChannelNorm>> out;
+  try {
+    const YAML::Node root = YAML::LoadFile(path.string());
+    const YAML::Node list = root["channels"];
+    if (!list || !list.IsSequence()) throw core::FileError(path, "no 'channels' list");
+    for (std::size_t k = 0; k < list.size(); ++k) {
+      const YAML::Node e = list[k];
+      try {
+        ChannelNorm n{e["mean"].as<float>(), e["std"].as<float>()};
+        if (!(n.std > 0) || !std::isfinite(n.mean)) throw std::invalid_argument("std must be positive and mean finite");
+        out.emplace_back(parseLidarChannel(e["name"].as<std::string>()), n);
+      } catch (const std::exception& ex) {
+        throw core::FileError(path, "channels[" + std::to_string(k) + "]: " + ex.what());
+      }
+    }
+  } catch (const YAML::Exception& e) {
+    throw core::FileError(path, e.what());
+  }
+  return out;
+}
+
+std::vector<ChannelNorm> adaptNorm(const RangeInputConfig& config, const std::vector<std::pair<LidarChannel, ChannelNorm>>& adapted,
+                                   const std::vector<LidarChannel>& only) {
+  std::vector<ChannelNorm> norm = config.norm.empty() ? std::vector<ChannelNorm>(config.channels.size()) : config.norm;
+  for (LidarChannel ch : only) {
+    auto a = std::find_if(adapted.begin(), adapted.end(), [&](const auto& e) { return e.first == ch; });
+    if (a == adapted.end()) throw std::invalid_argument(std::string("adaptNorm: no statistics for channel ") + lidarChannelName(ch));
+    auto c = std::find(config.channels.begin(), config.channels.end(), ch);
+    if (c != config.channels.end()) norm[static_cast<std::size_t>(c - config.channels.begin())] = a->second;
+  }
+  return norm;
 }
 
 }  // namespace semfuse::perception

@@ -6,7 +6,9 @@
 /// also to the points that lost the z-buffer (nearest pixel, optionally refined by the k
 /// nearest neighbours in range as in RangeNet++).
 
+#include <filesystem>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "semfuse/core/point_cloud.hpp"
@@ -79,5 +81,17 @@ class RangeImagePipeline {
 /// pixel: the adapted normalisation statistics of the paper (z and intensity of the
 /// target sensor), written into a RangeInputConfig's `norm`.
 std::vector<ChannelNorm> channelStatistics(const std::vector<core::PointCloud>& clouds, const RangeInputConfig& config);
+
+/// Normalisation statistics as YAML (`semfuse lidar-stats` writes it):
+///   channels:
+///     - {name: z, mean: -10.1, std: 8.6}
+/// `comment` goes into a leading '#' line.
+std::string normYaml(const std::vector<LidarChannel>& channels, const std::vector<ChannelNorm>& norm, const std::string& comment);
+/// The entries of such a file by channel; core::FileError naming the file and entry.
+std::vector<std::pair<LidarChannel, ChannelNorm>> readNormYaml(const std::filesystem::path& path);
+/// `norm` with the entries of `adapted` for the channels in `only` replaced (the paper
+/// adapts z and intensity); channels of `only` missing from `adapted` throw.
+std::vector<ChannelNorm> adaptNorm(const RangeInputConfig& config, const std::vector<std::pair<LidarChannel, ChannelNorm>>& adapted,
+                                   const std::vector<LidarChannel>& only);
 
 }  // namespace semfuse::perception

@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# Simulated data for the LiDAR network (docs/lidar.md):
+#   OUT/source/      the source domain: car drives with the HDL-64E-like sensor over several
+#                    worlds and seeds, in the SemanticKITTI layout (sequences 00-04 train,
+#                    05 validation: a world seed the training never saw)
+#   OUT/flights/     the target domain: UAV flights with the Ouster OS0-128 (semfuse sequences)
+#   OUT/os0_norm.yaml  adapted input statistics of the OS0-128 (semfuse lidar-stats, no labels)
+# Usage: scripts/make-lidar-data.sh [OUT] [full|tiny]     (default: data/lidar full)
+# Deterministic: the same command writes the same data. full: ~9 GB, a few minutes.
+set -euo pipefail
+out=${1:-data/lidar}
+size=${2:-full}
+semfuse=${SEMFUSE:-build/apps/semfuse}
+case "$size" in
+  full) drive_s=60; val_s=30; flight_s=30 ;;
+  tiny) drive_s=1; val_s=1; flight_s=1 ;;
+  *) echo "make-lidar-data: size '$size' is not full or tiny" >&2; exit 2 ;;
+esac
+[ -x "$semfuse" ] || { echo "make-lidar-data: $semfuse not built (run make build)" >&2; exit 2; }
+mkdir -p "$out/sim"
+
+drive() {  # world seed duration id
+  local seq="$out/sim/drive-$1-$2"
+  [ -f "$seq/sequence.yaml" ] || "$semfuse" --log-level warn simulate --world "$1" --seed "$2" --drive \
+      --duration "$3" --no-gt-map --out "$seq"
+  "$semfuse" --log-level warn export-kitti --sequence "$seq" --out "$out/source" --id "$4"
+}
+drive campus 2 "$drive_s" 00
+drive campus 3 "$drive_s" 01
+drive campus 4 "$drive_s" 02
+drive disaster 2 "$drive_s" 03
+drive disaster 3 "$drive_s" 04
+drive campus 5 "$val_s" 05
+
+flight() {  # world seed
+  local seq="$out/flights/$1-$2"
+  [ -f "$seq/sequence.yaml" ] || "$semfuse" --log-level warn simulate --world "$1" --seed "$2" \
+      --duration "$flight_s" --no-gt-map --out "$seq"
+}
+flight campus 1
+flight disaster 1
+# The OS0-128's statistics for the adapted normalisation: another flight, without labels.
+flight campus 6
+"$semfuse" --log-level warn lidar-stats --sequence "$out/flights/campus-6" --every 5 --subsample 2 --out "$out/os0_norm.yaml"
+# Only the exported layout is needed for training; the drives' sequences can go.
+rm -rf "$out/sim"
+echo "make-lidar-data: $out ready"

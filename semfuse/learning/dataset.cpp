@@ -1,0 +1,205 @@
+#include "semfuse/learning/dataset.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "semfuse/core/error.hpp"
+#include "semfuse/io/kitti.hpp"
+#include "semfuse/io/sequence.hpp"
+
+namespace semfuse::learning {
+
+namespace fs = std::filesystem;
+
+LabelEncoding parseLabelEncoding(const std::string& name) {
+  if (name == "semfuse") return LabelEncoding::kSemfuse;
+  if (name == "semantickitti") return LabelEncoding::kSemanticKitti;
+  throw std::invalid_argument("label encoding '" + name + "' is not one of semfuse, semantickitti");
+}
+
+namespace {
+
+std::vector<std::string> sequencesOf(const DatasetSource& src) {
+  const fs::path dir = src.root / "sequences";
+  if (!fs::is_directory(dir)) throw core::FileError(dir, "no such folder (expected the SemanticKITTI layout ROOT/sequences/NN)");
+  if (!src.sequences.empty()) return src.sequences;
+  std::vector<std::string> seqs;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    if (e.is_directory()) seqs.push_back(e.path().filename().string());
+  }
+  std::sort(seqs.begin(), seqs.end());
+  if (seqs.empty()) throw core::FileError(dir, "no sequence folders");
+  return seqs;
+}
+
+std::vector<fs::path> scansOf(const fs::path& velodyne) {
+  if (!fs::is_directory(velodyne)) throw core::FileError(velodyne, "no such folder");
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(velodyne)) {
+    if (e.path().extension() == ".bin") files.push_back(e.path());
+  }
+  std::sort(files.begin(), files.end());
+  return files;
+}
+
+core::ClassId decode(std::uint16_t semantic, LabelEncoding enc, const core::LabelMapping* mapping, std::size_t classes,
+                     const fs::path& file, std::size_t index) {
+  if (enc == LabelEncoding::kSemfuse) {
+    if (semantic == 0) return core::kUnknownClass;
+    if (semantic > classes) {
+      throw core::FileError(file, "entry " + std::to_string(index) + ": semantic id " + std::to_string(semantic) +
+                                      " is beyond the label space's " + std::to_string(classes) + " classes (+1 encoding)");
+    }
+    return static_cast<core::ClassId>(semantic - 1);
+  }
+  const auto c = mapping->tryMap(semantic);
+  if (!c) {
+    throw core::FileError(file, "entry " + std::to_string(index) + ": SemanticKITTI id " + std::to_string(semantic) +
+                                    " is not in the label space's semantickitti table");
+  }
+  return *c;
+}
+
+}  // namespace
+
+ScanDataset ScanDataset::load(const std::vector<DatasetSource>& sources, const core::LabelSpace& space,
+                              const std::function<void(std::size_t, std::size_t)>& progress) {
+  struct Item {
+    fs::path bin, label;            // SemanticKITTI layout
+    std::size_t sequence = 0, scan = 0;  // or scan `scan` of opened sequence `sequence` - 1
+    const DatasetSource* src;
+  };
+  std::vector<Item> items;
+  std::vector<io::Sequence> sequences;
+  ScanDataset set;
+  set.num_classes_ = space.size();
+  for (const DatasetSource& src : sources) {
+    if (src.every == 0) throw std::invalid_argument("DatasetSource.every must be positive");
+    if (fs::exists(src.root / "sequence.yaml")) {
+      sequences.push_back(io::Sequence::open(src.root));
+      const auto& lidars = sequences.back().manifest().lidars;
+      if (lidars.empty()) throw core::FileError(src.root, "the sequence has no LiDAR");
+      const io::LidarStream& lidar = lidars.front();
+      if (!set.sensor_projection_) {
+        set.sensor_projection_ = lidar.projection();
+        set.sensor_model_ = lidar.model;
+      } else if (set.sensor_model_ != lidar.model) {
+        set.sensor_projection_.reset();  // mixed sensors: no single projection
+        set.sensor_model_ = "mixed";
+      }
+      const std::size_t last = src.last == 0 ? lidar.stamps_s.size() : std::min(src.last, lidar.stamps_s.size());
+      for (std::size_t i = src.first; i < last; i += src.every) items.push_back({{}, {}, sequences.size(), i, &src});
+      continue;
+    }
+    for (const std::string& seq : sequencesOf(src)) {
+      const fs::path dir = src.root / "sequences" / seq;
+      const auto bins = scansOf(dir / "velodyne");
+      const std::size_t last = src.last == 0 ? bins.size() : std::min(src.last, bins.size());
+      for (std::size_t i = src.first; i < last; i += src.every) {
+        items.push_back({bins[i], dir / "labels" / bins[i].filename().replace_extension(".label"), 0, 0, &src});
+      }
+    }
+  }
+  const core::LabelMapping* kitti = nullptr;
+  for (const Item& it : items) {
+    if (it.sequence == 0 && it.src->encoding == LabelEncoding::kSemanticKitti) kitti = &space.mapping("semantickitti");
+  }
+  set.scans_.reserve(items.size());
+  for (std::size_t k = 0; k < items.size(); ++k) {
+    const Item& it = items[k];
+    LabelledScan s;
+    if (it.sequence > 0) {
+      const io::Sequence& seq = sequences[it.sequence - 1];
+      const io::LidarStream& lidar = seq.manifest().lidars.front();
+      s.name = (it.src->root / "lidar" / lidar.name).string() + " scan " + std::to_string(it.scan);
+      s.cloud = io::rangeScanToCloud(seq.readScan(lidar, it.scan), lidar);
+    } else {
+      s.name = it.bin.string();
+      s.cloud = io::readKittiBin(it.bin);
+      if (!fs::is_regular_file(it.label)) throw core::FileError(it.label, "the scan " + s.name + " has no label file");
+      const auto labels = io::readKittiLabels(it.label, s.cloud.size());
+      s.cloud.labels.resize(labels.size());
+      for (std::size_t i = 0; i < labels.size(); ++i) {
+        s.cloud.labels[i] = decode(labels[i].semantic, it.src->encoding, kitti, space.size(), it.label, i);
+      }
+    }
+    set.scans_.push_back(std::move(s));
+    if (progress) progress(k + 1, items.size());
+  }
+  return set;
+}
+
+ScanDataset::ScanDataset(std::vector<LabelledScan> scans, std::size_t num_classes)
+    : scans_(std::move(scans)), num_classes_(num_classes) {}
+
+std::vector<double> ScanDataset::classFrequencies() const {
+  std::vector<double> f(num_classes_, 0.0);
+  double total = 0.0;
+  for (const auto& s : scans_) {
+    for (core::ClassId c : s.cloud.labels) {
+      if (c < num_classes_) {
+        f[c] += 1.0;
+        total += 1.0;
+      }
+    }
+  }
+  for (double& x : f) x = total > 0 ? x / total : 0.0;
+  return f;
+}
+
+void AugmentConfig::validate() const {
+  auto bad = [](const std::string& f, const std::string& why) { throw std::invalid_argument("AugmentConfig." + f + ": " + why); };
+  if (!(rotation_deg >= 0 && rotation_deg <= 180)) bad("rotation_deg", "must be in [0, 180]");
+  if (!(flip_probability >= 0 && flip_probability <= 1)) bad("flip_probability", "must be in [0, 1]");
+  if (!(translate_xy_m >= 0) || !(translate_z_m >= 0)) bad("translate", "must be non-negative");
+  if (!(scale >= 0 && scale < 1)) bad("scale", "must be in [0, 1)");
+  if (!(dropout_max >= 0 && dropout_max < 1)) bad("dropout_max", "must be in [0, 1)");
+}
+
+AugmentConfig AugmentConfig::none() { return {0.0, 0.0, 0.0, 0.0, 0.0, 0.0}; }
+
+core::PointCloud augment(const core::PointCloud& scan, const AugmentConfig& a, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0), u01(0.0, 1.0);
+  const double yaw = a.rotation_deg * M_PI / 180.0 * u(rng);
+  const bool flip_y = u01(rng) < a.flip_probability, flip_x = u01(rng) < a.flip_probability;
+  const Eigen::Vector3f t(static_cast<float>(a.translate_xy_m * u(rng)), static_cast<float>(a.translate_xy_m * u(rng)),
+                          static_cast<float>(a.translate_z_m * u(rng)));
+  const float s = static_cast<float>(1.0 + a.scale * u(rng));
+  const double drop = a.dropout_max * u01(rng);
+  const float c = static_cast<float>(std::cos(yaw)), sn = static_cast<float>(std::sin(yaw));
+
+  core::PointCloud out;
+  out.stamp_s = scan.stamp_s;
+  out.reserve(scan.size());
+  const bool labelled = !scan.labels.empty();
+  for (std::size_t i = 0; i < scan.size(); ++i) {
+    if (drop > 0 && u01(rng) < drop) continue;
+    Eigen::Vector3f p = scan.positions[i];
+    p = Eigen::Vector3f(c * p.x() - sn * p.y(), sn * p.x() + c * p.y(), p.z());
+    if (flip_y) p.y() = -p.y();
+    if (flip_x) p.x() = -p.x();
+    p = s * p + t;
+    out.push_back(p, scan.time_offset_s.empty() ? 0.0f : scan.time_offset_s[i],
+                  scan.intensity.empty() ? 0.0f : scan.intensity[i], scan.ring.empty() ? 0 : scan.ring[i]);
+    if (labelled) out.labels.push_back(scan.labels[i]);
+  }
+  return out;
+}
+
+TrainingSample makeSample(const core::PointCloud& cloud, const perception::RangeImagePipeline& pipeline) {
+  TrainingSample s;
+  s.input = pipeline.prepare(cloud);
+  const std::size_t pixels = static_cast<std::size_t>(s.input.width) * s.input.height;
+  s.labels.assign(pixels, -1);
+  if (cloud.labels.empty()) return s;
+  for (std::size_t p = 0; p < pixels; ++p) {
+    const std::int32_t i = s.input.image.index[p];
+    if (i >= 0 && cloud.labels[static_cast<std::size_t>(i)] != core::kUnknownClass) {
+      s.labels[p] = cloud.labels[static_cast<std::size_t>(i)];
+    }
+  }
+  return s;
+}
+
+}  // namespace semfuse::learning

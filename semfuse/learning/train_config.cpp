@@ -1,0 +1,212 @@
+#include "semfuse/learning/train_config.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <map>
+#include <set>
+
+#include "semfuse/core/error.hpp"
+#include "semfuse/io/file_util.hpp"
+#include "semfuse/io/sequence.hpp"
+
+namespace semfuse::learning {
+
+namespace {
+
+bool present(const YAML::Node& n) { return n.IsDefined() && !n.IsNull(); }
+
+/// Reads the keys of one YAML map into fields; any other key is an error naming it.
+class MapReader {
+ public:
+  MapReader(const YAML::Node& node, std::string where, const std::filesystem::path& file)
+      : node_(node), where_(std::move(where)), file_(file) {
+    if (present(node_) && !node_.IsMap()) fail("", "must be a map");
+  }
+  template <typename T>
+  void read(const std::string& key, T& out) {
+    known_.insert(key);
+    if (!present(node_) || !present(node_[key])) return;
+    try {
+      out = node_[key].as<T>();
+    } catch (const YAML::Exception& e) {
+      fail(key, e.what());
+    }
+  }
+  YAML::Node child(const std::string& key) {
+    known_.insert(key);
+    return present(node_) ? YAML::Node(node_[key]) : YAML::Node();
+  }
+  /// Call after every read: unknown keys are errors.
+  void finish() const {
+    if (!present(node_)) return;
+    for (const auto& kv : node_) {
+      const std::string key = kv.first.as<std::string>();
+      if (!known_.count(key)) fail(key, "not a setting here");
+    }
+  }
+  [[noreturn]] void fail(const std::string& key, const std::string& why) const {
+    const std::string at = where_.empty() ? key : (key.empty() ? where_ : where_ + "." + key);
+    throw core::FileError(file_, "'" + at + "': " + why);
+  }
+
+ private:
+  YAML::Node node_;
+  std::string where_;
+  const std::filesystem::path& file_;
+  std::set<std::string> known_;
+};
+
+std::vector<DatasetSource> readSources(const YAML::Node& list, const std::string& where, const std::filesystem::path& file) {
+  std::vector<DatasetSource> out;
+  if (!present(list)) return out;
+  if (!list.IsSequence()) throw core::FileError(file, "'" + where + "': must be a list of {root: DIR, ...}");
+  for (std::size_t k = 0; k < list.size(); ++k) {
+    const std::string at = where + "[" + std::to_string(k) + "]";
+    MapReader r(list[k], at, file);
+    DatasetSource src;
+    std::string root, encoding = "semfuse";
+    r.read("root", root);
+    r.read("sequences", src.sequences);
+    r.read("encoding", encoding);
+    r.read("every", src.every);
+    r.read("first", src.first);
+    r.read("last", src.last);
+    r.finish();
+    if (root.empty()) r.fail("root", "required");
+    src.root = root;
+    try {
+      src.encoding = parseLabelEncoding(encoding);
+    } catch (const std::invalid_argument& e) {
+      r.fail("encoding", e.what());
+    }
+    if (src.every == 0) r.fail("every", "must be positive");
+    out.push_back(std::move(src));
+  }
+  return out;
+}
+
+}  // namespace
+
+TrainSetup loadTrainSetup(const std::filesystem::path& path, const core::LabelSpace& space) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(io::readTextFile(path));
+  } catch (const YAML::Exception& e) {
+    throw core::FileError(path, std::string("invalid YAML: ") + e.what());
+  }
+  if (!root.IsMap()) throw core::FileError(path, "a training configuration is a YAML map");
+  TrainSetup s;
+  TrainConfig& t = s.train;
+  auto& m = t.model;
+  m.net.classes = static_cast<int>(space.size());
+  m.class_names.clear();
+  for (std::size_t c = 0; c < space.size(); ++c) m.class_names.push_back(space.nameOf(static_cast<core::ClassId>(c)));
+
+  MapReader top(root, "", path);
+  {
+    MapReader r(top.child("model"), "model", path);
+    std::vector<std::string> channels;
+    r.read("width", m.net.width);
+    r.read("dropout", m.net.dropout);
+    r.read("channels", channels);
+    r.finish();
+    if (!channels.empty()) {
+      m.input.channels.clear();
+      for (const auto& c : channels) {
+        try {
+          m.input.channels.push_back(perception::parseLidarChannel(c));
+        } catch (const std::invalid_argument& e) {
+          r.fail("channels", e.what());
+        }
+      }
+    }
+    m.net.in_channels = static_cast<int>(m.input.channels.size());
+  }
+  {
+    MapReader r(top.child("input"), "input", path);
+    MapReader p(r.child("projection"), "input.projection", path);
+    auto& q = m.input.projection;
+    double up_deg = q.fov_up_rad * 180.0 / M_PI, down_deg = q.fov_down_rad * 180.0 / M_PI;
+    std::string sequence;
+    p.read("width", q.width);
+    p.read("height", q.height);
+    p.read("fov_up_deg", up_deg);
+    p.read("fov_down_deg", down_deg);
+    p.read("min_range_m", q.min_range_m);
+    p.read("max_range_m", q.max_range_m);
+    p.read("sequence", sequence);
+    p.finish();
+    q.fov_up_rad = up_deg * M_PI / 180.0;
+    q.fov_down_rad = down_deg * M_PI / 180.0;
+    if (!sequence.empty()) {
+      const io::Sequence seq = io::Sequence::open(sequence);
+      if (seq.manifest().lidars.empty()) p.fail("sequence", sequence + " has no LiDAR");
+      const double min_r = q.min_range_m, max_r = q.max_range_m;
+      q = seq.manifest().lidars.front().projection();
+      q.min_range_m = min_r;
+      q.max_range_m = max_r;
+    }
+    r.read("subsample", m.input.subsample);
+    std::string norm;
+    r.read("norm", norm);
+    r.finish();
+    if (norm == "auto") {
+      s.norm_from_training_set = true;
+    } else if (!norm.empty()) {
+      try {
+        m.input.norm = perception::adaptNorm(m.input, perception::readNormYaml(norm), m.input.channels);
+      } catch (const std::invalid_argument& e) {
+        r.fail("norm", e.what());
+      }
+    }
+  }
+  s.train_data = readSources(top.child("train"), "train", path);
+  s.val_data = readSources(top.child("val"), "val", path);
+  if (s.train_data.empty()) top.fail("train", "required: at least one {root: DIR}");
+  top.read("epochs", t.epochs);
+  top.read("batch_size", t.batch_size);
+  top.read("accumulate", t.accumulate);
+  top.read("optimizer", t.optimizer);
+  top.read("learning_rate", t.learning_rate);
+  top.read("momentum", t.momentum);
+  top.read("weight_decay", t.weight_decay);
+  top.read("warmup_epochs", t.warmup_epochs);
+  top.read("min_lr_ratio", t.min_lr_ratio);
+  top.read("class_weight_epsilon", t.class_weight_epsilon);
+  top.read("lovasz_weight", t.lovasz_weight);
+  top.read("seed", t.seed);
+  top.read("threads", t.threads);
+  {
+    MapReader r(top.child("augment"), "augment", path);
+    r.read("rotation_deg", t.augment.rotation_deg);
+    r.read("flip_probability", t.augment.flip_probability);
+    r.read("translate_xy_m", t.augment.translate_xy_m);
+    r.read("translate_z_m", t.augment.translate_z_m);
+    r.read("scale", t.augment.scale);
+    r.read("dropout_max", t.augment.dropout_max);
+    r.finish();
+  }
+  top.finish();
+  try {
+    perception::LidarModelConfig check = m;
+    check.input.norm.clear();  // `norm: auto` is filled later
+    TrainConfig tc = t;
+    tc.model = check;
+    tc.validate();
+  } catch (const std::invalid_argument& e) {
+    throw core::FileError(path, e.what());
+  }
+  return s;
+}
+
+std::vector<perception::ChannelNorm> normFromDataset(const ScanDataset& set, const perception::RangeInputConfig& input,
+                                                     std::size_t every) {
+  std::vector<core::PointCloud> clouds;
+  for (std::size_t i = 0; i < set.size(); i += std::max<std::size_t>(1, every)) clouds.push_back(set[i].cloud);
+  perception::RangeInputConfig raw = input;
+  raw.norm.clear();
+  return perception::channelStatistics(clouds, raw);
+}
+
+}  // namespace semfuse::learning

@@ -1,0 +1,184 @@
+// Training data for the LiDAR network: the SemanticKITTI layout in both label encodings,
+// augmentation, label images, and training configurations, on good and bad input.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "semfuse/core/error.hpp"
+#include "semfuse/io/kitti.hpp"
+#include "semfuse/learning/train_config.hpp"
+#include "test_utils/test_utils.hpp"
+
+namespace semfuse::learning {
+namespace {
+
+namespace fs = std::filesystem;
+
+DatasetSource source(const fs::path& root, LabelEncoding enc = LabelEncoding::kSemfuse, std::size_t every = 1) {
+  DatasetSource s;
+  s.root = root;
+  s.encoding = enc;
+  s.every = every;
+  return s;
+}
+
+core::PointCloud line(std::size_t n) {
+  core::PointCloud c;
+  for (std::size_t i = 0; i < n; ++i) c.push_back({static_cast<float>(i + 1), 0.5f, -1.0f}, 0.0f, static_cast<float>(i), 0);
+  return c;
+}
+
+/// ROOT/sequences/00 with two scans of 3 points; labels in the semfuse encoding (id + 1).
+void writeTinyKitti(const fs::path& root, const std::vector<std::uint16_t>& semantic) {
+  for (int s = 0; s < 2; ++s) {
+    const fs::path dir = root / "sequences" / "00";
+    io::writeKittiBin(dir / "velodyne" / ("00000" + std::to_string(s) + ".bin"), line(3));
+    std::vector<io::KittiLabel> l;
+    for (auto id : semantic) l.push_back({id, 0});
+    io::writeKittiLabels(dir / "labels" / ("00000" + std::to_string(s) + ".label"), l);
+  }
+}
+
+TEST(Datasets, ReadsBothLabelEncodings) {
+  test::TempDir dir;
+  const core::LabelSpace space = core::LabelSpace::semfuse15();
+  writeTinyKitti(dir / "sf", {0, 1, 12});  // unlabelled, road, car (semfuse15 ids + 1)
+  const ScanDataset a = ScanDataset::load({source(dir / "sf")}, space);
+  ASSERT_EQ(a.size(), 2u);
+  EXPECT_EQ(a[0].cloud.labels, (std::vector<core::ClassId>{core::kUnknownClass, 0, 11}));
+  EXPECT_FALSE(a.sensorProjection());
+  const auto f = a.classFrequencies();
+  EXPECT_DOUBLE_EQ(f[0], 0.5);
+  EXPECT_DOUBLE_EQ(f[11], 0.5);
+
+  writeTinyKitti(dir / "sk", {40, 10, 0});  // raw SemanticKITTI: road, car, unlabeled
+  const ScanDataset b = ScanDataset::load({source(dir / "sk", LabelEncoding::kSemanticKitti, 2)}, space);
+  ASSERT_EQ(b.size(), 1u);  // every 2nd scan
+  EXPECT_EQ(b[0].cloud.labels[0], *space.find("road"));
+  EXPECT_EQ(b[0].cloud.labels[1], *space.find("car"));
+  EXPECT_EQ(b[0].cloud.labels[2], core::kUnknownClass);
+}
+
+TEST(Datasets, BadDataIsNamed) {
+  test::TempDir dir;
+  const core::LabelSpace space = core::LabelSpace::semfuse15();
+  SEMFUSE_EXPECT_THROW_WITH(ScanDataset::load({source(dir / "none")}, space), "expected the SemanticKITTI layout");
+  writeTinyKitti(dir / "big", {1, 2, 99});
+  SEMFUSE_EXPECT_THROW_WITH(ScanDataset::load({source(dir / "big")}, space), "000000.label: entry 2: semantic id 99");
+  writeTinyKitti(dir / "cut", {1, 2, 3});
+  test::truncateFile(dir / "cut" / "sequences" / "00" / "labels" / "000001.label", 8);
+  SEMFUSE_EXPECT_THROW_WITH(ScanDataset::load({source(dir / "cut")}, space), "000001.label");
+  writeTinyKitti(dir / "missing", {1, 2, 3});
+  fs::remove(dir / "missing" / "sequences" / "00" / "labels" / "000000.label");
+  SEMFUSE_EXPECT_THROW_WITH(ScanDataset::load({source(dir / "missing")}, space), "has no label file");
+  writeTinyKitti(dir / "unknown", {40, 10, 7777});
+  SEMFUSE_EXPECT_THROW_WITH(ScanDataset::load({source(dir / "unknown", LabelEncoding::kSemanticKitti)}, space),
+                            "SemanticKITTI id 7777");
+}
+
+TEST(Augmentation, KeepsFieldsAlignedAndPreservesGeometry) {
+  core::PointCloud c = line(1000);
+  for (std::size_t i = 0; i < c.size(); ++i) c.labels.push_back(static_cast<core::ClassId>(i % 7));
+  std::mt19937_64 rng(3);
+  AugmentConfig rot_only = AugmentConfig::none();
+  rot_only.rotation_deg = 180;
+  const core::PointCloud r = augment(c, rot_only, rng);
+  ASSERT_EQ(r.size(), c.size());
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    EXPECT_NEAR(r.positions[i].norm(), c.positions[i].norm(), 1e-6 * c.positions[i].norm());  // a rotation about z
+    EXPECT_FLOAT_EQ(r.positions[i].z(), c.positions[i].z());
+    EXPECT_EQ(r.labels[i], c.labels[i]);
+  }
+  AugmentConfig drop = AugmentConfig::none();
+  drop.dropout_max = 0.5;
+  std::size_t fewer = 0;
+  for (int k = 0; k < 20; ++k) {
+    const core::PointCloud d = augment(c, drop, rng);
+    fewer += d.size() < c.size();
+    ASSERT_EQ(d.labels.size(), d.size());
+    ASSERT_EQ(d.intensity.size(), d.size());
+    EXPECT_GE(d.size(), 400u);
+    for (std::size_t i = 0; i < d.size(); ++i) {
+      // Intensity i belongs to label i % 7: dropping keeps the pairs.
+      EXPECT_EQ(d.labels[i], static_cast<core::ClassId>(static_cast<std::size_t>(d.intensity[i]) % 7));
+    }
+  }
+  EXPECT_GT(fewer, 15u);
+  AugmentConfig bad;
+  bad.scale = 1.5;
+  SEMFUSE_EXPECT_THROW_WITH(bad.validate(), "AugmentConfig.scale");
+}
+
+TEST(Datasets, LabelImageHoldsTheWinningPointsClass) {
+  perception::RangeInputConfig cfg;
+  cfg.projection.width = 64;
+  cfg.projection.height = 16;
+  cfg.projection.fov_up_rad = 0.4;
+  cfg.projection.fov_down_rad = 0.4;
+  const perception::RangeImagePipeline pipeline(cfg);
+  core::PointCloud c;
+  c.push_back({5, 0, 0}, 0, 0, 0);  // far, loses the pixel
+  c.push_back({2, 0, 0}, 0, 0, 0);  // near, wins
+  c.push_back({2, 0, 0}, 0, 0, 0);  // unlabelled twin: ties go to the first
+  c.labels = {1, 2, core::kUnknownClass};
+  const TrainingSample s = makeSample(c, pipeline);
+  const auto& px = s.input.image.point_pixel[1];
+  EXPECT_EQ(s.labels[static_cast<std::size_t>(px.v * 64 + px.u)], 2);
+  std::size_t labelled = 0;
+  for (auto l : s.labels) labelled += l >= 0;
+  EXPECT_EQ(labelled, 1u);
+}
+
+TEST(TrainConfigYaml, ReadsARunAndNamesBadKeys) {
+  test::TempDir dir;
+  const core::LabelSpace space = core::LabelSpace::semfuse15();
+  test::writeBytes(dir / "ok.yaml", R"(
+model: {width: 0.5, channels: [range, x, y, z]}
+input:
+  projection: {width: 512, height: 64, fov_up_deg: 2.0, fov_down_deg: 24.9}
+  norm: auto
+train: [{root: data/source, sequences: ["00"], every: 2}]
+epochs: 3
+augment: {rotation_deg: 90}
+)");
+  const TrainSetup s = loadTrainSetup(dir / "ok.yaml", space);
+  EXPECT_EQ(s.train.model.net.width, 0.5);
+  EXPECT_EQ(s.train.model.net.in_channels, 4);
+  EXPECT_EQ(s.train.model.net.classes, 15);
+  EXPECT_NEAR(s.train.model.input.projection.fov_down_rad, 24.9 * M_PI / 180, 1e-12);
+  EXPECT_TRUE(s.norm_from_training_set);
+  ASSERT_EQ(s.train_data.size(), 1u);
+  EXPECT_EQ(s.train_data[0].every, 2u);
+  EXPECT_EQ(s.train.epochs, 3);
+  EXPECT_EQ(s.train.augment.rotation_deg, 90);
+
+  test::writeBytes(dir / "typo.yaml", "train: [{root: x}]\naugment: {rotaton_deg: 90}\n");
+  SEMFUSE_EXPECT_THROW_WITH(loadTrainSetup(dir / "typo.yaml", space), "'augment.rotaton_deg': not a setting here");
+  test::writeBytes(dir / "notrain.yaml", "epochs: 3\n");
+  SEMFUSE_EXPECT_THROW_WITH(loadTrainSetup(dir / "notrain.yaml", space), "'train': required");
+  test::writeBytes(dir / "badval.yaml", "train: [{root: x}]\nbatch_size: 32\naccumulate: 4\n");
+  SEMFUSE_EXPECT_THROW_WITH(loadTrainSetup(dir / "badval.yaml", space), "at most 64");
+  test::writeBytes(dir / "badtype.yaml", "train: [{root: x}]\nepochs: many\n");
+  SEMFUSE_EXPECT_THROW_WITH(loadTrainSetup(dir / "badtype.yaml", space), "'epochs'");
+  test::writeBytes(dir / "badchan.yaml", "train: [{root: x}]\nmodel: {channels: [range, colour]}\n");
+  SEMFUSE_EXPECT_THROW_WITH(loadTrainSetup(dir / "badchan.yaml", space), "'colour' is not one of");
+}
+
+TEST(TrainConfigYaml, NormFilesRoundTripAndAdaptOnlyTheNamedChannels) {
+  test::TempDir dir;
+  perception::RangeInputConfig cfg;
+  cfg.norm = {{1, 1}, {2, 2}, {3, 3}, {4, 4}, {5, 5}};
+  const std::vector<perception::ChannelNorm> target = {{10, 1}, {20, 2}, {30, 3}, {40, 4}, {50, 5}};
+  test::writeBytes(dir / "n.yaml", perception::normYaml(cfg.channels, target, "test"));
+  const auto read = perception::readNormYaml(dir / "n.yaml");
+  ASSERT_EQ(read.size(), 5u);
+  const auto adapted = perception::adaptNorm(cfg, read, {perception::LidarChannel::kZ, perception::LidarChannel::kIntensity});
+  EXPECT_EQ(adapted[0].mean, 1);   // range kept
+  EXPECT_EQ(adapted[3].mean, 40);  // z adapted
+  EXPECT_EQ(adapted[4].mean, 50);  // intensity adapted
+  test::writeBytes(dir / "bad.yaml", "channels:\n  - {name: z, mean: 1, std: -2}\n");
+  SEMFUSE_EXPECT_THROW_WITH(perception::readNormYaml(dir / "bad.yaml"), "bad.yaml: channels[0]");
+}
+
+}  // namespace
+}  // namespace semfuse::learning

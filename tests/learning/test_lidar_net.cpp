@@ -1,0 +1,223 @@
+// The LiDAR network (issue 6): SalsaNext's shapes, checkpoints and TorchScript, the
+// Lovász-softmax loss, training (a step lowers the loss, resume reproduces an uninterrupted
+// run), datasets and training configurations on bad input.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <random>
+
+#include "semfuse/core/error.hpp"
+#include "semfuse/io/kitti.hpp"
+#include "semfuse/learning/train_config.hpp"
+#include "semfuse/learning/trainer.hpp"
+#include "semfuse/perception/lidar_segmenter.hpp"
+#include "test_utils/test_utils.hpp"
+
+namespace semfuse::learning {
+namespace {
+
+using perception::LidarModelConfig;
+using perception::LidarSegmenter;
+constexpr int kClasses = 4;  // ground, wall, object, pole
+
+/// A 64 x 16 sensor (+-0.4 rad), small enough for training in a unit test.
+LidarModelConfig smallModel(double width = 0.25) {
+  LidarModelConfig c;
+  c.net.width = width;
+  c.net.classes = kClasses;
+  c.net.dropout = 0.0;
+  c.input.projection.width = 64;
+  c.input.projection.height = 16;
+  c.input.projection.fov_up_rad = 0.4;
+  c.input.projection.fov_down_rad = 0.4;
+  c.input.norm = {{5, 3}, {0, 4}, {0, 4}, {0, 1}, {40, 20}};
+  c.class_names = {"ground", "wall", "object", "pole"};
+  return c;
+}
+
+/// A sensor 1.5 m above a ground plane (class 0) inside a cylindrical wall of radius 8 m
+/// (class 1), with two objects (class 2, bright) at random azimuths and a pole (class 3).
+core::PointCloud syntheticScan(std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> az(-M_PI, M_PI);
+  const double obj[2] = {az(rng), az(rng)}, pole = az(rng);
+  const geometry::SphericalProjection proj(smallModel().input.networkProjection());
+  core::PointCloud c;
+  for (int v = 0; v < 16; ++v) {
+    for (int u = 0; u < 64; ++u) {
+      const Eigen::Vector3f d = proj.unproject(u, v, 1.0f).normalized();
+      const double a = std::atan2(d.y(), d.x());
+      auto near = [&](double centre, double half) { return std::abs(std::remainder(a - centre, 2 * M_PI)) < half; };
+      float r;
+      core::ClassId cls;
+      float intensity;
+      if (near(pole, 0.06)) {
+        r = 3.0f, cls = 3, intensity = 30.0f;
+      } else if ((near(obj[0], 0.25) || near(obj[1], 0.25)) && d.z() > -0.3f) {
+        r = 4.0f, cls = 2, intensity = 90.0f;
+      } else if (d.z() < -0.19f) {
+        r = -1.5f / d.z(), cls = 0, intensity = 20.0f;
+      } else {
+        r = 8.0f / std::sqrt(d.x() * d.x() + d.y() * d.y()), cls = 1, intensity = 50.0f;
+      }
+      c.push_back(d * r, 0.0f, intensity, static_cast<std::uint16_t>(v));
+      c.labels.push_back(cls);
+    }
+  }
+  return c;
+}
+
+ScanDataset syntheticSet(std::size_t n, std::uint64_t seed0) {
+  std::vector<LabelledScan> scans;
+  for (std::size_t i = 0; i < n; ++i) scans.push_back({syntheticScan(seed0 + i), "synthetic " + std::to_string(i)});
+  return ScanDataset(std::move(scans), kClasses);
+}
+
+TrainConfig smallTraining(const std::filesystem::path& out) {
+  TrainConfig t;
+  t.model = smallModel();
+  t.epochs = 2;
+  t.batch_size = 4;
+  t.learning_rate = 1e-2;
+  t.warmup_epochs = 0.5;
+  t.threads = 1;
+  t.out_dir = out;
+  return t;
+}
+
+perception::RangeInput inputOf(const LidarSegmenter& seg, std::uint64_t seed) {
+  return seg.pipeline().prepare(syntheticScan(seed));
+}
+
+TEST(SalsaNext, OutputShapeAndParameterCount) {
+  const auto seg = LidarSegmenter::create(smallModel());
+  const auto in = inputOf(seg, 1);
+  EXPECT_EQ(seg.forward(in).size(), static_cast<std::size_t>(kClasses * 64 * 16));
+  // The original SalsaNext (width 1, 5 channels, 20 classes) has 6.7 M parameters.
+  LidarModelConfig full = smallModel(1.0);
+  full.net.classes = 20;
+  full.class_names.clear();
+  const auto big = LidarSegmenter::create(full);
+  EXPECT_NEAR(static_cast<double>(big.numParameters()), 6.71e6, 0.02e6);
+  // Width 0.25 keeps the structure with a sixteenth of the parameters.
+  EXPECT_NEAR(static_cast<double>(seg.numParameters()) / static_cast<double>(big.numParameters()), 1.0 / 16.0, 0.01);
+}
+
+TEST(SalsaNext, ChannelAndSizeMismatchesAreClearErrors) {
+  const auto seg = LidarSegmenter::create(smallModel());
+  auto in = inputOf(seg, 1);
+  in.channels = 4;
+  in.data.resize(4 * 64 * 16);
+  SEMFUSE_EXPECT_THROW_WITH(seg.forward(in), "the model takes 5 x 16 x 64");
+  LidarModelConfig bad = smallModel();
+  bad.net.in_channels = 4;
+  SEMFUSE_EXPECT_THROW_WITH(LidarSegmenter::create(bad), "the input has 5 channels, the network takes 4");
+  bad = smallModel();
+  bad.input.projection.width = 60;
+  SEMFUSE_EXPECT_THROW_WITH(LidarSegmenter::create(bad), "multiple of 16");
+  auto seg2 = LidarSegmenter::create(smallModel());
+  perception::RangeInputConfig other = smallModel().input;
+  other.channels.pop_back();
+  other.norm.pop_back();
+  SEMFUSE_EXPECT_THROW_WITH(seg2.setInput(other), "other input channels");
+}
+
+TEST(SalsaNext, SaveLoadAndTorchScriptGiveTheSameOutputs) {
+  test::TempDir dir;
+  const auto seg = LidarSegmenter::create(smallModel(), 7);
+  const auto in = inputOf(seg, 3);
+  const auto ref = seg.forward(in);
+  seg.save(dir / "m.pt");
+  const auto loaded = LidarSegmenter::load(dir / "m.pt");
+  EXPECT_FALSE(loaded.isTorchScript());
+  EXPECT_EQ(loaded.forward(in), ref);
+  EXPECT_EQ(toJson(loaded.config()), toJson(seg.config()));
+
+  seg.exportTorchScript(dir / "m.ts");
+  const auto script = LidarSegmenter::load(dir / "m.ts");
+  EXPECT_TRUE(script.isTorchScript());
+  EXPECT_EQ(toJson(script.config()), toJson(seg.config()));
+  EXPECT_EQ(script.numParameters(), seg.numParameters());
+  const auto out = script.forward(in);
+  ASSERT_EQ(out.size(), ref.size());
+  double max_diff = 0;
+  for (std::size_t i = 0; i < out.size(); ++i) max_diff = std::max(max_diff, static_cast<double>(std::abs(out[i] - ref[i])));
+  EXPECT_LT(max_diff, 1e-4);
+}
+
+TEST(SalsaNext, MalformedCheckpointsNameTheFile) {
+  test::TempDir dir;
+  SEMFUSE_EXPECT_THROW_WITH(LidarSegmenter::load(dir / "absent.pt"), "absent.pt: no such file");
+  test::writeBytes(dir / "garbage.pt", "this is not a checkpoint");
+  SEMFUSE_EXPECT_THROW_WITH(LidarSegmenter::load(dir / "garbage.pt"), "garbage.pt: not a readable LibTorch archive");
+  const auto seg = LidarSegmenter::create(smallModel());
+  seg.save(dir / "cut.pt");
+  test::truncateFile(dir / "cut.pt", static_cast<std::size_t>(std::filesystem::file_size(dir / "cut.pt") / 2));
+  SEMFUSE_EXPECT_THROW_WITH(LidarSegmenter::load(dir / "cut.pt"), "cut.pt");
+}
+
+TEST(Lovasz, ClosedFormCases) {
+  // Perfect predictions cost nothing; uniform ones cost 0.5 per present class.
+  EXPECT_NEAR(lovaszSoftmax({1, 0, 0, 1}, {0, 1}, 2), 0.0, 1e-7);
+  EXPECT_NEAR(lovaszSoftmax({0.5f, 0.5f, 0.5f, 0.5f}, {0, 1}, 2), 0.5, 1e-6);
+  // One class present, probability 0.2 on it at both points: errors 0.8, Jaccard loss 0.8.
+  EXPECT_NEAR(lovaszSoftmax({0.2f, 0.8f, 0.2f, 0.8f}, {0, 0}, 2), 0.8, 1e-6);
+  // Ignored labels (-1) do not count.
+  EXPECT_NEAR(lovaszSoftmax({1, 0, 0.5f, 0.5f}, {0, -1}, 2), 0.0, 1e-7);
+}
+
+TEST(Training, AStepLowersTheLoss) {
+  const ScanDataset set = syntheticSet(4, 10);
+  TrainConfig t = smallTraining({});
+  const StepLosses l = trainStepProbe(t, set, 3);
+  EXPECT_LT(l.after, l.before * 0.95) << "before " << l.before << ", after " << l.after;
+}
+
+TEST(Training, LearnsTheSyntheticSceneAndResumeReproducesTheRun) {
+  test::TempDir dir;
+  const ScanDataset train_set = syntheticSet(16, 100), val_set = syntheticSet(4, 500);
+  TrainConfig t = smallTraining(dir / "a");
+  t.epochs = 12;
+  const TrainResult full = train(t, train_set, &val_set);
+  ASSERT_EQ(full.epochs.size(), 12u);
+  EXPECT_LT(full.epochs.back().loss, full.epochs.front().loss);
+  ASSERT_TRUE(full.epochs.back().val_miou);
+  EXPECT_GT(*full.epochs.back().val_miou, 0.5) << "ground, wall, object and pole are easy to tell apart";
+  EXPECT_TRUE(std::filesystem::exists(dir / "a" / "best.pt"));
+  std::ifstream log(dir / "a" / "train_log.csv");
+  std::string header, line;
+  std::getline(log, header);
+  EXPECT_EQ(header, "epoch,steps,lr,loss,wce,lovasz,val_miou,val_accuracy,seconds");
+  int rows = 0;
+  while (std::getline(log, line)) ++rows;
+  EXPECT_EQ(rows, 12);
+
+  // The same run stopped after epoch 4 and resumed: the same weights, the same log.
+  TrainConfig b = t;
+  b.epochs = 6;
+  b.model.net.dropout = 0.2;  // the resumed run must also draw the same dropout masks
+  b.out_dir = dir / "b";
+  b.stop_after_epoch = 4;
+  TrainConfig c = b;
+  c.out_dir = dir / "c";
+  c.stop_after_epoch = 0;
+  const TrainResult uninterrupted = train(c, train_set, &val_set);
+  const TrainResult stopped = train(b, train_set, &val_set);
+  ASSERT_EQ(stopped.epochs.size(), 4u);
+  b.stop_after_epoch = 0;
+  b.resume = dir / "b" / "last.pt";
+  const TrainResult resumed = train(b, train_set, &val_set);
+  ASSERT_EQ(resumed.epochs.size(), 6u);
+  EXPECT_EQ(resumed.epochs.back().loss, uninterrupted.epochs.back().loss);
+  const auto m1 = LidarSegmenter::load(dir / "b" / "last.pt"), m2 = LidarSegmenter::load(dir / "c" / "last.pt");
+  const auto in = inputOf(m1, 77);
+  EXPECT_EQ(m1.forward(in), m2.forward(in));
+  // A resume under another configuration is refused.
+  TrainConfig other = b;
+  other.model.net.width = 0.5;
+  SEMFUSE_EXPECT_THROW_WITH(train(other, train_set, &val_set), "another network or input configuration");
+}
+
+}  // namespace
+}  // namespace semfuse::learning
