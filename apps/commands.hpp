@@ -3,7 +3,12 @@
 /// callback; errors propagate as exceptions to main(), which prints them.
 
 #include <CLI/CLI.hpp>
+#include <optional>
 #include <string>
+#include <vector>
+
+#include "semfuse/perception/lidar_segmenter.hpp"
+#include "semfuse/pipeline/scan_fusion.hpp"
 
 namespace semfuse::apps {
 
@@ -22,5 +27,20 @@ void addLidarStatsCommand(CLI::App& app, const GlobalOptions& global);
 void addRangeImageCommand(CLI::App& app, const GlobalOptions& global);
 /// train, eval-lidar, segment, export-torchscript
 void addLidarNetCommands(CLI::App& app, const GlobalOptions& global);
+/// A LiDAR model for a sensor (nullptr: the model's own projection), with the adapted
+/// statistics of `norm_file` (a `semfuse lidar-stats` YAML) for the comma-separated
+/// `adapt` channels when given.
+perception::LidarSegmenter loadLidarModel(const std::string& path, const geometry::SphericalProjectionConfig* sensor,
+                                          const std::string& norm_file, const std::string& adapt);
+std::vector<perception::LidarChannel> parseChannels(const std::string& list);
+
+/// --lidar-model, --lidar-norm, --adapt of the commands that fuse (fuse, eval).
+struct LidarModelOptions {
+  std::string model, norm, adapt = "z,intensity";
+};
+void addLidarModelOptions(CLI::App* cmd, LidarModelOptions& o);
+/// Loads the model into `net` for the fusion's LiDAR and makes the fusion use it (nothing
+/// without --lidar-model); says on stdout which LiDAR distribution is used.
+void attachLidarModel(pipeline::ScanFusion& fusion, std::optional<perception::LidarSegmenter>& net, const LidarModelOptions& o);
 
 }  // namespace semfuse::apps

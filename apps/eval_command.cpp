@@ -25,11 +25,14 @@ struct EvalOptions {
   std::size_t first = 0, last = 0, step = 1;  ///< last = 0: to the end
   double voxel_m = 0.25;
   std::size_t horizon = 0;
+  LidarModelOptions lidar;
 };
 
 void run(const EvalOptions& o, const core::LabelSpace& space) {
   const io::Sequence seq = io::Sequence::open(o.sequence);
-  const pipeline::ScanFusion sf(seq, space);
+  pipeline::ScanFusion sf(seq, space);
+  std::optional<perception::LidarSegmenter> net;
+  attachLidarModel(sf, net, o.lidar);
   const std::size_t last = o.last == 0 ? sf.numScans() : std::min(o.last, sf.numScans());
   if (o.step == 0) throw std::invalid_argument("--step must be positive");
   if (o.first >= last) throw std::out_of_range("--first " + std::to_string(o.first) + ": the sequence has " + std::to_string(sf.numScans()) + " scans");
@@ -156,6 +159,7 @@ void addEvalCommand(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--step", o->step, "every step-th scan")->capture_default_str();
   cmd->add_option("--voxel", o->voxel_m, "map voxel size, metres")->capture_default_str();
   cmd->add_option("--horizon", o->horizon, "map time horizon in scans (0: infinite)")->capture_default_str();
+  addLidarModelOptions(cmd, o->lidar);
   cmd->callback([o, &global] { run(*o, loadLabelSpace(global)); });
 }
 

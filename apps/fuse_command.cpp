@@ -21,6 +21,7 @@ namespace {
 struct FuseOptions {
   std::string sequence, out, clustering = "euclidean";
   std::size_t scan = 0, history = 10;
+  LidarModelOptions lidar;
 };
 
 fusion::BoxClustering parseClustering(const std::string& s) {
@@ -32,7 +33,9 @@ fusion::BoxClustering parseClustering(const std::string& s) {
 
 void run(const FuseOptions& o, const core::LabelSpace& space) {
   const io::Sequence seq = io::Sequence::open(o.sequence);
-  const pipeline::ScanFusion sf(seq, space);
+  pipeline::ScanFusion sf(seq, space);
+  std::optional<perception::LidarSegmenter> net;
+  attachLidarModel(sf, net, o.lidar);
   if (o.scan >= sf.numScans()) {
     throw std::out_of_range("--scan " + std::to_string(o.scan) + ": the sequence has " + std::to_string(sf.numScans()) + " scans");
   }
@@ -133,6 +136,7 @@ void addFuseCommand(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--clustering", o->clustering, "box clustering before detection fusion: euclidean (Eq. 5), depth-band, none")
       ->capture_default_str();
   cmd->add_option("--history", o->history, "camera frames smoothed into the fused image before the target frame")->capture_default_str();
+  addLidarModelOptions(cmd, o->lidar);
   cmd->callback([o, &global] { run(*o, loadLabelSpace(global)); });
 }
 

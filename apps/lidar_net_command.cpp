@@ -6,6 +6,7 @@
 //                              through the network: class image PNG, PLY, class histogram
 //   semfuse export-torchscript a checkpoint as TorchScript
 #include <iomanip>
+#include <optional>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
@@ -41,6 +42,8 @@ learning::ScanDataset loadSet(const std::vector<learning::DatasetSource>& source
   return set;
 }
 
+}  // namespace
+
 std::vector<perception::LidarChannel> parseChannels(const std::string& list) {
   std::vector<perception::LidarChannel> out;
   std::stringstream s(list);
@@ -50,20 +53,21 @@ std::vector<perception::LidarChannel> parseChannels(const std::string& list) {
   return out;
 }
 
-/// The model's input for a set's sensor: its own projection (beam table) where the set
-/// knows it, subsampled so that the network sees as many rows as it was trained on; and
-/// the adapted statistics of `norm_file` for the `adapt` channels.
-perception::RangeInputConfig inputFor(const perception::LidarSegmenter& seg, const learning::ScanDataset& set,
-                                      const std::string& norm_file, const std::string& adapt) {
+namespace {
+
+}  // namespace
+
+perception::LidarSegmenter loadLidarModel(const std::string& path, const geometry::SphericalProjectionConfig* sensor,
+                                          const std::string& norm_file, const std::string& adapt) {
+  auto seg = perception::LidarSegmenter::load(path);
   perception::RangeInputConfig in = seg.config().input;
-  if (set.sensorProjection()) {
-    const auto trained = in.networkProjection();
-    in.projection = *set.sensorProjection();
-    in.subsample = in.projection.height == 2 * trained.height ? 2 : 1;
-  }
+  if (sensor) in = in.forSensor(*sensor);
   if (!norm_file.empty()) in.norm = perception::adaptNorm(in, perception::readNormYaml(norm_file), parseChannels(adapt));
-  return in;
+  seg.setInput(in);
+  return seg;
 }
+
+namespace {
 
 std::string describeInput(const perception::RangeInputConfig& in) {
   std::ostringstream s;
@@ -76,12 +80,34 @@ std::string describeInput(const perception::RangeInputConfig& in) {
   return s.str();
 }
 
+}  // namespace
+
+void addLidarModelOptions(CLI::App* cmd, LidarModelOptions& o) {
+  cmd->add_option("--lidar-model", o.model, "LiDAR network (checkpoint or TorchScript) instead of the simulated LiDAR model");
+  cmd->add_option("--lidar-norm", o.norm, "adapted input statistics for the network (semfuse lidar-stats YAML)");
+  cmd->add_option("--adapt", o.adapt, "channels whose statistics --lidar-norm replaces")->capture_default_str();
+}
+
+void attachLidarModel(pipeline::ScanFusion& fusion, std::optional<perception::LidarSegmenter>& net, const LidarModelOptions& o) {
+  if (o.model.empty()) {
+    std::cout << "LiDAR distribution: the simulated LiDAR model (sim::SegmentationErrorConfig::lidar)\n";
+    return;
+  }
+  const auto sensor = fusion.lidar().projection();
+  net.emplace(loadLidarModel(o.model, &sensor, o.norm, o.adapt));
+  fusion.setLidarNetwork(&*net);
+  std::cout << "LiDAR distribution: the network " << o.model << ", input " << describeInput(net->config().input) << "\n";
+}
+
+namespace {
+
 void addTrain(CLI::App& app, const GlobalOptions& global) {
   auto* cmd = app.add_subcommand("train", "Train the LiDAR network (SalsaNext) from a YAML run description");
   struct Opts {
     std::string config, out, init;
     bool resume = false;
     int epochs = 0, threads = -1;
+    double width = 0;
   };
   auto o = std::make_shared<Opts>();
   cmd->add_option("--config", o->config, "training YAML (config/train/*.yaml)")->required();
@@ -90,12 +116,14 @@ void addTrain(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--init", o->init, "start from the weights of this checkpoint (fine-tuning)");
   cmd->add_option("--epochs", o->epochs, "override the configuration's epochs");
   cmd->add_option("--threads", o->threads, "override the configuration's LibTorch threads");
+  cmd->add_option("--width", o->width, "override the configuration's network width");
   cmd->callback([o, &global] {
     const core::LabelSpace space = loadLabelSpace(global);
     learning::TrainSetup setup = learning::loadTrainSetup(o->config, space);
     learning::TrainConfig& cfg = setup.train;
     if (o->epochs > 0) cfg.epochs = o->epochs;
     if (o->threads >= 0) cfg.threads = o->threads;
+    if (o->width > 0) cfg.model.net.width = o->width;
     cfg.out_dir = o->out;
     if (o->resume) cfg.resume = fs::path(o->out) / "last.pt";
     cfg.init_weights = o->init;
@@ -110,7 +138,7 @@ void addTrain(CLI::App& app, const GlobalOptions& global) {
       std::cout << " " << space.nameOf(static_cast<core::ClassId>(c)) << " " << std::fixed << std::setprecision(2)
                 << 100.0 * freq[c] << "%";
     }
-    std::cout << std::defaultfloat << "\n";
+    std::cout << std::defaultfloat << std::endl;  // before the progress bars on stderr
     std::unique_ptr<ProgressBar> bar;
     int bar_epoch = 0;
     const learning::TrainResult result = learning::train(cfg, train_set, val_set.empty() ? nullptr : &val_set,
@@ -164,7 +192,6 @@ void addEvalLidar(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--out", o->out, "write iou.md, iou.csv and metrics.json here");
   cmd->callback([o, &global] {
     const core::LabelSpace space = loadLabelSpace(global);
-    auto seg = perception::LidarSegmenter::load(o->model);
     std::vector<learning::DatasetSource> sources;
     for (const auto& d : o->data) {
       learning::DatasetSource s;
@@ -177,7 +204,7 @@ void addEvalLidar(CLI::App& app, const GlobalOptions& global) {
       sources.push_back(s);
     }
     const learning::ScanDataset set = loadSet(sources, space, "scans");
-    seg.setInput(inputFor(seg, set, o->norm, o->adapt));
+    const auto seg = loadLidarModel(o->model, set.sensorProjection() ? &*set.sensorProjection() : nullptr, o->norm, o->adapt);
     std::cout << o->model << " on " << set.size() << " scans" << (set.sensorModel().empty() ? "" : " of " + set.sensorModel())
               << ", input " << describeInput(seg.config().input) << "\n";
     perception::KnnConfig knn;
@@ -216,17 +243,15 @@ void addSegment(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--out", o->out, "output folder")->required();
   cmd->callback([o, &global] {
     const core::LabelSpace space = loadLabelSpace(global);
-    auto seg = perception::LidarSegmenter::load(o->model);
     core::PointCloud cloud;
-    perception::RangeInputConfig in = seg.config().input;
-    const int trained_rows = in.networkProjection().height;
+    std::optional<geometry::SphericalProjectionConfig> sensor;  // KITTI .bin: the model's own projection
     std::string stem;
     if (!o->sequence.empty()) {
       const io::Sequence seq = io::Sequence::open(o->sequence);
       if (seq.manifest().lidars.empty()) throw std::invalid_argument(o->sequence + ": the sequence has no LiDAR");
       const io::LidarStream& lidar = seq.manifest().lidars.front();
       cloud = io::rangeScanToCloud(seq.readScan(lidar, o->scan), lidar);
-      in.projection = lidar.projection();
+      sensor = lidar.projection();
       stem = lidar.name + "-" + std::to_string(o->scan);
     } else if (fs::path(o->input).extension() == ".pcap") {
       if (o->metadata.empty()) throw std::invalid_argument("--metadata is needed with an Ouster .pcap");
@@ -234,10 +259,10 @@ void addSegment(CLI::App& app, const GlobalOptions& global) {
       const auto frames = io::readOusterPcap(o->input, meta);
       if (frames.empty()) throw std::invalid_argument(o->input + ": no complete frame");
       cloud = io::ousterToCloud(frames.front(), meta);
-      in.projection = meta.projectionConfig();
+      sensor = meta.projectionConfig();
       stem = fs::path(o->input).stem().string();
     } else if (!o->input.empty()) {
-      cloud = io::readKittiBin(o->input);  // the model's own projection (KITTI stores none)
+      cloud = io::readKittiBin(o->input);
       if (!o->labels.empty()) {
         const auto& mapping = space.mapping("semantickitti");
         for (const auto& l : io::readKittiLabels(o->labels, cloud.size())) cloud.labels.push_back(mapping.map(l.semantic));
@@ -246,9 +271,7 @@ void addSegment(CLI::App& app, const GlobalOptions& global) {
     } else {
       throw std::invalid_argument("give --input or --sequence");
     }
-    in.subsample = in.projection.height == 2 * trained_rows ? 2 : (in.projection.height == trained_rows ? 1 : in.subsample);
-    if (!o->norm.empty()) in.norm = perception::adaptNorm(in, perception::readNormYaml(o->norm), parseChannels(o->adapt));
-    seg.setInput(in);
+    const auto seg = loadLidarModel(o->model, sensor ? &*sensor : nullptr, o->norm, o->adapt);
     perception::KnnConfig knn;
     knn.enabled = o->knn;
     const perception::RangeInput ri = seg.pipeline().prepare(cloud);

@@ -44,8 +44,9 @@ semfuse_add_test(test_pipeline
   SOURCES pipeline/test_scenario.cpp
   LIBS semfuse::pipeline semfuse::eval)
 semfuse_add_test(test_learning
-  SOURCES learning/test_lidar_net.cpp learning/test_datasets.cpp
+  SOURCES learning/test_lidar_net.cpp learning/test_datasets.cpp learning/test_real_scans.cpp
   LIBS semfuse::learning semfuse::io)
+target_compile_definitions(test_learning PRIVATE SEMFUSE_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
 semfuse_add_test(test_eval
   SOURCES eval/test_eval_agc.cpp eval/test_map_eval.cpp
   LIBS semfuse::eval semfuse::perception nlohmann_json::nlohmann_json opencv_imgcodecs)
@@ -97,3 +98,36 @@ add_test(NAME cli.lidar_stats COMMAND semfuse lidar-stats --sequence ${CMAKE_CUR
          --out ${CMAKE_CURRENT_BINARY_DIR}/cli-lidar-stats.yaml)
 set_tests_properties(cli.lidar_stats PROPERTIES FIXTURES_REQUIRED cli_sim
                      PASS_REGULAR_EXPRESSION "from 5 scans.*256x64.*name: z, mean: -?[0-9.]+, std: [0-9.]+")
+# The LiDAR network in tiny sizes: simulated data, training, resume, evaluation with the
+# adapted normalisation, one scan through the network, TorchScript, bad input.
+set(LIDAR_DIR ${CMAKE_CURRENT_BINARY_DIR}/cli-lidar)
+add_test(NAME cli.lidar_data COMMAND ${CMAKE_COMMAND} -E env SEMFUSE=$<TARGET_FILE:semfuse>
+         bash ${PROJECT_SOURCE_DIR}/scripts/make-lidar-data.sh ${LIDAR_DIR} tiny)
+set_tests_properties(cli.lidar_data PROPERTIES FIXTURES_SETUP cli_lidar_data PASS_REGULAR_EXPRESSION "ready")
+add_test(NAME cli.train COMMAND semfuse train --config ${CMAKE_CURRENT_SOURCE_DIR}/data/train_tiny.yaml --out run --epochs 1)
+set_tests_properties(cli.train PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_lidar_data
+                     FIXTURES_SETUP cli_train RESOURCE_LOCK lidar_run
+                     PASS_REGULAR_EXPRESSION "training SalsaNext width 0.25 on 25 scans.*Validation \\(best.pt\\), point-wise IoU")
+add_test(NAME cli.train_resume COMMAND semfuse train --config ${CMAKE_CURRENT_SOURCE_DIR}/data/train_tiny.yaml --out run --resume)
+set_tests_properties(cli.train_resume PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_train
+                     RESOURCE_LOCK lidar_run PASS_REGULAR_EXPRESSION "resuming run/last.pt after epoch 1.*epoch 2/2")
+add_test(NAME cli.eval_lidar_adapted COMMAND semfuse eval-lidar --model run/best.pt --data flights/campus-1
+         --norm os0_norm.yaml --out eval-adapted)
+set_tests_properties(cli.eval_lidar_adapted PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_train
+                     PASS_REGULAR_EXPRESSION "on 10 scans of os0-128, input 512x64 \\(beam table\\).*\\*\\*mean\\*\\*")
+add_test(NAME cli.segment COMMAND semfuse segment --model run/best.pt --sequence flights/disaster-1 --scan 3 --knn --out seg)
+set_tests_properties(cli.segment PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_train
+                     PASS_REGULAR_EXPRESSION "os0-128-3: [0-9]+ points.*predicted classes:.*os0-128-3_pred.png")
+add_test(NAME cli.export_torchscript COMMAND semfuse export-torchscript --model run/best.pt --out run/model.ts)
+set_tests_properties(cli.export_torchscript PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_train
+                     FIXTURES_SETUP cli_ts PASS_REGULAR_EXPRESSION "wrote run/model.ts")
+add_test(NAME cli.segment_torchscript COMMAND semfuse segment --model run/model.ts --sequence flights/campus-1 --scan 2 --out seg-ts)
+set_tests_properties(cli.segment_torchscript PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_ts
+                     PASS_REGULAR_EXPRESSION "predicted classes:")
+add_test(NAME cli.train_bad_key COMMAND semfuse train --config ${CMAKE_CURRENT_SOURCE_DIR}/data/train_bad_key.yaml --out bad)
+set_tests_properties(cli.train_bad_key PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_lidar_data
+                     PASS_REGULAR_EXPRESSION "train_bad_key.yaml: 'optimiser': not a setting here")
+add_test(NAME cli.segment_bad_model COMMAND semfuse segment --model ${CMAKE_CURRENT_SOURCE_DIR}/data/train_tiny.yaml
+         --sequence flights/campus-1 --out seg-bad)
+set_tests_properties(cli.segment_bad_model PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_lidar_data
+                     PASS_REGULAR_EXPRESSION "train_tiny.yaml: not a readable LibTorch archive")

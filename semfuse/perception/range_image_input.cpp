@@ -58,6 +58,14 @@ geometry::SphericalProjectionConfig RangeInputConfig::networkProjection() const 
   return p;
 }
 
+RangeInputConfig RangeInputConfig::forSensor(const geometry::SphericalProjectionConfig& sensor) const {
+  RangeInputConfig c = *this;
+  const int rows = networkProjection().height;
+  c.projection = sensor;
+  c.subsample = sensor.height == 2 * rows ? 2 : 1;
+  return c;
+}
+
 namespace {
 
 /// The value of one input channel for point i.

@@ -38,6 +38,10 @@ struct RangeInputConfig {
   void validate() const;
   /// The projection the network sees (after subsampling).
   geometry::SphericalProjectionConfig networkProjection() const;
+  /// The same input on another sensor: its projection (and beam table), subsampled 2x when
+  /// it has twice the rows the network was trained on (the OS0-128's 128 beams for a
+  /// 64-row network), channels and normalisation kept.
+  RangeInputConfig forSensor(const geometry::SphericalProjectionConfig& sensor) const;
 };
 
 /// The network input for one scan.

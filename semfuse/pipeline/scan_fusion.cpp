@@ -44,7 +44,12 @@ ScanInputs ScanFusion::load(std::size_t scan) const {
   ScanInputs in;
   in.scan = scan;
   const io::RangeScan range = sequence_.readScan(*lidar_, scan);
-  in.cloud = perception_.lidar(range, *lidar_, scan);
+  if (network_) {
+    in.cloud = io::rangeScanToCloud(range, *lidar_);
+    network_->segment(in.cloud);
+  } else {
+    in.cloud = perception_.lidar(range, *lidar_, scan);
+  }
   const double middle = 0.5 * (range.column_time_s.front() + range.column_time_s.back());
   for (std::size_t c = 0; c < cameras_.size(); ++c) {
     if (const auto k = nearestFrame(c, middle)) in.frames.push_back(loadFrame(c, *k));

@@ -1,8 +1,9 @@
 #pragma once
 /// One LiDAR scan of a recorded sequence, fused with the camera frames around it: the
 /// offline path from a sequence to a semantic point cloud (the online pipeline of issue 7
-/// schedules the same steps by rate). Perception comes from the simulated models, fed by the
-/// sequence's ground truth, until real models replace them.
+/// schedules the same steps by rate). Camera perception comes from the simulated models, fed
+/// by the sequence's ground truth, until real models replace them (issue 9); the LiDAR
+/// distribution comes from the simulated LiDAR model or from a trained LiDAR network.
 
 #include <optional>
 #include <string>
@@ -14,6 +15,7 @@
 #include "semfuse/fusion/cloud_fusion.hpp"
 #include "semfuse/fusion/image_fusion.hpp"
 #include "semfuse/io/sequence.hpp"
+#include "semfuse/perception/lidar_segmenter.hpp"
 #include "semfuse/sim/error_models.hpp"
 
 namespace semfuse::pipeline {
@@ -49,6 +51,9 @@ class ScanFusion {
   ScanFusion(const io::Sequence& sequence, const core::LabelSpace& space, sim::SimulatedPerceptionConfig perception = {},
              const std::string& lidar = "");
   const io::LidarStream& lidar() const { return *lidar_; }
+  /// Takes the LiDAR distribution from `network` (not owned; nullptr: the simulated model).
+  /// Its input should be set for this sequence's sensor (LidarSegmenter::setInput).
+  void setLidarNetwork(const perception::LidarSegmenter* network) { network_ = network; }
   std::size_t numScans() const { return lidar_->stamps_s.size(); }
 
   /// Frame of `camera` nearest to stamp t, or std::nullopt when the camera has no frames.
@@ -65,6 +70,7 @@ class ScanFusion {
   const core::LabelSpace& space_;
   sim::SimulatedPerception perception_;
   const io::LidarStream* lidar_ = nullptr;
+  const perception::LidarSegmenter* network_ = nullptr;
   std::vector<geometry::PinholeCamera> cameras_;
 };
 

@@ -333,11 +333,10 @@ void campus(Builder& b) {
   std::vector<Block> blocks;
   for (int i = 0; i + 1 < lines; ++i) {
     for (int j = 0; j + 1 < lines; ++j) {
-      Block blk;
+      Block& blk = blocks.emplace_back();  // in place: moving the optional<Vector3d> trips GCC 12's -Wmaybe-uninitialized
       blk.cx = lo + (i + 0.5) * c.block_m;
       blk.cy = lo + (j + 0.5) * c.block_m;
       blk.half = interior;
-      blocks.push_back(std::move(blk));
     }
   }
   const std::size_t park_a = static_cast<std::size_t>(rng.integer(0, static_cast<int>(blocks.size()) - 1));

@@ -1,0 +1,2 @@
+train: [{root: source}]
+optimiser: adam

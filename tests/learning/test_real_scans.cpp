@@ -1,0 +1,65 @@
+// The committed source-domain model on the real scans in ../shared/data: the SemanticKITTI
+// scan (a real HDL-64E, the sensor the simulated source domain imitates) and the Ouster
+// OS0-128 frame. Behaviour is asserted (every point gets a distribution, the projected
+// ones from the network); the accuracy on the labelled scan is printed and recorded, not
+// asserted, since the model has never seen real data (docs/lidar.md reports it).
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "semfuse/core/label_space.hpp"
+#include "semfuse/eval/confusion_matrix.hpp"
+#include "semfuse/io/kitti.hpp"
+#include "semfuse/io/ouster.hpp"
+#include "semfuse/perception/lidar_segmenter.hpp"
+#include "test_utils/test_utils.hpp"
+
+namespace semfuse::perception {
+namespace {
+
+const std::filesystem::path kModel = std::filesystem::path(SEMFUSE_MODELS_DIR) / "lidar" / "source_hdl64" / "best.pt";
+
+void expectDistributions(const core::PointCloud& c) {
+  ASSERT_EQ(c.numClasses(), 15u);
+  for (std::size_t i = 0; i < c.size(); i += 97) {
+    double sum = 0;
+    for (std::size_t k = 0; k < 15; ++k) sum += std::exp(static_cast<double>(c.logProbs(i)[k]));
+    ASSERT_NEAR(sum, 1.0, 1e-4) << "point " << i;
+  }
+}
+
+TEST(RealScans, SourceModelOnSemanticKittiAndOuster) {
+  SEMFUSE_REQUIRE_SHARED_DATA(data);
+  ASSERT_TRUE(std::filesystem::exists(kModel)) << kModel << " is committed with the repository";
+  const core::LabelSpace space = core::LabelSpace::semfuse15();
+
+  auto seg = LidarSegmenter::load(kModel);
+  core::PointCloud kitti = io::readKittiBin(data / "semantickitti_seq01" / "velodyne" / "000000.bin");
+  const auto& mapping = space.mapping("semantickitti");
+  for (const auto& l : io::readKittiLabels(data / "semantickitti_seq01" / "labels" / "000000.label", kitti.size())) {
+    kitti.labels.push_back(mapping.map(l.semantic));
+  }
+  const LidarSegmentStats st = seg.segment(kitti);
+  EXPECT_EQ(st.points, kitti.size());
+  EXPECT_LT(st.without_pixel, kitti.size() / 50);  // the model's HDL-64E FoV covers the real one
+  expectDistributions(kitti);
+  eval::ConfusionMatrix cm(15);
+  const auto pred = kitti.argmaxLabels();
+  for (std::size_t i = 0; i < kitti.size(); ++i) cm.add(kitti.labels[i], pred[i]);
+  std::printf("real SemanticKITTI scan (seq 01, scan 0): point-wise mIoU %.1f %%, accuracy %.1f %%\n", 100 * cm.meanIou(),
+              100 * cm.accuracy());
+  RecordProperty("semantickitti_miou_percent", static_cast<int>(std::lround(100 * cm.meanIou())));
+
+  const auto dir = data / "ouster_os0_128";
+  const auto meta = io::OusterMetadata::read(dir / "OS-0-128-U1_v2.3.0_1024x10.json");
+  core::PointCloud os0 = io::ousterToCloud(io::readOusterPcap(dir / "OS-0-128-U1_v2.3.0_1024x10.pcap", meta).at(0), meta);
+  seg.setInput(seg.config().input.forSensor(meta.projectionConfig()));
+  EXPECT_EQ(seg.pipeline().height(), 64);  // 128 beams subsampled to the network's 64 rows
+  EXPECT_EQ(seg.pipeline().width(), 512);
+  const LidarSegmentStats so = seg.segment(os0);
+  EXPECT_EQ(so.without_pixel, 0u);
+  expectDistributions(os0);
+}
+
+}  // namespace
+}  // namespace semfuse::perception
