@@ -170,8 +170,31 @@ TEST(Lovasz, ClosedFormCases) {
 TEST(Training, AStepLowersTheLoss) {
   const ScanDataset set = syntheticSet(4, 10);
   TrainConfig t = smallTraining({});
-  const StepLosses l = trainStepProbe(t, set, 3);
-  EXPECT_LT(l.after, l.before * 0.95) << "before " << l.before << ", after " << l.after;
+  const StepLosses adam = trainStepProbe(t, set, 3);
+  EXPECT_LT(adam.after, adam.before * 0.95) << "before " << adam.before << ", after " << adam.after;
+  t.optimizer = "sgd";
+  t.learning_rate = 0.05;
+  const StepLosses sgd = trainStepProbe(t, set, 3);
+  EXPECT_LT(sgd.after, sgd.before * 0.98) << "before " << sgd.before << ", after " << sgd.after;
+  t.optimizer = "rmsprop";
+  SEMFUSE_EXPECT_THROW_WITH(trainStepProbe(t, set, 1), "'rmsprop' is not adam or sgd");
+}
+
+TEST(Training, GradientAccumulationStepsOncePerAccumulatedBatch) {
+  test::TempDir dir;
+  const ScanDataset set = syntheticSet(10, 40);
+  TrainConfig t = smallTraining(dir / "acc");
+  t.batch_size = 2;
+  t.accumulate = 2;  // 5 passes an epoch: steps after passes 2, 4 and the last one
+  const TrainResult r = train(t, set, nullptr);
+  ASSERT_EQ(r.epochs.size(), 2u);
+  EXPECT_EQ(r.epochs[0].steps, 3);
+  EXPECT_EQ(r.epochs[1].steps, 6);
+  EXPECT_FALSE(r.epochs[0].val_miou);
+  EXPECT_TRUE(std::filesystem::exists(dir / "acc" / "best.pt"));  // without validation: the last epoch
+  t.batch_size = 16;
+  t.accumulate = 8;
+  SEMFUSE_EXPECT_THROW_WITH(train(t, set, nullptr), "at most 64");
 }
 
 TEST(Training, LearnsTheSyntheticSceneAndResumeReproducesTheRun) {
