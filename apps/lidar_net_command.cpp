@@ -59,6 +59,7 @@ namespace {
 
 perception::LidarSegmenter loadLidarModel(const std::string& path, const geometry::SphericalProjectionConfig* sensor,
                                           const std::string& norm_file, const std::string& adapt) {
+  perception::configureTorchRuntime(0);
   auto seg = perception::LidarSegmenter::load(path);
   perception::RangeInputConfig in = seg.config().input;
   if (sensor) in = in.forSensor(*sensor);

@@ -127,6 +127,9 @@ set_tests_properties(cli.segment_torchscript PROPERTIES WORKING_DIRECTORY ${LIDA
 add_test(NAME cli.train_bad_key COMMAND semfuse train --config ${CMAKE_CURRENT_SOURCE_DIR}/data/train_bad_key.yaml --out bad)
 set_tests_properties(cli.train_bad_key PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_lidar_data
                      PASS_REGULAR_EXPRESSION "train_bad_key.yaml: 'optimiser': not a setting here")
+# ctest runs tests side by side: one LibTorch thread each keeps them from stalling each other.
+set_tests_properties(cli.train cli.train_resume cli.eval_lidar_adapted cli.segment cli.export_torchscript
+                     cli.segment_torchscript PROPERTIES ENVIRONMENT SEMFUSE_TORCH_THREADS=1)
 add_test(NAME cli.segment_bad_model COMMAND semfuse segment --model ${CMAKE_CURRENT_SOURCE_DIR}/data/train_tiny.yaml
          --sequence flights/campus-1 --out seg-bad)
 set_tests_properties(cli.segment_bad_model PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_lidar_data

@@ -115,7 +115,15 @@ void configureTorchRuntime(int threads) {
     using SetThreads = void (*)(int);
     if (auto* f = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) f(1);
   });
-  const int n = threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  int n = threads;
+  if (n <= 0) {
+    // SEMFUSE_TORCH_THREADS pins "all cores" when several processes share the machine: LibTorch's
+    // threads synchronise after every operator, and oversubscribed cores stall them (a tiny
+    // training epoch took 233 s instead of 5 s beside another 2-thread training).
+    const char* env = std::getenv("SEMFUSE_TORCH_THREADS");
+    n = env ? std::atoi(env) : 0;
+    if (n <= 0) n = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  }
   if (at::get_num_threads() != n) at::set_num_threads(n);
 }
 

@@ -48,8 +48,9 @@ LidarModelConfig lidarModelConfigFromJson(const std::string& json);
 
 /// LibTorch runs on one thread unless told; glibc's malloc returns the large activation
 /// buffers to the system after every forward pass and faults them in again, which makes
-/// timings swing by 2x. Sets the thread count (0: all cores) and raises glibc's mmap and
-/// trim thresholds once per process.
+/// timings swing by 2x. Sets the thread count (0: the environment's SEMFUSE_TORCH_THREADS,
+/// else all cores), OpenBLAS to one thread (LibTorch parallelises around it), and raises
+/// glibc's mmap and trim thresholds once per process.
 void configureTorchRuntime(int threads);
 
 struct LidarSegmentStats {

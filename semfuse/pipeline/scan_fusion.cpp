@@ -15,6 +15,14 @@ ScanFusion::ScanFusion(const io::Sequence& sequence, const core::LabelSpace& spa
   for (const auto& c : m.cameras) cameras_.emplace_back(c.intrinsics);
 }
 
+void ScanFusion::setLidarNetwork(const perception::LidarSegmenter* network) {
+  if (network && static_cast<std::size_t>(network->config().net.classes) != space_.size()) {
+    throw std::invalid_argument("the LiDAR network has " + std::to_string(network->config().net.classes) +
+                                " classes, the label space '" + space_.name() + "' " + std::to_string(space_.size()));
+  }
+  network_ = network;
+}
+
 std::optional<std::size_t> ScanFusion::nearestFrame(std::size_t camera, double t) const {
   const auto& stamps = sequence_.manifest().cameras.at(camera).stamps_s;
   if (stamps.empty()) return std::nullopt;

@@ -52,8 +52,9 @@ class ScanFusion {
              const std::string& lidar = "");
   const io::LidarStream& lidar() const { return *lidar_; }
   /// Takes the LiDAR distribution from `network` (not owned; nullptr: the simulated model).
-  /// Its input should be set for this sequence's sensor (LidarSegmenter::setInput).
-  void setLidarNetwork(const perception::LidarSegmenter* network) { network_ = network; }
+  /// Its input should be set for this sequence's sensor (LidarSegmenter::setInput). Throws
+  /// std::invalid_argument when its classes are not the label space's.
+  void setLidarNetwork(const perception::LidarSegmenter* network);
   std::size_t numScans() const { return lidar_->stamps_s.size(); }
 
   /// Frame of `camera` nearest to stamp t, or std::nullopt when the camera has no frames.

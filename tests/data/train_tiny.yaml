@@ -7,4 +7,4 @@ train: [{root: source, sequences: ["00", "01", "02", "03", "04"], every: 2}]
 val: [{root: source, sequences: ["05"], every: 5}]
 epochs: 2
 batch_size: 4
-threads: 2
+threads: 0  # SEMFUSE_TORCH_THREADS (the tests set 1), else all cores
