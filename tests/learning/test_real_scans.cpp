@@ -39,13 +39,15 @@ TEST(RealScans, SourceModelOnSemanticKittiAndOuster) {
   for (const auto& l : io::readKittiLabels(data / "semantickitti_seq01" / "labels" / "000000.label", kitti.size())) {
     kitti.labels.push_back(mapping.map(l.semantic));
   }
-  const LidarSegmentStats st = seg.segment(kitti);
-  EXPECT_EQ(st.points, kitti.size());
-  EXPECT_LT(st.without_pixel, kitti.size() / 50);  // the model's HDL-64E FoV covers the real one
+  const RangeInput in = seg.pipeline().prepare(kitti);
+  const std::size_t without = seg.pipeline().backProject(in, seg.forward(in), 15, kitti);
+  EXPECT_LT(without, kitti.size() / 50);  // the model's HDL-64E FoV covers the real one
   expectDistributions(kitti);
-  eval::ConfusionMatrix cm(15);
+  eval::ConfusionMatrix cm(15);  // as semfuse segment counts: points without a pixel are misses
   const auto pred = kitti.argmaxLabels();
-  for (std::size_t i = 0; i < kitti.size(); ++i) cm.add(kitti.labels[i], pred[i]);
+  for (std::size_t i = 0; i < kitti.size(); ++i) {
+    cm.add(kitti.labels[i], in.image.point_pixel[i].u < 0 ? core::kUnknownClass : pred[i]);
+  }
   std::printf("real SemanticKITTI scan (seq 01, scan 0): point-wise mIoU %.1f %%, accuracy %.1f %%\n", 100 * cm.meanIou(),
               100 * cm.accuracy());
   RecordProperty("semantickitti_miou_percent", static_cast<int>(std::lround(100 * cm.meanIou())));
