@@ -41,7 +41,7 @@ semfuse_add_test(test_mapping
   SOURCES mapping/test_semantic_map.cpp
   LIBS semfuse::mapping)
 semfuse_add_test(test_pipeline
-  SOURCES pipeline/test_scenario.cpp
+  SOURCES pipeline/test_scenario.cpp pipeline/test_frame_sync.cpp
   LIBS semfuse::pipeline semfuse::eval)
 semfuse_add_test(test_learning
   SOURCES learning/test_lidar_net.cpp learning/test_datasets.cpp learning/test_real_scans.cpp
