@@ -3,10 +3,12 @@
 /// callback; errors propagate as exceptions to main(), which prints them.
 
 #include <CLI/CLI.hpp>
+#include <filesystem>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "semfuse/core/label_space.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
 #include "semfuse/pipeline/scan_fusion.hpp"
 
@@ -25,6 +27,16 @@ void addFuseCommand(CLI::App& app, const GlobalOptions& global);
 void addEvalCommand(CLI::App& app, const GlobalOptions& global);
 void addLidarStatsCommand(CLI::App& app, const GlobalOptions& global);
 void addRangeImageCommand(CLI::App& app, const GlobalOptions& global);
+/// A real scan file: a KITTI .bin (with its SemanticKITTI .label mapped to the label space
+/// when `labels` is given; no projection, the format stores none) or an Ouster .pcap with
+/// its metadata JSON (the first complete frame, and the sensor's projection).
+struct ScanFile {
+  core::PointCloud cloud;
+  std::optional<geometry::SphericalProjectionConfig> projection;
+};
+ScanFile loadScanFile(const std::filesystem::path& input, const std::string& metadata, const std::string& labels,
+                      const core::LabelSpace& space);
+
 /// train, eval-lidar, segment, export-torchscript
 void addLidarNetCommands(CLI::App& app, const GlobalOptions& global);
 /// A LiDAR model for a sensor (nullptr: the model's own projection), with the adapted

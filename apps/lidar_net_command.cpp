@@ -19,8 +19,6 @@
 #include "semfuse/eval/report.hpp"
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/io/image_io.hpp"
-#include "semfuse/io/kitti.hpp"
-#include "semfuse/io/ouster.hpp"
 #include "semfuse/io/ply.hpp"
 #include "semfuse/io/sequence.hpp"
 #include "semfuse/learning/train_config.hpp"
@@ -245,7 +243,7 @@ void addSegment(CLI::App& app, const GlobalOptions& global) {
   cmd->callback([o, &global] {
     const core::LabelSpace space = loadLabelSpace(global);
     core::PointCloud cloud;
-    std::optional<geometry::SphericalProjectionConfig> sensor;  // KITTI .bin: the model's own projection
+    std::optional<geometry::SphericalProjectionConfig> sensor;
     std::string stem;
     if (!o->sequence.empty()) {
       const io::Sequence seq = io::Sequence::open(o->sequence);
@@ -254,20 +252,10 @@ void addSegment(CLI::App& app, const GlobalOptions& global) {
       cloud = io::rangeScanToCloud(seq.readScan(lidar, o->scan), lidar);
       sensor = lidar.projection();
       stem = lidar.name + "-" + std::to_string(o->scan);
-    } else if (fs::path(o->input).extension() == ".pcap") {
-      if (o->metadata.empty()) throw std::invalid_argument("--metadata is needed with an Ouster .pcap");
-      const io::OusterMetadata meta = io::OusterMetadata::read(o->metadata);
-      const auto frames = io::readOusterPcap(o->input, meta);
-      if (frames.empty()) throw std::invalid_argument(o->input + ": no complete frame");
-      cloud = io::ousterToCloud(frames.front(), meta);
-      sensor = meta.projectionConfig();
-      stem = fs::path(o->input).stem().string();
     } else if (!o->input.empty()) {
-      cloud = io::readKittiBin(o->input);
-      if (!o->labels.empty()) {
-        const auto& mapping = space.mapping("semantickitti");
-        for (const auto& l : io::readKittiLabels(o->labels, cloud.size())) cloud.labels.push_back(mapping.map(l.semantic));
-      }
+      ScanFile f = loadScanFile(o->input, o->metadata, o->labels, space);
+      cloud = std::move(f.cloud);
+      sensor = f.projection;  // a KITTI .bin stores none: the model's own projection
       stem = fs::path(o->input).stem().string();
     } else {
       throw std::invalid_argument("give --input or --sequence");

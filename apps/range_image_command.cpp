@@ -15,6 +15,26 @@
 
 namespace semfuse::apps {
 
+ScanFile loadScanFile(const std::filesystem::path& in, const std::string& metadata, const std::string& labels,
+                      const core::LabelSpace& space) {
+  ScanFile f;
+  if (in.extension() == ".pcap") {
+    if (metadata.empty()) throw std::invalid_argument("--metadata is needed with an Ouster .pcap");
+    const io::OusterMetadata meta = io::OusterMetadata::read(metadata);
+    const auto frames = io::readOusterPcap(in, meta);
+    if (frames.empty()) throw std::invalid_argument(in.string() + ": no complete frame");
+    f.cloud = io::ousterToCloud(frames.front(), meta);
+    f.projection = meta.projectionConfig();
+    return f;
+  }
+  f.cloud = io::readKittiBin(in);
+  if (!labels.empty()) {
+    const auto& mapping = space.mapping("semantickitti");
+    for (const auto& l : io::readKittiLabels(labels, f.cloud.size())) f.cloud.labels.push_back(mapping.map(l.semantic));
+  }
+  return f;
+}
+
 void addRangeImageCommand(CLI::App& app, const GlobalOptions& global) {
   auto* cmd = app.add_subcommand("range-image", "Range image (and labels) of a real scan: KITTI .bin (+ .label) or Ouster .pcap + metadata");
   auto input = std::make_shared<std::string>();
@@ -30,25 +50,16 @@ void addRangeImageCommand(CLI::App& app, const GlobalOptions& global) {
   cmd->callback([=, &global] {
     const core::LabelSpace space = loadLabelSpace(global);
     const std::filesystem::path in(*input);
-    core::PointCloud cloud;
+    ScanFile scan = loadScanFile(in, *metadata, *labels, space);
+    core::PointCloud& cloud = scan.cloud;
     perception::RangeInputConfig cfg;
-    if (in.extension() == ".pcap") {
-      if (metadata->empty()) throw std::invalid_argument("--metadata is needed with an Ouster .pcap");
-      const io::OusterMetadata meta = io::OusterMetadata::read(*metadata);
-      const auto scans = io::readOusterPcap(in, meta);
-      if (scans.empty()) throw std::invalid_argument(in.string() + ": no complete frame");
-      cloud = io::ousterToCloud(scans.front(), meta);
-      cfg.projection = meta.projectionConfig();
+    if (scan.projection) {
+      cfg.projection = *scan.projection;
     } else {
-      cloud = io::readKittiBin(in);
       cfg.projection.width = 2048;  // HDL-64E, as RangeNet++ projects SemanticKITTI
       cfg.projection.height = 64;
       cfg.projection.fov_up_rad = 3.0 * M_PI / 180;
       cfg.projection.fov_down_rad = 25.0 * M_PI / 180;
-      if (!labels->empty()) {
-        const auto& mapping = space.mapping("semantickitti");
-        for (const auto& l : io::readKittiLabels(*labels, cloud.size())) cloud.labels.push_back(mapping.map(l.semantic));
-      }
     }
     cfg.subsample = *subsample;
     const perception::RangeImagePipeline pipeline(cfg);
