@@ -21,6 +21,30 @@ struct GlobalOptions {
 
 void addInfoCommand(CLI::App& app, const GlobalOptions& global);
 void addSimulateCommand(CLI::App& app, const GlobalOptions& global);
+void addRunCommands(CLI::App& app, const GlobalOptions& global);
+
+/// `semfuse simulate`'s settings and the simulation itself (also run by `semfuse demo`).
+struct SimulateOptions {
+  std::string world = "campus";
+  std::uint64_t seed = 1;
+  std::string flight = "default";
+  bool drive = false;
+  double duration_s = 30.0;
+  int lidar_columns = 1024;
+  std::string out;
+  bool no_gt_map = false;
+  int threads = 0;
+  int rgb_jpeg_quality = 95;
+  bool rgb_png = false;
+  std::size_t eval_stride = 10;
+};
+void runSimulate(const SimulateOptions& o, const GlobalOptions& global);
+/// `semfuse preview`: pictures of one frame of every sensor into `dir`; returns the files.
+std::vector<std::filesystem::path> writePreview(const io::Sequence& seq, std::size_t frame, const std::filesystem::path& dir,
+                                                const core::LabelSpace& space);
+/// `semfuse lidar-stats`: the input statistics of a sequence's first LiDAR over every
+/// `every`-th scan as normalisation YAML, written to `out` when given; returns the YAML.
+std::string lidarStatsYaml(const std::string& sequence, std::size_t every, int subsample, const std::string& out);
 void addPreviewCommand(CLI::App& app, const GlobalOptions& global);
 void addExportKittiCommand(CLI::App& app, const GlobalOptions& global);
 void addFuseCommand(CLI::App& app, const GlobalOptions& global);

@@ -24,13 +24,6 @@ struct FuseOptions {
   LidarModelOptions lidar;
 };
 
-fusion::BoxClustering parseClustering(const std::string& s) {
-  if (s == "euclidean") return fusion::BoxClustering::kEuclidean;
-  if (s == "depth-band") return fusion::BoxClustering::kDepthBand;
-  if (s == "none") return fusion::BoxClustering::kNone;
-  throw std::invalid_argument("--clustering: '" + s + "' is not one of euclidean, depth-band, none");
-}
-
 void run(const FuseOptions& o, const core::LabelSpace& space) {
   const io::Sequence seq = io::Sequence::open(o.sequence);
   pipeline::ScanFusion sf(seq, space);
@@ -53,7 +46,7 @@ void run(const FuseOptions& o, const core::LabelSpace& space) {
   for (const auto& mode : modes) {
     fusion::CloudFusionConfig cfg;
     cfg.mode = mode.second;
-    cfg.clustering = parseClustering(o.clustering);
+    cfg.clustering = fusion::parseBoxClustering(o.clustering);
     results.push_back(sf.fuse(in, cfg));
   }
   pipeline::FusedScan& fused = results.back();

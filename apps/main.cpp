@@ -27,6 +27,7 @@ int main(int argc, char** argv) {
   apps::addLidarStatsCommand(app, global);
   apps::addRangeImageCommand(app, global);
   apps::addLidarNetCommands(app, global);
+  apps::addRunCommands(app, global);
   try {
     app.parse(argc, argv);
   } catch (const CLI::RuntimeError& e) {

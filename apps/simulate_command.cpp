@@ -17,20 +17,6 @@
 namespace semfuse::apps {
 namespace {
 
-struct SimulateOptions {
-  std::string world = "campus";
-  std::uint64_t seed = 1;
-  std::string flight = "default";
-  bool drive = false;
-  double duration_s = 30.0;
-  int lidar_columns = 1024;
-  std::string out;
-  bool no_gt_map = false;
-  int threads = 0;
-  int rgb_jpeg_quality = 95;
-  bool rgb_png = false;
-  std::size_t eval_stride = 10;
-};
 
 nlohmann::json detectionJson(const eval::DetectionScore& s) {
   nlohmann::json j = {{"precision", s.precision()}, {"detections", s.detections}, {"recall", nlohmann::json::object()},
@@ -38,6 +24,8 @@ nlohmann::json detectionJson(const eval::DetectionScore& s) {
   for (const auto& [cls, n] : s.ground_truth) j["recall"][cls] = s.recall(cls);
   return j;
 }
+
+}  // namespace
 
 void runSimulate(const SimulateOptions& o, const GlobalOptions& global) {
   const core::LabelSpace space = loadLabelSpace(global);
@@ -102,7 +90,6 @@ void runSimulate(const SimulateOptions& o, const GlobalOptions& global) {
             << " MB in " << o.out << "\n";
 }
 
-}  // namespace
 
 void addSimulateCommand(CLI::App& app, const GlobalOptions& global) {
   auto o = std::make_shared<SimulateOptions>();

@@ -3,7 +3,7 @@
 // 1024x128, on 1 and 2 LibTorch threads; and one whole scan through the segmenter
 // (projection, network, back-projection to every point).
 //   bench_lidar --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
-// SEMFUSE_TORCH_DEFAULT_MALLOC=1 keeps glibc's malloc defaults, for the comparison.
+// SEMFUSE_DEFAULT_MALLOC=1 keeps glibc's malloc defaults, for the comparison.
 #include <benchmark/benchmark.h>
 
 #include <random>

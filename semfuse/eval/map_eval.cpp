@@ -23,33 +23,34 @@ core::ClassId GroundTruthMap::at(const Eigen::Vector3d& p) const {
   return it == index_.end() ? core::kUnknownClass : it->second;
 }
 
-namespace {
-
-void checkSizes(const core::PointCloud& cloud, const std::vector<core::ClassId>& predicted, PointSelection sel) {
-  if (predicted.size() != cloud.size()) {
-    throw std::invalid_argument("evaluation: " + std::to_string(predicted.size()) + " predictions for " + std::to_string(cloud.size()) + " points");
+std::vector<core::ClassId> GroundTruthMap::labelsAt(const core::PointCloud& cloud, const geometry::SE3& T_W_S) const {
+  std::vector<core::ClassId> out(cloud.size(), core::kUnknownClass);
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    if (cloud.positions[i].allFinite()) out[i] = at(T_W_S * cloud.positions[i].cast<double>());
   }
-  if (sel.mask && sel.mask->size() != cloud.size()) throw std::invalid_argument("evaluation: the FoV mask does not match the cloud");
+  return out;
 }
 
-}  // namespace
+void addPointWise(ConfusionMatrix& cm, const std::vector<core::ClassId>& truth, const std::vector<core::ClassId>& predicted,
+                  PointSelection sel) {
+  if (predicted.size() != truth.size()) {
+    throw std::invalid_argument("evaluation: " + std::to_string(predicted.size()) + " predictions for " + std::to_string(truth.size()) + " points");
+  }
+  if (sel.mask && sel.mask->size() != truth.size()) throw std::invalid_argument("evaluation: the FoV mask does not match the cloud");
+  for (std::size_t i = 0; i < truth.size(); ++i) {
+    if (sel.counts(i)) cm.add(truth[i], predicted[i]);  // unknown ground truth (no label, no voxel) is not counted
+  }
+}
 
 void addPointWise(ConfusionMatrix& cm, const core::PointCloud& cloud, const std::vector<core::ClassId>& predicted,
                   PointSelection sel) {
-  checkSizes(cloud, predicted, sel);
   if (cloud.labels.size() != cloud.size()) throw std::invalid_argument("point-wise evaluation: the cloud has no ground-truth labels");
-  for (std::size_t i = 0; i < cloud.size(); ++i) {
-    if (sel.counts(i)) cm.add(cloud.labels[i], predicted[i]);  // unknown ground truth is not counted
-  }
+  addPointWise(cm, cloud.labels, predicted, sel);
 }
 
 void addPointVsMap(ConfusionMatrix& cm, const GroundTruthMap& gt, const core::PointCloud& cloud, const geometry::SE3& T_W_S,
                    const std::vector<core::ClassId>& predicted, PointSelection sel) {
-  checkSizes(cloud, predicted, sel);
-  for (std::size_t i = 0; i < cloud.size(); ++i) {
-    if (!sel.counts(i) || !cloud.positions[i].allFinite()) continue;
-    cm.add(gt.at(T_W_S * cloud.positions[i].cast<double>()), predicted[i]);  // no ground-truth voxel: not counted
-  }
+  addPointWise(cm, gt.labelsAt(cloud, T_W_S), predicted, sel);
 }
 
 MapVsMap mapVsMap(const mapping::SemanticMap& map, const GroundTruthMap& gt, mapping::Horizon horizon) {

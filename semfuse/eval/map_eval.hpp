@@ -30,6 +30,8 @@ class GroundTruthMap {
   std::size_t size() const { return cells_.size(); }
   /// The class of the voxel containing p_W, kUnknownClass where the map has none.
   core::ClassId at(const Eigen::Vector3d& p_W) const;
+  /// at() for every point of the cloud moved by T_W_S (non-finite points: kUnknownClass).
+  std::vector<core::ClassId> labelsAt(const core::PointCloud& cloud, const geometry::SE3& T_W_S) const;
   const std::vector<Eigen::Vector3i>& cells() const { return cells_; }
   const std::vector<core::ClassId>& labels() const { return labels_; }
 
@@ -48,6 +50,10 @@ struct PointSelection {
 
 /// Point-wise: `cloud.labels` (ground truth) against `predicted` (argmax per point).
 void addPointWise(ConfusionMatrix& cm, const core::PointCloud& cloud, const std::vector<core::ClassId>& predicted,
+                  PointSelection selection = {});
+/// Point-wise against any per-point truth (e.g. GroundTruthMap::labelsAt, computed once for
+/// several predictions).
+void addPointWise(ConfusionMatrix& cm, const std::vector<core::ClassId>& truth, const std::vector<core::ClassId>& predicted,
                   PointSelection selection = {});
 /// Point-vs-map: the points, moved by T_W_S, against the ground-truth voxel map.
 void addPointVsMap(ConfusionMatrix& cm, const GroundTruthMap& gt, const core::PointCloud& cloud, const geometry::SE3& T_W_S,

@@ -2,6 +2,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -70,7 +71,7 @@ cv::Mat overlay(const cv::Mat& image, const cv::Mat& labels_bgr, double alpha) {
 namespace semfuse::eval {
 
 std::vector<std::filesystem::path> writeSemanticImage(const std::filesystem::path& stem, const core::ProbImage& probs,
-                                                      const core::LabelSpace& space, const cv::Mat& rgb) {
+                                                      const core::LabelSpace& space, const cv::Mat& rgb, bool probabilities) {
   const int w = probs.width(), h = probs.height();
   const std::size_t C = static_cast<std::size_t>(probs.channels());
   if (C != space.size()) {
@@ -88,15 +89,54 @@ std::vector<std::filesystem::path> writeSemanticImage(const std::filesystem::pat
   }
   const std::vector<core::ClassId> labels = probs.argmaxLabels();
   const auto H = static_cast<std::size_t>(h), W = static_cast<std::size_t>(w);
-  std::vector<std::filesystem::path> written{stem.string() + ".npz", stem.string() + "_label.png"};
-  io::writeNpz(written[0], {{"probs", io::makeNpyArray(p, {H, W, C})}, {"label", io::makeNpyArray(labels, {H, W})}});
+  std::vector<std::filesystem::path> written;
+  if (probabilities) {
+    written.push_back(stem.string() + ".npz");
+    io::writeNpz(written.back(), {{"probs", io::makeNpyArray(p, {H, W, C})}, {"label", io::makeNpyArray(labels, {H, W})}});
+  }
   const cv::Mat colour = colorizeLabels(cv::Mat(h, w, CV_8UC1, const_cast<core::ClassId*>(labels.data())), space);
-  io::writeImage(written[1], colour);
+  written.push_back(stem.string() + "_label.png");
+  io::writeImage(written.back(), colour);
   if (!rgb.empty()) {
     written.push_back(stem.string() + "_overlay.jpg");
-    io::writeImage(written[2], overlay(rgb, colour), {cv::IMWRITE_JPEG_QUALITY, 90});
+    io::writeImage(written.back(), overlay(rgb, colour), {cv::IMWRITE_JPEG_QUALITY, 90});
   }
   return written;
+}
+
+cv::Mat topView(const std::vector<Eigen::Vector3f>& points, const std::vector<core::ClassId>& labels,
+                const core::LabelSpace& space, double metres_per_pixel, int max_side) {
+  if (labels.size() != points.size()) throw std::invalid_argument("topView: one label per point needed");
+  if (!(metres_per_pixel > 0) || max_side < 1) throw std::invalid_argument("topView: metres_per_pixel and max_side must be positive");
+  Eigen::Vector3f lo = Eigen::Vector3f::Constant(std::numeric_limits<float>::max()), hi = -lo;
+  for (const auto& p : points) {
+    if (!p.allFinite()) continue;
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  if (!(lo.x() <= hi.x())) return cv::Mat(1, 1, CV_8UC3, cv::Scalar(40, 40, 40));
+  const double extent = std::max(hi.x() - lo.x(), hi.y() - lo.y());
+  const double res = std::max(metres_per_pixel, extent / (max_side - 1));
+  const int w = static_cast<int>((hi.x() - lo.x()) / res) + 1, h = static_cast<int>((hi.y() - lo.y()) / res) + 1;
+  cv::Mat img(h, w, CV_8UC3, cv::Scalar(40, 40, 40));
+  cv::Mat top(h, w, CV_32F, cv::Scalar(-std::numeric_limits<float>::infinity()));
+  const float dz = std::max(1e-3f, hi.z() - lo.z());
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const auto& p = points[i];
+    if (!p.allFinite()) continue;
+    const int u = static_cast<int>((p.x() - lo.x()) / res), v = h - 1 - static_cast<int>((p.y() - lo.y()) / res);  // north up
+    if (p.z() <= top.at<float>(v, u)) continue;
+    top.at<float>(v, u) = p.z();
+    const float shade = 0.55f + 0.45f * (p.z() - lo.z()) / dz;
+    cv::Vec3b bgr(128, 128, 128);
+    if (labels[i] < space.size()) {
+      const auto c = space.colorOf(labels[i]);
+      bgr = cv::Vec3b(c[2], c[1], c[0]);
+    }
+    img.at<cv::Vec3b>(v, u) = cv::Vec3b(static_cast<uchar>(bgr[0] * shade), static_cast<uchar>(bgr[1] * shade),
+                                        static_cast<uchar>(bgr[2] * shade));
+  }
+  return img;
 }
 
 }  // namespace semfuse::eval

@@ -1,6 +1,7 @@
 #pragma once
 /// Pictures for people: labels in class colours, depth and range in a colour map, overlays.
 
+#include <Eigen/Core>
 #include <filesystem>
 #include <opencv2/core.hpp>
 #include <vector>
@@ -25,10 +26,17 @@ cv::Mat colorizeRange(const std::vector<float>& range_m, int width, int height, 
 cv::Mat overlay(const cv::Mat& image, const cv::Mat& labels_bgr, double alpha = 0.5);
 
 /// The files of a semantic image, written atomically with `stem` as the common prefix:
-/// stem.npz (probs: H x W x C float32 probabilities, label: H x W uint8 argmax),
-/// stem_label.png (class colours) and, when `rgb` is given, stem_overlay.jpg.
-/// Returns the paths written.
+/// stem.npz (probs: H x W x C float32 probabilities, label: H x W uint8 argmax; left out
+/// with `probabilities` false), stem_label.png (class colours) and, when `rgb` is given,
+/// stem_overlay.jpg. Returns the paths written.
 std::vector<std::filesystem::path> writeSemanticImage(const std::filesystem::path& stem, const core::ProbImage& probs,
-                                                      const core::LabelSpace& space, const cv::Mat& rgb = cv::Mat());
+                                                      const core::LabelSpace& space, const cv::Mat& rgb = cv::Mat(),
+                                                      bool probabilities = true);
+/// A top view (orthographic, looking down the z axis) of labelled points in class colours,
+/// shaded by height; the highest point of a pixel wins; unknown labels grey, no point dark.
+/// The picture spans the points' extent at `metres_per_pixel`, enlarged as needed so that
+/// its longer side is at most `max_side` pixels. Non-finite points are skipped.
+cv::Mat topView(const std::vector<Eigen::Vector3f>& points, const std::vector<core::ClassId>& labels,
+                const core::LabelSpace& space, double metres_per_pixel = 0.1, int max_side = 1600);
 
 }  // namespace semfuse::eval

@@ -122,4 +122,132 @@ void writeIouBarChart(const std::filesystem::path& path, const std::vector<IouRe
   io::writeImage(path, img);
 }
 
+namespace {
+
+std::string escapeHtml(const std::string& s) {
+  std::string o;
+  for (const char c : s) {
+    switch (c) {
+      case '&': o += "&amp;"; break;
+      case '<': o += "&lt;"; break;
+      case '>': o += "&gt;"; break;
+      case '"': o += "&quot;"; break;
+      default: o += c;
+    }
+  }
+  return o;
+}
+
+/// Inline Markdown of one (escaped) line: pictures, links, bold, code.
+std::string inlineHtml(const std::string& line) {
+  const std::string s = escapeHtml(line);
+  std::string o;
+  bool bold = false, code = false;
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    const bool picture = s.compare(i, 2, "![") == 0;
+    if (!code && (picture || s[i] == '[')) {
+      const std::size_t text0 = i + (picture ? 2 : 1);
+      const std::size_t close = s.find("](", text0);
+      const std::size_t end = close == std::string::npos ? close : s.find(')', close + 2);
+      if (end != std::string::npos) {
+        const std::string text = s.substr(text0, close - text0), target = s.substr(close + 2, end - close - 2);
+        o += picture ? "<a href=\"" + target + "\"><img src=\"" + target + "\" alt=\"" + text + "\"></a>"
+                     : "<a href=\"" + target + "\">" + text + "</a>";
+        i = end;
+        continue;
+      }
+    }
+    if (s[i] == '`') {
+      o += code ? "</code>" : "<code>";
+      code = !code;
+    } else if (!code && s.compare(i, 2, "**") == 0) {
+      o += bold ? "</b>" : "<b>";
+      bold = !bold;
+      ++i;
+    } else {
+      o += s[i];
+    }
+  }
+  if (code) o += "</code>";
+  if (bold) o += "</b>";
+  return o;
+}
+
+std::vector<std::string> tableCells(const std::string& row) {
+  std::vector<std::string> cells;
+  std::size_t a = row.find('|');
+  while (a != std::string::npos) {
+    const std::size_t b = row.find('|', a + 1);
+    if (b == std::string::npos) break;
+    std::string cell = row.substr(a + 1, b - a - 1);
+    const auto first = cell.find_first_not_of(' '), last = cell.find_last_not_of(' ');
+    cells.push_back(first == std::string::npos ? "" : cell.substr(first, last - first + 1));
+    a = b;
+  }
+  return cells;
+}
+
+}  // namespace
+
+std::string markdownToHtml(const std::string& markdown, const std::string& title) {
+  std::ostringstream o;
+  o << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>" << escapeHtml(title) << "</title>\n<style>\n"
+    << "body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222;line-height:1.45}\n"
+    << "table{border-collapse:collapse;margin:1em 0;font-size:0.9em}td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}"
+    << "td:first-child,th:first-child{text-align:left}th{background:#f0f0f0}\n"
+    << "img{max-width:100%;margin:4px 0;border:1px solid #ddd}code{background:#f4f4f4;padding:0 3px}h2{border-bottom:1px solid #ddd}\n"
+    << "</style></head><body>\n";
+  std::istringstream in(markdown);
+  std::string line;
+  enum class Block { kNone, kParagraph, kList, kTable } block = Block::kNone;
+  std::size_t table_row = 0;
+  const auto close = [&] {
+    if (block == Block::kParagraph) o << "</p>\n";
+    if (block == Block::kList) o << "</ul>\n";
+    if (block == Block::kTable) o << "</table>\n";
+    block = Block::kNone;
+  };
+  while (std::getline(in, line)) {
+    if (line.empty()) {
+      close();
+      continue;
+    }
+    if (line[0] == '#') {
+      close();
+      const std::size_t level = std::min<std::size_t>(line.find_first_not_of('#'), 3);
+      o << "<h" << level << ">" << inlineHtml(line.substr(line.find_first_not_of("# "))) << "</h" << level << ">\n";
+    } else if (line[0] == '|') {
+      if (block != Block::kTable) {
+        close();
+        o << "<table>\n";
+        block = Block::kTable;
+        table_row = 0;
+      }
+      if (table_row++ == 1 && line.find_first_not_of("|-: ") == std::string::npos) continue;  // the separator
+      o << "<tr>";
+      for (const auto& cell : tableCells(line)) o << (table_row == 1 ? "<th>" : "<td>") << inlineHtml(cell) << (table_row == 1 ? "</th>" : "</td>");
+      o << "</tr>\n";
+    } else if (line.rfind("- ", 0) == 0) {
+      if (block != Block::kList) {
+        close();
+        o << "<ul>\n";
+        block = Block::kList;
+      }
+      o << "<li>" << inlineHtml(line.substr(2)) << "</li>\n";
+    } else {
+      if (block != Block::kParagraph) {
+        close();
+        o << "<p>";
+        block = Block::kParagraph;
+      } else {
+        o << "\n";
+      }
+      o << inlineHtml(line);
+    }
+  }
+  close();
+  o << "</body></html>\n";
+  return o.str();
+}
+
 }  // namespace semfuse::eval

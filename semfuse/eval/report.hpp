@@ -32,4 +32,9 @@ std::string iouJson(const std::vector<IouResult>& results, const core::LabelSpac
 void writeIouBarChart(const std::filesystem::path& path, const std::vector<IouResult>& results, const core::LabelSpace& space,
                       const std::string& title = "");
 
+/// A report's Markdown as one self-contained HTML page (inline CSS, no scripts): the subset
+/// semfuse's reports use: # to ### headings, pipe tables, "- " lists, paragraphs, and inline
+/// **bold**, `code`, ![alt](picture) and [text](link). Text is HTML-escaped.
+std::string markdownToHtml(const std::string& markdown, const std::string& title);
+
 }  // namespace semfuse::eval

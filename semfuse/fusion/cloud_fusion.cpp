@@ -18,6 +18,38 @@
 
 namespace semfuse::fusion {
 
+const char* fusionModeName(FusionMode mode) {
+  switch (mode) {
+    case FusionMode::kFused: return "fused";
+    case FusionMode::kCameraOnly: return "camera-only";
+    case FusionMode::kLidarOnly: return "lidar-only";
+  }
+  return "?";
+}
+
+FusionMode parseFusionMode(const std::string& name) {
+  for (const FusionMode m : {FusionMode::kFused, FusionMode::kCameraOnly, FusionMode::kLidarOnly}) {
+    if (name == fusionModeName(m)) return m;
+  }
+  throw std::invalid_argument("fusion mode '" + name + "' is not one of fused, camera-only, lidar-only");
+}
+
+const char* boxClusteringName(BoxClustering clustering) {
+  switch (clustering) {
+    case BoxClustering::kEuclidean: return "euclidean";
+    case BoxClustering::kDepthBand: return "depth-band";
+    case BoxClustering::kNone: return "none";
+  }
+  return "?";
+}
+
+BoxClustering parseBoxClustering(const std::string& name) {
+  for (const BoxClustering c : {BoxClustering::kEuclidean, BoxClustering::kDepthBand, BoxClustering::kNone}) {
+    if (name == boxClusteringName(c)) return c;
+  }
+  throw std::invalid_argument("box clustering '" + name + "' is not one of euclidean, depth-band, none");
+}
+
 void CloudFusionConfig::validate() const {
   if (!(min_depth_m > 0)) throw std::invalid_argument("CloudFusionConfig.min_depth_m: must be positive");
   if (!(seed_quantile >= 0 && seed_quantile <= 1)) throw std::invalid_argument("CloudFusionConfig.seed_quantile: must be in [0, 1]");

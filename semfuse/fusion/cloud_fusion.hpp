@@ -10,6 +10,7 @@
 /// LiDAR-only distribution.
 
 #include <cmath>
+#include <string>
 #include <vector>
 
 #include "semfuse/core/point_cloud.hpp"
@@ -40,6 +41,13 @@ enum class BoxClustering {
   kDepthBand,  ///< within depth_band_m of the seed's camera distance (the authors' earlier work)
   kEuclidean,  ///< Euclidean growth from the seed with tolerance Eq. (5) (the paper)
 };
+
+/// "fused", "camera-only", "lidar-only" and "euclidean", "depth-band", "none": the names in
+/// configs and on the command line; parse* throw std::invalid_argument listing the choices.
+const char* fusionModeName(FusionMode mode);
+FusionMode parseFusionMode(const std::string& name);
+const char* boxClusteringName(BoxClustering clustering);
+BoxClustering parseBoxClustering(const std::string& name);
 
 struct CloudFusionConfig {
   FusionMode mode = FusionMode::kFused;

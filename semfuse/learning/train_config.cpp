@@ -9,61 +9,22 @@
 #include "semfuse/core/error.hpp"
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/io/sequence.hpp"
+#include "semfuse/io/yaml_reader.hpp"
 
 namespace semfuse::learning {
 
 namespace {
 
-bool present(const YAML::Node& n) { return n.IsDefined() && !n.IsNull(); }
-
-/// Reads the keys of one YAML map into fields; any other key is an error naming it.
-class MapReader {
- public:
-  MapReader(const YAML::Node& node, std::string where, const std::filesystem::path& file)
-      : node_(node), where_(std::move(where)), file_(file) {
-    if (present(node_) && !node_.IsMap()) fail("", "must be a map");
-  }
-  template <typename T>
-  void read(const std::string& key, T& out) {
-    known_.insert(key);
-    if (!present(node_) || !present(node_[key])) return;
-    try {
-      out = node_[key].as<T>();
-    } catch (const YAML::Exception& e) {
-      fail(key, e.what());
-    }
-  }
-  YAML::Node child(const std::string& key) {
-    known_.insert(key);
-    return present(node_) ? YAML::Node(node_[key]) : YAML::Node();
-  }
-  /// Call after every read: unknown keys are errors.
-  void finish() const {
-    if (!present(node_)) return;
-    for (const auto& kv : node_) {
-      const std::string key = kv.first.as<std::string>();
-      if (!known_.count(key)) fail(key, "not a setting here");
-    }
-  }
-  [[noreturn]] void fail(const std::string& key, const std::string& why) const {
-    const std::string at = where_.empty() ? key : (key.empty() ? where_ : where_ + "." + key);
-    throw core::FileError(file_, "'" + at + "': " + why);
-  }
-
- private:
-  YAML::Node node_;
-  std::string where_;
-  const std::filesystem::path& file_;
-  std::set<std::string> known_;
-};
+using io::YamlMapReader;
+using io::yamlPresent;
 
 std::vector<DatasetSource> readSources(const YAML::Node& list, const std::string& where, const std::filesystem::path& file) {
   std::vector<DatasetSource> out;
-  if (!present(list)) return out;
+  if (!yamlPresent(list)) return out;
   if (!list.IsSequence()) throw core::FileError(file, "'" + where + "': must be a list of {root: DIR, ...}");
   for (std::size_t k = 0; k < list.size(); ++k) {
     const std::string at = where + "[" + std::to_string(k) + "]";
-    MapReader r(list[k], at, file);
+    YamlMapReader r(list[k], at, file);
     DatasetSource src;
     std::string root, encoding = "semfuse";
     r.read("root", root);
@@ -103,9 +64,9 @@ TrainSetup loadTrainSetup(const std::filesystem::path& path, const core::LabelSp
   m.class_names.clear();
   for (std::size_t c = 0; c < space.size(); ++c) m.class_names.push_back(space.nameOf(static_cast<core::ClassId>(c)));
 
-  MapReader top(root, "", path);
+  YamlMapReader top(root, "", path);
   {
-    MapReader r(top.child("model"), "model", path);
+    YamlMapReader r(top.child("model"), "model", path);
     std::vector<std::string> channels;
     r.read("width", m.net.width);
     r.read("dropout", m.net.dropout);
@@ -124,8 +85,8 @@ TrainSetup loadTrainSetup(const std::filesystem::path& path, const core::LabelSp
     m.net.in_channels = static_cast<int>(m.input.channels.size());
   }
   {
-    MapReader r(top.child("input"), "input", path);
-    MapReader p(r.child("projection"), "input.projection", path);
+    YamlMapReader r(top.child("input"), "input", path);
+    YamlMapReader p(r.child("projection"), "input.projection", path);
     auto& q = m.input.projection;
     double up_deg = q.fov_up_rad * 180.0 / M_PI, down_deg = q.fov_down_rad * 180.0 / M_PI;
     std::string sequence;
@@ -178,7 +139,7 @@ TrainSetup loadTrainSetup(const std::filesystem::path& path, const core::LabelSp
   top.read("seed", t.seed);
   top.read("threads", t.threads);
   {
-    MapReader r(top.child("augment"), "augment", path);
+    YamlMapReader r(top.child("augment"), "augment", path);
     r.read("rotation_deg", t.augment.rotation_deg);
     r.read("flip_probability", t.augment.flip_probability);
     r.read("translate_xy_m", t.augment.translate_xy_m);

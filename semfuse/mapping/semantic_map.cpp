@@ -58,6 +58,18 @@ Eigen::Vector3d SemanticMap::cellCenter(const Eigen::Vector3i& c) const {
   return (c.cast<double>().array() + 0.5) * config_.voxel_size_m;
 }
 
+void SemanticMap::reserve(std::size_t voxels) {
+  keys_.reserve(voxels);
+  means_.reserve(voxels);
+  counts_.reserve(voxels);
+  last_scan_.reserve(voxels);
+  ring_head_.reserve(voxels);
+  ring_len_.reserve(voxels);
+  ring_.reserve(voxels * ringSize() * classes_);
+  if (hasInfinite()) infinite_.reserve(voxels * classes_);
+  index_.reserve(voxels / 8);  // a block holds 4x4x4 cells; observed surfaces fill about 8 of them
+}
+
 std::uint32_t SemanticMap::newVoxel(std::uint64_t key) {
   keys_.push_back(key);
   means_.emplace_back(Eigen::Vector3f::Zero());
@@ -122,7 +134,8 @@ void SemanticMap::fuseScan(std::size_t i, const float* scan) {
   ++ring_len_[i];
 }
 
-void SemanticMap::integrate(const core::PointCloud& cloud, const geometry::SE3& T_W_S) {
+void SemanticMap::integrate(const core::PointCloud& cloud, const geometry::SE3& T_W_S,
+                            const std::optional<Eigen::Vector3d>& crop_centre_W) {
   const std::size_t C = classes_;
   if (cloud.numClasses() != C) {
     throw std::invalid_argument("SemanticMap::integrate: the cloud has " + std::to_string(cloud.numClasses()) +
@@ -194,7 +207,7 @@ void SemanticMap::integrate(const core::PointCloud& cloud, const geometry::SE3& 
     last_scan_[i] = scan_no;
     ++stats_.voxel_updates;
   }
-  if (config_.crop_radius_m > 0) crop(t);
+  if (config_.crop_radius_m > 0) crop(crop_centre_W.value_or(t));
   if (config_.max_voxels > 0 && keys_.size() > config_.max_voxels) evict();
 }
 

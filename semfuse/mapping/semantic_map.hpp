@@ -77,8 +77,15 @@ class SemanticMap {
   /// log-probabilities, `T_W_S` the sensor pose (for a rolling scan, de-skew first or pass
   /// points already in W with the identity). Non-finite points are skipped and counted.
   /// Throws std::invalid_argument when the cloud's class count is not the map's.
-  void integrate(const core::PointCloud& cloud, const geometry::SE3& T_W_S);
+  /// `crop_centre_W`: where crop_radius_m is measured from (default: T_W_S's origin; give
+  /// the sensor's position when the points are already de-skewed into W).
+  void integrate(const core::PointCloud& cloud, const geometry::SE3& T_W_S,
+                 const std::optional<Eigen::Vector3d>& crop_centre_W = std::nullopt);
 
+  /// Room for `voxels` voxels, so that growing to them never reallocates (a real-time
+  /// map reserves its bound: reallocating the per-voxel arrays stalled integration by
+  /// hundreds of milliseconds). Untouched memory is not resident.
+  void reserve(std::size_t voxels);
   const SemanticMapConfig& config() const { return config_; }
   std::size_t numClasses() const { return classes_; }
   std::size_t size() const { return keys_.size(); }

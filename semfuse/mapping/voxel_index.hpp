@@ -75,6 +75,12 @@ class VoxelIndex {
       if (last_block_ == b) last_block_ = kNone;
     }
   }
+  /// Room for `blocks` blocks without reallocation or rehashing.
+  void reserve(std::size_t blocks) {
+    blocks_.reserve(blocks);
+    slots_.reserve(blocks * kVolume);
+    used_.reserve(blocks);
+  }
   std::size_t blocks() const { return blocks_.size(); }
   std::size_t bytes() const {
     return slots_.capacity() * sizeof(Entry) + used_.capacity() * sizeof(std::uint16_t) +

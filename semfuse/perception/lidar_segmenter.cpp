@@ -2,8 +2,9 @@
 // translation unit of perception that compiles LibTorch.
 #include "semfuse/perception/salsanext.hpp"
 
+#include "semfuse/core/allocation.hpp"
+
 #include <dlfcn.h>
-#include <malloc.h>
 
 #include <chrono>
 #include <cstdlib>
@@ -100,14 +101,9 @@ LidarModelConfig lidarModelConfigFromJson(const std::string& text) {
 }
 
 void configureTorchRuntime(int threads) {
-  static std::once_flag malloc_once;
-  std::call_once(malloc_once, [] {
-    if (std::getenv("SEMFUSE_TORCH_DEFAULT_MALLOC")) return;  // for measuring the difference
-    // Keep freed activation buffers in the heap instead of unmapping them (and faulting
-    // them in again on the next forward pass).
-    mallopt(M_MMAP_THRESHOLD, 256 << 20);
-    mallopt(M_TRIM_THRESHOLD, 1 << 30);
-  });
+  // Keep freed activation buffers in the heap instead of unmapping them (and faulting them
+  // in again on the next forward pass).
+  core::keepLargeAllocationsInHeap();
   static std::once_flag blas_once;
   std::call_once(blas_once, [] {
     // LibTorch calls BLAS from inside its own parallel regions: OpenBLAS's threads on top
@@ -124,7 +120,9 @@ void configureTorchRuntime(int threads) {
     n = env ? std::atoi(env) : 0;
     if (n <= 0) n = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   }
-  if (at::get_num_threads() != n) at::set_num_threads(n);
+  // Always set: with OpenMP the thread count is per calling thread, so a worker thread that
+  // runs the network must set it itself even when another thread already did.
+  at::set_num_threads(n);
 }
 
 // ---------------------------------------------------------------- the network

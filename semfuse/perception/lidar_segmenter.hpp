@@ -50,7 +50,8 @@ LidarModelConfig lidarModelConfigFromJson(const std::string& json);
 /// buffers to the system after every forward pass and faults them in again, which makes
 /// timings swing by 2x. Sets the thread count (0: the environment's SEMFUSE_TORCH_THREADS,
 /// else all cores), OpenBLAS to one thread (LibTorch parallelises around it), and raises
-/// glibc's mmap and trim thresholds once per process.
+/// glibc's mmap and trim thresholds once per process. LibTorch's OpenMP thread count holds
+/// for the calling thread: call it on the thread that runs the network.
 void configureTorchRuntime(int threads);
 
 struct LidarSegmentStats {

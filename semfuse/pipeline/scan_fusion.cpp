@@ -48,32 +48,44 @@ CameraFrame ScanFusion::loadFrame(std::size_t camera, std::size_t index) const {
   return f;
 }
 
+core::PointCloud ScanFusion::loadCloud(std::size_t scan) const {
+  const io::RangeScan range = sequence_.readScan(*lidar_, scan);
+  if (!network_) return perception_.lidar(range, *lidar_, scan);
+  core::PointCloud cloud = io::rangeScanToCloud(range, *lidar_);
+  network_->segment(cloud);
+  return cloud;
+}
+
 ScanInputs ScanFusion::load(std::size_t scan) const {
   ScanInputs in;
   in.scan = scan;
-  const io::RangeScan range = sequence_.readScan(*lidar_, scan);
-  if (network_) {
-    in.cloud = io::rangeScanToCloud(range, *lidar_);
-    network_->segment(in.cloud);
-  } else {
-    in.cloud = perception_.lidar(range, *lidar_, scan);
-  }
-  const double middle = 0.5 * (range.column_time_s.front() + range.column_time_s.back());
+  in.cloud = loadCloud(scan);
+  // The middle of the sweep: the first column's stamp plus half a revolution's offset.
+  double last = 0.0;
+  for (const float dt : in.cloud.time_offset_s) last = std::max(last, static_cast<double>(dt));
+  const double middle = in.cloud.stamp_s + 0.5 * last;
   for (std::size_t c = 0; c < cameras_.size(); ++c) {
     if (const auto k = nearestFrame(c, middle)) in.frames.push_back(loadFrame(c, *k));
   }
   return in;
 }
 
-FusedScan ScanFusion::fuse(const ScanInputs& in, const fusion::CloudFusionConfig& config) const {
+fusion::CloudFusionStats ScanFusion::fuse(core::PointCloud& cloud, const std::vector<const CameraFrame*>& frames,
+                                          const fusion::CloudFusionConfig& config, std::vector<bool>* in_camera) const {
   const auto& m = sequence_.manifest();
   std::vector<fusion::CameraObservation> obs;
-  for (const CameraFrame& f : in.frames) {
-    obs.push_back({&cameras_[f.camera], m.cameras[f.camera].T_B_S, f.stamp_s, f.scores ? &*f.scores : nullptr, f.detections});
+  for (const CameraFrame* f : frames) {
+    obs.push_back({&cameras_[f->camera], m.cameras[f->camera].T_B_S, f->stamp_s, f->scores ? &*f->scores : nullptr, f->detections});
   }
+  return fusion::fuseCloud(cloud, space_.size(), sequence_.trajectory(), lidar_->T_B_S, obs, config, in_camera);
+}
+
+FusedScan ScanFusion::fuse(const ScanInputs& in, const fusion::CloudFusionConfig& config) const {
+  std::vector<const CameraFrame*> frames;
+  for (const CameraFrame& f : in.frames) frames.push_back(&f);
   FusedScan out;
   out.cloud = in.cloud;
-  out.stats = fusion::fuseCloud(out.cloud, space_.size(), sequence_.trajectory(), lidar_->T_B_S, obs, config, &out.in_camera);
+  out.stats = fuse(out.cloud, frames, config, &out.in_camera);
   return out;
 }
 

@@ -61,10 +61,16 @@ class ScanFusion {
   std::optional<std::size_t> nearestFrame(std::size_t camera, double t) const;
   /// Loads one camera frame and runs perception on it.
   CameraFrame loadFrame(std::size_t camera, std::size_t index) const;
+  /// The scan as a cloud in the LiDAR frame with its LiDAR distribution (network or
+  /// simulated model) and ground-truth labels.
+  core::PointCloud loadCloud(std::size_t scan) const;
   /// Loads the scan and, for every camera, the frame nearest to the middle of the sweep.
   ScanInputs load(std::size_t scan) const;
   /// Fuses a copy of the inputs' cloud in the configured mode.
   FusedScan fuse(const ScanInputs& inputs, const fusion::CloudFusionConfig& config) const;
+  /// Fuses `cloud` in place with the given frames (not owned); `in_camera` as fuseCloud's.
+  fusion::CloudFusionStats fuse(core::PointCloud& cloud, const std::vector<const CameraFrame*>& frames,
+                                const fusion::CloudFusionConfig& config, std::vector<bool>* in_camera) const;
 
  private:
   const io::Sequence& sequence_;
