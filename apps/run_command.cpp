@@ -89,7 +89,7 @@ class RunSink {
     written_.push_back(out_ / "clouds" / (name + "_fused.ply"));
     io::writePly(written_.back(), r.cloud, &space_, {true, true});
     const fs::path top = out_ / "report" / "img" / (name + "_top.png");
-    io::writeImage(top, eval::topView(r.cloud.positions, pred, space_, 0.1, 900));
+    io::writeImage(top, eval::topView(r.cloud.positions, pred, space_, 0.1, 900, 2));
     cloud_pictures_.push_back(top);
   }
 

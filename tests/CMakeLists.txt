@@ -41,7 +41,7 @@ semfuse_add_test(test_mapping
   SOURCES mapping/test_semantic_map.cpp
   LIBS semfuse::mapping)
 semfuse_add_test(test_pipeline
-  SOURCES pipeline/test_scenario.cpp pipeline/test_frame_sync.cpp
+  SOURCES pipeline/test_scenario.cpp pipeline/test_frame_sync.cpp pipeline/test_runtime.cpp
   LIBS semfuse::pipeline semfuse::eval)
 semfuse_add_test(test_learning
   SOURCES learning/test_lidar_net.cpp learning/test_datasets.cpp learning/test_real_scans.cpp
@@ -134,3 +134,26 @@ add_test(NAME cli.segment_bad_model COMMAND semfuse segment --model ${CMAKE_CURR
          --sequence flights/campus-1 --out seg-bad)
 set_tests_properties(cli.segment_bad_model PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_lidar_data
                      PASS_REGULAR_EXPRESSION "train_tiny.yaml: not a readable LibTorch archive")
+# The online pipeline on the short flight: timing table, evaluation, outputs, the report and
+# every file it references; a bad config and a broken manifest.
+add_test(NAME cli.run COMMAND semfuse run --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CMAKE_CURRENT_BINARY_DIR}/cli-run
+         --playback fast --clouds-every 2 --images-every 2)
+set_tests_properties(cli.run PROPERTIES FIXTURES_REQUIRED cli_sim FIXTURES_SETUP cli_run
+                     PASS_REGULAR_EXPRESSION "\\| cloud fusion \\| 5 \\| 5 \\| 0 \\|.*whole process.*point-wise mIoU, fused, camera FoV.*voxel-wise mIoU.*report: .*cli-run/report/index.html")
+add_test(NAME cli.run_report_files COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_report.sh ${CMAKE_CURRENT_BINARY_DIR}/cli-run/report/index.html)
+set_tests_properties(cli.run_report_files PROPERTIES FIXTURES_REQUIRED cli_run PASS_REGULAR_EXPRESSION "files that .* references exist")
+add_test(NAME cli.run_bad_config COMMAND semfuse run --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CMAKE_CURRENT_BINARY_DIR}/cli-run-bad
+         --config ${CMAKE_CURRENT_SOURCE_DIR}/data/pipeline_bad_key.yaml)
+set_tests_properties(cli.run_bad_config PROPERTIES FIXTURES_REQUIRED cli_sim
+                     PASS_REGULAR_EXPRESSION "pipeline_bad_key.yaml: 'sync.max_age_s': not a setting here")
+add_test(NAME cli.run_broken_manifest COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/broken_manifest.sh $<TARGET_FILE:semfuse>
+         ${CMAKE_CURRENT_BINARY_DIR}/cli-sim ${CMAKE_CURRENT_BINARY_DIR}/cli-run-broken)
+set_tests_properties(cli.run_broken_manifest PROPERTIES FIXTURES_REQUIRED cli_sim
+                     PASS_REGULAR_EXPRESSION "sequence.yaml: field 'lidars.0..width' missing.*exit status 1")
+# `semfuse demo` (what `make demo` runs) on a short flight: simulation, the network, the report.
+add_test(NAME cli.demo COMMAND semfuse demo --out ${CMAKE_CURRENT_BINARY_DIR}/cli-demo --flight-duration 0.6
+         --lidar-model ${PROJECT_SOURCE_DIR}/models/lidar/source_hdl64/best.pt)
+set_tests_properties(cli.demo PROPERTIES FIXTURES_SETUP cli_demo ENVIRONMENT SEMFUSE_TORCH_THREADS=1
+                     PASS_REGULAR_EXPRESSION "simulated 6 scans.*LiDAR: network .*best.pt.*LiDAR output.*report: .*cli-demo/run/report/index.html")
+add_test(NAME cli.demo_report_files COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_report.sh ${CMAKE_CURRENT_BINARY_DIR}/cli-demo/run/report/index.html)
+set_tests_properties(cli.demo_report_files PROPERTIES FIXTURES_REQUIRED cli_demo PASS_REGULAR_EXPRESSION "files that .* references exist")

@@ -105,9 +105,11 @@ std::vector<std::filesystem::path> writeSemanticImage(const std::filesystem::pat
 }
 
 cv::Mat topView(const std::vector<Eigen::Vector3f>& points, const std::vector<core::ClassId>& labels,
-                const core::LabelSpace& space, double metres_per_pixel, int max_side) {
+                const core::LabelSpace& space, double metres_per_pixel, int max_side, int splat) {
   if (labels.size() != points.size()) throw std::invalid_argument("topView: one label per point needed");
-  if (!(metres_per_pixel > 0) || max_side < 1) throw std::invalid_argument("topView: metres_per_pixel and max_side must be positive");
+  if (!(metres_per_pixel > 0) || max_side < 1 || splat < 1) {
+    throw std::invalid_argument("topView: metres_per_pixel, max_side and splat must be positive");
+  }
   Eigen::Vector3f lo = Eigen::Vector3f::Constant(std::numeric_limits<float>::max()), hi = -lo;
   for (const auto& p : points) {
     if (!p.allFinite()) continue;
@@ -124,17 +126,21 @@ cv::Mat topView(const std::vector<Eigen::Vector3f>& points, const std::vector<co
   for (std::size_t i = 0; i < points.size(); ++i) {
     const auto& p = points[i];
     if (!p.allFinite()) continue;
-    const int u = static_cast<int>((p.x() - lo.x()) / res), v = h - 1 - static_cast<int>((p.y() - lo.y()) / res);  // north up
-    if (p.z() <= top.at<float>(v, u)) continue;
-    top.at<float>(v, u) = p.z();
-    const float shade = 0.55f + 0.45f * (p.z() - lo.z()) / dz;
+    const int u0 = static_cast<int>((p.x() - lo.x()) / res), v0 = h - 1 - static_cast<int>((p.y() - lo.y()) / res);  // north up
+    const float shade = 0.7f + 0.3f * (p.z() - lo.z()) / dz;
     cv::Vec3b bgr(128, 128, 128);
     if (labels[i] < space.size()) {
       const auto c = space.colorOf(labels[i]);
       bgr = cv::Vec3b(c[2], c[1], c[0]);
     }
-    img.at<cv::Vec3b>(v, u) = cv::Vec3b(static_cast<uchar>(bgr[0] * shade), static_cast<uchar>(bgr[1] * shade),
-                                        static_cast<uchar>(bgr[2] * shade));
+    const cv::Vec3b shaded(static_cast<uchar>(bgr[0] * shade), static_cast<uchar>(bgr[1] * shade), static_cast<uchar>(bgr[2] * shade));
+    for (int v = std::max(0, v0 - splat / 2); v < std::min(h, v0 - splat / 2 + splat); ++v) {
+      for (int u = std::max(0, u0 - splat / 2); u < std::min(w, u0 - splat / 2 + splat); ++u) {
+        if (p.z() <= top.at<float>(v, u)) continue;
+        top.at<float>(v, u) = p.z();
+        img.at<cv::Vec3b>(v, u) = shaded;
+      }
+    }
   }
   return img;
 }

@@ -35,8 +35,9 @@ std::vector<std::filesystem::path> writeSemanticImage(const std::filesystem::pat
 /// A top view (orthographic, looking down the z axis) of labelled points in class colours,
 /// shaded by height; the highest point of a pixel wins; unknown labels grey, no point dark.
 /// The picture spans the points' extent at `metres_per_pixel`, enlarged as needed so that
-/// its longer side is at most `max_side` pixels. Non-finite points are skipped.
+/// its longer side is at most `max_side` pixels. Each point covers `splat` x `splat` pixels
+/// (sparse LiDAR rings read better as 2 x 2). Non-finite points are skipped.
 cv::Mat topView(const std::vector<Eigen::Vector3f>& points, const std::vector<core::ClassId>& labels,
-                const core::LabelSpace& space, double metres_per_pixel = 0.1, int max_side = 1600);
+                const core::LabelSpace& space, double metres_per_pixel = 0.1, int max_side = 1600, int splat = 1);
 
 }  // namespace semfuse::eval

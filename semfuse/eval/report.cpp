@@ -195,7 +195,7 @@ std::string markdownToHtml(const std::string& markdown, const std::string& title
     << "body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222;line-height:1.45}\n"
     << "table{border-collapse:collapse;margin:1em 0;font-size:0.9em}td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}"
     << "td:first-child,th:first-child{text-align:left}th{background:#f0f0f0}\n"
-    << "img{max-width:100%;margin:4px 0;border:1px solid #ddd}code{background:#f4f4f4;padding:0 3px}h2{border-bottom:1px solid #ddd}\n"
+    << "img{max-width:49%;margin:2px 0;border:1px solid #ddd;vertical-align:top}code{background:#f4f4f4;padding:0 3px}h2{border-bottom:1px solid #ddd}\n"
     << "</style></head><body>\n";
   std::istringstream in(markdown);
   std::string line;

@@ -75,9 +75,10 @@ constexpr std::size_t kNoFrame = std::numeric_limits<std::size_t>::max();
 /// A fused image whose previous frame is older than this starts afresh (Eq. 6 needs a
 /// recent correspondence; after a long gap moving objects have moved on).
 constexpr double kImageFusionGapS = 0.5;
-/// Camera frames kept per camera for synchronisation: the newest few, enough to find the
-/// latest one not newer than a scan that waited in a queue.
-constexpr std::size_t kFramesKept = 3;
+/// Camera frames kept at most per camera for synchronisation: in kRealTime playback the
+/// newest few (a frame not newer than a scan that waited in a queue); in kFast playback as
+/// many as the cameras can run ahead of the LiDAR path through the bounded queues.
+constexpr std::size_t kFramesKeptRealTime = 4, kFramesKeptFast = 64;
 
 /// An event on its way: released at `released`, with how many events of every camera had
 /// been released before it (a scan in kFast playback waits for those to be perceived).
@@ -104,16 +105,25 @@ struct ImageJob {
 
 using SinkItem = std::variant<ScanResult, ImageResult>;
 
-/// The latest perceived frames of one camera, for synchronisation.
+/// The perceived frames of one camera, for synchronisation. A frame is kept while a
+/// consumer may still choose it: every consumer (cloud fusion; the image fusions for the
+/// thermal camera) asks with non-decreasing stamps, so once each has asked at or after the
+/// next frame's stamp, a frame is never the latest one not newer than the stamp again.
+/// That makes kFast playback reproducible however far the cameras run ahead; `cap` bounds
+/// the frames kept in any case (a stalled consumer in kRealTime playback).
 class FrameBuffer {
  public:
+  void configure(std::size_t consumers, std::size_t cap) {
+    cursors_.assign(consumers, -std::numeric_limits<double>::infinity());
+    cap_ = cap;
+  }
   void add(std::shared_ptr<const CameraFrame> frame) {
     {
       std::lock_guard<std::mutex> lock(mutex_);
       if (frame) {
         frames_.push_back(std::move(frame));
         std::sort(frames_.begin(), frames_.end(), [](const auto& a, const auto& b) { return a->stamp_s < b->stamp_s; });
-        if (frames_.size() > kFramesKept) frames_.pop_front();
+        evict();
       }
       ++processed_;
     }
@@ -126,21 +136,32 @@ class FrameBuffer {
     }
     changed_.notify_all();
   }
-  /// The latest frame not newer than t within max_age; with `wait_for`, first waits until
-  /// that many of the camera's events have been perceived (or failed).
-  std::shared_ptr<const CameraFrame> latest(double t, double max_age, std::optional<std::size_t> wait_for, FrameSyncStats& stats) {
+  /// The latest frame not newer than t within max_age, for `consumer`; with `wait_for`,
+  /// first waits until that many of the camera's events have been perceived (or failed).
+  std::shared_ptr<const CameraFrame> latest(std::size_t consumer, double t, double max_age, std::optional<std::size_t> wait_for,
+                                            FrameSyncStats& stats) {
     std::unique_lock<std::mutex> lock(mutex_);
     if (wait_for) changed_.wait(lock, [&] { return aborted_ || processed_ >= *wait_for; });
     std::vector<double> stamps;
     for (const auto& f : frames_) stamps.push_back(f->stamp_s);
     const auto k = latestFrameWithin(stamps, t, max_age, &stats);
-    return k ? frames_[*k] : nullptr;
+    std::shared_ptr<const CameraFrame> found = k ? frames_[*k] : nullptr;
+    cursors_.at(consumer) = std::max(cursors_[consumer], t);
+    evict();
+    return found;
   }
 
  private:
+  void evict() {
+    const double done = cursors_.empty() ? std::numeric_limits<double>::infinity() : *std::min_element(cursors_.begin(), cursors_.end());
+    while (frames_.size() > 1 && (frames_[1]->stamp_s <= done || frames_.size() > cap_)) frames_.pop_front();
+  }
+
   std::mutex mutex_;
   std::condition_variable changed_;
   std::deque<std::shared_ptr<const CameraFrame>> frames_;
+  std::vector<double> cursors_;
+  std::size_t cap_ = 4;
   std::size_t processed_ = 0;
   bool aborted_ = false;
 };
@@ -304,6 +325,16 @@ PipelineReport Runtime::run(SensorSource& source, const PipelineSinks& sinks,
       image_in[c] = std::make_unique<BoundedQueue<ImageJob>>(cfg.queue_capacity, policy);
     }
   }
+  // Consumers of the frame buffers: cloud fusion (0) for every camera; the image fusions
+  // (1, 2, ...) for the thermal camera.
+  std::vector<std::size_t> thermal_consumer(num_cameras, 0);
+  std::size_t image_workers = 0;
+  for (std::size_t c = 0; c < num_cameras; ++c) {
+    if (image_in[c]) thermal_consumer[c] = 1 + image_workers++;
+  }
+  for (std::size_t c = 0; c < num_cameras; ++c) {
+    buffers[c].configure(1 + (thermal && c == *thermal ? image_workers : 0), fast ? kFramesKeptFast : kFramesKeptRealTime);
+  }
   BoundedQueue<Job> lidar_in(cfg.queue_capacity, policy);
   BoundedQueue<ScanJob> fuse_in(cfg.queue_capacity, policy);
   BoundedQueue<FusedJob> map_in(cfg.queue_capacity, policy);
@@ -450,7 +481,7 @@ PipelineReport Runtime::run(SensorSource& source, const PipelineSinks& sinks,
     std::vector<const CameraFrame*> frames;
     for (std::size_t c = 0; c < num_cameras; ++c) {
       const auto wait = fast ? std::optional<std::size_t>(in.job.camera_released[c]) : std::nullopt;
-      if (auto f = buffers[c].latest(in.job.event.stamp_s, cfg.max_frame_age_s, wait, *scan_sync_of[c])) {
+      if (auto f = buffers[c].latest(0, in.job.event.stamp_s, cfg.max_frame_age_s, wait, *scan_sync_of[c])) {
         r.frames[c] = f->index;
         frames.push_back(f.get());
         held.push_back(std::move(f));
@@ -481,7 +512,7 @@ PipelineReport Runtime::run(SensorSource& source, const PipelineSinks& sinks,
       std::shared_ptr<const CameraFrame> thermal_frame;
       if (thermal) {
         const auto wait = fast ? std::optional<std::size_t>(in.job.camera_released[*thermal]) : std::nullopt;
-        thermal_frame = buffers[*thermal].latest(f.stamp_s, cfg.max_frame_age_s, wait, *image_sync_of);
+        thermal_frame = buffers[*thermal].latest(thermal_consumer[c], f.stamp_s, cfg.max_frame_age_s, wait, *image_sync_of);
       }
       if (thermal_frame) {
         tv = fusion::ThermalView{&*thermal_camera, stream.T_B_S.inverse() * m.cameras[*thermal].T_B_S, thermal_frame->detections};
@@ -537,8 +568,11 @@ PipelineReport Runtime::run(SensorSource& source, const PipelineSinks& sinks,
   double last_stamp = -std::numeric_limits<double>::infinity(), data_end = 0;
   std::size_t out_of_order = 0, unknown_stream = 0;
   const double source_cpu0 = threadCpuSeconds();
+  std::size_t events_read = 0;
+  source_stage.queue = [&events_read] { return QueueCounters{events_read, 0, 0}; };
   while (!aborted) {
     std::optional<SensorEvent> ev;
+    Clock::time_point t_read = Clock::now();
     try {
       ev = source.next();
     } catch (...) {
@@ -548,6 +582,7 @@ PipelineReport Runtime::run(SensorSource& source, const PipelineSinks& sinks,
       break;
     }
     if (!ev) break;
+    ++events_read;
     const bool is_lidar = ev->kind == SensorEvent::Kind::kLidar;
     if ((is_lidar && ev->stream != s.lidar) || (!is_lidar && ev->stream >= num_cameras)) {
       ++unknown_stream;  // another LiDAR, or a stream the manifest does not have
@@ -562,8 +597,11 @@ PipelineReport Runtime::run(SensorSource& source, const PipelineSinks& sinks,
     last_stamp = ev->stamp_s;
     if (!data0) data0 = ev->stamp_s;
     data_end = ev->stamp_s;
-    if (!fast) std::this_thread::sleep_until(wall0 + std::chrono::duration_cast<Clock::duration>(
-                                                          std::chrono::duration<double>((ev->stamp_s - *data0) / cfg.speed)));
+    if (!fast) {
+      std::this_thread::sleep_until(wall0 + std::chrono::duration_cast<Clock::duration>(
+                                                std::chrono::duration<double>((ev->stamp_s - *data0) / cfg.speed)));
+      t_read = Clock::now();  // the source's time is reading and pushing, not waiting for the stamp
+    }
     const std::size_t slot = is_lidar ? num_cameras : ev->stream;
     const double rate = is_lidar ? cfg.lidar_rate_hz : cfg.cameraRate(m.cameras[ev->stream].name);
     // The configured processing rate, with a 10 % tolerance for stamp jitter.
@@ -580,8 +618,13 @@ PipelineReport Runtime::run(SensorSource& source, const PipelineSinks& sinks,
     } else if (camera_in[ev->stream]->push(std::move(job))) {
       ++camera_released[ev->stream];
     }
+    const Clock::time_point done = Clock::now();  // this thread only: no lock needed
+    source_stage.ms.push_back(1e3 * seconds(done - t_read));
+    if (!source_stage.first_done) source_stage.first_done = done;
+    source_stage.last_done = done;
   }
   source_stage.cpu_s = threadCpuSeconds() - source_cpu0;
+  for (const StageAcc& a : stages) source_stage.rate_skipped += &a == &source_stage ? 0 : a.rate_skipped;
   if (out_of_order) core::logWarn("pipeline: " + std::to_string(out_of_order) + " out-of-order events skipped");
   if (unknown_stream) core::logWarn("pipeline: " + std::to_string(unknown_stream) + " events of other streams skipped");
 
@@ -608,6 +651,8 @@ PipelineReport Runtime::run(SensorSource& source, const PipelineSinks& sinks,
   rep.cpu_s = processCpuSeconds() - cpu0;
   rep.cpu_load = rep.wall_s > 0 ? rep.cpu_s / rep.wall_s : 0.0;
   rep.peak_rss_mb = peakResidentMemoryMb();
+  rep.events_out_of_order = out_of_order;
+  rep.events_unknown_stream = unknown_stream;
   rep.scans_out = scan_latency.size();
   rep.images_out = image_latency.size();
   std::size_t image_cameras = 0;
@@ -705,6 +750,8 @@ std::string PipelineReport::json() const {
   j["cpu_load"] = cpu_load;
   j["peak_rss_mb"] = peak_rss_mb;
   j["scans_out"] = scans_out;
+  j["events_out_of_order"] = events_out_of_order;
+  j["events_unknown_stream"] = events_unknown_stream;
   j["images_out"] = images_out;
   j["cloud_hz"] = cloud_hz;
   j["image_hz_per_camera"] = image_hz;

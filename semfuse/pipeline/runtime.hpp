@@ -170,6 +170,8 @@ struct PipelineReport {
   double cpu_load = 0;       ///< cpu_s / wall_s
   double peak_rss_mb = 0;
   std::size_t scans_out = 0, images_out = 0;
+  std::size_t events_out_of_order = 0;  ///< older than the event before them: skipped (logged)
+  std::size_t events_unknown_stream = 0;  ///< of a stream the runtime does not run: skipped
   double cloud_hz = 0;       ///< fused, mapped scans per second (first to last output)
   double image_hz = 0;       ///< fused images per second per RGB-D camera (likewise)
   double scan_latency_median_ms = 0, scan_latency_p95_ms = 0;

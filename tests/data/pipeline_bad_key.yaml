@@ -1,0 +1,2 @@
+sync:
+  max_age_s: 0.1

@@ -1,0 +1,337 @@
+// The online pipeline (issue 7): its queues, config, event order, and short simulated
+// flights end to end, with a missing camera, dropped frames, out-of-order events and a
+// playback too fast for the stages.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <thread>
+
+#include "semfuse/eval/confusion_matrix.hpp"
+#include "semfuse/eval/map_eval.hpp"
+#include "semfuse/io/file_util.hpp"
+#include "semfuse/pipeline/bounded_queue.hpp"
+#include "semfuse/pipeline/runtime.hpp"
+#include "semfuse/sim/simulation.hpp"
+#include "test_utils/test_utils.hpp"
+
+namespace semfuse::pipeline {
+namespace {
+
+// ------------------------------------------------------------------ queues
+
+TEST(BoundedQueue, DropOldestKeepsTheNewestAndCounts) {
+  BoundedQueue<int> q(2, QueuePolicy::kDropOldest);
+  for (int i = 0; i < 5; ++i) EXPECT_TRUE(q.push(i));
+  const QueueCounters c = q.counters();
+  EXPECT_EQ(c.pushed, 5u);
+  EXPECT_EQ(c.dropped, 3u);
+  EXPECT_EQ(c.max_depth, 2u);
+  EXPECT_EQ(q.pop(), 3);
+  EXPECT_EQ(q.pop(), 4);
+  q.close();
+  EXPECT_EQ(q.pop(), std::nullopt);
+  EXPECT_FALSE(q.push(9));  // closed: refused
+}
+
+TEST(BoundedQueue, BlockingWaitsForRoomAndLosesNothing) {
+  BoundedQueue<int> q(1, QueuePolicy::kBlock);
+  std::atomic<int> pushed{0};
+  std::thread producer([&] {
+    for (int i = 0; i < 100; ++i) {
+      q.push(i);
+      ++pushed;
+    }
+    q.close();
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  EXPECT_LE(pushed.load(), 2);  // held back by the full queue
+  int expected = 0;
+  while (const auto v = q.pop()) EXPECT_EQ(*v, expected++);
+  producer.join();
+  EXPECT_EQ(expected, 100);
+  EXPECT_EQ(q.counters().dropped, 0u);
+}
+
+TEST(BoundedQueue, CloseWakesAWaitingConsumerAndDrainsFirst) {
+  BoundedQueue<int> q(4, QueuePolicy::kDropOldest);
+  q.push(7);
+  std::optional<int> first, second;
+  std::thread consumer([&] {
+    first = q.pop();
+    second = q.pop();  // waits until close()
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  q.close();
+  consumer.join();
+  EXPECT_EQ(first, 7);
+  EXPECT_EQ(second, std::nullopt);
+}
+
+// ------------------------------------------------------------------ config
+
+TEST(PipelineConfig, YamlRoundTripsAndUnknownKeysNameTheField) {
+  test::TempDir dir;
+  PipelineConfig c;
+  c.playback = Playback::kFast;
+  c.camera_rates_hz["rgb_top"] = 2.5;
+  c.cloud.mode = fusion::FusionMode::kCameraOnly;
+  c.cloud.clustering = fusion::BoxClustering::kDepthBand;
+  c.map.crop_radius_m = 33;
+  io::atomicWriteText(dir.path() / "a.yaml", pipelineConfigYaml(c));
+  const PipelineConfig back = loadPipelineConfig(dir.path() / "a.yaml");
+  EXPECT_EQ(pipelineConfigYaml(back), pipelineConfigYaml(c));
+  EXPECT_EQ(back.cameraRate("rgb_top"), 2.5);
+  EXPECT_EQ(back.cameraRate("rgb_bottom"), 5.0);
+
+  io::atomicWriteText(dir.path() / "b.yaml", "sync:\n  max_frame_age: 0.1\n");
+  SEMFUSE_EXPECT_THROW_WITH(loadPipelineConfig(dir.path() / "b.yaml"), "'sync.max_frame_age': not a setting here");
+  io::atomicWriteText(dir.path() / "c.yaml", "cloud_fusion: {mode: early}\n");
+  SEMFUSE_EXPECT_THROW_WITH(loadPipelineConfig(dir.path() / "c.yaml"), "'cloud_fusion.mode'");
+  io::atomicWriteText(dir.path() / "d.yaml", "playback: {speed: -1}\n");
+  SEMFUSE_EXPECT_THROW_WITH(loadPipelineConfig(dir.path() / "d.yaml"), "'playback.speed' must be positive");
+  io::atomicWriteText(dir.path() / "e.yaml", "lidar: {backend: network}\n");
+  SEMFUSE_EXPECT_THROW_WITH(loadPipelineConfig(dir.path() / "e.yaml"), "'lidar.model' is required");
+  io::atomicWriteText(dir.path() / "f.yaml", "map: {voxel_m: fast}\n");
+  SEMFUSE_EXPECT_THROW_WITH(loadPipelineConfig(dir.path() / "f.yaml"), "'map.voxel_m'");
+}
+
+// ------------------------------------------------------------------ flights
+
+class ShortFlight : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new test::TempDir;
+    space_ = new core::LabelSpace(core::LabelSpace::semfuse15());
+    sim::SimulationConfig cfg;
+    cfg.world = sim::presetWorldConfig("campus", 1);
+    cfg.duration_s = 1.6;
+    cfg.rig = sim::SensorRig::uav(512);
+    cfg.ground_truth_map = false;
+    sim::runSimulation(cfg, *space_, dir_->path());
+    sequence_ = new io::Sequence(io::Sequence::open(dir_->path()));
+  }
+  static void TearDownTestSuite() {
+    delete sequence_;
+    delete space_;
+    delete dir_;
+  }
+  static PipelineConfig fastConfig() {
+    PipelineConfig c;
+    c.playback = Playback::kFast;
+    c.camera_rate_hz = 0;  // every frame
+    return c;
+  }
+  static test::TempDir* dir_;
+  static core::LabelSpace* space_;
+  static io::Sequence* sequence_;
+};
+test::TempDir* ShortFlight::dir_ = nullptr;
+core::LabelSpace* ShortFlight::space_ = nullptr;
+io::Sequence* ShortFlight::sequence_ = nullptr;
+
+/// Collects what the sink sees.
+struct Collected {
+  std::vector<std::size_t> scans;
+  std::vector<std::vector<core::ClassId>> labels;
+  std::size_t images = 0, images_with_thermal = 0;
+  eval::ConfusionMatrix fused_fov{15}, lidar_all{15}, fused_all{15};
+  PipelineSinks sinks() {
+    return {[this](const ScanResult& r) {
+              scans.push_back(r.scan);
+              const auto pred = r.cloud.argmaxLabels();
+              labels.push_back(pred);
+              eval::addPointWise(fused_fov, r.cloud, pred, {&r.in_camera});
+              eval::addPointWise(fused_all, r.cloud, pred);
+              eval::addPointWise(lidar_all, r.cloud, r.lidar_labels);
+            },
+            [this](const ImageResult& r) {
+              ++images;
+              images_with_thermal += r.thermal_frame ? 1 : 0;
+              EXPECT_EQ(r.labels.cols, r.frame->depth_m.cols);
+              EXPECT_FALSE(r.fused);  // nobody asked for the probabilities
+            },
+            {}};
+  }
+};
+
+const StageReport& stage(const PipelineReport& rep, const std::string& name) {
+  for (const auto& s : rep.stages) {
+    if (s.name == name) return s;
+  }
+  throw std::out_of_range("no stage " + name);
+}
+
+TEST(SequenceSourceOrder, ScansAreReleasedAtTheEndOfTheSweepAfterTheFramesBeforeIt) {
+  io::SequenceManifest m;
+  io::LidarStream l;
+  l.rate_hz = 10;
+  l.stamps_s = {0.0, 0.1, 0.2};
+  m.lidars.push_back(l);
+  io::CameraStream c;
+  c.stamps_s = {0.0, 0.1, 0.2, 0.3};
+  m.cameras.push_back(c);
+  SequenceSource src(m, 0, 0.0, 0.25);  // scans 0-2, frames 0-2
+  std::vector<std::pair<SensorEvent::Kind, double>> got;
+  while (const auto e = src.next()) got.emplace_back(e->kind, e->stamp_s);
+  using K = SensorEvent::Kind;
+  const std::vector<std::pair<K, double>> want = {{K::kCamera, 0.0}, {K::kCamera, 0.1}, {K::kLidar, 0.1},
+                                                   {K::kCamera, 0.2}, {K::kLidar, 0.2}, {K::kLidar, 0.30000000000000004}};
+  ASSERT_EQ(got.size(), want.size());
+  for (std::size_t k = 0; k < got.size(); ++k) {
+    EXPECT_EQ(got[k].first, want[k].first) << k;
+    EXPECT_NEAR(got[k].second, want[k].second, 1e-12) << k;
+  }
+}
+
+TEST_F(ShortFlight, FastPlaybackFusesEveryScanReproduciblyAboveTheFloor) {
+  const std::size_t scans = sequence_->manifest().lidars[0].stamps_s.size();
+  Collected a, b;
+  PipelineReport rep;
+  {
+    Runtime rt(*sequence_, *space_, fastConfig());
+    auto src = rt.sequenceSource();
+    rep = rt.run(src, a.sinks());
+    EXPECT_GT(rt.map().size(), 1000u);
+  }
+  {
+    Runtime rt(*sequence_, *space_, fastConfig());
+    auto src = rt.sequenceSource();
+    rt.run(src, b.sinks());
+  }
+  ASSERT_EQ(a.scans.size(), scans);
+  EXPECT_EQ(rep.scans_out, scans);
+  EXPECT_EQ(a.images, 2 * sequence_->manifest().cameras[0].stamps_s.size());  // two RGB-D cameras
+  // Each RGB-D camera's first frame precedes the first thermal frame (the simulated rig's
+  // stamp offsets): those two go without thermal detections.
+  EXPECT_EQ(rep.image_sync.at("thermal").none_yet, 2u);
+  EXPECT_EQ(a.images_with_thermal, a.images - 2);
+  for (const auto& s : rep.stages) {
+    EXPECT_EQ(s.dropped, 0u) << s.name;  // as fast as possible loses nothing
+    EXPECT_EQ(s.failed, 0u) << s.name;
+    if (s.name != "source (playback)") {
+      EXPECT_EQ(s.processed, s.received) << s.name;
+    }
+  }
+  EXPECT_EQ(stage(rep, "cloud fusion").processed, scans);
+  for (const auto& [name, st] : rep.scan_sync) EXPECT_EQ(st.matched, scans) << name;
+  // Reproducible: the same labels for every point of every scan.
+  ASSERT_EQ(b.labels.size(), a.labels.size());
+  for (std::size_t k = 0; k < a.labels.size(); ++k) EXPECT_EQ(a.labels[k], b.labels[k]) << "scan " << k;
+  // The floor: fusion with the simulated cameras beats the simulated LiDAR model.
+  std::printf("pipeline on a 1.6 s flight: point-wise mIoU LiDAR-only %.1f %%, fused %.1f %% (all points), fused %.1f %% (camera FoV)\n",
+              100 * a.lidar_all.meanIou(), 100 * a.fused_all.meanIou(), 100 * a.fused_fov.meanIou());
+  EXPECT_GT(a.fused_fov.meanIou(), 0.35);
+  EXPECT_GT(a.fused_all.meanIou(), a.lidar_all.meanIou() + 0.02);
+  EXPECT_GT(rep.cpu_s, 0.0);
+  EXPECT_FALSE(rep.memory.empty());
+  EXPECT_NE(rep.table().find("| cloud fusion | " + std::to_string(scans) + " | " + std::to_string(scans) + " | 0 |"), std::string::npos);
+}
+
+/// A source that leaves out or reorders some of a sequence's events.
+class EditedSource : public SensorSource {
+ public:
+  EditedSource(SequenceSource inner, std::function<bool(const SensorEvent&)> keep, bool delay_first_scan = false)
+      : inner_(std::move(inner)), keep_(std::move(keep)) {
+    while (const auto e = inner_.next()) {
+      if (keep_(*e)) events_.push_back(*e);
+    }
+    if (delay_first_scan) {  // the first scan arrives right after the second one
+      std::vector<std::size_t> scans;
+      for (std::size_t k = 0; k < events_.size(); ++k) {
+        if (events_[k].kind == SensorEvent::Kind::kLidar) scans.push_back(k);
+      }
+      const SensorEvent first = events_[scans[0]];
+      events_.erase(events_.begin() + static_cast<std::ptrdiff_t>(scans[0]));
+      events_.insert(events_.begin() + static_cast<std::ptrdiff_t>(scans[1]), first);
+    }
+  }
+  std::optional<SensorEvent> next() override {
+    if (next_ == events_.size()) return std::nullopt;
+    return events_[next_++];
+  }
+
+ private:
+  SequenceSource inner_;
+  std::function<bool(const SensorEvent&)> keep_;
+  std::vector<SensorEvent> events_;
+  std::size_t next_ = 0;
+};
+
+TEST_F(ShortFlight, AMissingCameraAndDroppedFramesDegradeToFewerCamerasAndAreCounted) {
+  const auto& m = sequence_->manifest();
+  const std::size_t scans = m.lidars[0].stamps_s.size();
+  ASSERT_EQ(m.cameras[0].name, "rgb_top");
+  PipelineConfig cfg = fastConfig();
+  cfg.max_frame_age_s = 0.12;  // one frame period and a bit: a dropped frame makes the next scan go without
+  Runtime rt(*sequence_, *space_, cfg);
+  // rgb_top delivers nothing; the thermal camera loses every second frame.
+  EditedSource src(rt.sequenceSource(), [&](const SensorEvent& e) {
+    if (e.kind != SensorEvent::Kind::kCamera) return true;
+    if (m.cameras[e.stream].name == "rgb_top") return false;
+    return !(m.cameras[e.stream].kind == "thermal" && e.index % 2 == 1);
+  });
+  Collected got;
+  const PipelineReport rep = rt.run(src, got.sinks());
+  EXPECT_EQ(got.scans.size(), scans);  // every scan still fused
+  EXPECT_EQ(rep.scan_sync.at("rgb_top").none_yet, scans);
+  EXPECT_EQ(rep.scan_sync.at("rgb_top").matched, 0u);
+  EXPECT_EQ(rep.scan_sync.at("rgb_bottom").matched, scans);
+  const FrameSyncStats& thermal = rep.scan_sync.at("thermal");
+  EXPECT_EQ(thermal.matched + thermal.too_old + thermal.none_yet, scans);
+  EXPECT_GT(thermal.too_old, 0u);
+  EXPECT_GT(thermal.matched, 0u);
+  EXPECT_EQ(rep.image_sync.at("thermal").matched + rep.image_sync.at("thermal").too_old + rep.image_sync.at("thermal").none_yet,
+            got.images);
+  EXPECT_EQ(got.images, m.cameras[1].stamps_s.size());  // only rgb_bottom's
+  EXPECT_GT(got.fused_fov.meanIou(), 0.3);
+}
+
+TEST_F(ShortFlight, OutOfOrderEventsAreSkippedAndCounted) {
+  Runtime rt(*sequence_, *space_, fastConfig());
+  EditedSource src(rt.sequenceSource(), [](const SensorEvent&) { return true; }, true);
+  Collected got;
+  const PipelineReport rep = rt.run(src, got.sinks());
+  EXPECT_EQ(rep.events_out_of_order, 1u);  // the earlier scan, now after the later one
+  EXPECT_EQ(got.scans.size(), sequence_->manifest().lidars[0].stamps_s.size() - 1);
+}
+
+TEST_F(ShortFlight, RealTimePlaybackTooFastForTheStagesDropsTheOldestInputs) {
+  PipelineConfig cfg;
+  cfg.playback = Playback::kRealTime;
+  cfg.speed = 50;  // a scan every 2 ms: no stage keeps up
+  cfg.camera_rate_hz = 0;
+  cfg.queue_capacity = 1;
+  Runtime rt(*sequence_, *space_, cfg);
+  auto src = rt.sequenceSource();
+  Collected got;
+  const PipelineReport rep = rt.run(src, got.sinks());
+  std::size_t dropped = 0;
+  for (const auto& s : rep.stages) {
+    dropped += s.dropped;
+    if (s.name != "source (playback)") {
+      EXPECT_EQ(s.received, s.processed + s.dropped + s.failed) << s.name;  // nothing lost uncounted
+    }
+  }
+  EXPECT_GT(dropped, 0u);
+  EXPECT_EQ(got.scans.size(), rep.scans_out);
+  EXPECT_LT(rep.scans_out, sequence_->manifest().lidars[0].stamps_s.size());
+  EXPECT_GE(rep.scans_out, 1u);  // the newest scan always gets through
+  for (std::size_t k = 1; k < got.scans.size(); ++k) EXPECT_GT(got.scans[k], got.scans[k - 1]);  // in order
+}
+
+TEST_F(ShortFlight, ConfigThatDoesNotFitTheSequenceIsAnError) {
+  PipelineConfig cfg;
+  cfg.lidar = "hdl-64e";
+  SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg), "hdl-64e");
+  cfg = PipelineConfig();
+  cfg.camera_rates_hz["fisheye"] = 1;
+  SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg), "fisheye");
+  cfg = PipelineConfig();
+  cfg.lidar_backend = "network";
+  cfg.lidar_model = "model.pt";
+  SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg), "needs a loaded network");
+}
+
+}  // namespace
+}  // namespace semfuse::pipeline
