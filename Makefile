@@ -45,26 +45,14 @@ package-test: build
 # What CI runs (.ci/run).
 ci: test test-asan package-test
 
-# The demo. Until the online pipeline lands (issue 7): simulate a 10 s campus flight with
-# the OS0-128, two RGB-D cameras and the thermal camera (cached in demo-out/), summarise it,
-# write pictures of one frame (RGB, depth, thermal after AGC, labels, range image), fuse one
-# scan with its camera frames (semantic cloud, fused semantic images, point-wise IoU), and
-# evaluate every 10th scan with the semantic map (IoU tables, bar charts, map.sfmap/ply), and
-# run scan 60 through the committed source-trained LiDAR network with the flight's adapted
-# normalisation (class image, PLY, IoU: the domain gap of Sec. 3.5).
+# The demo: `semfuse demo` simulates the default 10 s campus flight (OS0-128, two RGB-D
+# cameras, the thermal camera; cached in demo-out/), runs the whole online pipeline on it in
+# real time (the committed source-trained LiDAR network with the flight's own input
+# statistics, simulated camera perception, cloud and image fusion, mapping), evaluates it
+# against the ground truth and writes demo-out/run/report/index.html.
 DEMO_DIR ?= demo-out
 demo: build
-	@if [ ! -f $(DEMO_DIR)/campus-10s/sequence.yaml ]; then \
-	  $(BUILD)/apps/semfuse simulate --world campus --seed 1 --duration 10 --out $(DEMO_DIR)/campus-10s; \
-	else echo "using the cached simulation in $(DEMO_DIR)/campus-10s"; fi
-	@$(BUILD)/apps/semfuse info $(DEMO_DIR)/campus-10s
-	@$(BUILD)/apps/semfuse preview --sequence $(DEMO_DIR)/campus-10s --frame 60 --out $(DEMO_DIR)/pictures
-	@$(BUILD)/apps/semfuse fuse --sequence $(DEMO_DIR)/campus-10s --scan 60 --out $(DEMO_DIR)/fusion
-	@$(BUILD)/apps/semfuse eval --sequence $(DEMO_DIR)/campus-10s --step 10 --out $(DEMO_DIR)/eval
-	@$(BUILD)/apps/semfuse lidar-stats --sequence $(DEMO_DIR)/campus-10s --every 5 --out $(DEMO_DIR)/os0_norm.yaml > /dev/null
-	@$(BUILD)/apps/semfuse segment --model models/lidar/source_hdl64/best.pt --sequence $(DEMO_DIR)/campus-10s --scan 60 \
-	  --norm $(DEMO_DIR)/os0_norm.yaml --out $(DEMO_DIR)/lidar-net
-	@echo "demo: pictures of frame 60 in $(DEMO_DIR)/pictures/, the fused scan 60 and images in $(DEMO_DIR)/fusion/, IoU tables, charts and the semantic map in $(DEMO_DIR)/eval/, scan 60 through the source-trained LiDAR network in $(DEMO_DIR)/lidar-net/, the sequence in $(DEMO_DIR)/campus-10s/"
+	@$(BUILD)/apps/semfuse demo --out $(DEMO_DIR)
 
 bench: build
 	$(BUILD)/bench/bench_core --benchmark_repetitions=5 --benchmark_report_aggregates_only=true

@@ -26,6 +26,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
+/// The committed source-trained LiDAR network (docs/lidar.md), relative to the repository.
+constexpr const char* kSourceModel = "models/lidar/source_hdl64/best.pt";
 constexpr int kPixelStride = 4;  ///< fused images are evaluated on every 4th pixel in u and v
 
 struct RunOptions {
@@ -38,6 +40,7 @@ struct RunOptions {
   bool image_probs = false;
   std::vector<fs::path> inputs;  ///< pictures of the sensor inputs for the report (demo)
   std::string title = "semfuse run";
+  std::string note;  ///< a paragraph for the report's head
 };
 
 std::string fixed(double v, int digits) {
@@ -268,6 +271,7 @@ void runPipeline(const RunOptions& o, const core::LabelSpace& space) {
             : std::string("the simulator's LiDAR error model"))
      << ". Camera semantics: the simulator's error models (stand-ins for the image CNNs). Fusion mode: "
      << fusion::fusionModeName(cfg.cloud.mode) << ". The effective config is `config.yaml`.\n\n";
+  if (!o.note.empty()) md << o.note << "\n\n";
   if (!o.inputs.empty()) {
     md << "## Sensor inputs\n\n";
     for (const auto& p : o.inputs) md << "![" << p.filename().string() << "](" << rel(p, report_dir) << ")\n";
@@ -378,7 +382,7 @@ void addRunCommands(CLI::App& app, const GlobalOptions& global) {
     auto o = std::make_shared<RunOptions>();
     auto sim_duration = std::make_shared<double>(10.0);
     o->out = "demo-out";
-    o->lidar.model = "models/lidar/source_hdl64/best.pt";
+    o->lidar.model = kSourceModel;
     cmd->add_option("--out", o->out, "output folder (the simulation is cached in it)")->capture_default_str();
     cmd->add_option("--flight-duration", *sim_duration, "seconds of flight to simulate")->capture_default_str();
     addOutputOptions(cmd, *o);
@@ -411,7 +415,13 @@ void addRunCommands(CLI::App& app, const GlobalOptions& global) {
       if (!fs::exists(run.lidar.model)) {
         std::cout << "no LiDAR network at " << run.lidar.model << ": the simulator's LiDAR model stands in\n";
         run.lidar.model.clear();
-      } else if (run.lidar.norm.empty()) {
+      } else if (run.lidar.model == kSourceModel) {
+        run.note = "The LiDAR network is the source model, trained on simulated car drives with an HDL-64E-like "
+                   "sensor: on the UAV's OS0-128 it suffers the domain gap of the paper's Sec. 3.5 (docs/lidar.md), "
+                   "which is why LiDAR-only IoU is low and the fused cloud is good only inside the cameras' view. "
+                   "Label propagation (Sec. 3.5, semfuse's next step) is what adapts it.";
+      }
+      if (!run.lidar.model.empty() && run.lidar.norm.empty()) {
         // The OS0-128's own input statistics (no labels needed): the adapted normalisation of Sec. 3.2.
         run.lidar.norm = (out / "os0_norm.yaml").string();
         if (!fs::exists(run.lidar.norm)) lidarStatsYaml(seq_dir.string(), 5, 2, run.lidar.norm);

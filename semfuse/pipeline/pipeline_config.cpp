@@ -121,6 +121,8 @@ PipelineConfig loadPipelineConfig(const std::filesystem::path& path) {
 
 std::string pipelineConfigYaml(const PipelineConfig& c) {
   YAML::Emitter y;
+  y.SetFloatPrecision(7);  // 0.8f as 0.8, not 0.800000012
+  y.SetDoublePrecision(12);
   y << YAML::BeginMap;
   y << YAML::Key << "playback" << YAML::Value << YAML::BeginMap << YAML::Key << "mode" << YAML::Value
     << (c.playback == Playback::kRealTime ? "realtime" : "fast") << YAML::Key << "speed" << YAML::Value << c.speed

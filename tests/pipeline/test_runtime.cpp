@@ -84,6 +84,9 @@ TEST(PipelineConfig, YamlRoundTripsAndUnknownKeysNameTheField) {
   EXPECT_EQ(back.cameraRate("rgb_top"), 2.5);
   EXPECT_EQ(back.cameraRate("rgb_bottom"), 5.0);
 
+  // The documented defaults file is the built-in defaults.
+  EXPECT_EQ(pipelineConfigYaml(loadPipelineConfig(SEMFUSE_CONFIG_DIR "/pipeline/default.yaml")), pipelineConfigYaml(PipelineConfig()));
+
   io::atomicWriteText(dir.path() / "b.yaml", "sync:\n  max_frame_age: 0.1\n");
   SEMFUSE_EXPECT_THROW_WITH(loadPipelineConfig(dir.path() / "b.yaml"), "'sync.max_frame_age': not a setting here");
   io::atomicWriteText(dir.path() / "c.yaml", "cloud_fusion: {mode: early}\n");
