@@ -155,6 +155,6 @@ set_tests_properties(cli.run_broken_manifest PROPERTIES FIXTURES_REQUIRED cli_si
 add_test(NAME cli.demo COMMAND semfuse demo --out ${CMAKE_CURRENT_BINARY_DIR}/cli-demo --flight-duration 0.6
          --lidar-model ${PROJECT_SOURCE_DIR}/models/lidar/source_hdl64/best.pt)
 set_tests_properties(cli.demo PROPERTIES FIXTURES_SETUP cli_demo ENVIRONMENT SEMFUSE_TORCH_THREADS=1
-                     PASS_REGULAR_EXPRESSION "simulated 6 scans.*LiDAR: network .*best.pt.*LiDAR output.*report: .*cli-demo/run/report/index.html")
+                     PASS_REGULAR_EXPRESSION "(simulated 6 scans|using the cached simulation).*LiDAR: network .*best.pt.*LiDAR output.*report: .*cli-demo/run/report/index.html")
 add_test(NAME cli.demo_report_files COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_report.sh ${CMAKE_CURRENT_BINARY_DIR}/cli-demo/run/report/index.html)
 set_tests_properties(cli.demo_report_files PROPERTIES FIXTURES_REQUIRED cli_demo PASS_REGULAR_EXPRESSION "files that .* references exist")

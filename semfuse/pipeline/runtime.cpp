@@ -360,7 +360,7 @@ PipelineReport Runtime::run(SensorSource& source, const PipelineSinks& sinks,
     if (image_in[c]) image_stage[c] = &stage("image fusion " + m.cameras[c].name, [q = image_in[c].get()] { return q->counters(); });
   }
   StageAcc& map_stage = stage("mapping", [&] { return map_in.counters(); });
-  StageAcc& sink_stage = stage("output (writing, evaluation)", [&] { return sink_in.counters(); });
+  StageAcc& sink_stage = stage("output (writing and evaluation)", [&] { return sink_in.counters(); });
 
   std::map<std::string, FrameSyncStats> scan_sync, image_sync;
   std::vector<FrameSyncStats*> scan_sync_of(num_cameras);
