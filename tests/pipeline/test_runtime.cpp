@@ -323,6 +323,23 @@ TEST_F(ShortFlight, RealTimePlaybackTooFastForTheStagesDropsTheOldestInputs) {
   for (std::size_t k = 1; k < got.scans.size(); ++k) EXPECT_GT(got.scans[k], got.scans[k - 1]);  // in order
 }
 
+TEST_F(ShortFlight, AFailingSinkStopsTheRunWithItsErrorInsteadOfHanging) {
+  for (const Playback mode : {Playback::kFast, Playback::kRealTime}) {
+    PipelineConfig cfg = fastConfig();
+    cfg.playback = mode;
+    cfg.speed = 4;
+    Runtime rt(*sequence_, *space_, cfg);
+    auto src = rt.sequenceSource();
+    PipelineSinks sinks;
+    std::size_t seen = 0;
+    sinks.scan = [&](const ScanResult&) {
+      if (++seen == 3) throw std::runtime_error("disk full");
+    };
+    SEMFUSE_EXPECT_THROW_WITH(rt.run(src, sinks), "disk full");
+    EXPECT_EQ(seen, 3u);
+  }
+}
+
 TEST_F(ShortFlight, ConfigThatDoesNotFitTheSequenceIsAnError) {
   PipelineConfig cfg;
   cfg.lidar = "hdl-64e";
