@@ -20,6 +20,25 @@
 
 namespace semfuse::io {
 
+/// Writes one sequence of the layout above, scan by scan; finish() writes poses, times,
+/// calib and the label space. Every file is written atomically.
+class KittiSequenceWriter {
+ public:
+  KittiSequenceWriter(const std::filesystem::path& out_dir, const std::string& sequence_id, const core::LabelSpace& space);
+  /// Scan `index` (the file name) with one class per point (core::kUnknownClass: 0,
+  /// unlabelled), instances optional, and the LiDAR's pose T_W_L at the scan's stamp.
+  void writeScan(std::size_t index, const core::PointCloud& cloud_L, const std::vector<core::ClassId>& labels,
+                 const geometry::SE3& T_W_L, double stamp_s, const std::vector<std::uint16_t>& instances = {});
+  void finish();
+  const std::filesystem::path& dir() const { return dir_; }
+
+ private:
+  std::filesystem::path out_dir_, dir_;
+  const core::LabelSpace& space_;
+  std::vector<geometry::SE3> poses_;
+  std::vector<double> stamps_;
+};
+
 struct KittiExportStats {
   std::size_t scans = 0, points = 0;
 };
