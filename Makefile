@@ -30,9 +30,9 @@ test: build
 test-asan: deps
 	cmake -S . -B $(ASAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSEMFUSE_SANITIZE=ON \
 	  -DSEMFUSE_BUILD_BENCH=OFF $(CMAKE_ARGS)
-	cmake --build $(ASAN_BUILD) -j$(JOBS) --target test_core test_geometry test_io test_fusion test_mapping test_perception test_learning
+	cmake --build $(ASAN_BUILD) -j$(JOBS) --target test_core test_geometry test_io test_fusion test_mapping test_labelprop test_perception test_learning
 	cd $(ASAN_BUILD) && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
-	  ctest --output-on-failure -j$(JOBS) -L '^(core|geometry|io|fusion|mapping|perception|learning)$$'
+	  ctest --output-on-failure -j$(JOBS) -L '^(core|geometry|io|fusion|mapping|labelprop|perception|learning)$$'
 
 # Installs into a temporary prefix and builds a consumer project with find_package(semfuse).
 package-test: build

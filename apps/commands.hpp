@@ -22,6 +22,7 @@ struct GlobalOptions {
 void addInfoCommand(CLI::App& app, const GlobalOptions& global);
 void addSimulateCommand(CLI::App& app, const GlobalOptions& global);
 void addRunCommands(CLI::App& app, const GlobalOptions& global);
+void addLabelpropCommand(CLI::App& app, const GlobalOptions& global);
 
 /// `semfuse simulate`'s settings and the simulation itself (also run by `semfuse demo`).
 struct SimulateOptions {

@@ -28,6 +28,7 @@ int main(int argc, char** argv) {
   apps::addRangeImageCommand(app, global);
   apps::addLidarNetCommands(app, global);
   apps::addRunCommands(app, global);
+  apps::addLabelpropCommand(app, global);
   try {
     app.parse(argc, argv);
   } catch (const CLI::RuntimeError& e) {

@@ -161,3 +161,9 @@ set_tests_properties(cli.demo PROPERTIES FIXTURES_SETUP cli_demo ENVIRONMENT SEM
                      PASS_REGULAR_EXPRESSION "(simulated 6 scans|using the cached simulation).*LiDAR: network .*best.pt.*LiDAR output.*report: .*cli-demo/run/report/index.html")
 add_test(NAME cli.demo_report_files COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_report.sh ${CMAKE_CURRENT_BINARY_DIR}/cli-demo/run/report/index.html)
 set_tests_properties(cli.demo_report_files PROPERTIES FIXTURES_REQUIRED cli_demo PASS_REGULAR_EXPRESSION "files that .* references exist")
+# Label propagation on the short flight: pseudo-labels from the camera-only map as a dataset.
+add_test(NAME cli.labelprop COMMAND semfuse labelprop --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CMAKE_CURRENT_BINARY_DIR}/cli-labelprop)
+set_tests_properties(cli.labelprop PROPERTIES FIXTURES_REQUIRED cli_sim
+                     PASS_REGULAR_EXPRESSION "5 scans written of 5 fused.*accuracy of the labels given: [0-9.]+ %.*cli-labelprop/sequences/00")
+add_test(NAME cli.labelprop_bad_source COMMAND semfuse labelprop --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CMAKE_CURRENT_BINARY_DIR}/cli-labelprop-bad --source fused-map)
+set_tests_properties(cli.labelprop_bad_source PROPERTIES FIXTURES_REQUIRED cli_sim PASS_REGULAR_EXPRESSION "fused-map needs --lidar-model")

@@ -51,6 +51,7 @@ class ScanFusion {
   ScanFusion(const io::Sequence& sequence, const core::LabelSpace& space, sim::SimulatedPerceptionConfig perception = {},
              const std::string& lidar = "");
   const io::LidarStream& lidar() const { return *lidar_; }
+  const io::Sequence& sequence() const { return sequence_; }
   /// Takes the LiDAR distribution from `network` (not owned; nullptr: the simulated model).
   /// Its input should be set for this sequence's sensor (LidarSegmenter::setInput). Throws
   /// std::invalid_argument when its classes are not the label space's.
