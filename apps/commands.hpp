@@ -23,6 +23,7 @@ void addInfoCommand(CLI::App& app, const GlobalOptions& global);
 void addSimulateCommand(CLI::App& app, const GlobalOptions& global);
 void addRunCommands(CLI::App& app, const GlobalOptions& global);
 void addLabelpropCommand(CLI::App& app, const GlobalOptions& global);
+void addVirtualScansCommand(CLI::App& app, const GlobalOptions& global);
 
 /// `semfuse simulate`'s settings and the simulation itself (also run by `semfuse demo`).
 struct SimulateOptions {
@@ -38,6 +39,7 @@ struct SimulateOptions {
   int rgb_jpeg_quality = 95;
   bool rgb_png = false;
   std::size_t eval_stride = 10;
+  double lidar_tilt_deg = 0;  ///< drives: the LiDAR rolled about the driving direction (Paris-CARLA-3D's tilted sensor)
 };
 void runSimulate(const SimulateOptions& o, const GlobalOptions& global);
 /// `semfuse preview`: pictures of one frame of every sensor into `dir`; returns the files.

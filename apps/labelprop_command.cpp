@@ -11,6 +11,7 @@
 #include "progress.hpp"
 #include "semfuse/eval/report.hpp"
 #include "semfuse/io/file_util.hpp"
+#include "semfuse/labelprop/virtual_scan.hpp"
 #include "semfuse/pipeline/label_propagation.hpp"
 
 namespace semfuse::apps {
@@ -86,6 +87,46 @@ void addLabelpropCommand(CLI::App& app, const GlobalOptions& global) {
                         {"quality", nlohmann::json::parse(eval::iouJson({{"pseudo-labels", "point-wise", st.quality}}, space))}};
     io::atomicWriteText(out / "labelprop.json", j.dump(2) + "\n");
     std::cout << md.str() << "\n" << (out / "sequences" / o->cfg.sequence_id).string() << "\n";
+  });
+}
+
+void addVirtualScansCommand(CLI::App& app, const GlobalOptions& global) {
+  auto* cmd = app.add_subcommand("virtual-scans", "Virtual scans of the target LiDAR from a labelled drive raised to UAV height (paper Sec. 3.5, the Paris-CARLA-3D step)");
+  struct Opts {
+    std::string drive, target, out;
+    labelprop::VirtualScanSetup setup;
+  };
+  auto o = std::make_shared<Opts>();
+  cmd->add_option("--drive", o->drive, "the car drive (sequence folder, ground-truth labels; ideally a tilted LiDAR: simulate --drive --lidar-tilt)")->required();
+  cmd->add_option("--target", o->target, "a sequence of the target sensor (its first LiDAR's beam table and mounting)")->required();
+  cmd->add_option("--out", o->out, "dataset folder (sequences/ID/... below it)")->required();
+  cmd->add_option("--height", o->setup.height_m, "the virtual sensor's height above the drive's sensor, metres")->capture_default_str();
+  cmd->add_option("--every", o->setup.every, "a virtual scan at every n-th drive scan")->capture_default_str();
+  cmd->add_option("--window", o->setup.render.dynamic_window, "dynamic classes from the drive scans within +-k")->capture_default_str();
+  cmd->add_option("--max-range", o->setup.render.max_range_m, "metres")->capture_default_str();
+  cmd->add_option("--voxel", o->setup.static_voxel_m, "static points thinned to one per cell of this size, metres")->capture_default_str();
+  cmd->add_option("--id", o->setup.sequence_id, "sequence number in the dataset")->capture_default_str();
+  cmd->callback([o, &global] {
+    const core::LabelSpace space = loadLabelSpace(global);
+    const io::Sequence drive = io::Sequence::open(o->drive);
+    const io::Sequence target = io::Sequence::open(o->target);
+    if (target.manifest().lidars.empty()) throw std::invalid_argument(o->target + ": the target sequence has no LiDAR");
+    const io::LidarStream& lidar = target.manifest().lidars.front();
+    std::optional<ProgressBar> bar;
+    std::string phase;
+    const auto st = labelprop::writeVirtualScans(drive, lidar, space, o->setup, o->out, [&](std::size_t done, std::size_t total, const char* what) {
+      if (phase != what) {
+        if (bar) bar->finish();
+        phase = what;
+        bar.emplace(phase, total);
+      }
+      bar->update(done);
+    });
+    if (bar) bar->finish();
+    std::cout << "aggregated " << st.aggregated_points << " points from " << st.drive_scans << " drive scans; wrote " << st.scans_written
+              << " virtual " << lidar.model << " scans (" << (st.scans_written ? st.points_written / st.scans_written : 0)
+              << " points each on average, " << o->setup.height_m << " m up) to "
+              << (std::filesystem::path(o->out) / "sequences" / o->setup.sequence_id).string() << "\n";
   });
 }
 

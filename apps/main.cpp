@@ -29,6 +29,7 @@ int main(int argc, char** argv) {
   apps::addLidarNetCommands(app, global);
   apps::addRunCommands(app, global);
   apps::addLabelpropCommand(app, global);
+  apps::addVirtualScansCommand(app, global);
   try {
     app.parse(argc, argv);
   } catch (const CLI::RuntimeError& e) {

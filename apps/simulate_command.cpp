@@ -41,6 +41,11 @@ void runSimulate(const SimulateOptions& o, const GlobalOptions& global) {
   cfg.flight.seed = traj_seed;
   cfg.drive_config.seed = traj_seed;
   cfg.rig = o.drive ? sim::SensorRig::car() : sim::SensorRig::uav(o.lidar_columns);
+  if (o.lidar_tilt_deg != 0) {
+    if (!o.drive) throw std::invalid_argument("--lidar-tilt is for drives (--drive)");
+    // Rolled about the driving direction: one side's scan lines sweep the facades to the top.
+    cfg.rig.T_B_L = cfg.rig.T_B_L * geometry::SE3::fromYawPitchRoll(0, 0, o.lidar_tilt_deg * M_PI / 180.0, Eigen::Vector3d::Zero());
+  }
   cfg.ground_truth_map = !o.no_gt_map;
   cfg.rgb_jpeg_quality = o.rgb_png ? 0 : o.rgb_jpeg_quality;
   cfg.noise_seed = sim::deriveSeed(cfg.world.seed, 7, traj_seed);
@@ -98,6 +103,8 @@ void addSimulateCommand(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--seed", o->seed, "world seed")->capture_default_str();
   cmd->add_option("--flight", o->flight, "trajectory: 'default' (seed of the world) or a trajectory seed")->capture_default_str();
   cmd->add_flag("--drive", o->drive, "a car drive with the HDL-64E-like LiDAR (source domain) instead of a flight");
+  cmd->add_option("--lidar-tilt", o->lidar_tilt_deg, "drives: roll the LiDAR by this many degrees (a tilted sensor, as Paris-CARLA-3D's)")
+      ->capture_default_str()->check(CLI::Range(-90.0, 90.0));
   cmd->add_option("--duration", o->duration_s, "seconds")->capture_default_str()->check(CLI::Range(0.2, 3600.0));
   cmd->add_option("--lidar-columns", o->lidar_columns, "OS0 columns: 512, 1024 or 2048")->capture_default_str()->check(CLI::IsMember({512, 1024, 2048}));
   cmd->add_option("--out", o->out, "output folder")->required();

@@ -41,7 +41,7 @@ semfuse_add_test(test_mapping
   SOURCES mapping/test_semantic_map.cpp
   LIBS semfuse::mapping)
 semfuse_add_test(test_labelprop
-  SOURCES labelprop/test_pseudo_labels.cpp
+  SOURCES labelprop/test_pseudo_labels.cpp labelprop/test_virtual_scan.cpp
   LIBS semfuse::labelprop)
 semfuse_add_test(test_pipeline
   SOURCES pipeline/test_scenario.cpp pipeline/test_frame_sync.cpp pipeline/test_runtime.cpp

@@ -63,6 +63,16 @@ core::ClassId decode(std::uint16_t semantic, LabelEncoding enc, const core::Labe
 
 }  // namespace
 
+std::vector<std::size_t> evenlySpaced(std::size_t n, std::size_t count) {
+  std::vector<std::size_t> out;
+  if (count == 0 || count >= n) {
+    for (std::size_t k = 0; k < n; ++k) out.push_back(k);
+    return out;
+  }
+  for (std::size_t j = 0; j < count; ++j) out.push_back(j * n / count);
+  return out;
+}
+
 ScanDataset ScanDataset::load(const std::vector<DatasetSource>& sources, const core::LabelSpace& space,
                               const std::function<void(std::size_t, std::size_t)>& progress) {
   struct Item {
@@ -76,6 +86,7 @@ ScanDataset ScanDataset::load(const std::vector<DatasetSource>& sources, const c
   set.num_classes_ = space.size();
   for (const DatasetSource& src : sources) {
     if (src.every == 0) throw std::invalid_argument("DatasetSource.every must be positive");
+    const std::size_t first_item = items.size();
     if (fs::exists(src.root / "sequence.yaml")) {
       sequences.push_back(io::Sequence::open(src.root));
       const auto& lidars = sequences.back().manifest().lidars;
@@ -90,15 +101,21 @@ ScanDataset ScanDataset::load(const std::vector<DatasetSource>& sources, const c
       }
       const std::size_t last = src.last == 0 ? lidar.stamps_s.size() : std::min(src.last, lidar.stamps_s.size());
       for (std::size_t i = src.first; i < last; i += src.every) items.push_back({{}, {}, sequences.size(), i, &src});
-      continue;
-    }
-    for (const std::string& seq : sequencesOf(src)) {
-      const fs::path dir = src.root / "sequences" / seq;
-      const auto bins = scansOf(dir / "velodyne");
-      const std::size_t last = src.last == 0 ? bins.size() : std::min(src.last, bins.size());
-      for (std::size_t i = src.first; i < last; i += src.every) {
-        items.push_back({bins[i], dir / "labels" / bins[i].filename().replace_extension(".label"), 0, 0, &src});
+    } else {
+      for (const std::string& seq : sequencesOf(src)) {
+        const fs::path dir = src.root / "sequences" / seq;
+        const auto bins = scansOf(dir / "velodyne");
+        const std::size_t last = src.last == 0 ? bins.size() : std::min(src.last, bins.size());
+        for (std::size_t i = src.first; i < last; i += src.every) {
+          items.push_back({bins[i], dir / "labels" / bins[i].filename().replace_extension(".label"), 0, 0, &src});
+        }
       }
+    }
+    if (src.scans > 0) {  // at most `scans` of this source's items, evenly spaced
+      std::vector<Item> kept;
+      for (const std::size_t k : evenlySpaced(items.size() - first_item, src.scans)) kept.push_back(items[first_item + k]);
+      items.erase(items.begin() + static_cast<std::ptrdiff_t>(first_item), items.end());
+      items.insert(items.end(), kept.begin(), kept.end());
     }
   }
   const core::LabelMapping* kitti = nullptr;

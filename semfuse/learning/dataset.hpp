@@ -33,7 +33,14 @@ struct DatasetSource {
   LabelEncoding encoding = LabelEncoding::kSemfuse;  ///< SemanticKITTI layout only
   std::size_t every = 1;               ///< use every n-th scan
   std::size_t first = 0, last = 0;     ///< scan index range within each sequence, last 0 = to the end
+  /// At most this many scans of the source (after first, last and every), evenly spaced
+  /// over them; 0: all. Sets the proportions of a dataset mix (the paper retrains on source,
+  /// virtual and pseudo-labelled scans in comparable amounts).
+  std::size_t scans = 0;
 };
+
+/// The `scans` limit: `count` evenly spaced indices into n items (all when count is 0 or >= n).
+std::vector<std::size_t> evenlySpaced(std::size_t n, std::size_t count);
 
 /// A scan in the sensor frame with one class per point in cloud.labels (kUnknownClass:
 /// ignored).

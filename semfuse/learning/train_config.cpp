@@ -33,6 +33,7 @@ std::vector<DatasetSource> readSources(const YAML::Node& list, const std::string
     r.read("every", src.every);
     r.read("first", src.first);
     r.read("last", src.last);
+    r.read("scans", src.scans);
     r.finish();
     if (root.empty()) r.fail("root", "required");
     src.root = root;

@@ -9,7 +9,8 @@
 ///                  min_range_m: 0, max_range_m: 120}     # or  sequence: DIR (its beam table)
 ///     subsample: 1
 ///     norm: auto            # statistics of the training set, or a `semfuse lidar-stats` YAML
-///   train:   [{root: DIR, sequences: ["00", "01"], encoding: semfuse, every: 1, first: 0, last: 0}]
+///   train:   [{root: DIR, sequences: ["00", "01"], encoding: semfuse, every: 1, first: 0, last: 0,
+///              scans: 0}]   # scans: at most this many, evenly spaced (the proportions of a mix)
 ///   val:     [...]          # the same form; optional
 ///   epochs: 30, batch_size: 8, accumulate: 1, optimizer: adam, learning_rate: 0.002,
 ///   momentum: 0.9, weight_decay: 0.0001, warmup_epochs: 1, min_lr_ratio: 0.01,

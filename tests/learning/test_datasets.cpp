@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <map>
 
 #include "semfuse/core/error.hpp"
 #include "semfuse/io/kitti.hpp"
@@ -57,6 +59,45 @@ TEST(Datasets, ReadsBothLabelEncodings) {
   EXPECT_EQ(b[0].cloud.labels[0], *space.find("road"));
   EXPECT_EQ(b[0].cloud.labels[1], *space.find("car"));
   EXPECT_EQ(b[0].cloud.labels[2], core::kUnknownClass);
+}
+
+TEST(Datasets, AMixTakesTheStatedNumberOfEvenlySpacedScansFromEachSource) {
+  // Three sources of 30, 90 and 12 scans mixed in comparable amounts (paper Sec. 3.5): at
+  // most 10 of each, evenly spaced; a source with fewer gives all it has.
+  test::TempDir dir;
+  const core::LabelSpace space = core::LabelSpace::semfuse15();
+  const auto write = [&](const std::string& name, int scans, std::uint16_t label) {
+    for (int s = 0; s < scans; ++s) {
+      char stem[16];
+      std::snprintf(stem, sizeof stem, "%06d", s % 1000000);
+      const fs::path seq = dir / name / "sequences" / "00";
+      io::writeKittiBin(seq / "velodyne" / (std::string(stem) + ".bin"), line(2));
+      io::writeKittiLabels(seq / "labels" / (std::string(stem) + ".label"), {{label, 0}, {label, 0}});
+    }
+  };
+  write("source", 30, 1);   // road
+  write("virtual", 90, 3);  // building
+  write("pseudo", 6, 12);   // car
+  std::vector<DatasetSource> mix = {source(dir / "source"), source(dir / "virtual"), source(dir / "pseudo")};
+  for (auto& m : mix) m.scans = 10;
+  const ScanDataset set = ScanDataset::load(mix, space);
+  std::map<core::ClassId, std::size_t> per_source;
+  for (std::size_t k = 0; k < set.size(); ++k) ++per_source[set[k].cloud.labels[0]];
+  EXPECT_EQ(per_source[0], 10u);
+  EXPECT_EQ(per_source[2], 10u);
+  EXPECT_EQ(per_source[11], 6u);
+  EXPECT_EQ(set.size(), 26u);
+  // Evenly spaced over the whole source: the virtual scans 0, 9, 18, ..., 81.
+  EXPECT_NE(set[10].name.find("000000.bin"), std::string::npos);
+  EXPECT_NE(set[19].name.find("000081.bin"), std::string::npos);
+  // Combined with every: 45 of the 90, then 10 of those (0, 8, ..., 72 of the 45 -> 0, ..., 144/2).
+  mix = {source(dir / "virtual", LabelEncoding::kSemfuse, 2)};
+  mix[0].scans = 10;
+  const ScanDataset every2 = ScanDataset::load(mix, space);
+  ASSERT_EQ(every2.size(), 10u);
+  EXPECT_NE(every2[9].name.find("000080.bin"), std::string::npos);  // item 40 of the 45: scan 80
+  EXPECT_EQ(evenlySpaced(5, 0), (std::vector<std::size_t>{0, 1, 2, 3, 4}));
+  EXPECT_EQ(evenlySpaced(10, 4), (std::vector<std::size_t>{0, 2, 5, 7}));
 }
 
 TEST(Datasets, BadDataIsNamed) {
