@@ -3,6 +3,7 @@
 #include "semfuse/core/error.hpp"
 #include "semfuse/eval/confusion_matrix.hpp"
 #include "semfuse/eval/pictures.hpp"
+#include "semfuse/eval/report.hpp"
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/io/npz.hpp"
 #include "semfuse/perception/thermal_agc.hpp"
@@ -86,3 +87,52 @@ TEST(SemanticImage, WritesProbabilitiesLabelsAndPictures) {
 
 }  // namespace
 }  // namespace semfuse
+
+namespace semfuse::eval {
+namespace {
+
+TEST(MarkdownToHtml, RendersTheReportSubsetAndEscapesText) {
+  const std::string md =
+      "# Title <b>\n\nA paragraph with **bold**, `code` and a [link](metrics.json).\n\n"
+      "| class | IoU |\n|---|---|\n| road | 95.8 |\n| a & b | **50** |\n\n- one\n- two\n\n![map](img/map_top.png)\n";
+  const std::string html = markdownToHtml(md, "t");
+  EXPECT_NE(html.find("<h1>Title &lt;b&gt;</h1>"), std::string::npos);
+  EXPECT_NE(html.find("<b>bold</b>"), std::string::npos);
+  EXPECT_NE(html.find("<code>code</code>"), std::string::npos);
+  EXPECT_NE(html.find("<a href=\"metrics.json\">link</a>"), std::string::npos);
+  EXPECT_NE(html.find("<tr><th>class</th><th>IoU</th></tr>"), std::string::npos);
+  EXPECT_EQ(html.find("---"), std::string::npos);  // the separator row is not a row
+  EXPECT_NE(html.find("<tr><td>a &amp; b</td><td><b>50</b></td></tr>"), std::string::npos);
+  EXPECT_NE(html.find("<ul>\n<li>one</li>\n<li>two</li>\n</ul>"), std::string::npos);
+  EXPECT_NE(html.find("<img src=\"img/map_top.png\" alt=\"map\">"), std::string::npos);
+  EXPECT_EQ(html.find("<script"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace semfuse::eval
+
+namespace semfuse::eval {
+namespace {
+
+TEST(TopView, TheHighestPointOfAPixelWinsAndNorthIsUp) {
+  const core::LabelSpace space = core::LabelSpace::semfuse15();
+  const core::ClassId road = space.id("road"), car = space.id("car");
+  // A road point and a car point above it in one pixel; another road point 1 m north.
+  const std::vector<Eigen::Vector3f> pts = {{0.02f, 0.02f, 0.0f}, {0.03f, 0.03f, 1.5f}, {0.0f, 1.0f, 0.0f}};
+  const cv::Mat img = topView(pts, {road, car, road}, space, 0.1, 100);
+  ASSERT_EQ(img.cols, 1);
+  ASSERT_EQ(img.rows, 10);  // 0.98 m north-south at 0.1 m
+  const auto near = [](const cv::Vec3b& got, double b, double g, double r) {
+    EXPECT_NEAR(got[0], b, 1.0);
+    EXPECT_NEAR(got[1], g, 1.0);
+    EXPECT_NEAR(got[2], r, 1.0);
+  };
+  const auto c = space.colorOf(car), rd = space.colorOf(road);
+  near(img.at<cv::Vec3b>(9, 0), c[2], c[1], c[0]);  // south: the car over the road, highest, full brightness
+  near(img.at<cv::Vec3b>(0, 0), 0.7 * rd[2], 0.7 * rd[1], 0.7 * rd[0]);  // north: the road, lowest
+  EXPECT_EQ(img.at<cv::Vec3b>(5, 0), cv::Vec3b(40, 40, 40));  // no point: background
+  SEMFUSE_EXPECT_THROW_WITH(topView(pts, {road}, space), "one label per point");
+}
+
+}  // namespace
+}  // namespace semfuse::eval
