@@ -34,5 +34,6 @@ model="$out/model"
     echo "| $name$cells |"
   }
   row "source model, z + intensity statistics adapted" "$source_model" --norm "$data/os0_norm.yaml"
-  row "after label propagation (source + virtual + camera-map pseudo-labels)" "$model/best.pt"
+  row "after label propagation: the final weights (last.pt)" "$model/last.pt"
+  row "after label propagation: best on the pseudo-labelled validation (best.pt)" "$model/best.pt"
 } | tee "$out/summary.md"
