@@ -47,9 +47,9 @@ ci: test test-asan package-test
 
 # The demo: `semfuse demo` simulates the default 10 s campus flight (OS0-128, two RGB-D
 # cameras, the thermal camera; cached in demo-out/), runs the whole online pipeline on it in
-# real time (the committed source-trained LiDAR network with the flight's own input
-# statistics, simulated camera perception, cloud and image fusion, mapping), evaluates it
-# against the ground truth and writes demo-out/run/report/index.html.
+# real time (the committed LiDAR network adapted to the OS0-128 by label propagation,
+# simulated camera perception, cloud and image fusion, mapping), evaluates it against the
+# ground truth and writes demo-out/run/report/index.html.
 DEMO_DIR ?= demo-out
 demo: build
 	@$(BUILD)/apps/semfuse demo --out $(DEMO_DIR)

@@ -26,8 +26,10 @@ namespace {
 
 namespace fs = std::filesystem;
 
-/// The committed source-trained LiDAR network (docs/lidar.md), relative to the repository.
+/// The committed LiDAR networks, relative to the repository: trained on the source domain
+/// (docs/lidar.md), and adapted to the OS0-128 by label propagation (docs/labelprop.md).
 constexpr const char* kSourceModel = "models/lidar/source_hdl64/best.pt";
+constexpr const char* kAdaptedModel = "models/lidar/labelprop_os0/last.ts";
 constexpr int kPixelStride = 4;  ///< fused images are evaluated on every 4th pixel in u and v
 
 struct RunOptions {
@@ -193,7 +195,8 @@ void runPipeline(const RunOptions& o, const core::LabelSpace& space) {
 
   std::optional<perception::LidarSegmenter> net;
   if (cfg.lidar_backend == "network") {
-    const io::LidarStream& l = cfg.lidar.empty() ? seq.manifest().lidars.at(0) : seq.manifest().lidar(cfg.lidar);
+    if (seq.manifest().lidars.empty()) throw std::invalid_argument(o.sequence + ": the sequence has no LiDAR stream");
+    const io::LidarStream& l = cfg.lidar.empty() ? seq.manifest().lidars.front() : seq.manifest().lidar(cfg.lidar);
     const auto sensor = l.projection();
     net.emplace(loadLidarModel(cfg.lidar_model, &sensor, cfg.lidar_norm, cfg.lidar_adapt));
   }
@@ -382,7 +385,7 @@ void addRunCommands(CLI::App& app, const GlobalOptions& global) {
     auto o = std::make_shared<RunOptions>();
     auto sim_duration = std::make_shared<double>(10.0);
     o->out = "demo-out";
-    o->lidar.model = kSourceModel;
+    o->lidar.model = kAdaptedModel;
     cmd->add_option("--out", o->out, "output folder (the simulation is cached in it)")->capture_default_str();
     cmd->add_option("--flight-duration", *sim_duration, "seconds of flight to simulate")->capture_default_str();
     addOutputOptions(cmd, *o);
@@ -415,14 +418,21 @@ void addRunCommands(CLI::App& app, const GlobalOptions& global) {
       if (!fs::exists(run.lidar.model)) {
         std::cout << "no LiDAR network at " << run.lidar.model << ": the simulator's LiDAR model stands in\n";
         run.lidar.model.clear();
+      } else if (run.lidar.model == kAdaptedModel) {
+        run.note = "The LiDAR network was adapted to the OS0-128 by label propagation (docs/labelprop.md): "
+                   "pseudo-labels from the camera-only maps of two other flights, virtual scans of a tilted car drive, "
+                   "and the source drives; this flight was not among them. `semfuse demo --lidar-model " +
+                   std::string(kSourceModel) + "` shows the source model and its domain gap instead.";
       } else if (run.lidar.model == kSourceModel) {
         run.note = "The LiDAR network is the source model, trained on simulated car drives with an HDL-64E-like "
                    "sensor: on the UAV's OS0-128 it suffers the domain gap of the paper's Sec. 3.5 (docs/lidar.md), "
                    "which is why LiDAR-only IoU is low and the fused cloud is good only inside the cameras' view. "
-                   "Label propagation (Sec. 3.5, semfuse's next step) is what adapts it.";
+                   "Label propagation adapts it: the demo's default network (docs/labelprop.md).";
       }
-      if (!run.lidar.model.empty() && run.lidar.norm.empty()) {
-        // The OS0-128's own input statistics (no labels needed): the adapted normalisation of Sec. 3.2.
+      // A network trained for another sensor gets the OS0-128's own input statistics (no
+      // labels needed: the adapted normalisation of Sec. 3.2); the adapted network was
+      // trained with this sensor's projection and statistics already.
+      if (!run.lidar.model.empty() && run.lidar.model != kAdaptedModel && run.lidar.norm.empty()) {
         run.lidar.norm = (out / "os0_norm.yaml").string();
         if (!fs::exists(run.lidar.norm)) lidarStatsYaml(seq_dir.string(), 5, 2, run.lidar.norm);
       }
