@@ -40,13 +40,8 @@ void run(const EvalOptions& o, const core::LabelSpace& space) {
   std::filesystem::create_directories(out);
   const std::size_t C = space.size();
   // The static ground-truth voxel map, when the simulation wrote one.
-  std::optional<eval::GroundTruthMap> gt;
-  if (std::filesystem::exists(seq.dir() / "gt" / "voxels.npz")) {
-    std::vector<Eigen::Vector3i> cells;
-    std::vector<core::ClassId> labels;
-    seq.readGroundTruthVoxels(cells, labels);
-    gt.emplace(seq.manifest().gt_voxel_size_m, cells, labels);
-  } else {
+  const std::optional<eval::GroundTruthMap> gt = eval::loadGroundTruthMap(seq);
+  if (!gt) {
     std::cout << "no gt/voxels.npz in " << o.sequence << ": point-vs-map and voxel-wise results are left out\n";
   }
   const char* names[] = {"LiDAR-only", "camera-only", "fused"};

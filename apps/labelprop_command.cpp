@@ -1,6 +1,7 @@
 // `semfuse labelprop`: pseudo-labels for a flight's LiDAR scans from its camera semantics
 // (paper Sec. 3.5), written as a SemanticKITTI-layout dataset for `semfuse train`, with
 // their quality against the simulator's ground truth.
+#include <functional>
 #include <iomanip>
 #include <iostream>
 #include <nlohmann/json.hpp>
@@ -45,17 +46,9 @@ void addLabelpropCommand(CLI::App& app, const GlobalOptions& global) {
     pipeline::ScanFusion sf(seq, space);
     std::optional<perception::LidarSegmenter> net;
     if (o->cfg.source == pipeline::PseudoLabelSource::kFusedMap) attachLidarModel(sf, net, o->lidar);
-    std::optional<ProgressBar> bar;
-    std::string phase;
-    const auto st = pipeline::propagateLabels(sf, space, o->cfg, o->out, [&](std::size_t done, std::size_t total, const char* what) {
-      if (phase != what) {
-        if (bar) bar->finish();
-        phase = what;
-        bar.emplace(phase, total);
-      }
-      bar->update(done);
-    });
-    if (bar) bar->finish();
+    PhasedProgress progress;
+    const auto st = pipeline::propagateLabels(sf, space, o->cfg, o->out, std::ref(progress));
+    progress.finish();
     std::ostringstream md;
     md << std::fixed << std::setprecision(1);
     md << "# Pseudo-labels of " << o->sequence << "\n\nSource: " << o->source << ", confidence >= " << o->cfg.min_confidence
@@ -112,17 +105,9 @@ void addVirtualScansCommand(CLI::App& app, const GlobalOptions& global) {
     const io::Sequence target = io::Sequence::open(o->target);
     if (target.manifest().lidars.empty()) throw std::invalid_argument(o->target + ": the target sequence has no LiDAR");
     const io::LidarStream& lidar = target.manifest().lidars.front();
-    std::optional<ProgressBar> bar;
-    std::string phase;
-    const auto st = labelprop::writeVirtualScans(drive, lidar, space, o->setup, o->out, [&](std::size_t done, std::size_t total, const char* what) {
-      if (phase != what) {
-        if (bar) bar->finish();
-        phase = what;
-        bar.emplace(phase, total);
-      }
-      bar->update(done);
-    });
-    if (bar) bar->finish();
+    PhasedProgress progress;
+    const auto st = labelprop::writeVirtualScans(drive, lidar, space, o->setup, o->out, std::ref(progress));
+    progress.finish();
     std::cout << "aggregated " << st.aggregated_points << " points from " << st.drive_scans << " drive scans; wrote " << st.scans_written
               << " virtual " << lidar.model << " scans (" << (st.scans_written ? st.points_written / st.scans_written : 0)
               << " points each on average, " << o->setup.height_m << " m up) to "

@@ -32,4 +32,18 @@ void ProgressBar::finish() {
   if (tty_) std::fprintf(stderr, "\n");
 }
 
+void PhasedProgress::operator()(std::size_t done, std::size_t total, const char* phase) {
+  if (!bar_ || phase_ != phase) {
+    if (bar_) bar_->finish();
+    phase_ = phase;
+    bar_.emplace(phase_, total);
+  }
+  bar_->update(done);
+}
+
+void PhasedProgress::finish() {
+  if (bar_) bar_->finish();
+  bar_.reset();
+}
+
 }  // namespace semfuse::apps

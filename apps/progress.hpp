@@ -3,6 +3,7 @@
 /// (logs of CI and batch jobs stay readable).
 
 #include <chrono>
+#include <optional>
 #include <string>
 
 namespace semfuse::apps {
@@ -19,6 +20,18 @@ class ProgressBar {
   bool tty_;
   int last_decile_ = -1;
   std::chrono::steady_clock::time_point start_;
+};
+
+/// Progress over named phases ("mapping", then "labelling"): a new bar whenever the phase
+/// changes. Call as (done, total, phase); finish() ends the last bar.
+class PhasedProgress {
+ public:
+  void operator()(std::size_t done, std::size_t total, const char* phase);
+  void finish();
+
+ private:
+  std::optional<ProgressBar> bar_;
+  std::string phase_;
 };
 
 }  // namespace semfuse::apps

@@ -201,13 +201,7 @@ void runPipeline(const RunOptions& o, const core::LabelSpace& space) {
     net.emplace(loadLidarModel(cfg.lidar_model, &sensor, cfg.lidar_norm, cfg.lidar_adapt));
   }
   pipeline::Runtime runtime(seq, space, cfg, net ? &*net : nullptr);
-  std::optional<eval::GroundTruthMap> gt;
-  if (fs::exists(seq.dir() / "gt" / "voxels.npz")) {
-    std::vector<Eigen::Vector3i> cells;
-    std::vector<core::ClassId> labels;
-    seq.readGroundTruthVoxels(cells, labels);
-    gt.emplace(seq.manifest().gt_voxel_size_m, cells, labels);
-  }
+  const std::optional<eval::GroundTruthMap> gt = eval::loadGroundTruthMap(seq);
   RunSink sink(seq, space, o, out, gt ? &*gt : nullptr);
   pipeline::SequenceSource source = runtime.sequenceSource();
   std::size_t scans = 0;

@@ -53,6 +53,14 @@ void addPointVsMap(ConfusionMatrix& cm, const GroundTruthMap& gt, const core::Po
   addPointWise(cm, gt.labelsAt(cloud, T_W_S), predicted, sel);
 }
 
+std::optional<GroundTruthMap> loadGroundTruthMap(const io::Sequence& seq) {
+  if (!std::filesystem::exists(seq.dir() / "gt" / "voxels.npz")) return std::nullopt;
+  std::vector<Eigen::Vector3i> cells;
+  std::vector<core::ClassId> labels;
+  seq.readGroundTruthVoxels(cells, labels);
+  return GroundTruthMap(seq.manifest().gt_voxel_size_m, cells, labels);
+}
+
 MapVsMap mapVsMap(const mapping::SemanticMap& map, const GroundTruthMap& gt, mapping::Horizon horizon) {
   MapVsMap r{ConfusionMatrix(map.numClasses()), gt.size(), 0};
   const double half = 0.5 * gt.voxelSize();

@@ -10,6 +10,7 @@
 
 #include <Eigen/Core>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <tsl/robin_map.h>
 #include <vector>
@@ -18,6 +19,7 @@
 #include "semfuse/core/point_cloud.hpp"
 #include "semfuse/eval/confusion_matrix.hpp"
 #include "semfuse/geometry/se3.hpp"
+#include "semfuse/io/sequence.hpp"
 #include "semfuse/mapping/semantic_map.hpp"
 
 namespace semfuse::eval {
@@ -41,6 +43,10 @@ class GroundTruthMap {
   std::vector<core::ClassId> labels_;
   tsl::robin_map<std::uint64_t, core::ClassId, core::MixHash> index_;
 };
+
+/// The sequence's static ground-truth voxel map (gt/voxels.npz), std::nullopt when the
+/// simulation wrote none; a malformed file is a core::FileError.
+std::optional<GroundTruthMap> loadGroundTruthMap(const io::Sequence& sequence);
 
 /// Which points count: all, or only those seen by a camera (`mask`, one flag per point).
 struct PointSelection {
