@@ -81,6 +81,49 @@ std::string describeInput(const perception::RangeInputConfig& in) {
 
 }  // namespace
 
+std::string trainModel(learning::TrainSetup& setup, const core::LabelSpace& space, const std::string& title) {
+  learning::TrainConfig& cfg = setup.train;
+  const learning::ScanDataset train_set = loadSet(setup.train_data, space, "training scans");
+  const learning::ScanDataset val_set = loadSet(setup.val_data, space, "validation scans");
+  if (setup.norm_from_training_set) cfg.model.input.norm = learning::normFromDataset(train_set, cfg.model.input);
+  std::cout << "training SalsaNext width " << cfg.model.net.width << " on " << train_set.size() << " scans ("
+            << val_set.size() << " for validation), input " << describeInput(cfg.model.input) << "\n";
+  const auto freq = train_set.classFrequencies();
+  std::cout << "class shares of the training points:";
+  for (std::size_t c = 0; c < freq.size(); ++c) {
+    std::cout << " " << space.nameOf(static_cast<core::ClassId>(c)) << " " << std::fixed << std::setprecision(2)
+              << 100.0 * freq[c] << "%";
+  }
+  std::cout << std::defaultfloat << std::endl;  // before the progress bars on stderr
+  std::unique_ptr<ProgressBar> bar;
+  int bar_epoch = 0;
+  const learning::TrainResult result = learning::train(cfg, train_set, val_set.empty() ? nullptr : &val_set,
+                                                       [&](const learning::TrainProgress& p) {
+    if (p.epoch != bar_epoch) {
+      if (bar) bar->finish();
+      bar = std::make_unique<ProgressBar>("epoch " + std::to_string(p.epoch) + "/" + std::to_string(p.epochs), p.samples);
+      bar_epoch = p.epoch;
+    }
+    bar->update(p.sample);
+  });
+  if (bar) bar->finish();
+  std::ostringstream report;
+  report << "# Training run " << title << "\n\n| epoch | loss | wCE | Lovász | lr | val mIoU | s |\n|---|---|---|---|---|---|---|\n";
+  for (const auto& r : result.epochs) {
+    report << "| " << r.epoch << " | " << std::setprecision(4) << r.loss << " | " << r.wce << " | " << r.lovasz << " | "
+           << r.learning_rate << " | " << (r.val_miou ? std::to_string(100.0 * *r.val_miou).substr(0, 5) + " %" : "-")
+           << " | " << std::setprecision(0) << std::fixed << r.seconds << std::defaultfloat << " |\n";
+  }
+  report << "\nBest epoch " << result.best_epoch << " (best.pt).\n";
+  if (!val_set.empty()) {
+    const auto best = perception::LidarSegmenter::load(cfg.out_dir / "best.pt");
+    std::vector<eval::IouResult> res{{"validation", "point-wise", learning::evaluateSegmenter(best, val_set)}};
+    report << "\n## Validation (best.pt), point-wise IoU %\n\n" << eval::iouTableMarkdown(res, space);
+  }
+  io::atomicWriteText(cfg.out_dir / "report.md", report.str());
+  return report.str();
+}
+
 void addLidarModelOptions(CLI::App* cmd, LidarModelOptions& o) {
   cmd->add_option("--lidar-model", o.model, "LiDAR network (checkpoint or TorchScript) instead of the simulated LiDAR model");
   cmd->add_option("--lidar-norm", o.norm, "adapted input statistics for the network (semfuse lidar-stats YAML)");
@@ -126,45 +169,8 @@ void addTrain(CLI::App& app, const GlobalOptions& global) {
     cfg.out_dir = o->out;
     if (o->resume) cfg.resume = fs::path(o->out) / "last.pt";
     cfg.init_weights = o->init;
-    const learning::ScanDataset train_set = loadSet(setup.train_data, space, "training scans");
-    const learning::ScanDataset val_set = loadSet(setup.val_data, space, "validation scans");
-    if (setup.norm_from_training_set) cfg.model.input.norm = learning::normFromDataset(train_set, cfg.model.input);
-    std::cout << "training SalsaNext width " << cfg.model.net.width << " on " << train_set.size() << " scans ("
-              << val_set.size() << " for validation), input " << describeInput(cfg.model.input) << "\n";
-    const auto freq = train_set.classFrequencies();
-    std::cout << "class shares of the training points:";
-    for (std::size_t c = 0; c < freq.size(); ++c) {
-      std::cout << " " << space.nameOf(static_cast<core::ClassId>(c)) << " " << std::fixed << std::setprecision(2)
-                << 100.0 * freq[c] << "%";
-    }
-    std::cout << std::defaultfloat << std::endl;  // before the progress bars on stderr
-    std::unique_ptr<ProgressBar> bar;
-    int bar_epoch = 0;
-    const learning::TrainResult result = learning::train(cfg, train_set, val_set.empty() ? nullptr : &val_set,
-                                                         [&](const learning::TrainProgress& p) {
-      if (p.epoch != bar_epoch) {
-        if (bar) bar->finish();
-        bar = std::make_unique<ProgressBar>("epoch " + std::to_string(p.epoch) + "/" + std::to_string(p.epochs), p.samples);
-        bar_epoch = p.epoch;
-      }
-      bar->update(p.sample);
-    });
-    if (bar) bar->finish();
-    std::ostringstream report;
-    report << "# Training run `" << o->config << "`\n\n| epoch | loss | wCE | Lovász | lr | val mIoU | s |\n|---|---|---|---|---|---|---|\n";
-    for (const auto& r : result.epochs) {
-      report << "| " << r.epoch << " | " << std::setprecision(4) << r.loss << " | " << r.wce << " | " << r.lovasz << " | "
-             << r.learning_rate << " | " << (r.val_miou ? std::to_string(100.0 * *r.val_miou).substr(0, 5) + " %" : "-")
-             << " | " << std::setprecision(0) << std::fixed << r.seconds << std::defaultfloat << " |\n";
-    }
-    report << "\nBest epoch " << result.best_epoch << " (best.pt).\n";
-    if (!val_set.empty()) {
-      const auto best = perception::LidarSegmenter::load(fs::path(o->out) / "best.pt");
-      std::vector<eval::IouResult> res{{"validation", "point-wise", learning::evaluateSegmenter(best, val_set)}};
-      report << "\n## Validation (best.pt), point-wise IoU %\n\n" << eval::iouTableMarkdown(res, space);
-    }
-    io::atomicWriteText(fs::path(o->out) / "report.md", report.str());
-    std::cout << report.str();
+    const std::string report = trainModel(setup, space, "`" + o->config + "`");
+    std::cout << report;
   });
 }
 

@@ -30,6 +30,7 @@ int main(int argc, char** argv) {
   apps::addRunCommands(app, global);
   apps::addLabelpropCommand(app, global);
   apps::addVirtualScansCommand(app, global);
+  apps::addExperimentCommand(app, global);
   try {
     app.parse(argc, argv);
   } catch (const CLI::RuntimeError& e) {

@@ -26,24 +26,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-/// The committed LiDAR networks, relative to the repository: trained on the source domain
-/// (docs/lidar.md), and adapted to the OS0-128 by label propagation (docs/labelprop.md).
-constexpr const char* kSourceModel = "models/lidar/source_hdl64/best.pt";
-constexpr const char* kAdaptedModel = "models/lidar/labelprop_os0/last.ts";
 constexpr int kPixelStride = 4;  ///< fused images are evaluated on every 4th pixel in u and v
-
-struct RunOptions {
-  std::string sequence, config, out;
-  std::string playback;        ///< "" (the config's), realtime or fast
-  double speed = 0;            ///< 0: the config's
-  double duration_s = -1;      ///< < 0: the config's
-  LidarModelOptions lidar;     ///< --lidar-model overrides the config's backend
-  std::size_t clouds_every = 10, images_every = 10;
-  bool image_probs = false;
-  std::vector<fs::path> inputs;  ///< pictures of the sensor inputs for the report (demo)
-  std::string title = "semfuse run";
-  std::string note;  ///< a paragraph for the report's head
-};
 
 std::string fixed(double v, int digits) {
   std::ostringstream s;
@@ -173,7 +156,9 @@ std::string syncLine(const std::map<std::string, pipeline::FrameSyncStats>& m) {
   return s.str();
 }
 
-void runPipeline(const RunOptions& o, const core::LabelSpace& space) {
+}  // namespace
+
+RunSummary runPipeline(const RunOptions& o, const core::LabelSpace& space) {
   const io::Sequence seq = io::Sequence::open(o.sequence);
   pipeline::PipelineConfig cfg = o.config.empty() ? pipeline::PipelineConfig() : pipeline::loadPipelineConfig(o.config);
   if (!o.playback.empty()) {
@@ -182,6 +167,7 @@ void runPipeline(const RunOptions& o, const core::LabelSpace& space) {
   }
   if (o.speed > 0) cfg.speed = o.speed;
   if (o.duration_s >= 0) cfg.duration_s = o.duration_s;
+  if (o.adjust) o.adjust(cfg);
   if (!o.lidar.model.empty()) {
     cfg.lidar_backend = "network";
     cfg.lidar_model = o.lidar.model;
@@ -344,13 +330,17 @@ void runPipeline(const RunOptions& o, const core::LabelSpace& space) {
   written.push_back(report_dir / "index.html");
   io::atomicWriteText(written.back(), eval::markdownToHtml(md.str(), o.title + ": " + seq.manifest().name));
 
+  if (o.quiet) return {all, mvm, rep};
   std::cout << "\n" << rep.table() << "\nLiDAR output " << fixed(rep.cloud_hz, 2) << " Hz, images " << fixed(rep.image_hz, 2)
             << " Hz per camera, CPU load " << fixed(100 * rep.cpu_load, 1) << " %, peak memory " << fixed(rep.peak_rss_mb, 0) << " MiB\n";
   for (const auto& r : all) {
     std::cout << r.kind << " mIoU, " << r.name << ": " << fixed(100 * r.cm.meanIou(), 1) << " %\n";
   }
   std::cout << written.size() << " files in " << out.string() << "\nreport: " << (report_dir / "index.html").string() << "\n";
+  return {all, mvm, rep};
 }
+
+namespace {
 
 void addOutputOptions(CLI::App* cmd, RunOptions& o) {
   cmd->add_option("--config", o.config, "pipeline config YAML (docs/pipeline.md; default: the built-in defaults)");

@@ -167,3 +167,11 @@ set_tests_properties(cli.labelprop PROPERTIES FIXTURES_REQUIRED cli_sim
                      PASS_REGULAR_EXPRESSION "5 scans written of 5 fused.*accuracy of the labels given: [0-9.]+ %.*cli-labelprop/sequences/00")
 add_test(NAME cli.labelprop_bad_source COMMAND semfuse labelprop --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CMAKE_CURRENT_BINARY_DIR}/cli-labelprop-bad --source fused-map)
 set_tests_properties(cli.labelprop_bad_source PROPERTIES FIXTURES_REQUIRED cli_sim PASS_REGULAR_EXPRESSION "fused-map needs --lidar-model")
+# The label-propagation ablation (Tables 4-6) end to end on tiny data, and its resume.
+add_test(NAME cli.experiment_labelprop_quick
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/experiment_quick.sh $<TARGET_FILE:semfuse>
+                 ${PROJECT_SOURCE_DIR}/models/lidar/source_hdl64/best.pt ${CMAKE_CURRENT_BINARY_DIR}/cli-experiment)
+set_tests_properties(cli.experiment_labelprop_quick PROPERTIES PASS_REGULAR_EXPRESSION "resumed run identical" TIMEOUT 900)
+add_test(NAME cli.experiment_bad_arm COMMAND semfuse experiment labelprop --quick --arms camera-map,no-such-arm
+                                                --out ${CMAKE_CURRENT_BINARY_DIR}/cli-experiment-bad)
+set_tests_properties(cli.experiment_bad_arm PROPERTIES PASS_REGULAR_EXPRESSION "--arms: unknown arm 'no-such-arm' \\(one of source, ")

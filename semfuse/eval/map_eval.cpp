@@ -62,7 +62,7 @@ std::optional<GroundTruthMap> loadGroundTruthMap(const io::Sequence& seq) {
 }
 
 MapVsMap mapVsMap(const mapping::SemanticMap& map, const GroundTruthMap& gt, mapping::Horizon horizon) {
-  MapVsMap r{ConfusionMatrix(map.numClasses()), gt.size(), 0};
+  MapVsMap r{ConfusionMatrix(map.numClasses()), gt.size(), 0, std::vector<core::ClassId>(gt.size(), core::kUnknownClass)};
   const double half = 0.5 * gt.voxelSize();
   for (std::size_t i = 0; i < gt.size(); ++i) {
     const Eigen::Vector3d centre = gt.cells()[i].cast<double>() * gt.voxelSize() + Eigen::Vector3d::Constant(half);
@@ -70,6 +70,7 @@ MapVsMap mapVsMap(const mapping::SemanticMap& map, const GroundTruthMap& gt, map
     if (!v) continue;  // never observed: coverage, not accuracy
     ++r.observed;
     r.cm.add(gt.labels()[i], v->label);
+    r.predicted[i] = v->label;
   }
   return r;
 }

@@ -70,6 +70,10 @@ void addPointVsMap(ConfusionMatrix& cm, const GroundTruthMap& gt, const core::Po
 struct MapVsMap {
   ConfusionMatrix cm;
   std::size_t gt_voxels = 0, observed = 0;
+  /// Per ground-truth voxel (GroundTruthMap::cells order): the map's label, kUnknownClass
+  /// where unobserved; for other counts (e.g. over the voxels another map observed, with the
+  /// unobserved ones as misses: the paper's Table 6 for a camera-only map's full FoV).
+  std::vector<core::ClassId> predicted;
   double coverage() const { return gt_voxels ? static_cast<double>(observed) / gt_voxels : 0.0; }
 };
 MapVsMap mapVsMap(const mapping::SemanticMap& map, const GroundTruthMap& gt, mapping::Horizon horizon = mapping::Horizon::kShort);

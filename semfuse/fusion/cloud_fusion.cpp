@@ -355,4 +355,14 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometr
   return st;
 }
 
+void dropPointsOutsideCameras(core::PointCloud& cloud, const std::vector<bool>& in_camera) {
+  if (in_camera.size() != cloud.size()) {
+    throw std::invalid_argument("dropPointsOutsideCameras: " + std::to_string(in_camera.size()) + " flags for " +
+                                std::to_string(cloud.size()) + " points");
+  }
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    if (!in_camera[i]) cloud.positions[i].setConstant(std::numeric_limits<float>::quiet_NaN());
+  }
+}
+
 }  // namespace semfuse::fusion

@@ -98,6 +98,10 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t num_classes,
                            const std::vector<CameraObservation>& cameras, const CloudFusionConfig& config,
                            std::vector<bool>* in_camera = nullptr);
 
+/// Camera-only fusion has no evidence outside the cameras (those points keep the uniform
+/// distribution): their positions become NaN, so that a map integrating the cloud skips them.
+void dropPointsOutsideCameras(core::PointCloud& cloud, const std::vector<bool>& in_camera);
+
 /// Bilinear interpolation of the C scores at a continuous pixel (pixel centres at
 /// integers); the pixel must lie inside the image.
 void interpolateScores(const core::ProbImage& image, double u, double v, float* out);

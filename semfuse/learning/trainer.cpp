@@ -293,12 +293,7 @@ TrainResult train(const TrainConfig& cfg, const ScanDataset& train_set, const Sc
     first_epoch = static_cast<int>(result.epochs.size()) + 1;
     core::logInfo("resuming " + cfg.resume.string() + " after epoch " + std::to_string(first_epoch - 1));
   } else if (!cfg.init_weights.empty()) {
-    const perception::LidarModelConfig init = perception::readCheckpointConfig(cfg.init_weights);
-    if (init.net.in_channels != cfg.model.net.in_channels || init.net.classes != cfg.model.net.classes ||
-        init.net.width != cfg.model.net.width) {
-      throw core::FileError(cfg.init_weights, "initial weights are of another network (channels, classes or width differ)");
-    }
-    perception::readCheckpoint(cfg.init_weights, net);
+    perception::initFromCheckpoint(cfg.init_weights, cfg.model, net);
   }
 
   const std::size_t n = train_set.size();

@@ -6,6 +6,7 @@
 
 #include <dlfcn.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdlib>
 #include <cmath>
@@ -397,6 +398,50 @@ void readCheckpoint(const std::filesystem::path& path, SalsaNext& net, torch::op
   }
 }
 
+void initFromCheckpoint(const std::filesystem::path& init, const LidarModelConfig& config, SalsaNext& net) {
+  const LidarModelConfig from = readCheckpointConfig(init);
+  if (from.net.classes != config.net.classes || from.net.width != config.net.width) {
+    throw core::FileError(init, "initial weights are of another network (classes " + std::to_string(from.net.classes) + ", width " +
+                                    std::to_string(from.net.width) + " against " + std::to_string(config.net.classes) + ", " +
+                                    std::to_string(config.net.width) + ")");
+  }
+  if (from.input.channels == config.input.channels) {
+    readCheckpoint(init, net);
+    return;
+  }
+  SalsaNext source(from.net);
+  readCheckpoint(init, source);
+  // Input channel k of the new network <- channel source_of[k] of the checkpoint (-1: none).
+  std::vector<std::int64_t> source_of;
+  for (const LidarChannel c : config.input.channels) {
+    const auto it = std::find(from.input.channels.begin(), from.input.channels.end(), c);
+    source_of.push_back(it == from.input.channels.end() ? -1 : it - from.input.channels.begin());
+  }
+  torch::NoGradGuard no_grad;
+  const auto src_params = source->named_parameters(), src_buffers = source->named_buffers();
+  const auto copyAll = [&](const torch::OrderedDict<std::string, torch::Tensor>& src, torch::OrderedDict<std::string, torch::Tensor> dst) {
+    for (auto& item : dst) {
+      const torch::Tensor* s = src.find(item.key());
+      if (!s) throw core::FileError(init, "checkpoint lacks tensor '" + item.key() + "'");
+      torch::Tensor& d = item.value();
+      if (s->sizes() == d.sizes()) {
+        d.copy_(*s);
+        continue;
+      }
+      // Only the layers that read the input image differ: out x C_in x kh x kw.
+      const bool input_layer = d.dim() == 4 && s->dim() == 4 && d.size(1) == config.net.in_channels &&
+                               s->size(1) == from.net.in_channels && d.size(0) == s->size(0) && d.size(2) == s->size(2) &&
+                               d.size(3) == s->size(3);
+      if (!input_layer) throw core::FileError(init, "tensor '" + item.key() + "' has another shape than the network's");
+      for (std::size_t k = 0; k < source_of.size(); ++k) {
+        if (source_of[k] >= 0) d.select(1, static_cast<std::int64_t>(k)).copy_(s->select(1, source_of[k]));
+      }
+    }
+  };
+  copyAll(src_params, net->named_parameters());
+  copyAll(src_buffers, net->named_buffers());
+}
+
 // ---------------------------------------------------------------- the segmenter
 
 torch::Tensor inputTensor(const RangeInput& input) {
@@ -422,6 +467,13 @@ LidarSegmenter LidarSegmenter::create(const LidarModelConfig& config, std::uint6
   impl->net = SalsaNext(config.net);
   impl->net->eval();
   return LidarSegmenter(std::move(impl));
+}
+
+LidarSegmenter LidarSegmenter::createFrom(const LidarModelConfig& config, const std::filesystem::path& init, std::uint64_t seed) {
+  LidarSegmenter s = create(config, seed);
+  initFromCheckpoint(init, config, s.impl_->net);
+  s.impl_->net->eval();
+  return s;
 }
 
 LidarSegmenter LidarSegmenter::load(const std::filesystem::path& path) {

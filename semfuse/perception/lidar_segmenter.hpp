@@ -65,6 +65,9 @@ class LidarSegmenter {
  public:
   /// A randomly initialised network (benchmarks, tests, the start of training).
   static LidarSegmenter create(const LidarModelConfig& config, std::uint64_t seed = 0);
+  /// A network of `config` that starts from the weights of checkpoint `init` (fine-tuning):
+  /// same width and classes; the input channels may differ, see initFromCheckpoint.
+  static LidarSegmenter createFrom(const LidarModelConfig& config, const std::filesystem::path& init, std::uint64_t seed = 0);
   /// A checkpoint or a TorchScript file. Throws core::FileError naming the file when it
   /// cannot be read or is neither, or when its configuration is invalid.
   static LidarSegmenter load(const std::filesystem::path& path);

@@ -104,6 +104,14 @@ LidarModelConfig readCheckpointConfig(const std::filesystem::path& path);
 void readCheckpoint(const std::filesystem::path& path, SalsaNext& net, torch::optim::Optimizer* optimizer = nullptr,
                     std::string* train_state_json = nullptr);
 
+/// Fine-tuning's start: the weights of checkpoint `init` into `net` (built from `config`).
+/// Width and classes must match. The input channels may differ (the paper retrains the
+/// pretrained network without the intensity channel): the first layer's weights are copied
+/// for each channel both have, matched by name, and a channel the checkpoint lacks keeps its
+/// random initialisation; every other tensor is copied whole. Throws core::FileError naming
+/// the file and the tensor that does not fit.
+void initFromCheckpoint(const std::filesystem::path& init, const LidarModelConfig& config, SalsaNext& net);
+
 struct LidarSegmenter::Impl {
   LidarModelConfig config;
   RangeImagePipeline pipeline;

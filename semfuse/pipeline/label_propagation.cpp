@@ -88,12 +88,7 @@ LabelPropagationStats propagateLabels(const ScanFusion& fusion, const core::Labe
         finishScan(cfg, space, in.cloud, world, std::move(labels), T_W_L(s), lidar.stamps_s[s], s, writer, st);
       }
     } else {
-      if (cfg.source == PseudoLabelSource::kCameraMap) {
-        // Camera-only fusion has no evidence outside the cameras: those points stay out of the map.
-        for (std::size_t i = 0; i < world.size(); ++i) {
-          if (!f.in_camera[i]) world.positions[i].setConstant(std::numeric_limits<float>::quiet_NaN());
-        }
-      }
+      if (cfg.source == PseudoLabelSource::kCameraMap) fusion::dropPointsOutsideCameras(world, f.in_camera);
       map.integrate(world, geometry::SE3());
     }
     ++st.scans_mapped;

@@ -538,7 +538,13 @@ PipelineReport Runtime::run(SensorSource& source, const PipelineSinks& sinks,
     geometry::deskewToWorld(r.cloud, s.sequence.trajectory(), s.fusion.lidar().T_B_S);
     std::optional<Eigen::Vector3d> centre;
     if (const auto T = s.sequence.trajectory().tryPoseAt(r.cloud.stamp_s)) centre = (*T * s.fusion.lidar().T_B_S).translation();
-    s.map.integrate(r.cloud, geometry::SE3(), centre);
+    if (cfg.cloud.mode == fusion::FusionMode::kCameraOnly) {
+      core::PointCloud seen = r.cloud;  // the sink gets every point; the map only those with evidence
+      fusion::dropPointsOutsideCameras(seen, r.in_camera);
+      s.map.integrate(seen, geometry::SE3(), centre);
+    } else {
+      s.map.integrate(r.cloud, geometry::SE3(), centre);
+    }
     r.latency_s = seconds(Clock::now() - in.job.released);
     {
       std::lock_guard<std::mutex> lock(latency_mutex);

@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
@@ -91,6 +92,15 @@ TEST(MapEval, PointVsMapAndVoxelWiseByHand) {
   EXPECT_DOUBLE_EQ(r.coverage(), 0.75);
   EXPECT_DOUBLE_EQ(*r.cm.iou(0), 1.0);
   EXPECT_DOUBLE_EQ(*r.cm.iou(2), 0.5);
+  // Per ground-truth voxel: the map's label, unknown for the one it never saw.
+  ASSERT_EQ(r.predicted.size(), 4u);
+  EXPECT_EQ(std::count(r.predicted.begin(), r.predicted.end(), core::kUnknownClass), 1);
+  ConfusionMatrix again(C);
+  for (std::size_t i = 0; i < gt.size(); ++i) {
+    if (r.predicted[i] != core::kUnknownClass) again.add(gt.labels()[i], r.predicted[i]);
+  }
+  EXPECT_EQ(again.total(), r.cm.total());
+  EXPECT_DOUBLE_EQ(again.meanIou(), r.cm.meanIou());
   const std::vector<core::ClassId> short_pred = {0};
   SEMFUSE_EXPECT_THROW_WITH(addPointVsMap(cm, gt, cloud, geometry::SE3(), short_pred), "1 predictions for 4 points");
 }

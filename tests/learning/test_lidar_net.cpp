@@ -157,6 +157,42 @@ TEST(SalsaNext, MalformedCheckpointsNameTheFile) {
   SEMFUSE_EXPECT_THROW_WITH(LidarSegmenter::load(dir / "cut.pt"), "cut.pt");
 }
 
+TEST(SalsaNext, FineTuningStartCopiesTheWeightsOfTheChannelsBothNetworksHave) {
+  test::TempDir dir;
+  const auto five = LidarSegmenter::create(smallModel(), 7);
+  five.save(dir / "five.pt");
+  // Without intensity, and the other channels in another order (matched by name).
+  using perception::LidarChannel;
+  LidarModelConfig four = smallModel();
+  four.net.in_channels = 4;
+  four.input.channels = {LidarChannel::kZ, LidarChannel::kRange, LidarChannel::kX, LidarChannel::kY};
+  four.input.norm = {{0, 1}, {5, 3}, {0, 4}, {0, 4}};
+  const auto started = LidarSegmenter::createFrom(four, dir / "five.pt", 3);
+  // An input whose normalised intensity is 0 gives the same scores without that channel.
+  auto in5 = inputOf(five, 3);
+  const std::size_t plane = 64 * 16;
+  std::fill(in5.data.begin() + 4 * plane, in5.data.end(), 0.0f);
+  perception::RangeInput in4 = in5;
+  in4.channels = 4;
+  in4.data.assign(4 * plane, 0.0f);
+  const int order[4] = {3, 0, 1, 2};  // z, range, x, y in the five-channel input
+  for (int k = 0; k < 4; ++k) std::copy_n(in5.data.begin() + order[k] * plane, plane, in4.data.begin() + k * plane);
+  const auto a = five.forward(in5), b = started.forward(in4);
+  ASSERT_EQ(a.size(), b.size());
+  double max_diff = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) max_diff = std::max(max_diff, static_cast<double>(std::abs(a[i] - b[i])));
+  EXPECT_LT(max_diff, 1e-4);
+  // A network from scratch differs: the weights did come from the checkpoint.
+  const auto scratch = LidarSegmenter::create(four, 3).forward(in4);
+  double scratch_diff = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) scratch_diff = std::max(scratch_diff, static_cast<double>(std::abs(a[i] - scratch[i])));
+  EXPECT_GT(scratch_diff, 1e-2);
+  // Same channels: the checkpoint whole; other classes or width: a clear error.
+  EXPECT_EQ(LidarSegmenter::createFrom(smallModel(), dir / "five.pt").forward(in5), a);
+  LidarModelConfig wide = smallModel(0.5);
+  SEMFUSE_EXPECT_THROW_WITH(LidarSegmenter::createFrom(wide, dir / "five.pt"), "five.pt: initial weights are of another network");
+}
+
 TEST(Lovasz, ClosedFormCases) {
   // Perfect predictions cost nothing; uniform ones cost 0.5 per present class.
   EXPECT_NEAR(lovaszSoftmax({1, 0, 0, 1}, {0, 1}, 2), 0.0, 1e-7);
