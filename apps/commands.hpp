@@ -31,6 +31,8 @@ void addLabelpropCommand(CLI::App& app, const GlobalOptions& global);
 void addVirtualScansCommand(CLI::App& app, const GlobalOptions& global);
 /// `semfuse experiment labelprop`: the paper's Table 5 ablation with Tables 4 and 6.
 void addExperimentCommand(CLI::App& app, const GlobalOptions& global);
+/// `semfuse kitti-frame`, `semfuse thermal-detect`: real networks on real data.
+void addRealDataCommands(CLI::App& app, const GlobalOptions& global);
 
 /// `semfuse simulate`'s settings and the simulation itself (also run by `semfuse demo`).
 struct SimulateOptions {

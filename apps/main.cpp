@@ -31,6 +31,7 @@ int main(int argc, char** argv) {
   apps::addLabelpropCommand(app, global);
   apps::addVirtualScansCommand(app, global);
   apps::addExperimentCommand(app, global);
+  apps::addRealDataCommands(app, global);
   try {
     app.parse(argc, argv);
   } catch (const CLI::RuntimeError& e) {

@@ -129,6 +129,9 @@ mappings:
     - [77, teddy bear, ~]
     - [78, hair drier, ~]
     - [79, toothbrush, ~]
+  # Yolo-Fastest's person-only model (shared/models/yolo_fastest_body/body.names).
+  body:
+    - [0, body, person]
   # Raw SemanticKITTI semantic ids (lower 16 bits of a .label entry), semantic-kitti.yaml.
   # Riders (bicyclist, motorcyclist) are persons, as Cityscapes' Rider.
   semantickitti:

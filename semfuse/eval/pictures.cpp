@@ -2,6 +2,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <cmath>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -58,6 +59,25 @@ cv::Mat colorizeRange(const std::vector<float>& range_m, int width, int height, 
   if (range_m.size() != static_cast<std::size_t>(width) * height) throw std::invalid_argument("colorizeRange: size mismatch");
   const cv::Mat range(height, width, CV_32FC1, const_cast<float*>(range_m.data()));
   return turbo(range, max_m);
+}
+
+void drawDetections(cv::Mat& img, const std::vector<core::Detection2D>& dets, const core::LabelSpace& space) {
+  for (const auto& d : dets) {
+    cv::Scalar colour(255, 255, 255);
+    std::string name = "unknown";
+    if (d.class_id < space.size()) {
+      const core::Rgb c = space.colorOf(d.class_id);
+      colour = cv::Scalar(c[2], c[1], c[0]);
+      name = space.nameOf(d.class_id);
+    }
+    const cv::Point tl(static_cast<int>(d.box.x_min), static_cast<int>(d.box.y_min));
+    const cv::Point br(static_cast<int>(d.box.x_max), static_cast<int>(d.box.y_max));
+    cv::rectangle(img, tl, br, cv::Scalar(0, 0, 0), 3);
+    cv::rectangle(img, tl, br, colour, 2);
+    const std::string text = name + " " + std::to_string(static_cast<int>(std::lround(100 * d.score))) + "%";
+    cv::putText(img, text, tl + cv::Point(2, -4), cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 3);
+    cv::putText(img, text, tl + cv::Point(2, -4), cv::FONT_HERSHEY_SIMPLEX, 0.45, colour, 1);
+  }
 }
 
 cv::Mat overlay(const cv::Mat& image, const cv::Mat& labels_bgr, double alpha) {

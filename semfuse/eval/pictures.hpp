@@ -24,6 +24,8 @@ cv::Mat rangeScanRanges(const io::RangeScan& scan, double max_m);
 cv::Mat colorizeRange(const std::vector<float>& range_m, int width, int height, double max_m);
 /// Blends a BGR label picture over a BGR image.
 cv::Mat overlay(const cv::Mat& image, const cv::Mat& labels_bgr, double alpha = 0.5);
+/// Detection boxes drawn on a BGR image in their class colours, with class name and score.
+void drawDetections(cv::Mat& image_bgr, const std::vector<core::Detection2D>& detections, const core::LabelSpace& space);
 
 /// The files of a semantic image, written atomically with `stem` as the common prefix:
 /// stem.npz (probs: H x W x C float32 probabilities, label: H x W uint8 argmax; left out

@@ -1,6 +1,7 @@
 // SalsaNext, its checkpoints and TorchScript export, and the LiDAR segmenter: the one
 // translation unit of perception that compiles LibTorch.
 #include "semfuse/perception/salsanext.hpp"
+#include "semfuse/perception/image_models.hpp"
 
 #include "semfuse/core/allocation.hpp"
 
@@ -9,6 +10,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdlib>
+#include <cstring>
 #include <cmath>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -588,6 +590,65 @@ void LidarSegmenter::exportTorchScript(const std::filesystem::path& path) const 
   m.define(salsaNextTorchScriptSource(impl_->config.net));
   m.eval();
   io::atomicWrite(path, [&](std::ostream& out) { m.save(out); });
+}
+
+// ---------------------------------------------------------------- image networks on LibTorch
+
+namespace {
+
+cv::Mat toMat(const torch::Tensor& t) {
+  const torch::Tensor c = t.to(torch::kFloat32).contiguous();
+  std::vector<int> sizes(c.sizes().begin(), c.sizes().end());
+  cv::Mat m(static_cast<int>(sizes.size()), sizes.data(), CV_32F);
+  std::memcpy(m.ptr<float>(), c.data_ptr<float>(), static_cast<std::size_t>(c.numel()) * sizeof(float));
+  return m;
+}
+
+class TorchScriptBackend : public InferenceBackend {
+ public:
+  explicit TorchScriptBackend(const std::filesystem::path& path) : path_(path) {
+    if (!std::filesystem::is_regular_file(path)) throw core::FileError(path, "no such model file");
+    try {
+      module_ = torch::jit::load(path.string());
+    } catch (const c10::Error& e) {
+      throw core::FileError(path, std::string("not a readable TorchScript module: ") + e.what_without_backtrace());
+    }
+    module_.eval();
+  }
+
+  std::vector<cv::Mat> forward(const cv::Mat& blob) override {
+    if (blob.dims != 4 || blob.type() != CV_32F) throw std::invalid_argument(path_.string() + ": the input must be a 4-D float blob");
+    const torch::Tensor x = torch::from_blob(const_cast<float*>(blob.ptr<float>()), {blob.size[0], blob.size[1], blob.size[2], blob.size[3]},
+                                             torch::kFloat32);
+    c10::InferenceMode guard;
+    c10::IValue out;
+    try {
+      out = module_.forward({x});
+    } catch (const c10::Error& e) {
+      throw std::invalid_argument(path_.string() + ": inference failed: " + e.what_without_backtrace());
+    }
+    std::vector<cv::Mat> outs;
+    if (out.isTensor()) {
+      outs.push_back(toMat(out.toTensor()));
+    } else if (out.isTuple()) {
+      for (const auto& v : out.toTuple()->elements()) outs.push_back(toMat(v.toTensor()));
+    } else {
+      throw std::invalid_argument(path_.string() + ": the module returns neither a tensor nor a tuple of tensors");
+    }
+    return outs;
+  }
+
+  std::string describe() const override { return "LibTorch (TorchScript) " + path_.string(); }
+
+ private:
+  std::filesystem::path path_;
+  torch::jit::Module module_;
+};
+
+}  // namespace
+
+std::unique_ptr<InferenceBackend> openTorchScriptBackend(const std::filesystem::path& path) {
+  return std::make_unique<TorchScriptBackend>(path);
 }
 
 }  // namespace semfuse::perception

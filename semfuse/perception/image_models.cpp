@@ -1,0 +1,428 @@
+// Image networks through OpenCV DNN; the TorchScript backend is in lidar_segmenter.cpp, the
+// one translation unit of perception that compiles LibTorch.
+#include "semfuse/perception/image_models.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <opencv2/dnn.hpp>
+#include <opencv2/imgproc.hpp>
+#include <stdexcept>
+
+#include "semfuse/core/error.hpp"
+#include "semfuse/io/yaml_reader.hpp"
+
+namespace semfuse::perception {
+namespace {
+
+namespace fs = std::filesystem;
+
+double msSince(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
+}
+
+class OpenCvBackend : public InferenceBackend {
+ public:
+  explicit OpenCvBackend(const ImageModelConfig& c) : format_(c.format), file_(c.model) {
+    if (!fs::is_regular_file(c.model)) throw core::FileError(c.model, "no such model file");
+    if (c.format == ModelFormat::kDarknet && !fs::is_regular_file(c.weights)) {
+      throw core::FileError(c.weights, "no such Darknet weights file");
+    }
+    try {
+      switch (c.format) {
+        case ModelFormat::kTorch7: net_ = cv::dnn::readNetFromTorch(c.model.string(), true, true); break;
+        case ModelFormat::kOnnx: net_ = cv::dnn::readNetFromONNX(c.model.string()); break;
+        case ModelFormat::kDarknet: net_ = cv::dnn::readNetFromDarknet(c.model.string(), c.weights.string()); break;
+        case ModelFormat::kTorchScript: throw std::logic_error("OpenCvBackend: TorchScript is LibTorch's");
+      }
+    } catch (const cv::Exception& e) {
+      throw core::FileError(c.model, std::string("not a readable ") + modelFormatName(c.format) + " model: " + e.msg);
+    }
+    if (net_.empty()) throw core::FileError(c.model, std::string("OpenCV DNN read no layers from this ") + modelFormatName(c.format) + " model");
+    net_.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
+    net_.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
+    outputs_ = net_.getUnconnectedOutLayersNames();
+  }
+
+  std::vector<cv::Mat> forward(const cv::Mat& blob) override {
+    net_.setInput(blob);
+    std::vector<cv::Mat> outs;
+    try {
+      net_.forward(outs, outputs_);
+    } catch (const cv::Exception& e) {
+      throw std::invalid_argument(file_.string() + ": inference failed (an input size the model does not take?): " + e.msg);
+    }
+    return outs;
+  }
+
+  std::string describe() const override { return std::string("OpenCV DNN (") + modelFormatName(format_) + ") " + file_.string(); }
+
+ private:
+  ModelFormat format_;
+  fs::path file_;
+  cv::dnn::Net net_;
+  std::vector<std::string> outputs_;
+};
+
+core::LabelMapping checkedMapping(const ImageModelConfig& c, const core::LabelSpace& space) {
+  if (!space.hasMapping(c.labels)) {
+    std::string known;
+    for (const auto& n : space.mappingNames()) known += (known.empty() ? "" : ", ") + n;
+    throw std::invalid_argument(c.model.string() + ": label space '" + space.name() + "' has no mapping table '" + c.labels +
+                                "' (it has " + known + ")");
+  }
+  const core::LabelMapping& m = space.mapping(c.labels);
+  for (int k = 0; k < c.classes; ++k) {
+    if (!m.contains(static_cast<std::uint32_t>(k))) {
+      throw std::invalid_argument(c.model.string() + ": mapping table '" + c.labels + "' lacks the network's class " + std::to_string(k));
+    }
+  }
+  return m;
+}
+
+float sigmoid(float x) { return 1.0f / (1.0f + std::exp(-x)); }
+
+}  // namespace
+
+const char* modelFormatName(ModelFormat f) {
+  switch (f) {
+    case ModelFormat::kTorch7: return "torch7";
+    case ModelFormat::kOnnx: return "onnx";
+    case ModelFormat::kDarknet: return "darknet";
+    case ModelFormat::kTorchScript: return "torchscript";
+  }
+  return "?";
+}
+
+ModelFormat parseModelFormat(const std::string& name) {
+  for (const ModelFormat f : {ModelFormat::kTorch7, ModelFormat::kOnnx, ModelFormat::kDarknet, ModelFormat::kTorchScript}) {
+    if (name == modelFormatName(f)) return f;
+  }
+  throw std::invalid_argument("model format '" + name + "' is not one of torch7, onnx, darknet, torchscript");
+}
+
+ModelFormat modelFormatFromPath(const fs::path& path) {
+  const std::string ext = path.extension().string();
+  if (ext == ".net" || ext == ".t7") return ModelFormat::kTorch7;
+  if (ext == ".onnx") return ModelFormat::kOnnx;
+  if (ext == ".cfg") return ModelFormat::kDarknet;
+  if (ext == ".pt" || ext == ".ts") return ModelFormat::kTorchScript;
+  throw core::FileError(path, "cannot tell the model format from the extension (.net/.t7, .onnx, .cfg, .pt/.ts; or set 'format')");
+}
+
+void ImageModelConfig::validate() const {
+  if (model.empty()) throw std::invalid_argument("ImageModelConfig.model: required");
+  if (format == ModelFormat::kDarknet && weights.empty()) throw std::invalid_argument("ImageModelConfig.weights: required for Darknet");
+  if (input.width <= 0 || input.height <= 0) throw std::invalid_argument("ImageModelConfig.input: width and height must be > 0");
+  if (!(input.scale > 0)) throw std::invalid_argument("ImageModelConfig.input.scale: must be > 0");
+  for (double s : input.std) {
+    if (!(s > 0)) throw std::invalid_argument("ImageModelConfig.input.std: must be > 0");
+  }
+  if (labels.empty()) throw std::invalid_argument("ImageModelConfig.labels: the mapping table is required");
+  if (classes <= 0) throw std::invalid_argument("ImageModelConfig.classes: must be > 0");
+  if (!(score_threshold > 0 && score_threshold < 1)) throw std::invalid_argument("ImageModelConfig.score_threshold: must be in (0, 1)");
+  if (!(nms_threshold > 0 && nms_threshold <= 1)) throw std::invalid_argument("ImageModelConfig.nms_threshold: must be in (0, 1]");
+}
+
+ImageModelConfig loadImageModelConfig(const fs::path& path) {
+  YAML::Node root;
+  try {
+    root = YAML::LoadFile(path.string());
+  } catch (const YAML::Exception& e) {
+    throw core::FileError(path, std::string("not readable YAML: ") + e.what());
+  }
+  ImageModelConfig c;
+  io::YamlMapReader top(root, "", path);
+  std::string task = "segmentation", model, weights, format, decoder = "fastestdet";
+  top.read("task", task);
+  top.read("model", model);
+  top.read("weights", weights);
+  top.read("format", format);
+  top.read("labels", c.labels);
+  top.read("classes", c.classes);
+  top.read("decoder", decoder);
+  top.read("score_threshold", c.score_threshold);
+  top.read("nms_threshold", c.nms_threshold);
+  io::YamlMapReader in(top.child("input"), "input", path);
+  std::string resize = "stretch";
+  std::vector<double> mean(c.input.mean.begin(), c.input.mean.end()), std(c.input.std.begin(), c.input.std.end());
+  in.read("width", c.input.width);
+  in.read("height", c.input.height);
+  in.read("resize", resize);
+  in.read("scale", c.input.scale);
+  in.read("mean", mean);
+  in.read("std", std);
+  in.read("rgb", c.input.rgb);
+  in.finish();
+  top.finish();
+  if (task == "segmentation") {
+    c.task = ImageModelConfig::Task::kSegmentation;
+  } else if (task == "detection") {
+    c.task = ImageModelConfig::Task::kDetection;
+  } else {
+    top.fail("task", "'" + task + "' is not segmentation or detection");
+  }
+  if (resize == "stretch") {
+    c.input.resize = ResizeMode::kStretch;
+  } else if (resize == "letterbox") {
+    c.input.resize = ResizeMode::kLetterbox;
+  } else {
+    in.fail("resize", "'" + resize + "' is not stretch or letterbox");
+  }
+  if (decoder == "fastestdet") {
+    c.decoder = DetectionDecoder::kFastestDet;
+  } else if (decoder == "yolo") {
+    c.decoder = DetectionDecoder::kYolo;
+  } else {
+    top.fail("decoder", "'" + decoder + "' is not fastestdet or yolo");
+  }
+  if (mean.size() != 3) in.fail("mean", "needs 3 values");
+  if (std.size() != 3) in.fail("std", "needs 3 values");
+  std::copy(mean.begin(), mean.end(), c.input.mean.begin());
+  std::copy(std.begin(), std.end(), c.input.std.begin());
+  c.model = model;
+  c.weights = weights;
+  try {
+    c.format = format.empty() ? modelFormatFromPath(c.model) : parseModelFormat(format);
+    c.validate();
+  } catch (const std::invalid_argument& e) {
+    throw core::FileError(path, e.what());
+  }
+  return c;
+}
+
+InputTransform inputTransform(int image_width, int image_height, const ImageInputConfig& in) {
+  InputTransform t;
+  t.scale_x = static_cast<double>(in.width) / image_width;
+  t.scale_y = static_cast<double>(in.height) / image_height;
+  if (in.resize == ResizeMode::kLetterbox) {
+    const double s = std::min(t.scale_x, t.scale_y);
+    t.scale_x = t.scale_y = s;
+    t.offset_x = 0.5 * (in.width - s * image_width);
+    t.offset_y = 0.5 * (in.height - s * image_height);
+  }
+  return t;
+}
+
+cv::Mat makeInputBlob(const cv::Mat& image, const ImageInputConfig& in) {
+  cv::Mat bgr;
+  if (image.type() == CV_8UC1) {
+    cv::cvtColor(image, bgr, cv::COLOR_GRAY2BGR);
+  } else if (image.type() == CV_8UC3) {
+    bgr = image;
+  } else {
+    throw std::invalid_argument("makeInputBlob: the image must be 8-bit BGR or grey");
+  }
+  if (bgr.empty()) throw std::invalid_argument("makeInputBlob: empty image");
+  cv::Mat sized;
+  const InputTransform t = inputTransform(bgr.cols, bgr.rows, in);
+  if (in.resize == ResizeMode::kStretch) {
+    cv::resize(bgr, sized, cv::Size(in.width, in.height), 0, 0, cv::INTER_LINEAR);
+  } else {
+    sized = cv::Mat(in.height, in.width, CV_8UC3, cv::Scalar(127, 127, 127));
+    const int w = std::max(1, static_cast<int>(std::lround(t.scale_x * bgr.cols)));
+    const int h = std::max(1, static_cast<int>(std::lround(t.scale_y * bgr.rows)));
+    const cv::Rect roi(static_cast<int>(std::floor(t.offset_x)), static_cast<int>(std::floor(t.offset_y)), std::min(w, in.width),
+                       std::min(h, in.height));
+    cv::resize(bgr, sized(roi), roi.size(), 0, 0, cv::INTER_LINEAR);
+  }
+  if (in.rgb) cv::cvtColor(sized, sized, cv::COLOR_BGR2RGB);
+  cv::Mat f;
+  sized.convertTo(f, CV_32FC3, in.scale);
+  cv::subtract(f, cv::Scalar(in.mean[0], in.mean[1], in.mean[2]), f);
+  cv::divide(f, cv::Scalar(in.std[0], in.std[1], in.std[2]), f);
+  return cv::dnn::blobFromImage(f, 1.0, cv::Size(), cv::Scalar(), false, false, CV_32F);
+}
+
+std::unique_ptr<InferenceBackend> InferenceBackend::open(const ImageModelConfig& config) {
+  config.validate();
+  if (config.format == ModelFormat::kTorchScript) return openTorchScriptBackend(config.model);
+  return std::make_unique<OpenCvBackend>(config);
+}
+
+core::ProbImage scoresToLabelSpace(const cv::Mat& scores, const core::LabelMapping& mapping, std::size_t classes, int image_width,
+                                   int image_height, const ImageInputConfig& input) {
+  if (scores.dims != 4 || scores.size[0] != 1 || scores.type() != CV_32F) {
+    throw std::invalid_argument("scoresToLabelSpace: scores must be a 1 x K x h x w float tensor");
+  }
+  const int K = scores.size[1], h = scores.size[2], w = scores.size[3];
+  const std::size_t plane = static_cast<std::size_t>(h) * w;
+  std::vector<int> target(K);
+  for (int k = 0; k < K; ++k) {
+    const auto t = mapping.tryMap(static_cast<std::uint32_t>(k));
+    if (!t) throw std::invalid_argument("scoresToLabelSpace: mapping '" + mapping.name() + "' lacks class " + std::to_string(k));
+    target[k] = *t == core::kUnknownClass || *t >= classes ? -1 : static_cast<int>(*t);
+  }
+  std::vector<cv::Mat> planes(classes);
+  std::vector<float*> dst(classes);
+  for (std::size_t c = 0; c < classes; ++c) {
+    planes[c] = cv::Mat(h, w, CV_32F);
+    dst[c] = planes[c].ptr<float>();
+  }
+  const float* s = scores.ptr<float>();
+  std::vector<float> e(K);
+  const float uniform = 1.0f / static_cast<float>(classes);
+  for (std::size_t i = 0; i < plane; ++i) {
+    // Soft-max over the network's classes (the CNN output of Eq. 2), then each class's mass
+    // to its label-space class; what has no counterpart drops out.
+    float mx = s[i];
+    for (int k = 1; k < K; ++k) mx = std::max(mx, s[k * plane + i]);
+    float kept = 0;
+    for (int k = 0; k < K; ++k) {
+      e[k] = std::exp(s[k * plane + i] - mx);
+      if (target[k] >= 0) kept += e[k];
+    }
+    for (std::size_t c = 0; c < classes; ++c) dst[c][i] = kept > 0 ? 0.0f : uniform;
+    if (kept <= 0) continue;
+    const float inv = 1.0f / kept;
+    for (int k = 0; k < K; ++k) {
+      if (target[k] >= 0) dst[target[k]][i] += e[k] * inv;
+    }
+  }
+  // The letterbox undone: the image's part of the network input, resized to the image.
+  const InputTransform t = inputTransform(image_width, image_height, input);
+  const double fx = static_cast<double>(w) / input.width, fy = static_cast<double>(h) / input.height;
+  cv::Rect roi(static_cast<int>(std::floor(t.offset_x * fx)), static_cast<int>(std::floor(t.offset_y * fy)),
+               static_cast<int>(std::lround(t.scale_x * image_width * fx)), static_cast<int>(std::lround(t.scale_y * image_height * fy)));
+  roi &= cv::Rect(0, 0, w, h);
+  for (auto& p : planes) cv::resize(p(roi), p, cv::Size(image_width, image_height), 0, 0, cv::INTER_LINEAR);
+  cv::Mat merged;
+  cv::merge(planes, merged);
+  core::ProbImage out(image_width, image_height, static_cast<int>(classes), core::ScoreKind::kProbabilities);
+  std::copy(merged.ptr<float>(), merged.ptr<float>() + out.data().size(), out.data().begin());
+  return out;
+}
+
+ImageSegmenter::ImageSegmenter(ImageModelConfig config, const core::LabelSpace& space)
+    : config_(std::move(config)), mapping_(checkedMapping(config_, space)), classes_(space.size()),
+      backend_(InferenceBackend::open(config_)) {
+  if (config_.task != ImageModelConfig::Task::kSegmentation) throw std::invalid_argument(config_.model.string() + ": not a segmentation model");
+}
+
+core::ProbImage ImageSegmenter::segment(const cv::Mat& image, ImageTiming* timing) const {
+  auto t0 = std::chrono::steady_clock::now();
+  const cv::Mat blob = makeInputBlob(image, config_.input);
+  if (timing) timing->preprocess_ms = msSince(t0);
+  t0 = std::chrono::steady_clock::now();
+  const std::vector<cv::Mat> outs = backend_->forward(blob);
+  if (timing) timing->network_ms = msSince(t0);
+  t0 = std::chrono::steady_clock::now();
+  if (outs.empty() || outs[0].dims != 4 || outs[0].size[1] != config_.classes) {
+    std::string shape;
+    if (!outs.empty()) {
+      for (int d = 0; d < outs[0].dims; ++d) shape += (d ? "x" : "") + std::to_string(outs[0].size[d]);
+    }
+    throw std::invalid_argument(config_.model.string() + ": the output is " + (shape.empty() ? "missing" : shape) + ", not 1 x " +
+                                std::to_string(config_.classes) + " x h x w class scores (the config's 'classes')");
+  }
+  core::ProbImage p = scoresToLabelSpace(outs[0], mapping_, classes_, image.cols, image.rows, config_.input);
+  if (timing) timing->postprocess_ms = msSince(t0);
+  return p;
+}
+
+std::vector<RawDetection> decodeFastestDet(const cv::Mat& out, int input_width, int input_height, float threshold) {
+  if (out.dims != 4 || out.size[0] != 1 || out.size[1] <= 5 || out.type() != CV_32F) {
+    throw std::invalid_argument("decodeFastestDet: the output must be 1 x (5 + classes) x h x w floats");
+  }
+  const int channels = out.size[1], h = out.size[2], w = out.size[3];
+  const std::size_t plane = static_cast<std::size_t>(h) * w;
+  const float* p = out.ptr<float>();
+  std::vector<RawDetection> dets;
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      const std::size_t i = static_cast<std::size_t>(y) * w + x;
+      const float obj = p[i];
+      int best = 5;
+      for (int c = 6; c < channels; ++c) {
+        if (p[c * plane + i] > p[best * plane + i]) best = c;
+      }
+      const float cls = p[best * plane + i];
+      const float score = std::pow(std::max(obj, 0.0f), 0.6f) * std::pow(std::max(cls, 0.0f), 0.4f);
+      if (score < threshold) continue;
+      const float cx = (x + std::tanh(p[plane + i])) / w * input_width;
+      const float cy = (y + std::tanh(p[2 * plane + i])) / h * input_height;
+      const float bw = sigmoid(p[3 * plane + i]) * input_width, bh = sigmoid(p[4 * plane + i]) * input_height;
+      dets.push_back({{cx - 0.5f * bw, cy - 0.5f * bh, cx + 0.5f * bw, cy + 0.5f * bh}, best - 5, score});
+    }
+  }
+  return dets;
+}
+
+std::vector<RawDetection> decodeYolo(const std::vector<cv::Mat>& outs, int input_width, int input_height, float threshold) {
+  std::vector<RawDetection> dets;
+  for (const cv::Mat& m : outs) {
+    if (m.dims != 2 || m.cols <= 5 || m.type() != CV_32F) throw std::invalid_argument("decodeYolo: each output must be rows of 5 + classes floats");
+    for (int r = 0; r < m.rows; ++r) {
+      const float* row = m.ptr<float>(r);
+      const float* best = std::max_element(row + 5, row + m.cols);
+      if (*best < threshold) continue;
+      const float cx = row[0] * input_width, cy = row[1] * input_height, bw = row[2] * input_width, bh = row[3] * input_height;
+      dets.push_back({{cx - 0.5f * bw, cy - 0.5f * bh, cx + 0.5f * bw, cy + 0.5f * bh}, static_cast<int>(best - (row + 5)), *best});
+    }
+  }
+  return dets;
+}
+
+std::vector<RawDetection> nonMaximumSuppression(std::vector<RawDetection> dets, float iou_threshold) {
+  std::stable_sort(dets.begin(), dets.end(), [](const RawDetection& a, const RawDetection& b) { return a.score > b.score; });
+  std::vector<RawDetection> kept;
+  for (const auto& d : dets) {
+    const bool suppressed = std::any_of(kept.begin(), kept.end(), [&](const RawDetection& k) {
+      return k.class_id == d.class_id && k.box.iou(d.box) > iou_threshold;
+    });
+    if (!suppressed) kept.push_back(d);
+  }
+  return kept;
+}
+
+ObjectDetector::ObjectDetector(ImageModelConfig config, const core::LabelSpace& space)
+    : config_(std::move(config)), mapping_(checkedMapping(config_, space)), backend_(InferenceBackend::open(config_)) {
+  if (config_.task != ImageModelConfig::Task::kDetection) throw std::invalid_argument(config_.model.string() + ": not a detection model");
+}
+
+std::vector<core::Detection2D> ObjectDetector::detect(const cv::Mat& image, ImageTiming* timing) const {
+  auto t0 = std::chrono::steady_clock::now();
+  const cv::Mat blob = makeInputBlob(image, config_.input);
+  if (timing) timing->preprocess_ms = msSince(t0);
+  t0 = std::chrono::steady_clock::now();
+  const std::vector<cv::Mat> outs = backend_->forward(blob);
+  if (timing) timing->network_ms = msSince(t0);
+  t0 = std::chrono::steady_clock::now();
+  const int W = config_.input.width, H = config_.input.height;
+  std::vector<RawDetection> raw;
+  if (config_.decoder == DetectionDecoder::kFastestDet) {
+    if (outs.size() != 1 || outs[0].dims != 4 || outs[0].size[1] != 5 + config_.classes) {
+      throw std::invalid_argument(config_.model.string() + ": FastestDet output is not 1 x " + std::to_string(5 + config_.classes) +
+                                  " x h x w (5 + the config's 'classes')");
+    }
+    raw = decodeFastestDet(outs[0], W, H, config_.score_threshold);
+  } else {
+    for (const auto& m : outs) {
+      if (m.dims != 2 || m.cols != 5 + config_.classes) {
+        throw std::invalid_argument(config_.model.string() + ": YOLO output rows are not of " + std::to_string(5 + config_.classes) +
+                                    " values (5 + the config's 'classes')");
+      }
+    }
+    raw = decodeYolo(outs, W, H, config_.score_threshold);
+  }
+  raw = nonMaximumSuppression(std::move(raw), config_.nms_threshold);
+  const InputTransform t = inputTransform(image.cols, image.rows, config_.input);
+  std::vector<core::Detection2D> dets;
+  for (const auto& r : raw) {
+    const core::ClassId cls = mapping_.map(static_cast<std::uint32_t>(r.class_id));
+    if (cls == core::kUnknownClass) continue;
+    core::Detection2D d;
+    d.box = {static_cast<float>(std::clamp(t.toImageX(r.box.x_min), 0.0, static_cast<double>(image.cols))),
+             static_cast<float>(std::clamp(t.toImageY(r.box.y_min), 0.0, static_cast<double>(image.rows))),
+             static_cast<float>(std::clamp(t.toImageX(r.box.x_max), 0.0, static_cast<double>(image.cols))),
+             static_cast<float>(std::clamp(t.toImageY(r.box.y_max), 0.0, static_cast<double>(image.rows)))};
+    if (d.box.area() <= 0) continue;
+    d.class_id = cls;
+    d.score = r.score;
+    dets.push_back(d);
+  }
+  if (timing) timing->postprocess_ms = msSince(t0);
+  return dets;
+}
+
+}  // namespace semfuse::perception

@@ -1,0 +1,160 @@
+#pragma once
+/// Real image networks (paper Sec. 3.2: semantic segmentation of the RGB images, object
+/// detection in RGB and thermal images) behind one inference interface: OpenCV DNN (Torch7,
+/// ONNX and Darknet models) or LibTorch (TorchScript). A model is described by a YAML file
+/// (config/models/*.yaml, docs/perception.md): the file, its input (size, resize or
+/// letterbox, scale, mean/std, channel order), the label space's mapping table of its
+/// classes and, for detectors, the output decoder. The outputs are in the label space:
+/// ImageSegmenter gives class probabilities at the image's size, ObjectDetector boxes in
+/// image pixels; both plug into fusion where the simulator's error models did.
+
+#include <array>
+#include <filesystem>
+#include <memory>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "semfuse/core/label_space.hpp"
+#include "semfuse/core/prob_image.hpp"
+
+namespace semfuse::perception {
+
+enum class ModelFormat { kTorch7, kOnnx, kDarknet, kTorchScript };
+/// "torch7", "onnx", "darknet", "torchscript"; the parser throws std::invalid_argument listing them.
+const char* modelFormatName(ModelFormat format);
+ModelFormat parseModelFormat(const std::string& name);
+/// From the file name: .net/.t7 Torch7, .onnx ONNX, .cfg Darknet, .pt/.ts TorchScript;
+/// core::FileError naming the file otherwise.
+ModelFormat modelFormatFromPath(const std::filesystem::path& path);
+
+enum class ResizeMode {
+  kStretch,    ///< the image scaled to the input size (aspect ratio lost)
+  kLetterbox,  ///< scaled to fit, centred, the rest padded grey (aspect ratio kept)
+};
+
+struct ImageInputConfig {
+  int width = 0, height = 0;  ///< the network's input size
+  ResizeMode resize = ResizeMode::kStretch;
+  double scale = 1.0 / 255.0;               ///< x = (pixel * scale - mean) / std
+  std::array<double, 3> mean{0, 0, 0};      ///< per channel, in the network's channel order
+  std::array<double, 3> std{1, 1, 1};
+  bool rgb = true;                          ///< the network takes RGB (images are read as BGR)
+};
+
+enum class DetectionDecoder {
+  kFastestDet,  ///< FastestDet's single-scale anchor-free head
+  kYolo,        ///< YOLO rows as OpenCV's Darknet region layer gives them
+};
+
+struct ImageModelConfig {
+  enum class Task { kSegmentation, kDetection };
+  Task task = Task::kSegmentation;
+  std::filesystem::path model;    ///< the network file (Darknet: the .cfg)
+  std::filesystem::path weights;  ///< Darknet only: the .weights
+  ModelFormat format = ModelFormat::kOnnx;
+  ImageInputConfig input;
+  std::string labels;             ///< the label space's mapping table of the network's classes
+  int classes = 0;                ///< the network's output classes (checked against its output)
+  DetectionDecoder decoder = DetectionDecoder::kFastestDet;
+  float score_threshold = 0.5f;   ///< detections below are dropped
+  float nms_threshold = 0.45f;    ///< box IoU above which the weaker detection of a class is suppressed
+  /// Throws std::invalid_argument naming the field.
+  void validate() const;
+};
+
+/// A model YAML (config/models/*.yaml). Paths inside are relative to the current folder, as
+/// in the other configs. Unknown keys and bad values are core::FileError naming the key.
+ImageModelConfig loadImageModelConfig(const std::filesystem::path& path);
+
+/// Image pixels to network input pixels: input = image * scale + offset (per axis).
+struct InputTransform {
+  double scale_x = 1, scale_y = 1, offset_x = 0, offset_y = 0;
+  double toImageX(double x) const { return (x - offset_x) / scale_x; }
+  double toImageY(double y) const { return (y - offset_y) / scale_y; }
+};
+InputTransform inputTransform(int image_width, int image_height, const ImageInputConfig& input);
+
+/// The network input of a BGR (8UC3) or grey (8UC1) image: a 1 x 3 x H x W CV_32F blob.
+cv::Mat makeInputBlob(const cv::Mat& image, const ImageInputConfig& input);
+
+/// One inference interface over OpenCV DNN and LibTorch.
+class InferenceBackend {
+ public:
+  virtual ~InferenceBackend() = default;
+  /// The network's outputs for a 1 x 3 x H x W CV_32F blob, one N-dimensional Mat each.
+  virtual std::vector<cv::Mat> forward(const cv::Mat& blob) = 0;
+  virtual std::string describe() const = 0;
+  /// Opens config.model in config.format. A missing or unreadable file is a core::FileError
+  /// naming it.
+  static std::unique_ptr<InferenceBackend> open(const ImageModelConfig& config);
+};
+/// The LibTorch backend: a TorchScript module taking one N x 3 x H x W tensor and returning
+/// a tensor or a tuple of tensors (in perception's LibTorch translation unit).
+std::unique_ptr<InferenceBackend> openTorchScriptBackend(const std::filesystem::path& path);
+
+/// Where the time of one image goes (milliseconds).
+struct ImageTiming {
+  double preprocess_ms = 0, network_ms = 0, postprocess_ms = 0;
+};
+
+/// Network scores (1 x K x h x w, K the network's classes, any range: a soft-max is applied)
+/// to class probabilities in the label space at the image's size: soft-max per pixel, the
+/// mass of each network class added to its label-space class by `mapping` (a class without
+/// counterpart drops out and the rest is renormalised; a pixel whose mass all drops out is
+/// uniform), the letterbox undone and the result resized bilinearly to the image.
+core::ProbImage scoresToLabelSpace(const cv::Mat& scores, const core::LabelMapping& mapping, std::size_t classes,
+                                   int image_width, int image_height, const ImageInputConfig& input);
+
+class ImageSegmenter {
+ public:
+  /// Opens the model; throws for a config whose mapping table is not in `space`.
+  ImageSegmenter(ImageModelConfig config, const core::LabelSpace& space);
+  /// Class probabilities (ScoreKind::kProbabilities) of `space` for every pixel of a BGR or
+  /// grey image. Throws std::invalid_argument naming the model when its output does not
+  /// have the configured classes.
+  core::ProbImage segment(const cv::Mat& image, ImageTiming* timing = nullptr) const;
+  const ImageModelConfig& config() const { return config_; }
+  const InferenceBackend& backend() const { return *backend_; }
+
+ private:
+  ImageModelConfig config_;
+  core::LabelMapping mapping_;
+  std::size_t classes_;
+  std::unique_ptr<InferenceBackend> backend_;
+};
+
+/// A detection in network input pixels with the network's class.
+struct RawDetection {
+  core::Box2D box;
+  int class_id = 0;
+  float score = 0;
+};
+
+/// FastestDet's head, 1 x (5 + K) x h x w: per cell objectness, x and y offsets (tanh, in
+/// cells), width and height (sigmoid, relative to the input), K class probabilities; the
+/// exported model applies the sigmoid to objectness and the soft-max to the classes. The
+/// score is obj^0.6 * cls^0.4, as in the authors' code.
+std::vector<RawDetection> decodeFastestDet(const cv::Mat& out, int input_width, int input_height, float threshold);
+/// YOLO rows (OpenCV's region layer): cx, cy, w, h relative to the input, objectness, K
+/// class scores (objectness already multiplied in).
+std::vector<RawDetection> decodeYolo(const std::vector<cv::Mat>& outs, int input_width, int input_height, float threshold);
+/// Greedy non-maximum suppression per class: by falling score, a box whose IoU with a kept
+/// box of its class exceeds the threshold is dropped.
+std::vector<RawDetection> nonMaximumSuppression(std::vector<RawDetection> detections, float iou_threshold);
+
+class ObjectDetector {
+ public:
+  ObjectDetector(ImageModelConfig config, const core::LabelSpace& space);
+  /// Detections in image pixels (clipped to the image), classes in the label space; classes
+  /// without counterpart are dropped.
+  std::vector<core::Detection2D> detect(const cv::Mat& image, ImageTiming* timing = nullptr) const;
+  const ImageModelConfig& config() const { return config_; }
+
+ private:
+  ImageModelConfig config_;
+  core::LabelMapping mapping_;
+  std::unique_ptr<InferenceBackend> backend_;
+};
+
+}  // namespace semfuse::perception
