@@ -35,8 +35,9 @@ semfuse_add_test(test_fusion
   SOURCES fusion/test_cloud_fusion.cpp fusion/test_image_fusion.cpp
   LIBS semfuse::fusion)
 semfuse_add_test(test_perception
-  SOURCES perception/test_range_image.cpp
-  LIBS semfuse::perception semfuse::io)
+  SOURCES perception/test_range_image.cpp perception/test_image_models.cpp
+  LIBS semfuse::perception semfuse::io opencv_imgcodecs)
+target_compile_definitions(test_perception PRIVATE SEMFUSE_CONFIG_DIR="${SEMFUSE_CONFIG_DIR}")
 semfuse_add_test(test_mapping
   SOURCES mapping/test_semantic_map.cpp
   LIBS semfuse::mapping)
@@ -167,6 +168,12 @@ set_tests_properties(cli.labelprop PROPERTIES FIXTURES_REQUIRED cli_sim
                      PASS_REGULAR_EXPRESSION "5 scans written of 5 fused.*accuracy of the labels given: [0-9.]+ %.*cli-labelprop/sequences/00")
 add_test(NAME cli.labelprop_bad_source COMMAND semfuse labelprop --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CMAKE_CURRENT_BINARY_DIR}/cli-labelprop-bad --source fused-map)
 set_tests_properties(cli.labelprop_bad_source PROPERTIES FIXTURES_REQUIRED cli_sim PASS_REGULAR_EXPRESSION "fused-map needs --lidar-model")
+# Real networks on real data (skipped where ../shared is absent).
+add_test(NAME cli.real_data COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/real_data.sh $<TARGET_FILE:semfuse> ${CMAKE_CURRENT_BINARY_DIR}/cli-real
+         WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli.real_data PROPERTIES SKIP_RETURN_CODE 77 PASS_REGULAR_EXPRESSION "kitti-frame and thermal-detect ok")
+add_test(NAME cli.kitti_frame_missing COMMAND semfuse kitti-frame --kitti ${CMAKE_CURRENT_BINARY_DIR}/no-such-kitti --out ${CMAKE_CURRENT_BINARY_DIR}/cli-kitti-missing)
+set_tests_properties(cli.kitti_frame_missing PROPERTIES PASS_REGULAR_EXPRESSION "no-such-kitti/image_2/000008.png: no such image")
 # The label-propagation ablation (Tables 4-6) end to end on tiny data, and its resume.
 add_test(NAME cli.experiment_labelprop_quick
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/experiment_quick.sh $<TARGET_FILE:semfuse>

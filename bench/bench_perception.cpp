@@ -1,0 +1,103 @@
+// The real image networks (paper Sec. 3.2) on 2 OpenCV threads, with pre-processing (resize,
+// normalisation, blob), the network, and post-processing (soft-max and label mapping
+// resized to the image / decoding and NMS) timed apart: ENet at 1024x512 and 848x480 on the
+// KITTI frame, FastestDet at 352x352, Yolo-Fastest at 320x320 on a thermal image (AGC).
+// Needs ../shared (models and data); each benchmark says so and skips without it.
+//   bench_perception --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+#include <benchmark/benchmark.h>
+
+#include <filesystem>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "semfuse/perception/image_models.hpp"
+#include "semfuse/perception/thermal_agc.hpp"
+
+namespace {
+
+using namespace semfuse;
+namespace fs = std::filesystem;
+
+const fs::path kShared = SEMFUSE_SHARED_DIR;
+
+enum Phase { kPre, kNet, kPost };
+
+struct Case {
+  perception::ImageModelConfig config;
+  cv::Mat image;
+};
+
+/// The model of a config YAML with its file under ../shared/models; std::nullopt without it.
+std::optional<Case> load(const std::string& yaml, const fs::path& image, int width, int height, bool thermal) {
+  perception::ImageModelConfig c = perception::loadImageModelConfig(fs::path(SEMFUSE_CONFIG_DIR) / "models" / yaml);
+  const auto rebase = [](const fs::path& p) { return p.empty() ? p : kShared / "models" / p.parent_path().filename() / p.filename(); };
+  c.model = rebase(c.model);
+  c.weights = rebase(c.weights);
+  c.input.width = width;
+  c.input.height = height;
+  if (!fs::exists(c.model) || !fs::exists(image)) return std::nullopt;
+  cv::Mat img = cv::imread(image.string(), thermal ? cv::IMREAD_GRAYSCALE : cv::IMREAD_COLOR);
+  if (thermal) {
+    cv::Mat raw16;
+    img.convertTo(raw16, CV_16U, 257.0);
+    img = perception::thermalAgc(raw16);
+  }
+  return Case{c, img};
+}
+
+/// Args: phase, input width, height.
+void runPhase(benchmark::State& state, const std::optional<Case>& k) {
+  if (!k) {
+    state.SkipWithError("../shared models or data absent");
+    return;
+  }
+  cv::setNumThreads(2);
+  const auto space = core::LabelSpace::semfuse15();
+  auto backend = perception::InferenceBackend::open(k->config);
+  const cv::Mat blob = perception::makeInputBlob(k->image, k->config.input);
+  const std::vector<cv::Mat> outs = backend->forward(blob);
+  const auto& mapping = space.mapping(k->config.labels);
+  const auto phase = static_cast<Phase>(state.range(0));
+  for (auto _ : state) {
+    if (phase == kPre) {
+      benchmark::DoNotOptimize(perception::makeInputBlob(k->image, k->config.input));
+    } else if (phase == kNet) {
+      benchmark::DoNotOptimize(backend->forward(blob));
+    } else if (k->config.task == perception::ImageModelConfig::Task::kSegmentation) {
+      benchmark::DoNotOptimize(perception::scoresToLabelSpace(outs[0], mapping, space.size(), k->image.cols, k->image.rows, k->config.input));
+    } else {
+      const int W = k->config.input.width, H = k->config.input.height;
+      auto raw = k->config.decoder == perception::DetectionDecoder::kFastestDet
+                     ? perception::decodeFastestDet(outs[0], W, H, k->config.score_threshold)
+                     : perception::decodeYolo(outs, W, H, k->config.score_threshold);
+      benchmark::DoNotOptimize(perception::nonMaximumSuppression(std::move(raw), k->config.nms_threshold));
+    }
+  }
+  state.SetLabel(phase == kPre ? "pre-processing" : phase == kNet ? "network" : "post-processing");
+}
+
+const fs::path kKitti = kShared / "data" / "kitti_object_000008" / "image_2" / "000008.png";
+const fs::path kThermal = kShared / "data" / "thermal_flir_jpeg" / "people_lab.jpg";
+
+void BM_Enet(benchmark::State& state) {
+  static const auto k1024 = load("enet_cityscapes.yaml", kKitti, 1024, 512, false);
+  static const auto k848 = load("enet_cityscapes.yaml", kKitti, 848, 480, false);
+  runPhase(state, state.range(1) == 1024 ? k1024 : k848);
+}
+BENCHMARK(BM_Enet)->ArgsProduct({{kPre, kNet, kPost}, {1024, 848}})->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_FastestDet(benchmark::State& state) {
+  static const auto k = load("fastestdet.yaml", kKitti, 352, 352, false);
+  runPhase(state, k);
+}
+BENCHMARK(BM_FastestDet)->DenseRange(kPre, kPost)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_YoloFastestThermal(benchmark::State& state) {
+  static const auto k = load("yolo_fastest_body.yaml", kThermal, 320, 320, true);
+  runPhase(state, k);
+}
+BENCHMARK(BM_YoloFastestThermal)->DenseRange(kPre, kPost)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
+
+BENCHMARK_MAIN();
