@@ -122,8 +122,9 @@ class RunSink {
   }
   std::vector<eval::IouResult> pixelWise() const {
     if (!has_pixel_gt_) return {};
-    return {{"image CNN (simulated)", "pixel-wise", cnn_}, {"fused image", "pixel-wise", fused_image_}};
+    return {{cnn_name_, "pixel-wise", cnn_}, {"fused image", "pixel-wise", fused_image_}};
   }
+  void setCnnName(std::string name) { cnn_name_ = std::move(name); }
   const std::vector<fs::path>& written() const { return written_; }
   const std::vector<fs::path>& cloudPictures() const { return cloud_pictures_; }
   const std::vector<fs::path>& imagePictures() const { return image_pictures_; }
@@ -139,6 +140,7 @@ class RunSink {
   eval::ConfusionMatrix lidar_all_, lidar_fov_, fused_all_, fused_fov_, pm_lidar_, pm_fused_, pm_fused_fov_, cnn_, fused_image_;
   bool has_point_gt_ = false, has_pixel_gt_ = false;
   std::size_t missing_frames_ = 0;
+  std::string cnn_name_ = "image CNN (simulated)";
   std::vector<fs::path> written_, cloud_pictures_, image_pictures_;
   std::map<std::string, int> picture_cameras_;
 };
@@ -189,6 +191,8 @@ RunSummary runPipeline(const RunOptions& o, const core::LabelSpace& space) {
   pipeline::Runtime runtime(seq, space, cfg, net ? &*net : nullptr);
   const std::optional<eval::GroundTruthMap> gt = eval::loadGroundTruthMap(seq);
   RunSink sink(seq, space, o, out, gt ? &*gt : nullptr);
+  const bool real_cameras = cfg.camera_backend == "networks";
+  if (real_cameras) sink.setCnnName("image CNN (" + fs::path(cfg.camera_segmenter).stem().string() + ")");
   pipeline::SequenceSource source = runtime.sequenceSource();
   std::size_t scans = 0;
   {
@@ -252,7 +256,11 @@ RunSummary runPipeline(const RunOptions& o, const core::LabelSpace& space) {
      << (net ? "the network `" + cfg.lidar_model + "` at " + std::to_string(net->config().input.networkProjection().width) + "x" +
                    std::to_string(net->config().input.networkProjection().height) + (cfg.lidar_norm.empty() ? "" : ", input statistics `" + cfg.lidar_norm + "`")
             : std::string("the simulator's LiDAR error model"))
-     << ". Camera semantics: the simulator's error models (stand-ins for the image CNNs). Fusion mode: "
+     << ". Camera semantics: "
+     << (real_cameras ? "the image networks `" + cfg.camera_segmenter + "`, `" + cfg.camera_detector + "` and, on the thermal images after AGC, `" +
+                            cfg.thermal_detector + "` (an RGB-trained person detector standing in for a thermal one)"
+                      : std::string("the simulator's error models (stand-ins for the image CNNs)"))
+     << ". Fusion mode: "
      << fusion::fusionModeName(cfg.cloud.mode) << ". The effective config is `config.yaml`.\n\n";
   if (!o.note.empty()) md << o.note << "\n\n";
   if (!o.inputs.empty()) {

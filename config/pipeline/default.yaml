@@ -15,7 +15,10 @@ lidar:
   torch_threads: 1      # LibTorch threads: the other stages need the second core
   rate_hz: 0            # LiDAR segmentation rate (0: every scan)
 cameras:
-  backend: sim          # the simulator's camera error models (real image models: issue 9)
+  backend: sim          # sim: the simulator's camera error models; networks: the models below
+  segmenter: ""         # networks: segmentation model YAML (config/models/enet_cityscapes.yaml)
+  detector: ""          # networks: RGB detection model YAML (config/models/fastestdet.yaml)
+  thermal_detector: ""  # networks: thermal detection model YAML (config/models/yolo_fastest_body.yaml)
   rate_hz: 5            # camera perception rate (0: every frame)
   rates_hz: {}          # per camera, by name, e.g. {rgb_top: 10}
 sync:

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <mutex>
 #include <cmath>
 #include <opencv2/dnn.hpp>
 #include <opencv2/imgproc.hpp>
@@ -45,6 +46,9 @@ class OpenCvBackend : public InferenceBackend {
   }
 
   std::vector<cv::Mat> forward(const cv::Mat& blob) override {
+    // One inference at a time: a cv::dnn::Net keeps its blobs between calls, and the
+    // pipeline's camera threads share one network.
+    std::lock_guard<std::mutex> lock(mutex_);
     net_.setInput(blob);
     std::vector<cv::Mat> outs;
     try {
@@ -52,6 +56,7 @@ class OpenCvBackend : public InferenceBackend {
     } catch (const cv::Exception& e) {
       throw std::invalid_argument(file_.string() + ": inference failed (an input size the model does not take?): " + e.msg);
     }
+    for (auto& m : outs) m = m.clone();  // the Net reuses its output buffers on the next call
     return outs;
   }
 
@@ -62,6 +67,7 @@ class OpenCvBackend : public InferenceBackend {
   fs::path file_;
   cv::dnn::Net net_;
   std::vector<std::string> outputs_;
+  std::mutex mutex_;
 };
 
 core::LabelMapping checkedMapping(const ImageModelConfig& c, const core::LabelSpace& space) {

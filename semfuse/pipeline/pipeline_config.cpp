@@ -67,6 +67,9 @@ PipelineConfig loadPipelineConfig(const std::filesystem::path& path) {
   {
     io::YamlMapReader r(top.child("cameras"), "cameras", path);
     r.read("backend", c.camera_backend);
+    r.read("segmenter", c.camera_segmenter);
+    r.read("detector", c.camera_detector);
+    r.read("thermal_detector", c.thermal_detector);
     r.read("rate_hz", c.camera_rate_hz);
     r.read("rates_hz", c.camera_rates_hz);
     r.finish();
@@ -132,7 +135,8 @@ std::string pipelineConfigYaml(const PipelineConfig& c) {
     << YAML::Value << c.lidar_norm << YAML::Key << "adapt" << YAML::Value << c.lidar_adapt << YAML::Key << "torch_threads"
     << YAML::Value << c.torch_threads << YAML::Key << "rate_hz" << YAML::Value << c.lidar_rate_hz << YAML::EndMap;
   y << YAML::Key << "cameras" << YAML::Value << YAML::BeginMap << YAML::Key << "backend" << YAML::Value << c.camera_backend
-    << YAML::Key << "rate_hz" << YAML::Value << c.camera_rate_hz << YAML::Key << "rates_hz" << YAML::Value << YAML::BeginMap;
+    << YAML::Key << "segmenter" << YAML::Value << c.camera_segmenter << YAML::Key << "detector" << YAML::Value << c.camera_detector
+    << YAML::Key << "thermal_detector" << YAML::Value << c.thermal_detector << YAML::Key << "rate_hz" << YAML::Value << c.camera_rate_hz << YAML::Key << "rates_hz" << YAML::Value << YAML::BeginMap;
   for (const auto& [name, r] : c.camera_rates_hz) y << YAML::Key << name << YAML::Value << r;
   y << YAML::EndMap << YAML::EndMap;
   y << YAML::Key << "sync" << YAML::Value << YAML::BeginMap << YAML::Key << "max_frame_age_s" << YAML::Value << c.max_frame_age_s

@@ -226,8 +226,13 @@ void PipelineConfig::validate() const {
   if (!(duration_s >= 0)) bad("playback.duration_s", "must be >= 0");
   if (lidar_backend != "sim" && lidar_backend != "network") bad("lidar.backend", "must be sim or network, not '" + lidar_backend + "'");
   if (lidar_backend == "network" && lidar_model.empty()) bad("lidar.model", "is required with the network backend");
-  if (camera_backend != "sim") {
-    bad("cameras.backend", "must be sim (the simulator's camera error models; real image models are issue 9), not '" + camera_backend + "'");
+  if (camera_backend != "sim" && camera_backend != "networks") {
+    bad("cameras.backend", "must be sim (the simulator's camera error models) or networks (real image models), not '" + camera_backend + "'");
+  }
+  if (camera_backend == "networks") {
+    if (camera_segmenter.empty()) bad("cameras.segmenter", "is required with the networks backend (a model YAML)");
+    if (camera_detector.empty()) bad("cameras.detector", "is required with the networks backend (a model YAML)");
+    if (thermal_detector.empty()) bad("cameras.thermal_detector", "is required with the networks backend (a model YAML)");
   }
   if (torch_threads < 1) bad("lidar.torch_threads", "must be >= 1");
   if (!(lidar_rate_hz >= 0)) bad("lidar.rate_hz", "must be >= 0");
@@ -260,6 +265,8 @@ struct Runtime::State {
   std::size_t lidar = 0;
   mapping::SemanticMap map;
   const perception::LidarSegmenter* network = nullptr;
+  std::unique_ptr<perception::ImageSegmenter> segmenter;
+  std::unique_ptr<perception::ObjectDetector> rgb_detector, thermal_detector;
 
   State(const io::Sequence& seq, const core::LabelSpace& sp, PipelineConfig cfg)
       : sequence(seq), space(sp), config(std::move(cfg)), fusion(seq, sp, {}, config.lidar), map(config.map, sp.size()) {}
@@ -279,6 +286,12 @@ Runtime::Runtime(const io::Sequence& sequence, const core::LabelSpace& space, Pi
     if (!network) throw std::invalid_argument("pipeline config: the network LiDAR backend needs a loaded network");
     s.fusion.setLidarNetwork(network);
     s.network = network;
+  }
+  if (s.config.camera_backend == "networks") {
+    s.segmenter = std::make_unique<perception::ImageSegmenter>(perception::loadImageModelConfig(s.config.camera_segmenter), space);
+    s.rgb_detector = std::make_unique<perception::ObjectDetector>(perception::loadImageModelConfig(s.config.camera_detector), space);
+    s.thermal_detector = std::make_unique<perception::ObjectDetector>(perception::loadImageModelConfig(s.config.thermal_detector), space);
+    s.fusion.setImageNetworks({s.segmenter.get(), s.rgb_detector.get(), s.thermal_detector.get()});
   }
   // Eq. (5)'s FoV_vert / Res_vert from this LiDAR's beam table.
   const auto& beams = s.fusion.lidar().beam_elevations_rad;

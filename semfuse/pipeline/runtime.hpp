@@ -81,7 +81,10 @@ struct PipelineConfig {
   std::string lidar_adapt = "z,intensity";  ///< channels whose statistics lidar_norm replaces
   int torch_threads = 1;     ///< LibTorch intra-op threads (the other stages need the rest)
   double lidar_rate_hz = 0.0;   ///< LiDAR segmentation rate (0: every scan)
-  std::string camera_backend = "sim";  ///< "sim": the simulator's camera error models
+  /// "sim": the simulator's camera error models; "networks": the real image networks below
+  /// (model YAMLs, config/models/*.yaml) on the rendered images.
+  std::string camera_backend = "sim";
+  std::string camera_segmenter, camera_detector, thermal_detector;
   /// Camera perception rate (0: every frame) ... By default 5 Hz: on two cores the image
   /// models and the image fusion of two RGB-D cameras at 10 Hz take more than a core
   /// (docs/pipeline.md), and the paper notes 1-5 Hz segmentation frees CPU for other tasks.

@@ -1,5 +1,7 @@
 #include "semfuse/pipeline/scan_fusion.hpp"
 
+#include "semfuse/perception/thermal_agc.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -38,12 +40,19 @@ CameraFrame ScanFusion::loadFrame(std::size_t camera, std::size_t index) const {
   f.camera = camera;
   f.index = index;
   f.stamp_s = stream.stamps_s.at(index);
-  const auto boxes = sequence_.readBoxes(stream, index);
-  f.detections = perception_.detect(stream, boxes, index);
-  if (stream.kind == "rgbd") {
+  const bool rgbd = stream.kind == "rgbd";
+  const perception::ObjectDetector* detector = rgbd ? image_nets_.rgb_detector : image_nets_.thermal_detector;
+  const bool simulated = !detector || (rgbd && !image_nets_.segmenter);
+  const auto boxes = simulated ? sequence_.readBoxes(stream, index) : std::vector<core::Detection2D>{};
+  cv::Mat image;  // what the real networks see: RGB, or the thermal image after AGC
+  if (detector || (rgbd && image_nets_.segmenter)) {
+    image = rgbd ? sequence_.readCameraImage(stream, "rgb", index) : perception::thermalAgc(sequence_.readCameraImage(stream, "thermal", index));
+  }
+  f.detections = detector ? detector->detect(image) : perception_.detect(stream, boxes, index);
+  if (rgbd) {
     sequence_.readCameraImage(stream, "depth", index).convertTo(f.depth_m, CV_32F, stream.depth_unit_m);
     f.label = sequence_.readCameraImage(stream, "label", index);
-    f.scores = perception_.segment(f.label, f.depth_m, boxes, index);
+    f.scores = image_nets_.segmenter ? image_nets_.segmenter->segment(image) : perception_.segment(f.label, f.depth_m, boxes, index);
   }
   return f;
 }

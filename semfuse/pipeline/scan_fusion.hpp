@@ -16,6 +16,7 @@
 #include "semfuse/fusion/image_fusion.hpp"
 #include "semfuse/io/sequence.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
+#include "semfuse/perception/image_models.hpp"
 #include "semfuse/sim/error_models.hpp"
 
 namespace semfuse::pipeline {
@@ -56,6 +57,15 @@ class ScanFusion {
   /// Its input should be set for this sequence's sensor (LidarSegmenter::setInput). Throws
   /// std::invalid_argument when its classes are not the label space's.
   void setLidarNetwork(const perception::LidarSegmenter* network);
+  /// Real image networks instead of the simulator's error models (not owned; nullptr keeps
+  /// the error model of that part): segmentation and detection of the RGB images, and a
+  /// detector for the thermal images after AGC (16-bit raw to 8 bit, Sec. 3.2).
+  struct ImageNetworks {
+    const perception::ImageSegmenter* segmenter = nullptr;
+    const perception::ObjectDetector* rgb_detector = nullptr;
+    const perception::ObjectDetector* thermal_detector = nullptr;
+  };
+  void setImageNetworks(const ImageNetworks& networks) { image_nets_ = networks; }
   std::size_t numScans() const { return lidar_->stamps_s.size(); }
 
   /// Frame of `camera` nearest to stamp t, or std::nullopt when the camera has no frames.
@@ -79,6 +89,7 @@ class ScanFusion {
   sim::SimulatedPerception perception_;
   const io::LidarStream* lidar_ = nullptr;
   const perception::LidarSegmenter* network_ = nullptr;
+  ImageNetworks image_nets_;
   std::vector<geometry::PinholeCamera> cameras_;
 };
 

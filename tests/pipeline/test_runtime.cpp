@@ -99,6 +99,10 @@ TEST(PipelineConfig, YamlRoundTripsAndUnknownKeysNameTheField) {
   SEMFUSE_EXPECT_THROW_WITH(loadPipelineConfig(dir.path() / "e.yaml"), "'lidar.model' is required");
   io::atomicWriteText(dir.path() / "f.yaml", "map: {voxel_m: fast}\n");
   SEMFUSE_EXPECT_THROW_WITH(loadPipelineConfig(dir.path() / "f.yaml"), "'map.voxel_m'");
+  io::atomicWriteText(dir.path() / "g.yaml", "cameras: {backend: networks, detector: d.yaml}\n");
+  SEMFUSE_EXPECT_THROW_WITH(loadPipelineConfig(dir.path() / "g.yaml"), "'cameras.segmenter' is required with the networks backend");
+  io::atomicWriteText(dir.path() / "h.yaml", "cameras: {backend: cnn}\n");
+  SEMFUSE_EXPECT_THROW_WITH(loadPipelineConfig(dir.path() / "h.yaml"), "'cameras.backend' must be sim");
 }
 
 // ------------------------------------------------------------------ flights
@@ -376,6 +380,44 @@ TEST_F(ShortFlight, LabelPropagationWritesConfidentPseudoLabelsForEveryScan) {
   const LabelPropagationStats single = propagateLabels(sf, *space_, cfg, out2.path());
   EXPECT_LT(single.labels.labelled, st.labels.labelled);
   SEMFUSE_EXPECT_THROW_WITH(parsePseudoLabelSource("lidar-map"), "camera-map, fused-map, single-scan");
+}
+
+TEST_F(ShortFlight, RealImageNetworksReplaceTheErrorModels) {
+  SEMFUSE_REQUIRE_SHARED_DATA(data);
+  // The committed model YAMLs, with the models' paths made absolute for the test's folder.
+  const auto rebased = [&](const std::string& name) {
+    std::string text = io::readTextFile(std::filesystem::path(SEMFUSE_CONFIG_DIR) / "models" / name);
+    const std::string from = "../shared/", to = data.parent_path().string() + "/";
+    for (std::size_t at = text.find(from); at != std::string::npos; at = text.find(from, at + to.size())) text.replace(at, from.size(), to);
+    const auto path = dir_->path() / name;
+    io::atomicWriteText(path, text);
+    return path.string();
+  };
+  PipelineConfig cfg = fastConfig();
+  cfg.duration_s = 0.5;
+  cfg.camera_rate_hz = 2;
+  cfg.camera_backend = "networks";
+  cfg.camera_segmenter = rebased("enet_cityscapes.yaml");
+  cfg.camera_detector = rebased("fastestdet.yaml");
+  cfg.thermal_detector = rebased("yolo_fastest_body.yaml");
+  Runtime rt(*sequence_, *space_, cfg);
+  std::size_t scans = 0, images = 0;
+  PipelineSinks sinks{[&](const ScanResult&) { ++scans; },
+                      [&](const ImageResult& r) {
+                        ++images;
+                        ASSERT_TRUE(r.frame->scores);
+                        // The networks' output: probabilities at the camera's size (the error
+                        // models give logits).
+                        EXPECT_EQ(r.frame->scores->kind(), core::ScoreKind::kProbabilities);
+                        EXPECT_EQ(r.frame->scores->width(), r.frame->depth_m.cols);
+                      },
+                      {}};
+  SequenceSource src = rt.sequenceSource();
+  const PipelineReport rep = rt.run(src, sinks);
+  EXPECT_EQ(scans, 5u);
+  EXPECT_GE(images, 2u);
+  EXPECT_EQ(stage(rep, "RGB-D perception rgb_top").failed, 0u);
+  EXPECT_EQ(stage(rep, "thermal detection thermal").failed, 0u);
 }
 
 TEST_F(ShortFlight, ConfigThatDoesNotFitTheSequenceIsAnError) {
