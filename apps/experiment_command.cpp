@@ -209,6 +209,11 @@ void runExperiment(const Options& o, const GlobalOptions& global) {
     // The source arm is every table's reference.
     if (arms.front().id != "source") arms.insert(arms.begin(), allArms().front());
   }
+  // Trained in the order given; the tables list the arms in the paper's order.
+  std::vector<Arm> table_arms;
+  for (const auto& a : allArms()) {
+    if (std::any_of(arms.begin(), arms.end(), [&](const Arm& b) { return b.id == a.id; })) table_arms.push_back(a);
+  }
   if (!fs::exists(o.source_model)) throw core::FileError(o.source_model, "no such file (the source network, --source-model)");
   const fs::path out(o.out);
   fs::create_directories(out);
@@ -415,7 +420,7 @@ void runExperiment(const Options& o, const GlobalOptions& global) {
   nlohmann::ordered_json& arms_json = metrics["arms"];
   std::ostringstream csv;
   csv << "arm,datasets,pseudo_labels,intensity,point_vs_map_miou,point_wise_miou,fused_point_vs_map_miou,map_miou,paper_miou\n";
-  for (const auto& a : arms) {
+  for (const auto& a : table_arms) {
     const ArmResult& r = results.at(a.id);
     const std::string lp = a.pseudo ? pipeline::pseudoLabelSourceName(*a.pseudo) : "-";
     md << "| " << datasetsOf(a) << " | " << lp << " | " << (a.intensity ? "yes" : "-") << " |";
@@ -447,7 +452,7 @@ void runExperiment(const Options& o, const GlobalOptions& global) {
       if (has(x)) md << "- camera-only map better than " << other << " pseudo-labels: " << (val(best_lp) > val(x) ? "holds" : "does not hold") << "\n";
     }
   }
-  for (const auto& a : arms) {
+  for (const auto& a : table_arms) {
     if (!a.trained || !a.intensity || !has(a.id + "-nointensity")) continue;
     const bool holds = val(a.id + "-nointensity") > val(a.id);
     md << "- " << a.id << ": without intensity better (" << pct(val(a.id + "-nointensity")) << " against " << pct(val(a.id))

@@ -1,5 +1,6 @@
-// SalsaNext, its checkpoints and TorchScript export, and the LiDAR segmenter: the one
-// translation unit of perception that compiles LibTorch.
+// SalsaNext, its checkpoints and TorchScript export, fine-tuning's start, the LiDAR
+// segmenter, and the LibTorch backend of the image networks: the one translation unit of
+// perception that compiles LibTorch (its headers take minutes on two cores).
 #include "semfuse/perception/salsanext.hpp"
 #include "semfuse/perception/image_models.hpp"
 

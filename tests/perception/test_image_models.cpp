@@ -202,6 +202,28 @@ TEST(ImageModels, TorchScriptBackendRunsAnExportedNetwork) {
   ASSERT_EQ(outs[0].total(), ref.size());
   for (std::size_t i = 0; i < ref.size(); i += 97) EXPECT_NEAR(outs[0].ptr<float>()[i], ref[i], 1e-4);
   SEMFUSE_EXPECT_THROW_WITH(openTorchScriptBackend(dir / "absent.ts"), "absent.ts: no such model file");
+
+  // Through the segmenter: an output that does not match the config is a clear error.
+  const auto space = core::LabelSpace::semfuse15();
+  ImageModelConfig mc;
+  mc.model = dir / "net.ts";
+  mc.format = ModelFormat::kTorchScript;
+  mc.input.width = 32;
+  mc.input.height = 16;
+  mc.labels = "cityscapes";
+  mc.classes = 20;
+  const ImageSegmenter wrong(mc, space);
+  const cv::Mat img(40, 80, CV_8UC3, cv::Scalar(50, 100, 150));
+  SEMFUSE_EXPECT_THROW_WITH(wrong.segment(img), "net.ts: the output is 1x4x16x32, not 1 x 20 x h x w class scores");
+  mc.classes = 4;
+  const ImageSegmenter right(mc, space);
+  const core::ProbImage p = right.segment(img);
+  EXPECT_EQ(p.width(), 80);
+  EXPECT_EQ(p.channels(), static_cast<int>(space.size()));
+  mc.task = ImageModelConfig::Task::kDetection;
+  mc.decoder = DetectionDecoder::kFastestDet;
+  const ObjectDetector det(mc, space);
+  SEMFUSE_EXPECT_THROW_WITH(det.detect(img), "FastestDet output is not 1 x 9 x h x w");
 }
 
 // ---------------------------------------------------------------- the real models
