@@ -110,7 +110,7 @@ double secondsSince(Clock::time_point t) { return std::chrono::duration<double>(
 /// A step of the experiment on stdout, with its time.
 class Steps {
  public:
-  explicit Steps(nlohmann::ordered_json& seconds) : seconds_(seconds) {}
+  Steps() = default;
   template <class F>
   void run(const std::string& name, F&& f) {
     std::cout << "[" << fixed(secondsSince(start_), 0) << " s] " << name << std::endl;
@@ -119,9 +119,10 @@ class Steps {
     seconds_[name] = secondsSince(t);
   }
   double total() const { return secondsSince(start_); }
+  const nlohmann::ordered_json& seconds() const { return seconds_; }
 
  private:
-  nlohmann::ordered_json& seconds_;
+  nlohmann::ordered_json seconds_ = nlohmann::ordered_json::object();
   Clock::time_point start_ = Clock::now();
 };
 
@@ -150,6 +151,19 @@ nlohmann::ordered_json pseudoLabelJson(const pipeline::LabelPropagationStats& st
           {"accuracy", st.quality.accuracy()},
           {"miou", st.quality.meanIou()},
           {"scans", st.scans_written}};
+}
+
+/// The seconds of a training run: the sum of train_log.csv's last column (over resumes).
+double trainingSeconds(const fs::path& csv) {
+  std::istringstream in(io::readTextFile(csv));
+  double total = 0;
+  std::string line;
+  std::getline(in, line);  // header
+  while (std::getline(in, line)) {
+    const auto comma = line.rfind(',');
+    if (comma != std::string::npos) total += std::atof(line.c_str() + comma + 1);
+  }
+  return total;
 }
 
 const eval::ConfusionMatrix* findResult(const RunSummary& r, const std::string& kind, const std::string& name) {
@@ -217,8 +231,10 @@ void runExperiment(const Options& o, const GlobalOptions& global) {
   if (!fs::exists(o.source_model)) throw core::FileError(o.source_model, "no such file (the source network, --source-model)");
   const fs::path out(o.out);
   fs::create_directories(out);
-  nlohmann::ordered_json metrics = {{"mode", o.quick ? "quick" : "full"}, {"source_model", o.source_model}, {"seconds", nlohmann::ordered_json::object()}};
-  Steps steps(metrics["seconds"]);
+  nlohmann::ordered_json metrics = {{"mode", o.quick ? "quick" : "full"}, {"source_model", o.source_model}};
+  // Parts of metrics.json are built apart and joined at the end: an ordered_json's members
+  // move when another is added, so no reference into it may be kept.
+  Steps steps;
 
   // 1. Data.
   std::vector<fs::path> lp_dirs, held_dirs;
@@ -262,7 +278,7 @@ void runExperiment(const Options& o, const GlobalOptions& global) {
   const LidarModelOptions source_net{o.source_model, norm.string(), "z,intensity"};
 
   // 2. Pseudo-labels and virtual scans.
-  nlohmann::ordered_json& pseudo_json = metrics["pseudo_labels"];
+  nlohmann::ordered_json pseudo_json = nlohmann::ordered_json::object();
   std::vector<PseudoLabelSource> sources;
   for (const auto& a : arms) {
     if (a.pseudo && std::find(sources.begin(), sources.end(), *a.pseudo) == sources.end()) sources.push_back(*a.pseudo);
@@ -414,10 +430,10 @@ void runExperiment(const Options& o, const GlobalOptions& global) {
         "simulator's point labels); the map of the fused clouds against the ground-truth map (voxel-wise).\n\n"
      << "| training data | LP | intensity |";
   for (const auto& w : sz.held_out) md << " " << w.name() << " |";
-  md << " point-vs-map | point-wise | fused map | paper |\n|---|---|---|";
+  md << " point-vs-map | point-wise | fused map | paper | training |\n|---|---|---|";
   for (std::size_t f = 0; f < held_dirs.size(); ++f) md << "---|";
-  md << "---|---|---|---|\n";
-  nlohmann::ordered_json& arms_json = metrics["arms"];
+  md << "---|---|---|---|---|\n";
+  nlohmann::ordered_json arms_json = nlohmann::ordered_json::object();
   std::ostringstream csv;
   csv << "arm,datasets,pseudo_labels,intensity,point_vs_map_miou,point_wise_miou,fused_point_vs_map_miou,map_miou,paper_miou\n";
   for (const auto& a : table_arms) {
@@ -425,13 +441,16 @@ void runExperiment(const Options& o, const GlobalOptions& global) {
     const std::string lp = a.pseudo ? pipeline::pseudoLabelSourceName(*a.pseudo) : "-";
     md << "| " << datasetsOf(a) << " | " << lp << " | " << (a.intensity ? "yes" : "-") << " |";
     for (double v : r.lidar_pvm_per_flight) md << " " << pct(v) << " |";
-    md << " **" << miou(r.lidar_pvm) << "** | " << miou(r.lidar_pw) << " | " << miou(r.map) << " | " << fixed(a.paper_miou) << " |\n";
+    const double train_min = a.trained ? trainingSeconds(out / "arms" / a.id / "train_log.csv") / 60 : 0.0;
+    md << " **" << miou(r.lidar_pvm) << "** | " << miou(r.lidar_pw) << " | " << miou(r.map) << " | " << fixed(a.paper_miou) << " | "
+       << (a.trained ? fixed(train_min) + " min" : std::string("-")) << " |\n";
     csv << a.id << "," << datasetsOf(a) << "," << lp << "," << a.intensity << "," << r.lidar_pvm.meanIou() << "," << r.lidar_pw.meanIou()
         << "," << r.fused_pvm.meanIou() << "," << r.map.meanIou() << "," << a.paper_miou / 100 << "\n";
     arms_json[a.id] = {{"datasets", datasetsOf(a)}, {"pseudo_labels", lp}, {"intensity", a.intensity},
                        {"point_vs_map_miou", r.lidar_pvm.meanIou()}, {"point_vs_map_miou_per_flight", r.lidar_pvm_per_flight},
                        {"point_wise_miou", r.lidar_pw.meanIou()}, {"fused_point_vs_map_miou", r.fused_pvm.meanIou()},
-                       {"map_miou", r.map.meanIou()}, {"paper_miou", a.paper_miou / 100}, {"model", modelOf(a)}};
+                       {"map_miou", r.map.meanIou()}, {"paper_miou", a.paper_miou / 100}, {"model", modelOf(a)},
+                       {"training_seconds", a.trained ? trainingSeconds(out / "arms" / a.id / "train_log.csv") : 0.0}};
   }
   md << "\nThe image projection (camera-only fusion), point-vs-map in the camera FoV: " << miou(camera_fov_points)
      << " % (the paper: 55.1 %).\n\n";
@@ -440,8 +459,12 @@ void runExperiment(const Options& o, const GlobalOptions& global) {
   const auto has = [&](const std::string& id) { return results.count(id) > 0; };
   const auto val = [&](const std::string& id) { return results.at(id).lidar_pvm.meanIou(); };
   md << "## The paper's findings, checked\n\n";
-  if (has("camera-map-nointensity") || has("camera-map")) {
-    const std::string best_lp = has("camera-map-nointensity") ? "camera-map-nointensity" : "camera-map";
+  // The label-propagation network: the better of the camera-only-map arms with all the data.
+  std::string best_lp;
+  for (const char* id : {"camera-map", "camera-map-nointensity"}) {
+    if (has(id) && (best_lp.empty() || val(id) > val(best_lp))) best_lp = id;
+  }
+  if (!best_lp.empty()) {
     const double gain = 100 * (val(best_lp) - val("source"));
     md << "- label propagation (" << best_lp << ") over the source network: " << (gain >= 0 ? "+" : "") << fixed(gain)
        << " points (expected: at least +20): " << (gain >= 20 ? "holds" : "does not hold") << "\n"
@@ -449,7 +472,10 @@ void runExperiment(const Options& o, const GlobalOptions& global) {
        << (val(best_lp) > camera_fov_points.meanIou() ? "holds" : "does not hold") << "\n";
     for (const char* other : {"fused-map", "single-scan"}) {
       const std::string x = std::string(other) + (best_lp == "camera-map" ? "" : "-nointensity");
-      if (has(x)) md << "- camera-only map better than " << other << " pseudo-labels: " << (val(best_lp) > val(x) ? "holds" : "does not hold") << "\n";
+      if (has(x)) {
+        md << "- camera-only map better than " << other << " pseudo-labels (" << pct(val(best_lp)) << " against " << pct(val(x))
+           << "): " << (val(best_lp) > val(x) ? "holds" : "does not hold") << "\n";
+      }
     }
   }
   for (const auto& a : table_arms) {
@@ -478,9 +504,8 @@ void runExperiment(const Options& o, const GlobalOptions& global) {
      << "Over the ground-truth voxels the fused map observed (the LiDAR's view); 'camera FoV' counts only the voxels the "
         "camera-only map observed.\n\n| | fused cloud | camera-only | camera-only (camera FoV) | fused cloud w/ LP |\n|---|---|---|---|---|\n"
      << "| semfuse | " << miou(source_map_full) << " | " << miou(camera_map_full) << " | " << miou(camera_map_fov) << " | "
-     << (has("camera-map-nointensity") ? miou(results.at("camera-map-nointensity").map)
-                                        : has("camera-map") ? miou(results.at("camera-map").map) : std::string("-"))
-     << " |\n| paper | 29.5 | 41.8 | 60.3 | 68.0 |\n";
+     << (best_lp.empty() ? std::string("-") : miou(results.at(best_lp).map)) << " |\n| paper | 29.5 | 41.8 | 60.3 | 68.0 |\n";
+  if (!best_lp.empty()) md << "\n'w/ LP': the " << best_lp << " network.\n";
   metrics["maps"] = {{"fused_cloud", source_map_full.meanIou()},
                      {"camera_only", camera_map_full.meanIou()},
                      {"camera_only_camera_fov", camera_map_fov.meanIou()},
@@ -495,13 +520,17 @@ void runExperiment(const Options& o, const GlobalOptions& global) {
          << pct(j.at("accuracy").get<double>()) << " % | " << pct(j.at("miou").get<double>()) << " % |\n";
     }
   }
-  md << "\nStep times (s): ";
+  md << "\nSteps run by this invocation (s; the others were cached in `" << out.string() << "`): ";
   bool first = true;
-  for (const auto& [name, s] : metrics["seconds"].items()) {
+  for (const auto& [name, s] : steps.seconds().items()) {
+    if (s.get<double>() < 0.5) continue;
     md << (first ? "" : ", ") << name << " " << fixed(s.get<double>(), 0);
     first = false;
   }
   md << ".\n";
+  metrics["pseudo_labels"] = pseudo_json;
+  metrics["arms"] = arms_json;
+  metrics["seconds"] = steps.seconds();
   metrics["total_seconds"] = steps.total();
   io::atomicWriteText(out / "results.md", md.str());
   io::atomicWriteText(out / "results.csv", csv.str());

@@ -259,31 +259,31 @@ core::ProbImage scoresToLabelSpace(const cv::Mat& scores, const core::LabelMappi
     if (!t) throw std::invalid_argument("scoresToLabelSpace: mapping '" + mapping.name() + "' lacks class " + std::to_string(k));
     target[k] = *t == core::kUnknownClass || *t >= classes ? -1 : static_cast<int>(*t);
   }
+  // Soft-max over the network's classes (the CNN output of Eq. 2), then each class's mass to
+  // its label-space class; what has no counterpart drops out. Plane by plane with OpenCV's
+  // vectorised arithmetic: a pixel's K scores lie a plane apart, per-pixel loops would miss
+  // the cache on every one.
+  float* s = const_cast<float*>(scores.ptr<float>());
+  const auto in = [&](int k) { return cv::Mat(h, w, CV_32F, s + static_cast<std::size_t>(k) * plane); };
+  cv::Mat mx = in(0).clone();
+  for (int k = 1; k < K; ++k) cv::max(mx, in(k), mx);
   std::vector<cv::Mat> planes(classes);
-  std::vector<float*> dst(classes);
-  for (std::size_t c = 0; c < classes; ++c) {
-    planes[c] = cv::Mat(h, w, CV_32F);
-    dst[c] = planes[c].ptr<float>();
+  for (auto& p : planes) p = cv::Mat::zeros(h, w, CV_32F);
+  cv::Mat kept = cv::Mat::zeros(h, w, CV_32F), e;
+  for (int k = 0; k < K; ++k) {
+    if (target[k] < 0) continue;
+    cv::subtract(in(k), mx, e);
+    cv::max(e, -80.0, e);  // exp below -87 is denormal, and denormal arithmetic is 100x slower
+    cv::exp(e, e);
+    planes[target[k]] += e;
+    kept += e;
   }
-  const float* s = scores.ptr<float>();
-  std::vector<float> e(K);
-  const float uniform = 1.0f / static_cast<float>(classes);
-  for (std::size_t i = 0; i < plane; ++i) {
-    // Soft-max over the network's classes (the CNN output of Eq. 2), then each class's mass
-    // to its label-space class; what has no counterpart drops out.
-    float mx = s[i];
-    for (int k = 1; k < K; ++k) mx = std::max(mx, s[k * plane + i]);
-    float kept = 0;
-    for (int k = 0; k < K; ++k) {
-      e[k] = std::exp(s[k * plane + i] - mx);
-      if (target[k] >= 0) kept += e[k];
-    }
-    for (std::size_t c = 0; c < classes; ++c) dst[c][i] = kept > 0 ? 0.0f : uniform;
-    if (kept <= 0) continue;
-    const float inv = 1.0f / kept;
-    for (int k = 0; k < K; ++k) {
-      if (target[k] >= 0) dst[target[k]][i] += e[k] * inv;
-    }
+  // A pixel whose mass all dropped out (or underflowed) is uniform.
+  const cv::Mat none = kept <= 0;
+  kept.setTo(1.0f, none);
+  for (auto& p : planes) {
+    cv::divide(p, kept, p);
+    p.setTo(1.0f / static_cast<float>(classes), none);
   }
   // The letterbox undone: the image's part of the network input, resized to the image.
   const InputTransform t = inputTransform(image_width, image_height, input);
