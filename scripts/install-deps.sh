@@ -7,7 +7,7 @@ set -euo pipefail
 packages=(
   build-essential cmake pkg-config git
   libeigen3-dev           # geometry, linear algebra
-  libopencv-dev           # images (imgcodecs, imgproc), later DNN
+  libopencv-dev           # images (imgcodecs, imgproc), DNN (the image networks)
   libyaml-cpp-dev         # configs, label spaces, sequence manifests
   nlohmann-json3-dev      # metrics.json, Ouster metadata
   libcli11-dev            # the semfuse command line
