@@ -9,7 +9,7 @@ for f in results.md results.csv metrics.json arms/camera-map-nointensity/last.pt
          virtual/sequences/00/poses.txt held-out/campus-1/gt/voxels.npz eval/camera-map/campus-1/metrics.json; do
   [ -f "$out/$f" ] || { echo "missing $out/$f"; exit 1; }
 done
-rows=$(grep -c '^| source' "$out/results.md")
+rows=$(sed -n '/^## Table 5/,/^The image projection/p' "$out/results.md" | grep -c '^| source')
 [ "$rows" -eq 11 ] || { echo "Table 5 has $rows rows, not 11"; exit 1; }
 [ "$(wc -l < "$out/results.csv")" -eq 12 ] || { echo "results.csv is not a header and 11 rows"; exit 1; }
 for t in "Table 4" "Table 6" "Pseudo-labels" "The paper's findings"; do
