@@ -88,6 +88,17 @@ core::LabelMapping checkedMapping(const ImageModelConfig& c, const core::LabelSp
 
 float sigmoid(float x) { return 1.0f / (1.0f + std::exp(-x)); }
 
+/// Pre-processing and the network, each timed into `timing` when given.
+std::vector<cv::Mat> runNetwork(InferenceBackend& backend, const cv::Mat& image, const ImageInputConfig& input, ImageTiming* timing) {
+  auto t0 = std::chrono::steady_clock::now();
+  const cv::Mat blob = makeInputBlob(image, input);
+  if (timing) timing->preprocess_ms = msSince(t0);
+  t0 = std::chrono::steady_clock::now();
+  std::vector<cv::Mat> outs = backend.forward(blob);
+  if (timing) timing->network_ms = msSince(t0);
+  return outs;
+}
+
 }  // namespace
 
 const char* modelFormatName(ModelFormat f) {
@@ -306,13 +317,8 @@ ImageSegmenter::ImageSegmenter(ImageModelConfig config, const core::LabelSpace& 
 }
 
 core::ProbImage ImageSegmenter::segment(const cv::Mat& image, ImageTiming* timing) const {
-  auto t0 = std::chrono::steady_clock::now();
-  const cv::Mat blob = makeInputBlob(image, config_.input);
-  if (timing) timing->preprocess_ms = msSince(t0);
-  t0 = std::chrono::steady_clock::now();
-  const std::vector<cv::Mat> outs = backend_->forward(blob);
-  if (timing) timing->network_ms = msSince(t0);
-  t0 = std::chrono::steady_clock::now();
+  const std::vector<cv::Mat> outs = runNetwork(*backend_, image, config_.input, timing);
+  const auto t0 = std::chrono::steady_clock::now();
   if (outs.empty() || outs[0].dims != 4 || outs[0].size[1] != config_.classes) {
     std::string shape;
     if (!outs.empty()) {
@@ -387,13 +393,8 @@ ObjectDetector::ObjectDetector(ImageModelConfig config, const core::LabelSpace& 
 }
 
 std::vector<core::Detection2D> ObjectDetector::detect(const cv::Mat& image, ImageTiming* timing) const {
-  auto t0 = std::chrono::steady_clock::now();
-  const cv::Mat blob = makeInputBlob(image, config_.input);
-  if (timing) timing->preprocess_ms = msSince(t0);
-  t0 = std::chrono::steady_clock::now();
-  const std::vector<cv::Mat> outs = backend_->forward(blob);
-  if (timing) timing->network_ms = msSince(t0);
-  t0 = std::chrono::steady_clock::now();
+  const std::vector<cv::Mat> outs = runNetwork(*backend_, image, config_.input, timing);
+  const auto t0 = std::chrono::steady_clock::now();
   const int W = config_.input.width, H = config_.input.height;
   std::vector<RawDetection> raw;
   if (config_.decoder == DetectionDecoder::kFastestDet) {
