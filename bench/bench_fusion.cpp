@@ -116,6 +116,18 @@ void BM_ImageFusion(benchmark::State& state) {
 }
 BENCHMARK(BM_ImageFusion)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// Its parts, one thread: the soft-max alone (no depth: no smoothing, no thermal, no
+// detections), and with the warp and smoothing (no detections).
+void BM_ImageFusionParts(benchmark::State& state) {
+  Fixture& f = fixture();
+  const tbb::global_control threads(tbb::global_control::max_allowed_parallelism, 1);
+  fusion::ImageFusion image(fusion::ImageFusionConfig{}, f.space, f.cameras[0]);
+  const cv::Mat depth = state.range(0) ? f.depth_m : cv::Mat();
+  image.fuse(f.logits[0], depth, f.T_W_C, {}, std::nullopt);
+  for (auto _ : state) benchmark::DoNotOptimize(image.fuse(f.logits[0], depth, f.T_W_C, {}, std::nullopt).data().data());
+}
+BENCHMARK(BM_ImageFusionParts)->ArgName("smoothing")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 }  // namespace
 
 BENCHMARK_MAIN();

@@ -1,6 +1,11 @@
 # Compile options shared by every semfuse target (libraries, apps, tests, benchmarks).
 function(semfuse_target_options target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic)
+  # The 8-lane vector helpers (core/fast_math.hpp) are forced inline into AVX2 kernels and
+  # never cross a call boundary, so GCC's note on the AVX vector-argument ABI is moot.
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    target_compile_options(${target} PRIVATE -Wno-psabi)
+  endif()
   if(SEMFUSE_ARCH)
     target_compile_options(${target} PRIVATE -march=${SEMFUSE_ARCH})
   endif()

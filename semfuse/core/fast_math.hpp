@@ -1,9 +1,12 @@
 #pragma once
-/// A vectorised exp for the log-space class distributions (Sec. 3.3, 3.4): every Bayes
-/// update and every soft-max spends its time in C exponentials, and std::exp neither
-/// vectorises (without -ffast-math) nor needs its full range here.
+/// Vector math for the hot loops of fusion and mapping (Sec. 3.3, 3.4): every Bayes update
+/// and every soft-max spends its time in C exponentials, and std::exp neither vectorises
+/// (without -ffast-math) nor needs its full range here.
 ///
-/// GCC/Clang vector extensions: SSE2 on x86-64, NEON on aarch64, no intrinsics.
+/// GCC/Clang vector extensions, no intrinsics: vectors of W floats, W = 4 (SSE2 on x86-64,
+/// NEON on aarch64) or W = 8 (AVX2, inside functions compiled for it, see simd.hpp). Every
+/// helper is forced inline, so that it takes the instruction set of the kernel it is used
+/// in; none is ever called through the ABI with a vector argument (hence -Wno-psabi).
 
 #include <algorithm>
 #include <cmath>
@@ -11,51 +14,148 @@
 #include <cstdint>
 #include <cstring>
 
+#define SEMFUSE_INLINE inline __attribute__((always_inline))
+/// Fully unrolls a loop over the chunks of a distribution (GCC leaves loops of two big
+/// iterations rolled, which spills the vectors the kernels keep in registers).
+#define SEMFUSE_UNROLL _Pragma("GCC unroll 8")
+
 namespace semfuse::core {
 
-typedef float Float4 __attribute__((vector_size(16)));
-typedef std::int32_t Int4 __attribute__((vector_size(16)));
+/// W floats (F) and W 32-bit integers (I: comparison results, -1 for true).
+template <int W>
+struct Simd {
+  typedef float F __attribute__((vector_size(4 * W)));
+  typedef std::int32_t I __attribute__((vector_size(4 * W)));
+};
+typedef Simd<4>::F Float4;
+typedef Simd<4>::I Int4;
 
-inline Float4 min4(Float4 a, Float4 b) { return a < b ? a : b; }
-inline Float4 max4(Float4 a, Float4 b) { return a > b ? a : b; }
-inline Float4 load4(const float* p) {
-  Float4 v;
+template <class V>
+inline constexpr int kLanes = static_cast<int>(sizeof(V) / sizeof(float));
+
+template <class V>
+SEMFUSE_INLINE V loadv(const float* p) {
+  V v;
   std::memcpy(&v, p, sizeof v);
   return v;
 }
-inline void store4(float* p, Float4 v) { std::memcpy(p, &v, sizeof v); }
-
-/// exp of four floats: Cody-Waite range reduction x = n ln2 + r with |r| <= ln2/2, Cephes'
-/// degree-6 polynomial for exp(r), and 2^n built in the exponent bits. Relative error below
-/// 2e-7 (tested against std::exp). Input is clamped to [-87, 88]: exp(-87) = 1.6e-38
-/// stands in for zero, which the log-space code never needs (it clamps at -1000 first).
-/// NaN input gives an unspecified finite value: callers check for NaN.
-inline Float4 expFast4(Float4 x) {
-  x = min4(max4(x, Float4{} - 87.0f), Float4{} + 88.0f);
-  // Round x / ln2 to the nearest integer by the 1.5 * 2^23 trick (no floor() call).
-  constexpr float kMagic = 12582912.0f;
-  const Float4 n = (x * 1.44269504088896341f + kMagic) - kMagic;
-  Float4 r = x - n * 0.693359375f;  // ln2 split into an exact high part ...
-  r = r - n * -2.12194440e-4f;      // ... and the rest
-  Float4 p = Float4{} + 1.9875691500e-4f;
-  p = p * r + 1.3981999507e-3f;
-  p = p * r + 8.3334519073e-3f;
-  p = p * r + 4.1665795894e-2f;
-  p = p * r + 1.6666665459e-1f;
-  p = p * r + 5.0000001201e-1f;
-  p = p * r * r + r + 1.0f;
-  const Int4 bits = (__builtin_convertvector(n, Int4) + 127) << 23;  // 2^n
-  Float4 scale;
-  std::memcpy(&scale, &bits, sizeof scale);
-  return p * scale;
+template <class V>
+SEMFUSE_INLINE void storev(float* p, V v) {
+  std::memcpy(p, &v, sizeof v);
+}
+template <class V>
+SEMFUSE_INLINE V splat(float x) {
+  return V{} + x;
+}
+template <class V>
+SEMFUSE_INLINE V minv(V a, V b) {
+  return a < b ? a : b;
+}
+template <class V>
+SEMFUSE_INLINE V maxv(V a, V b) {
+  return a > b ? a : b;
 }
 
-inline float expFast(float x) { return expFast4(Float4{x, x, x, x})[0]; }
+/// Horizontal maximum and sum, by halving (log2 W shuffles).
+template <class V>
+SEMFUSE_INLINE float hmax(V v) {
+  using I = decltype(v < v);
+  if constexpr (kLanes<V> == 1) {
+    return v[0];
+  } else if constexpr (kLanes<V> == 8) {
+    v = maxv(v, __builtin_shuffle(v, I{4, 5, 6, 7, 0, 1, 2, 3}));
+    v = maxv(v, __builtin_shuffle(v, I{2, 3, 0, 1, 6, 7, 4, 5}));
+    v = maxv(v, __builtin_shuffle(v, I{1, 0, 3, 2, 5, 4, 7, 6}));
+  } else {
+    v = maxv(v, __builtin_shuffle(v, I{2, 3, 0, 1}));
+    v = maxv(v, __builtin_shuffle(v, I{1, 0, 3, 2}));
+  }
+  return v[0];
+}
+template <class V>
+SEMFUSE_INLINE float hsum(V v) {
+  using I = decltype(v < v);
+  if constexpr (kLanes<V> == 1) {
+    return v[0];
+  } else if constexpr (kLanes<V> == 8) {
+    v += __builtin_shuffle(v, I{4, 5, 6, 7, 0, 1, 2, 3});
+    v += __builtin_shuffle(v, I{2, 3, 0, 1, 6, 7, 4, 5});
+    v += __builtin_shuffle(v, I{1, 0, 3, 2, 5, 4, 7, 6});
+  } else {
+    v += __builtin_shuffle(v, I{2, 3, 0, 1});
+    v += __builtin_shuffle(v, I{1, 0, 3, 2});
+  }
+  return v[0];
+}
+
+/// Horizontal maximum or sum of two vectors at once (W = 4 or 8): the result holds a's in
+/// lane 0 and b's in lane W / 2, for half the shuffles of two separate reductions.
+template <bool kMax, class V>
+SEMFUSE_INLINE V maxOrSum(V x, V y) {
+  if constexpr (kMax) return maxv(x, y);
+  return x + y;
+}
+template <class V, bool kMax>
+SEMFUSE_INLINE V hreduce2(V a, V b) {
+  using I = decltype(a < a);
+  if constexpr (kLanes<V> == 8) {
+    V t = maxOrSum<kMax>(__builtin_shuffle(a, b, I{0, 1, 2, 3, 8, 9, 10, 11}), __builtin_shuffle(a, b, I{4, 5, 6, 7, 12, 13, 14, 15}));
+    t = maxOrSum<kMax>(t, __builtin_shuffle(t, I{2, 3, 0, 1, 6, 7, 4, 5}));
+    return maxOrSum<kMax>(t, __builtin_shuffle(t, I{1, 0, 3, 2, 5, 4, 7, 6}));
+  } else {
+    static_assert(kLanes<V> == 4, "hreduce2: 4 or 8 lanes");
+    const V t = maxOrSum<kMax>(__builtin_shuffle(a, b, I{0, 1, 4, 5}), __builtin_shuffle(a, b, I{2, 3, 6, 7}));
+    return maxOrSum<kMax>(t, __builtin_shuffle(t, I{1, 0, 3, 2}));
+  }
+}
+
+/// Lane L of v in every lane.
+template <int L, class V>
+SEMFUSE_INLINE V broadcastLane(V v) {
+  using I = decltype(v < v);
+  return __builtin_shuffle(v, I{} + L);
+}
+
+/// exp of W floats: Cody-Waite range reduction x = n ln2 + r with |r| <= ln2/2, a
+/// degree-6 minimax polynomial for exp(r) (fitted for float evaluation), and 2^n added to
+/// the result's exponent bits. Relative error below 2e-7 (tested against std::exp). Input
+/// is clamped to [-87.33, 88] (the result stays a normal float): exp(-87.33) = 1.2e-38
+/// stands in for zero, which the log-space code never needs (it clamps at -1000 first).
+/// kHigh = false skips the upper clamp, for input known to be <= 0 (scores minus their
+/// maximum). NaN input gives an unspecified finite value: callers check for NaN.
+template <class V, bool kHigh = true>
+SEMFUSE_INLINE V expv(V x) {
+  using I = decltype(x < x);
+  x = maxv(x, splat<V>(-87.33f));  // n >= -126 with r >= 0 there: 2^n p is normal
+  if constexpr (kHigh) x = minv(x, splat<V>(88.0f));
+  // n = round(x / ln2) by the 1.5 * 2^23 trick: y holds n in its low mantissa bits.
+  constexpr float kMagic = 12582912.0f;
+  const V y = x * 1.44269504088896341f + kMagic;
+  const V n = y - kMagic;
+  V r = x - n * 0.693359375f;  // ln2 split into an exact high part ...
+  r = r - n * -2.12194440e-4f;  // ... and the rest
+  V p = splat<V>(1.3836830412e-3f);
+  p = p * r + 8.3748377545e-3f;
+  p = p * r + 4.1668227047e-2f;
+  p = p * r + 1.6666419910e-1f;
+  p = p * r + 4.9999992068e-1f;
+  p = p * r + 1.0000000364e+0f;
+  p = p * r + 1.0000000006e+0f;
+  I bits, shift;
+  std::memcpy(&bits, &p, sizeof bits);
+  std::memcpy(&shift, &y, sizeof shift);
+  bits += shift << 23;  // times 2^n: the magic's own bits shift out
+  std::memcpy(&p, &bits, sizeof p);
+  return p;
+}
+
+SEMFUSE_INLINE Float4 expFast4(Float4 x) { return expv(x); }
+SEMFUSE_INLINE float expFast(float x) { return expv(Float4{x, x, x, x})[0]; }
 
 /// out[i] = exp(x[i] - shift); `out` may alias `x`.
 inline void expShifted(const float* x, float shift, float* out, std::size_t n) {
   std::size_t i = 0;
-  for (; i + 4 <= n; i += 4) store4(out + i, expFast4(load4(x + i) - shift));
+  for (; i + 4 <= n; i += 4) storev(out + i, expFast4(loadv<Float4>(x + i) - shift));
   if (i < n) {  // the tail through one padded vector (element loops: no memcpy call)
     Float4 tail = {};
     for (std::size_t j = 0; i + j < n; ++j) tail[j] = x[i + j];
@@ -76,7 +176,7 @@ inline float log1pFast(float s) {
 inline float sum4(const float* x, std::size_t n) {
   Float4 acc = {};
   std::size_t i = 0;
-  for (; i + 4 <= n; i += 4) acc += load4(x + i);
+  for (; i + 4 <= n; i += 4) acc += loadv<Float4>(x + i);
   float s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
   for (; i < n; ++i) s += x[i];
   return s;
@@ -87,12 +187,110 @@ inline float max4(const float* x, std::size_t n) {
   std::size_t i = 0;
   float m = x[0];
   if (n >= 4) {
-    Float4 acc = load4(x);
-    for (i = 4; i + 4 <= n; i += 4) acc = max4(acc, load4(x + i));
+    Float4 acc = loadv<Float4>(x);
+    for (i = 4; i + 4 <= n; i += 4) acc = maxv(acc, loadv<Float4>(x + i));
     m = std::max(std::max(acc[0], acc[1]), std::max(acc[2], acc[3]));
   }
   for (; i < n; ++i) m = m < x[i] ? x[i] : m;
   return m;
 }
+
+/// A class distribution of C >= W floats as K = ceil(C / W) vectors: chunk k starts at
+/// min(k W, C - W), so the last chunk overlaps its predecessor instead of reading or
+/// writing past [p, p + C) (no padding, no masked loads). Element-wise work gives the
+/// overlapping lanes identical values in both chunks; sums leave the repeated ones out.
+/// K = 0: K is taken from C at run time (up to 255 classes), for label spaces the fixed
+/// instantiations do not cover; with W = 1 that is the plain loop for any C.
+template <int W, int K>
+struct ClassChunks {
+  using V = typename Simd<W>::F;
+  using I = typename Simd<W>::I;
+  /// Size of the V arrays the callers hold a distribution in.
+  static constexpr int kArray = K > 0 ? K : (255 + W - 1) / W;
+  int chunks = K;  ///< K, or the run-time count
+  int last = 0;    ///< offset of the last chunk
+  I fresh{};       ///< -1 in the lanes of the last chunk that no other chunk holds
+
+  explicit ClassChunks(int classes) : chunks(K > 0 ? K : (classes + W - 1) / W), last(classes - W) {
+    for (int l = 0; l < W; ++l) fresh[l] = (last + l >= (count() - 1) * W) ? -1 : 0;
+  }
+  static bool fits(int classes) {
+    return classes >= W && (K > 0 ? (classes + W - 1) / W == K : classes <= kArray * W);
+  }
+  SEMFUSE_INLINE int count() const {
+    if constexpr (K > 0) return K;
+    return chunks;
+  }
+  SEMFUSE_INLINE int offset(int k) const { return k == count() - 1 ? last : k * W; }
+  SEMFUSE_INLINE void load(const float* p, V* v) const {
+    SEMFUSE_UNROLL
+    for (int k = 0, n_k = count(); k < n_k; ++k) v[k] = loadv<V>(p + offset(k));
+  }
+  SEMFUSE_INLINE void store(float* p, const V* v) const {
+    SEMFUSE_UNROLL
+    for (int k = 0, n_k = count(); k < n_k; ++k) storev(p + offset(k), v[k]);
+  }
+  SEMFUSE_INLINE float max(const V* v) const {
+    V m = v[0];
+    SEMFUSE_UNROLL
+    for (int k = 1, n_k = count(); k < n_k; ++k) m = maxv(m, v[k]);
+    return hmax(m);
+  }
+  SEMFUSE_INLINE float sum(const V* v) const {
+    V s = fresh ? v[count() - 1] : V{};  // the last chunk without its repeated lanes
+    SEMFUSE_UNROLL
+    for (int k = 0, n_k = count() - 1; k < n_k; ++k) s += v[k];
+    return hsum(s);
+  }
+  /// max() and sum() of two distributions at once: a's in lane 0, b's in lane W / 2.
+  SEMFUSE_INLINE V max2(const V* a, const V* b) const {
+    V ma = a[0], mb = b[0];
+    SEMFUSE_UNROLL
+    for (int k = 1, n_k = count(); k < n_k; ++k) ma = maxv(ma, a[k]), mb = maxv(mb, b[k]);
+    return hreduce2<V, true>(ma, mb);
+  }
+  SEMFUSE_INLINE V sum2(const V* a, const V* b) const {
+    V sa = fresh ? a[count() - 1] : V{}, sb = fresh ? b[count() - 1] : V{};
+    SEMFUSE_UNROLL
+    for (int k = 0, n_k = count() - 1; k < n_k; ++k) sa += a[k], sb += b[k];
+    return hreduce2<V, false>(sa, sb);
+  }
+  SEMFUSE_INLINE void scale(V* v, float f) const {
+    SEMFUSE_UNROLL
+    for (int k = 0, n_k = count(); k < n_k; ++k) v[k] *= f;
+  }
+  SEMFUSE_INLINE void scale(V* v, V f) const {
+    SEMFUSE_UNROLL
+    for (int k = 0, n_k = count(); k < n_k; ++k) v[k] *= f;
+  }
+  /// Soft-max in place, Eq. (2): exp(x - max x) / sum.
+  SEMFUSE_INLINE void softmax(V* v) const {
+    const float m = max(v);
+    SEMFUSE_UNROLL
+    for (int k = 0, n_k = count(); k < n_k; ++k) v[k] = expv(v[k] - m);
+    scale(v, 1.0f / sum(v));  // >= 1: the largest term is exp(0)
+  }
+  /// Log-space normalisation in place, L_i - logsumexp(L) clamped at `floor`, with the
+  /// largest term factored out as Eq. (15)-(17) do: log sum = x_m + log(1 + sum_{i != m}
+  /// exp(x_i - x_m)). Terms equal to x_m are counted rather than summed, so the small
+  /// remainder keeps its precision (as core::logSumExp; finite input only).
+  SEMFUSE_INLINE void normalizeLog(V* v, float floor) const {
+    const float m = max(v);
+    V rest{};
+    I ties{};
+    SEMFUSE_UNROLL
+    for (int k = 0, n_k = count(); k < n_k; ++k) {
+      const I is_max = v[k] == m;
+      const I counted = k == count() - 1 ? fresh : ~I{};
+      rest += (is_max | ~counted) ? V{} : expv(v[k] - m);
+      ties -= is_max & counted;  // true is -1
+    }
+    int n_ties = 0;
+    for (int l = 0; l < W; ++l) n_ties += ties[l];
+    const float lse = m + log1pFast(hsum(rest) + static_cast<float>(n_ties - 1));
+    SEMFUSE_UNROLL
+    for (int k = 0, n_k = count(); k < n_k; ++k) v[k] = maxv(v[k] - lse, splat<V>(floor));
+  }
+};
 
 }  // namespace semfuse::core

@@ -15,7 +15,7 @@ float logSumExp(const float* x, std::size_t n) {
   Float4 v[kChunk / 4];
   auto loadChunk = [&](std::size_t off, std::size_t len) {
     const std::size_t full = len / 4;
-    for (std::size_t k = 0; k < full; ++k) v[k] = load4(x + off + 4 * k);
+    for (std::size_t k = 0; k < full; ++k) v[k] = loadv<Float4>(x + off + 4 * k);
     if (len % 4) {
       Float4 t = {kNegInf, kNegInf, kNegInf, kNegInf};
       for (std::size_t j = 0; j < len % 4; ++j) t[j] = x[off + 4 * full + j];
@@ -28,7 +28,7 @@ float logSumExp(const float* x, std::size_t n) {
   Int4 nan = {};
   for (std::size_t off = 0; off < n; off += kChunk) {
     const std::size_t nv = loadChunk(off, std::min(kChunk, n - off));
-    for (std::size_t k = 0; k < nv; ++k) mx = max4(mx, v[k]), nan |= v[k] != v[k];
+    for (std::size_t k = 0; k < nv; ++k) mx = maxv(mx, v[k]), nan |= v[k] != v[k];
   }
   if (nan[0] | nan[1] | nan[2] | nan[3]) return std::numeric_limits<float>::quiet_NaN();
   const float x_m = std::max(std::max(mx[0], mx[1]), std::max(mx[2], mx[3]));
@@ -91,6 +91,12 @@ void maxEntropyLog(ClassId cls, float p, float* out_log, std::size_t n) {
   const float rest = std::log((1.0f - pc) / static_cast<float>(n - 1));
   for (std::size_t i = 0; i < n; ++i) out_log[i] = rest;
   out_log[cls] = std::log(pc);
+}
+
+float maxEntropyRatio(float p, std::size_t n) {
+  assert(n > 1);
+  const float pc = std::clamp(p, 1e-6f, 1.0f - 1e-6f);
+  return pc / ((1.0f - pc) / static_cast<float>(n - 1));
 }
 
 ClassId argmax(const float* x, std::size_t n) {

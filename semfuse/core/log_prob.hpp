@@ -55,6 +55,11 @@ void bayesUpdateLog(float* prior, const float* observation, std::size_t n);
 /// into [1e-6, 1 - 1e-6] so that the result is finite. Written as log-probabilities.
 void maxEntropyLog(ClassId cls, float p, float* out_log, std::size_t n);
 
+/// The same completion as a likelihood ratio for probability-space Bayes: the completed
+/// distribution is proportional to 1 for every class but `cls` and to the returned ratio
+/// p / ((1 - p) / (C - 1)) for it (same clamp); the constant cancels in the normalisation.
+float maxEntropyRatio(float p, std::size_t n);
+
 /// Index of the largest entry (first one on ties).
 ClassId argmax(const float* x, std::size_t n);
 

@@ -45,7 +45,8 @@ class ImageFusion {
   /// the camera pose at the frame's stamp. Returns probabilities (ScoreKind::kProbabilities),
   /// valid until the next call, and keeps them, with depth and pose, for the next frame.
   /// Throws std::invalid_argument naming the input whose size does not match the camera.
-  /// Rows run in parallel on the calling TBB arena.
+  /// Rows run in parallel on the calling TBB arena; the pixel work is vectorised (the
+  /// kernels of core::simdLevel()).
   const core::ProbImage& fuse(const core::ProbImage& scores, const cv::Mat& depth_m, const geometry::SE3& T_W_C,
                        const std::vector<core::Detection2D>& rgb_detections,
                        const std::optional<ThermalView>& thermal, ImageFusionStats* stats = nullptr);
@@ -53,14 +54,10 @@ class ImageFusion {
   void reset();
 
  private:
-  /// The previous fused image warped into the current frame: one distribution per pixel,
-  /// or none (w = 0) where no previous pixel lands or depths disagree.
-  std::vector<int> warpPrevious(const cv::Mat& depth_m, const geometry::SE3& T_W_C) const;
-
   ImageFusionConfig config_;
   geometry::PinholeCamera camera_;
-  std::vector<float> alpha_;  ///< per class
-  std::vector<Eigen::Vector3d> rays_;  ///< per pixel, on the plane z = 1 (undistorted once)
+  std::vector<float> alpha_, beta_;  ///< per class: alpha of Eq. (6) and 1 - alpha
+  std::vector<float> ray_x_, ray_y_;  ///< per pixel, the ray on the plane z = 1 (undistorted once)
   std::size_t classes_;
   core::ProbImage cur_, prev_;  ///< two buffers, swapped every frame
   bool has_prev_ = false;

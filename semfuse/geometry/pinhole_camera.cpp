@@ -6,6 +6,9 @@
 #include <stdexcept>
 #include <string>
 
+#include "semfuse/core/simd.hpp"
+#include "semfuse/geometry/projection_kernel.hpp"
+
 namespace semfuse::geometry {
 
 void PinholeIntrinsics::validate() const {
@@ -20,6 +23,19 @@ void PinholeIntrinsics::validate() const {
   for (double d : {k1, k2, p1, p2, k3}) {
     if (!std::isfinite(d)) bad("k1..k3/p1/p2", "distortion coefficients must be finite");
   }
+}
+
+ProjectionKernel::ProjectionKernel(const PinholeCamera& camera, const Eigen::Matrix<float, 3, 4>& T_C_X, float min_depth_m) {
+  const PinholeIntrinsics& k = camera.intrinsics();
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 4; ++c) T[4 * r + c] = T_C_X(r, c);
+  fx = static_cast<float>(k.fx), fy = static_cast<float>(k.fy), cx = static_cast<float>(k.cx), cy = static_cast<float>(k.cy);
+  k1 = static_cast<float>(k.k1), k2 = static_cast<float>(k.k2), k3 = static_cast<float>(k.k3);
+  p1 = static_cast<float>(k.p1), p2 = static_cast<float>(k.p2);
+  max_r2 = static_cast<float>(camera.maxSquaredRadius());
+  u_max = static_cast<float>(k.width - 0.5), v_max = static_cast<float>(k.height - 0.5);
+  min_depth = min_depth_m;
+  distortion = k.hasDistortion();
 }
 
 PinholeCamera::PinholeCamera(const PinholeIntrinsics& intrinsics) : k_(intrinsics) {
@@ -59,5 +75,57 @@ Eigen::Vector3d PinholeCamera::unproject(const Eigen::Vector2d& uv) const {
   return {xn.x(), xn.y(), 1.0};
 }
 
+namespace {
+
+template <int W>
+SEMFUSE_INLINE void projectManyT(const ProjectionKernel& k, const float* x, const float* y, const float* z, std::size_t n,
+                                 float* u, float* v, float* depth) {
+  using V = typename core::Simd<W>::F;
+  for (std::size_t i = 0; i < n; i += W) {
+    const std::size_t m = std::min<std::size_t>(W, n - i);
+    V X, Y, Z;
+    if (m == W) {
+      X = core::loadv<V>(x + i), Y = core::loadv<V>(y + i), Z = core::loadv<V>(z + i);
+    } else {  // the tail through padded vectors (z = 0: behind the camera)
+      X = V{}, Y = V{}, Z = V{};
+      for (std::size_t l = 0; l < m; ++l) X[l] = x[i + l], Y[l] = y[i + l], Z[l] = z[i + l];
+    }
+    V pu, pv, pz;
+    k.project(X, Y, Z, pu, pv, pz);
+    if (m == W) {
+      core::storev(u + i, pu), core::storev(v + i, pv);
+      if (depth) core::storev(depth + i, pz);
+    } else {
+      for (std::size_t l = 0; l < m; ++l) {
+        u[i + l] = pu[l], v[i + l] = pv[l];
+        if (depth) depth[i + l] = pz[l];
+      }
+    }
+  }
+}
+
+void projectManyBaseline(const ProjectionKernel& k, const float* x, const float* y, const float* z, std::size_t n, float* u,
+                         float* v, float* depth) {
+  projectManyT<4>(k, x, y, z, n, u, v, depth);
+}
+
+#if SEMFUSE_HAVE_AVX2_KERNELS
+SEMFUSE_TARGET_AVX2 void projectManyAvx2(const ProjectionKernel& k, const float* x, const float* y, const float* z,
+                                         std::size_t n, float* u, float* v, float* depth) {
+  projectManyT<8>(k, x, y, z, n, u, v, depth);
+}
+#endif
+
+}  // namespace
+
+void PinholeCamera::projectMany(const Eigen::Matrix<float, 3, 4>& T_C_X, const float* x, const float* y,
+                                const float* z, std::size_t n, float min_depth_m, float* u, float* v,
+                                float* depth) const {
+  const ProjectionKernel k(*this, T_C_X, min_depth_m);
+#if SEMFUSE_HAVE_AVX2_KERNELS
+  if (core::simdLevel() == core::SimdLevel::kAvx2) return projectManyAvx2(k, x, y, z, n, u, v, depth);
+#endif
+  projectManyBaseline(k, x, y, z, n, u, v, depth);
+}
 
 }  // namespace semfuse::geometry

@@ -32,6 +32,13 @@ class PinholeCamera {
   /// The pixel may still be outside the image: see inImage().
   std::optional<Eigen::Vector2d> project(const Eigen::Vector3d& p_C,
                                          double min_depth_m = 1e-3) const;
+  /// project() and inImage() of n points at once, in single precision and vectorised (the
+  /// kernel of core::simdLevel()): point i is (x[i], y[i], z[i]) in a frame X, moved into
+  /// the camera by T_C_X first. Writes its pixel to (u[i], v[i]) and its depth in the camera
+  /// to depth[i] (if depth is not null); u[i] = v[i] = NaN where project() gives none or the
+  /// pixel lies outside the image. Fusion projects whole scans and images with it.
+  void projectMany(const Eigen::Matrix<float, 3, 4>& T_C_X, const float* x, const float* y, const float* z,
+                   std::size_t n, float min_depth_m, float* u, float* v, float* depth = nullptr) const;
   /// The ray through pixel (u, v) as a point on the plane z = 1 (undistorted iteratively).
   Eigen::Vector3d unproject(const Eigen::Vector2d& uv) const;
   /// True when (u, v) lies in the image, at least margin_px from its border.
@@ -40,6 +47,8 @@ class PinholeCamera {
   /// Apply / remove lens distortion on normalised coordinates (x/z, y/z).
   Eigen::Vector2d distort(const Eigen::Vector2d& xn) const;
   Eigen::Vector2d undistort(const Eigen::Vector2d& xd) const;
+  /// The largest squared normalised radius project() accepts (infinite without distortion).
+  double maxSquaredRadius() const { return max_r2_; }
 
  private:
   PinholeIntrinsics k_;

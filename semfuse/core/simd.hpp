@@ -1,0 +1,38 @@
+#pragma once
+/// Run-time choice of the vector instruction set for the hot kernels (fusion, projection).
+/// A Debian package is built for the portable x86-64 baseline (SSE2), but the robot's CPU
+/// usually has AVX2 (the paper's i7-8559U does): the kernels are compiled twice, for the
+/// baseline with 4-lane vectors and with SEMFUSE_TARGET_AVX2 with 8-lane ones, and the
+/// dispatcher picks the best the CPU has. Both give the same results up to float rounding.
+///
+/// SEMFUSE_SIMD=baseline (or avx2) in the environment overrides the choice, as does
+/// setSimdLevel(): benchmarks compare the two in one run, tests check they agree.
+
+#include <string>
+
+#if (defined(__x86_64__) || defined(__i386__)) && defined(__GNUC__)
+#define SEMFUSE_HAVE_AVX2_KERNELS 1
+#define SEMFUSE_TARGET_AVX2 __attribute__((target("avx2,fma")))
+#else
+#define SEMFUSE_HAVE_AVX2_KERNELS 0
+#endif
+
+namespace semfuse::core {
+
+enum class SimdLevel {
+  kBaseline,  ///< 4-lane vectors: SSE2 on x86-64, NEON on aarch64
+  kAvx2,      ///< 8-lane vectors: AVX2 and FMA (x86-64 only)
+};
+
+/// The level the kernels run at now.
+SimdLevel simdLevel();
+/// The best level this CPU supports.
+SimdLevel bestSimdLevel();
+/// Sets the level for the whole process; throws std::invalid_argument when the CPU (or
+/// this build) lacks it.
+void setSimdLevel(SimdLevel level);
+/// "baseline", "avx2"; parseSimdLevel throws std::invalid_argument listing the choices.
+const char* simdLevelName(SimdLevel level);
+SimdLevel parseSimdLevel(const std::string& name);
+
+}  // namespace semfuse::core
