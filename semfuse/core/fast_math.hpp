@@ -56,6 +56,16 @@ SEMFUSE_INLINE V maxv(V a, V b) {
   return a > b ? a : b;
 }
 
+/// True when any lane of a comparison result is set.
+template <class I>
+SEMFUSE_INLINE bool anyLane(I mask) {
+  std::uint64_t w[sizeof(I) / 8];
+  std::memcpy(w, &mask, sizeof w);
+  std::uint64_t any = 0;
+  for (std::size_t k = 0; k < sizeof(I) / 8; ++k) any |= w[k];
+  return any != 0;
+}
+
 /// Horizontal maximum and sum, by halving (log2 W shuffles).
 template <class V>
 SEMFUSE_INLINE float hmax(V v) {

@@ -35,4 +35,37 @@ void setSimdLevel(SimdLevel level);
 const char* simdLevelName(SimdLevel level);
 SimdLevel parseSimdLevel(const std::string& name);
 
+/// The kernels for a distribution of `classes` floats (core::ClassChunks<W, K>): 8 lanes
+/// for 8..32 classes at the AVX2 level, 4 lanes for 4..32 classes, the plain loop (W = 1)
+/// otherwise. Maker::baseline<W, K>() and (where AVX2 kernels are built) Maker::avx2<W, K>()
+/// return the Maker::Kernels compiled for those sizes.
+template <class Maker>
+typename Maker::Kernels pickChunkKernels(int classes) {
+#if SEMFUSE_HAVE_AVX2_KERNELS
+  if (simdLevel() == SimdLevel::kAvx2 && classes >= 8) {
+    switch ((classes + 7) / 8) {
+      case 1: return Maker::template avx2<8, 1>();
+      case 2: return Maker::template avx2<8, 2>();
+      case 3: return Maker::template avx2<8, 3>();
+      case 4: return Maker::template avx2<8, 4>();
+      default: break;
+    }
+  }
+#endif
+  if (classes >= 4) {
+    switch ((classes + 3) / 4) {
+      case 1: return Maker::template baseline<4, 1>();
+      case 2: return Maker::template baseline<4, 2>();
+      case 3: return Maker::template baseline<4, 3>();
+      case 4: return Maker::template baseline<4, 4>();
+      case 5: return Maker::template baseline<4, 5>();
+      case 6: return Maker::template baseline<4, 6>();
+      case 7: return Maker::template baseline<4, 7>();
+      case 8: return Maker::template baseline<4, 8>();
+      default: break;
+    }
+  }
+  return Maker::template baseline<1, 0>();
+}
+
 }  // namespace semfuse::core

@@ -14,6 +14,7 @@
 
 #include "semfuse/core/hash.hpp"
 #include "semfuse/core/log_prob.hpp"
+#include "semfuse/core/simd.hpp"
 #include "semfuse/geometry/pose_cache.hpp"
 
 namespace semfuse::fusion {
@@ -70,13 +71,11 @@ std::vector<std::size_t> clusterBox(const std::vector<BoxPoint>& pts, const Clou
     return out;
   }
   // The seed: the point at the quantile of camera distance (foreground objects are near).
-  std::vector<std::size_t> order(pts.size());
-  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::vector<std::pair<double, std::size_t>> by_distance(pts.size());
+  for (std::size_t i = 0; i < pts.size(); ++i) by_distance[i] = {pts[i].p_C.norm(), i};
   const std::size_t q = std::min(pts.size() - 1, static_cast<std::size_t>(cfg.seed_quantile * (pts.size() - 1) + 0.5));
-  std::nth_element(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(q), order.end(),
-                   [&](std::size_t a, std::size_t b) { return pts[a].p_C.norm() < pts[b].p_C.norm(); });
-  const std::size_t seed = order[q];
-  const double d_seed = pts[seed].p_C.norm();
+  std::nth_element(by_distance.begin(), by_distance.begin() + static_cast<std::ptrdiff_t>(q), by_distance.end());
+  const auto [d_seed, seed] = by_distance[q];
   if (cfg.clustering == BoxClustering::kDepthBand) {
     for (std::size_t i = 0; i < pts.size(); ++i) {
       if (std::abs(pts[i].p_C.norm() - d_seed) <= cfg.depth_band_m) out.push_back(i);
@@ -95,13 +94,25 @@ std::vector<std::size_t> clusterBox(const std::vector<BoxPoint>& pts, const Clou
     by_cell[i] = {core::packCell(c), i};
   }
   std::sort(by_cell.begin(), by_cell.end());
-  tsl::robin_map<std::uint64_t, std::pair<std::size_t, std::size_t>, core::MixHash> runs;
+  // Runs of points sharing a cell; a run's neighbour runs (its 27 cells) are looked up once,
+  // when the first of its points is expanded.
+  struct Run {
+    std::size_t begin, end;
+    std::uint64_t cell;
+    std::size_t neighbours_begin = 0, neighbours_end = 0;
+    bool looked_up = false;
+  };
+  std::vector<Run> runs;
+  std::vector<std::uint32_t> run_of(pts.size());
+  tsl::robin_map<std::uint64_t, std::uint32_t, core::MixHash> run_at;
   for (std::size_t k = 0; k < by_cell.size();) {
     std::size_t e = k;
-    while (e < by_cell.size() && by_cell[e].first == by_cell[k].first) ++e;
-    runs.emplace(by_cell[k].first, std::make_pair(k, e));
+    while (e < by_cell.size() && by_cell[e].first == by_cell[k].first) run_of[by_cell[e++].second] = static_cast<std::uint32_t>(runs.size());
+    run_at.emplace(by_cell[k].first, static_cast<std::uint32_t>(runs.size()));
+    runs.push_back({k, e, by_cell[k].first});
     k = e;
   }
+  std::vector<std::uint32_t> neighbours;
   std::vector<bool> taken(pts.size(), false);
   std::vector<std::size_t> frontier{seed};
   taken[seed] = true;
@@ -109,22 +120,31 @@ std::vector<std::size_t> clusterBox(const std::vector<BoxPoint>& pts, const Clou
     const std::size_t i = frontier.back();
     frontier.pop_back();
     out.push_back(i);
-    const Eigen::Vector3i c = cellOf(pts[i].p_C);
-    for (int dx = -1; dx <= 1; ++dx)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dz = -1; dz <= 1; ++dz) {
-          const Eigen::Vector3i n = c + Eigen::Vector3i(dx, dy, dz);
-          if (!core::packableCell(n)) continue;
-          const auto it = runs.find(core::packCell(n));
-          if (it == runs.end()) continue;
-          for (std::size_t k = it->second.first; k < it->second.second; ++k) {
-            const std::size_t j = by_cell[k].second;
-            if (!taken[j] && (pts[j].p_C - pts[i].p_C).squaredNorm() <= tau * tau) {
-              taken[j] = true;
-              frontier.push_back(j);
-            }
+    Run& run = runs[run_of[i]];
+    if (!run.looked_up) {
+      run.looked_up = true;
+      run.neighbours_begin = neighbours.size();
+      const Eigen::Vector3i c = cellOf(pts[i].p_C);
+      for (int dx = -1; dx <= 1; ++dx)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dz = -1; dz <= 1; ++dz) {
+            const Eigen::Vector3i n = c + Eigen::Vector3i(dx, dy, dz);
+            if (!core::packableCell(n)) continue;
+            const auto it = run_at.find(core::packCell(n));
+            if (it != run_at.end()) neighbours.push_back(it->second);
           }
+      run.neighbours_end = neighbours.size();
+    }
+    for (std::size_t r = run.neighbours_begin; r < run.neighbours_end; ++r) {
+      const Run& nr = runs[neighbours[r]];
+      for (std::size_t k = nr.begin; k < nr.end; ++k) {
+        const std::size_t j = by_cell[k].second;
+        if (!taken[j] && (pts[j].p_C - pts[i].p_C).squaredNorm() <= tau * tau) {
+          taken[j] = true;
+          frontier.push_back(j);
         }
+      }
+    }
   }
   std::sort(out.begin(), out.end());
   return out;
@@ -211,6 +231,87 @@ struct Block {
 
 constexpr std::size_t kBlockPoints = 4096;
 
+/// Pass 2's inputs: the score images per camera (null: none, or probabilities, which take
+/// the scalar path for their logarithms).
+struct HitImages {
+  const core::ProbImage* const* images;
+  int classes;
+};
+
+/// Eq. (2)-(3) for each hit: the scores at its pixel by bilinear interpolation (pixel
+/// centres at integers), added to the point's log distribution, normalised in log space.
+/// Scores are logits or log-probabilities (the soft-max normaliser cancels). The pixel
+/// rows of a hit a few ahead are prefetched: the lookups are what the pass waits for.
+template <int W, int K>
+SEMFUSE_INLINE void updateHitsT(const HitImages& in, const Hit* hits, std::size_t n, float* log_probs) {
+  using Chunks = core::ClassChunks<W, K>;
+  using V = typename Chunks::V;
+  const Chunks ch(in.classes);
+  const std::size_t C = static_cast<std::size_t>(in.classes);
+  constexpr std::size_t kAhead = 8;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (i + kAhead < n) {
+      const Hit& a = hits[i + kAhead];
+      const core::ProbImage& img = *in.images[a.camera];
+      const float* p = img.at(static_cast<int>(a.u), static_cast<int>(a.v));  // u, v >= -0.5: truncation is close enough
+      const std::size_t row = static_cast<std::size_t>(img.width()) * C;
+      __builtin_prefetch(p), __builtin_prefetch(p + 2 * C - 1);
+      if (static_cast<int>(a.v) + 1 < img.height()) __builtin_prefetch(p + row), __builtin_prefetch(p + row + 2 * C - 1);
+    }
+    const Hit& h = hits[i];
+    const core::ProbImage& img = *in.images[h.camera];
+    const int u0 = std::clamp(static_cast<int>(std::floor(h.u)), 0, img.width() - 1);
+    const int v0 = std::clamp(static_cast<int>(std::floor(h.v)), 0, img.height() - 1);
+    const int u1 = std::min(u0 + 1, img.width() - 1), v1 = std::min(v0 + 1, img.height() - 1);
+    const float a = std::clamp(h.u - static_cast<float>(u0), 0.0f, 1.0f), b = std::clamp(h.v - static_cast<float>(v0), 0.0f, 1.0f);
+    const float w00 = (1 - a) * (1 - b), w10 = a * (1 - b), w01 = (1 - a) * b, w11 = a * b;
+    V x[Chunks::kArray], q[Chunks::kArray];
+    float* post = log_probs + static_cast<std::size_t>(h.point) * C;
+    ch.load(post, x);
+    ch.load(img.at(u0, v0), q);
+    SEMFUSE_UNROLL
+    for (int k = 0, n_k = ch.count(); k < n_k; ++k) x[k] += w00 * q[k];
+    ch.load(img.at(u1, v0), q);
+    SEMFUSE_UNROLL
+    for (int k = 0, n_k = ch.count(); k < n_k; ++k) x[k] += w10 * q[k];
+    ch.load(img.at(u0, v1), q);
+    SEMFUSE_UNROLL
+    for (int k = 0, n_k = ch.count(); k < n_k; ++k) x[k] += w01 * q[k];
+    ch.load(img.at(u1, v1), q);
+    SEMFUSE_UNROLL
+    for (int k = 0, n_k = ch.count(); k < n_k; ++k) x[k] += w11 * q[k];
+    ch.normalizeLog(x, core::kLogProbFloor);  // Eq. (3) with (13), (17)
+    ch.store(post, x);
+  }
+}
+
+using UpdateHits = void (*)(const HitImages&, const Hit*, std::size_t, float*);
+
+template <int W, int K>
+void updateHitsBaseline(const HitImages& in, const Hit* hits, std::size_t n, float* log_probs) {
+  updateHitsT<W, K>(in, hits, n, log_probs);
+}
+#if SEMFUSE_HAVE_AVX2_KERNELS
+template <int W, int K>
+SEMFUSE_TARGET_AVX2 void updateHitsAvx2(const HitImages& in, const Hit* hits, std::size_t n, float* log_probs) {
+  updateHitsT<W, K>(in, hits, n, log_probs);
+}
+#endif
+
+struct HitKernelMaker {
+  using Kernels = UpdateHits;
+  template <int W, int K>
+  static Kernels baseline() {
+    return updateHitsBaseline<W, K>;
+  }
+#if SEMFUSE_HAVE_AVX2_KERNELS
+  template <int W, int K>
+  static Kernels avx2() {
+    return updateHitsAvx2<W, K>;
+  }
+#endif
+};
+
 }  // namespace
 
 CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometry::Trajectory& T_W_B,
@@ -242,73 +343,106 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometr
       ++st.cameras_outside_trajectory;
     }
   }
-  std::vector<Eigen::Matrix<double, 3, 4>> M_C_W(cameras.size());
+  // Eq. (1) in two halves. Every point goes, at its own stamp, into a frame A fixed for
+  // the scan: the LiDAR at the scan's stamp (or the trajectory's nearest end), so that its
+  // coordinates stay small enough for float. T_C_A = T_C_W(t_c) T_W_A is then one matrix
+  // per camera for all points, and the projection runs on whole blocks of points.
+  const double t_A = std::clamp(cloud.stamp_s, T_W_B.empty() ? cloud.stamp_s : T_W_B.startTime(),
+                                T_W_B.empty() ? cloud.stamp_s : T_W_B.endTime());
+  const geometry::SE3 T_W_A = T_W_B.empty() ? geometry::SE3() : T_W_B.poseAt(t_A) * T_B_L;
+  std::vector<Eigen::Matrix<double, 3, 4>> M_C_A(cameras.size());
+  std::vector<Eigen::Matrix<float, 3, 4>> M_C_A_f(cameras.size());
   for (std::size_t c = 0; c < cameras.size(); ++c) {
-    if (T_C_W[c]) M_C_W[c] = T_C_W[c]->matrix3x4();
+    if (T_C_W[c]) M_C_A[c] = (*T_C_W[c] * T_W_A).matrix3x4(), M_C_A_f[c] = M_C_A[c].cast<float>();
   }
   const std::size_t n_blocks = (cloud.size() + kBlockPoints - 1) / kBlockPoints;
   std::vector<Block> blocks(n_blocks);
-  // One pose cache per thread, kept over its blocks: T_W_L(t_l) = T_W_B(t_l) T_B_L of Eq. (1).
-  tbb::enumerable_thread_specific<geometry::StampPoseCache> caches(T_W_B, T_B_L, cloud.stamp_s);
+  // One pose cache per thread, kept over its blocks: T_A_L(t_l) = T_A_W T_W_B(t_l) T_B_L.
+  tbb::enumerable_thread_specific<geometry::StampPoseCacheF> caches(T_W_B, T_B_L, cloud.stamp_s, T_W_A.inverse());
   // Blocks are independent (each point's updates stay in its block), so they run in
   // parallel; the result does not depend on the number of threads.
+  std::vector<const core::ProbImage*> images(cameras.size(), nullptr);
+  bool probabilities = false;  // their logarithms take the scalar path
+  for (std::size_t c = 0; c < cameras.size(); ++c) {
+    images[c] = cameras[c].scores;
+    probabilities |= cameras[c].scores && cameras[c].scores->kind() == core::ScoreKind::kProbabilities;
+  }
+  const UpdateHits update_hits = core::pickChunkKernels<HitKernelMaker>(static_cast<int>(C));
+  const HitImages hit_images{images.data(), static_cast<int>(C)};
+  const float min_depth = static_cast<float>(config.min_depth_m);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_blocks, 1), [&](const tbb::blocked_range<std::size_t>& range) {
-    geometry::StampPoseCache& cache = caches.local();
+    geometry::StampPoseCacheF& cache = caches.local();
     std::vector<float> scores(C);
+    std::vector<float> x(kBlockPoints), y(kBlockPoints), z(kBlockPoints), u(kBlockPoints), v(kBlockPoints);
+    std::vector<std::uint32_t> index(kBlockPoints);
+    std::vector<std::uint8_t> seen(kBlockPoints), in_box(kBlockPoints);
     for (std::size_t b = range.begin(); b != range.end(); ++b) {
       Block& blk = blocks[b];
       const std::size_t first = b * kBlockPoints, last = std::min(cloud.size(), first + kBlockPoints);
-      // Pass 1: every point into every camera. T_C_L(t_l) = T_C_W(t_c) * T_W_B(t_l) * T_B_L
-      // is Eq. (1). T_W_L is interpolated once per distinct stamp (the points of one LiDAR
-      // column share theirs), whatever the point order.
+      // Pass 1: every point into every camera: into A at its stamp (T_A_L is interpolated
+      // once per distinct stamp; the points of a LiDAR column share theirs), then T_C_A and
+      // the vector projection, block-wise.
+      const std::size_t n = last - first;
       float last_offset = std::numeric_limits<float>::quiet_NaN();
-      const Eigen::Matrix<double, 3, 4>* T_W_L = nullptr;
-      for (std::size_t i = first; i < last; ++i) {
+      const Eigen::Matrix<float, 3, 4>* T_A_L = nullptr;
+      for (std::size_t k = 0; k < n; ++k) {
+        const std::size_t i = first + k;
+        x[k] = y[k] = z[k] = std::numeric_limits<float>::quiet_NaN();  // projects nowhere
+        seen[k] = in_box[k] = 0;
         if (!cloud.positions[i].allFinite()) {
           ++blk.stats.non_finite;
           continue;
         }
         if (!(cloud.time_offset_s[i] == last_offset)) {  // column-ordered clouds skip the lookup
           last_offset = cloud.time_offset_s[i];
-          T_W_L = cache.find(last_offset);
+          T_A_L = cache.find(last_offset);
         }
-        if (!T_W_L) {
+        if (!T_A_L) {
           ++blk.stats.outside_trajectory;
           continue;
         }
-        const Eigen::Vector3d p_W = T_W_L->leftCols<3>() * cloud.positions[i].cast<double>() + T_W_L->col(3);
-        bool seen = false, in_box = false;
-        for (std::size_t c = 0; c < cameras.size(); ++c) {
-          if (!T_C_W[c]) continue;
-          const Eigen::Vector3d p_C = M_C_W[c].leftCols<3>() * p_W + M_C_W[c].col(3);
-          if (!(p_C.z() >= config.min_depth_m)) continue;  // behind the camera: most points
-          const auto uv = cameras[c].camera->project(p_C, config.min_depth_m);
-          if (!uv || !cameras[c].camera->inImage(*uv)) continue;
-          seen = true;
-          const float u = static_cast<float>(uv->x()), v = static_cast<float>(uv->y());
-          if (cameras[c].scores) blk.hits.push_back({static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(c), u, v});
-          for (std::size_t j = 0; j < cameras[c].detections.size(); ++j) {
-            const auto& d = cameras[c].detections[j];
-            if (d.class_id < C && d.box.contains(u, v)) {
-              blk.box_hits.push_back({static_cast<std::uint32_t>(c), static_cast<std::uint32_t>(j), static_cast<std::uint32_t>(i), u, v, p_C});
-              in_box = true;
+        const Eigen::Vector3f p_A = T_A_L->leftCols<3>() * cloud.positions[i] + T_A_L->col(3);
+        x[k] = p_A.x(), y[k] = p_A.y(), z[k] = p_A.z();
+      }
+      for (std::size_t c = 0; c < cameras.size(); ++c) {
+        if (!T_C_W[c]) continue;
+        const std::size_t n_seen =
+            cameras[c].camera->projectVisible(M_C_A_f[c], x.data(), y.data(), z.data(), n, min_depth, index.data(), u.data(), v.data());
+        for (std::size_t j = 0; j < n_seen; ++j) {
+          const std::size_t k = index[j];
+          seen[k] = 1;
+          const std::uint32_t point = static_cast<std::uint32_t>(first + k);
+          if (cameras[c].scores) blk.hits.push_back({point, static_cast<std::uint32_t>(c), u[j], v[j]});
+          for (std::size_t d = 0; d < cameras[c].detections.size(); ++d) {
+            const auto& det = cameras[c].detections[d];
+            if (det.class_id < C && det.box.contains(u[j], v[j])) {
+              const Eigen::Vector3d p_C = M_C_A[c].leftCols<3>() * Eigen::Vector3d(x[k], y[k], z[k]) + M_C_A[c].col(3);
+              blk.box_hits.push_back({static_cast<std::uint32_t>(c), static_cast<std::uint32_t>(d), point, u[j], v[j], p_C});
+              in_box[k] = 1;
             }
           }
         }
-        if (in_box) {  // the LiDAR-only distribution, for the reset after clustering
+      }
+      for (std::size_t k = 0; k < n; ++k) {
+        const std::size_t i = first + k;
+        if (in_box[k]) {  // the LiDAR-only distribution, for the reset after clustering
           blk.saved_points.push_back(static_cast<std::uint32_t>(i));
           blk.saved_probs.insert(blk.saved_probs.end(), cloud.logProbs(i), cloud.logProbs(i) + C);
         }
-        if (seen) {
+        if (seen[k]) {
           ++blk.stats.in_any_camera;
           if (in_camera) (*in_camera)[i] = true;  // distinct blocks never share a vector<bool> word: 4096 % 64 == 0
         }
       }
       // Pass 2: bilinear score lookup and the Bayes update of Eq. (2)-(3).
-      for (const Hit& h : blk.hits) {
-        const core::ProbImage& img = *cameras[h.camera].scores;
-        interpolateScores(img, h.u, h.v, scores.data());
-        bayesUpdateScores(img.kind(), scores.data(), cloud.logProbs(h.point), C);
+      if (!probabilities) {
+        update_hits(hit_images, blk.hits.data(), blk.hits.size(), cloud.logProbs(0));
+      } else {
+        for (const Hit& h : blk.hits) {
+          const core::ProbImage& img = *cameras[h.camera].scores;
+          interpolateScores(img, h.u, h.v, scores.data());
+          bayesUpdateScores(img.kind(), scores.data(), cloud.logProbs(h.point), C);
+        }
       }
     }
   });
@@ -328,7 +462,6 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometr
     const auto it = std::lower_bound(blk.saved_points.begin(), blk.saved_points.end(), point);
     return blk.saved_probs.data() + static_cast<std::size_t>(it - blk.saved_points.begin()) * C;
   };
-  std::vector<float> obs(C);
   for (std::size_t c = 0; c < cameras.size(); ++c) {
     for (std::size_t j = 0; j < cameras[c].detections.size(); ++j) {
       const auto& d = cameras[c].detections[j];
@@ -342,8 +475,11 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometr
       for (std::size_t k = 0; k < pts.size(); ++k) {
         float* post = cloud.logProbs(pts[k].index);
         if (in_cluster[k]) {
-          core::maxEntropyLog(d.class_id, detectionProbability(d, seen_pts[k]->u, seen_pts[k]->v), obs.data(), C);
-          core::bayesUpdateLog(post, obs.data(), C);  // Eq. (4)
+          // Eq. (4) with the maximum-entropy completion: its log is log((1 - p) / (C - 1))
+          // for every class but the detected one, a constant that the normalisation
+          // cancels, so only the detected class moves, by the log of the ratio.
+          post[d.class_id] += std::log(core::maxEntropyRatio(detectionProbability(d, seen_pts[k]->u, seen_pts[k]->v), C));
+          core::normalizeLog(post, C);
           ++st.detection_updates;
         } else if (core::argmax(post, C) == d.class_id) {
           std::copy_n(savedProbs(seen_pts[k]->point), C, post);

@@ -260,11 +260,6 @@ void detectBaseline(float* row, int c, const float* h, const int* px, const floa
 std::size_t geometryBaseline(const Geometry& g, int v, const float* d, int* src, int* hit, float* hu, float* hv) {
   return geometryRowT<4>(g, v, d, src, hit, hu, hv);
 }
-template <int W, int K>
-constexpr Kernels baseline() {
-  return {rowBaseline<W, K>, detectBaseline<W, K>, geometryBaseline};
-}
-
 #if SEMFUSE_HAVE_AVX2_KERNELS
 template <int W, int K>
 SEMFUSE_TARGET_AVX2 std::size_t rowAvx2(const Frame& f, int w, const float* s, const int* src, float* out) {
@@ -278,41 +273,21 @@ SEMFUSE_TARGET_AVX2 std::size_t geometryAvx2(const Geometry& g, int v, const flo
                                              float* hv) {
   return geometryRowT<8>(g, v, d, src, hit, hu, hv);
 }
-template <int W, int K>
-constexpr Kernels avx2() {
-  return {rowAvx2<W, K>, detectAvx2<W, K>, geometryAvx2};
-}
 #endif
 
-/// The kernels for C classes: 8 lanes for 8..32 classes on AVX2, 4 lanes for 4..32, the
-/// plain loop otherwise.
-Kernels pickKernels(int C) {
+struct KernelMaker {
+  using Kernels = fusion::Kernels;
+  template <int W, int K>
+  static Kernels baseline() {
+    return {rowBaseline<W, K>, detectBaseline<W, K>, geometryBaseline};
+  }
 #if SEMFUSE_HAVE_AVX2_KERNELS
-  if (core::simdLevel() == core::SimdLevel::kAvx2 && C >= 8) {
-    switch ((C + 7) / 8) {
-      case 1: return avx2<8, 1>();
-      case 2: return avx2<8, 2>();
-      case 3: return avx2<8, 3>();
-      case 4: return avx2<8, 4>();
-      default: break;
-    }
+  template <int W, int K>
+  static Kernels avx2() {
+    return {rowAvx2<W, K>, detectAvx2<W, K>, geometryAvx2};
   }
 #endif
-  if (C >= 4) {
-    switch ((C + 3) / 4) {
-      case 1: return baseline<4, 1>();
-      case 2: return baseline<4, 2>();
-      case 3: return baseline<4, 3>();
-      case 4: return baseline<4, 4>();
-      case 5: return baseline<4, 5>();
-      case 6: return baseline<4, 6>();
-      case 7: return baseline<4, 7>();
-      case 8: return baseline<4, 8>();
-      default: break;
-    }
-  }
-  return baseline<1, 0>();
-}
+};
 
 /// An RGB detection clipped to the image, with its Gaussian weight of Eq. (4) split into
 /// factors along u and v (sigma: half the box's width and height), so that no pixel needs
@@ -405,7 +380,7 @@ const core::ProbImage& ImageFusion::fuse(const core::ProbImage& scores, const cv
   static const std::vector<float> zeros(256, 0.0f);
   const Frame frame{static_cast<int>(C), scores.kind(), alpha_.data(), beta_.data(), smooth ? prev_.data().data() : nullptr,
                     zeros.data()};
-  const Kernels kernels = pickKernels(static_cast<int>(C));
+  const Kernels kernels = core::pickChunkKernels<KernelMaker>(static_cast<int>(C));
   std::atomic<std::size_t> smoothed{0}, rgb_pixels{0}, thermal_pixels{0};
   // Rows are independent: parallel on the calling TBB arena.
   tbb::parallel_for(tbb::blocked_range<int>(0, h, 16), [&](const tbb::blocked_range<int>& rows) {

@@ -78,9 +78,10 @@ Eigen::Vector3d PinholeCamera::unproject(const Eigen::Vector2d& uv) const {
 namespace {
 
 template <int W>
-SEMFUSE_INLINE void projectManyT(const ProjectionKernel& k, const float* x, const float* y, const float* z, std::size_t n,
-                                 float* u, float* v, float* depth) {
+SEMFUSE_INLINE std::size_t projectVisibleT(const ProjectionKernel& k, const float* x, const float* y, const float* z,
+                                           std::size_t n, std::uint32_t* index, float* u, float* v) {
   using V = typename core::Simd<W>::F;
+  std::size_t visible = 0;
   for (std::size_t i = 0; i < n; i += W) {
     const std::size_t m = std::min<std::size_t>(W, n - i);
     V X, Y, Z;
@@ -92,40 +93,37 @@ SEMFUSE_INLINE void projectManyT(const ProjectionKernel& k, const float* x, cons
     }
     V pu, pv, pz;
     k.project(X, Y, Z, pu, pv, pz);
-    if (m == W) {
-      core::storev(u + i, pu), core::storev(v + i, pv);
-      if (depth) core::storev(depth + i, pz);
-    } else {
-      for (std::size_t l = 0; l < m; ++l) {
-        u[i + l] = pu[l], v[i + l] = pv[l];
-        if (depth) depth[i + l] = pz[l];
-      }
+    if (!core::anyLane(pu == pu)) continue;  // the common case: no point of the vector is seen
+    for (std::size_t l = 0; l < m; ++l) {
+      if (!(pu[l] == pu[l])) continue;
+      index[visible] = static_cast<std::uint32_t>(i + l), u[visible] = pu[l], v[visible++] = pv[l];
     }
   }
+  return visible;
 }
 
-void projectManyBaseline(const ProjectionKernel& k, const float* x, const float* y, const float* z, std::size_t n, float* u,
-                         float* v, float* depth) {
-  projectManyT<4>(k, x, y, z, n, u, v, depth);
+std::size_t projectVisibleBaseline(const ProjectionKernel& k, const float* x, const float* y, const float* z, std::size_t n,
+                                   std::uint32_t* index, float* u, float* v) {
+  return projectVisibleT<4>(k, x, y, z, n, index, u, v);
 }
 
 #if SEMFUSE_HAVE_AVX2_KERNELS
-SEMFUSE_TARGET_AVX2 void projectManyAvx2(const ProjectionKernel& k, const float* x, const float* y, const float* z,
-                                         std::size_t n, float* u, float* v, float* depth) {
-  projectManyT<8>(k, x, y, z, n, u, v, depth);
+SEMFUSE_TARGET_AVX2 std::size_t projectVisibleAvx2(const ProjectionKernel& k, const float* x, const float* y, const float* z,
+                                                   std::size_t n, std::uint32_t* index, float* u, float* v) {
+  return projectVisibleT<8>(k, x, y, z, n, index, u, v);
 }
 #endif
 
 }  // namespace
 
-void PinholeCamera::projectMany(const Eigen::Matrix<float, 3, 4>& T_C_X, const float* x, const float* y,
-                                const float* z, std::size_t n, float min_depth_m, float* u, float* v,
-                                float* depth) const {
+std::size_t PinholeCamera::projectVisible(const Eigen::Matrix<float, 3, 4>& T_C_X, const float* x, const float* y,
+                                          const float* z, std::size_t n, float min_depth_m, std::uint32_t* index, float* u,
+                                          float* v) const {
   const ProjectionKernel k(*this, T_C_X, min_depth_m);
 #if SEMFUSE_HAVE_AVX2_KERNELS
-  if (core::simdLevel() == core::SimdLevel::kAvx2) return projectManyAvx2(k, x, y, z, n, u, v, depth);
+  if (core::simdLevel() == core::SimdLevel::kAvx2) return projectVisibleAvx2(k, x, y, z, n, index, u, v);
 #endif
-  projectManyBaseline(k, x, y, z, n, u, v, depth);
+  return projectVisibleBaseline(k, x, y, z, n, index, u, v);
 }
 
 }  // namespace semfuse::geometry

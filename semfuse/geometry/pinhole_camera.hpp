@@ -4,6 +4,8 @@
 /// the centre of the top-left pixel at (0, 0), as in OpenCV.
 
 #include <Eigen/Core>
+#include <cstddef>
+#include <cstdint>
 #include <optional>
 
 namespace semfuse::geometry {
@@ -34,11 +36,11 @@ class PinholeCamera {
                                          double min_depth_m = 1e-3) const;
   /// project() and inImage() of n points at once, in single precision and vectorised (the
   /// kernel of core::simdLevel()): point i is (x[i], y[i], z[i]) in a frame X, moved into
-  /// the camera by T_C_X first. Writes its pixel to (u[i], v[i]) and its depth in the camera
-  /// to depth[i] (if depth is not null); u[i] = v[i] = NaN where project() gives none or the
-  /// pixel lies outside the image. Fusion projects whole scans and images with it.
-  void projectMany(const Eigen::Matrix<float, 3, 4>& T_C_X, const float* x, const float* y, const float* z,
-                   std::size_t n, float min_depth_m, float* u, float* v, float* depth = nullptr) const;
+  /// the camera by T_C_X first. Writes the points that land in the image, in input order
+  /// and compacted: index[j] names the point, (u[j], v[j]) is its pixel. Returns how many.
+  /// Fusion projects whole blocks of a scan with it (most points miss a given camera).
+  std::size_t projectVisible(const Eigen::Matrix<float, 3, 4>& T_C_X, const float* x, const float* y, const float* z,
+                             std::size_t n, float min_depth_m, std::uint32_t* index, float* u, float* v) const;
   /// The ray through pixel (u, v) as a point on the plane z = 1 (undistorted iteratively).
   Eigen::Vector3d unproject(const Eigen::Vector2d& uv) const;
   /// True when (u, v) lies in the image, at least margin_px from its border.

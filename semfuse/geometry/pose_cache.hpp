@@ -16,56 +16,87 @@
 
 namespace semfuse::geometry {
 
-class StampPoseCache {
+template <class Scalar>
+class BasicStampPoseCache {
  public:
-  /// Poses at stamp_s + offset, of frame S mounted at T_B_S on the trajectory T_W_B.
-  StampPoseCache(const Trajectory& T_W_B, const SE3& T_B_S, double stamp_s) : T_W_B_(&T_W_B), T_B_S_(T_B_S), stamp_s_(stamp_s) {}
+  using Pose = Eigen::Matrix<Scalar, 3, 4>;
 
-  /// T_W_S (3 x 4) at the offset, or null when the trajectory does not cover it. The
+  /// Poses at stamp_s + offset, of frame S mounted at T_B_S on the trajectory T_W_B, in
+  /// the frame A given by T_A_W (W itself by default).
+  BasicStampPoseCache(const Trajectory& T_W_B, const SE3& T_B_S, double stamp_s, const SE3& T_A_W = SE3())
+      : T_W_B_(&T_W_B), T_B_S_(T_B_S), T_A_W_(T_A_W), stamp_s_(stamp_s) {}
+
+  /// T_A_S (3 x 4) at the offset, or null when the trajectory does not cover it. The
   /// pointer stays valid for the cache's life.
-  const Eigen::Matrix<double, 3, 4>* find(float offset_s) {
+  const Pose* find(float offset_s) {
     std::uint32_t key;
     std::memcpy(&key, &offset_s, sizeof key);
+    // A ring-ordered scan asks for the stamps in the order it first asked for them (column
+    // after column, ring after ring): the stamp seen after the previous one is tried first.
+    if (last_ + 1 < order_.size() && order_[last_ + 1].key == key) return order_[++last_].pose;
+    return lookUp(key, offset_s);
+  }
+
+ private:
+  const Pose* lookUp(std::uint32_t key, float offset_s) {
     if (slots_.empty() || 2 * (size_ + 1) > slots_.size()) grow();
     const std::size_t mask = slots_.size() - 1;
     for (std::size_t k = hash(key) & mask;; k = (k + 1) & mask) {
       Slot& s = slots_[k];
-      if (s.pose == kEmpty) {  // first sight of this stamp: interpolate
+      if (!s.used) {  // first sight of this stamp: interpolate
         s.key = key;
+        s.used = true;
         const auto T = T_W_B_->tryPoseAt(stamp_s_ + offset_s);
-        s.pose = T ? static_cast<std::uint32_t>(poses_.size()) : kInvalid;
-        if (T) poses_.push_back((*T * T_B_S_).matrix3x4());
+        if (T) poses_.push_back((T_A_W_ * *T * T_B_S_).matrix3x4().template cast<Scalar>());
+        s.pose = T ? &poses_.back() : nullptr;
+        s.order = static_cast<std::uint32_t>(order_.size());
+        order_.push_back({key, s.pose});
+        last_ = s.order;
         ++size_;
-        return T ? &poses_.back() : nullptr;
+        return s.pose;
       }
-      if (s.key == key) return s.pose == kInvalid ? nullptr : &poses_[s.pose];
+      if (s.key == key) {
+        last_ = s.order;
+        return s.pose;
+      }
     }
   }
 
- private:
   struct Slot {
-    std::uint32_t key = 0, pose = kEmpty;
+    std::uint32_t key = 0, order = 0;  ///< the stamp's bits; its place in order_
+    bool used = false;
+    const Pose* pose = nullptr;  ///< null: outside the trajectory
   };
-  static constexpr std::uint32_t kEmpty = 0xffffffffu, kInvalid = 0xfffffffeu;
+  struct Seen {
+    std::uint32_t key;
+    const Pose* pose;
+  };
   static std::size_t hash(std::uint32_t key) { return core::MixHash()(key); }
   void grow() {
     std::vector<Slot> old = std::move(slots_);
     slots_.assign(std::max<std::size_t>(4096, old.size() * 2), Slot{});
     const std::size_t mask = slots_.size() - 1;
     for (const Slot& s : old) {
-      if (s.pose == kEmpty) continue;
+      if (!s.used) continue;
       std::size_t k = hash(s.key) & mask;
-      while (slots_[k].pose != kEmpty) k = (k + 1) & mask;
+      while (slots_[k].used) k = (k + 1) & mask;
       slots_[k] = s;
     }
   }
   const Trajectory* T_W_B_;
-  SE3 T_B_S_;
+  SE3 T_B_S_, T_A_W_;
   double stamp_s_;
   std::vector<Slot> slots_;
-  std::deque<Eigen::Matrix<double, 3, 4>> poses_;  ///< stable addresses
+  std::deque<Pose> poses_;  ///< stable addresses
+  std::vector<Seen> order_;  ///< the stamps in the order of their first lookup
+  std::size_t last_ = 0;     ///< order_'s entry of the last lookup
   std::size_t size_ = 0;
 };
+
+/// Poses in double precision (world coordinates), and in float for a frame A near the
+/// points (fusion's scan-fixed frame, where float keeps sub-millimetre precision).
+using StampPoseCache = BasicStampPoseCache<double>;
+using StampPoseCacheF = BasicStampPoseCache<float>;
 
 /// The cloud (frame S, per-point stamps) with every point moved into W at its own stamp
 /// (de-skewed). Points whose stamp the trajectory does not cover become NaN (consumers skip
