@@ -6,6 +6,7 @@
 #include <tbb/global_control.h>
 
 #include "semfuse/core/log_prob.hpp"
+#include "semfuse/core/simd.hpp"
 #include "semfuse/fusion/cloud_fusion.hpp"
 #include "semfuse/fusion/image_fusion.hpp"
 #include "semfuse/io/sequence.hpp"
@@ -60,8 +61,21 @@ Fixture& fixture() {
   return f;
 }
 
+/// The kernels' SIMD level from a benchmark argument (0 baseline, 1 AVX2), or false (and the
+/// benchmark skipped) where the CPU lacks it.
+bool useSimdLevel(benchmark::State& state, std::int64_t arg) {
+  const core::SimdLevel level = arg ? core::SimdLevel::kAvx2 : core::SimdLevel::kBaseline;
+  if (level > core::bestSimdLevel()) {
+    state.SkipWithError("this CPU lacks AVX2");
+    return false;
+  }
+  core::setSimdLevel(level);
+  return true;
+}
+
 void BM_CloudFusion(benchmark::State& state) {
   Fixture& f = fixture();
+  if (!useSimdLevel(state, state.range(2))) return;
   fusion::CloudFusionConfig cfg;
   cfg.clustering = static_cast<fusion::BoxClustering>(state.range(0));
   const tbb::global_control threads(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(1)));
@@ -76,15 +90,17 @@ void BM_CloudFusion(benchmark::State& state) {
   state.counters["points"] = static_cast<double>(f.cloud.size());
   state.counters["in_camera"] = static_cast<double>(in_camera);
 }
-// Args: clustering, threads.
-BENCHMARK(BM_CloudFusion)->ArgNames({"clustering", "threads"})
-    ->Args({static_cast<int>(fusion::BoxClustering::kEuclidean), 1})->Args({static_cast<int>(fusion::BoxClustering::kNone), 1})
-    ->Args({static_cast<int>(fusion::BoxClustering::kEuclidean), 2})->Unit(benchmark::kMillisecond)->UseRealTime();
+// Args: clustering, threads, SIMD level (0 baseline, 1 AVX2).
+constexpr int kEuclidean = static_cast<int>(fusion::BoxClustering::kEuclidean), kNone = static_cast<int>(fusion::BoxClustering::kNone);
+BENCHMARK(BM_CloudFusion)->ArgNames({"clustering", "threads", "avx2"})
+    ->Args({kEuclidean, 1, 1})->Args({kNone, 1, 1})->Args({kEuclidean, 2, 1})->Args({kEuclidean, 1, 0})->Args({kEuclidean, 2, 0})
+    ->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // The same without score images: projection, pose cache and detections only (what the
 // score lookup and Bayes update cost is the difference).
 void BM_CloudFusionGeometryOnly(benchmark::State& state) {
   Fixture& f = fixture();
+  core::setSimdLevel(core::bestSimdLevel());
   const tbb::global_control threads(tbb::global_control::max_allowed_parallelism, 1);
   auto observations = f.observations;
   for (auto& o : observations) o.scores = nullptr;
@@ -101,6 +117,7 @@ BENCHMARK(BM_CloudFusionGeometryOnly)->Unit(benchmark::kMillisecond)->UseRealTim
 // image by depth and pose, Eq. (6) smoothing, RGB and thermal detections (Eq. 7).
 void BM_ImageFusion(benchmark::State& state) {
   Fixture& f = fixture();
+  if (!useSimdLevel(state, state.range(1))) return;
   const tbb::global_control threads(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
   const auto& rgb = f.rig.cameras[0];
   const auto& th = f.rig.cameras[2];
@@ -114,12 +131,15 @@ void BM_ImageFusion(benchmark::State& state) {
   }
   state.counters["smoothed_share"] = static_cast<double>(st.smoothed) / st.pixels;
 }
-BENCHMARK(BM_ImageFusion)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+// Args: threads, SIMD level (0 baseline, 1 AVX2).
+BENCHMARK(BM_ImageFusion)->ArgNames({"threads", "avx2"})->Args({1, 1})->Args({2, 1})->Args({1, 0})->Args({2, 0})
+    ->Unit(benchmark::kMillisecond)->UseRealTime();
 
-// Its parts, one thread: the soft-max alone (no depth: no smoothing, no thermal, no
+// Its parts, one thread, best SIMD level: the soft-max alone (no depth: no smoothing, no thermal, no
 // detections), and with the warp and smoothing (no detections).
 void BM_ImageFusionParts(benchmark::State& state) {
   Fixture& f = fixture();
+  core::setSimdLevel(core::bestSimdLevel());
   const tbb::global_control threads(tbb::global_control::max_allowed_parallelism, 1);
   fusion::ImageFusion image(fusion::ImageFusionConfig{}, f.space, f.cameras[0]);
   const cv::Mat depth = state.range(0) ? f.depth_m : cv::Mat();

@@ -18,7 +18,7 @@ function(semfuse_add_test name)
 endfunction()
 
 semfuse_add_test(test_core
-  SOURCES core/test_label_space.cpp core/test_log_prob.cpp core/test_containers.cpp
+  SOURCES core/test_label_space.cpp core/test_log_prob.cpp core/test_containers.cpp core/test_simd.cpp
   LIBS semfuse::core)
 semfuse_add_test(test_geometry
   SOURCES geometry/test_se3_trajectory.cpp geometry/test_pinhole_camera.cpp
@@ -32,7 +32,7 @@ semfuse_add_test(test_sim
   SOURCES sim/test_raycast_lidar.cpp sim/test_world_simulation.cpp
   LIBS semfuse::sim)
 semfuse_add_test(test_fusion
-  SOURCES fusion/test_cloud_fusion.cpp fusion/test_image_fusion.cpp
+  SOURCES fusion/test_cloud_fusion.cpp fusion/test_image_fusion.cpp fusion/test_fusion_kernels.cpp
   LIBS semfuse::fusion)
 semfuse_add_test(test_perception
   SOURCES perception/test_range_image.cpp perception/test_image_models.cpp

@@ -174,12 +174,42 @@ inline void expShifted(const float* x, float shift, float* out, std::size_t n) {
   }
 }
 
+/// log(x) for positive, normal, finite x: x = 2^e m with m in [sqrt(1/2), sqrt(2)), and
+/// log(m) by Cephes' logf polynomial. Relative error below 2e-7 (tested against std::log);
+/// inline, where the library's logf is a call.
+inline float logFast(float x) {
+  std::int32_t bits;
+  std::memcpy(&bits, &x, sizeof bits);
+  int e = ((bits >> 23) & 0xff) - 126;  // x = 2^e m, m in [0.5, 1)
+  bits = (bits & 0x007fffff) | 0x3f000000;
+  float m;
+  std::memcpy(&m, &bits, sizeof m);
+  if (m < 0.70710678f) {
+    m += m;
+    --e;
+  }
+  const float f = m - 1.0f;
+  const float z = f * f;
+  float p = 7.0376836292e-2f;
+  p = p * f - 1.1514610310e-1f;
+  p = p * f + 1.1676998740e-1f;
+  p = p * f - 1.2420140846e-1f;
+  p = p * f + 1.4249322787e-1f;
+  p = p * f - 1.6668057665e-1f;
+  p = p * f + 2.0000714765e-1f;
+  p = p * f - 2.4999993993e-1f;
+  p = p * f + 3.3333331174e-1f;
+  const float fe = static_cast<float>(e);
+  const float y = f * z * p - 0.5f * z + fe * -2.12194440e-4f;  // ln2 split as in expv
+  return f + y + fe * 0.693359375f;
+}
+
 /// log(1 + s) for s >= 0, as Eq. (17) needs it: the series where s is small (where
-/// log(1 + s) would lose s to rounding), std::log elsewhere. glibc's log1pf costs several
+/// log(1 + s) would lose s to rounding), logFast elsewhere. glibc's log1pf costs several
 /// times logf.
 inline float log1pFast(float s) {
   if (s < 1e-3f) return s * (1.0f - s * (0.5f - s * (1.0f / 3.0f)));  // error < s^4 / 4
-  return std::log(1.0f + s);
+  return logFast(1.0f + s);
 }
 
 /// Sum of n floats in four lanes (a float sum the compiler may not reorder by itself).

@@ -82,11 +82,14 @@ std::vector<std::size_t> clusterBox(const std::vector<BoxPoint>& pts, const Clou
     }
     return out;
   }
-  // Euclidean growth with tolerance tau (Eq. 5). Neighbours come from a grid of cells of
-  // size tau: the points sorted by cell, a hash map from a cell to its run. Linear in the
-  // box's points.
+  // Euclidean growth with tolerance tau (Eq. 5). Neighbours come from a grid: the points
+  // sorted by cell, a hash map from a cell to its run.
   const double tau = clusterTolerance(cfg, d_seed);
-  auto cellOf = [tau](const Eigen::Vector3d& p) { return Eigen::Vector3i((p / tau).array().floor().cast<int>()); };
+  // Cells of 3 tau: neighbours within tau still lie in the 27 cells around a point, with
+  // far fewer cells (27 lookups each) for the same points; larger cells cost more distance
+  // checks (3 tau: a third of the time of tau on bench_fusion's boxes).
+  const double cell = 3 * tau;
+  auto cellOf = [cell](const Eigen::Vector3d& p) { return Eigen::Vector3i((p / cell).array().floor().cast<int>()); };
   std::vector<std::pair<std::uint64_t, std::size_t>> by_cell(pts.size());
   for (std::size_t i = 0; i < pts.size(); ++i) {
     const Eigen::Vector3i c = cellOf(pts[i].p_C);
@@ -112,10 +115,20 @@ std::vector<std::size_t> clusterBox(const std::vector<BoxPoint>& pts, const Clou
     runs.push_back({k, e, by_cell[k].first});
     k = e;
   }
+  // Each run keeps its points not yet in the cluster at its front, [begin, alive), so that
+  // an expansion looks only at candidates (a point taken leaves its run's live part).
+  std::vector<std::size_t> alive(runs.size()), slot(pts.size());
+  for (std::size_t r = 0; r < runs.size(); ++r) alive[r] = runs[r].end;
+  for (std::size_t k = 0; k < by_cell.size(); ++k) slot[by_cell[k].second] = k;
+  auto take = [&](std::size_t j) {
+    const std::size_t r = run_of[j], k = slot[j], e = --alive[r];
+    std::swap(by_cell[k], by_cell[e]);
+    slot[by_cell[k].second] = k, slot[by_cell[e].second] = e;
+  };
   std::vector<std::uint32_t> neighbours;
-  std::vector<bool> taken(pts.size(), false);
   std::vector<std::size_t> frontier{seed};
-  taken[seed] = true;
+  take(seed);
+  const double tau2 = tau * tau;
   while (!frontier.empty()) {
     const std::size_t i = frontier.back();
     frontier.pop_back();
@@ -136,12 +149,14 @@ std::vector<std::size_t> clusterBox(const std::vector<BoxPoint>& pts, const Clou
       run.neighbours_end = neighbours.size();
     }
     for (std::size_t r = run.neighbours_begin; r < run.neighbours_end; ++r) {
-      const Run& nr = runs[neighbours[r]];
-      for (std::size_t k = nr.begin; k < nr.end; ++k) {
+      const std::uint32_t nr = neighbours[r];
+      for (std::size_t k = runs[nr].begin; k < alive[nr];) {
         const std::size_t j = by_cell[k].second;
-        if (!taken[j] && (pts[j].p_C - pts[i].p_C).squaredNorm() <= tau * tau) {
-          taken[j] = true;
+        if ((pts[j].p_C - pts[i].p_C).squaredNorm() <= tau2) {
+          take(j);  // moves another live point into slot k
           frontier.push_back(j);
+        } else {
+          ++k;
         }
       }
     }
@@ -255,8 +270,10 @@ SEMFUSE_INLINE void updateHitsT(const HitImages& in, const Hit* hits, std::size_
       const core::ProbImage& img = *in.images[a.camera];
       const float* p = img.at(static_cast<int>(a.u), static_cast<int>(a.v));  // u, v >= -0.5: truncation is close enough
       const std::size_t row = static_cast<std::size_t>(img.width()) * C;
-      __builtin_prefetch(p), __builtin_prefetch(p + 2 * C - 1);
-      if (static_cast<int>(a.v) + 1 < img.height()) __builtin_prefetch(p + row), __builtin_prefetch(p + row + 2 * C - 1);
+      for (const float* q : {p, p + row}) {  // pixels (u0, v) and (u0 + 1, v): 2 C floats, up to 3 cache lines
+        if (q >= img.data().data() + img.data().size()) break;
+        __builtin_prefetch(q), __builtin_prefetch(q + C), __builtin_prefetch(q + 2 * C - 1);
+      }
     }
     const Hit& h = hits[i];
     const core::ProbImage& img = *in.images[h.camera];
@@ -375,7 +392,8 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometr
     std::vector<float> scores(C);
     std::vector<float> x(kBlockPoints), y(kBlockPoints), z(kBlockPoints), u(kBlockPoints), v(kBlockPoints);
     std::vector<std::uint32_t> index(kBlockPoints);
-    std::vector<std::uint8_t> seen(kBlockPoints), in_box(kBlockPoints);
+    std::vector<std::uint8_t> seen(kBlockPoints, 0), in_box(kBlockPoints, 0);  // all 0 between blocks
+    std::vector<std::uint32_t> seen_list, box_list;
     for (std::size_t b = range.begin(); b != range.end(); ++b) {
       Block& blk = blocks[b];
       const std::size_t first = b * kBlockPoints, last = std::min(cloud.size(), first + kBlockPoints);
@@ -388,7 +406,6 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometr
       for (std::size_t k = 0; k < n; ++k) {
         const std::size_t i = first + k;
         x[k] = y[k] = z[k] = std::numeric_limits<float>::quiet_NaN();  // projects nowhere
-        seen[k] = in_box[k] = 0;
         if (!cloud.positions[i].allFinite()) {
           ++blk.stats.non_finite;
           continue;
@@ -410,7 +427,7 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometr
             cameras[c].camera->projectVisible(M_C_A_f[c], x.data(), y.data(), z.data(), n, min_depth, index.data(), u.data(), v.data());
         for (std::size_t j = 0; j < n_seen; ++j) {
           const std::size_t k = index[j];
-          seen[k] = 1;
+          if (!seen[k]) seen[k] = 1, seen_list.push_back(static_cast<std::uint32_t>(k));
           const std::uint32_t point = static_cast<std::uint32_t>(first + k);
           if (cameras[c].scores) blk.hits.push_back({point, static_cast<std::uint32_t>(c), u[j], v[j]});
           for (std::size_t d = 0; d < cameras[c].detections.size(); ++d) {
@@ -418,22 +435,24 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometr
             if (det.class_id < C && det.box.contains(u[j], v[j])) {
               const Eigen::Vector3d p_C = M_C_A[c].leftCols<3>() * Eigen::Vector3d(x[k], y[k], z[k]) + M_C_A[c].col(3);
               blk.box_hits.push_back({static_cast<std::uint32_t>(c), static_cast<std::uint32_t>(d), point, u[j], v[j], p_C});
-              in_box[k] = 1;
+              if (!in_box[k]) in_box[k] = 1, box_list.push_back(static_cast<std::uint32_t>(k));
             }
           }
         }
       }
-      for (std::size_t k = 0; k < n; ++k) {
+      std::sort(box_list.begin(), box_list.end());  // saved_points stays sorted (savedProbs searches it)
+      for (const std::uint32_t k : box_list) {  // the LiDAR-only distribution, for the reset after clustering
         const std::size_t i = first + k;
-        if (in_box[k]) {  // the LiDAR-only distribution, for the reset after clustering
-          blk.saved_points.push_back(static_cast<std::uint32_t>(i));
-          blk.saved_probs.insert(blk.saved_probs.end(), cloud.logProbs(i), cloud.logProbs(i) + C);
-        }
-        if (seen[k]) {
-          ++blk.stats.in_any_camera;
-          if (in_camera) (*in_camera)[i] = true;  // distinct blocks never share a vector<bool> word: 4096 % 64 == 0
-        }
+        blk.saved_points.push_back(static_cast<std::uint32_t>(i));
+        blk.saved_probs.insert(blk.saved_probs.end(), cloud.logProbs(i), cloud.logProbs(i) + C);
+        in_box[k] = 0;
       }
+      blk.stats.in_any_camera += seen_list.size();
+      for (const std::uint32_t k : seen_list) {
+        if (in_camera) (*in_camera)[first + k] = true;  // distinct blocks never share a vector<bool> word: 4096 % 64 == 0
+        seen[k] = 0;
+      }
+      seen_list.clear(), box_list.clear();
       // Pass 2: bilinear score lookup and the Bayes update of Eq. (2)-(3).
       if (!probabilities) {
         update_hits(hit_images, blk.hits.data(), blk.hits.size(), cloud.logProbs(0));

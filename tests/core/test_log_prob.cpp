@@ -167,5 +167,19 @@ TEST(LogProb, Log1pFastIsAccurateSmallAndLarge) {
   EXPECT_GT(log1pFast(1e-9f), 0.0f);  // log(1 + 1e-9f) in float would be exactly 0
 }
 
+TEST(LogProb, LogFastMatchesStdLog) {
+  double worst = 0.0;
+  for (float x = 1e-30f; x < 1e30f; x *= 1.0013f) {
+    const double ref = std::log(static_cast<double>(x));
+    worst = std::max(worst, std::abs(logFast(x) - ref) / std::max(1.0, std::abs(ref)));
+  }
+  for (float x = 0.5f; x < 2.0f; x += 1e-5f) {  // near 1, where the result is small
+    const double ref = std::log(static_cast<double>(x));
+    worst = std::max(worst, std::abs(logFast(x) - ref) / std::max(1e-3, std::abs(ref)));
+  }
+  EXPECT_LT(worst, 3e-7);
+  EXPECT_EQ(logFast(1.0f), 0.0f);
+}
+
 }  // namespace
 }  // namespace semfuse::core

@@ -1,9 +1,11 @@
 #include <gtest/gtest.h>
 
 #include <opencv2/calib3d.hpp>
+#include <limits>
 #include <random>
 
 #include "semfuse/geometry/pinhole_camera.hpp"
+#include "semfuse/geometry/se3.hpp"
 #include "test_utils/test_utils.hpp"
 
 namespace semfuse::geometry {
@@ -79,6 +81,53 @@ TEST(PinholeCamera, RejectsPointsBehindOrFarOffAxis) {
   EXPECT_FALSE(cam.inImage({848.0, 10.0}));
   EXPECT_TRUE(cam.inImage({847.4, 479.4}));
   EXPECT_FALSE(cam.inImage({5.0, 5.0}, 10.0));
+}
+
+/// The vectorised float projection of whole point arrays gives project()'s pixels (to
+/// float precision) for exactly the points project() and inImage() accept, at every SIMD
+/// level: behind the camera, NaN, far off-axis (where the distortion folds back) and outside
+/// the image are all left out; n is no multiple of the vector width.
+TEST_P(PinholeRoundTrip, ProjectVisibleAgreesWithProject) {
+  PinholeIntrinsics k = d455();
+  if (!GetParam()) k.k1 = k.k2 = k.p1 = k.p2 = k.k3 = 0;
+  const PinholeCamera cam(k);
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> lateral(-40, 40), depth(-5, 40);
+  const SE3 T_C_X(Eigen::AngleAxisd(0.3, Eigen::Vector3d(0.2, 1, 0.1).normalized()).toRotationMatrix(), Eigen::Vector3d(0.5, -0.2, 1.0));
+  const std::size_t n = 5003;
+  std::vector<float> x(n), y(n), z(n);
+  for (std::size_t i = 0; i < n; ++i) x[i] = lateral(rng), y[i] = lateral(rng), z[i] = depth(rng);
+  x[17] = std::numeric_limits<float>::quiet_NaN();
+  z[4242] = std::numeric_limits<float>::quiet_NaN();
+  const Eigen::Matrix<float, 3, 4> M = T_C_X.matrix3x4().cast<float>();
+  for (const core::SimdLevel level : test::simdLevels()) {
+    const test::ScopedSimdLevel scoped(level);
+    std::vector<std::uint32_t> index(n);
+    std::vector<float> u(n), v(n);
+    const std::size_t seen = cam.projectVisible(M, x.data(), y.data(), z.data(), n, 0.3f, index.data(), u.data(), v.data());
+    std::size_t expected = 0, near_border = 0, j = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      const Eigen::Vector3d p = M.cast<double>().leftCols<3>() * Eigen::Vector3d(x[i], y[i], z[i]) + M.cast<double>().col(3);
+      const auto uv = cam.project(p, 0.3);
+      const bool in = uv && cam.inImage(*uv);
+      // Float and double may disagree within rounding of the border: such points are skipped.
+      const bool borderline = uv && (cam.inImage(*uv, -1e-3) != cam.inImage(*uv, 1e-3));
+      near_border += borderline;
+      const bool got = j < seen && index[j] == i;
+      if (!borderline) {
+        EXPECT_EQ(got, in) << core::simdLevelName(level) << " point " << i;
+      }
+      if (got && in) {
+        EXPECT_NEAR(u[j], uv->x(), 2e-3) << i;
+        EXPECT_NEAR(v[j], uv->y(), 2e-3) << i;
+      }
+      expected += in;
+      j += got;
+    }
+    EXPECT_EQ(j, seen);
+    EXPECT_GT(expected, n / 10);  // a fair share of the points is seen
+    EXPECT_NEAR(static_cast<double>(seen), static_cast<double>(expected), static_cast<double>(near_border));
+  }
 }
 
 TEST(PinholeIntrinsics, ValidateNamesTheField) {

@@ -1,7 +1,10 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <random>
 
+#include "semfuse/geometry/pose_cache.hpp"
 #include "semfuse/geometry/se3.hpp"
 #include "semfuse/geometry/trajectory.hpp"
 #include "test_utils/test_utils.hpp"
@@ -62,6 +65,43 @@ TEST(Trajectory, OutOfOrderSamplesNameTheirIndex) {
   traj.append(5.0, SE3());
   SEMFUSE_EXPECT_THROW_WITH(traj.append(4.0, SE3()), "not later");
   SEMFUSE_EXPECT_THROW_WITH(traj.append(std::nan(""), SE3()), "non-finite");
+}
+
+}  // namespace
+}  // namespace semfuse::geometry
+
+namespace semfuse::geometry {
+namespace {
+
+/// The pose cache gives every stamp its interpolated pose, in frame A, whatever the order
+/// of the lookups: column-major, ring-major with gaps (where the guess of the next stamp
+/// fails), shuffled; stamps outside the trajectory give null.
+TEST(StampPoseCache, FindsEachStampsPoseInAnyOrder) {
+  Trajectory traj;
+  for (int k = 0; k <= 10; ++k) traj.append(0.01 * k, SE3::fromYawPitchRoll(0.1 * k, 0, 0, {0.5 * k, 0, 0}));
+  const SE3 T_B_S = SE3::fromYawPitchRoll(0, 0.2, 0, {0, 0, 0.1}), T_A_W = SE3::fromYawPitchRoll(0.3, 0, 0, {1, 2, 3});
+  std::vector<float> offsets;
+  for (int c = 0; c < 64; ++c) offsets.push_back(0.0015f * c);
+  offsets.push_back(0.2f);  // beyond the trajectory's end
+  std::vector<std::size_t> order;
+  for (int ring = 0; ring < 4; ++ring)
+    for (std::size_t c = 0; c < offsets.size(); ++c) {
+      if ((c * 7 + ring) % 5 != 0) order.push_back(c);  // gaps differ from ring to ring
+    }
+  std::mt19937 rng(2);
+  std::vector<std::size_t> shuffled = order;
+  std::shuffle(shuffled.begin(), shuffled.end(), rng);
+  for (const auto& lookups : {order, shuffled}) {
+    StampPoseCacheF cache(traj, T_B_S, 0.0, T_A_W);
+    for (const std::size_t c : lookups) {
+      const auto* T = cache.find(offsets[c]);
+      const auto expected = traj.tryPoseAt(offsets[c]);
+      ASSERT_EQ(T != nullptr, expected.has_value()) << c;
+      if (T) {
+        EXPECT_LT((*T - (T_A_W * *expected * T_B_S).matrix3x4().cast<float>()).cwiseAbs().maxCoeff(), 1e-5) << c;
+      }
+    }
+  }
 }
 
 }  // namespace

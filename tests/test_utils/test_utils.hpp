@@ -8,7 +8,28 @@
 #include <string>
 #include <vector>
 
+#include "semfuse/core/simd.hpp"
+
 namespace semfuse::test {
+
+/// Runs the rest of a scope at a SIMD level and restores the previous one.
+class ScopedSimdLevel {
+ public:
+  explicit ScopedSimdLevel(core::SimdLevel level) : before_(core::simdLevel()) { core::setSimdLevel(level); }
+  ~ScopedSimdLevel() { core::setSimdLevel(before_); }
+  ScopedSimdLevel(const ScopedSimdLevel&) = delete;
+  ScopedSimdLevel& operator=(const ScopedSimdLevel&) = delete;
+
+ private:
+  core::SimdLevel before_;
+};
+
+/// The levels this CPU runs: baseline, and avx2 where it has it.
+inline std::vector<core::SimdLevel> simdLevels() {
+  std::vector<core::SimdLevel> levels{core::SimdLevel::kBaseline};
+  if (core::bestSimdLevel() == core::SimdLevel::kAvx2) levels.push_back(core::SimdLevel::kAvx2);
+  return levels;
+}
 
 /// A fresh folder under the system temp dir, removed when the object goes.
 class TempDir {
