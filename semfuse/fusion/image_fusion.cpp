@@ -4,6 +4,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -92,8 +93,8 @@ SEMFUSE_INLINE std::size_t fuseEachPixelT(const Frame& f, int begin, int end, co
 }
 
 /// Pixels u and u + 1 of a row at once, from logits or log-probabilities: the arithmetic of
-/// fuseEachPixelT with the horizontal reductions of both pixels shared and no branch on
-/// the correspondence (a pixel without one blends with zeros at alpha = 1). Its sums need
+/// fuseEachPixelT with the horizontal reductions of both pixels shared; where one of the two
+/// has a correspondence both blend, the other with zeros at alpha = 1 (no branch per pixel). Its sums need
 /// no guard: exp() > 0 and alpha + (1 - alpha) = 1 keep them positive.
 template <int W, int K>
 SEMFUSE_INLINE std::size_t fusePairT(const Frame& f, const core::ClassChunks<W, K>& ch,
@@ -115,9 +116,17 @@ SEMFUSE_INLINE std::size_t fusePairT(const Frame& f, const core::ClassChunks<W, 
     pb[k] = core::expv<V, false>(pb[k] - mb);
   }
   const V s = ch.sum2(pa, pb);
+  const int src_a = source ? source[0] : -1, src_b = source ? source[1] : -1;
+  if (src_a < 0 && src_b < 0) {  // neither pixel has a correspondence: Eq. (2) alone
+    const V inv = 1.0f / s;
+    ch.scale(pa, core::broadcastLane<0>(inv));
+    ch.scale(pb, core::broadcastLane<kB>(inv));
+    ch.store(out, pa);
+    ch.store(out + C, pb);
+    return 0;
+  }
   const V sa = core::broadcastLane<0>(s), sb = core::broadcastLane<kB>(s);
   // Eq. (6), scaled by the sum: alpha o p + sum (1 - alpha) o p_prev, then normalised.
-  const int src_a = source ? source[0] : -1, src_b = source ? source[1] : -1;
   V qa[Chunks::kArray], qb[Chunks::kArray];
   ch.load(src_a >= 0 ? f.prev + static_cast<std::size_t>(src_a) * C : f.zeros, qa);
   ch.load(src_b >= 0 ? f.prev + static_cast<std::size_t>(src_b) * C : f.zeros, qb);
@@ -228,13 +237,18 @@ SEMFUSE_INLINE std::size_t geometryRowT(const Geometry& g, int v, const float* d
       const V tol = g.max_relative_depth_error * pz;
       ok &= (dp > 0) & (dp - pz <= tol) & (pz - dp <= tol);
       at = ok ? at : I{} - 1;
-      for (int l = 0; l < m; ++l) source[u + l] = at[l];
+      if (m == W) {
+        std::memcpy(source + u, &at, sizeof at);
+      } else {
+        for (int l = 0; l < m; ++l) source[u + l] = at[l];
+      }
     }
     if (g.thermal) {
       V tu, tv, tz;
       g.thermal->project(X, Y, d, tu, tv, tz);
       const core::Box2D& b = g.thermal_boxes;
       const I in = (tu >= b.x_min) & (tu < b.x_max) & (tv >= b.y_min) & (tv < b.y_max);  // false for NaN
+      if (!core::anyLane(in)) continue;
       for (int l = 0; l < m; ++l) {
         if (in[l]) hit[n_hit] = u + l, hit_u[n_hit] = tu[l], hit_v[n_hit++] = tv[l];
       }
