@@ -93,9 +93,9 @@ SEMFUSE_INLINE std::size_t fuseEachPixelT(const Frame& f, int begin, int end, co
 }
 
 /// Pixels u and u + 1 of a row at once, from logits or log-probabilities: the arithmetic of
-/// fuseEachPixelT with the horizontal reductions of both pixels shared; where one of the two
-/// has a correspondence both blend, the other with zeros at alpha = 1 (no branch per pixel). Its sums need
-/// no guard: exp() > 0 and alpha + (1 - alpha) = 1 keep them positive.
+/// fuseEachPixelT with the horizontal reductions of both pixels shared. Where one of the two
+/// has a correspondence both blend, the other with zeros at alpha = 1 (no branch per pixel).
+/// The sums need no guard: exp() > 0 and alpha + (1 - alpha) = 1 keep them positive.
 template <int W, int K>
 SEMFUSE_INLINE std::size_t fusePairT(const Frame& f, const core::ClassChunks<W, K>& ch,
                                      const typename core::Simd<W>::F* alpha, const typename core::Simd<W>::F* beta,
