@@ -26,6 +26,7 @@ template <int W>
 struct Simd {
   typedef float F __attribute__((vector_size(4 * W)));
   typedef std::int32_t I __attribute__((vector_size(4 * W)));
+  typedef std::uint32_t U __attribute__((vector_size(4 * W)));  ///< bit work that may wrap
 };
 typedef Simd<4>::F Float4;
 typedef Simd<4>::I Int4;
@@ -135,7 +136,6 @@ SEMFUSE_INLINE V broadcastLane(V v) {
 /// maximum). NaN input gives an unspecified finite value: callers check for NaN.
 template <class V, bool kHigh = true>
 SEMFUSE_INLINE V expv(V x) {
-  using I = decltype(x < x);
   x = maxv(x, splat<V>(-87.33f));  // n >= -126 with r >= 0 there: 2^n p is normal
   if constexpr (kHigh) x = minv(x, splat<V>(88.0f));
   // n = round(x / ln2) by the 1.5 * 2^23 trick: y holds n in its low mantissa bits.
@@ -151,10 +151,11 @@ SEMFUSE_INLINE V expv(V x) {
   p = p * r + 4.9999992068e-1f;
   p = p * r + 1.0000000364e+0f;
   p = p * r + 1.0000000006e+0f;
-  I bits, shift;
+  using U = typename Simd<kLanes<V>>::U;
+  U bits, shift;
   std::memcpy(&bits, &p, sizeof bits);
   std::memcpy(&shift, &y, sizeof shift);
-  bits += shift << 23;  // times 2^n: the magic's own bits shift out
+  bits += shift << 23;  // times 2^n: the magic's own bits shift out (unsigned: wraps, no UB)
   std::memcpy(&p, &bits, sizeof p);
   return p;
 }
