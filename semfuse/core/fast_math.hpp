@@ -67,45 +67,37 @@ SEMFUSE_INLINE bool anyLane(I mask) {
   return any != 0;
 }
 
-/// Horizontal maximum and sum, by halving (log2 W shuffles).
-template <class V>
-SEMFUSE_INLINE float hmax(V v) {
-  using I = decltype(v < v);
-  if constexpr (kLanes<V> == 1) {
-    return v[0];
-  } else if constexpr (kLanes<V> == 8) {
-    v = maxv(v, __builtin_shuffle(v, I{4, 5, 6, 7, 0, 1, 2, 3}));
-    v = maxv(v, __builtin_shuffle(v, I{2, 3, 0, 1, 6, 7, 4, 5}));
-    v = maxv(v, __builtin_shuffle(v, I{1, 0, 3, 2, 5, 4, 7, 6}));
-  } else {
-    v = maxv(v, __builtin_shuffle(v, I{2, 3, 0, 1}));
-    v = maxv(v, __builtin_shuffle(v, I{1, 0, 3, 2}));
-  }
-  return v[0];
-}
-template <class V>
-SEMFUSE_INLINE float hsum(V v) {
-  using I = decltype(v < v);
-  if constexpr (kLanes<V> == 1) {
-    return v[0];
-  } else if constexpr (kLanes<V> == 8) {
-    v += __builtin_shuffle(v, I{4, 5, 6, 7, 0, 1, 2, 3});
-    v += __builtin_shuffle(v, I{2, 3, 0, 1, 6, 7, 4, 5});
-    v += __builtin_shuffle(v, I{1, 0, 3, 2, 5, 4, 7, 6});
-  } else {
-    v += __builtin_shuffle(v, I{2, 3, 0, 1});
-    v += __builtin_shuffle(v, I{1, 0, 3, 2});
-  }
-  return v[0];
-}
-
-/// Horizontal maximum or sum of two vectors at once (W = 4 or 8): the result holds a's in
-/// lane 0 and b's in lane W / 2, for half the shuffles of two separate reductions.
 template <bool kMax, class V>
 SEMFUSE_INLINE V maxOrSum(V x, V y) {
   if constexpr (kMax) return maxv(x, y);
   return x + y;
 }
+
+/// Horizontal maximum or sum, by halving (log2 W shuffles).
+template <bool kMax, class V>
+SEMFUSE_INLINE float hreduce(V v) {
+  using I = decltype(v < v);
+  if constexpr (kLanes<V> == 8) {
+    v = maxOrSum<kMax>(v, __builtin_shuffle(v, I{4, 5, 6, 7, 0, 1, 2, 3}));
+    v = maxOrSum<kMax>(v, __builtin_shuffle(v, I{2, 3, 0, 1, 6, 7, 4, 5}));
+    v = maxOrSum<kMax>(v, __builtin_shuffle(v, I{1, 0, 3, 2, 5, 4, 7, 6}));
+  } else if constexpr (kLanes<V> == 4) {
+    v = maxOrSum<kMax>(v, __builtin_shuffle(v, I{2, 3, 0, 1}));
+    v = maxOrSum<kMax>(v, __builtin_shuffle(v, I{1, 0, 3, 2}));
+  }
+  return v[0];
+}
+template <class V>
+SEMFUSE_INLINE float hmax(V v) {
+  return hreduce<true>(v);
+}
+template <class V>
+SEMFUSE_INLINE float hsum(V v) {
+  return hreduce<false>(v);
+}
+
+/// Horizontal maximum or sum of two vectors at once (W = 4 or 8): the result holds a's in
+/// lane 0 and b's in lane W / 2, for half the shuffles of two separate reductions.
 template <class V, bool kMax>
 SEMFUSE_INLINE V hreduce2(V a, V b) {
   using I = decltype(a < a);
@@ -266,6 +258,11 @@ struct ClassChunks {
   SEMFUSE_INLINE void load(const float* p, V* v) const {
     SEMFUSE_UNROLL
     for (int k = 0, n_k = count(); k < n_k; ++k) v[k] = loadv<V>(p + offset(k));
+  }
+  /// v += w * (the distribution at p).
+  SEMFUSE_INLINE void addScaled(V* v, const float* p, float w) const {
+    SEMFUSE_UNROLL
+    for (int k = 0, n_k = count(); k < n_k; ++k) v[k] += w * loadv<V>(p + offset(k));
   }
   SEMFUSE_INLINE void store(float* p, const V* v) const {
     SEMFUSE_UNROLL

@@ -281,22 +281,13 @@ SEMFUSE_INLINE void updateHitsT(const HitImages& in, const Hit* hits, std::size_
     const int v0 = std::clamp(static_cast<int>(std::floor(h.v)), 0, img.height() - 1);
     const int u1 = std::min(u0 + 1, img.width() - 1), v1 = std::min(v0 + 1, img.height() - 1);
     const float a = std::clamp(h.u - static_cast<float>(u0), 0.0f, 1.0f), b = std::clamp(h.v - static_cast<float>(v0), 0.0f, 1.0f);
-    const float w00 = (1 - a) * (1 - b), w10 = a * (1 - b), w01 = (1 - a) * b, w11 = a * b;
-    V x[Chunks::kArray], q[Chunks::kArray];
+    V x[Chunks::kArray];
     float* post = log_probs + static_cast<std::size_t>(h.point) * C;
     ch.load(post, x);
-    ch.load(img.at(u0, v0), q);
-    SEMFUSE_UNROLL
-    for (int k = 0, n_k = ch.count(); k < n_k; ++k) x[k] += w00 * q[k];
-    ch.load(img.at(u1, v0), q);
-    SEMFUSE_UNROLL
-    for (int k = 0, n_k = ch.count(); k < n_k; ++k) x[k] += w10 * q[k];
-    ch.load(img.at(u0, v1), q);
-    SEMFUSE_UNROLL
-    for (int k = 0, n_k = ch.count(); k < n_k; ++k) x[k] += w01 * q[k];
-    ch.load(img.at(u1, v1), q);
-    SEMFUSE_UNROLL
-    for (int k = 0, n_k = ch.count(); k < n_k; ++k) x[k] += w11 * q[k];
+    ch.addScaled(x, img.at(u0, v0), (1 - a) * (1 - b));
+    ch.addScaled(x, img.at(u1, v0), a * (1 - b));
+    ch.addScaled(x, img.at(u0, v1), (1 - a) * b);
+    ch.addScaled(x, img.at(u1, v1), a * b);
     ch.normalizeLog(x, core::kLogProbFloor);  // Eq. (3) with (13), (17)
     ch.store(post, x);
   }
