@@ -167,23 +167,23 @@ inline void expShifted(const float* x, float shift, float* out, std::size_t n) {
   }
 }
 
-/// log(x) for positive, normal, finite x: x = 2^e m with m in [sqrt(1/2), sqrt(2)), and
-/// log(m) by Cephes' logf polynomial. Relative error below 2e-7 (tested against std::log);
-/// inline, where the library's logf is a call.
-inline float logFast(float x) {
-  std::int32_t bits;
+/// log of W positive, normal, finite floats: x = 2^e m with m in [sqrt(1/2), sqrt(2)), and
+/// log(m) by Cephes' logf polynomial. Relative error below 2e-7 (tested against std::log).
+template <class V>
+SEMFUSE_INLINE V logv(V x) {
+  using I = typename Simd<kLanes<V>>::I;
+  I bits;
   std::memcpy(&bits, &x, sizeof bits);
-  int e = ((bits >> 23) & 0xff) - 126;  // x = 2^e m, m in [0.5, 1)
+  I e = ((bits >> 23) & 0xff) - 126;  // x = 2^e m, m in [0.5, 1)
   bits = (bits & 0x007fffff) | 0x3f000000;
-  float m;
+  V m;
   std::memcpy(&m, &bits, sizeof m);
-  if (m < 0.70710678f) {
-    m += m;
-    --e;
-  }
-  const float f = m - 1.0f;
-  const float z = f * f;
-  float p = 7.0376836292e-2f;
+  const I small = m < 0.70710678f;
+  m = small ? m + m : m;
+  e += small;  // true is -1
+  const V f = m - 1.0f;
+  const V z = f * f;
+  V p = splat<V>(7.0376836292e-2f);
   p = p * f - 1.1514610310e-1f;
   p = p * f + 1.1676998740e-1f;
   p = p * f - 1.2420140846e-1f;
@@ -192,18 +192,23 @@ inline float logFast(float x) {
   p = p * f + 2.0000714765e-1f;
   p = p * f - 2.4999993993e-1f;
   p = p * f + 3.3333331174e-1f;
-  const float fe = static_cast<float>(e);
-  const float y = f * z * p - 0.5f * z + fe * -2.12194440e-4f;  // ln2 split as in expv
+  const V fe = __builtin_convertvector(e, V);
+  const V y = f * z * p - 0.5f * z + fe * -2.12194440e-4f;  // ln2 split as in expv
   return f + y + fe * 0.693359375f;
 }
 
 /// log(1 + s) for s >= 0, as Eq. (17) needs it: the series where s is small (where
-/// log(1 + s) would lose s to rounding), logFast elsewhere. glibc's log1pf costs several
+/// log(1 + s) would lose s to rounding), logv elsewhere. glibc's log1pf costs several
 /// times logf.
-inline float log1pFast(float s) {
-  if (s < 1e-3f) return s * (1.0f - s * (0.5f - s * (1.0f / 3.0f)));  // error < s^4 / 4
-  return logFast(1.0f + s);
+template <class V>
+SEMFUSE_INLINE V log1pv(V s) {
+  const V series = s * (1.0f - s * (0.5f - s * (1.0f / 3.0f)));  // error < s^4 / 4
+  return s < 1e-3f ? series : logv(1.0f + s);
 }
+
+/// One float through the vector forms (inline, where the library's logf is a call).
+SEMFUSE_INLINE float logFast(float x) { return logv(Float4{x, x, x, x})[0]; }
+SEMFUSE_INLINE float log1pFast(float s) { return log1pv(Float4{s, s, s, s})[0]; }
 
 /// Sum of n floats in four lanes (a float sum the compiler may not reorder by itself).
 inline float sum4(const float* x, std::size_t n) {
@@ -308,26 +313,38 @@ struct ClassChunks {
     for (int k = 0, n_k = count(); k < n_k; ++k) v[k] = expv(v[k] - m);
     scale(v, 1.0f / sum(v));  // >= 1: the largest term is exp(0)
   }
-  /// Log-space normalisation in place, L_i - logsumexp(L) clamped at `floor`, with the
-  /// largest term factored out as Eq. (15)-(17) do: log sum = x_m + log(1 + sum_{i != m}
-  /// exp(x_i - x_m)). Terms equal to x_m are counted rather than summed, so the small
-  /// remainder keeps its precision (as core::logSumExp; finite input only).
-  SEMFUSE_INLINE void normalizeLog(V* v, float floor) const {
+  /// The parts of Eq. (15)-(17)'s log sum with the largest term factored out, log sum =
+  /// x_m + log(1 + rest): returns rest = sum_{i != m} exp(x_i - x_m) and sets x_m. Terms
+  /// equal to x_m are counted rather than summed, so the small remainder keeps its
+  /// precision (as core::logSumExp; finite input only).
+  SEMFUSE_INLINE float logSumExpRest(const V* v, float& x_m) const {
     const float m = max(v);
-    V rest{};
-    I ties{};
+    V rest{}, ties{};
     SEMFUSE_UNROLL
     for (int k = 0, n_k = count(); k < n_k; ++k) {
       const I is_max = v[k] == m;
       const I counted = k == count() - 1 ? fresh : ~I{};
       rest += (is_max | ~counted) ? V{} : expv(v[k] - m);
-      ties -= is_max & counted;  // true is -1
+      ties += (is_max & counted) ? splat<V>(1.0f) : V{};
     }
-    int n_ties = 0;
-    for (int l = 0; l < W; ++l) n_ties += ties[l];
-    const float lse = m + log1pFast(hsum(rest) + static_cast<float>(n_ties - 1));
+    x_m = m;
+    if constexpr (W >= 4) {
+      const V r = hreduce2<V, false>(rest, ties);
+      return r[0] + (r[W / 2] - 1.0f);
+    } else {
+      return hsum(rest) + (hsum(ties) - 1.0f);
+    }
+  }
+  /// v - lse, clamped at `floor`: the end of the normalisation (Eq. 13).
+  SEMFUSE_INLINE void subtractClamped(V* v, float lse, float floor) const {
     SEMFUSE_UNROLL
     for (int k = 0, n_k = count(); k < n_k; ++k) v[k] = maxv(v[k] - lse, splat<V>(floor));
+  }
+  /// Log-space normalisation in place, L_i - logsumexp(L) clamped at `floor` (Eq. 13, 17).
+  SEMFUSE_INLINE void normalizeLog(V* v, float floor) const {
+    float m;
+    const float rest = logSumExpRest(v, m);
+    subtractClamped(v, m + log1pFast(rest), floor);
   }
 };
 

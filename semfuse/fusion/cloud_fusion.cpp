@@ -221,11 +221,13 @@ void checkCamera(const CameraObservation& cam, std::size_t c, std::size_t index)
 
 namespace {
 
-/// A point's pixel in one camera.
-struct Hit {
-  std::uint32_t point;
-  std::uint32_t camera;
-  float u, v;
+/// The points one camera sees in a block, with their pixels (structure of arrays, so that
+/// pass 2 loads the pixels of W hits as vectors).
+struct Hits {
+  std::vector<std::uint32_t> point;
+  std::vector<float> u, v;
+  void clear() { point.clear(), u.clear(), v.clear(); }
+  void push(std::uint32_t p, float pu, float pv) { point.push_back(p), u.push_back(pu), v.push_back(pv); }
 };
 
 /// A point inside detection `det` of `camera`, with its position in that camera's frame.
@@ -235,9 +237,8 @@ struct BoxHit {
   Eigen::Vector3d p_C;
 };
 
-/// One block of points, processed by one task.
+/// What one block of points leaves for the detection fusion after it.
 struct Block {
-  std::vector<Hit> hits;
   std::vector<BoxHit> box_hits;
   std::vector<std::uint32_t> saved_points;  ///< points in a box (sorted) ...
   std::vector<float> saved_probs;           ///< ... and their LiDAR-only distributions
@@ -246,63 +247,101 @@ struct Block {
 
 constexpr std::size_t kBlockPoints = 4096;
 
-/// Pass 2's inputs: the score images per camera (null: none, or probabilities, which take
-/// the scalar path for their logarithms).
-struct HitImages {
-  const core::ProbImage* const* images;
-  int classes;
+/// The four bilinear taps of W hits in one image: the offset of each hit's pixel (u0, v0)
+/// and the steps to (u1, v0) and (u0, v1), in floats, with the four weights.
+template <int W>
+struct Taps {
+  using V = typename core::Simd<W>::F;
+  using I = typename core::Simd<W>::I;
+  I at, du, dv;
+  V w00, w10, w01, w11;
+
+  /// Hits [i, i + W) of u and v (n of them in all; lanes past n get pixel (0, 0)), pixel
+  /// centres at integers, clamped to the image as interpolateScores() does.
+  SEMFUSE_INLINE Taps(const core::ProbImage& img, const float* u, const float* v, std::size_t i, std::size_t n) {
+    V U{}, Vv{};
+    if (i + W <= n) {
+      U = core::loadv<V>(u + i), Vv = core::loadv<V>(v + i);
+    } else {
+      for (std::size_t l = 0; i + l < n; ++l) U[l] = u[i + l], Vv[l] = v[i + l];
+    }
+    const int C = img.channels(), w = img.width(), h = img.height();
+    // u, v >= -0.5 (inImage): truncation floors except on (-1, 0), where the clamp to 0
+    // gives floor's result anyway.
+    I u0 = __builtin_convertvector(U, I), v0 = __builtin_convertvector(Vv, I);
+    u0 = u0 < 0 ? I{} : (u0 > w - 1 ? I{} + (w - 1) : u0);
+    v0 = v0 < 0 ? I{} : (v0 > h - 1 ? I{} + (h - 1) : v0);
+    const V a = core::minv(core::maxv(U - __builtin_convertvector(u0, V), V{}), core::splat<V>(1.0f));
+    const V b = core::minv(core::maxv(Vv - __builtin_convertvector(v0, V), V{}), core::splat<V>(1.0f));
+    at = (v0 * w + u0) * C;  // below 2^31: fuseCloud checks the image size
+    du = (u0 < w - 1 ? I{} + C : I{});
+    dv = (v0 < h - 1 ? I{} + w * C : I{});
+    w00 = (1.0f - a) * (1.0f - b), w10 = a * (1.0f - b), w01 = (1.0f - a) * b, w11 = a * b;
+  }
 };
 
-/// Eq. (2)-(3) for each hit: the scores at its pixel by bilinear interpolation (pixel
-/// centres at integers), added to the point's log distribution, normalised in log space.
-/// Scores are logits or log-probabilities (the soft-max normaliser cancels). The pixel
-/// rows of a hit a few ahead are prefetched: the lookups are what the pass waits for.
+/// Eq. (2)-(3) for the hits of one camera: the scores at each hit's pixel by bilinear
+/// interpolation, added to the point's log distribution, normalised in log space. Scores
+/// are logits or log-probabilities (the soft-max normaliser cancels). Hits go in groups of
+/// W: their taps and the logarithm of Eq. (17) as vectors across the group; the pixels of
+/// the next group are prefetched while this one is fused, since the lookups are what the
+/// pass waits for. A camera sees each point once, so a group holds distinct points.
 template <int W, int K>
-SEMFUSE_INLINE void updateHitsT(const HitImages& in, const Hit* hits, std::size_t n, float* log_probs) {
+SEMFUSE_INLINE void updateHitsT(const core::ProbImage& img, const float* u, const float* v, const std::uint32_t* point,
+                                std::size_t n, float* log_probs) {
   using Chunks = core::ClassChunks<W, K>;
   using V = typename Chunks::V;
-  const Chunks ch(in.classes);
-  const std::size_t C = static_cast<std::size_t>(in.classes);
-  constexpr std::size_t kAhead = 8;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (i + kAhead < n) {
-      const Hit& a = hits[i + kAhead];
-      const core::ProbImage& img = *in.images[a.camera];
-      const float* p = img.at(static_cast<int>(a.u), static_cast<int>(a.v));  // u, v >= -0.5: truncation is close enough
-      const std::size_t row = static_cast<std::size_t>(img.width()) * C;
-      for (const float* q : {p, p + row}) {  // pixels (u0, v) and (u0 + 1, v): 2 C floats, up to 3 cache lines
-        if (q >= img.data().data() + img.data().size()) break;
-        __builtin_prefetch(q), __builtin_prefetch(q + C), __builtin_prefetch(q + 2 * C - 1);
+  const Chunks ch(img.channels());
+  const std::size_t C = static_cast<std::size_t>(img.channels());
+  const float* base = img.data().data();
+  Taps<W> next(img, u, v, 0, n);
+  for (std::size_t i = 0; i < n; i += W) {
+    const Taps<W> t = next;
+    const std::size_t m = std::min<std::size_t>(W, n - i);
+    if (i + W < n) {
+      next = Taps<W>(img, u, v, i + W, n);
+      for (std::size_t l = 0; l < W && i + W + l < n; ++l) {  // rows v0 and v1: 2 C floats, up to 3 lines each
+        for (const float* q : {base + next.at[l], base + next.at[l] + next.dv[l]}) {
+          __builtin_prefetch(q), __builtin_prefetch(q + C), __builtin_prefetch(q + 2 * C - 1);
+        }
       }
     }
-    const Hit& h = hits[i];
-    const core::ProbImage& img = *in.images[h.camera];
-    const int u0 = std::clamp(static_cast<int>(std::floor(h.u)), 0, img.width() - 1);
-    const int v0 = std::clamp(static_cast<int>(std::floor(h.v)), 0, img.height() - 1);
-    const int u1 = std::min(u0 + 1, img.width() - 1), v1 = std::min(v0 + 1, img.height() - 1);
-    const float a = std::clamp(h.u - static_cast<float>(u0), 0.0f, 1.0f), b = std::clamp(h.v - static_cast<float>(v0), 0.0f, 1.0f);
-    V x[Chunks::kArray];
-    float* post = log_probs + static_cast<std::size_t>(h.point) * C;
-    ch.load(post, x);
-    ch.addScaled(x, img.at(u0, v0), (1 - a) * (1 - b));
-    ch.addScaled(x, img.at(u1, v0), a * (1 - b));
-    ch.addScaled(x, img.at(u0, v1), (1 - a) * b);
-    ch.addScaled(x, img.at(u1, v1), a * b);
-    ch.normalizeLog(x, core::kLogProbFloor);  // Eq. (3) with (13), (17)
-    ch.store(post, x);
+    V x_m{}, rest{};
+    for (std::size_t l = 0; l < m; ++l) {
+      V x[Chunks::kArray];
+      float* post = log_probs + static_cast<std::size_t>(point[i + l]) * C;
+      const float* p00 = base + t.at[l];
+      ch.load(post, x);
+      ch.addScaled(x, p00, t.w00[l]);
+      ch.addScaled(x, p00 + t.du[l], t.w10[l]);
+      ch.addScaled(x, p00 + t.dv[l], t.w01[l]);
+      ch.addScaled(x, p00 + t.dv[l] + t.du[l], t.w11[l]);
+      rest[l] = ch.logSumExpRest(x, x_m[l]);
+      ch.store(post, x);  // unnormalised until the group's logarithms are known
+    }
+    const V lse = x_m + core::log1pv(rest);  // Eq. (17)
+    for (std::size_t l = 0; l < m; ++l) {
+      V x[Chunks::kArray];
+      float* post = log_probs + static_cast<std::size_t>(point[i + l]) * C;
+      ch.load(post, x);
+      ch.subtractClamped(x, lse[l], core::kLogProbFloor);  // Eq. (13)
+      ch.store(post, x);
+    }
   }
 }
 
-using UpdateHits = void (*)(const HitImages&, const Hit*, std::size_t, float*);
+using UpdateHits = void (*)(const core::ProbImage&, const float*, const float*, const std::uint32_t*, std::size_t, float*);
 
 template <int W, int K>
-void updateHitsBaseline(const HitImages& in, const Hit* hits, std::size_t n, float* log_probs) {
-  updateHitsT<W, K>(in, hits, n, log_probs);
+void updateHitsBaseline(const core::ProbImage& img, const float* u, const float* v, const std::uint32_t* point, std::size_t n,
+                        float* log_probs) {
+  updateHitsT<W, K>(img, u, v, point, n, log_probs);
 }
 #if SEMFUSE_HAVE_AVX2_KERNELS
 template <int W, int K>
-SEMFUSE_TARGET_AVX2 void updateHitsAvx2(const HitImages& in, const Hit* hits, std::size_t n, float* log_probs) {
-  updateHitsT<W, K>(in, hits, n, log_probs);
+SEMFUSE_TARGET_AVX2 void updateHitsAvx2(const core::ProbImage& img, const float* u, const float* v, const std::uint32_t* point,
+                                        std::size_t n, float* log_probs) {
+  updateHitsT<W, K>(img, u, v, point, n, log_probs);
 }
 #endif
 
@@ -367,30 +406,38 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometr
   std::vector<Block> blocks(n_blocks);
   // One pose cache per thread, kept over its blocks: T_A_L(t_l) = T_A_W T_W_B(t_l) T_B_L.
   tbb::enumerable_thread_specific<geometry::StampPoseCacheF> caches(T_W_B, T_B_L, cloud.stamp_s, T_W_A.inverse());
+  // A thread's buffers, kept over its blocks.
+  struct Scratch {
+    std::vector<float> x, y, z, u, v, scores;
+    std::vector<std::uint32_t> index, seen_list, box_list;
+    std::vector<std::uint8_t> seen, in_box;  // all 0 between blocks
+    std::vector<Hits> hits;  // per camera
+  };
+  tbb::enumerable_thread_specific<Scratch> scratch;
   // Blocks are independent (each point's updates stay in its block), so they run in
   // parallel; the result does not depend on the number of threads.
-  std::vector<const core::ProbImage*> images(cameras.size(), nullptr);
-  bool probabilities = false;  // their logarithms take the scalar path
-  for (std::size_t c = 0; c < cameras.size(); ++c) {
-    images[c] = cameras[c].scores;
-    probabilities |= cameras[c].scores && cameras[c].scores->kind() == core::ScoreKind::kProbabilities;
+  for (const auto& cam : cameras) {  // probabilities take the scalar path for their logarithms
+    if (!cam.scores) continue;
+    if (cam.scores->data().size() > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max())) {
+      throw std::invalid_argument("fuseCloud: a score image of more than 2^31 floats");
+    }
   }
   const UpdateHits update_hits = core::pickChunkKernels<HitKernelMaker>(static_cast<int>(C));
-  const HitImages hit_images{images.data(), static_cast<int>(C)};
   const float min_depth = static_cast<float>(config.min_depth_m);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_blocks, 1), [&](const tbb::blocked_range<std::size_t>& range) {
     geometry::StampPoseCacheF& cache = caches.local();
-    std::vector<float> scores(C);
-    std::vector<float> x(kBlockPoints), y(kBlockPoints), z(kBlockPoints), u(kBlockPoints), v(kBlockPoints);
-    std::vector<std::uint32_t> index(kBlockPoints);
-    std::vector<std::uint8_t> seen(kBlockPoints, 0), in_box(kBlockPoints, 0);  // all 0 between blocks
-    std::vector<std::uint32_t> seen_list, box_list;
+    Scratch& s = scratch.local();
+    if (s.x.empty()) {
+      for (auto* a : {&s.x, &s.y, &s.z, &s.u, &s.v}) a->resize(kBlockPoints);
+      s.scores.resize(C), s.index.resize(kBlockPoints), s.seen.assign(kBlockPoints, 0), s.in_box.assign(kBlockPoints, 0);
+      s.hits.resize(cameras.size());
+    }
+    float *x = s.x.data(), *y = s.y.data(), *z = s.z.data();
     for (std::size_t b = range.begin(); b != range.end(); ++b) {
       Block& blk = blocks[b];
       const std::size_t first = b * kBlockPoints, last = std::min(cloud.size(), first + kBlockPoints);
-      // Pass 1: every point into every camera: into A at its stamp (T_A_L is interpolated
-      // once per distinct stamp; the points of a LiDAR column share theirs), then T_C_A and
-      // the vector projection, block-wise.
+      // Pass 1: every point into A at its stamp (T_A_L is interpolated once per distinct
+      // stamp; the points of a LiDAR column share theirs).
       const std::size_t n = last - first;
       float last_offset = std::numeric_limits<float>::quiet_NaN();
       const Eigen::Matrix<float, 3, 4>* T_A_L = nullptr;
@@ -412,48 +459,56 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometr
         const Eigen::Vector3f p_A = T_A_L->leftCols<3>() * cloud.positions[i] + T_A_L->col(3);
         x[k] = p_A.x(), y[k] = p_A.y(), z[k] = p_A.z();
       }
+      // Per camera: T_C_A and the vector projection, block-wise.
       for (std::size_t c = 0; c < cameras.size(); ++c) {
+        Hits& hits = s.hits[c];
+        hits.clear();
         if (!T_C_W[c]) continue;
+        const auto& cam = cameras[c];
         const std::size_t n_seen =
-            cameras[c].camera->projectVisible(M_C_A_f[c], x.data(), y.data(), z.data(), n, min_depth, index.data(), u.data(), v.data());
+            cam.camera->projectVisible(M_C_A_f[c], x, y, z, n, min_depth, s.index.data(), s.u.data(), s.v.data());
         for (std::size_t j = 0; j < n_seen; ++j) {
-          const std::size_t k = index[j];
-          if (!seen[k]) seen[k] = 1, seen_list.push_back(static_cast<std::uint32_t>(k));
+          const std::size_t k = s.index[j];
+          if (!s.seen[k]) s.seen[k] = 1, s.seen_list.push_back(static_cast<std::uint32_t>(k));
           const std::uint32_t point = static_cast<std::uint32_t>(first + k);
-          if (cameras[c].scores) blk.hits.push_back({point, static_cast<std::uint32_t>(c), u[j], v[j]});
-          for (std::size_t d = 0; d < cameras[c].detections.size(); ++d) {
-            const auto& det = cameras[c].detections[d];
-            if (det.class_id < C && det.box.contains(u[j], v[j])) {
+          if (cam.scores) hits.push(point, s.u[j], s.v[j]);
+          for (std::size_t d = 0; d < cam.detections.size(); ++d) {
+            const auto& det = cam.detections[d];
+            if (det.class_id < C && det.box.contains(s.u[j], s.v[j])) {
               const Eigen::Vector3d p_C = M_C_A[c].leftCols<3>() * Eigen::Vector3d(x[k], y[k], z[k]) + M_C_A[c].col(3);
-              blk.box_hits.push_back({static_cast<std::uint32_t>(c), static_cast<std::uint32_t>(d), point, u[j], v[j], p_C});
-              if (!in_box[k]) in_box[k] = 1, box_list.push_back(static_cast<std::uint32_t>(k));
+              blk.box_hits.push_back({static_cast<std::uint32_t>(c), static_cast<std::uint32_t>(d), point, s.u[j], s.v[j], p_C});
+              if (!s.in_box[k]) s.in_box[k] = 1, s.box_list.push_back(static_cast<std::uint32_t>(k));
             }
           }
         }
       }
-      std::sort(box_list.begin(), box_list.end());  // saved_points stays sorted (savedProbs searches it)
-      for (const std::uint32_t k : box_list) {  // the LiDAR-only distribution, for the reset after clustering
+      std::sort(s.box_list.begin(), s.box_list.end());  // saved_points stays sorted (savedProbs searches it)
+      for (const std::uint32_t k : s.box_list) {  // the LiDAR-only distribution, for the reset after clustering
         const std::size_t i = first + k;
         blk.saved_points.push_back(static_cast<std::uint32_t>(i));
         blk.saved_probs.insert(blk.saved_probs.end(), cloud.logProbs(i), cloud.logProbs(i) + C);
-        in_box[k] = 0;
+        s.in_box[k] = 0;
       }
-      blk.stats.in_any_camera += seen_list.size();
-      for (const std::uint32_t k : seen_list) {
-        if (in_camera) (*in_camera)[first + k] = true;  // distinct blocks never share a vector<bool> word: 4096 % 64 == 0
-        seen[k] = 0;
-      }
-      seen_list.clear(), box_list.clear();
-      // Pass 2: bilinear score lookup and the Bayes update of Eq. (2)-(3).
-      if (!probabilities) {
-        update_hits(hit_images, blk.hits.data(), blk.hits.size(), cloud.logProbs(0));
-      } else {
-        for (const Hit& h : blk.hits) {
-          const core::ProbImage& img = *cameras[h.camera].scores;
-          interpolateScores(img, h.u, h.v, scores.data());
-          bayesUpdateScores(img.kind(), scores.data(), cloud.logProbs(h.point), C);
+      // Pass 2, camera after camera: bilinear score lookup and the Bayes update of Eq. (2)-(3).
+      for (std::size_t c = 0; c < cameras.size(); ++c) {
+        const Hits& hits = s.hits[c];
+        if (hits.point.empty()) continue;
+        const core::ProbImage& img = *cameras[c].scores;
+        if (img.kind() != core::ScoreKind::kProbabilities) {
+          update_hits(img, hits.u.data(), hits.v.data(), hits.point.data(), hits.point.size(), cloud.logProbs(0));
+        } else {
+          for (std::size_t j = 0; j < hits.point.size(); ++j) {
+            interpolateScores(img, hits.u[j], hits.v[j], s.scores.data());
+            bayesUpdateScores(img.kind(), s.scores.data(), cloud.logProbs(hits.point[j]), C);
+          }
         }
       }
+      blk.stats.in_any_camera += s.seen_list.size();
+      for (const std::uint32_t k : s.seen_list) {
+        if (in_camera) (*in_camera)[first + k] = true;  // distinct blocks never share a vector<bool> word: 4096 % 64 == 0
+        s.seen[k] = 0;
+      }
+      s.seen_list.clear(), s.box_list.clear();
     }
   });
   // Gather the blocks in order (deterministic) and run detection fusion, Eq. (4), on each
