@@ -15,7 +15,7 @@
 #include "semfuse/core/hash.hpp"
 #include "semfuse/core/log_prob.hpp"
 #include "semfuse/core/simd.hpp"
-#include "semfuse/geometry/pose_cache.hpp"
+#include "semfuse/geometry/scan_pose_table.hpp"
 
 namespace semfuse::fusion {
 
@@ -246,6 +246,7 @@ struct Block {
 };
 
 constexpr std::size_t kBlockPoints = 4096;
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 
 /// The four bilinear taps of W hits in one image: the offset of each hit's pixel (u0, v0)
 /// and the steps to (u1, v0) and (u0, v1), in floats, with the four weights.
@@ -404,8 +405,8 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometr
   }
   const std::size_t n_blocks = (cloud.size() + kBlockPoints - 1) / kBlockPoints;
   std::vector<Block> blocks(n_blocks);
-  // One pose cache per thread, kept over its blocks: T_A_L(t_l) = T_A_W T_W_B(t_l) T_B_L.
-  tbb::enumerable_thread_specific<geometry::StampPoseCacheF> caches(T_W_B, T_B_L, cloud.stamp_s, T_W_A.inverse());
+  // T_A_L(t_l) = T_A_W T_W_B(t_l) T_B_L at every point's stamp, from a table over the scan.
+  const geometry::ScanPoseTable T_A_L = geometry::ScanPoseTable::forCloud(cloud, T_W_B, T_B_L, T_W_A.inverse());
   // A thread's buffers, kept over its blocks.
   struct Scratch {
     std::vector<float> x, y, z, u, v, scores;
@@ -425,7 +426,6 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometr
   const UpdateHits update_hits = core::pickChunkKernels<HitKernelMaker>(static_cast<int>(C));
   const float min_depth = static_cast<float>(config.min_depth_m);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_blocks, 1), [&](const tbb::blocked_range<std::size_t>& range) {
-    geometry::StampPoseCacheF& cache = caches.local();
     Scratch& s = scratch.local();
     if (s.x.empty()) {
       for (auto* a : {&s.x, &s.y, &s.z, &s.u, &s.v}) a->resize(kBlockPoints);
@@ -436,28 +436,18 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometr
     for (std::size_t b = range.begin(); b != range.end(); ++b) {
       Block& blk = blocks[b];
       const std::size_t first = b * kBlockPoints, last = std::min(cloud.size(), first + kBlockPoints);
-      // Pass 1: every point into A at its stamp (T_A_L is interpolated once per distinct
-      // stamp; the points of a LiDAR column share theirs).
+      // Pass 1: every point into A at its own stamp.
       const std::size_t n = last - first;
-      float last_offset = std::numeric_limits<float>::quiet_NaN();
-      const Eigen::Matrix<float, 3, 4>* T_A_L = nullptr;
       for (std::size_t k = 0; k < n; ++k) {
         const std::size_t i = first + k;
-        x[k] = y[k] = z[k] = std::numeric_limits<float>::quiet_NaN();  // projects nowhere
-        if (!cloud.positions[i].allFinite()) {
-          ++blk.stats.non_finite;
-          continue;
-        }
-        if (!(cloud.time_offset_s[i] == last_offset)) {  // column-ordered clouds skip the lookup
-          last_offset = cloud.time_offset_s[i];
-          T_A_L = cache.find(last_offset);
-        }
-        if (!T_A_L) {
-          ++blk.stats.outside_trajectory;
-          continue;
-        }
-        const Eigen::Vector3f p_A = T_A_L->leftCols<3>() * cloud.positions[i] + T_A_L->col(3);
-        x[k] = p_A.x(), y[k] = p_A.y(), z[k] = p_A.z();
+        const Eigen::Vector3f& p = cloud.positions[i];
+        const float offset = cloud.time_offset_s[i];
+        const bool finite = p.allFinite(), covered = T_A_L.covers(offset);
+        const core::Float4 p_A = T_A_L.apply(offset, p.x(), p.y(), p.z());
+        const bool ok = finite && covered;
+        x[k] = ok ? p_A[0] : kNaN, y[k] = ok ? p_A[1] : kNaN, z[k] = ok ? p_A[2] : kNaN;  // NaN projects nowhere
+        blk.stats.non_finite += !finite;
+        blk.stats.outside_trajectory += finite && !covered;
       }
       // Per camera: T_C_A and the vector projection, block-wise.
       for (std::size_t c = 0; c < cameras.size(); ++c) {

@@ -93,10 +93,9 @@ class BasicStampPoseCache {
   std::size_t size_ = 0;
 };
 
-/// Poses in double precision (world coordinates), and in float for a frame A near the
-/// points (fusion's scan-fixed frame, where float keeps sub-millimetre precision).
+/// Poses in double precision (world coordinates). Fusion, which needs every point's pose
+/// in a frame near the scan, blends them from a table instead (scan_pose_table.hpp).
 using StampPoseCache = BasicStampPoseCache<double>;
-using StampPoseCacheF = BasicStampPoseCache<float>;
 
 /// The cloud (frame S, per-point stamps) with every point moved into W at its own stamp
 /// (de-skewed). Points whose stamp the trajectory does not cover become NaN (consumers skip

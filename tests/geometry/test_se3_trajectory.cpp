@@ -92,16 +92,82 @@ TEST(StampPoseCache, FindsEachStampsPoseInAnyOrder) {
   std::vector<std::size_t> shuffled = order;
   std::shuffle(shuffled.begin(), shuffled.end(), rng);
   for (const auto& lookups : {order, shuffled}) {
-    StampPoseCacheF cache(traj, T_B_S, 0.0, T_A_W);
+    StampPoseCache cache(traj, T_B_S, 0.0, T_A_W);
     for (const std::size_t c : lookups) {
       const auto* T = cache.find(offsets[c]);
       const auto expected = traj.tryPoseAt(offsets[c]);
       ASSERT_EQ(T != nullptr, expected.has_value()) << c;
       if (T) {
-        EXPECT_LT((*T - (T_A_W * *expected * T_B_S).matrix3x4().cast<float>()).cwiseAbs().maxCoeff(), 1e-5) << c;
+        EXPECT_LT((*T - (T_A_W * *expected * T_B_S).matrix3x4()).cwiseAbs().maxCoeff(), 1e-12) << c;
       }
     }
   }
+}
+
+}  // namespace
+}  // namespace semfuse::geometry
+
+#include "semfuse/geometry/scan_pose_table.hpp"
+
+namespace semfuse::geometry {
+namespace {
+
+/// The scan's pose table against the exact pose of every point: a 0.1 s scan of 1024
+/// columns, the points 50 m away, flown on a curve at 5 m/s turning at 1 rad/s while
+/// pitching, with trajectory samples every 10 ms (so that samples fall between the table's
+/// nodes). The angular velocity jumps by up to 0.036 rad/s at a sample (its change of 3.6
+/// rad/s^2 over 10 ms), which bounds the blend's error by 0.036 * 1 ms / 4 * 50 m = 0.45 mm.
+TEST(ScanPoseTable, MatchesTheExactPoseOfEveryPointOfAFastScan) {
+  Trajectory traj;
+  for (int k = 0; k <= 100; ++k) {
+    const double t = 0.01 * k, yaw = 1.0 * t, pitch = 0.3 * std::sin(3 * t);
+    traj.append(t, SE3::fromYawPitchRoll(yaw, pitch, 0.1, {5 * std::sin(t), 5 * (1 - std::cos(t)), 10 + t}));
+  }
+  const SE3 T_B_S = SE3::fromYawPitchRoll(0.4, 0.2, -0.1, {0.1, 0, 0.2});
+  core::PointCloud cloud;
+  cloud.stamp_s = 0.45;
+  for (int c = 0; c < 1024; ++c) {
+    const float a = 2 * static_cast<float>(M_PI) * c / 1024;
+    for (int ring = 0; ring < 4; ++ring)
+      cloud.push_back(50.0f * Eigen::Vector3f(std::cos(a), std::sin(a), 0.1f * (ring - 2)), 1e-4f * c - 0.05f, 0, ring);
+  }
+  const SE3 T_A_W = (traj.poseAt(cloud.stamp_s) * T_B_S).inverse();
+  const ScanPoseTable table = ScanPoseTable::forCloud(cloud, traj, T_B_S, T_A_W);
+  EXPECT_EQ(table.segments(), 103);  // 102.3 ms at nodes <= 1 ms apart
+  double worst = 0;
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    const float t = cloud.time_offset_s[i];
+    ASSERT_TRUE(table.covers(t)) << i;
+    const Eigen::Vector3d exact = T_A_W * traj.poseAt(cloud.stamp_s + t) * T_B_S * cloud.positions[i].cast<double>();
+    const core::Float4 p = table.apply(t, cloud.positions[i].x(), cloud.positions[i].y(), cloud.positions[i].z());
+    worst = std::max(worst, (Eigen::Vector3d(p[0], p[1], p[2]) - exact).norm());
+  }
+  EXPECT_LT(worst, 4.5e-4) << "metres, at 50 m";
+  EXPECT_GT(worst, 0.0);  // a blend and float arithmetic: not the trajectory itself
+}
+
+TEST(ScanPoseTable, CoversOnlyTheTrajectorysSpan) {
+  const Trajectory traj({{1.0, SE3()}, {1.05, SE3::fromYawPitchRoll(0.1, 0, 0, {1, 0, 0})}});
+  const ScanPoseTable table(traj, SE3(), 1.0, SE3(), -0.02f, 0.08f);
+  EXPECT_FALSE(table.covers(-0.001f));
+  EXPECT_TRUE(table.covers(0.0f));
+  EXPECT_TRUE(table.covers(0.0499f));
+  EXPECT_FALSE(table.covers(0.0501f));
+  EXPECT_FALSE(table.covers(std::nanf("")));
+  EXPECT_EQ(table.segments(), 50);
+  const core::Float4 p = table.apply(0.0499f, 0, 0, 0);  // in the last segment
+  EXPECT_NEAR(p[0], 0.998f, 1e-5f);
+  // Nothing covered: an empty trajectory, a range beside it, an empty cloud.
+  for (const ScanPoseTable& empty : {ScanPoseTable(Trajectory(), SE3(), 0, SE3(), 0, 1), ScanPoseTable(traj, SE3(), 3.0, SE3(), 0, 1),
+                                     ScanPoseTable::forCloud(core::PointCloud(), traj, SE3(), SE3())}) {
+    EXPECT_EQ(empty.segments(), 0);
+    EXPECT_FALSE(empty.covers(0.0f));
+    empty.apply(0.0f, 1, 2, 3);  // reads inside the table (the sanitizer build checks)
+  }
+  // A malformed scan that spans a long flight gets wider steps, not a table of its size.
+  Trajectory flight;
+  for (int k = 0; k <= 1000; ++k) flight.append(k, SE3());
+  EXPECT_EQ(ScanPoseTable(flight, SE3(), 0, SE3(), 0, 1000).segments(), ScanPoseTable::kMaxSegments);
 }
 
 }  // namespace
