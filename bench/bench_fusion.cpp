@@ -124,7 +124,9 @@ void BM_ImageFusion(benchmark::State& state) {
   fusion::ImageFusion image(fusion::ImageFusionConfig{}, f.space, f.cameras[0]);
   const fusion::ThermalView thermal{&f.cameras[2], rgb.T_B_C.inverse() * th.T_B_C, f.observations[2].detections};
   fusion::ImageFusionStats st;
-  image.fuse(f.logits[0], f.depth_m, f.T_W_C, f.observations[0].detections, thermal, &st);  // a previous frame
+  for (int k = 0; k < 2; ++k) {  // a previous frame, and both of the fusion's buffers allocated
+    image.fuse(f.logits[0], f.depth_m, f.T_W_C, f.observations[0].detections, thermal, &st);
+  }
   for (auto _ : state) {
     const auto& out = image.fuse(f.logits[0], f.depth_m, f.T_W_C, f.observations[0].detections, thermal, &st);
     benchmark::DoNotOptimize(out.data().data());
@@ -143,7 +145,7 @@ void BM_ImageFusionParts(benchmark::State& state) {
   const tbb::global_control threads(tbb::global_control::max_allowed_parallelism, 1);
   fusion::ImageFusion image(fusion::ImageFusionConfig{}, f.space, f.cameras[0]);
   const cv::Mat depth = state.range(0) ? f.depth_m : cv::Mat();
-  image.fuse(f.logits[0], depth, f.T_W_C, {}, std::nullopt);
+  for (int k = 0; k < 2; ++k) image.fuse(f.logits[0], depth, f.T_W_C, {}, std::nullopt);  // as above
   for (auto _ : state) benchmark::DoNotOptimize(image.fuse(f.logits[0], depth, f.T_W_C, {}, std::nullopt).data().data());
 }
 BENCHMARK(BM_ImageFusionParts)->ArgName("smoothing")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();

@@ -56,6 +56,27 @@ template <class V>
 SEMFUSE_INLINE V maxv(V a, V b) {
   return a > b ? a : b;
 }
+#if (defined(__x86_64__) || defined(__i386__)) && defined(__GNUC__) && !defined(__clang__)
+// GCC compiles the ?: above to a compare and a blend (SSE2: a compare and three logic
+// operations), though minps/maxps compute exactly it, NaN and signed zeros included (the
+// second operand wins unless the first is less, or greater): the clamps of every exp would
+// cost twice the instructions. Hence the instructions themselves. The 8-lane forms cannot
+// be builtins (a helper compiled for AVX cannot inline into the generic templates that the
+// AVX2 kernels instantiate), so they are one instruction of inline assembly, only ever
+// inlined into those kernels (simd.hpp).
+SEMFUSE_INLINE Simd<4>::F minv(Simd<4>::F a, Simd<4>::F b) { return __builtin_ia32_minps(a, b); }
+SEMFUSE_INLINE Simd<4>::F maxv(Simd<4>::F a, Simd<4>::F b) { return __builtin_ia32_maxps(a, b); }
+SEMFUSE_INLINE Simd<8>::F minv(Simd<8>::F a, Simd<8>::F b) {
+  Simd<8>::F r;
+  asm("vminps %2, %1, %0" : "=x"(r) : "x"(a), "xm"(b));  // a < b ? a : b
+  return r;
+}
+SEMFUSE_INLINE Simd<8>::F maxv(Simd<8>::F a, Simd<8>::F b) {
+  Simd<8>::F r;
+  asm("vmaxps %2, %1, %0" : "=x"(r) : "x"(a), "xm"(b));  // a > b ? a : b
+  return r;
+}
+#endif
 
 /// True when any lane of a comparison result is set.
 template <class I>
@@ -109,6 +130,24 @@ SEMFUSE_INLINE V hreduce2(V a, V b) {
     static_assert(kLanes<V> == 4, "hreduce2: 4 or 8 lanes");
     const V t = maxOrSum<kMax>(__builtin_shuffle(a, b, I{0, 1, 4, 5}), __builtin_shuffle(a, b, I{2, 3, 6, 7}));
     return maxOrSum<kMax>(t, __builtin_shuffle(t, I{1, 0, 3, 2}));
+  }
+}
+
+/// Horizontal sums of four vectors at once (W = 4 or 8): a's in lane 0, b's in lane W / 2,
+/// c's in lane W / 4, d's in lane 3W / 4, in as many steps as one reduction.
+template <class V>
+SEMFUSE_INLINE V hsum4(V a, V b, V c, V d) {
+  using I = decltype(a < a);
+  if constexpr (kLanes<V> == 8) {
+    const V ab = __builtin_shuffle(a, b, I{0, 1, 2, 3, 8, 9, 10, 11}) + __builtin_shuffle(a, b, I{4, 5, 6, 7, 12, 13, 14, 15});
+    const V cd = __builtin_shuffle(c, d, I{0, 1, 2, 3, 8, 9, 10, 11}) + __builtin_shuffle(c, d, I{4, 5, 6, 7, 12, 13, 14, 15});
+    const V t = __builtin_shuffle(ab, cd, I{0, 1, 8, 9, 4, 5, 12, 13}) + __builtin_shuffle(ab, cd, I{2, 3, 10, 11, 6, 7, 14, 15});
+    return t + __builtin_shuffle(t, I{1, 0, 3, 2, 5, 4, 7, 6});
+  } else {
+    static_assert(kLanes<V> == 4, "hsum4: 4 or 8 lanes");
+    const V ab = __builtin_shuffle(a, b, I{0, 1, 4, 5}) + __builtin_shuffle(a, b, I{2, 3, 6, 7});
+    const V cd = __builtin_shuffle(c, d, I{0, 1, 4, 5}) + __builtin_shuffle(c, d, I{2, 3, 6, 7});
+    return __builtin_shuffle(ab, cd, I{0, 4, 2, 6}) + __builtin_shuffle(ab, cd, I{1, 5, 3, 7});
   }
 }
 
@@ -279,24 +318,20 @@ struct ClassChunks {
     for (int k = 1, n_k = count(); k < n_k; ++k) m = maxv(m, v[k]);
     return hmax(m);
   }
-  SEMFUSE_INLINE float sum(const V* v) const {
-    V s = fresh ? v[count() - 1] : V{};  // the last chunk without its repeated lanes
+  SEMFUSE_INLINE float sum(const V* v) const { return hsum(lanes(v)); }
+  /// The chunks added lane by lane, the last without its repeated lanes: the sum is the
+  /// sum of the lanes.
+  SEMFUSE_INLINE V lanes(const V* v) const {
+    V s = fresh ? v[count() - 1] : V{};
     SEMFUSE_UNROLL
     for (int k = 0, n_k = count() - 1; k < n_k; ++k) s += v[k];
-    return hsum(s);
+    return s;
   }
-  /// max() and sum() of two distributions at once: a's in lane 0, b's in lane W / 2.
-  SEMFUSE_INLINE V max2(const V* a, const V* b) const {
-    V ma = a[0], mb = b[0];
-    SEMFUSE_UNROLL
-    for (int k = 1, n_k = count(); k < n_k; ++k) ma = maxv(ma, a[k]), mb = maxv(mb, b[k]);
-    return hreduce2<V, true>(ma, mb);
-  }
-  SEMFUSE_INLINE V sum2(const V* a, const V* b) const {
-    V sa = fresh ? a[count() - 1] : V{}, sb = fresh ? b[count() - 1] : V{};
-    SEMFUSE_UNROLL
-    for (int k = 0, n_k = count() - 1; k < n_k; ++k) sa += a[k], sb += b[k];
-    return hreduce2<V, false>(sa, sb);
+  /// sum() of two distributions at once: a's in lane 0, b's in lane W / 2.
+  SEMFUSE_INLINE V sum2(const V* a, const V* b) const { return hreduce2<V, false>(lanes(a), lanes(b)); }
+  /// sum() of four: a's in lane 0, b's in lane W / 2, c's in lane W / 4, d's in lane 3W / 4.
+  SEMFUSE_INLINE V sum4(const V* a, const V* b, const V* c, const V* d) const {
+    return hsum4(lanes(a), lanes(b), lanes(c), lanes(d));
   }
   SEMFUSE_INLINE void scale(V* v, float f) const {
     SEMFUSE_UNROLL

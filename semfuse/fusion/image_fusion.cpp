@@ -95,29 +95,35 @@ SEMFUSE_INLINE std::size_t fuseEachPixelT(const Frame& f, int begin, int end, co
 /// Pixels u and u + 1 of a row at once, from logits or log-probabilities: the arithmetic of
 /// fuseEachPixelT with the horizontal reductions of both pixels shared. Where one of the two
 /// has a correspondence both blend, the other with zeros at alpha = 1 (no branch per pixel).
-/// The sums need no guard: exp() > 0 and alpha + (1 - alpha) = 1 keep them positive.
+/// Returns the number of smoothed pixels, or -1 (nothing written) where the soft-max needs
+/// the shift by the maximum (fuseEachPixelT's form).
+///
+/// The pixel is latency-bound (loads, exp, reduction, division, store in one chain; the
+/// core overlaps few pairs), so the chain is kept short. Eq. (2) is computed as exp(x) /
+/// sum exp(x), without the shift by max x: that is exact up to rounding while max x lies
+/// in [-60, 80] (no term overflows, and a term held at exp's floor e^-87.33 weighs less
+/// than e^-27 against the largest), and the sum tells, for e^max <= sum <= C e^max. And
+/// Eq. (6)'s normaliser comes from sums the reduction of Eq. (2) computes anyway:
+/// sum (alpha o p + S beta o q) = sum alpha o p + S sum beta o q, with sum beta o q
+/// reduced off the chain.
 template <int W, int K>
-SEMFUSE_INLINE std::size_t fusePairT(const Frame& f, const core::ClassChunks<W, K>& ch,
-                                     const typename core::Simd<W>::F* alpha, const typename core::Simd<W>::F* beta,
-                                     const float* scores, const int* source, float* out) {
+SEMFUSE_INLINE int fusePairT(const Frame& f, const core::ClassChunks<W, K>& ch, const typename core::Simd<W>::F* alpha,
+                             const typename core::Simd<W>::F* beta, const float* scores, const int* source, float* out) {
   using Chunks = core::ClassChunks<W, K>;
   using V = typename Chunks::V;
   using I = typename Chunks::I;
   constexpr int kB = W / 2;  // the lane of the second pixel's reductions
   const std::size_t C = static_cast<std::size_t>(f.C);
+  const float lowest_sum = static_cast<float>(f.C) * 8.7565e-27f, highest_sum = 5.5406e34f;  // C e^-60, e^80
   V pa[Chunks::kArray], pb[Chunks::kArray];
   ch.load(scores, pa);
   ch.load(scores + C, pb);
-  const V m = ch.max2(pa, pb);  // Eq. (2): exp(x - max x) / sum
-  const V ma = core::broadcastLane<0>(m), mb = core::broadcastLane<kB>(m);
   SEMFUSE_UNROLL
-  for (int k = 0, n_k = ch.count(); k < n_k; ++k) {
-    pa[k] = core::expv<V, false>(pa[k] - ma);
-    pb[k] = core::expv<V, false>(pb[k] - mb);
-  }
-  const V s = ch.sum2(pa, pb);
+  for (int k = 0, n_k = ch.count(); k < n_k; ++k) pa[k] = core::expv(pa[k]), pb[k] = core::expv(pb[k]);
   const int src_a = source ? source[0] : -1, src_b = source ? source[1] : -1;
   if (src_a < 0 && src_b < 0) {  // neither pixel has a correspondence: Eq. (2) alone
+    const V s = ch.sum2(pa, pb);
+    if (!(s[0] >= lowest_sum && s[0] <= highest_sum && s[kB] >= lowest_sum && s[kB] <= highest_sum)) return -1;
     const V inv = 1.0f / s;
     ch.scale(pa, core::broadcastLane<0>(inv));
     ch.scale(pb, core::broadcastLane<kB>(inv));
@@ -125,24 +131,41 @@ SEMFUSE_INLINE std::size_t fusePairT(const Frame& f, const core::ClassChunks<W, 
     ch.store(out + C, pb);
     return 0;
   }
-  const V sa = core::broadcastLane<0>(s), sb = core::broadcastLane<kB>(s);
-  // Eq. (6), scaled by the sum: alpha o p + sum (1 - alpha) o p_prev, then normalised.
+  // Eq. (6), scaled by the sum S: (alpha o p + S (1 - alpha) o p_prev) / (sum alpha o p + S
+  // sum (1 - alpha) o p_prev).
   V qa[Chunks::kArray], qb[Chunks::kArray];
   ch.load(src_a >= 0 ? f.prev + static_cast<std::size_t>(src_a) * C : f.zeros, qa);
   ch.load(src_b >= 0 ? f.prev + static_cast<std::size_t>(src_b) * C : f.zeros, qb);
+  SEMFUSE_UNROLL
+  for (int k = 0, n_k = ch.count(); k < n_k; ++k) qa[k] *= beta[k], qb[k] *= beta[k];
+  const V sum_q = ch.sum2(qa, qb);
   const I has_a = I{} - (src_a >= 0), has_b = I{} - (src_b >= 0);
   const V one = core::splat<V>(1.0f);
+  V ea[Chunks::kArray], eb[Chunks::kArray];  // alpha o p
   SEMFUSE_UNROLL
   for (int k = 0, n_k = ch.count(); k < n_k; ++k) {
-    qa[k] = (has_a ? alpha[k] : one) * pa[k] + sa * (beta[k] * qa[k]);
-    qb[k] = (has_b ? alpha[k] : one) * pb[k] + sb * (beta[k] * qb[k]);
+    ea[k] = (has_a ? alpha[k] : one) * pa[k];
+    eb[k] = (has_b ? alpha[k] : one) * pb[k];
   }
-  const V inv = 1.0f / ch.sum2(qa, qb);
-  ch.scale(qa, core::broadcastLane<0>(inv));
-  ch.scale(qb, core::broadcastLane<kB>(inv));
-  ch.store(out, qa);
-  ch.store(out + C, qb);
-  return static_cast<std::size_t>(src_a >= 0) + static_cast<std::size_t>(src_b >= 0);
+  const V r = ch.sum4(pa, pb, ea, eb);  // S_a, S_b in lanes 0, kB; sum alpha o p in W / 4, 3W / 4
+  if (!(r[0] >= lowest_sum && r[0] <= highest_sum && r[kB] >= lowest_sum && r[kB] <= highest_sum)) return -1;
+  V sum_e;
+  if constexpr (W == 8) {
+    sum_e = __builtin_shuffle(r, I{2, 2, 2, 2, 6, 6, 6, 6});
+  } else {
+    sum_e = __builtin_shuffle(r, I{1, 1, 3, 3});
+  }
+  const V inv = 1.0f / (sum_e + r * sum_q);
+  const V sa = core::broadcastLane<0>(r), sb = core::broadcastLane<kB>(r);
+  const V inv_a = core::broadcastLane<0>(inv), inv_b = core::broadcastLane<kB>(inv);
+  SEMFUSE_UNROLL
+  for (int k = 0, n_k = ch.count(); k < n_k; ++k) {
+    ea[k] = (ea[k] + sa * qa[k]) * inv_a;
+    eb[k] = (eb[k] + sb * qb[k]) * inv_b;
+  }
+  ch.store(out, ea);
+  ch.store(out + C, eb);
+  return static_cast<int>(src_a >= 0) + static_cast<int>(src_b >= 0);
 }
 
 /// A row: pairs of pixels where the kernel has them, the rest one at a time.
@@ -159,7 +182,8 @@ SEMFUSE_INLINE std::size_t fuseRowT(const Frame& f, int width, const float* scor
       ch.load(f.beta, b);
       const std::size_t C = static_cast<std::size_t>(f.C);
       for (; u + 2 <= width; u += 2) {
-        smoothed += fusePairT<W, K>(f, ch, a, b, scores + u * C, source ? source + u : nullptr, out + u * C);
+        const int n = fusePairT<W, K>(f, ch, a, b, scores + u * C, source ? source + u : nullptr, out + u * C);
+        smoothed += n >= 0 ? static_cast<std::size_t>(n) : fuseEachPixelT<W, K>(f, u, u + 2, scores, source, out);
       }
     }
   }

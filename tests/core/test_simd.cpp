@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstring>
 #include <random>
 
 #include "semfuse/core/fast_math.hpp"
@@ -59,6 +61,50 @@ TEST(Simd, ClassChunksMatchPlainLoops) {
     for (int C = 13; C <= 16; ++C) checkChunks<4, 4>(C, rng);
     for (int C : {1, 2, 3, 15, 40}) checkChunks<1, 0>(C, rng);
   }
+}
+
+/// minv/maxv are the ?: of their definition, lane for lane, NaN and signed zeros included
+/// (x86 builds them from minps/maxps), at both widths.
+const float kMinMaxCases[] = {1.0f, -2.0f, 0.0f, -0.0f, std::nanf(""), 3.5f, -0.0f, 0.0f};
+
+template <class V>
+SEMFUSE_INLINE void minMaxBothWays(V& min_ab, V& max_ab, V& min_ba, V& max_ba) {
+  V a, b;
+  for (int l = 0; l < kLanes<V>; ++l) a[l] = kMinMaxCases[l % 8], b[l] = kMinMaxCases[(l * 3 + 1) % 8];
+  min_ab = minv(a, b), max_ab = maxv(a, b), min_ba = minv(b, a), max_ba = maxv(b, a);
+}
+
+template <class V>
+void expectTernary(const V& min_ab, const V& max_ab, const V& min_ba, const V& max_ba) {
+  for (int l = 0; l < kLanes<V>; ++l) {
+    const float a = kMinMaxCases[l % 8], b = kMinMaxCases[(l * 3 + 1) % 8];
+    auto same = [](float x, float y) { return std::memcmp(&x, &y, sizeof x) == 0; };  // bits: -0 and NaN
+    EXPECT_TRUE(same(min_ab[l], a < b ? a : b)) << a << " " << b;
+    EXPECT_TRUE(same(max_ab[l], a > b ? a : b)) << a << " " << b;
+    EXPECT_TRUE(same(min_ba[l], b < a ? b : a)) << a << " " << b;
+    EXPECT_TRUE(same(max_ba[l], b > a ? b : a)) << a << " " << b;
+  }
+}
+
+#if SEMFUSE_HAVE_AVX2_KERNELS
+SEMFUSE_TARGET_AVX2 void minMaxAvx2(float* out) {
+  Simd<8>::F r[4];
+  minMaxBothWays(r[0], r[1], r[2], r[3]);
+  std::memcpy(out, r, sizeof r);
+}
+#endif
+
+TEST(Simd, MinAndMaxAreTheirTernaryAtEveryWidth) {
+  Float4 r[4];
+  minMaxBothWays(r[0], r[1], r[2], r[3]);
+  expectTernary(r[0], r[1], r[2], r[3]);
+#if SEMFUSE_HAVE_AVX2_KERNELS
+  if (bestSimdLevel() == SimdLevel::kAvx2) {  // else the 4-lane forms alone, as the kernels
+    Simd<8>::F r8[4];
+    minMaxAvx2(reinterpret_cast<float*>(r8));
+    expectTernary(r8[0], r8[1], r8[2], r8[3]);
+  }
+#endif
 }
 
 }  // namespace

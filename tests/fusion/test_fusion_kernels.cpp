@@ -36,10 +36,15 @@ geometry::PinholeCamera oddCamera() {  // odd width: pairs and vectors leave tai
   return geometry::PinholeCamera(k);
 }
 
+/// Logits of spread 3; every 7th pixel shifted by +150 and every 11th by -120, beyond the
+/// range where the soft-max may skip the shift by the maximum.
 core::ProbImage randomLogits(int w, int h, int C, std::mt19937& rng) {
   core::ProbImage img(w, h, C, core::ScoreKind::kLogits);
   std::normal_distribution<float> g(0, 3);
-  for (float& v : img.data()) v = g(rng);
+  for (std::size_t i = 0; i < img.data().size(); ++i) {
+    const std::size_t pixel = i / static_cast<std::size_t>(C);
+    img.data()[i] = g(rng) + (pixel % 7 == 0 ? 150.0f : 0.0f) - (pixel % 11 == 0 ? 120.0f : 0.0f);
+  }
   return img;
 }
 

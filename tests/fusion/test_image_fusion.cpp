@@ -64,6 +64,34 @@ TEST(ImageFusion, TemporalSmoothingIsEq6WithPerClassAlpha) {
   EXPECT_EQ(core::argmax(p, 15), person);
 }
 
+/// The same from logits (the vector pair kernels' path): every pixel corresponds to itself.
+TEST(ImageFusion, TemporalSmoothingFromLogitsIsEq6) {
+  const core::ClassId building = space().id("building"), road = space().id("road"), person = space().id("person");
+  auto logits = [](const core::ProbImage& p, float shift) {
+    core::ProbImage l(p.width(), p.height(), p.channels(), core::ScoreKind::kLogits);
+    for (std::size_t i = 0; i < p.data().size(); ++i) l.data()[i] = std::log(p.data()[i]) + shift;
+    return l;
+  };
+  ImageFusion fusion({}, space(), smallCamera());
+  ImageFusionStats st;
+  const core::ProbImage a = softImage(building, 0.9f, road), b = softImage(person, 0.9f, road);
+  fusion.fuse(logits(a, 3.0f), flatDepth(5), geometry::SE3(), {}, {}, &st);
+  const core::ProbImage out = fusion.fuse(logits(b, -7.0f), flatDepth(5), geometry::SE3(), {}, {}, &st);
+  EXPECT_EQ(st.smoothed, 32u * 24u);
+  for (int v = 0; v < 24; v += 5) {
+    for (int u = 0; u < 32; u += 3) {
+      // Eq. (6): normalize(alpha o p + (1 - alpha) o p_prev), alpha 0.8 for dynamic classes, 0.25 else.
+      std::vector<double> q(15);
+      double z = 0;
+      for (int c = 0; c < 15; ++c) {
+        const double alpha = space().isDynamic(static_cast<core::ClassId>(c)) ? 0.8 : 0.25;
+        z += q[c] = alpha * b.at(u, v)[c] + (1 - alpha) * a.at(u, v)[c];
+      }
+      for (int c = 0; c < 15; ++c) ASSERT_NEAR(out.at(u, v)[c], q[c] / z, 1e-6) << u << "," << v << " class " << c;
+    }
+  }
+}
+
 TEST(ImageFusion, CorrespondencesFollowTheMotionAndFailOnDepthDisagreement) {
   ImageFusion fusion({}, space(), smallCamera());
   ImageFusionStats st;
