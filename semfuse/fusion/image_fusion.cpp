@@ -115,6 +115,9 @@ SEMFUSE_INLINE int fusePairT(const Frame& f, const core::ClassChunks<W, K>& ch, 
   constexpr int kB = W / 2;  // the lane of the second pixel's reductions
   const std::size_t C = static_cast<std::size_t>(f.C);
   const float lowest_sum = static_cast<float>(f.C) * 8.7565e-27f, highest_sum = 5.5406e34f;  // C e^-60, e^80
+  auto exact = [&](const V& s) {  // both pixels' sums (lanes 0 and kB) in range
+    return s[0] >= lowest_sum && s[0] <= highest_sum && s[kB] >= lowest_sum && s[kB] <= highest_sum;
+  };
   V pa[Chunks::kArray], pb[Chunks::kArray];
   ch.load(scores, pa);
   ch.load(scores + C, pb);
@@ -123,7 +126,7 @@ SEMFUSE_INLINE int fusePairT(const Frame& f, const core::ClassChunks<W, K>& ch, 
   const int src_a = source ? source[0] : -1, src_b = source ? source[1] : -1;
   if (src_a < 0 && src_b < 0) {  // neither pixel has a correspondence: Eq. (2) alone
     const V s = ch.sum2(pa, pb);
-    if (!(s[0] >= lowest_sum && s[0] <= highest_sum && s[kB] >= lowest_sum && s[kB] <= highest_sum)) return -1;
+    if (!exact(s)) return -1;
     const V inv = 1.0f / s;
     ch.scale(pa, core::broadcastLane<0>(inv));
     ch.scale(pb, core::broadcastLane<kB>(inv));
@@ -148,7 +151,7 @@ SEMFUSE_INLINE int fusePairT(const Frame& f, const core::ClassChunks<W, K>& ch, 
     eb[k] = (has_b ? alpha[k] : one) * pb[k];
   }
   const V r = ch.sum4(pa, pb, ea, eb);  // S_a, S_b in lanes 0, kB; sum alpha o p in W / 4, 3W / 4
-  if (!(r[0] >= lowest_sum && r[0] <= highest_sum && r[kB] >= lowest_sum && r[kB] <= highest_sum)) return -1;
+  if (!exact(r)) return -1;
   V sum_e;
   if constexpr (W == 8) {
     sum_e = __builtin_shuffle(r, I{2, 2, 2, 2, 6, 6, 6, 6});

@@ -9,19 +9,18 @@ namespace semfuse::geometry {
 ScanPoseTable::ScanPoseTable(const Trajectory& T_W_B, const SE3& T_B_S, double stamp_s, const SE3& T_A_W, float lo, float hi,
                              double max_step_s) {
   if (T_W_B.empty() || !(lo <= hi) || !std::isfinite(lo) || !std::isfinite(hi) || !(max_step_s > 0)) return;
-  // The covered part, in float offsets that stay inside the trajectory once added to stamp_s.
-  const double t0 = std::max<double>(lo, T_W_B.startTime() - stamp_s), t1 = std::min<double>(hi, T_W_B.endTime() - stamp_s);
+  // The covered part, in float offsets. Rounding may put an end up to half a float ulp
+  // (nanoseconds) outside the trajectory, and stamp_s + offset rounds again at epoch-scale
+  // stamps: the nodes' times are clamped into the trajectory, so such an end takes the
+  // trajectory's end pose rather than an error.
+  const double start = T_W_B.startTime(), end = T_W_B.endTime();
+  const double t0 = std::max<double>(lo, start - stamp_s), t1 = std::min<double>(hi, end - stamp_s);
   if (!(t0 <= t1)) return;
   lo_ = static_cast<float>(t0), hi_ = static_cast<float>(t1);
-  if (!T_W_B.covers(stamp_s + lo_)) lo_ = std::nextafter(lo_, hi_);
-  if (!T_W_B.covers(stamp_s + hi_)) hi_ = std::nextafter(hi_, lo_);
-  if (!(lo_ <= hi_)) {
-    lo_ = 1, hi_ = 0;
-    return;
-  }
   // A scan spans 0.1 s (100 nodes); a malformed one that spans the whole flight gets wider
-  // steps rather than a table of the flight's size.
-  const double segments = std::ceil((static_cast<double>(hi_) - lo_) / max_step_s);
+  // steps rather than a table of the flight's size. (1 - 1e-6: a span of k steps plus
+  // rounding stays k segments.)
+  const double segments = std::ceil((static_cast<double>(hi_) - lo_) / max_step_s * (1 - 1e-6));
   segments_ = static_cast<int>(std::clamp(segments, 1.0, static_cast<double>(kMaxSegments)));
   last_ = segments_ - 1;
   const double step = (static_cast<double>(hi_) - lo_) / segments_;
@@ -29,7 +28,7 @@ ScanPoseTable::ScanPoseTable(const Trajectory& T_W_B, const SE3& T_B_S, double s
   std::vector<Eigen::Matrix<double, 3, 4>> T(static_cast<std::size_t>(segments_) + 1);
   for (int k = 0; k <= segments_; ++k) {
     const double t = k == segments_ ? static_cast<double>(hi_) : lo_ + k * step;
-    T[static_cast<std::size_t>(k)] = (T_A_W * T_W_B.poseAt(stamp_s + t) * T_B_S).matrix3x4();
+    T[static_cast<std::size_t>(k)] = (T_A_W * T_W_B.poseAt(std::clamp(stamp_s + t, start, end)) * T_B_S).matrix3x4();
   }
   nodes_.assign(static_cast<std::size_t>(segments_) * kFloats, 0.0f);
   for (int k = 0; k < segments_; ++k) {

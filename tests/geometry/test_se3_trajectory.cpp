@@ -151,6 +151,7 @@ TEST(ScanPoseTable, CoversOnlyTheTrajectorysSpan) {
   const ScanPoseTable table(traj, SE3(), 1.0, SE3(), -0.02f, 0.08f);
   EXPECT_FALSE(table.covers(-0.001f));
   EXPECT_TRUE(table.covers(0.0f));
+  EXPECT_FALSE(table.covers(-1e-8f));
   EXPECT_TRUE(table.covers(0.0499f));
   EXPECT_FALSE(table.covers(0.0501f));
   EXPECT_FALSE(table.covers(std::nanf("")));
@@ -164,6 +165,19 @@ TEST(ScanPoseTable, CoversOnlyTheTrajectorysSpan) {
     EXPECT_FALSE(empty.covers(0.0f));
     empty.apply(0.0f, 1, 2, 3);  // reads inside the table (the sanitizer build checks)
   }
+  // Epoch-scale stamps, the scan starting and ending with the trajectory: sums that round
+  // outside its span take its end poses (no error).
+  const double t_epoch = 1.7e9;
+  const Trajectory late({{t_epoch, SE3()}, {t_epoch + 0.1, SE3::fromYawPitchRoll(0, 0, 0, {1, 0, 0})}});
+  const ScanPoseTable at_epoch(late, SE3(), t_epoch + 0.05, SE3(), -0.05f, 0.05f);
+  EXPECT_NEAR(at_epoch.segments(), 100, 1);  // the epoch stamps round the span by ~1e-7 s
+  // The offsets of points stamped at the trajectory's ends, as a cloud stores them.
+  const float first = static_cast<float>(late.startTime() - (t_epoch + 0.05)), last = static_cast<float>(late.endTime() - (t_epoch + 0.05));
+  EXPECT_TRUE(at_epoch.covers(first));
+  EXPECT_TRUE(at_epoch.covers(last));
+  EXPECT_NEAR(at_epoch.apply(first, 0, 0, 0)[0], 0.0f, 1e-5f);
+  EXPECT_NEAR(at_epoch.apply(0.0f, 0, 0, 0)[0], 0.5f, 1e-5f);
+  EXPECT_NEAR(at_epoch.apply(last, 0, 0, 0)[0], 1.0f, 1e-5f);
   // A malformed scan that spans a long flight gets wider steps, not a table of its size.
   Trajectory flight;
   for (int k = 0; k <= 1000; ++k) flight.append(k, SE3());
