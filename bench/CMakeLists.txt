@@ -21,6 +21,6 @@ target_link_libraries(bench_lidar PRIVATE semfuse::perception benchmark::benchma
 semfuse_target_options(bench_lidar)
 
 add_executable(bench_perception bench_perception.cpp)
-target_link_libraries(bench_perception PRIVATE semfuse::perception benchmark::benchmark opencv_imgcodecs)
+target_link_libraries(bench_perception PRIVATE semfuse::perception benchmark::benchmark opencv_imgcodecs opencv_imgproc)
 target_compile_definitions(bench_perception PRIVATE SEMFUSE_SHARED_DIR="${SEMFUSE_SHARED_DIR}" SEMFUSE_CONFIG_DIR="${SEMFUSE_CONFIG_DIR}")
 semfuse_target_options(bench_perception)

@@ -7,10 +7,13 @@
 #include <benchmark/benchmark.h>
 
 #include <filesystem>
+#include <map>
+#include <opencv2/imgproc.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "semfuse/perception/image_models.hpp"
+#include "semfuse/perception/lidar_segmenter.hpp"
 #include "semfuse/perception/thermal_agc.hpp"
 
 namespace {
@@ -28,15 +31,19 @@ struct Case {
 };
 
 /// The model of a config YAML with its file under ../shared/models; std::nullopt without it.
-std::optional<Case> load(const std::string& yaml, const fs::path& image, int width, int height, bool thermal) {
+std::optional<Case> load(const std::string& yaml, const fs::path& image, int width, int height, bool thermal,
+                         cv::Size resize_image = {}) {
   perception::ImageModelConfig c = perception::loadImageModelConfig(fs::path(SEMFUSE_CONFIG_DIR) / "models" / yaml);
   const auto rebase = [](const fs::path& p) { return p.empty() ? p : kShared / "models" / p.parent_path().filename() / p.filename(); };
   c.model = rebase(c.model);
   c.weights = rebase(c.weights);
-  c.input.width = width;
-  c.input.height = height;
+  if (width > 0) {
+    c.input.width = width;
+    c.input.height = height;
+  }
   if (!fs::exists(c.model) || !fs::exists(image)) return std::nullopt;
   cv::Mat img = cv::imread(image.string(), thermal ? cv::IMREAD_GRAYSCALE : cv::IMREAD_COLOR);
+  if (!resize_image.empty()) cv::resize(img, img, resize_image, 0, 0, cv::INTER_AREA);
   if (thermal) {
     cv::Mat raw16;
     img.convertTo(raw16, CV_16U, 257.0);
@@ -45,13 +52,14 @@ std::optional<Case> load(const std::string& yaml, const fs::path& image, int wid
   return Case{c, img};
 }
 
-/// Args: phase, input width, height.
-void runPhase(benchmark::State& state, const std::optional<Case>& k) {
+/// Args: phase, input width, height. `threads`: OpenCV's and LibTorch's.
+void runPhase(benchmark::State& state, const std::optional<Case>& k, int threads = 2) {
   if (!k) {
     state.SkipWithError("../shared models or data absent");
     return;
   }
-  cv::setNumThreads(2);
+  cv::setNumThreads(threads);
+  perception::configureTorchRuntime(threads);
   const auto space = core::LabelSpace::semfuse15();
   auto backend = perception::InferenceBackend::open(k->config);
   const cv::Mat blob = perception::makeInputBlob(k->image, k->config.input);
@@ -85,6 +93,20 @@ void BM_Enet(benchmark::State& state) {
   runPhase(state, state.range(1) == 1024 ? k1024 : k848);
 }
 BENCHMARK(BM_Enet)->ArgsProduct({{kPre, kNet, kPost}, {1024, 848}})->Unit(benchmark::kMillisecond)->UseRealTime();
+
+/// ESPNetv2 on one thread, each width, at a camera's 848x480 (the KITTI frame resized: the
+/// time does not depend on the content) and at KITTI's own 1242x375, both at image scale 1.
+/// Args: phase, width index (s = 0.5, 1.0, 1.5, 2.0), image width (848 or 1242).
+void BM_EspNetV2(benchmark::State& state) {
+  static const char* kYaml[4] = {"espnetv2_s0.5.yaml", "espnetv2_s1.0.yaml", "espnetv2_s1.5.yaml", "espnetv2_s2.0.yaml"};
+  static std::map<std::pair<int, int>, std::optional<Case>> cases;
+  const auto key = std::make_pair(static_cast<int>(state.range(1)), static_cast<int>(state.range(2)));
+  if (!cases.count(key)) {
+    cases[key] = load(kYaml[key.first], kKitti, 0, 0, false, key.second == 848 ? cv::Size(848, 480) : cv::Size());
+  }
+  runPhase(state, cases[key], 1);
+}
+BENCHMARK(BM_EspNetV2)->ArgsProduct({{kPre, kNet, kPost}, {0, 1, 2, 3}, {848, 1242}})->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_FastestDet(benchmark::State& state) {
   static const auto k = load("fastestdet.yaml", kKitti, 352, 352, false);

@@ -46,6 +46,29 @@ mappings:
     - [17, Train, truck]
     - [18, Motorcycle, bicycle]
     - [19, Bicycle, bicycle]
+  # The 19 Cityscapes train classes in train-id order, then background: ESPNetv2's 20 outputs
+  # (shared/models/espnetv2_cityscapes; the authors' loader puts the ignored pixels last).
+  cityscapes_trainid:
+    - [0, road, road]
+    - [1, sidewalk, sidewalk]
+    - [2, building, building]
+    - [3, wall, barrier]
+    - [4, fence, barrier]
+    - [5, pole, pole]
+    - [6, traffic light, traffic-sign]
+    - [7, traffic sign, traffic-sign]
+    - [8, vegetation, vegetation]
+    - [9, terrain, terrain]
+    - [10, sky, sky]
+    - [11, person, person]
+    - [12, rider, person]
+    - [13, car, car]
+    - [14, truck, truck]
+    - [15, bus, truck]
+    - [16, train, truck]
+    - [17, motorcycle, bicycle]
+    - [18, bicycle, bicycle]
+    - [19, background, ~]
   # The 80 COCO classes in detector output order (coco.names). Only street classes map;
   # animals and household objects have no semfuse15 counterpart and are dropped.
   coco:

@@ -1,4 +1,5 @@
 semfuse_add_module(io
   SOURCES file_util.cpp columns.cpp kitti.cpp ply.cpp pcd.cpp image_io.cpp ouster.cpp npz.cpp sequence.cpp kitti_export.cpp
+    torch_pickle.cpp
   PUBLIC_DEPS semfuse::core semfuse::geometry opencv_core
   PRIVATE_DEPS opencv_imgcodecs nlohmann_json::nlohmann_json PkgConfig::PCAP ZLIB::ZLIB yaml-cpp)

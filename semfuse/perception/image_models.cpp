@@ -12,6 +12,7 @@
 
 #include "semfuse/core/error.hpp"
 #include "semfuse/io/yaml_reader.hpp"
+#include "semfuse/perception/espnetv2.hpp"
 
 namespace semfuse::perception {
 namespace {
@@ -34,7 +35,8 @@ class OpenCvBackend : public InferenceBackend {
         case ModelFormat::kTorch7: net_ = cv::dnn::readNetFromTorch(c.model.string(), true, true); break;
         case ModelFormat::kOnnx: net_ = cv::dnn::readNetFromONNX(c.model.string()); break;
         case ModelFormat::kDarknet: net_ = cv::dnn::readNetFromDarknet(c.model.string(), c.weights.string()); break;
-        case ModelFormat::kTorchScript: throw std::logic_error("OpenCvBackend: TorchScript is LibTorch's");
+        case ModelFormat::kTorchScript:
+        case ModelFormat::kEspNetV2: throw std::logic_error("OpenCvBackend: TorchScript and ESPNetv2 run on LibTorch");
       }
     } catch (const cv::Exception& e) {
       throw core::FileError(c.model, std::string("not a readable ") + modelFormatName(c.format) + " model: " + e.msg);
@@ -107,15 +109,16 @@ const char* modelFormatName(ModelFormat f) {
     case ModelFormat::kOnnx: return "onnx";
     case ModelFormat::kDarknet: return "darknet";
     case ModelFormat::kTorchScript: return "torchscript";
+    case ModelFormat::kEspNetV2: return "espnetv2";
   }
   return "?";
 }
 
 ModelFormat parseModelFormat(const std::string& name) {
-  for (const ModelFormat f : {ModelFormat::kTorch7, ModelFormat::kOnnx, ModelFormat::kDarknet, ModelFormat::kTorchScript}) {
+  for (const ModelFormat f : {ModelFormat::kTorch7, ModelFormat::kOnnx, ModelFormat::kDarknet, ModelFormat::kTorchScript, ModelFormat::kEspNetV2}) {
     if (name == modelFormatName(f)) return f;
   }
-  throw std::invalid_argument("model format '" + name + "' is not one of torch7, onnx, darknet, torchscript");
+  throw std::invalid_argument("model format '" + name + "' is not one of torch7, onnx, darknet, torchscript, espnetv2");
 }
 
 ModelFormat modelFormatFromPath(const fs::path& path) {
@@ -124,13 +127,27 @@ ModelFormat modelFormatFromPath(const fs::path& path) {
   if (ext == ".onnx") return ModelFormat::kOnnx;
   if (ext == ".cfg") return ModelFormat::kDarknet;
   if (ext == ".pt" || ext == ".ts") return ModelFormat::kTorchScript;
-  throw core::FileError(path, "cannot tell the model format from the extension (.net/.t7, .onnx, .cfg, .pt/.ts; or set 'format')");
+  if (ext == ".pth") return ModelFormat::kEspNetV2;
+  throw core::FileError(path, "cannot tell the model format from the extension (.net/.t7, .onnx, .cfg, .pt/.ts, .pth; or set 'format')");
 }
 
 void ImageModelConfig::validate() const {
   if (model.empty()) throw std::invalid_argument("ImageModelConfig.model: required");
   if (format == ModelFormat::kDarknet && weights.empty()) throw std::invalid_argument("ImageModelConfig.weights: required for Darknet");
-  if (input.width <= 0 || input.height <= 0) throw std::invalid_argument("ImageModelConfig.input: width and height must be > 0");
+  if (input.resize == ResizeMode::kScale) {
+    if (!(input.image_scale > 0 && input.image_scale <= 8)) throw std::invalid_argument("ImageModelConfig.input.image_scale: must be in (0, 8]");
+    if (input.stride < 1) throw std::invalid_argument("ImageModelConfig.input.stride: must be >= 1");
+  } else if (input.width <= 0 || input.height <= 0) {
+    throw std::invalid_argument("ImageModelConfig.input: width and height must be > 0");
+  }
+  if (format == ModelFormat::kEspNetV2) {
+    espNetV2Channels(width);  // throws for an unknown width
+    if (input.resize == ResizeMode::kScale ? input.stride % kEspNetV2Stride != 0
+                                           : input.width % kEspNetV2Stride != 0 || input.height % kEspNetV2Stride != 0) {
+      throw std::invalid_argument("ImageModelConfig.input: ESPNetv2 needs input sides (or the stride) in multiples of " +
+                                  std::to_string(kEspNetV2Stride));
+    }
+  }
   if (!(input.scale > 0)) throw std::invalid_argument("ImageModelConfig.input.scale: must be > 0");
   for (double s : input.std) {
     if (!(s > 0)) throw std::invalid_argument("ImageModelConfig.input.std: must be > 0");
@@ -156,6 +173,7 @@ ImageModelConfig loadImageModelConfig(const fs::path& path) {
   top.read("weights", weights);
   top.read("format", format);
   top.read("labels", c.labels);
+  top.read("width", c.width);
   top.read("classes", c.classes);
   top.read("decoder", decoder);
   top.read("score_threshold", c.score_threshold);
@@ -166,6 +184,8 @@ ImageModelConfig loadImageModelConfig(const fs::path& path) {
   in.read("width", c.input.width);
   in.read("height", c.input.height);
   in.read("resize", resize);
+  in.read("image_scale", c.input.image_scale);
+  in.read("stride", c.input.stride);
   in.read("scale", c.input.scale);
   in.read("mean", mean);
   in.read("std", std);
@@ -183,8 +203,10 @@ ImageModelConfig loadImageModelConfig(const fs::path& path) {
     c.input.resize = ResizeMode::kStretch;
   } else if (resize == "letterbox") {
     c.input.resize = ResizeMode::kLetterbox;
+  } else if (resize == "scale") {
+    c.input.resize = ResizeMode::kScale;
   } else {
-    in.fail("resize", "'" + resize + "' is not stretch or letterbox");
+    in.fail("resize", "'" + resize + "' is not stretch, letterbox or scale");
   }
   if (decoder == "fastestdet") {
     c.decoder = DetectionDecoder::kFastestDet;
@@ -208,8 +230,23 @@ ImageModelConfig loadImageModelConfig(const fs::path& path) {
   return c;
 }
 
+cv::Size networkInputSize(int image_width, int image_height, const ImageInputConfig& in) {
+  if (in.resize != ResizeMode::kScale) return {in.width, in.height};
+  const auto side = [&](int n) {
+    const int scaled = std::max(1, static_cast<int>(std::lround(n * in.image_scale)));
+    return (scaled + in.stride - 1) / in.stride * in.stride;
+  };
+  return {side(image_width), side(image_height)};
+}
+
 InputTransform inputTransform(int image_width, int image_height, const ImageInputConfig& in) {
   InputTransform t;
+  if (in.resize == ResizeMode::kScale) {
+    // The scaled image's own rounding: the pixel grid of the resized image, not image_scale.
+    t.scale_x = std::max(1l, std::lround(image_width * in.image_scale)) / static_cast<double>(image_width);
+    t.scale_y = std::max(1l, std::lround(image_height * in.image_scale)) / static_cast<double>(image_height);
+    return t;
+  }
   t.scale_x = static_cast<double>(in.width) / image_width;
   t.scale_y = static_cast<double>(in.height) / image_height;
   if (in.resize == ResizeMode::kLetterbox) {
@@ -233,8 +270,19 @@ cv::Mat makeInputBlob(const cv::Mat& image, const ImageInputConfig& in) {
   if (bgr.empty()) throw std::invalid_argument("makeInputBlob: empty image");
   cv::Mat sized;
   const InputTransform t = inputTransform(bgr.cols, bgr.rows, in);
+  const cv::Size net = networkInputSize(bgr.cols, bgr.rows, in);
   if (in.resize == ResizeMode::kStretch) {
-    cv::resize(bgr, sized, cv::Size(in.width, in.height), 0, 0, cv::INTER_LINEAR);
+    cv::resize(bgr, sized, net, 0, 0, cv::INTER_LINEAR);
+  } else if (in.resize == ResizeMode::kScale) {
+    // Aspect kept; the border repeated out to the stride (a neutral fill would be an edge the
+    // network has never seen), cropped off the outputs again.
+    const cv::Size scaled(static_cast<int>(std::lround(t.scale_x * bgr.cols)), static_cast<int>(std::lround(t.scale_y * bgr.rows)));
+    if (scaled == bgr.size()) {
+      sized = bgr;
+    } else {
+      cv::resize(bgr, sized, scaled, 0, 0, cv::INTER_LINEAR);
+    }
+    if (scaled != net) cv::copyMakeBorder(sized, sized, 0, net.height - scaled.height, 0, net.width - scaled.width, cv::BORDER_REPLICATE);
   } else {
     sized = cv::Mat(in.height, in.width, CV_8UC3, cv::Scalar(127, 127, 127));
     const int w = std::max(1, static_cast<int>(std::lround(t.scale_x * bgr.cols)));
@@ -243,17 +291,24 @@ cv::Mat makeInputBlob(const cv::Mat& image, const ImageInputConfig& in) {
                        std::min(h, in.height));
     cv::resize(bgr, sized(roi), roi.size(), 0, 0, cv::INTER_LINEAR);
   }
-  if (in.rgb) cv::cvtColor(sized, sized, cv::COLOR_BGR2RGB);
-  cv::Mat f;
-  sized.convertTo(f, CV_32FC3, in.scale);
-  cv::subtract(f, cv::Scalar(in.mean[0], in.mean[1], in.mean[2]), f);
-  cv::divide(f, cv::Scalar(in.std[0], in.std[1], in.std[2]), f);
-  return cv::dnn::blobFromImage(f, 1.0, cv::Size(), cv::Scalar(), false, false, CV_32F);
+  // x = (pixel * scale - mean) / std, written plane by plane into the 1 x 3 x H x W blob: one
+  // vectorised convertTo per channel instead of three whole-image passes and a transpose.
+  const int sizes[4] = {1, 3, sized.rows, sized.cols};
+  cv::Mat blob(4, sizes, CV_32F);
+  cv::Mat bgr_planes[3];
+  cv::split(sized, bgr_planes);
+  for (int c = 0; c < 3; ++c) {
+    const cv::Mat& src = bgr_planes[in.rgb ? 2 - c : c];
+    cv::Mat dst(sized.rows, sized.cols, CV_32F, blob.ptr<float>() + static_cast<std::size_t>(c) * sized.rows * sized.cols);
+    src.convertTo(dst, CV_32F, in.scale / in.std[c], -in.mean[c] / in.std[c]);
+  }
+  return blob;
 }
 
 std::unique_ptr<InferenceBackend> InferenceBackend::open(const ImageModelConfig& config) {
   config.validate();
   if (config.format == ModelFormat::kTorchScript) return openTorchScriptBackend(config.model);
+  if (config.format == ModelFormat::kEspNetV2) return openEspNetV2Backend(config.model, config.width, config.classes);
   return std::make_unique<OpenCvBackend>(config);
 }
 
@@ -296,17 +351,27 @@ core::ProbImage scoresToLabelSpace(const cv::Mat& scores, const core::LabelMappi
     cv::divide(p, kept, p);
     p.setTo(1.0f / static_cast<float>(classes), none);
   }
-  // The letterbox undone: the image's part of the network input, resized to the image.
+  // The letterbox or padding undone: the image's part of the network input, interleaved into
+  // pixel-major order at the scores' resolution and resized to the image in one pass straight
+  // into the result (only the label space's classes are up-sampled, never the network's).
   const InputTransform t = inputTransform(image_width, image_height, input);
-  const double fx = static_cast<double>(w) / input.width, fy = static_cast<double>(h) / input.height;
+  const cv::Size net = networkInputSize(image_width, image_height, input);
+  const double fx = static_cast<double>(w) / net.width, fy = static_cast<double>(h) / net.height;
   cv::Rect roi(static_cast<int>(std::floor(t.offset_x * fx)), static_cast<int>(std::floor(t.offset_y * fy)),
                static_cast<int>(std::lround(t.scale_x * image_width * fx)), static_cast<int>(std::lround(t.scale_y * image_height * fy)));
   roi &= cv::Rect(0, 0, w, h);
-  for (auto& p : planes) cv::resize(p(roi), p, cv::Size(image_width, image_height), 0, 0, cv::INTER_LINEAR);
+  if (roi.area() == 0) throw std::invalid_argument("scoresToLabelSpace: the image covers no score pixel");
+  std::vector<cv::Mat> cropped(classes);
+  for (std::size_t c = 0; c < classes; ++c) cropped[c] = planes[c](roi);
   cv::Mat merged;
-  cv::merge(planes, merged);
+  cv::merge(cropped, merged);
   core::ProbImage out(image_width, image_height, static_cast<int>(classes), core::ScoreKind::kProbabilities);
-  std::copy(merged.ptr<float>(), merged.ptr<float>() + out.data().size(), out.data().begin());
+  cv::Mat dst(image_height, image_width, CV_32FC(static_cast<int>(classes)), out.data().data());
+  if (merged.size() == dst.size()) {
+    merged.copyTo(dst);
+  } else {
+    cv::resize(merged, dst, dst.size(), 0, 0, cv::INTER_LINEAR);
+  }
   return out;
 }
 

@@ -20,22 +20,32 @@
 
 namespace semfuse::perception {
 
-enum class ModelFormat { kTorch7, kOnnx, kDarknet, kTorchScript };
-/// "torch7", "onnx", "darknet", "torchscript"; the parser throws std::invalid_argument listing them.
+enum class ModelFormat { kTorch7, kOnnx, kDarknet, kTorchScript, kEspNetV2 };
+/// "torch7", "onnx", "darknet", "torchscript", "espnetv2" (an ESPNetv2 state dict, legacy
+/// torch.save, built by perception/espnetv2.hpp); the parser throws std::invalid_argument
+/// listing them.
 const char* modelFormatName(ModelFormat format);
 ModelFormat parseModelFormat(const std::string& name);
-/// From the file name: .net/.t7 Torch7, .onnx ONNX, .cfg Darknet, .pt/.ts TorchScript;
+/// From the file name: .net/.t7 Torch7, .onnx ONNX, .cfg Darknet, .pt/.ts TorchScript, .pth ESPNetv2;
 /// core::FileError naming the file otherwise.
 ModelFormat modelFormatFromPath(const std::filesystem::path& path);
 
 enum class ResizeMode {
   kStretch,    ///< the image scaled to the input size (aspect ratio lost)
   kLetterbox,  ///< scaled to fit, centred, the rest padded grey (aspect ratio kept)
+  kScale,      ///< scaled by image_scale (aspect ratio kept), its border repeated to a multiple of
+               ///< `stride` on the right and bottom; the padding is cropped off the outputs
 };
 
 struct ImageInputConfig {
-  int width = 0, height = 0;  ///< the network's input size
+  int width = 0, height = 0;  ///< the network's input size (kStretch, kLetterbox; kScale: unused)
   ResizeMode resize = ResizeMode::kStretch;
+  /// kScale: network pixels per image pixel. Objects should appear near the size the network
+  /// was trained at: for Cityscapes networks trained at 1024x512 (the 2048x1024 frames halved,
+  /// focal length ~1130 px) that is about 1130 / f of a camera of focal length f px, lowered
+  /// where the frame rate needs it (docs/perception.md: how to choose).
+  double image_scale = 1.0;
+  int stride = 1;  ///< kScale: the network's input sides must be multiples of this
   double scale = 1.0 / 255.0;               ///< x = (pixel * scale - mean) / std
   std::array<double, 3> mean{0, 0, 0};      ///< per channel, in the network's channel order
   std::array<double, 3> std{1, 1, 1};
@@ -55,6 +65,7 @@ struct ImageModelConfig {
   ModelFormat format = ModelFormat::kOnnx;
   ImageInputConfig input;
   std::string labels;             ///< the label space's mapping table of the network's classes
+  double width = 1.0;             ///< ESPNetv2 only: the width multiplier s the weights were trained at
   int classes = 0;                ///< the network's output classes (checked against its output)
   DetectionDecoder decoder = DetectionDecoder::kFastestDet;
   float score_threshold = 0.5f;   ///< detections below are dropped
@@ -74,6 +85,9 @@ struct InputTransform {
   double toImageY(double y) const { return (y - offset_y) / scale_y; }
 };
 InputTransform inputTransform(int image_width, int image_height, const ImageInputConfig& input);
+/// The network input's size for an image: (width, height) of the config, or for kScale the
+/// scaled image rounded up to the stride.
+cv::Size networkInputSize(int image_width, int image_height, const ImageInputConfig& input);
 
 /// The network input of a BGR (8UC3) or grey (8UC1) image: a 1 x 3 x H x W CV_32F blob.
 cv::Mat makeInputBlob(const cv::Mat& image, const ImageInputConfig& input);
@@ -98,11 +112,12 @@ struct ImageTiming {
   double preprocess_ms = 0, network_ms = 0, postprocess_ms = 0;
 };
 
-/// Network scores (1 x K x h x w, K the network's classes, any range: a soft-max is applied)
-/// to class probabilities in the label space at the image's size: soft-max per pixel, the
+/// Network scores (1 x K x h x w, K the network's classes, any range: a soft-max is applied;
+/// h x w the network input's size or a fraction of it) to class probabilities in the label
+/// space at the image's size: soft-max per pixel at the scores' resolution, the
 /// mass of each network class added to its label-space class by `mapping` (a class without
 /// counterpart drops out and the rest is renormalised; a pixel whose mass all drops out is
-/// uniform), the letterbox undone and the result resized bilinearly to the image.
+/// uniform), the letterbox or padding undone and the result resized bilinearly to the image.
 core::ProbImage scoresToLabelSpace(const cv::Mat& scores, const core::LabelMapping& mapping, std::size_t classes,
                                    int image_width, int image_height, const ImageInputConfig& input);
 

@@ -1,0 +1,743 @@
+// ESPNetv2 on LibTorch: the network's layers as folded tensors and functional calls (no
+// nn::Module: inference only, and the folding changes what a layer holds). The second
+// translation unit of perception that compiles LibTorch.
+#include "semfuse/perception/espnetv2.hpp"
+
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <map>
+#include <numeric>
+#include <set>
+#include <stdexcept>
+
+#include "semfuse/core/error.hpp"
+#include "semfuse/core/simd.hpp"
+#include "semfuse/perception/lidar_segmenter.hpp"
+
+namespace semfuse::perception {
+namespace {
+
+namespace fs = std::filesystem;
+using torch::Tensor;
+constexpr double kBnEps = 1e-5;  // nn.BatchNorm2d's default, which the reference keeps
+constexpr int kBranches = 4;     // K, the EESP unit's parallel branches (the reference's config)
+
+// ---------------------------------------------------------------- NHWC kernels
+// The memory-bound layers (depth-wise convolutions, bilinear resizing, pooling, the pyramid's
+// channel shuffle) on channels-last memory, channels innermost so that every loop over them
+// vectorises. LibTorch 1.13's own versions are slow on NHWC with few channels (the decoder's
+// 10): the 2x up-sampling at 1/2 resolution took 5 ms, a depth-wise 3x3 on NCHW 6 ms where
+// this one takes 0.1 ms. Each kernel is compiled for the baseline and for AVX2
+// (core/simd.hpp) and picked at run time.
+
+/// An NHWC view of a 1 x C x H x W channels-last tensor.
+struct Nhwc {
+  float* p;
+  std::int64_t h, w, c;
+  float* at(std::int64_t y, std::int64_t x) const { return p + (y * w + x) * c; }
+};
+
+Nhwc view(const Tensor& t) {
+  if (t.dim() != 4 || t.size(0) != 1 || !t.is_contiguous(torch::MemoryFormat::ChannelsLast)) {
+    throw std::logic_error("ESPNetv2: an NHWC kernel got a tensor that is not 1 x C x H x W channels-last");
+  }
+  return {t.data_ptr<float>(), t.size(2), t.size(3), t.size(1)};
+}
+
+Tensor emptyNhwc(std::int64_t c, std::int64_t h, std::int64_t w) {
+  return torch::empty({1, c, h, w}, torch::TensorOptions().dtype(torch::kFloat32).memory_format(torch::MemoryFormat::ChannelsLast));
+}
+
+/// out[i] (+)= w[i % C] * in[i] over a row of n floats: the weight pattern is pre-tiled to
+/// the row's length (wrow), so that the loop runs over whole rows, not C-long pixel vectors.
+inline __attribute__((always_inline)) void rowMulAdd(const float* __restrict in, const float* __restrict wrow, std::int64_t n,
+                                                     float* __restrict out) {
+  for (std::int64_t i = 0; i < n; ++i) out[i] += wrow[i] * in[i];
+}
+
+/// Depth-wise 3x3 convolution, dilation d, stride s, padding d (the reference's CDilated),
+/// added to `out` when `accumulate`. taps9c: the 9 taps channel-innermost ([ky * 3 + kx][c]).
+/// Stride 1 runs over rows: tap (ky, kx) adds a shifted input row times the tap's weights
+/// tiled along the row (`tiled`: 9 rows of out.w * C floats).
+inline __attribute__((always_inline)) void depthwiseBody(const Nhwc& in, const float* __restrict taps9c, int d, int s, bool accumulate,
+                                                         float* __restrict tiled, const Nhwc& out) {
+  const std::int64_t C = in.c, row = out.w * C;
+  if (s == 1) {
+    for (int t = 0; t < 9; ++t) {
+      float* dst = tiled + t * row;
+      std::copy(taps9c + t * C, taps9c + (t + 1) * C, dst);
+      for (std::int64_t n = C; n < row; n *= 2) std::copy(dst, dst + std::min(n, row - n), dst + n);  // doubling
+    }
+  }
+  // Stride 1: the columns where all three horizontal taps fall inside the input take the
+  // three in one pass over the row (a third of the read-modify-writes of the output).
+  const std::int64_t in0 = std::min<std::int64_t>(d, out.w), in1 = std::max<std::int64_t>(in0, std::min<std::int64_t>(out.w, in.w - d));
+  for (std::int64_t oy = 0; oy < out.h; ++oy) {
+    float* __restrict orow = out.at(oy, 0);
+    if (!accumulate) std::fill(orow, orow + row, 0.0f);
+    for (int ky = 0; ky < 3; ++ky) {
+      const std::int64_t iy = oy * s + (ky - 1) * d;
+      if (iy < 0 || iy >= in.h) continue;
+      if (s == 1 && in1 > in0) {
+        const float* __restrict ip = in.at(iy, in0);
+        const float* __restrict w0 = tiled + (ky * 3) * row + in0 * C;
+        const float* __restrict w1 = w0 + row;
+        const float* __restrict w2 = w1 + row;
+        float* __restrict op = orow + in0 * C;
+        const std::int64_t n = (in1 - in0) * C, dc = d * C;
+        for (std::int64_t i = 0; i < n; ++i) op[i] += w0[i] * ip[i - dc] + w1[i] * ip[i] + w2[i] * ip[i + dc];
+      }
+      for (int kx = 0; kx < 3; ++kx) {
+        const float* __restrict wt = taps9c + (ky * 3 + kx) * C;
+        const std::int64_t off = (kx - 1) * d;  // ix = ox * s + off
+        const std::int64_t ox0 = off < 0 ? (-off + s - 1) / s : 0;
+        const std::int64_t ox1 = std::min<std::int64_t>(out.w, (in.w - 1 - off) / s + 1);
+        if (ox1 <= ox0) continue;
+        if (s == 1) {
+          // The border columns the fused pass above left out.
+          const float* t = tiled + (ky * 3 + kx) * row;
+          if (in1 > in0) {
+            if (ox0 < in0) rowMulAdd(in.at(iy, ox0 + off), t + ox0 * C, (std::min(in0, ox1) - ox0) * C, orow + ox0 * C);
+            if (ox1 > in1) rowMulAdd(in.at(iy, std::max(in1, ox0) + off), t + std::max(in1, ox0) * C, (ox1 - std::max(in1, ox0)) * C,
+                                     orow + std::max(in1, ox0) * C);
+          } else {
+            rowMulAdd(in.at(iy, ox0 + off), t + ox0 * C, (ox1 - ox0) * C, orow + ox0 * C);
+          }
+          continue;
+        }
+        for (std::int64_t ox = ox0; ox < ox1; ++ox) {
+          const float* __restrict ip = in.at(iy, ox * s + off);
+          float* __restrict op = orow + ox * C;
+          for (std::int64_t c = 0; c < C; ++c) op[c] += wt[c] * ip[c];
+        }
+      }
+    }
+  }
+}
+
+/// Bilinear resizing with align_corners = true (source = target * (n_in - 1) / (n_out - 1)):
+/// the vertical blend of two input rows over whole rows into `tmp` (in.w * C floats), then
+/// the horizontal one per pixel.
+inline __attribute__((always_inline)) void resizeBody(const Nhwc& in, float* __restrict tmp, const Nhwc& out) {
+  const std::int64_t C = in.c, row = in.w * C;
+  const auto taps = [](std::int64_t n_in, std::int64_t n_out, std::int64_t i, std::int64_t& i0, std::int64_t& i1, float& f) {
+    const float scale = n_out > 1 ? static_cast<float>(n_in - 1) / static_cast<float>(n_out - 1) : 0.0f;
+    const float src = scale * static_cast<float>(i);
+    i0 = std::min<std::int64_t>(static_cast<std::int64_t>(src), n_in - 1);
+    i1 = std::min<std::int64_t>(i0 + 1, n_in - 1);
+    f = src - static_cast<float>(i0);
+  };
+  std::vector<std::int64_t> x0(out.w), x1(out.w);
+  std::vector<float> fx(out.w);
+  for (std::int64_t x = 0; x < out.w; ++x) taps(in.w, out.w, x, x0[x], x1[x], fx[x]);
+  for (std::int64_t y = 0; y < out.h; ++y) {
+    std::int64_t y0, y1;
+    float fy;
+    taps(in.h, out.h, y, y0, y1, fy);
+    const float* __restrict r0 = in.at(y0, 0);
+    const float* __restrict r1 = in.at(y1, 0);
+    for (std::int64_t i = 0; i < row; ++i) tmp[i] = r0[i] + fy * (r1[i] - r0[i]);
+    for (std::int64_t x = 0; x < out.w; ++x) {
+      const float* __restrict a = tmp + x0[x] * C;
+      const float* __restrict b = tmp + x1[x] * C;
+      const float f = fx[x];
+      float* __restrict o = out.at(y, x);
+      for (std::int64_t c = 0; c < C; ++c) o[c] = a[c] + f * (b[c] - a[c]);
+    }
+  }
+}
+
+/// Average pooling over the bins [start(i), end(i)) per axis, summed over rows into `tmp`
+/// (in.w * C floats) first, then over the columns of each bin; `divisor(yi, xi)` gives the
+/// count a bin is divided by (padding counted or not).
+template <class Bins, class Divisor>
+inline __attribute__((always_inline)) void poolBody(const Nhwc& in, Bins rows, Bins cols, Divisor divisor, float* __restrict tmp,
+                                                    const Nhwc& out) {
+  const std::int64_t C = in.c, row = in.w * C;
+  for (std::int64_t y = 0; y < out.h; ++y) {
+    const auto [ys, ye] = rows(y);
+    std::fill(tmp, tmp + row, 0.0f);
+    for (std::int64_t iy = ys; iy < ye; ++iy) {
+      const float* __restrict r = in.at(iy, 0);
+      for (std::int64_t i = 0; i < row; ++i) tmp[i] += r[i];
+    }
+    for (std::int64_t x = 0; x < out.w; ++x) {
+      const auto [xs, xe] = cols(x);
+      const float inv = 1.0f / divisor(y, x);
+      float* __restrict o = out.at(y, x);
+      for (std::int64_t c = 0; c < C; ++c) o[c] = 0.0f;
+      for (std::int64_t ix = xs; ix < xe; ++ix) {
+        const float* __restrict t = tmp + ix * C;
+        for (std::int64_t c = 0; c < C; ++c) o[c] += t[c];
+      }
+      for (std::int64_t c = 0; c < C; ++c) o[c] *= inv;
+    }
+  }
+}
+
+/// Adaptive average pooling: output cell i averages input [floor(i n / m), ceil((i + 1) n / m)).
+inline __attribute__((always_inline)) void adaptivePoolBody(const Nhwc& in, float* tmp, const Nhwc& out) {
+  const auto bins = [](std::int64_t n, std::int64_t m) {
+    return [n, m](std::int64_t i) { return std::make_pair(i * n / m, ((i + 1) * n + m - 1) / m); };
+  };
+  const auto rows = bins(in.h, out.h), cols = bins(in.w, out.w);
+  poolBody(in, rows, cols, [&](std::int64_t y, std::int64_t x) {
+    const auto [ys, ye] = rows(y);
+    const auto [xs, xe] = cols(x);
+    return static_cast<float>((ye - ys) * (xe - xs));
+  }, tmp, out);
+}
+
+/// Average pooling 3x3, stride 2, padding 1, the padding counted in the divisor where the
+/// window lies within [-1, n + 1) (PyTorch's avg_pool2d default, count_include_pad = true).
+inline __attribute__((always_inline)) void avgPool3s2Body(const Nhwc& in, float* tmp, const Nhwc& out) {
+  const auto clipped = [](std::int64_t n) {
+    return [n](std::int64_t i) { return std::make_pair(std::max<std::int64_t>(2 * i - 1, 0), std::min<std::int64_t>(2 * i + 2, n)); };
+  };
+  const std::int64_t h = in.h, w = in.w;
+  poolBody(in, clipped(h), clipped(w), [h, w](std::int64_t y, std::int64_t x) {
+    const std::int64_t ys = 2 * y - 1, xs = 2 * x - 1;
+    return static_cast<float>((std::min(ys + 3, h + 1) - ys) * (std::min(xs + 3, w + 1) - xs));
+  }, tmp, out);
+}
+
+/// y = PReLU((x [+ add]) * scale + shift) per channel (see affinePrelu). Branch-free
+/// (max + alpha min): a PReLU's sign is a coin toss per element, and the mispredicted branch
+/// of `v > 0 ? v : alpha v` cost 20x (37 ms instead of 1.7 on the decoder's 5 M values).
+inline __attribute__((always_inline)) void affinePreluBody(const float* __restrict x, const float* __restrict add,
+                                                           const float* __restrict sc, const float* __restrict sh,
+                                                           const float* __restrict al, std::int64_t pixels, std::int64_t C,
+                                                           float* __restrict y) {
+  for (std::int64_t p = 0; p < pixels; ++p) {
+    const float* __restrict xi = x + p * C;
+    float* __restrict yi = y + p * C;
+    if (add) {
+      const float* __restrict ai = add + p * C;
+      for (std::int64_t c = 0; c < C; ++c) {
+        const float v = (xi[c] + ai[c]) * sc[c] + sh[c];
+        yi[c] = std::max(v, 0.0f) + al[c] * std::min(v, 0.0f);
+      }
+    } else {
+      for (std::int64_t c = 0; c < C; ++c) {
+        const float v = xi[c] * sc[c] + sh[c];
+        yi[c] = std::max(v, 0.0f) + al[c] * std::min(v, 0.0f);
+      }
+    }
+  }
+}
+
+void depthwiseBase(const Nhwc& i, const float* t, int d, int s, bool acc, float* tiled, const Nhwc& o) { depthwiseBody(i, t, d, s, acc, tiled, o); }
+void resizeBase(const Nhwc& i, float* tmp, const Nhwc& o) { resizeBody(i, tmp, o); }
+void adaptivePoolBase(const Nhwc& i, float* tmp, const Nhwc& o) { adaptivePoolBody(i, tmp, o); }
+void avgPool3s2Base(const Nhwc& i, float* tmp, const Nhwc& o) { avgPool3s2Body(i, tmp, o); }
+void affinePreluBase(const float* x, const float* a, const float* sc, const float* sh, const float* al, std::int64_t n, std::int64_t c, float* y) {
+  affinePreluBody(x, a, sc, sh, al, n, c, y);
+}
+#if SEMFUSE_HAVE_AVX2_KERNELS
+SEMFUSE_TARGET_AVX2 void depthwiseAvx2(const Nhwc& i, const float* t, int d, int s, bool acc, float* tiled, const Nhwc& o) {
+  depthwiseBody(i, t, d, s, acc, tiled, o);
+}
+SEMFUSE_TARGET_AVX2 void resizeAvx2(const Nhwc& i, float* tmp, const Nhwc& o) { resizeBody(i, tmp, o); }
+SEMFUSE_TARGET_AVX2 void adaptivePoolAvx2(const Nhwc& i, float* tmp, const Nhwc& o) { adaptivePoolBody(i, tmp, o); }
+SEMFUSE_TARGET_AVX2 void avgPool3s2Avx2(const Nhwc& i, float* tmp, const Nhwc& o) { avgPool3s2Body(i, tmp, o); }
+SEMFUSE_TARGET_AVX2 void affinePreluAvx2(const float* x, const float* a, const float* sc, const float* sh, const float* al, std::int64_t n,
+                                         std::int64_t c, float* y) {
+  affinePreluBody(x, a, sc, sh, al, n, c, y);
+}
+#endif
+
+bool avx2() {
+#if SEMFUSE_HAVE_AVX2_KERNELS
+  return core::simdLevel() == core::SimdLevel::kAvx2;
+#else
+  return false;
+#endif
+}
+#if SEMFUSE_HAVE_AVX2_KERNELS
+#define SEMFUSE_DISPATCH(name, ...) (avx2() ? name##Avx2(__VA_ARGS__) : name##Base(__VA_ARGS__))
+#else
+#define SEMFUSE_DISPATCH(name, ...) name##Base(__VA_ARGS__)
+#endif
+
+/// EspNetV2Options::reference_ops for the forward pass running on this thread: every layer
+/// through LibTorch's own operators instead of the NHWC kernels, as the reference computes it.
+thread_local bool t_reference_ops = false;
+
+/// A depth-wise 3x3 layer: weights C x 1 x 3 x 3 as taps channel-innermost.
+struct Depthwise {
+  Tensor weight;  // C x 1 x 3 x 3, for the reference path
+  Tensor taps;    // 9 x C
+  int dil = 1, stride = 1;
+  Depthwise() = default;
+  Depthwise(const Tensor& w, int d, int s) : weight(w.contiguous()), taps(w.reshape({w.size(0), 9}).t().contiguous()), dil(d), stride(s) {}
+  /// The convolution of x, or (into) that plus `into` when given (same shape as the result).
+  Tensor operator()(const Tensor& x_in, Tensor into = {}) const {
+    if (t_reference_ops) {
+      const Tensor y = torch::conv2d(x_in, weight, {}, stride, dil, dil, weight.size(0));
+      return into.defined() ? into + y : y;
+    }
+    const Tensor x = x_in.contiguous(torch::MemoryFormat::ChannelsLast);
+    const std::int64_t ho = (x.size(2) - 1) / stride + 1, wo = (x.size(3) - 1) / stride + 1;
+    const bool acc = into.defined();
+    if (!acc) into = emptyNhwc(x.size(1), ho, wo);
+    std::vector<float> tiled(stride == 1 ? static_cast<std::size_t>(9 * wo * x.size(1)) : 0);
+    SEMFUSE_DISPATCH(depthwise, view(x), taps.data_ptr<float>(), dil, stride, acc, tiled.data(), view(into));
+    return into;
+  }
+};
+
+Tensor resizeAligned(const Tensor& x_in, std::int64_t h, std::int64_t w) {
+  if (t_reference_ops) return torch::upsample_bilinear2d(x_in, {h, w}, /*align_corners=*/true);
+  const Tensor x = x_in.contiguous(torch::MemoryFormat::ChannelsLast);
+  Tensor y = emptyNhwc(x.size(1), h, w);
+  std::vector<float> tmp(static_cast<std::size_t>(x.size(3) * x.size(1)));
+  SEMFUSE_DISPATCH(resize, view(x), tmp.data(), view(y));
+  return y;
+}
+
+Tensor averagePool(const Tensor& x_in, std::int64_t h, std::int64_t w) {
+  if (t_reference_ops) return torch::adaptive_avg_pool2d(x_in, {h, w});
+  const Tensor x = x_in.contiguous(torch::MemoryFormat::ChannelsLast);
+  Tensor y = emptyNhwc(x.size(1), h, w);
+  std::vector<float> tmp(static_cast<std::size_t>(x.size(3) * x.size(1)));
+  SEMFUSE_DISPATCH(adaptivePool, view(x), tmp.data(), view(y));
+  return y;
+}
+
+Tensor avgPool3s2(const Tensor& x_in) {
+  if (t_reference_ops) return torch::avg_pool2d(x_in, 3, 2, 1);
+  const Tensor x = x_in.contiguous(torch::MemoryFormat::ChannelsLast);
+  Tensor y = emptyNhwc(x.size(1), (x.size(2) - 1) / 2 + 1, (x.size(3) - 1) / 2 + 1);
+  std::vector<float> tmp(static_cast<std::size_t>(x.size(3) * x.size(1)));
+  SEMFUSE_DISPATCH(avgPool3s2, view(x), tmp.data(), view(y));
+  return y;
+}
+
+/// y = PReLU((x [+ add]) * scale + shift) per channel, in one pass over channels-last
+/// memory. LibTorch's own prelu makes its input contiguous NCHW and returns NCHW, which sent
+/// every following grouped convolution down a slow path (30-50 ms a call on the decoder at
+/// 848x480). Any of add, scale, shift and alpha may be undefined (identity).
+Tensor affinePrelu(const Tensor& x_in, const Tensor& add_in, const Tensor& scale, const Tensor& shift, const Tensor& alpha) {
+  if (t_reference_ops) {
+    Tensor v = add_in.defined() ? x_in + add_in : x_in;
+    const std::int64_t C = x_in.size(1);
+    if (scale.defined()) v = v * scale.view({1, C, 1, 1});
+    if (shift.defined()) v = v + shift.view({1, C, 1, 1});
+    return alpha.defined() ? torch::prelu(v, alpha) : v;
+  }
+  const Tensor x = x_in.contiguous(torch::MemoryFormat::ChannelsLast);
+  const Tensor add = add_in.defined() ? add_in.contiguous(torch::MemoryFormat::ChannelsLast) : add_in;
+  if (add.defined() && add.sizes() != x.sizes()) throw std::logic_error("affinePrelu: sizes differ");
+  Tensor y = emptyNhwc(x.size(1), x.size(2), x.size(3));
+  const std::int64_t C = x.size(1);
+  std::vector<float> one(static_cast<std::size_t>(C), 1.0f), zero(static_cast<std::size_t>(C), 0.0f);
+  SEMFUSE_DISPATCH(affinePrelu, x.data_ptr<float>(), add.defined() ? add.data_ptr<float>() : nullptr,
+                   scale.defined() ? scale.data_ptr<float>() : one.data(), shift.defined() ? shift.data_ptr<float>() : zero.data(),
+                   alpha.defined() ? alpha.data_ptr<float>() : one.data(), x.numel() / C, C, y.data_ptr<float>());
+  return y;
+}
+
+/// Takes tensors from a state dict by name with their shapes checked, and remembers which
+/// were taken so that a tensor the network does not use is an error too.
+class Loader {
+ public:
+  Loader(const io::StateDict& sd, double width) : sd_(sd), width_(width) {}
+
+  Tensor take(const std::string& name, const std::vector<std::int64_t>& shape) {
+    const io::StoredTensor* t = sd_.find(name);
+    if (!t) throw core::FileError(sd_.file, "tensor '" + name + "' missing (" + what() + ")");
+    if (t->shape != shape) {
+      io::StoredTensor want;
+      want.shape = shape;
+      throw core::FileError(sd_.file, "tensor '" + name + "' is " + t->shapeString() + ", " + what() + " expects " +
+                                          want.shapeString() + " (a weights file of another width or class count?)");
+    }
+    used_.insert(name);
+    if (t->dtype == io::TorchDType::kInt64) return torch::zeros(shape, torch::kInt64);  // num_batches_tracked: unused
+    std::vector<float> v = t->toFloats();
+    return torch::from_blob(v.data(), shape, torch::kFloat32).clone();
+  }
+
+  /// Every tensor of the file was taken.
+  void finish() const {
+    for (const auto& t : sd_.tensors) {
+      if (!used_.count(t.name)) throw core::FileError(sd_.file, "tensor '" + t.name + "' is not part of " + what());
+    }
+  }
+  int used() const { return static_cast<int>(used_.size()); }
+
+ private:
+  std::string what() const {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "ESPNetv2 at width s = %g", width_);
+    return buf;
+  }
+  const io::StateDict& sd_;
+  double width_;
+  std::set<std::string> used_;
+};
+
+Tensor preluCl(const Tensor& x, const Tensor& alpha) { return affinePrelu(x, {}, {}, {}, alpha); }
+
+/// A batch normalisation as the per-channel affine y = x * scale + shift (eval mode).
+struct Affine {
+  Tensor scale, shift;  // C, contiguous
+};
+
+Affine loadBn(Loader& l, const std::string& p, std::int64_t c) {
+  const Tensor g = l.take(p + ".weight", {c}), b = l.take(p + ".bias", {c});
+  const Tensor mean = l.take(p + ".running_mean", {c}), var = l.take(p + ".running_var", {c});
+  l.take(p + ".num_batches_tracked", {});
+  const Tensor scale = g / torch::sqrt(var + kBnEps);
+  return {scale.contiguous(), (b - mean * scale).contiguous()};
+}
+
+Tensor loadPrelu(Loader& l, const std::string& name, std::int64_t c) { return l.take(name, {c}); }
+
+struct Conv {
+  Tensor w, b;  // b undefined for none
+  int stride = 1, pad = 0, dil = 1, groups = 1;
+  Tensor operator()(const Tensor& x) const { return torch::conv2d(x, w, b, stride, pad, dil, groups); }
+};
+
+struct ConvSpec {
+  std::int64_t in, out, k;
+  int stride = 1, groups = 1, dil = 1;
+};
+
+Conv loadConv(Loader& l, const std::string& name, const ConvSpec& s, bool bias) {
+  Conv c;
+  c.w = l.take(name + ".weight", {s.out, s.in / s.groups, s.k, s.k});
+  if (bias) c.b = l.take(name + ".bias", {s.out});
+  c.stride = s.stride;
+  c.pad = static_cast<int>((s.k - 1) / 2) * s.dil;
+  c.dil = s.dil;
+  c.groups = s.groups;
+  return c;
+}
+
+/// A convolution with the batch normalisation after it folded in.
+Conv foldBn(Conv c, const Affine& bn) {
+  c.w = c.w * bn.scale.view({-1, 1, 1, 1});
+  c.b = c.b.defined() ? c.b * bn.scale + bn.shift : bn.shift.clone();
+  return c;
+}
+
+/// Convolution, batch normalisation (folded), PReLU; `names` the three sub-module names
+/// ({"conv", "bn", "act"} in the encoder, {"cbr.0", "cbr.1", "cbr.2"} in the decoder).
+struct Cbr {
+  Conv conv;
+  Tensor alpha;  // undefined: no activation (a "CB")
+  Tensor operator()(const Tensor& x) const { return alpha.defined() ? preluCl(conv(x), alpha) : conv(x); }
+};
+
+struct Names { const char *conv, *bn, *act; };
+constexpr Names kEncoderNames{"conv", "bn", "act"};
+constexpr Names kDecoderNames{"cbr.0", "cbr.1", "cbr.2"};
+
+Cbr loadCbr(Loader& l, const std::string& p, const ConvSpec& s, const Names& n = kEncoderNames, bool act = true) {
+  Cbr c;
+  c.conv = foldBn(loadConv(l, p + "." + n.conv, s, false), loadBn(l, p + "." + n.bn, s.out));
+  if (act) c.alpha = loadPrelu(l, p + "." + n.act + ".weight", s.out);
+  return c;
+}
+
+/// Batch normalisation and PReLU (a "BR").
+struct Br {
+  Affine bn;
+  Tensor alpha;
+  /// BR(x [+ add]).
+  Tensor operator()(const Tensor& x, const Tensor& add = {}) const { return affinePrelu(x, add, bn.scale, bn.shift, alpha); }
+};
+
+Br loadBr(Loader& l, const std::string& bn, const std::string& act, std::int64_t c) { return {loadBn(l, bn, c), loadPrelu(l, act, c)}; }
+
+/// EESP unit: REDUCE (grouped 1x1) -> SPLIT into K depth-wise dilated 3x3 branches ->
+/// HFF (branch k += branch k-1) -> concatenate -> BR -> MERGE (grouped 1x1) [+ input] -> PReLU.
+struct Eesp {
+  Cbr proj;
+  std::vector<Depthwise> branches;
+  Br after_cat;
+  Conv expand;
+  Tensor act;
+  int stride = 1;
+
+  Eesp(Loader& l, const std::string& p, std::int64_t in, std::int64_t out, int stride_, int r_lim) : stride(stride_) {
+    const std::int64_t n = out / kBranches;
+    if (n * kBranches != out) throw std::logic_error("EESP: output channels not divisible by K");
+    proj = loadCbr(l, p + ".proj_1x1", {in, n, 1, 1, kBranches});
+    // Kernel sizes 3, 5, 7, ... up to the receptive-field limit (then 3 again), sorted so that
+    // equal receptive fields sit together; a 3x3 kernel with dilation d covers 2d + 1.
+    std::vector<int> ksize;
+    for (int i = 0; i < kBranches; ++i) ksize.push_back(3 + 2 * i <= r_lim ? 3 + 2 * i : 3);
+    std::sort(ksize.begin(), ksize.end());
+    for (int i = 0; i < kBranches; ++i) {
+      const std::string name = p + ".spp_dw." + std::to_string(i) + ".conv.weight";
+      branches.emplace_back(l.take(name, {n, 1, 3, 3}), (ksize[i] - 1) / 2, stride);
+    }
+    expand = foldBn(loadConv(l, p + ".conv_1x1_exp.conv", {out, out, 1, 1, kBranches}, false), loadBn(l, p + ".conv_1x1_exp.bn", out));
+    after_cat = loadBr(l, p + ".br_after_cat.bn", p + ".br_after_cat.act.weight", out);
+    act = loadPrelu(l, p + ".module_act.weight", out);  // also in the stride-2 units, which do not use it
+  }
+
+  /// `last_act`: the stride-1 unit's residual and PReLU (a down-sampler adds its own).
+  Tensor operator()(const Tensor& x, bool last_act = true) const {
+    const Tensor reduced = proj(x);
+    std::vector<Tensor> out{branches[0](reduced)};
+    for (std::size_t k = 1; k < branches.size(); ++k) out.push_back(branches[k](reduced) + out.back());  // HFF
+    Tensor y = expand(after_cat(torch::cat(out, 1)));
+    if (!last_act) return y;
+    return affinePrelu(y, y.sizes() == x.sizes() ? x : Tensor(), {}, {}, act);  // residual, PReLU
+  }
+};
+
+/// Down-sampling unit: [avg-pool(x), EESP_stride2(x)] + reinforcement from the pooled image.
+struct DownSampler {
+  std::unique_ptr<Eesp> eesp;
+  Cbr reinf_a, reinf_b;
+  Tensor act;
+
+  DownSampler(Loader& l, const std::string& p, std::int64_t in, std::int64_t out, int r_lim) {
+    eesp = std::make_unique<Eesp>(l, p + ".eesp", in, out - in, 2, r_lim);
+    reinf_a = loadCbr(l, p + ".inp_reinf.0", {3, 3, 3});
+    reinf_b = loadCbr(l, p + ".inp_reinf.1", {3, out, 1}, kEncoderNames, false);
+    act = loadPrelu(l, p + ".act.weight", out);
+  }
+  /// `image`: the input image average-pooled to this unit's output size.
+  Tensor operator()(const Tensor& x, const Tensor& image) const {
+    const Tensor y = torch::cat({avgPool3s2(x), (*eesp)(x, false)}, 1);
+    return affinePrelu(y, reinf_b(reinf_a(image)), {}, {}, act);
+  }
+};
+
+/// Efficient pyramid pooling: project to P channels, a depth-wise 3x3 at each of five
+/// scales (up-sampled then pooled back, or pooled then up-sampled), concatenate, BR,
+/// shuffle the channels, a grouped 3x3 back to P (group o takes channel o of every scale),
+/// PReLU, and a 1x1 to the output. The concatenation, shuffle and grouped convolution are
+/// computed as what they are, a sum over the scales of a depth-wise 3x3 of each scale's BR
+/// output (the grouped kernel's slice for that scale), which needs neither the 5P-channel
+/// tensor nor its shuffled copy.
+struct PyramidPool {
+  static constexpr double kScales[5] = {2.0, 1.5, 1.0, 0.5, 0.1};
+  Cbr project;
+  std::vector<Depthwise> stages, merge;  // merge[g]: the grouped 3x3's weights on scale g
+  std::vector<Br> stage_br;              // the concatenation's BR, scale g's P channels
+  Br cat_br;                             // the same BR whole, and the grouped 3x3: the reference path
+  Cbr grouped;
+  Tensor merge_bias, merge_alpha;
+  Conv out_conv;
+  std::optional<Br> out_br;
+
+  PyramidPool(Loader& l, const std::string& p, std::int64_t in, std::int64_t proj, std::int64_t out, bool last_br) {
+    project = loadCbr(l, p + ".projection_layer", {in, proj, 1}, kDecoderNames);
+    for (int i = 0; i < 5; ++i) stages.emplace_back(l.take(p + ".stages." + std::to_string(i) + ".weight", {proj, 1, 3, 3}), 1, 1);
+    cat_br = loadBr(l, p + ".merge_layer.0.br.0", p + ".merge_layer.0.br.1.weight", 5 * proj);
+    grouped = loadCbr(l, p + ".merge_layer.2", {5 * proj, proj, 3, 1, static_cast<int>(proj)}, kDecoderNames);
+    const Br& br = cat_br;
+    for (int g = 0; g < 5; ++g) {
+      const auto slice = [&](const Tensor& t) { return t.narrow(0, g * proj, proj).contiguous(); };
+      stage_br.push_back({{slice(br.bn.scale), slice(br.bn.shift)}, slice(br.alpha)});
+      // Shuffle(groups = 5) puts channel g * P + o at o * 5 + g: input g of group o.
+      merge.emplace_back(grouped.conv.w.narrow(1, g, 1), 1, 1);
+    }
+    merge_bias = grouped.conv.b;
+    merge_alpha = grouped.alpha;
+    out_conv = loadConv(l, p + ".merge_layer.3", {proj, out, 1}, !last_br);
+    if (last_br) out_br = loadBr(l, p + ".br.br.0", p + ".br.br.1.weight", out);
+  }
+
+  Tensor operator()(const Tensor& x_in) const {
+    const Tensor x = project(x_in);
+    const std::int64_t h = x.size(2), w = x.size(3);
+    Tensor acc;
+    std::vector<Tensor> stages_out;
+    for (int i = 0; i < 5; ++i) {
+      const double s = kScales[i];
+      const std::int64_t hs = std::max<std::int64_t>(5, static_cast<std::int64_t>(std::ceil(h * s)));
+      const std::int64_t ws = std::max<std::int64_t>(5, static_cast<std::int64_t>(std::ceil(w * s)));
+      Tensor stage;
+      if (s < 1.0) {
+        stage = resizeAligned(stages[i](averagePool(x, hs, ws)), h, w);
+      } else if (s > 1.0) {
+        stage = averagePool(stages[i](resizeAligned(x, hs, ws)), h, w);
+      } else {
+        stage = stages[i](x);
+      }
+      if (t_reference_ops) {
+        stages_out.push_back(stage);
+      } else {
+        acc = merge[i](stage_br[i](stage), acc);
+      }
+    }
+    if (t_reference_ops) {
+      // BR over the concatenation, Shuffle(groups = 5), the grouped CBR.
+      const Tensor cat = cat_br(torch::cat(stages_out, 1));
+      const Tensor shuffled = cat.view({1, 5, -1, h, w}).transpose(1, 2).contiguous().view({1, -1, h, w});
+      acc = torch::conv2d(shuffled, grouped.conv.w, {}, 1, 1, 1, grouped.conv.groups);
+    }
+    Tensor y = out_conv(affinePrelu(acc, {}, {}, merge_bias, merge_alpha));
+    return out_br ? (*out_br)(y) : y;
+  }
+};
+
+/// Efficient projection of an encoder level into the decoder: a grouped 3x3 CBR gated per
+/// channel by sigmoid(1x1(global average)).
+struct GatedProjection {
+  Tensor gate;  // out x in x 1 x 1
+  Cbr expand;
+  GatedProjection(Loader& l, const std::string& p, std::int64_t in, std::int64_t out) {
+    gate = l.take(p + ".wt_layer.1.weight", {out, in, 1, 1});
+    expand = loadCbr(l, p + ".expansion_layer", {in, out, 3, 1, static_cast<int>(std::gcd(in, out))}, kDecoderNames);
+  }
+  Tensor operator()(const Tensor& x) const {
+    const Tensor g = torch::sigmoid(torch::conv2d(x.mean({2, 3}, true), gate)).reshape({-1}).contiguous();
+    // The gate g > 0 commutes with the PReLU: PReLU(v) * g = PReLU(v * g), one pass.
+    return affinePrelu(expand.conv(x), {}, g, {}, expand.alpha);
+  }
+};
+
+}  // namespace
+
+std::vector<int> espNetV2Channels(double s) {
+  static const std::map<double, std::vector<int>> kChannels = {
+      {0.5, {16, 32, 64, 128}}, {1.0, {32, 64, 128, 256}}, {1.25, {32, 80, 160, 320}}, {1.5, {32, 96, 192, 384}}, {2.0, {32, 128, 256, 512}}};
+  for (const auto& [k, v] : kChannels) {
+    if (std::abs(k - s) < 1e-9) return v;
+  }
+  throw std::invalid_argument("ESPNetv2 width s = " + std::to_string(s) + " is not one of 0.5, 1.0, 1.25, 1.5, 2.0");
+}
+
+struct EspNetV2::Impl {
+  double width;
+  int classes;
+  EspNetV2Options options;
+  int loaded = 0;
+  Cbr level1;
+  std::unique_ptr<DownSampler> level2_0, level3_0, level4_0;
+  std::vector<Eesp> level3, level4;
+  std::unique_ptr<PyramidPool> dec1, dec2, dec3, dec4;
+  std::unique_ptr<GatedProjection> merge2, merge3, merge4;
+  Br br2, br3, br4;
+
+  Impl(const io::StateDict& sd, double s, int k, EspNetV2Options o) : width(s), classes(k), options(o) {
+    const std::vector<int> ch64 = espNetV2Channels(s);
+    const std::vector<std::int64_t> ch(ch64.begin(), ch64.end());
+    Loader l(sd, s);
+    // Encoder: receptive-field limits 13, 11, 9, 7 and 3 / 7 repeated units at 1/8 and 1/16.
+    level1 = loadCbr(l, "base_net.level1", {3, ch[0], 3, 2});
+    level2_0 = std::make_unique<DownSampler>(l, "base_net.level2_0", ch[0], ch[1], 13);
+    level3_0 = std::make_unique<DownSampler>(l, "base_net.level3_0", ch[1], ch[2], 11);
+    for (int i = 0; i < 3; ++i) level3.emplace_back(l, "base_net.level3." + std::to_string(i), ch[2], ch[2], 1, 9);
+    level4_0 = std::make_unique<DownSampler>(l, "base_net.level4_0", ch[2], ch[3], 9);
+    for (int i = 0; i < 7; ++i) level4.emplace_back(l, "base_net.level4." + std::to_string(i), ch[3], ch[3], 1, 7);
+    // Decoder (Cityscapes: 16 base planes): 64, 48, 32 channels, then the classes.
+    const std::int64_t proj = std::min<std::int64_t>(k / 2, 16);
+    dec1 = std::make_unique<PyramidPool>(l, "bu_dec_l1", ch[3], proj, 64, true);
+    dec2 = std::make_unique<PyramidPool>(l, "bu_dec_l2", 64, proj, 48, true);
+    dec3 = std::make_unique<PyramidPool>(l, "bu_dec_l3", 48, proj, 32, true);
+    dec4 = std::make_unique<PyramidPool>(l, "bu_dec_l4", 32, proj, k, false);
+    merge2 = std::make_unique<GatedProjection>(l, "merge_enc_dec_l2", ch[2], 64);
+    merge3 = std::make_unique<GatedProjection>(l, "merge_enc_dec_l3", ch[1], 48);
+    merge4 = std::make_unique<GatedProjection>(l, "merge_enc_dec_l4", ch[0], 32);
+    br2 = loadBr(l, "bu_br_l2.0", "bu_br_l2.1.weight", 64);
+    br3 = loadBr(l, "bu_br_l3.0", "bu_br_l3.1.weight", 48);
+    br4 = loadBr(l, "bu_br_l4.0", "bu_br_l4.1.weight", 32);
+    l.finish();
+    loaded = l.used();
+  }
+
+  Tensor run(const Tensor& x) const {
+    // The input image pooled to 1/2 ... 1/16 for the down-samplers' reinforcement.
+    std::vector<Tensor> image{x};
+    for (int i = 0; i < 4; ++i) image.push_back(avgPool3s2(image.back()));
+    const Tensor l1 = level1(x);
+    const Tensor l2 = (*level2_0)(l1, image[2]);
+    Tensor l3 = (*level3_0)(l2, image[3]);
+    for (const auto& u : level3) l3 = u(l3);
+    Tensor l4 = (*level4_0)(l3, image[4]);
+    for (const auto& u : level4) l4 = u(l4);
+    // Bottom-up decoding: up 2x, add the gated encoder level, BR, pyramid pooling.
+    const auto up = [](const Tensor& t) { return resizeAligned(t, 2 * t.size(2), 2 * t.size(3)); };
+    Tensor y = (*dec1)(l4);
+    y = (*dec2)(br2(up(y), (*merge2)(l3)));
+    y = (*dec3)(br3(up(y), (*merge3)(l2)));
+    return (*dec4)(br4(up(y), (*merge4)(l1)));
+  }
+};
+
+EspNetV2::EspNetV2(const io::StateDict& weights, double width, int classes, EspNetV2Options options)
+    : impl_(std::make_unique<Impl>(weights, width, classes, options)) {}
+EspNetV2::~EspNetV2() = default;
+EspNetV2::EspNetV2(EspNetV2&&) noexcept = default;
+EspNetV2& EspNetV2::operator=(EspNetV2&&) noexcept = default;
+double EspNetV2::width() const { return impl_->width; }
+int EspNetV2::classes() const { return impl_->classes; }
+int EspNetV2::tensorsLoaded() const { return impl_->loaded; }
+
+std::vector<float> EspNetV2::forward(const float* input, int height, int width) const {
+  if (height <= 0 || width <= 0 || height % kEspNetV2Stride || width % kEspNetV2Stride) {
+    throw std::invalid_argument("ESPNetv2: input " + std::to_string(width) + "x" + std::to_string(height) + " is not a multiple of " +
+                                std::to_string(kEspNetV2Stride) + " on both sides");
+  }
+  if (impl_->options.threads > 0) configureTorchRuntime(impl_->options.threads);
+  c10::InferenceMode guard;
+  t_reference_ops = impl_->options.reference_ops;
+  struct Reset { ~Reset() { t_reference_ops = false; } } reset;
+  Tensor x = torch::from_blob(const_cast<float*>(input), {1, 3, height, width}, torch::kFloat32);
+  if (!impl_->options.reference_ops) x = x.contiguous(torch::MemoryFormat::ChannelsLast);
+  const Tensor y = impl_->run(x).contiguous();
+  return std::vector<float>(y.data_ptr<float>(), y.data_ptr<float>() + y.numel());
+}
+
+std::vector<float> runEespUnit(const io::StateDict& weights, const std::string& prefix, int channels, int r_lim,
+                               const std::vector<float>& input, int height, int width) {
+  if (input.size() != static_cast<std::size_t>(channels) * height * width) throw std::invalid_argument("runEespUnit: input size");
+  Loader l(weights, 0);
+  const Eesp unit(l, prefix, channels, channels, 1, r_lim);
+  c10::InferenceMode guard;
+  const Tensor x = torch::from_blob(const_cast<float*>(input.data()), {1, channels, height, width}, torch::kFloat32);
+  const Tensor y = unit(x).contiguous();
+  return std::vector<float>(y.data_ptr<float>(), y.data_ptr<float>() + y.numel());
+}
+
+namespace {
+
+class EspNetV2Backend : public InferenceBackend {
+ public:
+  EspNetV2Backend(const fs::path& file, double width, int classes, EspNetV2Options o)
+      : file_(file), net_(io::readLegacyTorchStateDict(file), width, classes, o) {}
+
+  std::vector<cv::Mat> forward(const cv::Mat& blob) override {
+    if (blob.dims != 4 || blob.size[0] != 1 || blob.size[1] != 3 || blob.type() != CV_32F) {
+      throw std::invalid_argument(file_.string() + ": the input must be a 1 x 3 x H x W float blob");
+    }
+    const int h = blob.size[2], w = blob.size[3];
+    const std::vector<float> y = net_.forward(blob.ptr<float>(), h, w);
+    const int sizes[4] = {1, net_.classes(), h / 2, w / 2};
+    cv::Mat out(4, sizes, CV_32F);
+    std::memcpy(out.ptr<float>(), y.data(), y.size() * sizeof(float));
+    return {out};
+  }
+  std::string describe() const override {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "ESPNetv2 s = %g on LibTorch ", net_.width());
+    return buf + file_.string();
+  }
+
+ private:
+  fs::path file_;
+  EspNetV2 net_;
+};
+
+}  // namespace
+
+std::unique_ptr<InferenceBackend> openEspNetV2Backend(const fs::path& weights, double width, int classes, EspNetV2Options options) {
+  if (!fs::is_regular_file(weights)) throw core::FileError(weights, "no such ESPNetv2 weights file");
+  return std::make_unique<EspNetV2Backend>(weights, width, classes, options);
+}
+
+}  // namespace semfuse::perception
