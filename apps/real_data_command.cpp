@@ -1,9 +1,12 @@
 // Real networks on real data (docs/perception.md):
-//   semfuse kitti-frame     ENet and FastestDet on a KITTI object frame, fused into its
-//                           Velodyne scan with the KITTI calibration (camera-only mode), with
-//                           the share of the points in the ground-truth car boxes labelled car
+//   semfuse kitti-frame     the image networks on a KITTI object frame, fused into its
+//                           Velodyne scan with the KITTI calibration (camera-only, or fused
+//                           with a LiDAR network), scored per ground-truth box and class
 //   semfuse thermal-detect  AGC and the person detector on thermal images
+#include <algorithm>
 #include <iomanip>
+#include <map>
+#include <optional>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -22,6 +25,7 @@
 #include "semfuse/io/kitti.hpp"
 #include "semfuse/io/ply.hpp"
 #include "semfuse/perception/image_models.hpp"
+#include "semfuse/perception/lidar_segmenter.hpp"
 #include "semfuse/perception/thermal_agc.hpp"
 
 namespace semfuse::apps {
@@ -47,13 +51,116 @@ std::string timingLine(const perception::ImageTiming& t) {
 }
 
 struct KittiFrameOptions {
-  std::string kitti, frame = "000008", segmenter = "config/models/enet_cityscapes.yaml", detector = "config/models/fastestdet.yaml", out;
+  std::string kitti, frame = "000008", segmenter = "config/models/espnetv2_s1.0.yaml", detector = "config/models/fastestdet.yaml", out;
+  std::string lidar_model;  ///< a LiDAR network for the scan: fusion mode "fused" instead of camera-only
   /// s of Eq. (5). The paper's 1.5 is for the OS0-128's 0.7 degree line spacing; KITTI's
   /// HDL-64E has 0.42 degrees, and a car's points break up at its windows and along the
   /// sparser lower lines by more than 1.5 spacings (docs/perception.md: the sweep).
   double tolerance_scale = 6.0;
   std::string clustering = "euclidean";
 };
+
+/// The semfuse15 class a KITTI object type is scored as, and the labels that count as right
+/// for it: a van is a car to Cityscapes-trained networks (and a truck would not be wrong), a
+/// cyclist's box holds the bicycle and its rider, whom Cityscapes calls a rider (semfuse15:
+/// person). Other types (Tram, Misc) are not scored; their points are in no "outside".
+struct KittiClassRule {
+  const char* type;
+  const char* cls;
+  std::vector<const char*> accepted;
+};
+const std::vector<KittiClassRule>& kittiClassRules() {
+  static const std::vector<KittiClassRule> kRules = {{"Car", "car", {"car"}},
+                                                     {"Van", "car", {"car", "truck"}},
+                                                     {"Truck", "truck", {"truck"}},
+                                                     {"Pedestrian", "person", {"person"}},
+                                                     {"Person_sitting", "person", {"person"}},
+                                                     {"Cyclist", "bicycle", {"bicycle", "person"}}};
+  return kRules;
+}
+
+struct BoxScore {
+  std::size_t index = 0;
+  std::string type, cls;
+  double distance_m = 0;
+  std::size_t points = 0, labelled = 0;
+};
+
+struct BoxScores {
+  std::map<std::string, std::pair<std::size_t, std::size_t>> classes;  ///< class -> (box points, labelled right)
+  std::vector<BoxScore> boxes;
+  std::size_t outside = 0, outside_car = 0;
+  double outsideShare() const { return outside ? static_cast<double>(outside_car) / outside : 0.0; }
+};
+
+/// The fused labels of the camera's points inside each ground-truth 3D box, per box and per
+/// class, and the share labelled car of the camera's points outside every box and outside
+/// every DontCare region (KITTI's unlabelled objects, e.g. distant parked cars).
+BoxScores scoreBoxes(const core::PointCloud& cloud, const std::vector<bool>& in_camera, const Eigen::Matrix4d& T_R_V,
+                     const geometry::PinholeCamera& camera, const geometry::SE3& T_C_V, const std::vector<io::KittiObject>& objects,
+                     const core::LabelSpace& space) {
+  const std::vector<core::ClassId> pred = cloud.argmaxLabels();
+  const core::ClassId car = space.id("car");
+  BoxScores out;
+  std::vector<const KittiClassRule*> rule(objects.size(), nullptr);
+  for (std::size_t b = 0; b < objects.size(); ++b) {
+    for (const auto& r : kittiClassRules()) {
+      if (objects[b].type == r.type) rule[b] = &r;
+    }
+    if (rule[b]) {
+      out.boxes.push_back({b, objects[b].type, rule[b]->cls, objects[b].location.norm(), 0, 0});
+      out.classes.emplace(rule[b]->cls, std::make_pair(0, 0));
+    }
+  }
+  const auto accepted = [&](const KittiClassRule& r, core::ClassId c) {
+    return std::any_of(r.accepted.begin(), r.accepted.end(), [&](const char* n) { return space.id(n) == c; });
+  };
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    if (!in_camera[i]) continue;
+    const Eigen::Vector3d p_R = (T_R_V * cloud.positions[i].cast<double>().homogeneous()).head<3>();
+    bool inside = false;
+    std::size_t k = 0;  // index into out.boxes
+    for (std::size_t b = 0; b < objects.size(); ++b) {
+      const bool scored = rule[b] != nullptr;
+      if (objects[b].type == "DontCare") {
+        const auto uv = camera.project(T_C_V * cloud.positions[i].cast<double>());
+        inside = inside || (uv && objects[b].box.contains(static_cast<float>(uv->x()), static_cast<float>(uv->y())));
+        continue;
+      }
+      if (objects[b].contains(p_R)) {
+        inside = true;
+        if (scored) {
+          const bool right = accepted(*rule[b], pred[i]);
+          ++out.boxes[k].points;
+          out.boxes[k].labelled += right;
+          ++out.classes[rule[b]->cls].first;
+          out.classes[rule[b]->cls].second += right;
+        }
+      }
+      k += scored;
+    }
+    if (!inside) {
+      ++out.outside;
+      out.outside_car += pred[i] == car;
+    }
+  }
+  return out;
+}
+
+/// The camera's points drawn over the image in their fused classes' colours.
+cv::Mat drawCloudLabels(const cv::Mat& image, const core::PointCloud& cloud, const std::vector<bool>& in_camera,
+                        const geometry::PinholeCamera& camera, const geometry::SE3& T_C_V, const core::LabelSpace& space) {
+  cv::Mat picture = image * 0.6;
+  const std::vector<core::ClassId> pred = cloud.argmaxLabels();
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    if (!in_camera[i] || pred[i] >= space.size()) continue;
+    const auto uv = camera.project(T_C_V * cloud.positions[i].cast<double>());
+    if (!uv) continue;
+    const auto& c = space.info(pred[i]).color;
+    cv::circle(picture, cv::Point(static_cast<int>(uv->x()), static_cast<int>(uv->y())), 2, cv::Scalar(c[2], c[1], c[0]), cv::FILLED);
+  }
+  return picture;
+}
 
 void runKittiFrame(const KittiFrameOptions& o, const core::LabelSpace& space) {
   const fs::path root(o.kitti), out(o.out);
@@ -89,7 +196,12 @@ void runKittiFrame(const KittiFrameOptions& o, const core::LabelSpace& space) {
   cloud.stamp_s = 0;
   std::fill(cloud.time_offset_s.begin(), cloud.time_offset_s.end(), 0.0f);
   fusion::CloudFusionConfig fcfg;
-  fcfg.mode = fusion::FusionMode::kCameraOnly;  // no LiDAR network for the HDL-64E here
+  std::optional<perception::LidarSegmenter> lidar;
+  if (!o.lidar_model.empty()) {
+    lidar.emplace(perception::LidarSegmenter::load(o.lidar_model));
+    lidar->segment(cloud);  // the Velodyne frame is the sensor frame
+  }
+  fcfg.mode = lidar ? fusion::FusionMode::kFused : fusion::FusionMode::kCameraOnly;
   fcfg.lidar_line_spacing_rad = 26.9 * M_PI / 180 / 64;  // HDL-64E: 26.9 degrees over 64 lines
   fcfg.tolerance_scale = o.tolerance_scale;
   fcfg.clustering = fusion::parseBoxClustering(o.clustering);
@@ -111,66 +223,45 @@ void runKittiFrame(const KittiFrameOptions& o, const core::LabelSpace& space) {
   written.push_back(out / (o.frame + "_cloud_fused.ply"));
   io::writePly(written.back(), cloud, &space, {true, true});
 
-  // The points inside the ground-truth car boxes (Velodyne to the rectified camera frame).
-  const std::vector<core::ClassId> pred = cloud.argmaxLabels();
-  const core::ClassId car = space.id("car");
-  std::size_t in_box = 0, in_box_car = 0, outside = 0, outside_car = 0, cars = 0;
-  nlohmann::ordered_json boxes = nlohmann::ordered_json::array();
-  std::vector<std::size_t> per_box(objects.size(), 0), per_box_car(objects.size(), 0);
-  for (std::size_t i = 0; i < cloud.size(); ++i) {
-    if (!in_camera[i]) continue;
-    const Eigen::Vector3d p_R = (T_R_V * cloud.positions[i].cast<double>().homogeneous()).head<3>();
-    bool inside_any = false, inside_car = false;
-    for (std::size_t b = 0; b < objects.size(); ++b) {
-      if (objects[b].type == "DontCare" || !objects[b].contains(p_R)) continue;
-      inside_any = true;
-      ++per_box[b];
-      per_box_car[b] += pred[i] == car;
-      inside_car = inside_car || objects[b].type == "Car";
-    }
-    if (inside_car) {
-      ++in_box;
-      in_box_car += pred[i] == car;
-    } else if (!inside_any) {
-      ++outside;
-      outside_car += pred[i] == car;
-    }
-  }
-  for (std::size_t b = 0; b < objects.size(); ++b) {
-    if (objects[b].type != "Car") continue;
-    ++cars;
-    boxes.push_back({{"box", b}, {"points", per_box[b]}, {"labelled_car", per_box_car[b]}});
-  }
-  const double share_in = in_box ? static_cast<double>(in_box_car) / in_box : 0.0;
-  const double share_out = outside ? static_cast<double>(outside_car) / outside : 0.0;
+  const BoxScores bs = scoreBoxes(cloud, in_camera, T_R_V, camera, T_C_V, objects, space);
+  written.push_back(out / (o.frame + "_cloud_labels.png"));
+  io::writeImage(written.back(), drawCloudLabels(image, cloud, in_camera, camera, T_C_V, space));
   std::ostringstream md;
   md << std::fixed << std::setprecision(1);
   md << "# KITTI frame " << o.frame << ": real networks fused into the scan\n\n"
      << "- segmentation: `" << o.segmenter << "`, " << segmenter.backend().describe() << "; " << timingLine(seg_t) << "\n"
      << "- detection: `" << o.detector << "`, " << dets.size() << " boxes; " << timingLine(det_t) << "\n"
-     << "- cloud fusion, camera-only (no LiDAR network for the HDL-64E), box clustering " << o.clustering << " with s = "
-     << o.tolerance_scale << ": " << fst.in_any_camera << " of " << fst.points
+     << "- cloud fusion, " << (lidar ? "fused with the LiDAR network `" + o.lidar_model + "`" : std::string("camera-only (no LiDAR network given)"))
+     << ", box clustering " << o.clustering << " with s = " << o.tolerance_scale << ": " << fst.in_any_camera << " of " << fst.points
      << " points in the camera, " << fst.detection_updates << " updated by a detection\n"
-     << "- points in the " << cars << " ground-truth car boxes labelled car: **" << 100 * share_in << " %** (" << in_box_car << " of "
-     << in_box << "; the issue's target: at least 80 %)\n"
-     << "- points in the camera outside every box labelled car: " << 100 * share_out << " % (" << outside_car << " of " << outside << ")\n\n"
-     << "| car box | points | labelled car |\n|---|---|---|\n";
-  for (const auto& b : boxes) {
-    const auto n = b["points"].get<std::size_t>(), c = b["labelled_car"].get<std::size_t>();
-    md << "| " << b["box"].get<std::size_t>() << " | " << n << " | " << (n ? 100.0 * c / n : 0.0) << " % |\n";
+     << "- points in the camera outside every box (and outside KITTI's DontCare regions) labelled car: " << 100 * bs.outsideShare() << " % ("
+     << bs.outside_car << " of " << bs.outside << ")\n\n"
+     << "| class | box points | labelled | share |\n|---|---|---|---|\n";
+  for (const auto& [name, c] : bs.classes) {
+    md << "| " << name << " | " << c.first << " | " << c.second << " | " << (c.first ? 100.0 * c.second / c.first : 0.0) << " % |\n";
   }
-  md << "\n![overlay](" << o.frame << "_overlay.png)\n";
+  md << "\n| box | KITTI type | class | distance | points | labelled |\n|---|---|---|---|---|---|\n";
+  for (const auto& b : bs.boxes) {
+    md << "| " << b.index << " | " << b.type << " | " << b.cls << " | " << b.distance_m << " m | " << b.points << " | "
+       << (b.points ? 100.0 * b.labelled / b.points : 0.0) << " % |\n";
+  }
+  md << "\n![overlay](" << o.frame << "_overlay.png)\n\n![cloud labels](" << o.frame << "_cloud_labels.png)\n";
+  nlohmann::ordered_json classes = nlohmann::ordered_json::object(), boxes = nlohmann::ordered_json::array();
+  for (const auto& [name, c] : bs.classes) classes[name] = {{"box_points", c.first}, {"labelled", c.second}};
+  for (const auto& b : bs.boxes) {
+    boxes.push_back({{"class", b.cls}, {"kitti_type", b.type}, {"distance_m", b.distance_m}, {"points", b.points}, {"labelled", b.labelled}});
+  }
   nlohmann::ordered_json j = {{"frame", o.frame},
                               {"segmenter", o.segmenter},
                               {"detector", o.detector},
                               {"detections", dets.size()},
                               {"points", fst.points},
                               {"points_in_camera", fst.in_any_camera},
-                              {"car_box_points", in_box},
-                              {"car_box_points_labelled_car", share_in},
-                              {"outside_points", outside},
-                              {"outside_points_labelled_car", share_out},
+                              {"lidar_model", o.lidar_model},
+                              {"classes", classes},
                               {"boxes", boxes},
+                              {"outside_points", bs.outside},
+                              {"outside_labelled_car", bs.outsideShare()},
                               {"timing_ms", {{"segmentation", {seg_t.preprocess_ms, seg_t.network_ms, seg_t.postprocess_ms}},
                                              {"detection", {det_t.preprocess_ms, det_t.network_ms, det_t.postprocess_ms}}}}};
   written.push_back(out / "metrics.json");
@@ -210,7 +301,7 @@ void runThermalDetect(const std::vector<std::string>& images, const std::string&
 
 void addRealDataCommands(CLI::App& app, const GlobalOptions& global) {
   {
-    auto* cmd = app.add_subcommand("kitti-frame", "ENet and FastestDet on a KITTI object frame, fused into its scan (camera-only), with the car boxes' share labelled car");
+    auto* cmd = app.add_subcommand("kitti-frame", "The image networks (and a LiDAR network) on a KITTI object frame, fused into its scan, scored per ground-truth box and class");
     auto o = std::make_shared<KittiFrameOptions>();
     cmd->add_option("--kitti", o->kitti, "KITTI object folder (image_2, velodyne, calib, label_2)")->required();
     cmd->add_option("--frame", o->frame, "frame name")->capture_default_str();
@@ -219,6 +310,7 @@ void addRealDataCommands(CLI::App& app, const GlobalOptions& global) {
     cmd->add_option("--out", o->out, "output folder")->required();
     cmd->add_option("--tolerance-scale", o->tolerance_scale, "s of Eq. (5), the box clustering's tolerance")->capture_default_str();
     cmd->add_option("--clustering", o->clustering, "box clustering: euclidean (the paper), depth-band or none")->capture_default_str();
+    cmd->add_option("--lidar-model", o->lidar_model, "LiDAR network (checkpoint or TorchScript) for the scan: fused mode instead of camera-only");
     cmd->callback([o, &global] { runKittiFrame(*o, loadLabelSpace(global)); });
   }
   {

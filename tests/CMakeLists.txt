@@ -25,7 +25,7 @@ semfuse_add_test(test_geometry
           geometry/test_spherical_projection.cpp
   LIBS semfuse::geometry opencv_calib3d)
 semfuse_add_test(test_io
-  SOURCES io/test_kitti.cpp io/test_ply_pcd.cpp io/test_image_ouster.cpp io/test_real_data.cpp
+  SOURCES io/test_kitti.cpp io/test_ply_pcd.cpp io/test_image_ouster.cpp io/test_real_data.cpp io/test_torch_pickle.cpp
   LIBS semfuse::io opencv_imgcodecs)
 
 semfuse_add_test(test_sim
@@ -35,7 +35,7 @@ semfuse_add_test(test_fusion
   SOURCES fusion/test_cloud_fusion.cpp fusion/test_image_fusion.cpp fusion/test_fusion_kernels.cpp
   LIBS semfuse::fusion)
 semfuse_add_test(test_perception
-  SOURCES perception/test_range_image.cpp perception/test_image_models.cpp
+  SOURCES perception/test_range_image.cpp perception/test_image_models.cpp perception/test_espnetv2.cpp
   LIBS semfuse::perception semfuse::io opencv_imgcodecs)
 target_compile_definitions(test_perception PRIVATE SEMFUSE_CONFIG_DIR="${SEMFUSE_CONFIG_DIR}")
 semfuse_add_test(test_mapping

@@ -441,7 +441,8 @@ constexpr Names kDecoderNames{"cbr.0", "cbr.1", "cbr.2"};
 
 Cbr loadCbr(Loader& l, const std::string& p, const ConvSpec& s, const Names& n = kEncoderNames, bool act = true) {
   Cbr c;
-  c.conv = foldBn(loadConv(l, p + "." + n.conv, s, false), loadBn(l, p + "." + n.bn, s.out));
+  const Conv conv = loadConv(l, p + "." + n.conv, s, false);  // the file's order: conv, bn, act
+  c.conv = foldBn(conv, loadBn(l, p + "." + n.bn, s.out));
   if (act) c.alpha = loadPrelu(l, p + "." + n.act + ".weight", s.out);
   return c;
 }
@@ -479,7 +480,8 @@ struct Eesp {
       const std::string name = p + ".spp_dw." + std::to_string(i) + ".conv.weight";
       branches.emplace_back(l.take(name, {n, 1, 3, 3}), (ksize[i] - 1) / 2, stride);
     }
-    expand = foldBn(loadConv(l, p + ".conv_1x1_exp.conv", {out, out, 1, 1, kBranches}, false), loadBn(l, p + ".conv_1x1_exp.bn", out));
+    const Conv merge = loadConv(l, p + ".conv_1x1_exp.conv", {out, out, 1, 1, kBranches}, false);
+    expand = foldBn(merge, loadBn(l, p + ".conv_1x1_exp.bn", out));
     after_cat = loadBr(l, p + ".br_after_cat.bn", p + ".br_after_cat.act.weight", out);
     act = loadPrelu(l, p + ".module_act.weight", out);  // also in the stride-2 units, which do not use it
   }
