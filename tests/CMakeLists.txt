@@ -169,7 +169,7 @@ set_tests_properties(cli.labelprop PROPERTIES FIXTURES_REQUIRED cli_sim
 add_test(NAME cli.labelprop_bad_source COMMAND semfuse labelprop --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CMAKE_CURRENT_BINARY_DIR}/cli-labelprop-bad --source fused-map)
 set_tests_properties(cli.labelprop_bad_source PROPERTIES FIXTURES_REQUIRED cli_sim PASS_REGULAR_EXPRESSION "fused-map needs --lidar-model")
 # Real networks on real data (skipped where ../shared is absent).
-add_test(NAME cli.real_data COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/real_data.sh $<TARGET_FILE:semfuse> ${CMAKE_CURRENT_BINARY_DIR}/cli-real
+add_test(NAME cli.real_data COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/real_data.sh $<TARGET_FILE:semfuse> ${CMAKE_CURRENT_BINARY_DIR}/cli-real ${SEMFUSE_SHARED_DIR}
          WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli.real_data PROPERTIES SKIP_RETURN_CODE 77 PASS_REGULAR_EXPRESSION "kitti-frame and thermal-detect ok")
 add_test(NAME cli.kitti_frame_missing COMMAND semfuse kitti-frame --kitti ${CMAKE_CURRENT_BINARY_DIR}/no-such-kitti --out ${CMAKE_CURRENT_BINARY_DIR}/cli-kitti-missing)

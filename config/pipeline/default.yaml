@@ -16,11 +16,12 @@ lidar:
   rate_hz: 0            # LiDAR segmentation rate (0: every scan)
 cameras:
   backend: sim          # sim: the simulator's camera error models; networks: the models below
-  segmenter: ""         # networks: segmentation model YAML (config/models/enet_cityscapes.yaml)
+  segmenter: ""         # networks: segmentation model YAML (config/models/espnetv2_s1.0.yaml)
   detector: ""          # networks: RGB detection model YAML (config/models/fastestdet.yaml)
   thermal_detector: ""  # networks: thermal detection model YAML (config/models/yolo_fastest_body.yaml)
   rate_hz: 5            # camera perception rate (0: every frame)
   rates_hz: {}          # per camera, by name, e.g. {rgb_top: 10}
+  image_scales: {}      # networks: the segmenter's input scale per camera, e.g. {rgb_top: 0.75} (default: the model's)
 sync:
   max_frame_age_s: 0.25 # the oldest camera frame a scan or image may use
   queue_capacity: 2     # per stage input (drop-oldest in realtime playback)

@@ -1,12 +1,16 @@
-# The real image networks (docs/perception.md) instead of the simulator's error models, on
-# the rendered images of a simulated sequence: ENet segmentation and FastestDet detection
-# of the RGB images, Yolo-Fastest on the thermal images after AGC (an RGB-trained person
-# detector standing in for a thermal-trained one). The models are in ../shared/models. ENet
-# takes ~0.8 s a frame on two cores: run with --playback fast, or at a low camera rate.
-#   semfuse run --sequence SEQ --config config/pipeline/real-image-models.yaml --playback fast --out OUT
+# The real networks for every sensor (docs/perception.md) instead of the simulator's error
+# models: ESPNetv2 (s = 0.5) segmentation and FastestDet detection of both RGB images at 5 Hz,
+# Yolo-Fastest on the thermal images after AGC (an RGB-trained person detector standing in for
+# a thermal-trained one). With the LiDAR network (--lidar-model) it runs in real time on two
+# cores: docs/pipeline.md has its stage table. The RGB images go into the segmenter at 0.75 of
+# their size, the largest scale whose cost fits two cameras at 5 Hz beside the LiDAR network
+# on two cores (docs/perception.md: how to choose width and scale). The models are in
+# ../shared/models.
+#   semfuse run --sequence SEQ --config config/pipeline/real-image-models.yaml --lidar-model models/lidar/labelprop_os0/best.pt --out OUT
 cameras:
   backend: networks
-  segmenter: config/models/enet_cityscapes.yaml
+  segmenter: config/models/espnetv2_s0.5.yaml
   detector: config/models/fastestdet.yaml
   thermal_detector: config/models/yolo_fastest_body.yaml
-  rate_hz: 1
+  rate_hz: 5
+  image_scales: {rgb_top: 0.75, rgb_bottom: 0.75}

@@ -381,8 +381,15 @@ ImageSegmenter::ImageSegmenter(ImageModelConfig config, const core::LabelSpace& 
   if (config_.task != ImageModelConfig::Task::kSegmentation) throw std::invalid_argument(config_.model.string() + ": not a segmentation model");
 }
 
-core::ProbImage ImageSegmenter::segment(const cv::Mat& image, ImageTiming* timing) const {
-  const std::vector<cv::Mat> outs = runNetwork(*backend_, image, config_.input, timing);
+core::ProbImage ImageSegmenter::segment(const cv::Mat& image, ImageTiming* timing, std::optional<double> image_scale) const {
+  ImageInputConfig input = config_.input;
+  if (image_scale) {
+    if (input.resize != ResizeMode::kScale || !(*image_scale > 0 && *image_scale <= 8)) {
+      throw std::invalid_argument(config_.model.string() + ": an image scale needs resize: scale and a value in (0, 8]");
+    }
+    input.image_scale = *image_scale;
+  }
+  const std::vector<cv::Mat> outs = runNetwork(*backend_, image, input, timing);
   const auto t0 = std::chrono::steady_clock::now();
   if (outs.empty() || outs[0].dims != 4 || outs[0].size[1] != config_.classes) {
     std::string shape;
@@ -392,7 +399,7 @@ core::ProbImage ImageSegmenter::segment(const cv::Mat& image, ImageTiming* timin
     throw std::invalid_argument(config_.model.string() + ": the output is " + (shape.empty() ? "missing" : shape) + ", not 1 x " +
                                 std::to_string(config_.classes) + " x h x w class scores (the config's 'classes')");
   }
-  core::ProbImage p = scoresToLabelSpace(outs[0], mapping_, classes_, image.cols, image.rows, config_.input);
+  core::ProbImage p = scoresToLabelSpace(outs[0], mapping_, classes_, image.cols, image.rows, input);
   if (timing) timing->postprocess_ms = msSince(t0);
   return p;
 }

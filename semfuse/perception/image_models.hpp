@@ -11,6 +11,7 @@
 #include <array>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <opencv2/core.hpp>
 #include <string>
 #include <vector>
@@ -126,9 +127,10 @@ class ImageSegmenter {
   /// Opens the model; throws for a config whose mapping table is not in `space`.
   ImageSegmenter(ImageModelConfig config, const core::LabelSpace& space);
   /// Class probabilities (ScoreKind::kProbabilities) of `space` for every pixel of a BGR or
-  /// grey image. Throws std::invalid_argument naming the model when its output does not
-  /// have the configured classes.
-  core::ProbImage segment(const cv::Mat& image, ImageTiming* timing = nullptr) const;
+  /// grey image. `image_scale` replaces the config's input.image_scale (ResizeMode::kScale
+  /// only: a camera's own choice, see ImageInputConfig). Throws std::invalid_argument naming
+  /// the model when its output does not have the configured classes.
+  core::ProbImage segment(const cv::Mat& image, ImageTiming* timing = nullptr, std::optional<double> image_scale = std::nullopt) const;
   const ImageModelConfig& config() const { return config_; }
   const InferenceBackend& backend() const { return *backend_; }
 

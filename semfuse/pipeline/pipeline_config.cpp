@@ -72,6 +72,7 @@ PipelineConfig loadPipelineConfig(const std::filesystem::path& path) {
     r.read("thermal_detector", c.thermal_detector);
     r.read("rate_hz", c.camera_rate_hz);
     r.read("rates_hz", c.camera_rates_hz);
+    r.read("image_scales", c.camera_image_scales);
     r.finish();
   }
   {
@@ -138,6 +139,8 @@ std::string pipelineConfigYaml(const PipelineConfig& c) {
     << YAML::Key << "segmenter" << YAML::Value << c.camera_segmenter << YAML::Key << "detector" << YAML::Value << c.camera_detector
     << YAML::Key << "thermal_detector" << YAML::Value << c.thermal_detector << YAML::Key << "rate_hz" << YAML::Value << c.camera_rate_hz << YAML::Key << "rates_hz" << YAML::Value << YAML::BeginMap;
   for (const auto& [name, r] : c.camera_rates_hz) y << YAML::Key << name << YAML::Value << r;
+  y << YAML::EndMap << YAML::Key << "image_scales" << YAML::Value << YAML::BeginMap;
+  for (const auto& [name, r] : c.camera_image_scales) y << YAML::Key << name << YAML::Value << r;
   y << YAML::EndMap << YAML::EndMap;
   y << YAML::Key << "sync" << YAML::Value << YAML::BeginMap << YAML::Key << "max_frame_age_s" << YAML::Value << c.max_frame_age_s
     << YAML::Key << "queue_capacity" << YAML::Value << c.queue_capacity << YAML::EndMap;

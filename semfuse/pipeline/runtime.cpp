@@ -240,6 +240,9 @@ void PipelineConfig::validate() const {
   for (const auto& [name, r] : camera_rates_hz) {
     if (!(r >= 0)) bad("cameras.rates_hz." + name, "must be >= 0");
   }
+  for (const auto& [name, r] : camera_image_scales) {
+    if (!(r > 0 && r <= 8)) bad("cameras.image_scales." + name, "must be in (0, 8]");
+  }
   if (!(max_frame_age_s >= 0)) bad("sync.max_frame_age_s", "must be >= 0");
   if (queue_capacity < 1) bad("sync.queue_capacity", "must be >= 1");
   if (stage_threads < 1) bad("threads.stage", "must be >= 1");
@@ -282,6 +285,11 @@ Runtime::Runtime(const io::Sequence& sequence, const core::LabelSpace& space, Pi
     if (&m.lidars[k] == &s.fusion.lidar()) s.lidar = k;
   }
   for (const auto& [name, rate] : s.config.camera_rates_hz) m.camera(name);  // throws for an unknown camera
+  ScanFusion::ImageNetworks nets;
+  for (const auto& [name, scale] : s.config.camera_image_scales) {
+    const auto& cam = m.camera(name);  // throws for an unknown camera
+    nets.image_scales[static_cast<std::size_t>(&cam - m.cameras.data())] = scale;
+  }
   if (s.config.lidar_backend == "network") {
     if (!network) throw std::invalid_argument("pipeline config: the network LiDAR backend needs a loaded network");
     s.fusion.setLidarNetwork(network);
@@ -291,7 +299,10 @@ Runtime::Runtime(const io::Sequence& sequence, const core::LabelSpace& space, Pi
     s.segmenter = std::make_unique<perception::ImageSegmenter>(perception::loadImageModelConfig(s.config.camera_segmenter), space);
     s.rgb_detector = std::make_unique<perception::ObjectDetector>(perception::loadImageModelConfig(s.config.camera_detector), space);
     s.thermal_detector = std::make_unique<perception::ObjectDetector>(perception::loadImageModelConfig(s.config.thermal_detector), space);
-    s.fusion.setImageNetworks({s.segmenter.get(), s.rgb_detector.get(), s.thermal_detector.get()});
+    nets.segmenter = s.segmenter.get();
+    nets.rgb_detector = s.rgb_detector.get();
+    nets.thermal_detector = s.thermal_detector.get();
+    s.fusion.setImageNetworks(nets);
   }
   // Eq. (5)'s FoV_vert / Res_vert from this LiDAR's beam table.
   const auto& beams = s.fusion.lidar().beam_elevations_rad;

@@ -90,6 +90,9 @@ struct PipelineConfig {
   /// (docs/pipeline.md), and the paper notes 1-5 Hz segmentation frees CPU for other tasks.
   double camera_rate_hz = 5.0;
   std::map<std::string, double> camera_rates_hz;  ///< ... and per camera by name
+  /// networks: the segmenter's input scale per camera by name (ImageInputConfig::image_scale;
+  /// absent: the model config's).
+  std::map<std::string, double> camera_image_scales;
   /// The oldest camera frame a scan or image may use: a 5 Hz camera's frames are 0.2 s apart.
   double max_frame_age_s = 0.25;
   std::size_t queue_capacity = 2;  ///< per stage input

@@ -52,7 +52,13 @@ CameraFrame ScanFusion::loadFrame(std::size_t camera, std::size_t index) const {
   if (rgbd) {
     sequence_.readCameraImage(stream, "depth", index).convertTo(f.depth_m, CV_32F, stream.depth_unit_m);
     f.label = sequence_.readCameraImage(stream, "label", index);
-    f.scores = image_nets_.segmenter ? image_nets_.segmenter->segment(image) : perception_.segment(f.label, f.depth_m, boxes, index);
+    if (image_nets_.segmenter) {
+      const auto scale = image_nets_.image_scales.find(camera);
+      f.scores = image_nets_.segmenter->segment(image, nullptr,
+                                                scale == image_nets_.image_scales.end() ? std::nullopt : std::optional<double>(scale->second));
+    } else {
+      f.scores = perception_.segment(f.label, f.depth_m, boxes, index);
+    }
   }
   return f;
 }

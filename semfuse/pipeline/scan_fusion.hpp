@@ -64,6 +64,9 @@ class ScanFusion {
     const perception::ImageSegmenter* segmenter = nullptr;
     const perception::ObjectDetector* rgb_detector = nullptr;
     const perception::ObjectDetector* thermal_detector = nullptr;
+    /// Per camera (index into the manifest's cameras), the segmenter's input scale; absent:
+    /// the model config's.
+    std::map<std::size_t, double> image_scales;
   };
   void setImageNetworks(const ImageNetworks& networks) { image_nets_ = networks; }
   std::size_t numScans() const { return lidar_->stamps_s.size(); }

@@ -1,23 +1,53 @@
 #!/bin/bash
-# The real networks on the real data of ../shared: the KITTI frame fused into its scan with
-# at least 80 % of the car boxes' points labelled car, and persons in the thermal lab image.
-# Exit 77 (skipped) where ../shared is absent. Run from the repository (the model configs'
-# paths are relative to it).
+# The real networks on the real data of the shared folder: the four KITTI frames fused into
+# their scans (ESPNetv2 s = 1.0 and FastestDet), scored per ground-truth box, and persons in
+# the thermal lab image. Floors a little under what docs/perception.md measures: car boxes'
+# points labelled car pooled >= 88 % (measured 92.8 %) and >= 85 % as the mean over car
+# boxes (95.2 %), pedestrians labelled person >= 75 % (90.0 %); camera points outside every
+# box labelled car, pooled, <= 5 % (4.3 %; the issue's 3 % is not reached, see the doc).
+# Exit 77 (skipped) where the shared folder is absent. Run from the repository (the model
+# configs' paths are relative to it).
 set -euo pipefail
-semfuse=$1 out=$2
-shared=../shared
-if [ ! -d "$shared/data/kitti_object_000008" ] || [ ! -d "$shared/models/enet_cityscapes" ]; then
-  echo "../shared absent: skipped"
+semfuse=$1 out=$2 shared=${3:-../shared}
+if [ ! -d "$shared/data/kitti_object_000008" ] || [ ! -d "$shared/models/espnetv2_cityscapes" ]; then
+  echo "$shared absent: skipped"
   exit 77
 fi
 rm -rf "$out"
-"$semfuse" kitti-frame --kitti "$shared/data/kitti_object_000008" --out "$out/kitti" > "$out.kitti.log" 2>&1 || { cat "$out.kitti.log"; exit 1; }
-for f in 000008_overlay.png 000008_fused_label.png 000008_cloud_fused.ply metrics.json report.md; do
-  [ -f "$out/kitti/$f" ] || { echo "missing $out/kitti/$f"; exit 1; }
-done
-share=$(sed -n 's/.*car boxes labelled car: \*\*\([0-9.]*\) %.*/\1/p' "$out/kitti/report.md")
-echo "points in the car boxes labelled car: $share %"
-awk -v s="$share" 'BEGIN { exit !(s >= 80) }' || { echo "below the 80 % target"; exit 1; }
+run_frame() {  # folder frame
+  "$semfuse" kitti-frame --kitti "$shared/data/$1" --frame "$2" --out "$out/kitti-$2" > "$out.kitti-$2.log" 2>&1 || { cat "$out.kitti-$2.log"; exit 1; }
+  for f in "$2"_overlay.png "$2"_cloud_labels.png "$2"_fused_label.png "$2"_cloud_fused.ply metrics.json report.md; do
+    [ -f "$out/kitti-$2/$f" ] || { echo "missing $out/kitti-$2/$f"; exit 1; }
+  done
+}
+run_frame kitti_object_000008 000008
+for f in 000001 000003 000005; do run_frame kitti_object_more $f; done
+/usr/bin/python3 - "$out" <<'PY'
+import json, sys
+out = sys.argv[1]
+boxes, outside, outside_car = [], 0, 0
+for f in ["000008", "000001", "000003", "000005"]:
+    m = json.load(open(f"{out}/kitti-{f}/metrics.json"))
+    boxes += [dict(b, frame=f) for b in m["boxes"]]
+    outside += m["outside_points"]
+    outside_car += m["outside_labelled_car"] * m["outside_points"]
+def pooled(cls):
+    n = sum(b["points"] for b in boxes if b["class"] == cls)
+    return sum(b["labelled"] for b in boxes if b["class"] == cls) / n if n else float("nan")
+cars = [b["labelled"] / b["points"] for b in boxes if b["class"] == "car" and b["points"] > 0]
+checks = [("car boxes' points labelled car, pooled", pooled("car"), ">=", 0.88),
+          ("car boxes' share labelled car, mean over boxes", sum(cars) / len(cars), ">=", 0.85),
+          ("pedestrian boxes' points labelled person", pooled("person"), ">=", 0.75),
+          ("camera points outside every box labelled car", outside_car / outside, "<=", 0.05)]
+ok = True
+for name, v, op, bound in checks:
+    good = v >= bound if op == ">=" else v <= bound
+    ok &= good
+    print(f"{name}: {100 * v:.1f} % ({op} {100 * bound:.0f} %){'' if good else '  FAILED'}")
+for cls in ["truck", "bicycle"]:
+    print(f"{cls} boxes' points labelled right (reported): {100 * pooled(cls):.1f} %")
+sys.exit(0 if ok else 1)
+PY
 "$semfuse" thermal-detect --images "$shared/data/thermal_flir_jpeg/people_lab.jpg" --out "$out/thermal" > "$out.thermal.log" 2>&1 || { cat "$out.thermal.log"; exit 1; }
 grep -E "people_lab.jpg: 240x240, [1-9][0-9]* person detections" "$out.thermal.log"
 [ -f "$out/thermal/people_lab_detections.png" ]
