@@ -122,8 +122,12 @@ inline __attribute__((always_inline)) void depthwiseBody(const Nhwc& in, const f
 /// Bilinear resizing with align_corners = true (source = target * (n_in - 1) / (n_out - 1)):
 /// the vertical blend of two input rows over whole rows into `tmp` (in.w * C floats), then
 /// the horizontal one per pixel.
+/// kC: the channel count at compile time (0: in.c), so that the per-pixel loops of the
+/// decoder's 10 channels (and the input image's 3) unroll instead of running a vector and a
+/// scalar remainder per pixel.
+template <int kC>
 inline __attribute__((always_inline)) void resizeBody(const Nhwc& in, float* __restrict tmp, const Nhwc& out) {
-  const std::int64_t C = in.c, row = in.w * C;
+  const std::int64_t C = kC ? kC : in.c, row = in.w * C;
   const auto taps = [](std::int64_t n_in, std::int64_t n_out, std::int64_t i, std::int64_t& i0, std::int64_t& i1, float& f) {
     const float scale = n_out > 1 ? static_cast<float>(n_in - 1) / static_cast<float>(n_out - 1) : 0.0f;
     const float src = scale * static_cast<float>(i);
@@ -154,10 +158,10 @@ inline __attribute__((always_inline)) void resizeBody(const Nhwc& in, float* __r
 /// Average pooling over the bins [start(i), end(i)) per axis, summed over rows into `tmp`
 /// (in.w * C floats) first, then over the columns of each bin; `divisor(yi, xi)` gives the
 /// count a bin is divided by (padding counted or not).
-template <class Bins, class Divisor>
+template <int kC, class Bins, class Divisor>
 inline __attribute__((always_inline)) void poolBody(const Nhwc& in, Bins rows, Bins cols, Divisor divisor, float* __restrict tmp,
                                                     const Nhwc& out) {
-  const std::int64_t C = in.c, row = in.w * C;
+  const std::int64_t C = kC ? kC : in.c, row = in.w * C;
   for (std::int64_t y = 0; y < out.h; ++y) {
     const auto [ys, ye] = rows(y);
     std::fill(tmp, tmp + row, 0.0f);
@@ -180,12 +184,13 @@ inline __attribute__((always_inline)) void poolBody(const Nhwc& in, Bins rows, B
 }
 
 /// Adaptive average pooling: output cell i averages input [floor(i n / m), ceil((i + 1) n / m)).
+template <int kC>
 inline __attribute__((always_inline)) void adaptivePoolBody(const Nhwc& in, float* tmp, const Nhwc& out) {
   const auto bins = [](std::int64_t n, std::int64_t m) {
     return [n, m](std::int64_t i) { return std::make_pair(i * n / m, ((i + 1) * n + m - 1) / m); };
   };
   const auto rows = bins(in.h, out.h), cols = bins(in.w, out.w);
-  poolBody(in, rows, cols, [&](std::int64_t y, std::int64_t x) {
+  poolBody<kC>(in, rows, cols, [&](std::int64_t y, std::int64_t x) {
     const auto [ys, ye] = rows(y);
     const auto [xs, xe] = cols(x);
     return static_cast<float>((ye - ys) * (xe - xs));
@@ -194,12 +199,13 @@ inline __attribute__((always_inline)) void adaptivePoolBody(const Nhwc& in, floa
 
 /// Average pooling 3x3, stride 2, padding 1, the padding counted in the divisor where the
 /// window lies within [-1, n + 1) (PyTorch's avg_pool2d default, count_include_pad = true).
+template <int kC>
 inline __attribute__((always_inline)) void avgPool3s2Body(const Nhwc& in, float* tmp, const Nhwc& out) {
   const auto clipped = [](std::int64_t n) {
     return [n](std::int64_t i) { return std::make_pair(std::max<std::int64_t>(2 * i - 1, 0), std::min<std::int64_t>(2 * i + 2, n)); };
   };
   const std::int64_t h = in.h, w = in.w;
-  poolBody(in, clipped(h), clipped(w), [h, w](std::int64_t y, std::int64_t x) {
+  poolBody<kC>(in, clipped(h), clipped(w), [h, w](std::int64_t y, std::int64_t x) {
     const std::int64_t ys = 2 * y - 1, xs = 2 * x - 1;
     return static_cast<float>((std::min(ys + 3, h + 1) - ys) * (std::min(xs + 3, w + 1) - xs));
   }, tmp, out);
@@ -231,9 +237,11 @@ inline __attribute__((always_inline)) void affinePreluBody(const float* __restri
 }
 
 void depthwiseBase(const Nhwc& i, const float* t, int d, int s, bool acc, float* tiled, const Nhwc& o) { depthwiseBody(i, t, d, s, acc, tiled, o); }
-void resizeBase(const Nhwc& i, float* tmp, const Nhwc& o) { resizeBody(i, tmp, o); }
-void adaptivePoolBase(const Nhwc& i, float* tmp, const Nhwc& o) { adaptivePoolBody(i, tmp, o); }
-void avgPool3s2Base(const Nhwc& i, float* tmp, const Nhwc& o) { avgPool3s2Body(i, tmp, o); }
+void resizeBase(const Nhwc& i, float* tmp, const Nhwc& o) { i.c == 10 ? resizeBody<10>(i, tmp, o) : resizeBody<0>(i, tmp, o); }
+void adaptivePoolBase(const Nhwc& i, float* tmp, const Nhwc& o) {
+  i.c == 10 ? adaptivePoolBody<10>(i, tmp, o) : adaptivePoolBody<0>(i, tmp, o);
+}
+void avgPool3s2Base(const Nhwc& i, float* tmp, const Nhwc& o) { i.c == 3 ? avgPool3s2Body<3>(i, tmp, o) : avgPool3s2Body<0>(i, tmp, o); }
 void affinePreluBase(const float* x, const float* a, const float* sc, const float* sh, const float* al, std::int64_t n, std::int64_t c, float* y) {
   affinePreluBody(x, a, sc, sh, al, n, c, y);
 }
@@ -241,9 +249,15 @@ void affinePreluBase(const float* x, const float* a, const float* sc, const floa
 SEMFUSE_TARGET_AVX2 void depthwiseAvx2(const Nhwc& i, const float* t, int d, int s, bool acc, float* tiled, const Nhwc& o) {
   depthwiseBody(i, t, d, s, acc, tiled, o);
 }
-SEMFUSE_TARGET_AVX2 void resizeAvx2(const Nhwc& i, float* tmp, const Nhwc& o) { resizeBody(i, tmp, o); }
-SEMFUSE_TARGET_AVX2 void adaptivePoolAvx2(const Nhwc& i, float* tmp, const Nhwc& o) { adaptivePoolBody(i, tmp, o); }
-SEMFUSE_TARGET_AVX2 void avgPool3s2Avx2(const Nhwc& i, float* tmp, const Nhwc& o) { avgPool3s2Body(i, tmp, o); }
+SEMFUSE_TARGET_AVX2 void resizeAvx2(const Nhwc& i, float* tmp, const Nhwc& o) {
+  i.c == 10 ? resizeBody<10>(i, tmp, o) : resizeBody<0>(i, tmp, o);
+}
+SEMFUSE_TARGET_AVX2 void adaptivePoolAvx2(const Nhwc& i, float* tmp, const Nhwc& o) {
+  i.c == 10 ? adaptivePoolBody<10>(i, tmp, o) : adaptivePoolBody<0>(i, tmp, o);
+}
+SEMFUSE_TARGET_AVX2 void avgPool3s2Avx2(const Nhwc& i, float* tmp, const Nhwc& o) {
+  i.c == 3 ? avgPool3s2Body<3>(i, tmp, o) : avgPool3s2Body<0>(i, tmp, o);  // 3: the input image's pyramid
+}
 SEMFUSE_TARGET_AVX2 void affinePreluAvx2(const float* x, const float* a, const float* sc, const float* sh, const float* al, std::int64_t n,
                                          std::int64_t c, float* y) {
   affinePreluBody(x, a, sc, sh, al, n, c, y);
