@@ -51,7 +51,7 @@ std::string timingLine(const perception::ImageTiming& t) {
 }
 
 struct KittiFrameOptions {
-  std::string kitti, frame = "000008", segmenter = "config/models/espnetv2_s1.0.yaml", detector = "config/models/fastestdet.yaml", out;
+  std::string kitti, frame = "000008", segmenter = "config/models/espnetv2_s1.0.yaml", detector = "config/models/fastestdet_tiled.yaml", out;
   std::string lidar_model;  ///< a LiDAR network for the scan: fusion mode "fused" instead of camera-only
   /// s of Eq. (5). The paper's 1.5 is for the OS0-128's 0.7 degree line spacing; KITTI's
   /// HDL-64E has 0.42 degrees, and a car's points break up at its windows and along the
@@ -84,6 +84,7 @@ struct BoxScore {
   std::string type, cls;
   double distance_m = 0;
   std::size_t points = 0, labelled = 0;
+  bool detected = false;  ///< a detection of an accepted class overlaps the 2D box by IoU >= 0.5
 };
 
 struct BoxScores {
@@ -98,7 +99,7 @@ struct BoxScores {
 /// every DontCare region (KITTI's unlabelled objects, e.g. distant parked cars).
 BoxScores scoreBoxes(const core::PointCloud& cloud, const std::vector<bool>& in_camera, const Eigen::Matrix4d& T_R_V,
                      const geometry::PinholeCamera& camera, const geometry::SE3& T_C_V, const std::vector<io::KittiObject>& objects,
-                     const core::LabelSpace& space) {
+                     const std::vector<core::Detection2D>& dets, const core::LabelSpace& space) {
   const std::vector<core::ClassId> pred = cloud.argmaxLabels();
   const core::ClassId car = space.id("car");
   BoxScores out;
@@ -107,14 +108,18 @@ BoxScores scoreBoxes(const core::PointCloud& cloud, const std::vector<bool>& in_
     for (const auto& r : kittiClassRules()) {
       if (objects[b].type == r.type) rule[b] = &r;
     }
-    if (rule[b]) {
-      out.boxes.push_back({b, objects[b].type, rule[b]->cls, objects[b].location.norm(), 0, 0});
-      out.classes.emplace(rule[b]->cls, std::make_pair(0, 0));
-    }
   }
   const auto accepted = [&](const KittiClassRule& r, core::ClassId c) {
     return std::any_of(r.accepted.begin(), r.accepted.end(), [&](const char* n) { return space.id(n) == c; });
   };
+  for (std::size_t b = 0; b < objects.size(); ++b) {
+    if (!rule[b]) continue;
+    const bool detected = std::any_of(dets.begin(), dets.end(), [&](const core::Detection2D& d) {
+      return accepted(*rule[b], d.class_id) && d.box.iou(objects[b].box) >= 0.5f;
+    });
+    out.boxes.push_back({b, objects[b].type, rule[b]->cls, objects[b].location.norm(), 0, 0, detected});
+    out.classes.emplace(rule[b]->cls, std::make_pair(0, 0));
+  }
   for (std::size_t i = 0; i < cloud.size(); ++i) {
     if (!in_camera[i]) continue;
     const Eigen::Vector3d p_R = (T_R_V * cloud.positions[i].cast<double>().homogeneous()).head<3>();
@@ -223,7 +228,7 @@ void runKittiFrame(const KittiFrameOptions& o, const core::LabelSpace& space) {
   written.push_back(out / (o.frame + "_cloud_fused.ply"));
   io::writePly(written.back(), cloud, &space, {true, true});
 
-  const BoxScores bs = scoreBoxes(cloud, in_camera, T_R_V, camera, T_C_V, objects, space);
+  const BoxScores bs = scoreBoxes(cloud, in_camera, T_R_V, camera, T_C_V, objects, dets, space);
   written.push_back(out / (o.frame + "_cloud_labels.png"));
   io::writeImage(written.back(), drawCloudLabels(image, cloud, in_camera, camera, T_C_V, space));
   std::ostringstream md;
@@ -240,16 +245,17 @@ void runKittiFrame(const KittiFrameOptions& o, const core::LabelSpace& space) {
   for (const auto& [name, c] : bs.classes) {
     md << "| " << name << " | " << c.first << " | " << c.second << " | " << (c.first ? 100.0 * c.second / c.first : 0.0) << " % |\n";
   }
-  md << "\n| box | KITTI type | class | distance | points | labelled |\n|---|---|---|---|---|---|\n";
+  md << "\n| box | KITTI type | class | distance | points | labelled | detected (IoU >= 0.5) |\n|---|---|---|---|---|---|---|\n";
   for (const auto& b : bs.boxes) {
     md << "| " << b.index << " | " << b.type << " | " << b.cls << " | " << b.distance_m << " m | " << b.points << " | "
-       << (b.points ? 100.0 * b.labelled / b.points : 0.0) << " % |\n";
+       << (b.points ? 100.0 * b.labelled / b.points : 0.0) << " % | " << (b.detected ? "yes" : "no") << " |\n";
   }
   md << "\n![overlay](" << o.frame << "_overlay.png)\n\n![cloud labels](" << o.frame << "_cloud_labels.png)\n";
   nlohmann::ordered_json classes = nlohmann::ordered_json::object(), boxes = nlohmann::ordered_json::array();
   for (const auto& [name, c] : bs.classes) classes[name] = {{"box_points", c.first}, {"labelled", c.second}};
   for (const auto& b : bs.boxes) {
-    boxes.push_back({{"class", b.cls}, {"kitti_type", b.type}, {"distance_m", b.distance_m}, {"points", b.points}, {"labelled", b.labelled}});
+    boxes.push_back({{"class", b.cls}, {"kitti_type", b.type}, {"distance_m", b.distance_m}, {"points", b.points}, {"labelled", b.labelled},
+                     {"detected", b.detected}});
   }
   nlohmann::ordered_json j = {{"frame", o.frame},
                               {"segmenter", o.segmenter},

@@ -156,6 +156,7 @@ void ImageModelConfig::validate() const {
   if (classes <= 0) throw std::invalid_argument("ImageModelConfig.classes: must be > 0");
   if (!(score_threshold > 0 && score_threshold < 1)) throw std::invalid_argument("ImageModelConfig.score_threshold: must be in (0, 1)");
   if (!(nms_threshold > 0 && nms_threshold <= 1)) throw std::invalid_argument("ImageModelConfig.nms_threshold: must be in (0, 1]");
+  tiling.validate();
 }
 
 ImageModelConfig loadImageModelConfig(const fs::path& path) {
@@ -178,6 +179,13 @@ ImageModelConfig loadImageModelConfig(const fs::path& path) {
   top.read("decoder", decoder);
   top.read("score_threshold", c.score_threshold);
   top.read("nms_threshold", c.nms_threshold);
+  {
+    io::YamlMapReader tr(top.child("tiling"), "tiling", path);
+    tr.read("enabled", c.tiling.enabled);
+    tr.read("overlap", c.tiling.overlap);
+    tr.read("full_image", c.tiling.full_image);
+    tr.finish();
+  }
   io::YamlMapReader in(top.child("input"), "input", path);
   std::string resize = "stretch";
   std::vector<double> mean(c.input.mean.begin(), c.input.mean.end()), std(c.input.std.begin(), c.input.std.end());
@@ -447,12 +455,17 @@ std::vector<RawDetection> decodeYolo(const std::vector<cv::Mat>& outs, int input
   return dets;
 }
 
-std::vector<RawDetection> nonMaximumSuppression(std::vector<RawDetection> dets, float iou_threshold) {
+std::vector<RawDetection> nonMaximumSuppression(std::vector<RawDetection> dets, float iou_threshold, float max_contained) {
   std::stable_sort(dets.begin(), dets.end(), [](const RawDetection& a, const RawDetection& b) { return a.score > b.score; });
   std::vector<RawDetection> kept;
+  const auto contained = [](const core::Box2D& in, const core::Box2D& by) {
+    const float iw = std::min(in.x_max, by.x_max) - std::max(in.x_min, by.x_min);
+    const float ih = std::min(in.y_max, by.y_max) - std::max(in.y_min, by.y_min);
+    return iw > 0 && ih > 0 && in.area() > 0 ? iw * ih / in.area() : 0.0f;
+  };
   for (const auto& d : dets) {
     const bool suppressed = std::any_of(kept.begin(), kept.end(), [&](const RawDetection& k) {
-      return k.class_id == d.class_id && k.box.iou(d.box) > iou_threshold;
+      return k.class_id == d.class_id && (k.box.iou(d.box) > iou_threshold || (max_contained < 1 && contained(d.box, k.box) > max_contained));
     });
     if (!suppressed) kept.push_back(d);
   }
@@ -464,7 +477,59 @@ ObjectDetector::ObjectDetector(ImageModelConfig config, const core::LabelSpace& 
   if (config_.task != ImageModelConfig::Task::kDetection) throw std::invalid_argument(config_.model.string() + ": not a detection model");
 }
 
+void DetectionTiling::validate() const {
+  if (!(overlap >= 0 && overlap < 0.9)) throw std::invalid_argument("ImageModelConfig.tiling.overlap: must be in [0, 0.9)");
+}
+
+std::vector<cv::Rect> detectionTiles(int w, int h, const DetectionTiling& t) {
+  std::vector<cv::Rect> tiles;
+  if (!t.enabled || t.full_image) tiles.emplace_back(0, 0, w, h);
+  if (!t.enabled) return tiles;
+  const int side = std::min(w, h), length = std::max(w, h);
+  const double step = side * (1.0 - t.overlap);
+  const int n = length <= side ? 1 : 1 + static_cast<int>(std::ceil((length - side) / step - 1e-9));
+  for (int i = 0; i < n; ++i) {
+    const int at = n == 1 ? 0 : static_cast<int>(std::lround(static_cast<double>(length - side) * i / (n - 1)));
+    tiles.push_back(w >= h ? cv::Rect(at, 0, side, h) : cv::Rect(0, at, w, side));
+  }
+  return tiles;
+}
+
 std::vector<core::Detection2D> ObjectDetector::detect(const cv::Mat& image, ImageTiming* timing) const {
+  std::vector<RawDetection> all;
+  ImageTiming total;
+  for (const cv::Rect& tile : detectionTiles(image.cols, image.rows, config_.tiling)) {
+    ImageTiming t;
+    std::vector<RawDetection> raw = detectRaw(image(tile), &t);
+    for (auto& r : raw) {
+      r.box = {r.box.x_min + tile.x, r.box.y_min + tile.y, r.box.x_max + tile.x, r.box.y_max + tile.y};
+      all.push_back(r);
+    }
+    total.preprocess_ms += t.preprocess_ms;
+    total.network_ms += t.network_ms;
+    total.postprocess_ms += t.postprocess_ms;
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  // Across tiles: the same object seen twice, or cut at a tile's edge inside the other view.
+  if (config_.tiling.enabled) all = nonMaximumSuppression(std::move(all), config_.nms_threshold, 0.7f);
+  std::vector<core::Detection2D> dets;
+  for (const auto& r : all) {
+    const core::ClassId cls = mapping_.map(static_cast<std::uint32_t>(r.class_id));
+    if (cls == core::kUnknownClass) continue;
+    core::Detection2D d;
+    d.box = {std::clamp(r.box.x_min, 0.0f, static_cast<float>(image.cols)), std::clamp(r.box.y_min, 0.0f, static_cast<float>(image.rows)),
+             std::clamp(r.box.x_max, 0.0f, static_cast<float>(image.cols)), std::clamp(r.box.y_max, 0.0f, static_cast<float>(image.rows))};
+    if (d.box.area() <= 0) continue;
+    d.class_id = cls;
+    d.score = r.score;
+    dets.push_back(d);
+  }
+  total.postprocess_ms += msSince(t0);
+  if (timing) *timing = total;
+  return dets;
+}
+
+std::vector<RawDetection> ObjectDetector::detectRaw(const cv::Mat& image, ImageTiming* timing) const {
   const std::vector<cv::Mat> outs = runNetwork(*backend_, image, config_.input, timing);
   const auto t0 = std::chrono::steady_clock::now();
   const int W = config_.input.width, H = config_.input.height;
@@ -486,22 +551,12 @@ std::vector<core::Detection2D> ObjectDetector::detect(const cv::Mat& image, Imag
   }
   raw = nonMaximumSuppression(std::move(raw), config_.nms_threshold);
   const InputTransform t = inputTransform(image.cols, image.rows, config_.input);
-  std::vector<core::Detection2D> dets;
-  for (const auto& r : raw) {
-    const core::ClassId cls = mapping_.map(static_cast<std::uint32_t>(r.class_id));
-    if (cls == core::kUnknownClass) continue;
-    core::Detection2D d;
-    d.box = {static_cast<float>(std::clamp(t.toImageX(r.box.x_min), 0.0, static_cast<double>(image.cols))),
-             static_cast<float>(std::clamp(t.toImageY(r.box.y_min), 0.0, static_cast<double>(image.rows))),
-             static_cast<float>(std::clamp(t.toImageX(r.box.x_max), 0.0, static_cast<double>(image.cols))),
-             static_cast<float>(std::clamp(t.toImageY(r.box.y_max), 0.0, static_cast<double>(image.rows)))};
-    if (d.box.area() <= 0) continue;
-    d.class_id = cls;
-    d.score = r.score;
-    dets.push_back(d);
+  for (auto& r : raw) {
+    r.box = {static_cast<float>(t.toImageX(r.box.x_min)), static_cast<float>(t.toImageY(r.box.y_min)),
+             static_cast<float>(t.toImageX(r.box.x_max)), static_cast<float>(t.toImageY(r.box.y_max))};
   }
   if (timing) timing->postprocess_ms = msSince(t0);
-  return dets;
+  return raw;
 }
 
 }  // namespace semfuse::perception

@@ -58,6 +58,22 @@ enum class DetectionDecoder {
   kYolo,        ///< YOLO rows as OpenCV's Darknet region layer gives them
 };
 
+/// Detection on overlapping square tiles of the image (plus the whole image), so that a
+/// distant object is not shrunk to a few pixels by the detector's small square input: a car
+/// 50 m away on a 1242 x 375 KITTI frame is ~30 px wide, 8 px after fitting the frame into
+/// 352 x 352, but 28 px in a 375 x 375 tile.
+struct DetectionTiling {
+  bool enabled = false;
+  double overlap = 0.25;   ///< share of a tile's side shared with its neighbour
+  bool full_image = true;  ///< also the whole image, for objects larger than a tile
+  /// Throws std::invalid_argument naming the field.
+  void validate() const;
+};
+
+/// The image rectangles detection runs on: the whole image alone, or (tiling) the whole image
+/// and squares of the image's short side spread evenly along its long side.
+std::vector<cv::Rect> detectionTiles(int image_width, int image_height, const DetectionTiling& tiling);
+
 struct ImageModelConfig {
   enum class Task { kSegmentation, kDetection };
   Task task = Task::kSegmentation;
@@ -71,6 +87,7 @@ struct ImageModelConfig {
   DetectionDecoder decoder = DetectionDecoder::kFastestDet;
   float score_threshold = 0.5f;   ///< detections below are dropped
   float nms_threshold = 0.45f;    ///< box IoU above which the weaker detection of a class is suppressed
+  DetectionTiling tiling;         ///< detection only
   /// Throws std::invalid_argument naming the field.
   void validate() const;
 };
@@ -157,8 +174,10 @@ std::vector<RawDetection> decodeFastestDet(const cv::Mat& out, int input_width, 
 /// class scores (objectness already multiplied in).
 std::vector<RawDetection> decodeYolo(const std::vector<cv::Mat>& outs, int input_width, int input_height, float threshold);
 /// Greedy non-maximum suppression per class: by falling score, a box whose IoU with a kept
-/// box of its class exceeds the threshold is dropped.
-std::vector<RawDetection> nonMaximumSuppression(std::vector<RawDetection> detections, float iou_threshold);
+/// box of its class exceeds the threshold is dropped; with `max_contained` < 1 also a box
+/// lying by more than that share of its area inside a kept box of its class (the cut-off
+/// part of an object at a tile's edge).
+std::vector<RawDetection> nonMaximumSuppression(std::vector<RawDetection> detections, float iou_threshold, float max_contained = 1.0f);
 
 class ObjectDetector {
  public:
@@ -169,6 +188,9 @@ class ObjectDetector {
   const ImageModelConfig& config() const { return config_; }
 
  private:
+  /// One network pass on `image` (the whole image or a tile): decoded, suppressed, in the
+  /// image's pixels, the network's classes.
+  std::vector<RawDetection> detectRaw(const cv::Mat& image, ImageTiming* timing) const;
   ImageModelConfig config_;
   core::LabelMapping mapping_;
   std::unique_ptr<InferenceBackend> backend_;

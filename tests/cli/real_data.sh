@@ -4,7 +4,8 @@
 # the thermal lab image. Floors a little under what docs/perception.md measures: car boxes'
 # points labelled car pooled >= 88 % (measured 92.8 %) and >= 85 % as the mean over car
 # boxes (95.2 %), pedestrians labelled person >= 75 % (90.0 %); camera points outside every
-# box labelled car, pooled, <= 5 % (4.3 %; the issue's 3 % is not reached, see the doc).
+# box labelled car, pooled, <= 5 % (4.3 %; the issue's 3 % is not reached, see the doc);
+# the tiled detector's recall over the 11 scored boxes >= 80 % (10 of 11).
 # Exit 77 (skipped) where the shared folder is absent. Run from the repository (the model
 # configs' paths are relative to it).
 set -euo pipefail
@@ -46,6 +47,13 @@ for name, v, op, bound in checks:
     print(f"{name}: {100 * v:.1f} % ({op} {100 * bound:.0f} %){'' if good else '  FAILED'}")
 for cls in ["truck", "bicycle"]:
     print(f"{cls} boxes' points labelled right (reported): {100 * pooled(cls):.1f} %")
+for lo, hi in [(0, 20), (20, 40), (40, 1000)]:
+    sel = [b for b in boxes if lo <= b["distance_m"] < hi]
+    print(f"detection recall (IoU >= 0.5), {lo}-{hi if hi < 1000 else ''} m: {sum(b['detected'] for b in sel)} of {len(sel)}")
+recall = sum(b["detected"] for b in boxes) / len(boxes)
+good = recall >= 0.8  # measured 10 of 11 with the tiled detector (8 of 11 untiled)
+ok &= good
+print(f"detection recall over all boxes: {100 * recall:.0f} % (>= 80 %){'' if good else '  FAILED'}")
 sys.exit(0 if ok else 1)
 PY
 "$semfuse" thermal-detect --images "$shared/data/thermal_flir_jpeg/people_lab.jpg" --out "$out/thermal" > "$out.thermal.log" 2>&1 || { cat "$out.thermal.log"; exit 1; }

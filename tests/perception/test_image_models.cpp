@@ -134,8 +134,71 @@ TEST(ImageModels, InputBlobScalesNormalisesAndOrdersChannels) {
   SEMFUSE_EXPECT_THROW_WITH(makeInputBlob(cv::Mat(2, 2, CV_32FC3), in), "8-bit BGR or grey");
 }
 
+TEST(ImageModels, ScaleModeKeepsTheAspectPadsToTheStrideAndCropsTheScoresBack) {
+  ImageInputConfig in;
+  in.resize = ResizeMode::kScale;
+  in.stride = 16;
+  in.image_scale = 1.0;
+  EXPECT_EQ(networkInputSize(1242, 375, in), cv::Size(1248, 384));
+  in.image_scale = 0.75;
+  EXPECT_EQ(networkInputSize(848, 480, in), cv::Size(640, 368));  // 636 x 360 rounded up to 16
+  // The border is repeated into the padding: the last column's colour in the padded columns.
+  cv::Mat bgr(20, 30, CV_8UC3, cv::Scalar(0, 0, 0));
+  bgr.col(29).setTo(cv::Scalar(0, 0, 200));
+  in.image_scale = 1.0;
+  in.scale = 1.0;
+  in.rgb = true;
+  const cv::Mat blob = makeInputBlob(bgr, in);
+  ASSERT_EQ(blob.size[2], 32);
+  ASSERT_EQ(blob.size[3], 32);
+  const float* r = blob.ptr<float>();  // the R plane
+  EXPECT_FLOAT_EQ(r[5 * 32 + 29], 200.0f);
+  EXPECT_FLOAT_EQ(r[5 * 32 + 31], 200.0f);
+  EXPECT_FLOAT_EQ(r[25 * 32 + 10], 0.0f);  // below the image: its last row repeated
+  // Scores at half the padded input: the image's part goes back to the image, the padding does not.
+  const auto space = core::LabelSpace::semfuse15();
+  const int sizes[4] = {1, 20, 16, 16};
+  cv::Mat scores(4, sizes, CV_32F, cv::Scalar(0));
+  float* s = scores.ptr<float>();
+  for (int v = 0; v < 16; ++v) {
+    for (int u = 0; u < 16; ++u) s[(u < 15 ? 0 : 13) * 256 + v * 16 + u] = 20.0f;  // road, car in the padded column
+  }
+  const core::ProbImage p = scoresToLabelSpace(scores, space.mapping("cityscapes_trainid"), space.size(), 30, 20, in);
+  ASSERT_EQ(p.width(), 30);
+  for (int u : {0, 15, 29}) EXPECT_GT(p.at(u, 10)[space.id("road")], 0.99f) << u;
+}
+
+TEST(ImageModels, DetectionTilesCoverTheImageWithSquaresOfItsShortSide) {
+  DetectionTiling t;
+  EXPECT_EQ(detectionTiles(1242, 375, t), (std::vector<cv::Rect>{{0, 0, 1242, 375}}));  // off: the whole image
+  t.enabled = true;
+  const auto tiles = detectionTiles(1242, 375, t);
+  ASSERT_EQ(tiles.size(), 6u);  // the whole image and 5 squares: (1242 - 375) / (375 * 0.75) = 3.08, so 4 steps
+  EXPECT_EQ(tiles[0], cv::Rect(0, 0, 1242, 375));
+  EXPECT_EQ(tiles[1], cv::Rect(0, 0, 375, 375));
+  EXPECT_EQ(tiles.back(), cv::Rect(867, 0, 375, 375));
+  for (std::size_t i = 2; i < tiles.size(); ++i) EXPECT_GE(tiles[i - 1].br().x - tiles[i].x, 0.25 * 375 - 1) << i;  // the overlap
+  t.full_image = false;
+  EXPECT_EQ(detectionTiles(300, 300, t), (std::vector<cv::Rect>{{0, 0, 300, 300}}));
+  EXPECT_EQ(detectionTiles(200, 500, t).back(), cv::Rect(0, 300, 200, 200));  // portrait: along y
+  t.overlap = 0.95;
+  EXPECT_THROW(t.validate(), std::invalid_argument);
+}
+
+TEST(ImageModels, SuppressionAcrossTilesDropsTheCutOffPartOfAnObject) {
+  // The whole car in one tile, its left half cut at the edge of the next: IoU 0.5, but the
+  // half lies entirely inside the whole.
+  const std::vector<RawDetection> d = {{{100, 50, 200, 100}, 2, 0.9f}, {{100, 50, 150, 100}, 2, 0.6f}, {{100, 50, 150, 100}, 0, 0.6f}};
+  EXPECT_EQ(nonMaximumSuppression(d, 0.45f).size(), 2u);  // IoU 0.5 > 0.45: the half goes by IoU alone here
+  EXPECT_EQ(nonMaximumSuppression(d, 0.6f).size(), 3u);
+  const auto kept = nonMaximumSuppression(d, 0.6f, 0.7f);
+  ASSERT_EQ(kept.size(), 2u);  // the half car goes; the person (class 0) in the same place stays
+  EXPECT_EQ(kept[1].class_id, 0);
+}
+
 TEST(ImageModels, ConfigsParseAndBadOnesNameTheKey) {
-  for (const char* name : {"enet_cityscapes", "fastestdet", "yolo_fastest_body"}) {
+  for (const char* name : {"enet_cityscapes", "fastestdet", "fastestdet_tiled", "yolo_fastest_body", "espnetv2_s0.5", "espnetv2_s1.0",
+                           "espnetv2_s1.5", "espnetv2_s2.0"}) {
     const auto c = loadImageModelConfig(fs::path(SEMFUSE_CONFIG_DIR) / "models" / (std::string(name) + ".yaml"));
     EXPECT_GT(c.classes, 0) << name;
     EXPECT_TRUE(core::LabelSpace::semfuse15().hasMapping(c.labels)) << name;
@@ -148,6 +211,17 @@ TEST(ImageModels, ConfigsParseAndBadOnesNameTheKey) {
   SEMFUSE_EXPECT_THROW_WITH(loadImageModelConfig(dir / "bad.yaml"), "bad.yaml: 'input.widht': not a setting here");
   io::atomicWriteText(dir / "ext.yaml", "model: m.bin\nlabels: coco\nclasses: 80\ninput: {width: 3, height: 3}\n");
   SEMFUSE_EXPECT_THROW_WITH(loadImageModelConfig(dir / "ext.yaml"), "cannot tell the model format");
+  EXPECT_TRUE(loadImageModelConfig(fs::path(SEMFUSE_CONFIG_DIR) / "models" / "fastestdet_tiled.yaml").tiling.enabled);
+  const auto esp = loadImageModelConfig(fs::path(SEMFUSE_CONFIG_DIR) / "models" / "espnetv2_s2.0.yaml");
+  EXPECT_EQ(esp.format, ModelFormat::kEspNetV2);
+  EXPECT_EQ(esp.width, 2.0);
+  EXPECT_EQ(esp.input.resize, ResizeMode::kScale);
+  io::atomicWriteText(dir / "esp.yaml", "model: m.pth\nwidth: 0.7\nlabels: cityscapes_trainid\nclasses: 20\ninput: {resize: scale, stride: 16}\n");
+  SEMFUSE_EXPECT_THROW_WITH(loadImageModelConfig(dir / "esp.yaml"), "width s = 0.7");
+  io::atomicWriteText(dir / "stride.yaml", "model: m.pth\nlabels: cityscapes_trainid\nclasses: 20\ninput: {resize: scale, stride: 8}\n");
+  SEMFUSE_EXPECT_THROW_WITH(loadImageModelConfig(dir / "stride.yaml"), "multiples of 16");
+  io::atomicWriteText(dir / "tiles.yaml", "model: m.onnx\nlabels: coco\nclasses: 80\ninput: {width: 3, height: 3}\ntiling: {overlapp: 1}\n");
+  SEMFUSE_EXPECT_THROW_WITH(loadImageModelConfig(dir / "tiles.yaml"), "'tiling.overlapp': not a setting here");
   io::atomicWriteText(dir / "missing.yaml", "model: " + (dir / "absent.onnx").string() + "\nlabels: coco\nclasses: 80\ninput: {width: 3, height: 3}\n");
   const auto missing = loadImageModelConfig(dir / "missing.yaml");
   SEMFUSE_EXPECT_THROW_WITH(InferenceBackend::open(missing), "absent.onnx: no such model file");
