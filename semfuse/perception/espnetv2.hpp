@@ -41,7 +41,10 @@ struct EspNetV2Options {
   /// depth-wise convolutions, resizing, pooling and the fused BN/PReLU, and LibTorch for the
   /// dense and grouped convolutions.
   bool reference_ops = false;
-  int threads = 0;  ///< LibTorch intra-op threads in forward(); <= 0 leaves the setting alone
+  /// LibTorch intra-op threads in forward(); <= 0 leaves the calling thread's setting alone.
+  /// The backend uses 1: the pipeline runs one network call per camera thread, and more
+  /// threads per call oversubscribe the cores the LiDAR network needs.
+  int threads = 0;
 };
 
 /// The network built from a state dict: every tensor is taken by name with its shape checked

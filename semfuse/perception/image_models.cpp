@@ -316,7 +316,11 @@ cv::Mat makeInputBlob(const cv::Mat& image, const ImageInputConfig& in) {
 std::unique_ptr<InferenceBackend> InferenceBackend::open(const ImageModelConfig& config) {
   config.validate();
   if (config.format == ModelFormat::kTorchScript) return openTorchScriptBackend(config.model);
-  if (config.format == ModelFormat::kEspNetV2) return openEspNetV2Backend(config.model, config.width, config.classes);
+  if (config.format == ModelFormat::kEspNetV2) {
+    EspNetV2Options options;
+    options.threads = 1;
+    return openEspNetV2Backend(config.model, config.width, config.classes, options);
+  }
   return std::make_unique<OpenCvBackend>(config);
 }
 
