@@ -56,6 +56,13 @@ ok &= good
 print(f"detection recall over all boxes: {100 * recall:.0f} % (>= 80 %){'' if good else '  FAILED'}")
 sys.exit(0 if ok else 1)
 PY
+# A weights file of another width than its config: a clear error naming the file and the tensor, exit non-zero.
+sed "s/espnetv2_s_1.0_city/espnetv2_s_0.5_city/" config/models/espnetv2_s1.0.yaml > "$out/wrong_width.yaml"
+sed -i "s|\.\./shared|$shared|" "$out/wrong_width.yaml"
+if "$semfuse" kitti-frame --kitti "$shared/data/kitti_object_000008" --segmenter "$out/wrong_width.yaml" --out "$out/wrong" > "$out.wrong.log" 2>&1; then
+  echo "a 0.5-width file under a 1.0-width config was accepted"; exit 1
+fi
+grep -F "espnetv2_s_0.5_city_1024x512.pth: tensor 'base_net.level1.conv.weight' is 16x3x3x3, ESPNetv2 at width s = 1 expects 32x3x3x3" "$out.wrong.log"
 "$semfuse" thermal-detect --images "$shared/data/thermal_flir_jpeg/people_lab.jpg" --out "$out/thermal" > "$out.thermal.log" 2>&1 || { cat "$out.thermal.log"; exit 1; }
 grep -E "people_lab.jpg: 240x240, [1-9][0-9]* person detections" "$out.thermal.log"
 [ -f "$out/thermal/people_lab_detections.png" ]
