@@ -8,8 +8,8 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "semfuse/core/error.hpp"
-#include "semfuse/io/kitti.hpp"
 #include "semfuse/perception/espnetv2.hpp"
+#include "kitti_boxes.hpp"
 #include "test_utils/test_utils.hpp"
 
 namespace semfuse::perception {
@@ -160,18 +160,8 @@ TEST(EspNetV2, SegmentsTheRealKittiFrameAtItsOwnAspect) {
   ASSERT_EQ(p.width(), img.cols);
   ASSERT_EQ(p.height(), img.rows);
   const auto labels = p.argmaxLabels();
-  std::size_t box_px = 0, box_car = 0;
-  for (const auto& o : io::readKittiObjects(*data / "kitti_object_000008" / "label_2" / "000008.txt")) {
-    if (o.type != "Car") continue;
-    for (int v = static_cast<int>(o.box.y_min); v < static_cast<int>(o.box.y_max); ++v) {
-      for (int u = static_cast<int>(o.box.x_min); u < static_cast<int>(o.box.x_max); ++u) {
-        ++box_px;
-        box_car += labels[static_cast<std::size_t>(v) * img.cols + u] == space.id("car");
-      }
-    }
-  }
   // Measured 0.80 (the 2D boxes hold background too); ENet's stretched frame gave 0.6-0.7.
-  EXPECT_GT(static_cast<double>(box_car) / box_px, 0.72);
+  EXPECT_GT(test::carBoxPixelShare(labels, img.cols, *data / "kitti_object_000008" / "label_2" / "000008.txt", space.id("car")), 0.72);
   const auto at = [&](int u, int v) { return labels[static_cast<std::size_t>(v) * img.cols + u]; };
   EXPECT_EQ(at(760, img.rows - 30), space.id("road"));
   EXPECT_EQ(at(450, 40), space.id("building"));  // the house ENet called car

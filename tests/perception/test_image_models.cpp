@@ -11,6 +11,7 @@
 #include "semfuse/perception/image_models.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
 #include "semfuse/perception/thermal_agc.hpp"
+#include "kitti_boxes.hpp"
 #include "test_utils/test_utils.hpp"
 
 namespace semfuse::perception {
@@ -322,17 +323,7 @@ TEST(RealImageModels, EnetSegmentsTheKittiFrame) {
   ASSERT_EQ(p.height(), img.rows);
   const auto labels = p.argmaxLabels();
   // Inside the ground-truth 2D boxes of the six cars most pixels are car; the road in front.
-  std::size_t box_px = 0, box_car = 0;
-  for (const auto& o : io::readKittiObjects(data / "kitti_object_000008" / "label_2" / "000008.txt")) {
-    if (o.type != "Car") continue;
-    for (int v = static_cast<int>(o.box.y_min); v < static_cast<int>(o.box.y_max); ++v) {
-      for (int u = static_cast<int>(o.box.x_min); u < static_cast<int>(o.box.x_max); ++u) {
-        ++box_px;
-        box_car += labels[static_cast<std::size_t>(v) * img.cols + u] == space.id("car");
-      }
-    }
-  }
-  EXPECT_GT(static_cast<double>(box_car) / box_px, 0.6);
+  EXPECT_GT(test::carBoxPixelShare(labels, img.cols, data / "kitti_object_000008" / "label_2" / "000008.txt", space.id("car")), 0.6);
   EXPECT_EQ(labels[static_cast<std::size_t>(img.rows - 30) * img.cols + 760], space.id("road"));
   float sum = 0;
   for (std::size_t c = 0; c < space.size(); ++c) sum += p.at(100, 100)[c];
