@@ -397,7 +397,8 @@ TEST_F(ShortFlight, RealImageNetworksReplaceTheErrorModels) {
   cfg.duration_s = 0.5;
   cfg.camera_rate_hz = 2;
   cfg.camera_backend = "networks";
-  cfg.camera_segmenter = rebased("enet_cityscapes.yaml");
+  cfg.camera_segmenter = rebased("espnetv2_s0.5.yaml");
+  cfg.camera_image_scales["rgb_top"] = 0.5;  // one camera at half its size, the other at the model's
   cfg.camera_detector = rebased("fastestdet.yaml");
   cfg.thermal_detector = rebased("yolo_fastest_body.yaml");
   Runtime rt(*sequence_, *space_, cfg);
@@ -427,6 +428,11 @@ TEST_F(ShortFlight, ConfigThatDoesNotFitTheSequenceIsAnError) {
   cfg = PipelineConfig();
   cfg.camera_rates_hz["fisheye"] = 1;
   SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg), "fisheye");
+  cfg = PipelineConfig();
+  cfg.camera_image_scales["fisheye"] = 0.5;
+  SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg), "fisheye");
+  cfg.camera_image_scales = {{"rgb_top", 0.0}};
+  SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg), "'cameras.image_scales.rgb_top' must be in (0, 8]");
   cfg = PipelineConfig();
   cfg.lidar_backend = "network";
   cfg.lidar_model = "model.pt";
