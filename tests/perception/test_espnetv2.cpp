@@ -8,6 +8,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "semfuse/core/error.hpp"
+#include "semfuse/core/simd.hpp"
 #include "semfuse/perception/espnetv2.hpp"
 #include "kitti_boxes.hpp"
 #include "test_utils/test_utils.hpp"
@@ -133,16 +134,23 @@ TEST(EspNetV2, IsDeterministicAndItsFastPathIsLibTorchsOwnOperators) {
   const int h = 96, w = 160;  // not square, so that width and height cannot be swapped unnoticed
   std::vector<float> x(3 * h * w);
   for (std::size_t i = 0; i < x.size(); ++i) x[i] = 2.0f * std::sin(0.013f * static_cast<float>(i)) * std::cos(0.0007f * static_cast<float>(i));
-  const std::vector<float> a = fast.forward(x.data(), h, w), b = fast.forward(x.data(), h, w), r = ref.forward(x.data(), h, w);
-  ASSERT_EQ(a.size(), static_cast<std::size_t>(20 * (h / 2) * (w / 2)));
-  EXPECT_EQ(a, b);  // bit for bit
-  float max_diff = 0, max_abs = 0;
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    max_diff = std::max(max_diff, std::abs(a[i] - r[i]));
-    max_abs = std::max(max_abs, std::abs(r[i]));
+  const std::vector<float> r = ref.forward(x.data(), h, w);
+  const core::SimdLevel initial = core::simdLevel();
+  // Both kernel levels (the SSE2 baseline and, where the CPU has it, AVX2) against the reference.
+  for (const core::SimdLevel level : {core::SimdLevel::kBaseline, core::bestSimdLevel()}) {
+    core::setSimdLevel(level);
+    const std::vector<float> a = fast.forward(x.data(), h, w), b = fast.forward(x.data(), h, w);
+    ASSERT_EQ(a.size(), static_cast<std::size_t>(20 * (h / 2) * (w / 2)));
+    EXPECT_EQ(a, b) << core::simdLevelName(level);  // bit for bit
+    float max_diff = 0, max_abs = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      max_diff = std::max(max_diff, std::abs(a[i] - r[i]));
+      max_abs = std::max(max_abs, std::abs(r[i]));
+    }
+    EXPECT_GT(max_abs, 1.0f);
+    EXPECT_LT(max_diff, 1e-3f * max_abs) << core::simdLevelName(level);
   }
-  EXPECT_GT(max_abs, 1.0f);
-  EXPECT_LT(max_diff, 1e-3f * max_abs);
+  core::setSimdLevel(initial);
   SEMFUSE_EXPECT_THROW_WITH(fast.forward(x.data(), 90, 160), "not a multiple of 16");
 }
 
