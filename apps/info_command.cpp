@@ -22,6 +22,8 @@
 #include "semfuse/io/pcd.hpp"
 #include "semfuse/io/sequence.hpp"
 #include "semfuse/io/ply.hpp"
+#include "semfuse/io/torch_pickle.hpp"
+#include "semfuse/perception/espnetv2.hpp"
 
 namespace semfuse::apps {
 namespace {
@@ -276,6 +278,21 @@ void printYaml(const fs::path& path, std::ostream& out) {
   out << path.string() << ": YAML with " << root.size() << " top-level entries\n";
 }
 
+/// A legacy torch.save state dict: its tensors, and the ESPNetv2 width it fits.
+void printStateDict(const fs::path& path, std::ostream& out) {
+  const io::StateDict sd = io::readLegacyTorchStateDict(path);
+  std::size_t values = 0;
+  std::map<std::string, std::size_t> dtypes;
+  for (const auto& t : sd.tensors) {
+    values += static_cast<std::size_t>(t.numel());
+    ++dtypes[io::torchDTypeName(t.dtype)];
+  }
+  out << path.string() << ": legacy torch.save state dict, " << sd.tensors.size() << " tensors, " << values << " values (";
+  for (auto it = dtypes.begin(); it != dtypes.end(); ++it) out << (it == dtypes.begin() ? "" : ", ") << it->second << " " << it->first;
+  out << ")\n";
+  if (const auto s = perception::espNetV2WidthOf(sd)) out << "  ESPNetv2 encoder of width s = " << *s << "\n";
+}
+
 void printFile(const fs::path& path, const core::LabelSpace& space, const InfoOptions& options,
                std::ostream& out) {
   const std::string ext = lower(path.extension().string());
@@ -301,6 +318,8 @@ void printFile(const fs::path& path, const core::LabelSpace& space, const InfoOp
     printJson(path, out);
   } else if (ext == ".yaml" || ext == ".yml") {
     printYaml(path, out);
+  } else if (ext == ".pth") {
+    printStateDict(path, out);
   } else {
     throw core::FileError(path, "unknown file type '" + ext + "'");
   }

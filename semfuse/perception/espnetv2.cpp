@@ -627,6 +627,17 @@ std::vector<int> espNetV2Channels(double s) {
   throw std::invalid_argument("ESPNetv2 width s = " + std::to_string(s) + " is not one of 0.5, 1.0, 1.25, 1.5, 2.0");
 }
 
+std::optional<double> espNetV2WidthOf(const io::StateDict& sd) {
+  const io::StoredTensor* l1 = sd.find("base_net.level1.conv.weight");
+  const io::StoredTensor* l2 = sd.find("base_net.level2_0.act.weight");
+  if (!l1 || !l2 || l1->shape.size() != 4 || l2->shape.size() != 1) return std::nullopt;
+  for (const double s : {0.5, 1.0, 1.25, 1.5, 2.0}) {
+    const std::vector<int> ch = espNetV2Channels(s);
+    if (l1->shape[0] == ch[0] && l2->shape[0] == ch[1]) return s;
+  }
+  return std::nullopt;
+}
+
 struct EspNetV2::Impl {
   double width;
   int classes;

@@ -19,6 +19,7 @@
 
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -30,6 +31,10 @@ namespace semfuse::perception {
 /// The encoder's channels at its four levels (1/2, 1/4, 1/8, 1/16) for width multiplier s:
 /// the reference's table for s = 0.5, 1.0, 1.25, 1.5, 2.0. std::invalid_argument for others.
 std::vector<int> espNetV2Channels(double width);
+/// The width s whose channel table a state dict's encoder has (from the shapes of
+/// base_net.level1 and base_net.level2_0), or std::nullopt when it is no ESPNetv2 of a known
+/// width: what `semfuse info` reports for a .pth file.
+std::optional<double> espNetV2WidthOf(const io::StateDict& weights);
 /// Input sides must be multiples of this (the encoder's total stride).
 constexpr int kEspNetV2Stride = 16;
 

@@ -56,6 +56,10 @@ ok &= good
 print(f"detection recall over all boxes: {100 * recall:.0f} % (>= 80 %){'' if good else '  FAILED'}")
 sys.exit(0 if ok else 1)
 PY
+# semfuse info on a weights file: its tensors and the width its encoder fits.
+"$semfuse" info "$shared/models/espnetv2_cityscapes/espnetv2_s_1.5_city_1024x512.pth" > "$out.info.log" 2>&1 || { cat "$out.info.log"; exit 1; }
+grep -E "legacy torch.save state dict, 526 tensors" "$out.info.log"
+grep -F "ESPNetv2 encoder of width s = 1.5" "$out.info.log"
 # A weights file of another width than its config: a clear error naming the file and the tensor, exit non-zero.
 sed "s/espnetv2_s_1.0_city/espnetv2_s_0.5_city/" config/models/espnetv2_s1.0.yaml > "$out/wrong_width.yaml"
 sed -i "s|\.\./shared|$shared|" "$out/wrong_width.yaml"

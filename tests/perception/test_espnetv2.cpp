@@ -112,6 +112,7 @@ TEST(EspNetV2, LoadsEveryTensorOfEachWidthByNameAndRefusesAnotherWidth) {
     const io::StateDict sd = io::readLegacyTorchStateDict(*f);
     const EspNetV2 net(sd, std::stod(s), 20);
     EXPECT_EQ(net.tensorsLoaded(), 526) << s;
+    EXPECT_EQ(espNetV2WidthOf(sd), std::optional<double>(std::stod(s))) << s;
   }
   const io::StateDict half = io::readLegacyTorchStateDict(*weights("0.5"));
   SEMFUSE_EXPECT_THROW_WITH(EspNetV2(half, 1.0, 20), "tensor 'base_net.level1.conv.weight' is 16x3x3x3, ESPNetv2 at width s = 1 expects 32x3x3x3");
@@ -121,6 +122,7 @@ TEST(EspNetV2, LoadsEveryTensorOfEachWidthByNameAndRefusesAnotherWidth) {
   extra.tensors.back().name = "classifier.weight";
   SEMFUSE_EXPECT_THROW_WITH(EspNetV2(extra, 0.5, 20), "tensor 'classifier.weight' is not part of ESPNetv2");
   EXPECT_THROW(espNetV2Channels(0.7), std::invalid_argument);
+  EXPECT_EQ(espNetV2WidthOf(handUnit()), std::nullopt);
 }
 
 TEST(EspNetV2, IsDeterministicAndItsFastPathIsLibTorchsOwnOperators) {
