@@ -1,0 +1,38 @@
+#pragma once
+/// Kernels for ESPNetv2's memory-bound layers on channels-last (NHWC) float memory, without
+/// LibTorch: depth-wise 3x3 convolutions, align-corners bilinear resizing, average pooling,
+/// and per-channel affine + PReLU with an optional addend. LibTorch 1.13's own versions are
+/// slow on NHWC with few channels (the decoder's 10): its 2x up-sampling at 1/2 resolution
+/// took 5 ms and a depth-wise 3x3 on NCHW 6 ms where these take a fraction; its prelu returns
+/// NCHW. Each kernel is compiled for the baseline and for AVX2 (core/simd.hpp) and picked at
+/// run time; both give the same results up to float rounding. perception/espnetv2.cpp holds
+/// them to LibTorch's operators in a test (EspNetV2Options::reference_ops).
+
+#include <cstdint>
+
+namespace semfuse::perception::nhwc {
+
+/// An NHWC view of a 1 x C x H x W channels-last tensor.
+struct View {
+  float* p;
+  std::int64_t h, w, c;
+  float* at(std::int64_t y, std::int64_t x) const { return p + (y * w + x) * c; }
+};
+
+/// Depth-wise 3x3 convolution, dilation d, stride s, padding d (zero outside), written to
+/// `out` or, with `accumulate`, added to it. taps9c: the 9 taps channel-innermost
+/// ([ky * 3 + kx][c]); tiled: scratch of 9 * out.w * c floats (stride 1 only).
+void depthwise(const View& in, const float* taps9c, int d, int s, bool accumulate, float* tiled, const View& out);
+/// Bilinear resizing with align_corners = true; tmp: scratch of in.w * c floats.
+void resize(const View& in, float* tmp, const View& out);
+/// Adaptive average pooling to out's size (PyTorch's bins); tmp: in.w * c floats.
+void adaptivePool(const View& in, float* tmp, const View& out);
+/// Average pooling 3x3, stride 2, padding 1, counting the padding (PyTorch's default); tmp:
+/// in.w * c floats.
+void avgPool3s2(const View& in, float* tmp, const View& out);
+/// y = PReLU((x [+ add]) * scale + shift) per channel over `pixels` pixels of `channels`
+/// floats each; add may be null, scale, shift and alpha are per channel.
+void affinePrelu(const float* x, const float* add, const float* scale, const float* shift, const float* alpha, std::int64_t pixels,
+                 std::int64_t channels, float* y);
+
+}  // namespace semfuse::perception::nhwc
