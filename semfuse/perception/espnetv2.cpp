@@ -135,7 +135,11 @@ class Loader {
                                           want.shapeString() + " (a weights file of another width or class count?)");
     }
     used_.insert(name);
-    if (t->dtype == io::TorchDType::kInt64) return torch::zeros(shape, torch::kInt64);  // num_batches_tracked: unused
+    const bool counter = name.size() >= 19 && name.compare(name.size() - 19, 19, "num_batches_tracked") == 0;
+    if (counter && t->dtype == io::TorchDType::kInt64) return torch::zeros(shape, torch::kInt64);  // unused in eval mode
+    if (t->dtype != io::TorchDType::kFloat32 && t->dtype != io::TorchDType::kFloat64) {
+      throw core::FileError(sd_.file, "tensor '" + name + "' is " + io::torchDTypeName(t->dtype) + ", not floating point");
+    }
     std::vector<float> v = t->toFloats();
     return torch::from_blob(v.data(), shape, torch::kFloat32).clone();
   }

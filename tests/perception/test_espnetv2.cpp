@@ -96,6 +96,10 @@ TEST(EspNetV2, AMissingExtraOrMisshapenTensorIsAnErrorNamingIt) {
   io::StateDict shape = good;
   shape.tensors[0].shape = {4, 4, 1, 2};
   SEMFUSE_EXPECT_THROW_WITH(runEespUnit(shape, "u", 16, 9, x, 4, 4), "tensor 'u.proj_1x1.conv.weight' is 4x4x1x2");
+  io::StateDict integer = good;
+  integer.tensors[0].dtype = io::TorchDType::kInt64;
+  integer.tensors[0].bytes.resize(integer.tensors[0].bytes.size() * 2);
+  SEMFUSE_EXPECT_THROW_WITH(runEespUnit(integer, "u", 16, 9, x, 4, 4), "tensor 'u.proj_1x1.conv.weight' is int64, not floating point");
 }
 
 std::optional<fs::path> weights(const std::string& s) {
