@@ -104,18 +104,22 @@ BoxScores scoreBoxes(const core::PointCloud& cloud, const std::vector<bool>& in_
   const core::ClassId car = space.id("car");
   BoxScores out;
   std::vector<const KittiClassRule*> rule(objects.size(), nullptr);
+  std::vector<std::vector<core::ClassId>> accepted_ids(objects.size());  // each scored box's right labels
   for (std::size_t b = 0; b < objects.size(); ++b) {
     for (const auto& r : kittiClassRules()) {
-      if (objects[b].type == r.type) rule[b] = &r;
+      if (objects[b].type != r.type) continue;
+      rule[b] = &r;
+      for (const char* n : r.accepted) accepted_ids[b].push_back(space.id(n));
     }
   }
-  const auto accepted = [&](const KittiClassRule& r, core::ClassId c) {
-    return std::any_of(r.accepted.begin(), r.accepted.end(), [&](const char* n) { return space.id(n) == c; });
+  const auto accepted = [&](std::size_t b, core::ClassId c) {
+    return std::find(accepted_ids[b].begin(), accepted_ids[b].end(), c) != accepted_ids[b].end();
   };
+  const bool any_dont_care = std::any_of(objects.begin(), objects.end(), [](const io::KittiObject& o) { return o.type == "DontCare"; });
   for (std::size_t b = 0; b < objects.size(); ++b) {
     if (!rule[b]) continue;
     const bool detected = std::any_of(dets.begin(), dets.end(), [&](const core::Detection2D& d) {
-      return accepted(*rule[b], d.class_id) && d.box.iou(objects[b].box) >= 0.5f;
+      return accepted(b, d.class_id) && d.box.iou(objects[b].box) >= 0.5f;
     });
     out.boxes.push_back({b, objects[b].type, rule[b]->cls, objects[b].location.norm(), 0, 0, detected});
     out.classes.emplace(rule[b]->cls, std::make_pair(0, 0));
@@ -124,18 +128,18 @@ BoxScores scoreBoxes(const core::PointCloud& cloud, const std::vector<bool>& in_
     if (!in_camera[i]) continue;
     const Eigen::Vector3d p_R = (T_R_V * cloud.positions[i].cast<double>().homogeneous()).head<3>();
     bool inside = false;
+    const auto uv = any_dont_care ? camera.project(T_C_V * cloud.positions[i].cast<double>()) : std::nullopt;
     std::size_t k = 0;  // index into out.boxes
     for (std::size_t b = 0; b < objects.size(); ++b) {
       const bool scored = rule[b] != nullptr;
       if (objects[b].type == "DontCare") {
-        const auto uv = camera.project(T_C_V * cloud.positions[i].cast<double>());
         inside = inside || (uv && objects[b].box.contains(static_cast<float>(uv->x()), static_cast<float>(uv->y())));
         continue;
       }
       if (objects[b].contains(p_R)) {
         inside = true;
         if (scored) {
-          const bool right = accepted(*rule[b], pred[i]);
+          const bool right = accepted(b, pred[i]);
           ++out.boxes[k].points;
           out.boxes[k].labelled += right;
           ++out.classes[rule[b]->cls].first;

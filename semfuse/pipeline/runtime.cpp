@@ -297,6 +297,10 @@ Runtime::Runtime(const io::Sequence& sequence, const core::LabelSpace& space, Pi
   }
   if (s.config.camera_backend == "networks") {
     s.segmenter = std::make_unique<perception::ImageSegmenter>(perception::loadImageModelConfig(s.config.camera_segmenter), space);
+    if (!nets.image_scales.empty() && s.segmenter->config().input.resize != perception::ResizeMode::kScale) {
+      throw std::invalid_argument("pipeline config: 'cameras.image_scales' needs a segmenter with 'input.resize: scale' (" +
+                                  s.config.camera_segmenter + " has another)");
+    }
     s.rgb_detector = std::make_unique<perception::ObjectDetector>(perception::loadImageModelConfig(s.config.camera_detector), space);
     s.thermal_detector = std::make_unique<perception::ObjectDetector>(perception::loadImageModelConfig(s.config.thermal_detector), space);
     nets.segmenter = s.segmenter.get();

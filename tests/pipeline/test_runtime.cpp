@@ -419,6 +419,9 @@ TEST_F(ShortFlight, RealImageNetworksReplaceTheErrorModels) {
   EXPECT_GE(images, 2u);
   EXPECT_EQ(stage(rep, "RGB-D perception rgb_top").failed, 0u);
   EXPECT_EQ(stage(rep, "thermal detection thermal").failed, 0u);
+  // A per-camera scale for a segmenter that stretches to a fixed input is an error up front.
+  cfg.camera_segmenter = rebased("enet_cityscapes.yaml");
+  SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg), "'cameras.image_scales' needs a segmenter with 'input.resize: scale'");
 }
 
 TEST_F(ShortFlight, ConfigThatDoesNotFitTheSequenceIsAnError) {
