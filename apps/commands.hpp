@@ -75,12 +75,6 @@ ScanFile loadScanFile(const std::filesystem::path& input, const std::string& met
 
 /// train, eval-lidar, segment, export-torchscript
 void addLidarNetCommands(CLI::App& app, const GlobalOptions& global);
-/// A LiDAR model for a sensor (nullptr: the model's own projection), with the adapted
-/// statistics of `norm_file` (a `semfuse lidar-stats` YAML) for the comma-separated
-/// `adapt` channels when given.
-perception::LidarSegmenter loadLidarModel(const std::string& path, const geometry::SphericalProjectionConfig* sensor,
-                                          const std::string& norm_file, const std::string& adapt);
-std::vector<perception::LidarChannel> parseChannels(const std::string& list);
 /// `semfuse train`'s run: reads the data (progress bars), fills `norm: auto`, trains with a
 /// bar per epoch, writes OUT/report.md; returns the report (Markdown).
 std::string trainModel(learning::TrainSetup& setup, const core::LabelSpace& space, const std::string& title);

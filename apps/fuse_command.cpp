@@ -85,11 +85,11 @@ void run(const FuseOptions& o, const core::LabelSpace& space) {
   const auto& cams = seq.manifest().cameras;
   std::optional<std::size_t> thermal;
   for (std::size_t c = 0; c < cams.size(); ++c) {
-    if (cams[c].kind == "thermal") thermal = c;
+    if (cams[c].kind == io::CameraKind::kThermal) thermal = c;
   }
   for (const pipeline::CameraFrame& target : in.frames) {
     const auto& stream = cams[target.camera];
-    if (stream.kind != "rgbd") continue;
+    if (stream.kind != io::CameraKind::kRgbd) continue;
     fusion::ImageFusion image(fusion::ImageFusionConfig{}, space, geometry::PinholeCamera(stream.intrinsics));
     const geometry::PinholeCamera thermal_camera(thermal ? cams[*thermal].intrinsics : stream.intrinsics);
     fusion::ImageFusionStats st;

@@ -250,7 +250,7 @@ void printSequence(const fs::path& dir, std::ostream& out) {
         << l.stamps_s.size() << " scans\n";
   }
   for (const auto& c : m.cameras) {
-    out << "  camera " << c.name << ": " << c.kind << ", " << c.intrinsics.width << "x" << c.intrinsics.height << ", "
+    out << "  camera " << c.name << ": " << io::cameraKindName(c.kind) << ", " << c.intrinsics.width << "x" << c.intrinsics.height << ", "
         << c.rate_hz << " Hz, " << c.stamps_s.size() << " frames\n";
   }
 }

@@ -40,34 +40,6 @@ learning::ScanDataset loadSet(const std::vector<learning::DatasetSource>& source
   return set;
 }
 
-}  // namespace
-
-std::vector<perception::LidarChannel> parseChannels(const std::string& list) {
-  std::vector<perception::LidarChannel> out;
-  std::stringstream s(list);
-  for (std::string name; std::getline(s, name, ',');) {
-    if (!name.empty()) out.push_back(perception::parseLidarChannel(name));
-  }
-  return out;
-}
-
-namespace {
-
-}  // namespace
-
-perception::LidarSegmenter loadLidarModel(const std::string& path, const geometry::SphericalProjectionConfig* sensor,
-                                          const std::string& norm_file, const std::string& adapt) {
-  perception::configureTorchRuntime(0);
-  auto seg = perception::LidarSegmenter::load(path);
-  perception::RangeInputConfig in = seg.config().input;
-  if (sensor) in = in.forSensor(*sensor);
-  if (!norm_file.empty()) in.norm = perception::adaptNorm(in, perception::readNormYaml(norm_file), parseChannels(adapt));
-  seg.setInput(in);
-  return seg;
-}
-
-namespace {
-
 std::string describeInput(const perception::RangeInputConfig& in) {
   std::ostringstream s;
   const auto p = in.networkProjection();
@@ -136,7 +108,7 @@ void attachLidarModel(pipeline::ScanFusion& fusion, std::optional<perception::Li
     return;
   }
   const auto sensor = fusion.lidar().projection();
-  net.emplace(loadLidarModel(o.model, &sensor, o.norm, o.adapt));
+  net.emplace(perception::loadLidarNetwork(o.model, &sensor, o.norm, o.adapt));
   fusion.setLidarNetwork(&*net);
   std::cout << "LiDAR distribution: the network " << o.model << ", input " << describeInput(net->config().input) << "\n";
 }
@@ -209,7 +181,7 @@ void addEvalLidar(CLI::App& app, const GlobalOptions& global) {
       sources.push_back(s);
     }
     const learning::ScanDataset set = loadSet(sources, space, "scans");
-    const auto seg = loadLidarModel(o->model, set.sensorProjection() ? &*set.sensorProjection() : nullptr, o->norm, o->adapt);
+    const auto seg = perception::loadLidarNetwork(o->model, set.sensorProjection() ? &*set.sensorProjection() : nullptr, o->norm, o->adapt);
     std::cout << o->model << " on " << set.size() << " scans" << (set.sensorModel().empty() ? "" : " of " + set.sensorModel())
               << ", input " << describeInput(seg.config().input) << "\n";
     perception::KnnConfig knn;
@@ -266,7 +238,7 @@ void addSegment(CLI::App& app, const GlobalOptions& global) {
     } else {
       throw std::invalid_argument("give --input or --sequence");
     }
-    const auto seg = loadLidarModel(o->model, sensor ? &*sensor : nullptr, o->norm, o->adapt);
+    const auto seg = perception::loadLidarNetwork(o->model, sensor ? &*sensor : nullptr, o->norm, o->adapt);
     perception::KnnConfig knn;
     knn.enabled = o->knn;
     const perception::RangeInput ri = seg.pipeline().prepare(cloud);

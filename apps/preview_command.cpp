@@ -23,7 +23,7 @@ std::vector<std::filesystem::path> writePreview(const io::Sequence& seq, std::si
     if (frame >= cam.stamps_s.size()) throw std::out_of_range("camera " + cam.name + " has " + std::to_string(cam.stamps_s.size()) + " frames");
     const cv::Mat labels = eval::colorizeLabels(seq.readCameraImage(cam, "label", frame), space);
     save(cam.name + "_labels.png", labels);
-    if (cam.kind == "thermal") {
+    if (cam.kind == io::CameraKind::kThermal) {
       save(cam.name + "_agc.png", perception::thermalAgc(seq.readCameraImage(cam, "thermal", frame)));
     } else {
       const cv::Mat rgb = seq.readCameraImage(cam, "rgb", frame);

@@ -164,14 +164,17 @@ RunSummary runPipeline(const RunOptions& o, const core::LabelSpace& space) {
   const io::Sequence seq = io::Sequence::open(o.sequence);
   pipeline::PipelineConfig cfg = o.config.empty() ? pipeline::PipelineConfig() : pipeline::loadPipelineConfig(o.config);
   if (!o.playback.empty()) {
-    if (o.playback != "realtime" && o.playback != "fast") throw std::invalid_argument("--playback: '" + o.playback + "' is not one of realtime, fast");
-    cfg.playback = o.playback == "fast" ? pipeline::Playback::kFast : pipeline::Playback::kRealTime;
+    try {
+      cfg.playback = pipeline::parsePlayback(o.playback);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(std::string("--playback: ") + e.what());
+    }
   }
   if (o.speed > 0) cfg.speed = o.speed;
   if (o.duration_s >= 0) cfg.duration_s = o.duration_s;
   if (o.adjust) o.adjust(cfg);
   if (!o.lidar.model.empty()) {
-    cfg.lidar_backend = "network";
+    cfg.lidar_backend = pipeline::Backend::kNetwork;
     cfg.lidar_model = o.lidar.model;
     if (!o.lidar.norm.empty()) cfg.lidar_norm = o.lidar.norm;
     cfg.lidar_adapt = o.lidar.adapt;
@@ -181,17 +184,11 @@ RunSummary runPipeline(const RunOptions& o, const core::LabelSpace& space) {
   fs::create_directories(out);
   io::atomicWriteText(out / "config.yaml", pipeline::pipelineConfigYaml(cfg));
 
-  std::optional<perception::LidarSegmenter> net;
-  if (cfg.lidar_backend == "network") {
-    if (seq.manifest().lidars.empty()) throw std::invalid_argument(o.sequence + ": the sequence has no LiDAR stream");
-    const io::LidarStream& l = cfg.lidar.empty() ? seq.manifest().lidars.front() : seq.manifest().lidar(cfg.lidar);
-    const auto sensor = l.projection();
-    net.emplace(loadLidarModel(cfg.lidar_model, &sensor, cfg.lidar_norm, cfg.lidar_adapt));
-  }
-  pipeline::Runtime runtime(seq, space, cfg, net ? &*net : nullptr);
+  pipeline::Runtime runtime(seq, space, cfg);
+  const perception::LidarSegmenter* net = runtime.lidarNetwork();
   const std::optional<eval::GroundTruthMap> gt = eval::loadGroundTruthMap(seq);
   RunSink sink(seq, space, o, out, gt ? &*gt : nullptr);
-  const bool real_cameras = cfg.camera_backend == "networks";
+  const bool real_cameras = cfg.camera_backend == pipeline::Backend::kNetwork;
   if (real_cameras) sink.setCnnName("image CNN (" + fs::path(cfg.camera_segmenter).stem().string() + ")");
   pipeline::SequenceSource source = runtime.sequenceSource();
   std::size_t scans = 0;

@@ -15,7 +15,7 @@ lidar:
   torch_threads: 1      # LibTorch threads: the other stages need the second core
   rate_hz: 0            # LiDAR segmentation rate (0: every scan)
 cameras:
-  backend: sim          # sim: the simulator's camera error models; networks: the models below
+  backend: sim          # sim: the simulator's camera error models; network: the models below
   segmenter: ""         # networks: segmentation model YAML (config/models/espnetv2_s1.0.yaml)
   detector: ""          # networks: RGB detection model YAML (config/models/fastestdet.yaml)
   thermal_detector: ""  # networks: thermal detection model YAML (config/models/yolo_fastest_body.yaml)

@@ -8,7 +8,7 @@
 # ../shared/models.
 #   semfuse run --sequence SEQ --config config/pipeline/real-image-models.yaml --lidar-model models/lidar/labelprop_os0/last.ts --out OUT
 cameras:
-  backend: networks
+  backend: network
   segmenter: config/models/espnetv2_s0.5.yaml
   detector: config/models/fastestdet.yaml
   thermal_detector: config/models/yolo_fastest_body.yaml

@@ -43,7 +43,7 @@ ErrorModelReport evaluateErrorModels(const io::Sequence& seq, const core::LabelS
   const sim::SegmentationErrorModel seg(seg_cfg, space);
   const sim::DetectionErrorModel rgb_det(rgb_cfg, space), thermal_det(thermal_cfg, space);
   for (const auto& cam : seq.manifest().cameras) {
-    const bool thermal = cam.kind == "thermal";
+    const bool thermal = cam.kind == io::CameraKind::kThermal;
     for (std::size_t i = 0; i < cam.stamps_s.size(); i += std::max<std::size_t>(stride, 1)) {
       const cv::Mat label = seq.readCameraImage(cam, "label", i);
       const auto boxes = seq.readBoxes(cam, i);

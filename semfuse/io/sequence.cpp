@@ -19,6 +19,14 @@
 namespace semfuse::io {
 
 namespace fs = std::filesystem;
+
+const char* cameraKindName(CameraKind kind) { return kind == CameraKind::kRgbd ? "rgbd" : "thermal"; }
+
+CameraKind parseCameraKind(const std::string& name) {
+  if (name == "rgbd") return CameraKind::kRgbd;
+  if (name == "thermal") return CameraKind::kThermal;
+  throw std::invalid_argument("'" + name + "' is not one of rgbd, thermal");
+}
 using core::FileError;
 
 std::size_t RangeScan::validReturns() const {
@@ -204,7 +212,7 @@ void SequenceWriter::writeManifest(const SequenceManifest& m) {
     writeStamps(dir_ / "cameras" / c.name / "stamps.txt", c.stamps_s);
     const auto& k = c.intrinsics;
     out << YAML::BeginMap << YAML::Key << "name" << YAML::Value << c.name << YAML::Key << "kind"
-        << YAML::Value << c.kind << YAML::Key << "rate_hz" << YAML::Value << c.rate_hz << YAML::Key
+        << YAML::Value << cameraKindName(c.kind) << YAML::Key << "rate_hz" << YAML::Value << c.rate_hz << YAML::Key
         << "intrinsics" << YAML::Value << YAML::BeginMap << YAML::Key << "width" << YAML::Value << k.width
         << YAML::Key << "height" << YAML::Value << k.height << YAML::Key << "fx" << YAML::Value << k.fx
         << YAML::Key << "fy" << YAML::Value << k.fy << YAML::Key << "cx" << YAML::Value << k.cx << YAML::Key
@@ -270,7 +278,11 @@ Sequence Sequence::open(const fs::path& dir) {
     const std::string w = "cameras[" + std::to_string(i) + "].";
     CameraStream c;
     c.name = f.as<std::string>(cameras[i], "name", w);
-    c.kind = f.as<std::string>(cameras[i], "kind", w);
+    try {
+      c.kind = parseCameraKind(f.as<std::string>(cameras[i], "kind", w));
+    } catch (const std::invalid_argument& e) {
+      throw FileError(path, "field '" + w + "kind': " + e.what());
+    }
     c.rate_hz = f.as<double>(cameras[i], "rate_hz", w);
     const YAML::Node k = f.get(cameras[i], "intrinsics", w);
     const std::string wk = w + "intrinsics.";

@@ -46,9 +46,16 @@ struct LidarStream {
   geometry::SphericalProjectionConfig projection() const;
 };
 
+/// What a camera stream holds: colour and depth (and ground truth), or 16-bit thermal images.
+enum class CameraKind { kRgbd, kThermal };
+/// "rgbd" and "thermal", the manifest's spelling; parseCameraKind throws
+/// std::invalid_argument listing the choices.
+const char* cameraKindName(CameraKind kind);
+CameraKind parseCameraKind(const std::string& name);
+
 struct CameraStream {
   std::string name;          ///< folder under cameras/
-  std::string kind;          ///< "rgbd" or "thermal"
+  CameraKind kind = CameraKind::kRgbd;
   geometry::PinholeIntrinsics intrinsics;
   double rate_hz = 10.0;
   geometry::SE3 T_B_S;

@@ -14,6 +14,14 @@
 #include "semfuse/io/file_util.hpp"
 
 namespace semfuse::mapping {
+
+const char* horizonModeName(HorizonMode mode) { return mode == HorizonMode::kDrop ? "drop" : "fold"; }
+
+HorizonMode parseHorizonMode(const std::string& name) {
+  if (name == "drop") return HorizonMode::kDrop;
+  if (name == "fold") return HorizonMode::kFold;
+  throw std::invalid_argument("'" + name + "' is not one of drop, fold");
+}
 namespace {
 
 constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();

@@ -30,6 +30,9 @@ enum class HorizonMode {
   kDrop,  ///< a scan leaving the deque is forgotten
   kFold,  ///< ... or fused into the infinite-horizon estimate
 };
+/// "drop" and "fold"; parseHorizonMode throws std::invalid_argument listing the choices.
+const char* horizonModeName(HorizonMode mode);
+HorizonMode parseHorizonMode(const std::string& name);
 
 struct SemanticMapConfig {
   double voxel_size_m = 0.25;

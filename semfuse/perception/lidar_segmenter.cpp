@@ -479,6 +479,17 @@ LidarSegmenter LidarSegmenter::createFrom(const LidarModelConfig& config, const 
   return s;
 }
 
+LidarSegmenter loadLidarNetwork(const std::filesystem::path& path, const geometry::SphericalProjectionConfig* sensor,
+                                const std::filesystem::path& norm_file, const std::string& adapt) {
+  configureTorchRuntime(0);
+  LidarSegmenter seg = LidarSegmenter::load(path);
+  RangeInputConfig in = seg.config().input;
+  if (sensor) in = in.forSensor(*sensor);
+  if (!norm_file.empty()) in.norm = adaptNorm(in, readNormYaml(norm_file), parseLidarChannels(adapt));
+  seg.setInput(in);
+  return seg;
+}
+
 LidarSegmenter LidarSegmenter::load(const std::filesystem::path& path) {
   if (!std::filesystem::is_regular_file(path)) throw core::FileError(path, "no such file");
   // A TorchScript file is a zip archive with a code/ folder; a checkpoint is a zip archive

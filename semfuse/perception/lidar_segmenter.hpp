@@ -54,6 +54,16 @@ LidarModelConfig lidarModelConfigFromJson(const std::string& json);
 /// for the calling thread: call it on the thread that runs the network.
 void configureTorchRuntime(int threads);
 
+class LidarSegmenter;
+
+/// A network ready for a sensor: loaded (LidarSegmenter::load), its input moved to `sensor`'s
+/// projection (RangeInputConfig::forSensor; nullptr: the network's own) and, given
+/// `norm_file` (a semfuse lidar-stats YAML), the statistics of the channels in `adapt`
+/// ("z,intensity") replaced by the file's (the paper's adaptation to the OS0-128). Sets up
+/// LibTorch's runtime with configureTorchRuntime(0) first.
+LidarSegmenter loadLidarNetwork(const std::filesystem::path& path, const geometry::SphericalProjectionConfig* sensor,
+                                const std::filesystem::path& norm_file = {}, const std::string& adapt = "z,intensity");
+
 struct LidarSegmentStats {
   std::size_t points = 0;
   std::size_t without_pixel = 0;  ///< outside the FoV or range limits: uniform distribution

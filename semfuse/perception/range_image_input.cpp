@@ -30,6 +30,15 @@ LidarChannel parseLidarChannel(const std::string& name) {
   throw std::invalid_argument("LiDAR input channel '" + name + "' is not one of range, x, y, z, intensity");
 }
 
+std::vector<LidarChannel> parseLidarChannels(const std::string& list) {
+  std::vector<LidarChannel> out;
+  std::stringstream s(list);
+  for (std::string name; std::getline(s, name, ',');) {
+    if (!name.empty()) out.push_back(parseLidarChannel(name));
+  }
+  return out;
+}
+
 void RangeInputConfig::validate() const {
   auto bad = [](const std::string& f, const std::string& why) { throw std::invalid_argument("RangeInputConfig." + f + ": " + why); };
   projection.validate();

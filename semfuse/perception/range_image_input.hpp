@@ -22,6 +22,8 @@ enum class LidarChannel { kRange, kX, kY, kZ, kIntensity };
 /// naming the unknown name.
 const char* lidarChannelName(LidarChannel c);
 LidarChannel parseLidarChannel(const std::string& name);
+/// A comma-separated list of channel names ("z,intensity"); empty items are skipped.
+std::vector<LidarChannel> parseLidarChannels(const std::string& list);
 
 /// Per-channel normalisation: (value - mean) / std.
 struct ChannelNorm {

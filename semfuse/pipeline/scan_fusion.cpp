@@ -40,7 +40,7 @@ CameraFrame ScanFusion::loadFrame(std::size_t camera, std::size_t index) const {
   f.camera = camera;
   f.index = index;
   f.stamp_s = stream.stamps_s.at(index);
-  const bool rgbd = stream.kind == "rgbd";
+  const bool rgbd = stream.kind == io::CameraKind::kRgbd;
   const perception::ObjectDetector* detector = rgbd ? image_nets_.rgb_detector : image_nets_.thermal_detector;
   const bool simulated = !detector || (rgbd && !image_nets_.segmenter);
   const auto boxes = simulated ? sequence_.readBoxes(stream, index) : std::vector<core::Detection2D>{};

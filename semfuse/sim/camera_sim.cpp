@@ -27,7 +27,7 @@ void CameraModel::validate() const {
 io::CameraStream CameraModel::stream(const geometry::SE3& T_B_S) const {
   io::CameraStream s;
   s.name = name;
-  s.kind = kind == Kind::kRgbd ? "rgbd" : "thermal";
+  s.kind = kind;
   s.intrinsics = intrinsics;
   s.rate_hz = rate_hz;
   s.T_B_S = T_B_S;

@@ -231,7 +231,7 @@ core::ProbImage SimulatedPerception::segment(const cv::Mat& label, const cv::Mat
 std::vector<core::Detection2D> SimulatedPerception::detect(const io::CameraStream& stream,
                                                            const std::vector<core::Detection2D>& boxes,
                                                            std::uint64_t frame) const {
-  const auto& model = stream.kind == "thermal" ? thermal_ : rgb_;
+  const auto& model = stream.kind == io::CameraKind::kThermal ? thermal_ : rgb_;
   return model.apply(boxes, stream.intrinsics.width, stream.intrinsics.height, frame);
 }
 

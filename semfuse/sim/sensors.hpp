@@ -72,7 +72,7 @@ class LidarSimulator {
 
 struct CameraModel {
   std::string name = "rgb_front";
-  enum class Kind { kRgbd, kThermal };
+  using Kind = io::CameraKind;
   Kind kind = Kind::kRgbd;
   geometry::PinholeIntrinsics intrinsics;
   double rate_hz = 10.0;

@@ -99,10 +99,10 @@ TEST(PipelineConfig, YamlRoundTripsAndUnknownKeysNameTheField) {
   SEMFUSE_EXPECT_THROW_WITH(loadPipelineConfig(dir.path() / "e.yaml"), "'lidar.model' is required");
   io::atomicWriteText(dir.path() / "f.yaml", "map: {voxel_m: fast}\n");
   SEMFUSE_EXPECT_THROW_WITH(loadPipelineConfig(dir.path() / "f.yaml"), "'map.voxel_m'");
-  io::atomicWriteText(dir.path() / "g.yaml", "cameras: {backend: networks, detector: d.yaml}\n");
-  SEMFUSE_EXPECT_THROW_WITH(loadPipelineConfig(dir.path() / "g.yaml"), "'cameras.segmenter' is required with the networks backend");
+  io::atomicWriteText(dir.path() / "g.yaml", "cameras: {backend: network, detector: d.yaml}\n");
+  SEMFUSE_EXPECT_THROW_WITH(loadPipelineConfig(dir.path() / "g.yaml"), "'cameras.segmenter' is required with the network backend");
   io::atomicWriteText(dir.path() / "h.yaml", "cameras: {backend: cnn}\n");
-  SEMFUSE_EXPECT_THROW_WITH(loadPipelineConfig(dir.path() / "h.yaml"), "'cameras.backend' must be sim");
+  SEMFUSE_EXPECT_THROW_WITH(loadPipelineConfig(dir.path() / "h.yaml"), "'cameras.backend': 'cnn' is not one of sim, network");
 }
 
 // ------------------------------------------------------------------ flights
@@ -278,7 +278,7 @@ TEST_F(ShortFlight, AMissingCameraAndDroppedFramesDegradeToFewerCamerasAndAreCou
   EditedSource src(rt.sequenceSource(), [&](const SensorEvent& e) {
     if (e.kind != SensorEvent::Kind::kCamera) return true;
     if (m.cameras[e.stream].name == "rgb_top") return false;
-    return !(m.cameras[e.stream].kind == "thermal" && e.index % 2 == 1);
+    return !(m.cameras[e.stream].kind == io::CameraKind::kThermal && e.index % 2 == 1);
   });
   Collected got;
   const PipelineReport rep = rt.run(src, got.sinks());
@@ -396,7 +396,7 @@ TEST_F(ShortFlight, RealImageNetworksReplaceTheErrorModels) {
   PipelineConfig cfg = fastConfig();
   cfg.duration_s = 0.5;
   cfg.camera_rate_hz = 2;
-  cfg.camera_backend = "networks";
+  cfg.camera_backend = Backend::kNetwork;
   cfg.camera_segmenter = rebased("espnetv2_s0.5.yaml");
   cfg.camera_image_scales["rgb_top"] = 0.5;  // one camera at half its size, the other at the model's
   cfg.camera_detector = rebased("fastestdet.yaml");
@@ -437,9 +437,9 @@ TEST_F(ShortFlight, ConfigThatDoesNotFitTheSequenceIsAnError) {
   cfg.camera_image_scales = {{"rgb_top", 0.0}};
   SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg), "'cameras.image_scales.rgb_top' must be in (0, 8]");
   cfg = PipelineConfig();
-  cfg.lidar_backend = "network";
-  cfg.lidar_model = "model.pt";
-  SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg), "needs a loaded network");
+  cfg.lidar_backend = Backend::kNetwork;
+  cfg.lidar_model = (dir_->path() / "no-such-model.pt").string();  // the runtime loads the network itself
+  SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg), "no-such-model.pt");
 }
 
 }  // namespace

@@ -74,7 +74,7 @@ TEST_F(Flight, TemporalSmoothingReducesStaticFlipsAndKeepsDynamicIou) {
   const ScanFusion fusion(*sequence_, *space_);
   const std::size_t cam = 1;
   const auto& stream = sequence_->manifest().cameras.at(cam);
-  ASSERT_EQ(stream.kind, "rgbd");
+  ASSERT_EQ(stream.kind, io::CameraKind::kRgbd);
   const geometry::PinholeCamera camera(stream.intrinsics);
   fusion::ImageFusionConfig none_cfg;
   none_cfg.alpha_dynamic = none_cfg.alpha_static = 1.0f;
