@@ -16,6 +16,7 @@
 #include "semfuse/pipeline/runtime.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
 #include "semfuse/pipeline/scan_fusion.hpp"
+#include "semfuse/workflows/run_and_evaluate.hpp"
 
 namespace semfuse::apps {
 
@@ -80,39 +81,20 @@ void addLidarNetCommands(CLI::App& app, const GlobalOptions& global);
 std::string trainModel(learning::TrainSetup& setup, const core::LabelSpace& space, const std::string& title);
 
 /// --lidar-model, --lidar-norm, --adapt of the commands that fuse (fuse, eval).
-struct LidarModelOptions {
-  std::string model, norm, adapt = "z,intensity";
-};
+using LidarModelOptions = workflows::LidarModelChoice;
 
 /// The committed LiDAR networks, relative to the repository: trained on the source domain
 /// (docs/lidar.md), and adapted to the OS0-128 by label propagation (docs/labelprop.md).
 constexpr const char* kSourceModel = "models/lidar/source_hdl64/best.pt";
 constexpr const char* kAdaptedModel = "models/lidar/labelprop_os0/last.ts";
 
-/// `semfuse run`'s settings (also run by `semfuse demo` and `semfuse experiment`).
+/// `semfuse run`'s settings (also run by `semfuse demo`).
 struct RunOptions {
-  std::string sequence, config, out;
-  std::string playback;        ///< "" (the config's), realtime or fast
-  double speed = 0;            ///< 0: the config's
-  double duration_s = -1;      ///< < 0: the config's
-  LidarModelOptions lidar;     ///< --lidar-model overrides the config's backend
-  std::size_t clouds_every = 10, images_every = 10;
-  bool image_probs = false;
-  std::vector<std::filesystem::path> inputs;  ///< pictures of the sensor inputs for the report (demo)
-  std::string title = "semfuse run";
-  std::string note;  ///< a paragraph for the report's head
-  std::function<void(pipeline::PipelineConfig&)> adjust;  ///< last changes to the config (experiments)
-  bool quiet = false;  ///< no tables on stdout (the files are written all the same)
-};
-/// What a run measured: every IoU result (point-wise, point-vs-map, voxel-wise, pixel-wise)
-/// where the sequence has the ground truth, the map against the ground-truth map, timing.
-struct RunSummary {
-  std::vector<eval::IouResult> results;
-  std::optional<eval::MapVsMap> map;
-  pipeline::PipelineReport report;
+  workflows::RunOptions run;
+  std::string playback;  ///< "" (the config's), realtime or fast
 };
 /// Runs the pipeline over a sequence and writes its outputs, evaluation and report.
-RunSummary runPipeline(const RunOptions& options, const core::LabelSpace& space);
+workflows::RunSummary runPipeline(const RunOptions& options, const core::LabelSpace& space);
 void addLidarModelOptions(CLI::App* cmd, LidarModelOptions& o);
 /// Loads the model into `net` for the fusion's LiDAR and makes the fusion use it (nothing
 /// without --lidar-model); says on stdout which LiDAR distribution is used.

@@ -3,7 +3,7 @@
 //   1. data: UAV flights for label propagation, held-out flights of other seeds with their
 //      ground-truth voxel maps, a tilted car drive for the virtual scans, the source drives;
 //   2. pseudo-labels of the label-propagation flights from the camera-only map, the fused
-//      map and single scans (pipeline::propagateLabels), and virtual scans of the target
+//      map and single scans (workflows::propagateLabels), and virtual scans of the target
 //      sensor (labelprop::writeVirtualScans, the Paris-CARLA-3D step);
 //   3. one retraining of the source network per arm (learning::train), from the source
 //      weights, with and without the intensity channel;
@@ -24,13 +24,13 @@
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/io/kitti_export.hpp"
 #include "semfuse/labelprop/virtual_scan.hpp"
-#include "semfuse/pipeline/label_propagation.hpp"
+#include "semfuse/workflows/label_propagation.hpp"
 
 namespace semfuse::apps {
 namespace {
 
 namespace fs = std::filesystem;
-using pipeline::PseudoLabelSource;
+using workflows::PseudoLabelSource;
 using Clock = std::chrono::steady_clock;
 
 struct WorldSeed {
@@ -145,7 +145,7 @@ void simulateOnce(const fs::path& dir, const WorldSeed& w, double duration_s, bo
 }
 
 /// The pseudo-labels' own figures, kept beside them for a resumed run.
-nlohmann::ordered_json pseudoLabelJson(const pipeline::LabelPropagationStats& st) {
+nlohmann::ordered_json pseudoLabelJson(const workflows::LabelPropagationStats& st) {
   return {{"labelled", st.labels.points ? static_cast<double>(st.labels.labelled) / st.labels.points : 0.0},
           {"coverage", st.coverage()},
           {"accuracy", st.quality.accuracy()},
@@ -166,13 +166,6 @@ double trainingSeconds(const fs::path& csv) {
   return total;
 }
 
-const eval::ConfusionMatrix* findResult(const RunSummary& r, const std::string& kind, const std::string& name) {
-  for (const auto& x : r.results) {
-    if (x.kind == kind && x.name == name) return &x.cm;
-  }
-  return nullptr;
-}
-
 /// An arm's results over the held-out flights (summed, as the paper averages over its data).
 struct ArmResult {
   explicit ArmResult(std::size_t C) : lidar_pvm(C), fused_pvm(C), lidar_pw(C), map(C) {}
@@ -180,17 +173,16 @@ struct ArmResult {
   std::vector<double> lidar_pvm_per_flight;
 };
 
-void mergeRun(ArmResult& a, const RunSummary& r, const std::string& where) {
-  const auto need = [&](const std::string& kind, const std::string& name) -> const eval::ConfusionMatrix& {
-    const eval::ConfusionMatrix* cm = findResult(r, kind, name);
-    if (!cm) throw std::runtime_error(where + ": the run has no " + kind + " result '" + name + "' (no ground truth?)");
-    return *cm;
-  };
-  a.lidar_pvm.merge(need("point-vs-map", "LiDAR-only, all points"));
-  a.fused_pvm.merge(need("point-vs-map", "fused, all points"));
-  a.lidar_pw.merge(need("point-wise", "LiDAR-only, all points"));
-  a.map.merge(need("voxel-wise", "fused map"));
-  a.lidar_pvm_per_flight.push_back(need("point-vs-map", "LiDAR-only, all points").meanIou());
+void mergeRun(ArmResult& a, const workflows::RunSummary& r, const std::string& where) {
+  const workflows::RunEvaluation& ev = r.evaluation;
+  if (!ev.fused.has_map_truth || !ev.fused.has_point_truth || !ev.map) {
+    throw std::runtime_error(where + ": the run has no point labels or no ground-truth map");
+  }
+  a.lidar_pvm.merge(ev.lidar.map_all);
+  a.fused_pvm.merge(ev.fused.map_all);
+  a.lidar_pw.merge(ev.lidar.point_all);
+  a.map.merge(ev.map->cm);
+  a.lidar_pvm_per_flight.push_back(ev.lidar.map_all.meanIou());
 }
 
 /// A map's labels over the ground-truth voxels `reference` observed, the voxels it missed
@@ -284,7 +276,7 @@ void runExperiment(const Options& o, const GlobalOptions& global) {
     if (a.pseudo && std::find(sources.begin(), sources.end(), *a.pseudo) == sources.end()) sources.push_back(*a.pseudo);
   }
   for (const PseudoLabelSource src : sources) {
-    const std::string name = pipeline::pseudoLabelSourceName(src);
+    const std::string name = workflows::pseudoLabelSourceName(src);
     steps.run(std::string("pseudo-labels: ") + name, [&] {
       for (std::size_t k = 0; k < lp_dirs.size(); ++k) {
         const fs::path root = out / "pseudo" / name, stats = root / ("stats-" + sequenceId(k) + ".json");
@@ -293,11 +285,11 @@ void runExperiment(const Options& o, const GlobalOptions& global) {
           pipeline::ScanFusion sf(seq, space);
           std::optional<perception::LidarSegmenter> net;
           if (src == PseudoLabelSource::kFusedMap) attachLidarModel(sf, net, source_net);
-          pipeline::LabelPropagationConfig cfg;
+          workflows::LabelPropagationConfig cfg;
           cfg.source = src;
           cfg.sequence_id = sequenceId(k);
           PhasedProgress progress;
-          const auto st = pipeline::propagateLabels(sf, space, cfg, root, std::ref(progress));
+          const auto st = workflows::propagateLabels(sf, space, cfg, root, std::ref(progress));
           progress.finish();
           io::atomicWriteText(stats, pseudoLabelJson(st).dump(2) + "\n");
         }
@@ -351,7 +343,7 @@ void runExperiment(const Options& o, const GlobalOptions& global) {
       setup.train_data.push_back({source_root, {}, learning::LabelEncoding::kSemfuse, 1, 0, 0, sz.source_scans});
       if (a.virtual_scans) setup.train_data.push_back({out / "virtual", {}, learning::LabelEncoding::kSemfuse, 1, 0, 0, sz.virtual_scans});
       if (a.pseudo) {
-        const fs::path root = out / "pseudo" / pipeline::pseudoLabelSourceName(*a.pseudo);
+        const fs::path root = out / "pseudo" / workflows::pseudoLabelSourceName(*a.pseudo);
         for (std::size_t k = 0; k < lp_dirs.size(); ++k) {
           setup.train_data.push_back({root, {sequenceId(k)}, learning::LabelEncoding::kSemfuse, 1, 0, 0, sz.pseudo_scans});
         }
@@ -369,41 +361,39 @@ void runExperiment(const Options& o, const GlobalOptions& global) {
   for (const auto& dir : held_dirs) gts.push_back(*eval::loadGroundTruthMap(io::Sequence::open(dir)));
   const auto evalRun = [&](const fs::path& seq, const std::string& model, const std::string& norm_file, const fs::path& dir,
                            bool camera_only) {
-    RunOptions r;
+    workflows::RunOptions r;
     r.sequence = seq.string();
     r.out = dir.string();
-    r.playback = "fast";
+    r.playback = pipeline::Playback::kFast;
     r.clouds_every = 0;
     r.images_every = 0;
-    r.quiet = true;
     r.title = "semfuse experiment labelprop";
     if (!model.empty()) r.lidar = {model, norm_file, "z,intensity"};
     r.adjust = [camera_only](pipeline::PipelineConfig& cfg) {
       cfg.image_fusion = false;  // the tables are of clouds and maps
       if (camera_only) cfg.cloud.mode = fusion::FusionMode::kCameraOnly;
     };
-    return runPipeline(r, space);
+    return workflows::runAndEvaluate(r, space);
   };
   steps.run("evaluate the camera-only map", [&] {
     for (std::size_t f = 0; f < held_dirs.size(); ++f) {
-      const RunSummary r = evalRun(held_dirs[f], "", "", out / "eval" / "camera-only" / held_dirs[f].filename(), true);
-      camera_maps.push_back(*r.map);
-      camera_map_fov.merge(r.map->cm);
-      const eval::ConfusionMatrix* fov = findResult(r, "point-vs-map", "fused, camera FoV");
-      if (!fov) throw std::runtime_error(held_dirs[f].string() + ": no camera-FoV point-vs-map result");
-      camera_fov_points.merge(*fov);
+      const workflows::RunSummary r = evalRun(held_dirs[f], "", "", out / "eval" / "camera-only" / held_dirs[f].filename(), true);
+      if (!r.evaluation.map || !r.evaluation.fused.has_map_truth) throw std::runtime_error(held_dirs[f].string() + ": no ground-truth map");
+      camera_maps.push_back(*r.evaluation.map);
+      camera_map_fov.merge(r.evaluation.map->cm);
+      camera_fov_points.merge(r.evaluation.fused.map_fov);
     }
   });
   for (const auto& a : arms) {
     steps.run("evaluate " + a.id, [&] {
       ArmResult res(C);
       for (std::size_t f = 0; f < held_dirs.size(); ++f) {
-        const RunSummary r = evalRun(held_dirs[f], modelOf(a), a.trained ? "" : norm.string(), out / "eval" / a.id / held_dirs[f].filename(), false);
+        const workflows::RunSummary r = evalRun(held_dirs[f], modelOf(a), a.trained ? "" : norm.string(), out / "eval" / a.id / held_dirs[f].filename(), false);
         mergeRun(res, r, (out / "eval" / a.id / held_dirs[f].filename()).string());
         if (a.id == "source") {
-          reference_maps.push_back(*r.map);
-          source_map_full.merge(r.map->cm);
-          addOverReference(camera_map_full, camera_maps[f], *r.map, gts[f]);
+          reference_maps.push_back(*r.evaluation.map);
+          source_map_full.merge(r.evaluation.map->cm);
+          addOverReference(camera_map_full, camera_maps[f], *r.evaluation.map, gts[f]);
         }
       }
       results.emplace(a.id, std::move(res));
@@ -438,7 +428,7 @@ void runExperiment(const Options& o, const GlobalOptions& global) {
   csv << "arm,datasets,pseudo_labels,intensity,point_vs_map_miou,point_wise_miou,fused_point_vs_map_miou,map_miou,paper_miou\n";
   for (const auto& a : table_arms) {
     const ArmResult& r = results.at(a.id);
-    const std::string lp = a.pseudo ? pipeline::pseudoLabelSourceName(*a.pseudo) : "-";
+    const std::string lp = a.pseudo ? workflows::pseudoLabelSourceName(*a.pseudo) : "-";
     md << "| " << datasetsOf(a) << " | " << lp << " | " << (a.intensity ? "yes" : "-") << " |";
     for (double v : r.lidar_pvm_per_flight) md << " " << pct(v) << " |";
     const double train_min = a.trained ? trainingSeconds(out / "arms" / a.id / "train_log.csv") / 60 : 0.0;

@@ -13,7 +13,7 @@
 #include "semfuse/eval/report.hpp"
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/labelprop/virtual_scan.hpp"
-#include "semfuse/pipeline/label_propagation.hpp"
+#include "semfuse/workflows/label_propagation.hpp"
 
 namespace semfuse::apps {
 
@@ -21,7 +21,7 @@ void addLabelpropCommand(CLI::App& app, const GlobalOptions& global) {
   auto* cmd = app.add_subcommand("labelprop", "Pseudo-labels for a flight's LiDAR scans from its camera semantics (paper Sec. 3.5), as a SemanticKITTI-layout dataset");
   struct Opts {
     std::string sequence, out, source = "camera-map";
-    pipeline::LabelPropagationConfig cfg;
+    workflows::LabelPropagationConfig cfg;
     bool no_ground_reset = false;
     LidarModelOptions lidar;
   };
@@ -37,17 +37,17 @@ void addLabelpropCommand(CLI::App& app, const GlobalOptions& global) {
   addLidarModelOptions(cmd, o->lidar);
   cmd->callback([o, &global] {
     const core::LabelSpace space = loadLabelSpace(global);
-    o->cfg.source = pipeline::parsePseudoLabelSource(o->source);
+    o->cfg.source = workflows::parsePseudoLabelSource(o->source);
     o->cfg.ground_reset = !o->no_ground_reset;
-    if (o->cfg.source == pipeline::PseudoLabelSource::kFusedMap && o->lidar.model.empty()) {
+    if (o->cfg.source == workflows::PseudoLabelSource::kFusedMap && o->lidar.model.empty()) {
       throw std::invalid_argument("--source fused-map needs --lidar-model (the fused map's LiDAR term)");
     }
     const io::Sequence seq = io::Sequence::open(o->sequence);
     pipeline::ScanFusion sf(seq, space);
     std::optional<perception::LidarSegmenter> net;
-    if (o->cfg.source == pipeline::PseudoLabelSource::kFusedMap) attachLidarModel(sf, net, o->lidar);
+    if (o->cfg.source == workflows::PseudoLabelSource::kFusedMap) attachLidarModel(sf, net, o->lidar);
     PhasedProgress progress;
-    const auto st = pipeline::propagateLabels(sf, space, o->cfg, o->out, std::ref(progress));
+    const auto st = workflows::propagateLabels(sf, space, o->cfg, o->out, std::ref(progress));
     progress.finish();
     std::ostringstream md;
     md << std::fixed << std::setprecision(1);

@@ -47,6 +47,9 @@ semfuse_add_test(test_labelprop
 semfuse_add_test(test_pipeline
   SOURCES pipeline/test_scenario.cpp pipeline/test_frame_sync.cpp pipeline/test_runtime.cpp
   LIBS semfuse::pipeline semfuse::eval)
+semfuse_add_test(test_workflows
+  SOURCES workflows/test_workflows.cpp
+  LIBS semfuse::workflows nlohmann_json::nlohmann_json)
 semfuse_add_test(test_learning
   SOURCES learning/test_lidar_net.cpp learning/test_datasets.cpp learning/test_real_scans.cpp
   LIBS semfuse::learning semfuse::io)

@@ -1,6 +1,6 @@
 semfuse_add_module(pipeline
   SOURCES pipeline_config.cpp sensor_source.cpp scan_fusion.cpp frame_sync.cpp stage_runner.cpp camera_stage.cpp lidar_stage.cpp
           cloud_fusion_stage.cpp image_fusion_stage.cpp mapping_stage.cpp sink_stage.cpp source_stage.cpp pipeline_report.cpp
-          runtime.cpp label_propagation.cpp
-  PUBLIC_DEPS semfuse::labelprop semfuse::eval semfuse::fusion semfuse::mapping semfuse::perception semfuse::sim semfuse::io semfuse::core
+          runtime.cpp
+  PUBLIC_DEPS semfuse::fusion semfuse::mapping semfuse::perception semfuse::sim semfuse::io semfuse::core
   PRIVATE_DEPS TBB::tbb nlohmann_json::nlohmann_json yaml-cpp)

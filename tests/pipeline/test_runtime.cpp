@@ -1,4 +1,4 @@
-// The online pipeline (issue 7): its queues, config, event order, and short simulated
+// The online pipeline: its queues, config, event order, and short simulated
 // flights end to end, with a missing camera, dropped frames, out-of-order events and a
 // playback too fast for the stages.
 #include <gtest/gtest.h>
@@ -12,7 +12,6 @@
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/io/kitti.hpp"
 #include "semfuse/pipeline/bounded_queue.hpp"
-#include "semfuse/pipeline/label_propagation.hpp"
 #include "semfuse/pipeline/runtime.hpp"
 #include "semfuse/sim/simulation.hpp"
 #include "test_utils/test_utils.hpp"
@@ -344,42 +343,6 @@ TEST_F(ShortFlight, AFailingSinkStopsTheRunWithItsErrorInsteadOfHanging) {
     SEMFUSE_EXPECT_THROW_WITH(rt.run(src, sinks), "disk full");
     EXPECT_EQ(seen, 3u);
   }
-}
-
-TEST_F(ShortFlight, LabelPropagationWritesConfidentPseudoLabelsForEveryScan) {
-  // Label propagation (Sec. 3.5) on the same flight: the camera-only map's pseudo-labels,
-  // against the simulator's ground truth, and as files that read back.
-  const ScanFusion sf(*sequence_, *space_);
-  test::TempDir out;
-  LabelPropagationConfig cfg;
-  const LabelPropagationStats st = propagateLabels(sf, *space_, cfg, out.path());
-  const std::size_t scans = sf.numScans();
-  EXPECT_EQ(st.scans_written, scans);
-  EXPECT_GT(st.map_voxels, 1000u);
-  std::printf("label propagation on a 1.6 s flight: %.1f %% of the points labelled, accuracy %.1f %%, mIoU %.1f %%, %zu ground labels cleared\n",
-              100.0 * st.labels.labelled / st.labels.points, 100 * st.quality.accuracy(), 100 * st.quality.meanIou(), st.ground.reset);
-  EXPECT_GT(st.coverage(), 0.3);
-  EXPECT_GT(st.quality.accuracy(), 0.9);
-  EXPECT_EQ(st.labels.labelled + st.labels.low_confidence + st.labels.no_voxel, st.labels.points);
-  std::size_t labelled_in_files = 0, points_in_files = 0;
-  for (std::size_t s = 0; s < scans; ++s) {
-    char name[32];
-    std::snprintf(name, sizeof name, "%06zu", s);
-    const auto labels = io::readKittiLabels(out.path() / "sequences" / "00" / "labels" / (std::string(name) + ".label"));
-    const auto bin = io::readKittiBin(out.path() / "sequences" / "00" / "velodyne" / (std::string(name) + ".bin"));
-    ASSERT_EQ(labels.size(), bin.size());
-    points_in_files += labels.size();
-    for (const auto& l : labels) labelled_in_files += l.semantic != 0;
-  }
-  EXPECT_EQ(points_in_files, st.labels.points);
-  EXPECT_EQ(labelled_in_files, st.labels.labelled - st.ground.reset);  // the reset clears labels after counting
-  EXPECT_TRUE(std::filesystem::exists(out.path() / "sequences" / "00" / "poses.txt"));
-  // The single-scan variant labels far fewer points: one view is rarely confident.
-  cfg.source = PseudoLabelSource::kSingleScan;
-  test::TempDir out2;
-  const LabelPropagationStats single = propagateLabels(sf, *space_, cfg, out2.path());
-  EXPECT_LT(single.labels.labelled, st.labels.labelled);
-  SEMFUSE_EXPECT_THROW_WITH(parsePseudoLabelSource("lidar-map"), "camera-map, fused-map, single-scan");
 }
 
 TEST_F(ShortFlight, RealImageNetworksReplaceTheErrorModels) {

@@ -1,4 +1,4 @@
-#include "semfuse/pipeline/label_propagation.hpp"
+#include "semfuse/workflows/label_propagation.hpp"
 
 #include <limits>
 #include <stdexcept>
@@ -6,7 +6,7 @@
 #include "semfuse/geometry/pose_cache.hpp"
 #include "semfuse/io/kitti_export.hpp"
 
-namespace semfuse::pipeline {
+namespace semfuse::workflows {
 
 const char* pseudoLabelSourceName(PseudoLabelSource s) {
   switch (s) {
@@ -58,7 +58,7 @@ void finishScan(const LabelPropagationConfig& cfg, const core::LabelSpace& space
 
 }  // namespace
 
-LabelPropagationStats propagateLabels(const ScanFusion& fusion, const core::LabelSpace& space, const LabelPropagationConfig& cfg,
+LabelPropagationStats propagateLabels(const pipeline::ScanFusion& fusion, const core::LabelSpace& space, const LabelPropagationConfig& cfg,
                                       const std::filesystem::path& out_dir,
                                       const std::function<void(std::size_t, std::size_t, const char*)>& progress) {
   cfg.validate();
@@ -78,8 +78,8 @@ LabelPropagationStats propagateLabels(const ScanFusion& fusion, const core::Labe
   mapping::SemanticMap map(map_cfg, C);
   for (std::size_t s = 0; s < n; ++s) {
     if (cfg.source == PseudoLabelSource::kSingleScan && s % cfg.every != 0) continue;  // no map to feed
-    const ScanInputs in = fusion.load(s);
-    FusedScan f = fusion.fuse(in, fuse_cfg);
+    const pipeline::ScanInputs in = fusion.load(s);
+    pipeline::FusedScan f = fusion.fuse(in, fuse_cfg);
     core::PointCloud world = f.cloud;
     geometry::deskewToWorld(world, seq.trajectory(), lidar.T_B_S);
     if (cfg.source == PseudoLabelSource::kSingleScan) {
@@ -110,4 +110,4 @@ LabelPropagationStats propagateLabels(const ScanFusion& fusion, const core::Labe
   return st;
 }
 
-}  // namespace semfuse::pipeline
+}  // namespace semfuse::workflows

@@ -14,7 +14,7 @@
 #include "semfuse/labelprop/pseudo_labels.hpp"
 #include "semfuse/pipeline/scan_fusion.hpp"
 
-namespace semfuse::pipeline {
+namespace semfuse::workflows {
 
 enum class PseudoLabelSource {
   kCameraMap,   ///< camera-only fusion of every scan, aggregated in a map (the paper's choice)
@@ -54,8 +54,8 @@ struct LabelPropagationStats {
 /// gives the LiDAR term of kFusedMap; the other sources ignore it) and writes
 /// OUT/sequences/ID/{velodyne,labels,poses.txt,times.txt,calib.txt} and OUT/<space>.yaml.
 /// `progress(done, total, phase)` after each scan of each pass.
-LabelPropagationStats propagateLabels(const ScanFusion& fusion, const core::LabelSpace& space, const LabelPropagationConfig& config,
+LabelPropagationStats propagateLabels(const pipeline::ScanFusion& fusion, const core::LabelSpace& space, const LabelPropagationConfig& config,
                                       const std::filesystem::path& out_dir,
                                       const std::function<void(std::size_t, std::size_t, const char*)>& progress = {});
 
-}  // namespace semfuse::pipeline
+}  // namespace semfuse::workflows

@@ -1,0 +1,129 @@
+// The workflows on a short simulated flight with its ground truth: label propagation, and
+// running the pipeline with its evaluation, whose results are read by name.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include "semfuse/io/file_util.hpp"
+#include "semfuse/io/kitti.hpp"
+#include "semfuse/sim/simulation.hpp"
+#include "semfuse/workflows/label_propagation.hpp"
+#include "semfuse/workflows/run_and_evaluate.hpp"
+#include "test_utils/test_utils.hpp"
+
+namespace semfuse::workflows {
+namespace {
+
+class Flight : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new test::TempDir;
+    space_ = new core::LabelSpace(core::LabelSpace::semfuse15());
+    sim::SimulationConfig cfg;
+    cfg.world = sim::presetWorldConfig("campus", 1);
+    cfg.duration_s = 1.6;
+    cfg.rig = sim::SensorRig::uav(512);
+    cfg.ground_truth_map = true;
+    sim::runSimulation(cfg, *space_, dir_->path() / "flight");
+    sequence_ = new io::Sequence(io::Sequence::open(dir_->path() / "flight"));
+  }
+  static void TearDownTestSuite() {
+    delete sequence_;
+    delete space_;
+    delete dir_;
+  }
+  static test::TempDir* dir_;
+  static core::LabelSpace* space_;
+  static io::Sequence* sequence_;
+};
+test::TempDir* Flight::dir_ = nullptr;
+core::LabelSpace* Flight::space_ = nullptr;
+io::Sequence* Flight::sequence_ = nullptr;
+
+TEST_F(Flight, LabelPropagationWritesConfidentPseudoLabelsForEveryScan) {
+  // Label propagation (Sec. 3.5) on the same flight: the camera-only map's pseudo-labels,
+  // against the simulator's ground truth, and as files that read back.
+  const pipeline::ScanFusion sf(*sequence_, *space_);
+  test::TempDir out;
+  LabelPropagationConfig cfg;
+  const LabelPropagationStats st = propagateLabels(sf, *space_, cfg, out.path());
+  const std::size_t scans = sf.numScans();
+  EXPECT_EQ(st.scans_written, scans);
+  EXPECT_GT(st.map_voxels, 1000u);
+  std::printf("label propagation on a 1.6 s flight: %.1f %% of the points labelled, accuracy %.1f %%, mIoU %.1f %%, %zu ground labels cleared\n",
+              100.0 * st.labels.labelled / st.labels.points, 100 * st.quality.accuracy(), 100 * st.quality.meanIou(), st.ground.reset);
+  EXPECT_GT(st.coverage(), 0.3);
+  EXPECT_GT(st.quality.accuracy(), 0.9);
+  EXPECT_EQ(st.labels.labelled + st.labels.low_confidence + st.labels.no_voxel, st.labels.points);
+  std::size_t labelled_in_files = 0, points_in_files = 0;
+  for (std::size_t s = 0; s < scans; ++s) {
+    char name[32];
+    std::snprintf(name, sizeof name, "%06zu", s);
+    const auto labels = io::readKittiLabels(out.path() / "sequences" / "00" / "labels" / (std::string(name) + ".label"));
+    const auto bin = io::readKittiBin(out.path() / "sequences" / "00" / "velodyne" / (std::string(name) + ".bin"));
+    ASSERT_EQ(labels.size(), bin.size());
+    points_in_files += labels.size();
+    for (const auto& l : labels) labelled_in_files += l.semantic != 0;
+  }
+  EXPECT_EQ(points_in_files, st.labels.points);
+  EXPECT_EQ(labelled_in_files, st.labels.labelled - st.ground.reset);  // the reset clears labels after counting
+  EXPECT_TRUE(std::filesystem::exists(out.path() / "sequences" / "00" / "poses.txt"));
+  // The single-scan variant labels far fewer points: one view is rarely confident.
+  cfg.source = PseudoLabelSource::kSingleScan;
+  test::TempDir out2;
+  const LabelPropagationStats single = propagateLabels(sf, *space_, cfg, out2.path());
+  EXPECT_LT(single.labels.labelled, st.labels.labelled);
+  SEMFUSE_EXPECT_THROW_WITH(parsePseudoLabelSource("lidar-map"), "camera-map, fused-map, single-scan");
+}
+
+TEST_F(Flight, RunAndEvaluateGivesEveryResultByNameAndWritesThem) {
+  RunOptions o;
+  o.sequence = (dir_->path() / "flight").string();
+  o.out = (dir_->path() / "run").string();
+  o.playback = pipeline::Playback::kFast;
+  o.clouds_every = 5;
+  o.images_every = 0;
+  std::size_t started_scans = 0, progress_calls = 0;
+  RunCallbacks cb;
+  cb.started = [&](const std::string& description, std::size_t scans) {
+    EXPECT_NE(description.find("as fast as possible"), std::string::npos) << description;
+    started_scans = scans;
+  };
+  cb.progress = [&](std::size_t) { ++progress_calls; };
+  const RunSummary s = runAndEvaluate(o, *space_, cb);
+  const RunEvaluation& ev = s.evaluation;
+  EXPECT_EQ(started_scans, s.timing.scans_out);
+  EXPECT_EQ(progress_calls, s.timing.scans_out);
+  // The flight has point labels, a ground-truth map and labelled camera frames: every group.
+  ASSERT_TRUE(ev.fused.has_point_truth && ev.fused.has_map_truth && ev.lidar.has_map_truth && ev.has_pixel_truth);
+  ASSERT_TRUE(ev.map.has_value());
+  EXPECT_GT(ev.map->observed, 0u);
+  // The simulator's LiDAR model is fused with the cameras' error models: inside the cameras'
+  // view the fused cloud is better than the LiDAR alone (the paper's Table 3).
+  EXPECT_GT(ev.fused.point_fov.meanIou(), ev.lidar.point_fov.meanIou());
+  EXPECT_GT(ev.fused.map_fov.meanIou(), 0.3);
+  // The rows are the typed results under their display names, and metrics.json holds them.
+  const auto rows = ev.allRows();
+  ASSERT_EQ(rows.size(), 4u + 3u + 1u + 2u);
+  EXPECT_EQ(rows[3].name, "fused, camera FoV");
+  EXPECT_DOUBLE_EQ(rows[3].cm.meanIou(), ev.fused.point_fov.meanIou());
+  const auto metrics = nlohmann::json::parse(io::readTextFile(dir_->path() / "run" / "metrics.json"));
+  ASSERT_EQ(metrics.at("results").size(), rows.size());
+  EXPECT_NEAR(metrics.at("results")[3].at("miou").get<double>(), ev.fused.point_fov.meanIou(), 1e-12);
+  EXPECT_GT(metrics.at("map").at("voxels").get<std::size_t>(), 1000u);
+  for (const char* f : {"map.sfmap", "map.ply", "iou.csv", "timing.csv", "config.yaml", "report/index.html", "clouds/scan_000000_fused.ply"}) {
+    EXPECT_TRUE(std::filesystem::exists(dir_->path() / "run" / f)) << f;
+  }
+  EXPECT_NE(s.report_md.find("## Voxel-wise IoU of the semantic map"), std::string::npos);
+}
+
+TEST_F(Flight, RunAndEvaluateNamesABadConfig) {
+  RunOptions o;
+  o.sequence = (dir_->path() / "flight").string();
+  o.out = (dir_->path() / "bad").string();
+  o.adjust = [](pipeline::PipelineConfig& c) { c.speed = -1; };
+  SEMFUSE_EXPECT_THROW_WITH(runAndEvaluate(o, *space_), "'playback.speed' must be positive");
+}
+
+}  // namespace
+}  // namespace semfuse::workflows
