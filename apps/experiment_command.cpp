@@ -18,6 +18,7 @@
 #include <sstream>
 
 #include "commands.hpp"
+#include "semfuse/workflows/lidar_stats.hpp"
 #include "info_command.hpp"
 #include "progress.hpp"
 #include "semfuse/core/error.hpp"
@@ -265,7 +266,7 @@ void runExperiment(const Options& o, const GlobalOptions& global) {
   // The source network's adapted input statistics on the target sensor (no labels: Sec. 3.2).
   const fs::path norm = out / "os0_norm.yaml";
   steps.run("target statistics", [&] {
-    if (!fs::exists(norm)) lidarStatsYaml(lp_dirs.front().string(), sz.stats_every, 2, norm.string());
+    if (!fs::exists(norm)) workflows::lidarStatsYaml(lp_dirs.front().string(), sz.stats_every, 2, norm.string());
   });
   const LidarModelOptions source_net{o.source_model, norm.string(), "z,intensity"};
 
@@ -348,7 +349,8 @@ void runExperiment(const Options& o, const GlobalOptions& global) {
           setup.train_data.push_back({root, {sequenceId(k)}, learning::LabelEncoding::kSemfuse, 1, 0, 0, sz.pseudo_scans});
         }
       }
-      trainModel(setup, space, "experiment arm " + a.id);
+      ConsoleFeedback feedback;
+      workflows::trainLidarNetwork(setup, space, "experiment arm " + a.id, feedback);
       io::atomicWriteText(dir / "done", "trained\n");
     });
   }

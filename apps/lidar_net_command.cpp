@@ -1,100 +1,19 @@
-// The LiDAR network's commands (paper Sec. 3.2):
+// The LiDAR network's commands (paper Sec. 3.2; workflows/lidar_network.hpp):
 //   semfuse train              train SalsaNext from a YAML run description
-//   semfuse eval-lidar         point-wise IoU of a model on labelled scans (a sequence or
-//                              the SemanticKITTI layout), optionally with adapted normalisation
-//   semfuse segment            one scan (KITTI .bin, Ouster .pcap, or a sequence's scan)
-//                              through the network: class image PNG, PLY, class histogram
+//   semfuse eval-lidar         point-wise IoU of a model on labelled scans
+//   semfuse segment            one scan through the network: class image PNG, PLY, class histogram
 //   semfuse export-torchscript a checkpoint as TorchScript
-#include <iomanip>
-#include <optional>
 #include <iostream>
-#include <nlohmann/json.hpp>
-#include <opencv2/imgproc.hpp>
-#include <sstream>
 
 #include "commands.hpp"
 #include "info_command.hpp"
 #include "progress.hpp"
-#include "semfuse/eval/pictures.hpp"
-#include "semfuse/eval/report.hpp"
-#include "semfuse/io/file_util.hpp"
-#include "semfuse/io/image_io.hpp"
-#include "semfuse/io/ply.hpp"
-#include "semfuse/io/sequence.hpp"
 #include "semfuse/learning/train_config.hpp"
-#include "semfuse/learning/trainer.hpp"
+#include "semfuse/workflows/lidar_network.hpp"
 
 namespace semfuse::apps {
-namespace {
 
 namespace fs = std::filesystem;
-
-learning::ScanDataset loadSet(const std::vector<learning::DatasetSource>& sources, const core::LabelSpace& space,
-                              const std::string& what) {
-  ProgressBar bar("reading " + what, 1);
-  auto set = learning::ScanDataset::load(sources, space, [&](std::size_t done, std::size_t total) {
-    if (done == 1) bar = ProgressBar("reading " + what, total);
-    bar.update(done);
-  });
-  bar.finish();
-  return set;
-}
-
-std::string describeInput(const perception::RangeInputConfig& in) {
-  std::ostringstream s;
-  const auto p = in.networkProjection();
-  s << p.width << "x" << p.height << (p.beam_elevations_rad.empty() ? "" : " (beam table)") << ", norm";
-  for (std::size_t c = 0; c < in.channels.size(); ++c) {
-    s << " " << perception::lidarChannelName(in.channels[c]);
-    if (!in.norm.empty()) s << " " << std::setprecision(3) << in.norm[c].mean << "±" << in.norm[c].std;
-  }
-  return s.str();
-}
-
-}  // namespace
-
-std::string trainModel(learning::TrainSetup& setup, const core::LabelSpace& space, const std::string& title) {
-  learning::TrainConfig& cfg = setup.train;
-  const learning::ScanDataset train_set = loadSet(setup.train_data, space, "training scans");
-  const learning::ScanDataset val_set = loadSet(setup.val_data, space, "validation scans");
-  if (setup.norm_from_training_set) cfg.model.input.norm = learning::normFromDataset(train_set, cfg.model.input);
-  std::cout << "training SalsaNext width " << cfg.model.net.width << " on " << train_set.size() << " scans ("
-            << val_set.size() << " for validation), input " << describeInput(cfg.model.input) << "\n";
-  const auto freq = train_set.classFrequencies();
-  std::cout << "class shares of the training points:";
-  for (std::size_t c = 0; c < freq.size(); ++c) {
-    std::cout << " " << space.nameOf(static_cast<core::ClassId>(c)) << " " << std::fixed << std::setprecision(2)
-              << 100.0 * freq[c] << "%";
-  }
-  std::cout << std::defaultfloat << std::endl;  // before the progress bars on stderr
-  std::unique_ptr<ProgressBar> bar;
-  int bar_epoch = 0;
-  const learning::TrainResult result = learning::train(cfg, train_set, val_set.empty() ? nullptr : &val_set,
-                                                       [&](const learning::TrainProgress& p) {
-    if (p.epoch != bar_epoch) {
-      if (bar) bar->finish();
-      bar = std::make_unique<ProgressBar>("epoch " + std::to_string(p.epoch) + "/" + std::to_string(p.epochs), p.samples);
-      bar_epoch = p.epoch;
-    }
-    bar->update(p.sample);
-  });
-  if (bar) bar->finish();
-  std::ostringstream report;
-  report << "# Training run " << title << "\n\n| epoch | loss | wCE | Lovász | lr | val mIoU | s |\n|---|---|---|---|---|---|---|\n";
-  for (const auto& r : result.epochs) {
-    report << "| " << r.epoch << " | " << std::setprecision(4) << r.loss << " | " << r.wce << " | " << r.lovasz << " | "
-           << r.learning_rate << " | " << (r.val_miou ? std::to_string(100.0 * *r.val_miou).substr(0, 5) + " %" : "-")
-           << " | " << std::setprecision(0) << std::fixed << r.seconds << std::defaultfloat << " |\n";
-  }
-  report << "\nBest epoch " << result.best_epoch << " (best.pt).\n";
-  if (!val_set.empty()) {
-    const auto best = perception::LidarSegmenter::load(cfg.out_dir / "best.pt");
-    std::vector<eval::IouResult> res{{"validation", "point-wise", learning::evaluateSegmenter(best, val_set)}};
-    report << "\n## Validation (best.pt), point-wise IoU %\n\n" << eval::iouTableMarkdown(res, space);
-  }
-  io::atomicWriteText(cfg.out_dir / "report.md", report.str());
-  return report.str();
-}
 
 void addLidarModelOptions(CLI::App* cmd, LidarModelOptions& o) {
   cmd->add_option("--lidar-model", o.model, "LiDAR network (checkpoint or TorchScript) instead of the simulated LiDAR model");
@@ -103,14 +22,8 @@ void addLidarModelOptions(CLI::App* cmd, LidarModelOptions& o) {
 }
 
 void attachLidarModel(pipeline::ScanFusion& fusion, std::optional<perception::LidarSegmenter>& net, const LidarModelOptions& o) {
-  if (o.model.empty()) {
-    std::cout << "LiDAR distribution: the simulated LiDAR model (sim::SegmentationErrorConfig::lidar)\n";
-    return;
-  }
-  const auto sensor = fusion.lidar().projection();
-  net.emplace(perception::loadLidarNetwork(o.model, &sensor, o.norm, o.adapt));
-  fusion.setLidarNetwork(&*net);
-  std::cout << "LiDAR distribution: the network " << o.model << ", input " << describeInput(net->config().input) << "\n";
+  ConsoleFeedback feedback;
+  workflows::attachLidarNetwork(fusion, net, o, feedback);
 }
 
 namespace {
@@ -141,7 +54,9 @@ void addTrain(CLI::App& app, const GlobalOptions& global) {
     cfg.out_dir = o->out;
     if (o->resume) cfg.resume = fs::path(o->out) / "last.pt";
     cfg.init_weights = o->init;
-    const std::string report = trainModel(setup, space, "`" + o->config + "`");
+    ConsoleFeedback feedback;
+    const std::string report = workflows::trainLidarNetwork(setup, space, "`" + o->config + "`", feedback);
+    feedback.finish();
     std::cout << report;
   });
 }
@@ -169,7 +84,8 @@ void addEvalLidar(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--out", o->out, "write iou.md, iou.csv and metrics.json here");
   cmd->callback([o, &global] {
     const core::LabelSpace space = loadLabelSpace(global);
-    std::vector<learning::DatasetSource> sources;
+    workflows::LidarEvalOptions e;
+    e.model = {o->model, o->norm, o->adapt};
     for (const auto& d : o->data) {
       learning::DatasetSource s;
       s.root = d;
@@ -178,25 +94,15 @@ void addEvalLidar(CLI::App& app, const GlobalOptions& global) {
       s.every = o->every;
       s.first = o->first;
       s.last = o->last;
-      sources.push_back(s);
+      e.data.push_back(s);
     }
-    const learning::ScanDataset set = loadSet(sources, space, "scans");
-    const auto seg = perception::loadLidarNetwork(o->model, set.sensorProjection() ? &*set.sensorProjection() : nullptr, o->norm, o->adapt);
-    std::cout << o->model << " on " << set.size() << " scans" << (set.sensorModel().empty() ? "" : " of " + set.sensorModel())
-              << ", input " << describeInput(seg.config().input) << "\n";
-    perception::KnnConfig knn;
-    knn.enabled = o->knn;
-    ProgressBar bar("segmenting", set.size());
-    std::vector<eval::IouResult> res{
-        {o->name, "point-wise", learning::evaluateSegmenter(seg, set, knn, [&](std::size_t d, std::size_t) { bar.update(d); })}};
-    bar.finish();
-    std::cout << eval::iouTableMarkdown(res, space);
-    if (!o->out.empty()) {
-      const fs::path out(o->out);
-      io::atomicWriteText(out / "iou.md", eval::iouTableMarkdown(res, space));
-      io::atomicWriteText(out / "iou.csv", eval::iouTableCsv(res, space));
-      io::atomicWriteText(out / "metrics.json", eval::iouJson(res, space));
-    }
+    e.knn = o->knn;
+    e.name = o->name;
+    e.out = o->out;
+    ConsoleFeedback feedback;
+    const eval::IouResult r = workflows::evaluateLidarNetwork(e, space, feedback);
+    feedback.finish();
+    std::cout << eval::iouTableMarkdown({r}, space);
   });
 }
 
@@ -220,72 +126,15 @@ void addSegment(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--out", o->out, "output folder")->required();
   cmd->callback([o, &global] {
     const core::LabelSpace space = loadLabelSpace(global);
-    core::PointCloud cloud;
-    std::optional<geometry::SphericalProjectionConfig> sensor;
-    std::string stem;
-    if (!o->sequence.empty()) {
-      const io::Sequence seq = io::Sequence::open(o->sequence);
-      if (seq.manifest().lidars.empty()) throw std::invalid_argument(o->sequence + ": the sequence has no LiDAR");
-      const io::LidarStream& lidar = seq.manifest().lidars.front();
-      cloud = io::rangeScanToCloud(seq.readScan(lidar, o->scan), lidar);
-      sensor = lidar.projection();
-      stem = lidar.name + "-" + std::to_string(o->scan);
-    } else if (!o->input.empty()) {
-      ScanFile f = loadScanFile(o->input, o->metadata, o->labels, space);
-      cloud = std::move(f.cloud);
-      sensor = f.projection;  // a KITTI .bin stores none: the model's own projection
-      stem = fs::path(o->input).stem().string();
-    } else {
-      throw std::invalid_argument("give --input or --sequence");
-    }
-    const auto seg = perception::loadLidarNetwork(o->model, sensor ? &*sensor : nullptr, o->norm, o->adapt);
-    perception::KnnConfig knn;
-    knn.enabled = o->knn;
-    const perception::RangeInput ri = seg.pipeline().prepare(cloud);
-    const std::vector<float> logits = seg.forward(ri);
-    const std::size_t C = static_cast<std::size_t>(seg.config().net.classes);
-    const std::size_t without = seg.pipeline().backProject(ri, logits, C, cloud, knn);
-    const auto pred = cloud.argmaxLabels();
-
-    const fs::path dir(o->out);
-    fs::create_directories(dir);
-    // The class image at the network's resolution, rows stretched to be readable.
-    cv::Mat pix(ri.height, ri.width, CV_8UC1, cv::Scalar(core::kUnknownClass));
-    for (int p = 0; p < ri.width * ri.height; ++p) {
-      if (ri.image.index[static_cast<std::size_t>(p)] >= 0) {
-        pix.at<std::uint8_t>(p / ri.width, p % ri.width) = pred[static_cast<std::size_t>(ri.image.index[static_cast<std::size_t>(p)])];
-      }
-    }
-    cv::Mat img = eval::colorizeLabels(pix, space);
-    const int scale = std::max(1, 256 / ri.height);
-    cv::resize(img, img, cv::Size(ri.width, ri.height * scale), 0, 0, cv::INTER_NEAREST);
-    io::writeImage(dir / (stem + "_pred.png"), img);
-    io::writePly(dir / (stem + "_pred.ply"), cloud, &space);
-
-    std::vector<std::size_t> hist(C, 0);
-    for (std::size_t i = 0; i < cloud.size(); ++i) {
-      if (ri.image.point_pixel[i].u >= 0) ++hist[pred[i]];
-    }
-    nlohmann::json j = {{"model", o->model}, {"points", cloud.size()}, {"without_pixel", without},
-                        {"input", describeInput(seg.config().input)}};
-    std::cout << stem << ": " << cloud.size() << " points (" << without << " outside the network's FoV), input "
-              << describeInput(seg.config().input) << "\npredicted classes:";
-    for (std::size_t c = 0; c < C; ++c) {
-      const double share = 100.0 * static_cast<double>(hist[c]) / std::max<std::size_t>(1, cloud.size() - without);
-      j["predicted_share_percent"][space.nameOf(static_cast<core::ClassId>(c))] = share;
-      if (hist[c]) std::cout << " " << space.nameOf(static_cast<core::ClassId>(c)) << " " << std::fixed << std::setprecision(1) << share << "%";
-    }
-    std::cout << std::defaultfloat << "\n";
-    if (!cloud.labels.empty()) {
-      eval::ConfusionMatrix cm(C);
-      for (std::size_t i = 0; i < cloud.size(); ++i) cm.add(cloud.labels[i], ri.image.point_pixel[i].u < 0 ? core::kUnknownClass : pred[i]);
-      std::vector<eval::IouResult> res{{stem, "point-wise", cm}};
-      std::cout << eval::iouTableMarkdown(res, space);
-      j["miou"] = cm.meanIou();
-      j["accuracy"] = cm.accuracy();
-    }
-    io::atomicWriteText(dir / (stem + "_pred.json"), j.dump(2) + "\n");
-    std::cout << "wrote " << (dir / (stem + "_pred.png")).string() << ", " << (dir / (stem + "_pred.ply")).string() << "\n";
+    workflows::SegmentOptions s;
+    s.model = {o->model, o->norm, o->adapt};
+    s.input = o->input, s.metadata = o->metadata, s.labels = o->labels, s.sequence = o->sequence, s.scan = o->scan;
+    s.knn = o->knn;
+    s.out = o->out;
+    ConsoleFeedback feedback;
+    const workflows::SegmentResult r = workflows::segmentScan(s, space, feedback);
+    if (r.truth) std::cout << eval::iouTableMarkdown({{r.written[0].stem().string(), "point-wise", *r.truth}}, space);
+    std::cout << "wrote " << r.written[0].string() << ", " << r.written[1].string() << "\n";
   });
 }
 

@@ -7,35 +7,9 @@
 
 #include "commands.hpp"
 #include "progress.hpp"
-#include "semfuse/io/file_util.hpp"
-#include "semfuse/io/sequence.hpp"
-#include "semfuse/perception/range_image_input.hpp"
+#include "semfuse/workflows/lidar_stats.hpp"
 
 namespace semfuse::apps {
-
-std::string lidarStatsYaml(const std::string& sequence, std::size_t every, int subsample, const std::string& out) {
-  if (every == 0) throw std::invalid_argument("--every must be positive");
-  const io::Sequence seq = io::Sequence::open(sequence);
-  if (seq.manifest().lidars.empty()) throw std::invalid_argument(sequence + ": the sequence has no LiDAR");
-  const io::LidarStream& lidar = seq.manifest().lidars.front();
-  perception::RangeInputConfig cfg;
-  cfg.projection = lidar.projection();
-  cfg.subsample = subsample;
-  std::vector<core::PointCloud> clouds;
-  ProgressBar bar("reading scans", (lidar.stamps_s.size() + every - 1) / every);
-  for (std::size_t s = 0; s < lidar.stamps_s.size(); s += every) {
-    clouds.push_back(io::rangeScanToCloud(seq.readScan(lidar, s), lidar));
-    bar.update(clouds.size());
-  }
-  bar.finish();
-  const auto stats = perception::channelStatistics(clouds, cfg);
-  std::ostringstream comment;
-  comment << "LiDAR input normalisation from " << clouds.size() << " scans of " << sequence << " (" << lidar.model << ", "
-          << cfg.networkProjection().width << "x" << cfg.networkProjection().height << ")";
-  const std::string yaml = perception::normYaml(cfg.channels, stats, comment.str());
-  if (!out.empty()) io::atomicWriteText(out, yaml);
-  return yaml;
-}
 
 void addLidarStatsCommand(CLI::App& app, const GlobalOptions&) {
   auto* cmd = app.add_subcommand("lidar-stats", "Input-channel statistics of a sequence's LiDAR scans (adapted normalisation)");
@@ -48,7 +22,10 @@ void addLidarStatsCommand(CLI::App& app, const GlobalOptions&) {
   cmd->add_option("--subsample", *subsample, "range-image subsampling (1 or 2)")->capture_default_str();
   cmd->add_option("--out", *out, "YAML file to write (default: print only)");
   cmd->callback([=] {
-    std::cout << lidarStatsYaml(*seq_dir, *every, *subsample, *out);
+    ConsoleFeedback feedback;
+    const std::string yaml = workflows::lidarStatsYaml(*seq_dir, *every, *subsample, *out, feedback);
+    feedback.finish();
+    std::cout << yaml;
     if (!out->empty()) std::cout << *out << "\n";
   });
 }

@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <iostream>
 
 namespace semfuse::apps {
 
@@ -39,6 +40,11 @@ void PhasedProgress::operator()(std::size_t done, std::size_t total, const char*
     bar_.emplace(phase_, total);
   }
   bar_->update(done);
+}
+
+ConsoleFeedback::ConsoleFeedback() {
+  say = [](const std::string& line) { std::cout << line << std::endl; };
+  progress = [this](std::size_t done, std::size_t total, const char* phase) { bars_(done, total, phase); };
 }
 
 void PhasedProgress::finish() {

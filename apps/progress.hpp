@@ -6,6 +6,8 @@
 #include <optional>
 #include <string>
 
+#include "semfuse/workflows/feedback.hpp"
+
 namespace semfuse::apps {
 
 class ProgressBar {
@@ -32,6 +34,21 @@ class PhasedProgress {
  private:
   std::optional<ProgressBar> bar_;
   std::string phase_;
+};
+
+/// The command line's side of a workflow's feedback: lines on stdout, a progress bar per
+/// phase on stderr. Pass it where a workflows::Feedback is asked for.
+class ConsoleFeedback : public workflows::Feedback {
+ public:
+  ConsoleFeedback();
+  ConsoleFeedback(const ConsoleFeedback&) = delete;
+  ConsoleFeedback& operator=(const ConsoleFeedback&) = delete;
+  ~ConsoleFeedback() { bars_.finish(); }
+  /// Ends the current bar (before printing a table, say).
+  void finish() { bars_.finish(); }
+
+ private:
+  PhasedProgress bars_;
 };
 
 }  // namespace semfuse::apps

@@ -15,26 +15,6 @@
 
 namespace semfuse::apps {
 
-ScanFile loadScanFile(const std::filesystem::path& in, const std::string& metadata, const std::string& labels,
-                      const core::LabelSpace& space) {
-  ScanFile f;
-  if (in.extension() == ".pcap") {
-    if (metadata.empty()) throw std::invalid_argument("--metadata is needed with an Ouster .pcap");
-    const io::OusterMetadata meta = io::OusterMetadata::read(metadata);
-    const auto frames = io::readOusterPcap(in, meta);
-    if (frames.empty()) throw std::invalid_argument(in.string() + ": no complete frame");
-    f.cloud = io::ousterToCloud(frames.front(), meta);
-    f.projection = meta.projectionConfig();
-    return f;
-  }
-  f.cloud = io::readKittiBin(in);
-  if (!labels.empty()) {
-    const auto& mapping = space.mapping("semantickitti");
-    for (const auto& l : io::readKittiLabels(labels, f.cloud.size())) f.cloud.labels.push_back(mapping.map(l.semantic));
-  }
-  return f;
-}
-
 void addRangeImageCommand(CLI::App& app, const GlobalOptions& global) {
   auto* cmd = app.add_subcommand("range-image", "Range image (and labels) of a real scan: KITTI .bin (+ .label) or Ouster .pcap + metadata");
   auto input = std::make_shared<std::string>();

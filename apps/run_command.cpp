@@ -4,6 +4,7 @@
 #include <sstream>
 
 #include "commands.hpp"
+#include "semfuse/workflows/lidar_stats.hpp"
 #include "info_command.hpp"
 #include "progress.hpp"
 #include "semfuse/workflows/text.hpp"
@@ -21,15 +22,9 @@ workflows::RunSummary runPipeline(const RunOptions& o, const core::LabelSpace& s
       throw std::invalid_argument(std::string("--playback: ") + e.what());
     }
   }
-  std::optional<ProgressBar> bar;
-  workflows::RunCallbacks cb;
-  cb.started = [&](const std::string& description, std::size_t scans) {
-    std::cout << description << "\n";
-    bar.emplace("pipeline", scans);
-  };
-  cb.progress = [&](std::size_t done) { bar->update(done); };
-  workflows::RunSummary s = workflows::runAndEvaluate(w, space, cb);
-  if (bar) bar->finish();
+  ConsoleFeedback feedback;
+  workflows::RunSummary s = workflows::runAndEvaluate(w, space, feedback);
+  feedback.finish();
   using workflows::fixed;
   const pipeline::PipelineReport& rep = s.timing;
   std::cout << "\n" << rep.table() << "\nLiDAR output " << fixed(rep.cloud_hz, 2) << " Hz, images " << fixed(rep.image_hz, 2)
@@ -117,7 +112,7 @@ void addRunCommands(CLI::App& app, const GlobalOptions& global) {
       // trained with this sensor's projection and statistics already.
       if (!run.lidar.model.empty() && run.lidar.model != kAdaptedModel && run.lidar.norm.empty()) {
         run.lidar.norm = (out / "os0_norm.yaml").string();
-        if (!fs::exists(run.lidar.norm)) lidarStatsYaml(seq_dir.string(), 5, 2, run.lidar.norm);
+        if (!fs::exists(run.lidar.norm)) workflows::lidarStatsYaml(seq_dir.string(), 5, 2, run.lidar.norm);
       }
       runPipeline({run, o->playback}, space);
     });

@@ -272,7 +272,7 @@ void writeMap(const mapping::SemanticMap& map, const core::LabelSpace& space, co
 
 }  // namespace
 
-RunSummary runAndEvaluate(const RunOptions& o, const core::LabelSpace& space, const RunCallbacks& callbacks) {
+RunSummary runAndEvaluate(const RunOptions& o, const core::LabelSpace& space, const Feedback& feedback) {
   const io::Sequence seq = io::Sequence::open(o.sequence);
   const pipeline::PipelineConfig cfg = effectiveConfig(o);
   const fs::path out(o.out), report_dir = out / "report";
@@ -284,23 +284,20 @@ RunSummary runAndEvaluate(const RunOptions& o, const core::LabelSpace& space, co
   if (cfg.camera_backend == pipeline::Backend::kNetwork) s.evaluation.cnn_name = "image CNN (" + fs::path(cfg.camera_segmenter).stem().string() + ")";
   RunSink sink(seq, space, o, out, gt ? &*gt : nullptr, s.evaluation);
   pipeline::SequenceSource source = runtime.sequenceSource();
-  if (callbacks.started) {
-    std::size_t scans = 0;
+  std::size_t scans = 0;
+  {
     pipeline::SequenceSource count = runtime.sequenceSource();
     while (const auto e = count.next()) scans += e->kind == pipeline::SensorEvent::Kind::kLidar ? 1 : 0;
     const perception::LidarSegmenter* net = runtime.lidarNetwork();
-    callbacks.started(o.title + ": " + o.sequence + ", " + std::to_string(scans) + " scans of " + runtime.scanFusion().lidar().name + ", " +
+    feedback.line(o.title + ": " + o.sequence + ", " + std::to_string(scans) + " scans of " + runtime.scanFusion().lidar().name + ", " +
                           std::to_string(seq.manifest().cameras.size()) + " cameras; " + playbackWords(cfg) + "; LiDAR: " +
                           (net ? "network " + cfg.lidar_model : std::string("the simulator's LiDAR model")) + "; " +
-                          std::to_string(std::thread::hardware_concurrency()) + " cores",
-                      scans);
+                  std::to_string(std::thread::hardware_concurrency()) + " cores");
   }
   s.timing = runtime.run(source,
                          {[&](const pipeline::ScanResult& r) { sink.scan(r); }, [&](const pipeline::ImageResult& r) { sink.image(r); },
                           [&](std::size_t camera, std::size_t frame) { return sink.wantProbabilities(camera, frame); }},
-                         [&](std::size_t done, double) {
-                           if (callbacks.progress) callbacks.progress(done);
-                         });
+                         [&](std::size_t done, double) { feedback.step(done, scans, "pipeline"); });
   s.written = sink.written();
   writeMap(runtime.map(), space, out, gt ? &*gt : nullptr, s);
 

@@ -15,6 +15,7 @@
 #include "semfuse/eval/report.hpp"
 #include "semfuse/pipeline/pipeline_config.hpp"
 #include "semfuse/pipeline/pipeline_report.hpp"
+#include "semfuse/workflows/feedback.hpp"
 
 namespace semfuse::workflows {
 
@@ -69,19 +70,13 @@ struct RunSummary {
   std::vector<std::filesystem::path> written;
 };
 
-/// What the caller hears while the run goes on: `started` once the pipeline is set up, with
-/// a line saying what runs and the scans to come; `progress` after each scan.
-struct RunCallbacks {
-  std::function<void(const std::string& description, std::size_t scans)> started;
-  std::function<void(std::size_t scans_done)> progress;
-};
-
 /// Every 4th pixel in u and v of the fused images is evaluated: 25,000 samples of an
 /// 848x480 frame, plenty for IoU over a flight, at a sixteenth of the evaluation's CPU.
 constexpr int kPixelStride = 4;
 
 /// Runs the pipeline over the sequence and writes OUT/{clouds,images,map.sfmap,map.ply,
-/// timing.csv,memory.csv,iou.csv,metrics.json,config.yaml,report/}.
-RunSummary runAndEvaluate(const RunOptions& options, const core::LabelSpace& space, const RunCallbacks& callbacks = {});
+/// timing.csv,memory.csv,iou.csv,metrics.json,config.yaml,report/}. Says what runs once the
+/// pipeline is set up; progress "pipeline" per scan.
+RunSummary runAndEvaluate(const RunOptions& options, const core::LabelSpace& space, const Feedback& feedback = {});
 
 }  // namespace semfuse::workflows

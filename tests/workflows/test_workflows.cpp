@@ -83,16 +83,19 @@ TEST_F(Flight, RunAndEvaluateGivesEveryResultByNameAndWritesThem) {
   o.playback = pipeline::Playback::kFast;
   o.clouds_every = 5;
   o.images_every = 0;
-  std::size_t started_scans = 0, progress_calls = 0;
-  RunCallbacks cb;
-  cb.started = [&](const std::string& description, std::size_t scans) {
-    EXPECT_NE(description.find("as fast as possible"), std::string::npos) << description;
-    started_scans = scans;
+  std::size_t total_scans = 0, progress_calls = 0;
+  std::string said;
+  Feedback fb;
+  fb.say = [&](const std::string& line) { said += line; };
+  fb.progress = [&](std::size_t, std::size_t total, const char* phase) {
+    EXPECT_STREQ(phase, "pipeline");
+    total_scans = total;
+    ++progress_calls;
   };
-  cb.progress = [&](std::size_t) { ++progress_calls; };
-  const RunSummary s = runAndEvaluate(o, *space_, cb);
+  const RunSummary s = runAndEvaluate(o, *space_, fb);
   const RunEvaluation& ev = s.evaluation;
-  EXPECT_EQ(started_scans, s.timing.scans_out);
+  EXPECT_NE(said.find("as fast as possible"), std::string::npos) << said;
+  EXPECT_EQ(total_scans, s.timing.scans_out);
   EXPECT_EQ(progress_calls, s.timing.scans_out);
   // The flight has point labels, a ground-truth map and labelled camera frames: every group.
   ASSERT_TRUE(ev.fused.has_point_truth && ev.fused.has_map_truth && ev.lidar.has_map_truth && ev.has_pixel_truth);

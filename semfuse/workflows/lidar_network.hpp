@@ -1,0 +1,77 @@
+#pragma once
+/// The LiDAR network's jobs (paper Sec. 3.2): training from a run description, point-wise
+/// evaluation on labelled scans, one scan through the network, and attaching a network to a
+/// sequence's fusion. Real scan files (KITTI .bin with SemanticKITTI labels, Ouster pcap)
+/// are read here too.
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "semfuse/eval/report.hpp"
+#include "semfuse/learning/train_config.hpp"
+#include "semfuse/perception/lidar_segmenter.hpp"
+#include "semfuse/pipeline/scan_fusion.hpp"
+#include "semfuse/workflows/feedback.hpp"
+#include "semfuse/workflows/run_and_evaluate.hpp"
+
+namespace semfuse::workflows {
+
+/// "512x64 (beam table), norm range 12.3±8.1 ...": the input a network runs with.
+std::string describeLidarInput(const perception::RangeInputConfig& input);
+
+/// Reads the scans of `sources` ("reading <what>" progress).
+learning::ScanDataset loadScanSet(const std::vector<learning::DatasetSource>& sources, const core::LabelSpace& space,
+                                  const std::string& what, const Feedback& feedback = {});
+
+/// `semfuse train`: reads the data, fills `norm: auto`, trains ("epoch i/n" progress),
+/// writes OUT/report.md and returns it (Markdown; `title` names the run in it).
+std::string trainLidarNetwork(learning::TrainSetup& setup, const core::LabelSpace& space, const std::string& title,
+                              const Feedback& feedback = {});
+
+/// Makes `fusion` take its LiDAR distribution from the network of `choice`, loaded into
+/// `net` for the fusion's sensor; nothing when no model is chosen (the simulated LiDAR
+/// model stays). Says which distribution is used.
+void attachLidarNetwork(pipeline::ScanFusion& fusion, std::optional<perception::LidarSegmenter>& net, const LidarModelChoice& choice,
+                        const Feedback& feedback = {});
+
+/// A real scan file: a KITTI .bin (with its SemanticKITTI .label mapped to the label space
+/// when `labels` is given; no projection, the format stores none) or an Ouster .pcap with
+/// its metadata JSON (the first complete frame, and the sensor's projection).
+struct ScanFile {
+  core::PointCloud cloud;
+  std::optional<geometry::SphericalProjectionConfig> projection;
+};
+ScanFile loadScanFile(const std::filesystem::path& input, const std::string& metadata, const std::string& labels,
+                      const core::LabelSpace& space);
+
+struct LidarEvalOptions {
+  LidarModelChoice model;
+  std::vector<learning::DatasetSource> data;
+  bool knn = false;           ///< RangeNet++ kNN refinement of the back-projection
+  std::string name = "model";  ///< the column in the report
+  std::string out;            ///< iou.md, iou.csv and metrics.json here (empty: none)
+};
+/// `semfuse eval-lidar`: point-wise IoU of a network on labelled scans ("segmenting" progress).
+eval::IouResult evaluateLidarNetwork(const LidarEvalOptions& options, const core::LabelSpace& space, const Feedback& feedback = {});
+
+struct SegmentOptions {
+  LidarModelChoice model;
+  std::string input, metadata, labels;  ///< a scan file (loadScanFile) ...
+  std::string sequence;                 ///< ... or a sequence's scan
+  std::size_t scan = 0;
+  bool knn = false;
+  std::string out;
+};
+struct SegmentResult {
+  std::size_t points = 0, without_pixel = 0;
+  std::vector<double> predicted_share;  ///< per class, of the points with a pixel
+  std::optional<eval::ConfusionMatrix> truth;  ///< against the scan's labels, when it has them
+  std::vector<std::filesystem::path> written;  ///< OUT/STEM_pred.{png,ply,json}
+};
+/// `semfuse segment`: one scan through the network; the class image, the PLY with
+/// probabilities and a JSON summary.
+SegmentResult segmentScan(const SegmentOptions& options, const core::LabelSpace& space, const Feedback& feedback = {});
+
+}  // namespace semfuse::workflows
