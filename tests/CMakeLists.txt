@@ -180,8 +180,10 @@ set_tests_properties(cli.kitti_frame_missing PROPERTIES PASS_REGULAR_EXPRESSION 
 # The label-propagation ablation (Tables 4-6) end to end on tiny data, and its resume.
 add_test(NAME cli.experiment_labelprop_quick
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/experiment_quick.sh $<TARGET_FILE:semfuse>
-                 ${PROJECT_SOURCE_DIR}/models/lidar/source_hdl64/best.pt ${CMAKE_CURRENT_BINARY_DIR}/cli-experiment)
+                 ${PROJECT_SOURCE_DIR}/models/lidar/source_hdl64/best.pt ${CMAKE_CURRENT_BINARY_DIR}/cli-experiment
+                 ${SEMFUSE_CONFIG_DIR}/experiments/labelprop.yaml)
 set_tests_properties(cli.experiment_labelprop_quick PROPERTIES PASS_REGULAR_EXPRESSION "resumed run identical" TIMEOUT 900)
 add_test(NAME cli.experiment_bad_arm COMMAND semfuse experiment labelprop --quick --arms camera-map,no-such-arm
+                                                --config ${SEMFUSE_CONFIG_DIR}/experiments/labelprop.yaml
                                                 --out ${CMAKE_CURRENT_BINARY_DIR}/cli-experiment-bad)
 set_tests_properties(cli.experiment_bad_arm PROPERTIES PASS_REGULAR_EXPRESSION "--arms: unknown arm 'no-such-arm' \\(one of source, ")

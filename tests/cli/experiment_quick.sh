@@ -2,9 +2,9 @@
 # `semfuse experiment labelprop --quick`: every step on tiny data writes every table; a
 # second run resumes from the cache (no training) and gives the same results.
 set -euo pipefail
-semfuse=$1 model=$2 out=$3
+semfuse=$1 model=$2 out=$3 config=$4
 rm -rf "$out"
-"$semfuse" --log-level warn experiment labelprop --quick --source-model "$model" --out "$out" > "$out.log" 2>&1 || { tail -30 "$out.log"; exit 1; }
+"$semfuse" --log-level warn experiment labelprop --quick --config "$config" --source-model "$model" --out "$out" > "$out.log" 2>&1 || { tail -30 "$out.log"; exit 1; }
 for f in results.md results.csv metrics.json arms/camera-map-nointensity/last.pt pseudo/single-scan/sequences/01/poses.txt \
          virtual/sequences/00/poses.txt held-out/campus-1/gt/voxels.npz eval/camera-map/campus-1/metrics.json; do
   [ -f "$out/$f" ] || { echo "missing $out/$f"; exit 1; }
@@ -16,7 +16,7 @@ for t in "Table 4" "Table 6" "Pseudo-labels" "The paper's findings"; do
   grep -q "## $t" "$out/results.md" || { echo "results.md lacks $t"; exit 1; }
 done
 cp "$out/results.csv" "$out.first.csv"
-"$semfuse" --log-level warn experiment labelprop --quick --source-model "$model" --out "$out" > "$out.log2" 2>&1 || { tail -30 "$out.log2"; exit 1; }
+"$semfuse" --log-level warn experiment labelprop --quick --config "$config" --source-model "$model" --out "$out" > "$out.log2" 2>&1 || { tail -30 "$out.log2"; exit 1; }
 if grep -q "training SalsaNext" "$out.log2"; then echo "the second run trained again"; exit 1; fi
 cmp "$out/results.csv" "$out.first.csv" || { echo "the resumed run gave other results"; exit 1; }
 echo "experiment quick: 11 arms, tables written, resumed run identical"

@@ -1,0 +1,61 @@
+# The label-propagation ablation (`semfuse experiment labelprop`, docs/labelprop.md): the rows
+# of the paper's Table 5 (arms), the sizes of each mode and the retraining recipe. The full
+# mode is what docs/results.md reports; the quick mode (--quick) runs every step on tiny
+# data (CI), its figures mean nothing. Worlds are named world-seed.
+arms:
+  # pseudo: where the pseudo-labels come from (none, camera-map, fused-map, single-scan);
+  # virtual: the virtual scans of the target sensor are trained on; trained: retrained from
+  # the source weights (the source arm is the pretrained network itself); paper_miou: the
+  # paper's Table 5 figure for the row the arm stands for.
+  - {id: source,                           pseudo: none,        virtual: false, intensity: true,  trained: false, paper_miou: 27.8}
+  - {id: source+virtual,                   pseudo: none,        virtual: true,  intensity: true,  trained: true,  paper_miou: 32.7}
+  - {id: source+virtual-nointensity,       pseudo: none,        virtual: true,  intensity: false, trained: true,  paper_miou: 41.2}
+  - {id: fused-map,                        pseudo: fused-map,   virtual: true,  intensity: true,  trained: true,  paper_miou: 37.5}
+  - {id: fused-map-nointensity,            pseudo: fused-map,   virtual: true,  intensity: false, trained: true,  paper_miou: 38.5}
+  - {id: single-scan,                      pseudo: single-scan, virtual: true,  intensity: true,  trained: true,  paper_miou: 49.4}
+  - {id: single-scan-nointensity,          pseudo: single-scan, virtual: true,  intensity: false, trained: true,  paper_miou: 57.0}
+  - {id: camera-map-novirtual,             pseudo: camera-map,  virtual: false, intensity: true,  trained: true,  paper_miou: 57.6}
+  - {id: camera-map-novirtual-nointensity, pseudo: camera-map,  virtual: false, intensity: false, trained: true,  paper_miou: 60.4}
+  - {id: camera-map,                       pseudo: camera-map,  virtual: true,  intensity: true,  trained: true,  paper_miou: 57.8}
+  - {id: camera-map-nointensity,           pseudo: camera-map,  virtual: true,  intensity: false, trained: true,  paper_miou: 63.2}
+
+modes:
+  full:
+    flight_s: 30             # each label-propagation and held-out flight
+    drive_s: 30              # the tilted drive of the virtual scans
+    source_drive_s: 30       # each source-domain drive (when --source-data is not given)
+    lp_flights: [campus-6, disaster-5]
+    held_out: [campus-1, disaster-1]
+    source_drives: [campus-2, campus-3, disaster-2]
+    virtual_every: 2         # a virtual scan from every n-th scan of the drive
+    stats_every: 5           # the target statistics over every n-th scan
+    epochs: 5
+    source_scans: 200        # at most this many scans of each part of the mix ...
+    virtual_scans: 150
+    pseudo_scans: 200        # ... per label-propagation flight
+  quick:
+    flight_s: 1
+    drive_s: 1
+    source_drive_s: 1
+    lp_flights: [campus-6, disaster-5]
+    held_out: [campus-1]
+    source_drives: [campus-2]
+    virtual_every: 1
+    stats_every: 1
+    epochs: 1
+    source_scans: 8
+    virtual_scans: 8
+    pseudo_scans: 8
+
+# The drive whose scans are re-projected into the target sensor (the Paris-CARLA-3D step),
+# with its LiDAR rolled about the driving direction.
+virtual_drive: {world: campus-6, lidar_tilt_deg: 30}
+
+# The retraining recipe of config/train/labelprop_os0.yaml: the target sensor's projection
+# subsampled, fine-tuned from the source weights, strong augmentation.
+training:
+  subsample: 2
+  batch_size: 8
+  learning_rate: 0.002
+  warmup_epochs: 0.5
+  augment: {rotation_deg: 180, flip_probability: 0.5, translate_xy_m: 2.0, translate_z_m: 0.5, scale: 0.15, dropout_max: 0.2}

@@ -1,0 +1,638 @@
+#include "semfuse/workflows/labelprop_experiment.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <chrono>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "semfuse/core/error.hpp"
+#include "semfuse/eval/map_eval.hpp"
+#include "semfuse/io/file_util.hpp"
+#include "semfuse/io/kitti_export.hpp"
+#include "semfuse/io/yaml_reader.hpp"
+#include "semfuse/labelprop/virtual_scan.hpp"
+#include "semfuse/workflows/lidar_network.hpp"
+#include "semfuse/workflows/lidar_stats.hpp"
+#include "semfuse/workflows/run_and_evaluate.hpp"
+#include "semfuse/workflows/simulate.hpp"
+#include "semfuse/workflows/text.hpp"
+
+namespace semfuse::workflows {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+// ---------------------------------------------------------------------------------------
+// The config
+
+namespace {
+
+WorldSeed parseWorldSeed(const std::string& name) {
+  const auto dash = name.rfind('-');
+  if (dash == std::string::npos || dash == 0 || dash + 1 == name.size() ||
+      name.find_first_not_of("0123456789", dash + 1) != std::string::npos) {
+    throw std::invalid_argument("'" + name + "' is not a world and a seed (campus-6)");
+  }
+  return {name.substr(0, dash), std::stoull(name.substr(dash + 1))};
+}
+
+template <typename T>
+void readWorlds(io::YamlMapReader& r, const std::string& key, T& out) {
+  std::vector<std::string> names;
+  r.read(key, names);
+  try {
+    for (const auto& n : names) out.push_back(parseWorldSeed(n));
+  } catch (const std::invalid_argument& e) {
+    r.fail(key, e.what());
+  }
+}
+
+ExperimentSizes readSizes(const YAML::Node& node, const std::string& where, const fs::path& path) {
+  io::YamlMapReader r(node, where, path);
+  ExperimentSizes s;
+  r.read("flight_s", s.flight_s);
+  r.read("drive_s", s.drive_s);
+  r.read("source_drive_s", s.source_drive_s);
+  readWorlds(r, "lp_flights", s.lp_flights);
+  readWorlds(r, "held_out", s.held_out);
+  readWorlds(r, "source_drives", s.source_drives);
+  r.read("virtual_every", s.virtual_every);
+  r.read("stats_every", s.stats_every);
+  r.read("epochs", s.epochs);
+  r.read("source_scans", s.source_scans);
+  r.read("virtual_scans", s.virtual_scans);
+  r.read("pseudo_scans", s.pseudo_scans);
+  r.finish();
+  if (s.lp_flights.empty() || s.held_out.empty()) r.fail("", "needs lp_flights and held_out");
+  if (s.virtual_every == 0 || s.stats_every == 0 || s.epochs < 1) r.fail("", "virtual_every, stats_every and epochs must be positive");
+  return s;
+}
+
+ExperimentArm readArm(const YAML::Node& node, const std::string& where, const fs::path& path) {
+  io::YamlMapReader r(node, where, path);
+  ExperimentArm a;
+  std::string pseudo;
+  r.read("id", a.id);
+  r.read("pseudo", pseudo);
+  r.read("virtual", a.virtual_scans);
+  r.read("intensity", a.intensity);
+  r.read("trained", a.trained);
+  r.read("paper_miou", a.paper_miou);
+  r.finish();
+  if (a.id.empty()) r.fail("id", "is required");
+  if (pseudo != "none") {
+    try {
+      a.pseudo = parsePseudoLabelSource(pseudo);
+    } catch (const std::invalid_argument& e) {
+      r.fail("pseudo", std::string(e.what()) + " or none");
+    }
+  }
+  return a;
+}
+
+}  // namespace
+
+ExperimentConfig loadExperimentConfig(const fs::path& path) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(io::readTextFile(path));
+  } catch (const YAML::Exception& e) {
+    throw core::FileError(path, std::string("not valid YAML: ") + e.what());
+  }
+  ExperimentConfig c;
+  io::YamlMapReader top(root, "", path);
+  const YAML::Node arms = top.child("arms");
+  if (!arms.IsSequence() || arms.size() == 0) top.fail("arms", "must be a list of arms");
+  for (std::size_t k = 0; k < arms.size(); ++k) c.arms.push_back(readArm(arms[k], "arms[" + std::to_string(k) + "]", path));
+  if (c.arms.front().trained || c.arms.front().pseudo) top.fail("arms[0]", "must be the source arm (not trained, no pseudo-labels)");
+  {
+    io::YamlMapReader r(top.child("modes"), "modes", path);
+    for (const char* mode : {"full", "quick"}) c.modes[mode] = readSizes(r.child(mode), std::string("modes.") + mode, path);
+    r.finish();
+  }
+  {
+    io::YamlMapReader r(top.child("virtual_drive"), "virtual_drive", path);
+    std::string world = c.virtual_drive.name();
+    r.read("world", world);
+    r.read("lidar_tilt_deg", c.virtual_drive_tilt_deg);
+    r.finish();
+    try {
+      c.virtual_drive = parseWorldSeed(world);
+    } catch (const std::invalid_argument& e) {
+      r.fail("world", e.what());
+    }
+  }
+  {
+    io::YamlMapReader r(top.child("training"), "training", path);
+    ExperimentTraining& t = c.training;
+    r.read("subsample", t.subsample);
+    r.read("batch_size", t.batch_size);
+    r.read("learning_rate", t.learning_rate);
+    r.read("warmup_epochs", t.warmup_epochs);
+    io::YamlMapReader a(r.child("augment"), "training.augment", path);
+    a.read("rotation_deg", t.augment.rotation_deg);
+    a.read("flip_probability", t.augment.flip_probability);
+    a.read("translate_xy_m", t.augment.translate_xy_m);
+    a.read("translate_z_m", t.augment.translate_z_m);
+    a.read("scale", t.augment.scale);
+    a.read("dropout_max", t.augment.dropout_max);
+    a.finish();
+    r.finish();
+    try {
+      t.augment.validate();
+    } catch (const std::invalid_argument& e) {
+      r.fail("augment", e.what());
+    }
+  }
+  top.finish();
+  return c;
+}
+
+// ---------------------------------------------------------------------------------------
+// The run
+
+namespace {
+
+double secondsSince(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+/// A step of the experiment, said with its time.
+class Steps {
+ public:
+  explicit Steps(const Feedback& feedback) : feedback_(feedback) {}
+  template <class F>
+  void run(const std::string& name, F&& f) {
+    feedback_.line("[" + fixed(secondsSince(start_), 0) + " s] " + name);
+    const auto t = Clock::now();
+    f();
+    seconds_[name] = secondsSince(t);
+  }
+  double total() const { return secondsSince(start_); }
+  const nlohmann::ordered_json& seconds() const { return seconds_; }
+
+ private:
+  const Feedback& feedback_;
+  nlohmann::ordered_json seconds_ = nlohmann::ordered_json::object();
+  Clock::time_point start_ = Clock::now();
+};
+
+bool done(const fs::path& kitti_root, const std::string& id) { return fs::exists(kitti_root / "sequences" / id / "poses.txt"); }
+
+std::string sequenceId(std::size_t k) { return (k < 10 ? "0" : "") + std::to_string(k); }
+
+std::string datasetsOf(const ExperimentArm& a) {
+  return a.trained ? (a.virtual_scans ? "source + virtual" : "source") : "source (pretrained)";
+}
+
+/// The pseudo-labels' own figures, kept beside them for a resumed run.
+nlohmann::ordered_json pseudoLabelJson(const LabelPropagationStats& st) {
+  return {{"labelled", st.labels.points ? static_cast<double>(st.labels.labelled) / st.labels.points : 0.0},
+          {"coverage", st.coverage()},
+          {"accuracy", st.quality.accuracy()},
+          {"miou", st.quality.meanIou()},
+          {"scans", st.scans_written}};
+}
+
+/// The seconds of a training run: the sum of train_log.csv's last column (over resumes).
+double trainingSeconds(const fs::path& csv) {
+  std::istringstream in(io::readTextFile(csv));
+  double total = 0;
+  std::string line;
+  std::getline(in, line);  // header
+  while (std::getline(in, line)) {
+    const auto comma = line.rfind(',');
+    if (comma != std::string::npos) total += std::atof(line.c_str() + comma + 1);
+  }
+  return total;
+}
+
+void mergeRun(ArmResult& a, const RunSummary& r, const std::string& where) {
+  const RunEvaluation& ev = r.evaluation;
+  if (!ev.fused.has_map_truth || !ev.fused.has_point_truth || !ev.map) {
+    throw std::runtime_error(where + ": the run has no point labels or no ground-truth map");
+  }
+  a.lidar_pvm.merge(ev.lidar.map_all);
+  a.fused_pvm.merge(ev.fused.map_all);
+  a.lidar_pw.merge(ev.lidar.point_all);
+  a.map.merge(ev.map->cm);
+  a.lidar_pvm_per_flight.push_back(ev.lidar.map_all.meanIou());
+}
+
+/// A map's labels over the ground-truth voxels `reference` observed, the voxels it missed
+/// counted as misses (the paper's Table 6 counts the camera-only map over the full FoV so).
+void addOverReference(eval::ConfusionMatrix& cm, const eval::MapVsMap& map, const eval::MapVsMap& reference,
+                      const eval::GroundTruthMap& gt) {
+  for (std::size_t i = 0; i < gt.size(); ++i) {
+    if (reference.predicted[i] != core::kUnknownClass) cm.add(gt.labels()[i], map.predicted[i]);
+  }
+}
+
+/// The arms to run: the asked ones in the order given, the source arm first.
+std::vector<ExperimentArm> chooseArms(const ExperimentConfig& cfg, const std::vector<std::string>& ids) {
+  if (ids.empty()) return cfg.arms;
+  std::vector<ExperimentArm> arms;
+  for (const auto& id : ids) {
+    const auto it = std::find_if(cfg.arms.begin(), cfg.arms.end(), [&](const ExperimentArm& a) { return a.id == id; });
+    if (it == cfg.arms.end()) {
+      std::string known;
+      for (const auto& a : cfg.arms) known += (known.empty() ? "" : ", ") + a.id;
+      throw std::invalid_argument("--arms: unknown arm '" + id + "' (one of " + known + ")");
+    }
+    arms.push_back(*it);
+  }
+  // The source arm is every table's reference.
+  if (arms.front().id != cfg.arms.front().id) arms.insert(arms.begin(), cfg.arms.front());
+  return arms;
+}
+
+/// One run of the experiment: its settings, folders and steps.
+class Experiment {
+ public:
+  Experiment(const ExperimentOptions& o, const core::LabelSpace& space, const Feedback& feedback);
+  ExperimentResults run();
+
+ private:
+  void simulateOnce(const fs::path& dir, const WorldSeed& w, double duration_s, bool drive, double tilt_deg, bool gt_map) const;
+  void simulateData();
+  void pseudoLabels();
+  void virtualScans();
+  void trainArm(const ExperimentArm& a);
+  RunSummary evalRun(const fs::path& seq, const std::string& model, const std::string& norm_file, const fs::path& dir, bool camera_only) const;
+  void evaluate(ExperimentResults& res);
+  std::string modelOf(const ExperimentArm& a) const { return a.trained ? (out_ / "arms" / a.id / "last.pt").string() : o_.source_model; }
+  std::string table5(const ExperimentResults& res, std::string& csv, nlohmann::ordered_json& arms_json) const;
+  std::string findings(const ExperimentResults& res, std::string& best_lp) const;
+  std::string tables4And6(const ExperimentResults& res, const std::string& best_lp) const;
+  std::string pseudoLabelTable() const;
+  void writeResults(ExperimentResults& res);
+
+  const ExperimentOptions& o_;
+  const core::LabelSpace& space_;
+  const Feedback& feedback_;
+  ExperimentConfig cfg_;
+  ExperimentSizes sz_;
+  std::vector<ExperimentArm> arms_, table_arms_;
+  fs::path out_, source_root_, drive_dir_, norm_;
+  std::vector<fs::path> lp_dirs_, held_dirs_;
+  std::optional<io::LidarStream> target_lidar_;
+  nlohmann::ordered_json pseudo_json_ = nlohmann::ordered_json::object();
+  Steps steps_;
+};
+
+Experiment::Experiment(const ExperimentOptions& o, const core::LabelSpace& space, const Feedback& feedback)
+    : o_(o), space_(space), feedback_(feedback), cfg_(loadExperimentConfig(o.config)), steps_(feedback) {
+  sz_ = cfg_.modes.at(o.quick ? "quick" : "full");
+  if (o.epochs > 0) sz_.epochs = o.epochs;
+  arms_ = chooseArms(cfg_, o.arms);
+  // Trained in the order given; the tables list the arms in the config's (the paper's) order.
+  for (const auto& a : cfg_.arms) {
+    if (std::any_of(arms_.begin(), arms_.end(), [&](const ExperimentArm& b) { return b.id == a.id; })) table_arms_.push_back(a);
+  }
+  if (!fs::exists(o.source_model)) throw core::FileError(o.source_model, "no such file (the source network, --source-model)");
+  out_ = o.out;
+  source_root_ = o.source_data.empty() ? out_ / "source" : fs::path(o.source_data);
+  drive_dir_ = out_ / ("drive-tilt-" + cfg_.virtual_drive.name());
+  norm_ = out_ / "os0_norm.yaml";
+}
+
+void Experiment::simulateOnce(const fs::path& dir, const WorldSeed& w, double duration_s, bool drive, double tilt_deg, bool gt_map) const {
+  if (fs::exists(dir / "sequence.yaml")) return;
+  SimulateOptions s;
+  s.world = w.world;
+  s.seed = w.seed;
+  s.drive = drive;
+  s.duration_s = duration_s;
+  s.out = dir.string();
+  s.no_gt_map = !gt_map;
+  s.lidar_tilt_deg = tilt_deg;
+  simulate(s, space_, feedback_);
+}
+
+void Experiment::simulateData() {
+  for (const auto& w : sz_.lp_flights) {
+    lp_dirs_.push_back(out_ / "flights" / w.name());
+    simulateOnce(lp_dirs_.back(), w, sz_.flight_s, false, 0, false);
+  }
+  for (const auto& w : sz_.held_out) {
+    held_dirs_.push_back(out_ / "held-out" / w.name());
+    simulateOnce(held_dirs_.back(), w, sz_.flight_s, false, 0, true);
+    if (!fs::exists(held_dirs_.back() / "gt" / "voxels.npz")) {
+      throw core::FileError(held_dirs_.back(), "held-out flight without gt/voxels.npz (simulated with --no-gt-map?)");
+    }
+  }
+  simulateOnce(drive_dir_, cfg_.virtual_drive, sz_.drive_s, true, cfg_.virtual_drive_tilt_deg, false);
+  if (!o_.source_data.empty()) {
+    if (!fs::is_directory(source_root_ / "sequences")) {
+      throw core::FileError(source_root_, "no sequences/ folder (--source-data: a SemanticKITTI-layout root)");
+    }
+    return;
+  }
+  for (std::size_t k = 0; k < sz_.source_drives.size(); ++k) {
+    if (done(source_root_, sequenceId(k))) continue;
+    const fs::path dir = out_ / "sim" / ("drive-" + sz_.source_drives[k].name());
+    simulateOnce(dir, sz_.source_drives[k], sz_.source_drive_s, true, 0, false);
+    const io::Sequence seq = io::Sequence::open(dir);
+    io::exportSemanticKitti(seq, seq.manifest().lidars.at(0).name, space_, source_root_, sequenceId(k));
+    fs::remove_all(dir);  // only the exported layout is trained on
+  }
+}
+
+void Experiment::pseudoLabels() {
+  std::vector<PseudoLabelSource> sources;
+  for (const auto& a : arms_) {
+    if (a.pseudo && std::find(sources.begin(), sources.end(), *a.pseudo) == sources.end()) sources.push_back(*a.pseudo);
+  }
+  const LidarModelChoice source_net{o_.source_model, norm_.string(), "z,intensity"};
+  for (const PseudoLabelSource src : sources) {
+    const std::string name = pseudoLabelSourceName(src);
+    steps_.run(std::string("pseudo-labels: ") + name, [&] {
+      for (std::size_t k = 0; k < lp_dirs_.size(); ++k) {
+        const fs::path root = out_ / "pseudo" / name, stats = root / ("stats-" + sequenceId(k) + ".json");
+        if (!done(root, sequenceId(k)) || !fs::exists(stats)) {
+          const io::Sequence seq = io::Sequence::open(lp_dirs_[k]);
+          pipeline::ScanFusion sf(seq, space_);
+          std::optional<perception::LidarSegmenter> net;
+          if (src == PseudoLabelSource::kFusedMap) attachLidarNetwork(sf, net, source_net, feedback_);
+          LabelPropagationConfig cfg;
+          cfg.source = src;
+          cfg.sequence_id = sequenceId(k);
+          const auto st = propagateLabels(sf, space_, cfg, root, feedback_.progress);
+          io::atomicWriteText(stats, pseudoLabelJson(st).dump(2) + "\n");
+        }
+        pseudo_json_[name][sz_.lp_flights[k].name()] = nlohmann::ordered_json::parse(io::readTextFile(stats));
+      }
+    });
+  }
+}
+
+void Experiment::virtualScans() {
+  if (std::none_of(arms_.begin(), arms_.end(), [](const ExperimentArm& a) { return a.virtual_scans; })) return;
+  steps_.run("virtual scans", [&] {
+    if (done(out_ / "virtual", "00")) return;
+    labelprop::VirtualScanSetup setup;
+    setup.every = sz_.virtual_every;
+    labelprop::writeVirtualScans(io::Sequence::open(drive_dir_), *target_lidar_, space_, setup, out_ / "virtual", feedback_.progress);
+  });
+}
+
+void Experiment::trainArm(const ExperimentArm& a) {
+  const fs::path dir = out_ / "arms" / a.id;
+  if (fs::exists(dir / "done")) return;
+  const perception::LidarModelConfig source_cfg = perception::LidarSegmenter::load(o_.source_model).config();
+  learning::TrainSetup setup;
+  learning::TrainConfig& t = setup.train;
+  t.model.net = source_cfg.net;
+  t.model.class_names = source_cfg.class_names;
+  t.model.input.projection = target_lidar_->projection();
+  t.model.input.subsample = cfg_.training.subsample;
+  using perception::LidarChannel;
+  t.model.input.channels = {LidarChannel::kRange, LidarChannel::kX, LidarChannel::kY, LidarChannel::kZ};
+  if (a.intensity) t.model.input.channels.push_back(LidarChannel::kIntensity);
+  t.model.net.in_channels = static_cast<int>(t.model.input.channels.size());
+  setup.norm_from_training_set = true;
+  t.epochs = sz_.epochs;
+  t.batch_size = cfg_.training.batch_size;
+  t.learning_rate = cfg_.training.learning_rate;
+  t.warmup_epochs = cfg_.training.warmup_epochs;
+  t.threads = o_.threads;
+  t.augment = cfg_.training.augment;
+  t.init_weights = o_.source_model;
+  t.out_dir = dir;
+  if (fs::exists(dir / "last.pt")) t.resume = dir / "last.pt";
+  setup.train_data.push_back({source_root_, {}, learning::LabelEncoding::kSemfuse, 1, 0, 0, sz_.source_scans});
+  if (a.virtual_scans) setup.train_data.push_back({out_ / "virtual", {}, learning::LabelEncoding::kSemfuse, 1, 0, 0, sz_.virtual_scans});
+  if (a.pseudo) {
+    const fs::path root = out_ / "pseudo" / pseudoLabelSourceName(*a.pseudo);
+    for (std::size_t k = 0; k < lp_dirs_.size(); ++k) {
+      setup.train_data.push_back({root, {sequenceId(k)}, learning::LabelEncoding::kSemfuse, 1, 0, 0, sz_.pseudo_scans});
+    }
+  }
+  trainLidarNetwork(setup, space_, "experiment arm " + a.id, feedback_);
+  io::atomicWriteText(dir / "done", "trained\n");
+}
+
+RunSummary Experiment::evalRun(const fs::path& seq, const std::string& model, const std::string& norm_file, const fs::path& dir,
+                               bool camera_only) const {
+  RunOptions r;
+  r.sequence = seq.string();
+  r.out = dir.string();
+  r.playback = pipeline::Playback::kFast;
+  r.clouds_every = 0;
+  r.images_every = 0;
+  r.title = "semfuse experiment labelprop";
+  if (!model.empty()) r.lidar = {model, norm_file, "z,intensity"};
+  r.adjust = [camera_only](pipeline::PipelineConfig& cfg) {
+    cfg.image_fusion = false;  // the tables are of clouds and maps
+    if (camera_only) cfg.cloud.mode = fusion::FusionMode::kCameraOnly;
+  };
+  return runAndEvaluate(r, space_);
+}
+
+void Experiment::evaluate(ExperimentResults& res) {
+  std::vector<eval::MapVsMap> camera_maps;
+  std::vector<eval::GroundTruthMap> gts;
+  for (const auto& dir : held_dirs_) gts.push_back(*eval::loadGroundTruthMap(io::Sequence::open(dir)));
+  steps_.run("evaluate the camera-only map", [&] {
+    for (std::size_t f = 0; f < held_dirs_.size(); ++f) {
+      const RunSummary r = evalRun(held_dirs_[f], "", "", out_ / "eval" / "camera-only" / held_dirs_[f].filename(), true);
+      if (!r.evaluation.map || !r.evaluation.fused.has_map_truth) throw std::runtime_error(held_dirs_[f].string() + ": no ground-truth map");
+      camera_maps.push_back(*r.evaluation.map);
+      res.camera_map_fov.merge(r.evaluation.map->cm);
+      res.camera_fov_points.merge(r.evaluation.fused.map_fov);
+    }
+  });
+  for (const auto& a : arms_) {
+    steps_.run("evaluate " + a.id, [&] {
+      ArmResult arm(space_.size());
+      for (std::size_t f = 0; f < held_dirs_.size(); ++f) {
+        const fs::path dir = out_ / "eval" / a.id / held_dirs_[f].filename();
+        const RunSummary r = evalRun(held_dirs_[f], modelOf(a), a.trained ? "" : norm_.string(), dir, false);
+        mergeRun(arm, r, dir.string());
+        if (a.id == cfg_.arms.front().id) {
+          res.source_map_full.merge(r.evaluation.map->cm);
+          addOverReference(res.camera_map_full, camera_maps[f], *r.evaluation.map, gts[f]);
+        }
+      }
+      res.arms.emplace(a.id, std::move(arm));
+    });
+  }
+}
+
+std::string Experiment::table5(const ExperimentResults& res, std::string& csv_text, nlohmann::ordered_json& arms_json) const {
+  const auto miou = [](const eval::ConfusionMatrix& cm) { return pct(cm.meanIou()); };
+  std::ostringstream md, csv;
+  md << "## Table 5: training data and pseudo-label source\n\nLiDAR-only mIoU %: point-vs-map (each point of each scan "
+        "against the ground-truth voxel map, the paper's measure), per held-out flight and summed; point-wise (against the "
+        "simulator's point labels); the map of the fused clouds against the ground-truth map (voxel-wise).\n\n"
+     << "| training data | LP | intensity |";
+  for (const auto& w : sz_.held_out) md << " " << w.name() << " |";
+  md << " point-vs-map | point-wise | fused map | paper | training |\n|---|---|---|";
+  for (std::size_t f = 0; f < held_dirs_.size(); ++f) md << "---|";
+  md << "---|---|---|---|---|\n";
+  csv << "arm,datasets,pseudo_labels,intensity,point_vs_map_miou,point_wise_miou,fused_point_vs_map_miou,map_miou,paper_miou\n";
+  for (const auto& a : table_arms_) {
+    const ArmResult& r = res.arms.at(a.id);
+    const std::string lp = a.pseudo ? pseudoLabelSourceName(*a.pseudo) : "-";
+    md << "| " << datasetsOf(a) << " | " << lp << " | " << (a.intensity ? "yes" : "-") << " |";
+    for (double v : r.lidar_pvm_per_flight) md << " " << pct(v) << " |";
+    const double train_s = a.trained ? trainingSeconds(out_ / "arms" / a.id / "train_log.csv") : 0.0;
+    md << " **" << miou(r.lidar_pvm) << "** | " << miou(r.lidar_pw) << " | " << miou(r.map) << " | " << fixed(a.paper_miou) << " | "
+       << (a.trained ? fixed(train_s / 60) + " min" : std::string("-")) << " |\n";
+    csv << a.id << "," << datasetsOf(a) << "," << lp << "," << a.intensity << "," << r.lidar_pvm.meanIou() << "," << r.lidar_pw.meanIou()
+        << "," << r.fused_pvm.meanIou() << "," << r.map.meanIou() << "," << a.paper_miou / 100 << "\n";
+    arms_json[a.id] = {{"datasets", datasetsOf(a)}, {"pseudo_labels", lp}, {"intensity", a.intensity},
+                       {"point_vs_map_miou", r.lidar_pvm.meanIou()}, {"point_vs_map_miou_per_flight", r.lidar_pvm_per_flight},
+                       {"point_wise_miou", r.lidar_pw.meanIou()}, {"fused_point_vs_map_miou", r.fused_pvm.meanIou()},
+                       {"map_miou", r.map.meanIou()}, {"paper_miou", a.paper_miou / 100}, {"model", modelOf(a)},
+                       {"training_seconds", train_s}};
+  }
+  md << "\nThe image projection (camera-only fusion), point-vs-map in the camera FoV: " << miou(res.camera_fov_points)
+     << " % (the paper: 55.1 %).\n\n";
+  csv_text = csv.str();
+  return md.str();
+}
+
+std::string Experiment::findings(const ExperimentResults& res, std::string& best_lp) const {
+  const auto has = [&](const std::string& id) { return res.arms.count(id) > 0; };
+  const auto val = [&](const std::string& id) { return res.arms.at(id).lidar_pvm.meanIou(); };
+  const std::string source = cfg_.arms.front().id;
+  std::ostringstream md;
+  md << "## The paper's findings, checked\n\n";
+  // The label-propagation network: the better of the camera-only-map arms with all the data.
+  for (const char* id : {"camera-map", "camera-map-nointensity"}) {
+    if (has(id) && (best_lp.empty() || val(id) > val(best_lp))) best_lp = id;
+  }
+  if (!best_lp.empty()) {
+    const double gain = 100 * (val(best_lp) - val(source));
+    md << "- label propagation (" << best_lp << ") over the source network: " << (gain >= 0 ? "+" : "") << fixed(gain)
+       << " points (expected: at least +20): " << (gain >= 20 ? "holds" : "does not hold") << "\n"
+       << "- above the image projection's camera-FoV mIoU (" << pct(res.camera_fov_points.meanIou()) << " %): "
+       << (val(best_lp) > res.camera_fov_points.meanIou() ? "holds" : "does not hold") << "\n";
+    for (const char* other : {"fused-map", "single-scan"}) {
+      const std::string x = std::string(other) + (best_lp == "camera-map" ? "" : "-nointensity");
+      if (has(x)) {
+        md << "- camera-only map better than " << other << " pseudo-labels (" << pct(val(best_lp)) << " against " << pct(val(x))
+           << "): " << (val(best_lp) > val(x) ? "holds" : "does not hold") << "\n";
+      }
+    }
+  }
+  for (const auto& a : table_arms_) {
+    if (!a.trained || !a.intensity || !has(a.id + "-nointensity")) continue;
+    const bool holds = val(a.id + "-nointensity") > val(a.id);
+    md << "- " << a.id << ": without intensity better (" << pct(val(a.id + "-nointensity")) << " against " << pct(val(a.id))
+       << "): " << (holds ? "holds" : "does not hold") << "\n";
+  }
+  return md.str();
+}
+
+std::string Experiment::tables4And6(const ExperimentResults& res, const std::string& best_lp) const {
+  const auto miou = [](const eval::ConfusionMatrix& cm) { return pct(cm.meanIou()); };
+  std::ostringstream md;
+  // Table 4: the retrained networks per class, LiDAR-only ("single") and fused.
+  std::vector<eval::IouResult> t4;
+  for (const char* id : {"camera-map", "camera-map-nointensity"}) {
+    if (!res.arms.count(id)) continue;
+    const std::string tag = std::string(std::string(id).find("nointensity") != std::string::npos ? "without" : "with") + " intensity";
+    t4.push_back({"single, " + tag, "point-vs-map", res.arms.at(id).lidar_pvm});
+    t4.push_back({"fused, " + tag, "point-vs-map", res.arms.at(id).fused_pvm});
+  }
+  if (!t4.empty()) {
+    md << "\n## Table 4: after label propagation (camera-only-map pseudo-labels), per class\n\nThe paper (512 columns): single "
+          "57.8 / 63.2 %, fused 57.8 / 62.3 % with / without intensity.\n\n"
+       << eval::iouTableMarkdown(t4, space_);
+  }
+  // Table 6: maps against the ground-truth map.
+  md << "\n## Table 6: semantic maps against the ground-truth map (voxel-wise mIoU %)\n\n"
+     << "Over the ground-truth voxels the fused map observed (the LiDAR's view); 'camera FoV' counts only the voxels the "
+        "camera-only map observed.\n\n| | fused cloud | camera-only | camera-only (camera FoV) | fused cloud w/ LP |\n|---|---|---|---|---|\n"
+     << "| semfuse | " << miou(res.source_map_full) << " | " << miou(res.camera_map_full) << " | " << miou(res.camera_map_fov) << " | "
+     << (best_lp.empty() ? std::string("-") : miou(res.arms.at(best_lp).map)) << " |\n| paper | 29.5 | 41.8 | 60.3 | 68.0 |\n";
+  if (!best_lp.empty()) md << "\n'w/ LP': the " << best_lp << " network.\n";
+  return md.str();
+}
+
+std::string Experiment::pseudoLabelTable() const {
+  std::ostringstream md;
+  md << "\n## Pseudo-labels (against the simulator's point labels, labelled points only)\n\n"
+        "| source | flight | labelled points | accuracy | mIoU |\n|---|---|---|---|---|\n";
+  for (const auto& [name, flights] : pseudo_json_.items()) {
+    for (const auto& [flight, j] : flights.items()) {
+      md << "| " << name << " | " << flight << " | " << pct(j.at("labelled").get<double>()) << " % | "
+         << pct(j.at("accuracy").get<double>()) << " % | " << pct(j.at("miou").get<double>()) << " % |\n";
+    }
+  }
+  return md.str();
+}
+
+void Experiment::writeResults(ExperimentResults& res) {
+  std::string held;
+  for (const auto& w : sz_.held_out) held += (held.empty() ? "" : ", ") + w.name();
+  std::ostringstream md;
+  md << "# Label propagation: the ablation of the paper's Table 5, with Tables 4 and 6\n\n"
+     << "`semfuse experiment labelprop" << (o_.quick ? " --quick" : "") << "` in " << fixed(steps_.total() / 60, 1) << " min"
+     << " (" << (o_.quick ? "quick mode: tiny sizes, the figures mean nothing" : "full mode") << "). Label propagation on "
+     << lp_dirs_.size() << " flights of " << sz_.flight_s << " s (";
+  for (std::size_t k = 0; k < sz_.lp_flights.size(); ++k) md << (k ? ", " : "") << sz_.lp_flights[k].name();
+  md << "); every network evaluated on the held-out flights " << held << " (" << sz_.flight_s
+     << " s each, never used for label propagation) in the online pipeline. Training: " << sz_.epochs << " epochs, batch "
+     << cfg_.training.batch_size << ", from the source weights (`" << o_.source_model << "`), at most " << sz_.source_scans << " source, "
+     << sz_.virtual_scans << " virtual and " << sz_.pseudo_scans << " pseudo-labelled scans per flight; the final weights, no model "
+     << "selection. The paper's 'Sem.KITTI' is our source domain (simulated car drives, HDL-64E-like), 'Paris' our virtual scans of a "
+     << "tilted drive.\n\n";
+  std::string csv, best_lp;
+  nlohmann::ordered_json arms_json = nlohmann::ordered_json::object();
+  md << table5(res, csv, arms_json) << findings(res, best_lp) << tables4And6(res, best_lp) << pseudoLabelTable();
+  md << "\nSteps run by this invocation (s; the others were cached in `" << out_.string() << "`): ";
+  bool first = true;
+  for (const auto& [name, s] : steps_.seconds().items()) {
+    if (s.get<double>() < 0.5) continue;
+    md << (first ? "" : ", ") << name << " " << fixed(s.get<double>(), 0);
+    first = false;
+  }
+  md << ".\n";
+  // Parts of metrics.json are built apart and joined here: an ordered_json's members move
+  // when another is added, so no reference into it may be kept.
+  nlohmann::ordered_json metrics = {{"mode", o_.quick ? "quick" : "full"}, {"source_model", o_.source_model}};
+  metrics["maps"] = {{"fused_cloud", res.source_map_full.meanIou()},
+                     {"camera_only", res.camera_map_full.meanIou()},
+                     {"camera_only_camera_fov", res.camera_map_fov.meanIou()},
+                     {"image_projection_camera_fov_points", res.camera_fov_points.meanIou()}};
+  metrics["pseudo_labels"] = pseudo_json_;
+  metrics["arms"] = arms_json;
+  metrics["seconds"] = steps_.seconds();
+  metrics["total_seconds"] = steps_.total();
+  res.results_md = md.str();
+  io::atomicWriteText(out_ / "results.md", res.results_md);
+  io::atomicWriteText(out_ / "results.csv", csv);
+  io::atomicWriteText(out_ / "metrics.json", metrics.dump(2) + "\n");
+}
+
+ExperimentResults Experiment::run() {
+  fs::create_directories(out_);
+  steps_.run("simulate", [&] { simulateData(); });
+  const io::Sequence target = io::Sequence::open(lp_dirs_.front());
+  if (target.manifest().lidars.empty()) throw std::invalid_argument(lp_dirs_.front().string() + ": no LiDAR");
+  target_lidar_ = target.manifest().lidars.front();
+  // The source network's adapted input statistics on the target sensor (no labels: Sec. 3.2).
+  steps_.run("target statistics", [&] {
+    if (!fs::exists(norm_)) lidarStatsYaml(lp_dirs_.front().string(), sz_.stats_every, 2, norm_.string(), feedback_);
+  });
+  pseudoLabels();
+  virtualScans();
+  for (const auto& a : arms_) {
+    if (a.trained) steps_.run("train " + a.id, [&] { trainArm(a); });
+  }
+  ExperimentResults res(space_.size());
+  evaluate(res);
+  writeResults(res);
+  return res;
+}
+
+}  // namespace
+
+ExperimentResults runLabelpropExperiment(const ExperimentOptions& options, const core::LabelSpace& space, const Feedback& feedback) {
+  return Experiment(options, space, feedback).run();
+}
+
+}  // namespace semfuse::workflows
