@@ -3,325 +3,45 @@
 //                           Velodyne scan with the KITTI calibration (camera-only, or fused
 //                           with a LiDAR network), scored per ground-truth box and class
 //   semfuse thermal-detect  AGC and the person detector on thermal images
-#include <algorithm>
-#include <iomanip>
-#include <map>
-#include <optional>
 #include <iostream>
-#include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-#include <sstream>
 
 #include "commands.hpp"
 #include "info_command.hpp"
-#include "semfuse/core/error.hpp"
-#include "semfuse/core/log_prob.hpp"
-#include "semfuse/eval/pictures.hpp"
-#include "semfuse/fusion/cloud_fusion.hpp"
-#include "semfuse/fusion/image_fusion.hpp"
-#include "semfuse/io/file_util.hpp"
-#include "semfuse/io/image_io.hpp"
-#include "semfuse/io/kitti.hpp"
-#include "semfuse/io/ply.hpp"
-#include "semfuse/perception/image_models.hpp"
-#include "semfuse/perception/lidar_segmenter.hpp"
-#include "semfuse/perception/thermal_agc.hpp"
+#include "progress.hpp"
+#include "semfuse/workflows/real_data.hpp"
 
 namespace semfuse::apps {
 namespace {
 
 namespace fs = std::filesystem;
 
-cv::Mat readImageOrThrow(const fs::path& path, int flags) {
-  if (!fs::is_regular_file(path)) throw core::FileError(path, "no such image");
-  cv::Mat img = cv::imread(path.string(), flags);
-  if (img.empty()) throw core::FileError(path, "not a readable image");
-  return img;
-}
-
-std::string ms(double v) {
-  std::ostringstream s;
-  s << std::fixed << std::setprecision(1) << v << " ms";
-  return s.str();
-}
-
-std::string timingLine(const perception::ImageTiming& t) {
-  return "pre " + ms(t.preprocess_ms) + ", network " + ms(t.network_ms) + ", post " + ms(t.postprocess_ms);
-}
-
-struct KittiFrameOptions {
-  std::string kitti, frame = "000008", segmenter = "config/models/espnetv2_s1.0.yaml", detector = "config/models/fastestdet_tiled.yaml", out;
-  std::string lidar_model;  ///< a LiDAR network for the scan: fusion mode "fused" instead of camera-only
-  /// s of Eq. (5). The paper's 1.5 is for the OS0-128's 0.7 degree line spacing; KITTI's
-  /// HDL-64E has 0.42 degrees, and a car's points break up at its windows and along the
-  /// sparser lower lines by more than 1.5 spacings (docs/perception.md: the sweep).
-  double tolerance_scale = 6.0;
+struct KittiFrameCli {
+  workflows::KittiFrameOptions run;
   std::string clustering = "euclidean";
 };
-
-/// The semfuse15 class a KITTI object type is scored as, and the labels that count as right
-/// for it: a van is a car to Cityscapes-trained networks (and a truck would not be wrong), a
-/// cyclist's box holds the bicycle and its rider, whom Cityscapes calls a rider (semfuse15:
-/// person). Other types (Tram, Misc) are not scored; their points are in no "outside".
-struct KittiClassRule {
-  const char* type;
-  const char* cls;
-  std::vector<const char*> accepted;
-};
-const std::vector<KittiClassRule>& kittiClassRules() {
-  static const std::vector<KittiClassRule> kRules = {{"Car", "car", {"car"}},
-                                                     {"Van", "car", {"car", "truck"}},
-                                                     {"Truck", "truck", {"truck"}},
-                                                     {"Pedestrian", "person", {"person"}},
-                                                     {"Person_sitting", "person", {"person"}},
-                                                     {"Cyclist", "bicycle", {"bicycle", "person"}}};
-  return kRules;
-}
-
-struct BoxScore {
-  std::size_t index = 0;
-  std::string type, cls;
-  double distance_m = 0;
-  std::size_t points = 0, labelled = 0;
-  bool detected = false;  ///< a detection of an accepted class overlaps the 2D box by IoU >= 0.5
-};
-
-struct BoxScores {
-  std::map<std::string, std::pair<std::size_t, std::size_t>> classes;  ///< class -> (box points, labelled right)
-  std::vector<BoxScore> boxes;
-  std::size_t outside = 0, outside_car = 0;
-  double outsideShare() const { return outside ? static_cast<double>(outside_car) / outside : 0.0; }
-};
-
-/// The fused labels of the camera's points inside each ground-truth 3D box, per box and per
-/// class, and the share labelled car of the camera's points outside every box and outside
-/// every DontCare region (KITTI's unlabelled objects, e.g. distant parked cars).
-BoxScores scoreBoxes(const core::PointCloud& cloud, const std::vector<bool>& in_camera, const Eigen::Matrix4d& T_R_V,
-                     const geometry::PinholeCamera& camera, const geometry::SE3& T_C_V, const std::vector<io::KittiObject>& objects,
-                     const std::vector<core::Detection2D>& dets, const core::LabelSpace& space) {
-  const std::vector<core::ClassId> pred = cloud.argmaxLabels();
-  const core::ClassId car = space.id("car");
-  BoxScores out;
-  std::vector<const KittiClassRule*> rule(objects.size(), nullptr);
-  std::vector<std::vector<core::ClassId>> accepted_ids(objects.size());  // each scored box's right labels
-  for (std::size_t b = 0; b < objects.size(); ++b) {
-    for (const auto& r : kittiClassRules()) {
-      if (objects[b].type != r.type) continue;
-      rule[b] = &r;
-      for (const char* n : r.accepted) accepted_ids[b].push_back(space.id(n));
-    }
-  }
-  const auto accepted = [&](std::size_t b, core::ClassId c) {
-    return std::find(accepted_ids[b].begin(), accepted_ids[b].end(), c) != accepted_ids[b].end();
-  };
-  const bool any_dont_care = std::any_of(objects.begin(), objects.end(), [](const io::KittiObject& o) { return o.type == "DontCare"; });
-  for (std::size_t b = 0; b < objects.size(); ++b) {
-    if (!rule[b]) continue;
-    const bool detected = std::any_of(dets.begin(), dets.end(), [&](const core::Detection2D& d) {
-      return accepted(b, d.class_id) && d.box.iou(objects[b].box) >= 0.5f;
-    });
-    out.boxes.push_back({b, objects[b].type, rule[b]->cls, objects[b].location.norm(), 0, 0, detected});
-    out.classes.emplace(rule[b]->cls, std::make_pair(0, 0));
-  }
-  for (std::size_t i = 0; i < cloud.size(); ++i) {
-    if (!in_camera[i]) continue;
-    const Eigen::Vector3d p_R = (T_R_V * cloud.positions[i].cast<double>().homogeneous()).head<3>();
-    bool inside = false;
-    const auto uv = any_dont_care ? camera.project(T_C_V * cloud.positions[i].cast<double>()) : std::nullopt;
-    std::size_t k = 0;  // index into out.boxes
-    for (std::size_t b = 0; b < objects.size(); ++b) {
-      const bool scored = rule[b] != nullptr;
-      if (objects[b].type == "DontCare") {
-        inside = inside || (uv && objects[b].box.contains(static_cast<float>(uv->x()), static_cast<float>(uv->y())));
-        continue;
-      }
-      if (objects[b].contains(p_R)) {
-        inside = true;
-        if (scored) {
-          const bool right = accepted(b, pred[i]);
-          ++out.boxes[k].points;
-          out.boxes[k].labelled += right;
-          ++out.classes[rule[b]->cls].first;
-          out.classes[rule[b]->cls].second += right;
-        }
-      }
-      k += scored;
-    }
-    if (!inside) {
-      ++out.outside;
-      out.outside_car += pred[i] == car;
-    }
-  }
-  return out;
-}
-
-/// The camera's points drawn over the image in their fused classes' colours.
-cv::Mat drawCloudLabels(const cv::Mat& image, const core::PointCloud& cloud, const std::vector<bool>& in_camera,
-                        const geometry::PinholeCamera& camera, const geometry::SE3& T_C_V, const core::LabelSpace& space) {
-  cv::Mat picture = image * 0.6;
-  const std::vector<core::ClassId> pred = cloud.argmaxLabels();
-  for (std::size_t i = 0; i < cloud.size(); ++i) {
-    if (!in_camera[i] || pred[i] >= space.size()) continue;
-    const auto uv = camera.project(T_C_V * cloud.positions[i].cast<double>());
-    if (!uv) continue;
-    const auto& c = space.info(pred[i]).color;
-    cv::circle(picture, cv::Point(static_cast<int>(uv->x()), static_cast<int>(uv->y())), 2, cv::Scalar(c[2], c[1], c[0]), cv::FILLED);
-  }
-  return picture;
-}
-
-void runKittiFrame(const KittiFrameOptions& o, const core::LabelSpace& space) {
-  const fs::path root(o.kitti), out(o.out);
-  const cv::Mat image = readImageOrThrow(root / "image_2" / (o.frame + ".png"), cv::IMREAD_COLOR);
-  core::PointCloud cloud = io::readKittiBin(root / "velodyne" / (o.frame + ".bin"));
-  const io::KittiCalib calib = io::KittiCalib::read(root / "calib" / (o.frame + ".txt"));
-  const fs::path label_file = root / "label_2" / (o.frame + ".txt");
-  const std::vector<io::KittiObject> objects = fs::exists(label_file) ? io::readKittiObjects(label_file) : std::vector<io::KittiObject>{};
-  fs::create_directories(out);
-
-  const perception::ImageSegmenter segmenter(perception::loadImageModelConfig(o.segmenter), space);
-  const perception::ObjectDetector detector(perception::loadImageModelConfig(o.detector), space);
-  perception::ImageTiming seg_t, det_t;
-  const core::ProbImage scores = segmenter.segment(image, &seg_t);
-  const std::vector<core::Detection2D> dets = detector.detect(image, &det_t);
-  std::cout << "segmentation: " << segmenter.backend().describe() << " (" << timingLine(seg_t) << ")\n"
-            << "detection: " << dets.size() << " boxes (" << timingLine(det_t) << ")\n";
-
-  // The left colour camera: P2 = K [I | t] in the rectified frame of camera 0, so
-  // T_C2_V = [I | t] * R0_rect * Tr_velo_to_cam. The base frame is the Velodyne's.
-  const Eigen::Matrix<double, 3, 4> P2 = calib.matrix3x4("P2");
-  geometry::PinholeIntrinsics k;
-  k.width = image.cols;
-  k.height = image.rows;
-  k.fx = P2(0, 0), k.fy = P2(1, 1), k.cx = P2(0, 2), k.cy = P2(1, 2);
-  const geometry::PinholeCamera camera(k);
-  Eigen::Matrix4d T_C2_R = Eigen::Matrix4d::Identity();
-  T_C2_R.block<3, 1>(0, 3) = P2.leftCols<3>().inverse() * P2.col(3);
-  const Eigen::Matrix4d T_R_V = calib.veloToRectCam();
-  const geometry::SE3 T_C_V = geometry::SE3::fromMatrix4(T_C2_R * T_R_V);
-  // One frame, no motion: a constant trajectory around its stamp.
-  const geometry::Trajectory still({{-1.0, geometry::SE3()}, {1.0, geometry::SE3()}});
-  cloud.stamp_s = 0;
-  std::fill(cloud.time_offset_s.begin(), cloud.time_offset_s.end(), 0.0f);
-  fusion::CloudFusionConfig fcfg;
-  std::optional<perception::LidarSegmenter> lidar;
-  if (!o.lidar_model.empty()) {
-    lidar.emplace(perception::LidarSegmenter::load(o.lidar_model));
-    lidar->segment(cloud);  // the Velodyne frame is the sensor frame
-  }
-  fcfg.mode = lidar ? fusion::FusionMode::kFused : fusion::FusionMode::kCameraOnly;
-  fcfg.lidar_line_spacing_rad = 26.9 * M_PI / 180 / 64;  // HDL-64E: 26.9 degrees over 64 lines
-  fcfg.tolerance_scale = o.tolerance_scale;
-  fcfg.clustering = fusion::parseBoxClustering(o.clustering);
-  std::vector<bool> in_camera;
-  const fusion::CloudFusionStats fst =
-      fusion::fuseCloud(cloud, space.size(), still, geometry::SE3(), {{&camera, T_C_V.inverse(), 0.0, &scores, dets}}, fcfg, &in_camera);
-
-  // The fused image (segmentation and detections, Eq. 6-7; no depth, no thermal camera).
-  fusion::ImageFusion image_fusion({}, space, camera);
-  const core::ProbImage fused = image_fusion.fuse(scores, cv::Mat(), geometry::SE3(), dets, std::nullopt);
-  std::vector<fs::path> written = eval::writeSemanticImage(out / (o.frame + "_fused"), fused, space, image, false);
-  cv::Mat labels(fused.height(), fused.width(), CV_8UC1);
-  const auto argmax = fused.argmaxLabels();
-  std::copy(argmax.begin(), argmax.end(), labels.data);
-  cv::Mat picture = eval::overlay(image, eval::colorizeLabels(labels, space));
-  eval::drawDetections(picture, dets, space);
-  written.push_back(out / (o.frame + "_overlay.png"));
-  io::writeImage(written.back(), picture);
-  written.push_back(out / (o.frame + "_cloud_fused.ply"));
-  io::writePly(written.back(), cloud, &space, {true, true});
-
-  const BoxScores bs = scoreBoxes(cloud, in_camera, T_R_V, camera, T_C_V, objects, dets, space);
-  written.push_back(out / (o.frame + "_cloud_labels.png"));
-  io::writeImage(written.back(), drawCloudLabels(image, cloud, in_camera, camera, T_C_V, space));
-  std::ostringstream md;
-  md << std::fixed << std::setprecision(1);
-  md << "# KITTI frame " << o.frame << ": real networks fused into the scan\n\n"
-     << "- segmentation: `" << o.segmenter << "`, " << segmenter.backend().describe() << "; " << timingLine(seg_t) << "\n"
-     << "- detection: `" << o.detector << "`, " << dets.size() << " boxes; " << timingLine(det_t) << "\n"
-     << "- cloud fusion, " << (lidar ? "fused with the LiDAR network `" + o.lidar_model + "`" : std::string("camera-only (no LiDAR network given)"))
-     << ", box clustering " << o.clustering << " with s = " << o.tolerance_scale << ": " << fst.in_any_camera << " of " << fst.points
-     << " points in the camera, " << fst.detection_updates << " updated by a detection\n"
-     << "- points in the camera outside every box (and outside KITTI's DontCare regions) labelled car: " << 100 * bs.outsideShare() << " % ("
-     << bs.outside_car << " of " << bs.outside << ")\n\n"
-     << "| class | box points | labelled | share |\n|---|---|---|---|\n";
-  for (const auto& [name, c] : bs.classes) {
-    md << "| " << name << " | " << c.first << " | " << c.second << " | " << (c.first ? 100.0 * c.second / c.first : 0.0) << " % |\n";
-  }
-  md << "\n| box | KITTI type | class | distance | points | labelled | detected (IoU >= 0.5) |\n|---|---|---|---|---|---|---|\n";
-  for (const auto& b : bs.boxes) {
-    md << "| " << b.index << " | " << b.type << " | " << b.cls << " | " << b.distance_m << " m | " << b.points << " | "
-       << (b.points ? 100.0 * b.labelled / b.points : 0.0) << " % | " << (b.detected ? "yes" : "no") << " |\n";
-  }
-  md << "\n![overlay](" << o.frame << "_overlay.png)\n\n![cloud labels](" << o.frame << "_cloud_labels.png)\n";
-  nlohmann::ordered_json classes = nlohmann::ordered_json::object(), boxes = nlohmann::ordered_json::array();
-  for (const auto& [name, c] : bs.classes) classes[name] = {{"box_points", c.first}, {"labelled", c.second}};
-  for (const auto& b : bs.boxes) {
-    boxes.push_back({{"class", b.cls}, {"kitti_type", b.type}, {"distance_m", b.distance_m}, {"points", b.points}, {"labelled", b.labelled},
-                     {"detected", b.detected}});
-  }
-  nlohmann::ordered_json j = {{"frame", o.frame},
-                              {"segmenter", o.segmenter},
-                              {"detector", o.detector},
-                              {"detections", dets.size()},
-                              {"points", fst.points},
-                              {"points_in_camera", fst.in_any_camera},
-                              {"lidar_model", o.lidar_model},
-                              {"classes", classes},
-                              {"boxes", boxes},
-                              {"outside_points", bs.outside},
-                              {"outside_labelled_car", bs.outsideShare()},
-                              {"timing_ms", {{"segmentation", {seg_t.preprocess_ms, seg_t.network_ms, seg_t.postprocess_ms}},
-                                             {"detection", {det_t.preprocess_ms, det_t.network_ms, det_t.postprocess_ms}}}}};
-  written.push_back(out / "metrics.json");
-  io::atomicWriteText(written.back(), j.dump(2) + "\n");
-  written.push_back(out / "report.md");
-  io::atomicWriteText(written.back(), md.str());
-  std::cout << md.str() << "\n";
-  for (const auto& p : written) std::cout << p.string() << "\n";
-}
-
-void runThermalDetect(const std::vector<std::string>& images, const std::string& detector_yaml, const fs::path& out,
-                      const core::LabelSpace& space) {
-  const perception::ObjectDetector detector(perception::loadImageModelConfig(detector_yaml), space);
-  fs::create_directories(out);
-  std::cout << "thermal detection with `" << detector_yaml << "`: an RGB-trained person detector standing in for a "
-               "thermal-trained one (no thermal weights are available), on AGC-normalised grey images\n";
-  for (const auto& path : images) {
-    // A palette-rendered JPEG as grey, widened to 16 bit for the AGC of the raw stream.
-    const cv::Mat grey = readImageOrThrow(path, cv::IMREAD_GRAYSCALE);
-    cv::Mat raw16;
-    grey.convertTo(raw16, CV_16U, 257.0);
-    const cv::Mat agc = perception::thermalAgc(raw16);
-    perception::ImageTiming t;
-    const auto dets = detector.detect(agc, &t);
-    cv::Mat picture;
-    cv::cvtColor(agc, picture, cv::COLOR_GRAY2BGR);
-    eval::drawDetections(picture, dets, space);
-    const fs::path file = out / (fs::path(path).stem().string() + "_detections.png");
-    io::writeImage(file, picture);
-    std::cout << path << ": " << grey.cols << "x" << grey.rows << ", " << dets.size() << " person detections";
-    for (const auto& d : dets) std::cout << " (" << std::lround(100 * d.score) << " %)";
-    std::cout << "; " << timingLine(t) << " -> " << file.string() << "\n";
-  }
-}
 
 }  // namespace
 
 void addRealDataCommands(CLI::App& app, const GlobalOptions& global) {
   {
     auto* cmd = app.add_subcommand("kitti-frame", "The image networks (and a LiDAR network) on a KITTI object frame, fused into its scan, scored per ground-truth box and class");
-    auto o = std::make_shared<KittiFrameOptions>();
+    auto cli = std::make_shared<KittiFrameCli>();
+    workflows::KittiFrameOptions* o = &cli->run;
     cmd->add_option("--kitti", o->kitti, "KITTI object folder (image_2, velodyne, calib, label_2)")->required();
     cmd->add_option("--frame", o->frame, "frame name")->capture_default_str();
     cmd->add_option("--segmenter", o->segmenter, "segmentation model YAML")->capture_default_str();
     cmd->add_option("--detector", o->detector, "detection model YAML")->capture_default_str();
     cmd->add_option("--out", o->out, "output folder")->required();
     cmd->add_option("--tolerance-scale", o->tolerance_scale, "s of Eq. (5), the box clustering's tolerance")->capture_default_str();
-    cmd->add_option("--clustering", o->clustering, "box clustering: euclidean (the paper), depth-band or none")->capture_default_str();
+    cmd->add_option("--clustering", cli->clustering, "box clustering: euclidean (the paper), depth-band or none")->capture_default_str();
     cmd->add_option("--lidar-model", o->lidar_model, "LiDAR network (checkpoint or TorchScript) for the scan: fused mode instead of camera-only");
-    cmd->callback([o, &global] { runKittiFrame(*o, loadLabelSpace(global)); });
+    cmd->callback([cli, &global] {
+      cli->run.clustering = fusion::parseBoxClustering(cli->clustering);
+      ConsoleFeedback feedback;
+      const workflows::KittiFrameResult r = workflows::runKittiFrame(cli->run, loadLabelSpace(global), feedback);
+      std::cout << r.report_md << "\n";
+      for (const auto& p : r.written) std::cout << p.string() << "\n";
+    });
   }
   {
     auto* cmd = app.add_subcommand("thermal-detect", "AGC and the person detector on thermal images; the detections drawn");
@@ -331,7 +51,10 @@ void addRealDataCommands(CLI::App& app, const GlobalOptions& global) {
     cmd->add_option("--images", *images, "thermal images (8-bit palette JPEG or PNG, read as grey)")->required();
     cmd->add_option("--detector", *detector, "detection model YAML")->capture_default_str();
     cmd->add_option("--out", *out, "output folder")->required();
-    cmd->callback([=, &global] { runThermalDetect(*images, *detector, *out, loadLabelSpace(global)); });
+    cmd->callback([=, &global] {
+      ConsoleFeedback feedback;
+      workflows::detectInThermalImages(*images, *detector, *out, loadLabelSpace(global), feedback);
+    });
   }
 }
 

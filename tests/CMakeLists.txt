@@ -50,6 +50,7 @@ semfuse_add_test(test_pipeline
 semfuse_add_test(test_workflows
   SOURCES workflows/test_workflows.cpp
   LIBS semfuse::workflows nlohmann_json::nlohmann_json)
+target_compile_definitions(test_workflows PRIVATE SEMFUSE_CONFIG_DIR="${SEMFUSE_CONFIG_DIR}")
 semfuse_add_test(test_learning
   SOURCES learning/test_lidar_net.cpp learning/test_datasets.cpp learning/test_real_scans.cpp
   LIBS semfuse::learning semfuse::io)

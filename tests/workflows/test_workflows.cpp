@@ -8,6 +8,7 @@
 #include "semfuse/io/kitti.hpp"
 #include "semfuse/sim/simulation.hpp"
 #include "semfuse/workflows/label_propagation.hpp"
+#include "semfuse/workflows/real_data.hpp"
 #include "semfuse/workflows/run_and_evaluate.hpp"
 #include "test_utils/test_utils.hpp"
 
@@ -126,6 +127,55 @@ TEST_F(Flight, RunAndEvaluateNamesABadConfig) {
   o.out = (dir_->path() / "bad").string();
   o.adjust = [](pipeline::PipelineConfig& c) { c.speed = -1; };
   SEMFUSE_EXPECT_THROW_WITH(runAndEvaluate(o, *space_), "'playback.speed' must be positive");
+}
+
+/// A committed model YAML with its ../shared paths pointed at the shared folder the test found.
+std::string rebasedModelConfig(const std::filesystem::path& shared_data, const std::string& name, const std::filesystem::path& dir) {
+  std::string text = io::readTextFile(std::filesystem::path(SEMFUSE_CONFIG_DIR) / "models" / name);
+  const std::string from = "../shared/", to = shared_data.parent_path().string() + "/";
+  for (std::size_t at = text.find(from); at != std::string::npos; at = text.find(from, at + to.size())) text.replace(at, from.size(), to);
+  io::atomicWriteText(dir / name, text);
+  return (dir / name).string();
+}
+
+TEST(KittiFrame, RealNetworksFusedIntoTheScanAreScoredPerBox) {
+  SEMFUSE_REQUIRE_SHARED_DATA(data);
+  // KITTI object frame 000008 with ESPNetv2 s = 1.0 and the tiled FastestDet (the command's
+  // defaults), camera-only fusion. docs/perception.md measures 93.3 % of the car boxes'
+  // points labelled car, every box at 89 % or more, all six boxes detected, and 6.4 % of the
+  // other camera points labelled car; the floors sit a little under.
+  test::TempDir dir;
+  KittiFrameOptions o;
+  o.kitti = (data / "kitti_object_000008").string();
+  o.segmenter = rebasedModelConfig(data, "espnetv2_s1.0.yaml", dir.path());
+  o.detector = rebasedModelConfig(data, "fastestdet_tiled.yaml", dir.path());
+  o.out = (dir.path() / "out").string();
+  const core::LabelSpace space = core::LabelSpace::semfuse15();
+  const KittiFrameResult r = runKittiFrame(o, space);
+  const BoxScores& bs = r.scores;
+  ASSERT_EQ(bs.boxes.size(), 6u);  // six cars; the DontCare regions are not scored
+  std::size_t detected = 0;
+  for (const BoxScore& b : bs.boxes) {
+    EXPECT_EQ(b.cls, "car");
+    ASSERT_GT(b.points, 0u);
+    EXPECT_GE(static_cast<double>(b.labelled) / b.points, 0.85) << "box " << b.index << " at " << b.distance_m << " m";
+    detected += b.detected;
+  }
+  EXPECT_GE(detected, 5u);
+  const auto [car_points, car_labelled] = bs.classes.at("car");
+  EXPECT_GE(static_cast<double>(car_labelled) / car_points, 0.88);
+  EXPECT_LE(bs.outsideShare(), 0.08);
+  EXPECT_GT(bs.outside, 10000u);
+  EXPECT_EQ(r.fusion.points, 17238u);  // the scan's points, every one accounted for
+  // metrics.json holds the same figures.
+  const auto m = nlohmann::json::parse(io::readTextFile(dir.path() / "out" / "metrics.json"));
+  EXPECT_EQ(m.at("classes").at("car").at("labelled").get<std::size_t>(), car_labelled);
+  EXPECT_EQ(m.at("boxes").size(), bs.boxes.size());
+  EXPECT_DOUBLE_EQ(m.at("outside_labelled_car").get<double>(), bs.outsideShare());
+  EXPECT_TRUE(std::filesystem::exists(dir.path() / "out" / "000008_cloud_labels.png"));
+  // A frame that is not there is an error naming the file.
+  o.frame = "999999";
+  SEMFUSE_EXPECT_THROW_WITH(runKittiFrame(o, space), "999999.png");
 }
 
 }  // namespace

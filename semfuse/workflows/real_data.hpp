@@ -1,0 +1,73 @@
+#pragma once
+/// Real networks on real data (docs/perception.md): the image networks on a KITTI object
+/// frame, fused into its Velodyne scan with the KITTI calibration (camera-only, or fused with
+/// a LiDAR network) and scored per ground-truth box and class (`semfuse kitti-frame`); AGC
+/// and the person detector on thermal images (`semfuse thermal-detect`).
+
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "semfuse/core/label_space.hpp"
+#include "semfuse/fusion/cloud_fusion.hpp"
+#include "semfuse/perception/image_models.hpp"
+#include "semfuse/workflows/feedback.hpp"
+
+namespace semfuse::workflows {
+
+struct KittiFrameOptions {
+  std::string kitti;  ///< a KITTI object folder: image_2, velodyne, calib, label_2 (optional)
+  std::string frame = "000008";
+  std::string segmenter = "config/models/espnetv2_s1.0.yaml", detector = "config/models/fastestdet_tiled.yaml";
+  std::string out;
+  std::string lidar_model;  ///< a LiDAR network for the scan: fusion mode "fused" instead of camera-only
+  /// s of Eq. (5). The paper's 1.5 is for the OS0-128's 0.7 degree line spacing; KITTI's
+  /// HDL-64E has 0.42 degrees, and a car's points break up at its windows and along the
+  /// sparser lower lines by more than 1.5 spacings (docs/perception.md: the sweep).
+  double tolerance_scale = 6.0;
+  fusion::BoxClustering clustering = fusion::BoxClustering::kEuclidean;
+};
+
+/// One ground-truth box of a scored class: the fused labels of the camera's points in it.
+struct BoxScore {
+  std::size_t index = 0;  ///< in label_2
+  std::string type, cls;  ///< KITTI's type and the semfuse15 class it is scored as
+  double distance_m = 0;
+  std::size_t points = 0, labelled = 0;  ///< points in the box, and those labelled right
+  bool detected = false;  ///< a detection of an accepted class overlaps the 2D box by IoU >= 0.5
+};
+
+struct BoxScores {
+  std::map<std::string, std::pair<std::size_t, std::size_t>> classes;  ///< class -> (box points, labelled right)
+  std::vector<BoxScore> boxes;
+  std::size_t outside = 0, outside_car = 0;  ///< camera points outside every box and DontCare region, and those labelled car
+  double outsideShare() const { return outside ? static_cast<double>(outside_car) / outside : 0.0; }
+};
+
+struct KittiFrameResult {
+  BoxScores scores;
+  fusion::CloudFusionStats fusion;
+  perception::ImageTiming segmentation, detection;
+  std::string report_md;  ///< OUT/report.md (also metrics.json and the pictures)
+  std::vector<std::filesystem::path> written;
+};
+
+/// Runs and scores one frame; writes OUT/{FRAME_fused*, FRAME_overlay.png,
+/// FRAME_cloud_fused.ply, FRAME_cloud_labels.png, metrics.json, report.md}.
+KittiFrameResult runKittiFrame(const KittiFrameOptions& options, const core::LabelSpace& space, const Feedback& feedback = {});
+
+struct ThermalDetections {
+  std::string image;
+  std::vector<core::Detection2D> detections;
+  perception::ImageTiming timing;
+  std::filesystem::path picture;  ///< the detections drawn on the AGC image
+};
+
+/// Thermal images (8-bit palette JPEG or PNG, read as grey and widened to 16 bit for the
+/// AGC of the raw stream) through the detector; the pictures go to `out`.
+std::vector<ThermalDetections> detectInThermalImages(const std::vector<std::string>& images, const std::string& detector_yaml,
+                                                     const std::filesystem::path& out, const core::LabelSpace& space,
+                                                     const Feedback& feedback = {});
+
+}  // namespace semfuse::workflows
