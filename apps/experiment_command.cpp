@@ -5,6 +5,7 @@
 #include "commands.hpp"
 #include "info_command.hpp"
 #include "progress.hpp"
+#include "semfuse/workflows/demo.hpp"
 #include "semfuse/workflows/labelprop_experiment.hpp"
 
 namespace semfuse::apps {
@@ -14,7 +15,7 @@ void addExperimentCommand(CLI::App& app, const GlobalOptions& global) {
   exp->require_subcommand(1);
   auto* cmd = exp->add_subcommand("labelprop", "The label-propagation ablation (paper Tables 4-6): data, pseudo-labels, one retraining per arm, evaluation on held-out flights");
   auto o = std::make_shared<workflows::ExperimentOptions>();
-  o->source_model = kSourceModel;
+  o->source_model = workflows::kSourceModel;
   cmd->add_option("--out", o->out, "experiment folder (every step is cached in it: a second run resumes)")->capture_default_str();
   cmd->add_option("--config", o->config, "the arms, the sizes of each mode and the retraining recipe")->capture_default_str();
   cmd->add_flag("--quick", o->quick, "tiny sizes: every step in a few minutes (CI); the figures mean nothing");

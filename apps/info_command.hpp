@@ -1,5 +1,5 @@
 #pragma once
-/// `semfuse info FILE...`: a summary of any file semfuse reads.
+/// The label space of the command line (--labels), and `semfuse info`.
 
 #include <filesystem>
 #include <iosfwd>
@@ -8,15 +8,6 @@
 #include "semfuse/core/label_space.hpp"
 
 namespace semfuse::apps {
-
-struct InfoOptions {
-  std::optional<std::filesystem::path> ouster_metadata;  ///< for .pcap files
-};
-
-/// Prints a summary of `path` (a folder: of every file below it) to `out`. Throws
-/// core::FileError for unreadable or malformed files.
-void printInfo(const std::filesystem::path& path, const core::LabelSpace& space,
-               const InfoOptions& options, std::ostream& out);
 
 struct GlobalOptions;
 /// The label space of --labels, or the built-in semfuse15.

@@ -2,16 +2,11 @@
 // (paper Sec. 3.5), written as a SemanticKITTI-layout dataset for `semfuse train`, with
 // their quality against the simulator's ground truth.
 #include <functional>
-#include <iomanip>
 #include <iostream>
-#include <nlohmann/json.hpp>
-#include <sstream>
 
 #include "commands.hpp"
 #include "info_command.hpp"
 #include "progress.hpp"
-#include "semfuse/eval/report.hpp"
-#include "semfuse/io/file_util.hpp"
 #include "semfuse/labelprop/virtual_scan.hpp"
 #include "semfuse/workflows/label_propagation.hpp"
 
@@ -23,7 +18,7 @@ void addLabelpropCommand(CLI::App& app, const GlobalOptions& global) {
     std::string sequence, out, source = "camera-map";
     workflows::LabelPropagationConfig cfg;
     bool no_ground_reset = false;
-    LidarModelOptions lidar;
+    workflows::LidarModelChoice lidar;
   };
   auto o = std::make_shared<Opts>();
   cmd->add_option("--sequence", o->sequence, "flight (sequence folder)")->required();
@@ -36,50 +31,12 @@ void addLabelpropCommand(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--id", o->cfg.sequence_id, "sequence number in the dataset")->capture_default_str();
   addLidarModelOptions(cmd, o->lidar);
   cmd->callback([o, &global] {
-    const core::LabelSpace space = loadLabelSpace(global);
     o->cfg.source = workflows::parsePseudoLabelSource(o->source);
     o->cfg.ground_reset = !o->no_ground_reset;
-    if (o->cfg.source == workflows::PseudoLabelSource::kFusedMap && o->lidar.model.empty()) {
-      throw std::invalid_argument("--source fused-map needs --lidar-model (the fused map's LiDAR term)");
-    }
-    const io::Sequence seq = io::Sequence::open(o->sequence);
-    pipeline::ScanFusion sf(seq, space);
-    std::optional<perception::LidarSegmenter> net;
-    if (o->cfg.source == workflows::PseudoLabelSource::kFusedMap) attachLidarModel(sf, net, o->lidar);
-    PhasedProgress progress;
-    const auto st = workflows::propagateLabels(sf, space, o->cfg, o->out, std::ref(progress));
-    progress.finish();
-    std::ostringstream md;
-    md << std::fixed << std::setprecision(1);
-    md << "# Pseudo-labels of " << o->sequence << "\n\nSource: " << o->source << ", confidence >= " << o->cfg.min_confidence
-       << ", ground reset " << (o->cfg.ground_reset ? "on" : "off") << "; " << st.scans_written << " scans written of "
-       << st.scans_mapped << " fused, map of " << st.map_voxels << " voxels (" << std::setprecision(3) << std::defaultfloat
-       << o->cfg.voxel_m << " m).\n\n" << std::fixed << std::setprecision(1)
-       << "- labelled: " << 100.0 * st.labels.labelled / std::max<std::size_t>(1, st.labels.points) << " % of the points ("
-       << st.labels.low_confidence << " below the confidence, " << st.labels.no_voxel << " unobserved)\n"
-       << "- ground reset: " << st.ground.reset << " labels cleared on " << st.ground.ground_points << " ground points ("
-       << st.ground.cells_fitted << " of " << st.ground.cells << " cells fitted)\n"
-       << "- coverage of the points with ground truth: " << 100 * st.coverage() << " %; accuracy of the labels given: "
-       << 100 * st.quality.accuracy() << " %\n\n"
-       << "## Pseudo-labels against the ground truth (labelled points only)\n\n"
-       << eval::iouTableMarkdown({{"pseudo-labels", "point-wise", st.quality}}, space);
-    const std::filesystem::path out(o->out);
-    io::atomicWriteText(out / "labelprop.md", md.str());
-    nlohmann::json j = {{"sequence", o->sequence},
-                        {"source", o->source},
-                        {"min_confidence", o->cfg.min_confidence},
-                        {"ground_reset", o->cfg.ground_reset},
-                        {"scans_written", st.scans_written},
-                        {"points", st.labels.points},
-                        {"labelled", st.labels.labelled},
-                        {"low_confidence", st.labels.low_confidence},
-                        {"unobserved", st.labels.no_voxel},
-                        {"ground_reset_cleared", st.ground.reset},
-                        {"coverage", st.coverage()},
-                        {"accuracy", st.quality.accuracy()},
-                        {"quality", nlohmann::json::parse(eval::iouJson({{"pseudo-labels", "point-wise", st.quality}}, space))}};
-    io::atomicWriteText(out / "labelprop.json", j.dump(2) + "\n");
-    std::cout << md.str() << "\n" << (out / "sequences" / o->cfg.sequence_id).string() << "\n";
+    ConsoleFeedback feedback;
+    const auto r = workflows::propagateFlightLabels({o->sequence, o->out, o->cfg, o->lidar}, loadLabelSpace(global), feedback);
+    feedback.finish();
+    std::cout << r.report_md << "\n" << (std::filesystem::path(o->out) / "sequences" / o->cfg.sequence_id).string() << "\n";
   });
 }
 

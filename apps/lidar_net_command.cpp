@@ -15,15 +15,10 @@ namespace semfuse::apps {
 
 namespace fs = std::filesystem;
 
-void addLidarModelOptions(CLI::App* cmd, LidarModelOptions& o) {
+void addLidarModelOptions(CLI::App* cmd, workflows::LidarModelChoice& o) {
   cmd->add_option("--lidar-model", o.model, "LiDAR network (checkpoint or TorchScript) instead of the simulated LiDAR model");
   cmd->add_option("--lidar-norm", o.norm, "adapted input statistics for the network (semfuse lidar-stats YAML)");
   cmd->add_option("--adapt", o.adapt, "channels whose statistics --lidar-norm replaces")->capture_default_str();
-}
-
-void attachLidarModel(pipeline::ScanFusion& fusion, std::optional<perception::LidarSegmenter>& net, const LidarModelOptions& o) {
-  ConsoleFeedback feedback;
-  workflows::attachLidarNetwork(fusion, net, o, feedback);
 }
 
 namespace {

@@ -1,50 +1,13 @@
 // `semfuse preview`: pictures of one frame of a sequence (what docs/ shows).
 #include <iostream>
-#include <opencv2/imgproc.hpp>
 
 #include "commands.hpp"
 #include "info_command.hpp"
-#include "semfuse/eval/pictures.hpp"
 #include "progress.hpp"
-#include "semfuse/io/image_io.hpp"
 #include "semfuse/io/kitti_export.hpp"
-#include "semfuse/perception/thermal_agc.hpp"
+#include "semfuse/workflows/pictures.hpp"
 
 namespace semfuse::apps {
-
-std::vector<std::filesystem::path> writePreview(const io::Sequence& seq, std::size_t frame, const std::filesystem::path& dir,
-                                                const core::LabelSpace& space) {
-  std::vector<std::filesystem::path> written;
-  auto save = [&](const std::string& name, const cv::Mat& img) {
-    io::writeImage(dir / name, img);
-    written.push_back(dir / name);
-  };
-  for (const auto& cam : seq.manifest().cameras) {
-    if (frame >= cam.stamps_s.size()) throw std::out_of_range("camera " + cam.name + " has " + std::to_string(cam.stamps_s.size()) + " frames");
-    const cv::Mat labels = eval::colorizeLabels(seq.readCameraImage(cam, "label", frame), space);
-    save(cam.name + "_labels.png", labels);
-    if (cam.kind == io::CameraKind::kThermal) {
-      save(cam.name + "_agc.png", perception::thermalAgc(seq.readCameraImage(cam, "thermal", frame)));
-    } else {
-      const cv::Mat rgb = seq.readCameraImage(cam, "rgb", frame);
-      save(cam.name + "_rgb.png", rgb);
-      save(cam.name + "_depth.png", eval::colorizeDepth(seq.readCameraImage(cam, "depth", frame), cam.depth_unit_m, 20.0));
-      save(cam.name + "_overlay.png", eval::overlay(rgb, labels));
-    }
-  }
-  for (const auto& lidar : seq.manifest().lidars) {
-    if (frame >= lidar.stamps_s.size()) throw std::out_of_range("LiDAR " + lidar.name + " has " + std::to_string(lidar.stamps_s.size()) + " scans");
-    const io::RangeScan scan = seq.readScan(lidar, frame);
-    // Range images are wide and flat: stretch rows so the picture is readable.
-    const int scale = std::max(1, 256 / scan.height);
-    cv::Mat labels, ranges;
-    cv::resize(eval::rangeScanLabels(scan, space), labels, {}, 1, scale, cv::INTER_NEAREST);
-    cv::resize(eval::rangeScanRanges(scan, 50.0), ranges, {}, 1, scale, cv::INTER_NEAREST);
-    save(lidar.name + "_range_labels.png", labels);
-    save(lidar.name + "_range.png", ranges);
-  }
-  return written;
-}
 
 void addPreviewCommand(CLI::App& app, const GlobalOptions& global) {
   auto* cmd = app.add_subcommand("preview", "Write pictures of one frame of a sequence: RGB, depth, thermal (AGC), labels, range image");
@@ -55,7 +18,7 @@ void addPreviewCommand(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--frame", *frame, "frame index (of every camera and the LiDAR)")->capture_default_str();
   cmd->add_option("--out", *out, "folder for the PNG files")->required();
   cmd->callback([=, &global] {
-    for (const auto& p : writePreview(io::Sequence::open(*seq_dir), *frame, *out, loadLabelSpace(global))) std::cout << p.string() << "\n";
+    for (const auto& p : workflows::writePreview(io::Sequence::open(*seq_dir), *frame, *out, loadLabelSpace(global))) std::cout << p.string() << "\n";
   });
 }
 

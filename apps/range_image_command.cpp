@@ -3,15 +3,10 @@
 // metadata JSON goes through the range-image pipeline (Eq. 18, optional 2x subsampling);
 // writes the range image and, with labels, the class image as PNG.
 #include <iostream>
-#include <opencv2/imgproc.hpp>
 
 #include "commands.hpp"
 #include "info_command.hpp"
-#include "semfuse/eval/pictures.hpp"
-#include "semfuse/io/image_io.hpp"
-#include "semfuse/io/kitti.hpp"
-#include "semfuse/io/ouster.hpp"
-#include "semfuse/perception/range_image_input.hpp"
+#include "semfuse/workflows/pictures.hpp"
 
 namespace semfuse::apps {
 
@@ -30,42 +25,11 @@ void addRangeImageCommand(CLI::App& app, const GlobalOptions& global) {
   cmd->callback([=, &global] {
     const core::LabelSpace space = loadLabelSpace(global);
     const std::filesystem::path in(*input);
-    ScanFile scan = loadScanFile(in, *metadata, *labels, space);
-    core::PointCloud& cloud = scan.cloud;
-    perception::RangeInputConfig cfg;
-    if (scan.projection) {
-      cfg.projection = *scan.projection;
-    } else {
-      cfg.projection.width = 2048;  // HDL-64E, as RangeNet++ projects SemanticKITTI
-      cfg.projection.height = 64;
-      cfg.projection.fov_up_rad = 3.0 * M_PI / 180;
-      cfg.projection.fov_down_rad = 25.0 * M_PI / 180;
-    }
-    cfg.subsample = *subsample;
-    const perception::RangeImagePipeline pipeline(cfg);
-    const perception::RangeInput ri = pipeline.prepare(cloud);
-    const std::filesystem::path dir(*out);
-    const std::string stem = in.stem().string();
-    // Wide, flat images: rows are stretched so that the picture is readable.
-    const int scale = std::max(1, 256 / ri.height);
-    auto save = [&](const std::string& name, const cv::Mat& img) {
-      cv::Mat big;
-      cv::resize(img, big, {}, 1, scale, cv::INTER_NEAREST);
-      io::writeImage(dir / name, big);
-      std::cout << (dir / name).string() << "\n";
-    };
-    std::cout << stem << ": " << cloud.size() << " points, " << ri.width << "x" << ri.height << " pixels, "
-              << ri.image.num_projected << " projected, " << ri.image.num_occluded << " lost the z-buffer\n";
-    save(stem + "_range.png", eval::colorizeRange(ri.image.range_m, ri.width, ri.height, 50.0));
-    if (!cloud.labels.empty()) {
-      cv::Mat lab(ri.height, ri.width, CV_8UC1, cv::Scalar(core::kUnknownClass));
-      for (int v = 0; v < ri.height; ++v)
-        for (int u = 0; u < ri.width; ++u) {
-          const std::int32_t i = ri.image.index[static_cast<std::size_t>(v) * ri.width + u];
-          if (i >= 0) lab.at<std::uint8_t>(v, u) = cloud.labels[static_cast<std::size_t>(i)];
-        }
-      save(stem + "_labels.png", eval::colorizeLabels(lab, space));
-    }
+    const workflows::ScanFile scan = workflows::loadScanFile(in, *metadata, *labels, space);
+    const workflows::RangeImagePictures p = workflows::writeRangeImages(scan, *subsample, *out, in.stem().string(), space);
+    std::cout << in.stem().string() << ": " << scan.cloud.size() << " points, " << p.width << "x" << p.height << " pixels, " << p.projected
+              << " projected, " << p.occluded << " lost the z-buffer\n";
+    for (const auto& f : p.written) std::cout << f.string() << "\n";
   });
 }
 

@@ -2,16 +2,12 @@
 #include "commands.hpp"
 #include "info_command.hpp"
 #include "progress.hpp"
+#include "semfuse/workflows/simulate.hpp"
 
 namespace semfuse::apps {
 
-void runSimulate(const SimulateOptions& o, const GlobalOptions& global) {
-  ConsoleFeedback feedback;
-  workflows::simulate(o, loadLabelSpace(global), feedback);
-}
-
 void addSimulateCommand(CLI::App& app, const GlobalOptions& global) {
-  auto o = std::make_shared<SimulateOptions>();
+  auto o = std::make_shared<workflows::SimulateOptions>();
   auto* cmd = app.add_subcommand("simulate", "Simulate a UAV flight (or a car drive) with ground truth");
   cmd->add_option("--world", o->world, "campus, disaster, or a world YAML file")->capture_default_str();
   cmd->add_option("--seed", o->seed, "world seed")->capture_default_str();
@@ -28,7 +24,10 @@ void addSimulateCommand(CLI::App& app, const GlobalOptions& global) {
   cmd->add_flag("--rgb-png", o->rgb_png, "store RGB as lossless PNG (about 3 times the disk)");
   cmd->add_option("--threads", o->threads, "worker threads (0: all cores)")->capture_default_str();
   cmd->add_option("--eval-every", o->eval_stride, "error models are measured on every N-th camera frame")->capture_default_str();
-  cmd->callback([o, &global] { runSimulate(*o, global); });
+  cmd->callback([o, &global] {
+    ConsoleFeedback feedback;
+    workflows::simulate(*o, loadLabelSpace(global), feedback);
+  });
 }
 
 }  // namespace semfuse::apps

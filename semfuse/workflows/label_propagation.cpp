@@ -5,6 +5,13 @@
 
 #include "semfuse/geometry/pose_cache.hpp"
 #include "semfuse/io/kitti_export.hpp"
+#include "semfuse/eval/report.hpp"
+#include "semfuse/io/file_util.hpp"
+#include "semfuse/workflows/lidar_network.hpp"
+
+#include <iomanip>
+#include <nlohmann/json.hpp>
+#include <sstream>
 
 namespace semfuse::workflows {
 
@@ -108,6 +115,49 @@ LabelPropagationStats propagateLabels(const pipeline::ScanFusion& fusion, const 
   }
   writer.finish();
   return st;
+}
+
+FlightLabelPropagationResult propagateFlightLabels(const FlightLabelPropagation& job, const core::LabelSpace& space, const Feedback& feedback) {
+  const LabelPropagationConfig& cfg = job.config;
+  if (cfg.source == PseudoLabelSource::kFusedMap && job.lidar.model.empty()) {
+    throw std::invalid_argument("--source fused-map needs --lidar-model (the fused map's LiDAR term)");
+  }
+  const io::Sequence seq = io::Sequence::open(job.sequence);
+  pipeline::ScanFusion sf(seq, space);
+  std::optional<perception::LidarSegmenter> net;
+  if (cfg.source == PseudoLabelSource::kFusedMap) attachLidarNetwork(sf, net, job.lidar, feedback);
+  const auto st = propagateLabels(sf, space, cfg, job.out, feedback.progress);
+  std::ostringstream md;
+  md << std::fixed << std::setprecision(1);
+  md << "# Pseudo-labels of " << job.sequence << "\n\nSource: " << std::string(pseudoLabelSourceName(cfg.source)) << ", confidence >= " << cfg.min_confidence
+     << ", ground reset " << (cfg.ground_reset ? "on" : "off") << "; " << st.scans_written << " scans written of "
+     << st.scans_mapped << " fused, map of " << st.map_voxels << " voxels (" << std::setprecision(3) << std::defaultfloat
+     << cfg.voxel_m << " m).\n\n" << std::fixed << std::setprecision(1)
+     << "- labelled: " << 100.0 * st.labels.labelled / std::max<std::size_t>(1, st.labels.points) << " % of the points ("
+     << st.labels.low_confidence << " below the confidence, " << st.labels.no_voxel << " unobserved)\n"
+     << "- ground reset: " << st.ground.reset << " labels cleared on " << st.ground.ground_points << " ground points ("
+     << st.ground.cells_fitted << " of " << st.ground.cells << " cells fitted)\n"
+     << "- coverage of the points with ground truth: " << 100 * st.coverage() << " %; accuracy of the labels given: "
+     << 100 * st.quality.accuracy() << " %\n\n"
+     << "## Pseudo-labels against the ground truth (labelled points only)\n\n"
+     << eval::iouTableMarkdown({{"pseudo-labels", "point-wise", st.quality}}, space);
+  const std::filesystem::path out(job.out);
+  io::atomicWriteText(out / "labelprop.md", md.str());
+  nlohmann::json j = {{"sequence", job.sequence},
+                      {"source", std::string(pseudoLabelSourceName(cfg.source))},
+                      {"min_confidence", cfg.min_confidence},
+                      {"ground_reset", cfg.ground_reset},
+                      {"scans_written", st.scans_written},
+                      {"points", st.labels.points},
+                      {"labelled", st.labels.labelled},
+                      {"low_confidence", st.labels.low_confidence},
+                      {"unobserved", st.labels.no_voxel},
+                      {"ground_reset_cleared", st.ground.reset},
+                      {"coverage", st.coverage()},
+                      {"accuracy", st.quality.accuracy()},
+                      {"quality", nlohmann::json::parse(eval::iouJson({{"pseudo-labels", "point-wise", st.quality}}, space))}};
+  io::atomicWriteText(out / "labelprop.json", j.dump(2) + "\n");
+  return {st, md.str()};
 }
 
 }  // namespace semfuse::workflows

@@ -13,6 +13,8 @@
 #include "semfuse/eval/confusion_matrix.hpp"
 #include "semfuse/labelprop/pseudo_labels.hpp"
 #include "semfuse/pipeline/scan_fusion.hpp"
+#include "semfuse/workflows/feedback.hpp"
+#include "semfuse/workflows/run_and_evaluate.hpp"
 
 namespace semfuse::workflows {
 
@@ -57,5 +59,20 @@ struct LabelPropagationStats {
 LabelPropagationStats propagateLabels(const pipeline::ScanFusion& fusion, const core::LabelSpace& space, const LabelPropagationConfig& config,
                                       const std::filesystem::path& out_dir,
                                       const std::function<void(std::size_t, std::size_t, const char*)>& progress = {});
+
+/// `semfuse labelprop`: label propagation over a recorded flight, with its report.
+struct FlightLabelPropagation {
+  std::string sequence, out;
+  LabelPropagationConfig config;
+  LidarModelChoice lidar;  ///< the LiDAR term of kFusedMap (required there, unused otherwise)
+};
+struct FlightLabelPropagationResult {
+  LabelPropagationStats stats;
+  std::string report_md;  ///< OUT/labelprop.md (also labelprop.json)
+};
+/// Runs propagateLabels over the flight and writes OUT/labelprop.{md,json} beside the
+/// dataset. std::invalid_argument for kFusedMap without a LiDAR network.
+FlightLabelPropagationResult propagateFlightLabels(const FlightLabelPropagation& job, const core::LabelSpace& space,
+                                                   const Feedback& feedback = {});
 
 }  // namespace semfuse::workflows
