@@ -51,7 +51,9 @@ ci: test test-asan package-test
 # simulated camera perception, cloud and image fusion, mapping), evaluates it against the
 # ground truth and writes demo-out/run/report/index.html.
 DEMO_DIR ?= demo-out
-demo: build
+# Builds only the semfuse command and the libraries it links (no tests, no benchmarks).
+demo: configure
+	cmake --build $(BUILD) -j$(JOBS) --target semfuse
 	@$(BUILD)/apps/semfuse demo --out $(DEMO_DIR)
 
 bench: build

@@ -215,6 +215,9 @@ void checkCamera(const CameraObservation& cam, std::size_t c, std::size_t index)
     throw std::invalid_argument(where + ": score image has " + std::to_string(cam.scores->channels()) +
                                 " channels for " + std::to_string(c) + " classes");
   }
+  if (cam.scores->data().size() > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max())) {
+    throw std::invalid_argument(where + ": a score image of more than 2^31 floats");  // the taps' offsets are int32
+  }
 }
 
 }  // namespace
@@ -360,150 +363,33 @@ struct HitKernelMaker {
 #endif
 };
 
-}  // namespace
+/// T_C_A per camera (double and float), std::nullopt for a frame whose stamp the trajectory
+/// does not cover (skipped and counted).
+struct CameraMatrices {
+  std::vector<std::optional<Eigen::Matrix<double, 3, 4>>> d;
+  std::vector<Eigen::Matrix<float, 3, 4>> f;
+};
 
-CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometry::Trajectory& T_W_B,
-                           const geometry::SE3& T_B_L, const std::vector<CameraObservation>& cameras,
-                           const CloudFusionConfig& config, std::vector<bool>* in_camera) {
-  config.validate();
-  for (std::size_t i = 0; i < cameras.size(); ++i) checkCamera(cameras[i], C, i);
-  if (cloud.size() >= std::numeric_limits<std::uint32_t>::max()) throw std::invalid_argument("fuseCloud: more than 2^32 points");
-  CloudFusionStats st;
-  st.points = cloud.size();
-  for (const auto& cam : cameras) {
-    for (const auto& d : cam.detections) st.unknown_class_detections += d.class_id >= C;
-  }
-  if (config.mode == FusionMode::kCameraOnly) {
-    cloud.initLogProbs(C);
-  } else if (cloud.numClasses() != C) {
-    throw std::invalid_argument("fuseCloud: the mode needs the LiDAR network's " + std::to_string(C) +
-                                " log-probabilities per point; the cloud has " + std::to_string(cloud.numClasses()));
-  }
-  if (in_camera) in_camera->assign(cloud.size(), false);
-  if (config.mode == FusionMode::kLidarOnly) return st;
-  // Per camera: T_C_W(t_c) = T_C_B * T_W_B(t_c)^-1, the first half of Eq. (1). A frame
-  // whose stamp the trajectory does not cover is skipped and counted.
-  std::vector<std::optional<geometry::SE3>> T_C_W(cameras.size());
+CameraMatrices cameraMatrices(const std::vector<CameraObservation>& cameras, const geometry::Trajectory& T_W_B, const geometry::SE3& T_W_A,
+                              CloudFusionStats& st) {
+  CameraMatrices m{std::vector<std::optional<Eigen::Matrix<double, 3, 4>>>(cameras.size()), std::vector<Eigen::Matrix<float, 3, 4>>(cameras.size())};
   for (std::size_t c = 0; c < cameras.size(); ++c) {
+    // T_C_W(t_c) = T_C_B * T_W_B(t_c)^-1, the first half of Eq. (1).
     if (auto T = T_W_B.tryPoseAt(cameras[c].stamp_s)) {
-      T_C_W[c] = cameras[c].T_B_C.inverse() * T->inverse();
+      m.d[c] = (cameras[c].T_B_C.inverse() * T->inverse() * T_W_A).matrix3x4();
+      m.f[c] = m.d[c]->cast<float>();
     } else {
       ++st.cameras_outside_trajectory;
     }
   }
-  // Eq. (1) in two halves. Every point goes, at its own stamp, into a frame A fixed for
-  // the scan: the LiDAR at the scan's stamp (or the trajectory's nearest end), so that its
-  // coordinates stay small enough for float. T_C_A = T_C_W(t_c) T_W_A is then one matrix
-  // per camera for all points, and the projection runs on whole blocks of points.
-  const double t_A = std::clamp(cloud.stamp_s, T_W_B.empty() ? cloud.stamp_s : T_W_B.startTime(),
-                                T_W_B.empty() ? cloud.stamp_s : T_W_B.endTime());
-  const geometry::SE3 T_W_A = T_W_B.empty() ? geometry::SE3() : T_W_B.poseAt(t_A) * T_B_L;
-  std::vector<Eigen::Matrix<double, 3, 4>> M_C_A(cameras.size());
-  std::vector<Eigen::Matrix<float, 3, 4>> M_C_A_f(cameras.size());
-  for (std::size_t c = 0; c < cameras.size(); ++c) {
-    if (T_C_W[c]) M_C_A[c] = (*T_C_W[c] * T_W_A).matrix3x4(), M_C_A_f[c] = M_C_A[c].cast<float>();
-  }
-  const std::size_t n_blocks = (cloud.size() + kBlockPoints - 1) / kBlockPoints;
-  std::vector<Block> blocks(n_blocks);
-  // T_A_L(t_l) = T_A_W T_W_B(t_l) T_B_L at every point's stamp, from a table over the scan.
-  const geometry::ScanPoseTable T_A_L = geometry::ScanPoseTable::forCloud(cloud, T_W_B, T_B_L, T_W_A.inverse());
-  // A thread's buffers, kept over its blocks.
-  struct Scratch {
-    std::vector<float> x, y, z, u, v, scores;
-    std::vector<std::uint32_t> index, seen_list, box_list;
-    std::vector<std::uint8_t> seen, in_box;  // all 0 between blocks
-    std::vector<Hits> hits;  // per camera
-  };
-  tbb::enumerable_thread_specific<Scratch> scratch;
-  // Blocks are independent (each point's updates stay in its block), so they run in
-  // parallel; the result does not depend on the number of threads.
-  for (const auto& cam : cameras) {  // probabilities take the scalar path for their logarithms
-    if (!cam.scores) continue;
-    if (cam.scores->data().size() > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max())) {
-      throw std::invalid_argument("fuseCloud: a score image of more than 2^31 floats");
-    }
-  }
-  const UpdateHits update_hits = core::pickChunkKernels<HitKernelMaker>(static_cast<int>(C));
-  const float min_depth = static_cast<float>(config.min_depth_m);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_blocks, 1), [&](const tbb::blocked_range<std::size_t>& range) {
-    Scratch& s = scratch.local();
-    if (s.x.empty()) {
-      for (auto* a : {&s.x, &s.y, &s.z, &s.u, &s.v}) a->resize(kBlockPoints);
-      s.scores.resize(C), s.index.resize(kBlockPoints), s.seen.assign(kBlockPoints, 0), s.in_box.assign(kBlockPoints, 0);
-      s.hits.resize(cameras.size());
-    }
-    float *x = s.x.data(), *y = s.y.data(), *z = s.z.data();
-    for (std::size_t b = range.begin(); b != range.end(); ++b) {
-      Block& blk = blocks[b];
-      const std::size_t first = b * kBlockPoints, last = std::min(cloud.size(), first + kBlockPoints);
-      // Pass 1: every point into A at its own stamp.
-      const std::size_t n = last - first;
-      for (std::size_t k = 0; k < n; ++k) {
-        const std::size_t i = first + k;
-        const Eigen::Vector3f& p = cloud.positions[i];
-        const float offset = cloud.time_offset_s[i];
-        const bool finite = p.allFinite(), covered = T_A_L.covers(offset);
-        const core::Float4 p_A = T_A_L.apply(offset, p.x(), p.y(), p.z());
-        const bool ok = finite && covered;
-        x[k] = ok ? p_A[0] : kNaN, y[k] = ok ? p_A[1] : kNaN, z[k] = ok ? p_A[2] : kNaN;  // NaN projects nowhere
-        blk.stats.non_finite += !finite;
-        blk.stats.outside_trajectory += finite && !covered;
-      }
-      // Per camera: T_C_A and the vector projection, block-wise.
-      for (std::size_t c = 0; c < cameras.size(); ++c) {
-        Hits& hits = s.hits[c];
-        hits.clear();
-        if (!T_C_W[c]) continue;
-        const auto& cam = cameras[c];
-        const std::size_t n_seen =
-            cam.camera->projectVisible(M_C_A_f[c], x, y, z, n, min_depth, s.index.data(), s.u.data(), s.v.data());
-        for (std::size_t j = 0; j < n_seen; ++j) {
-          const std::size_t k = s.index[j];
-          if (!s.seen[k]) s.seen[k] = 1, s.seen_list.push_back(static_cast<std::uint32_t>(k));
-          const std::uint32_t point = static_cast<std::uint32_t>(first + k);
-          if (cam.scores) hits.push(point, s.u[j], s.v[j]);
-          for (std::size_t d = 0; d < cam.detections.size(); ++d) {
-            const auto& det = cam.detections[d];
-            if (det.class_id < C && det.box.contains(s.u[j], s.v[j])) {
-              const Eigen::Vector3d p_C = M_C_A[c].leftCols<3>() * Eigen::Vector3d(x[k], y[k], z[k]) + M_C_A[c].col(3);
-              blk.box_hits.push_back({static_cast<std::uint32_t>(c), static_cast<std::uint32_t>(d), point, s.u[j], s.v[j], p_C});
-              if (!s.in_box[k]) s.in_box[k] = 1, s.box_list.push_back(static_cast<std::uint32_t>(k));
-            }
-          }
-        }
-      }
-      std::sort(s.box_list.begin(), s.box_list.end());  // saved_points stays sorted (savedProbs searches it)
-      for (const std::uint32_t k : s.box_list) {  // the LiDAR-only distribution, for the reset after clustering
-        const std::size_t i = first + k;
-        blk.saved_points.push_back(static_cast<std::uint32_t>(i));
-        blk.saved_probs.insert(blk.saved_probs.end(), cloud.logProbs(i), cloud.logProbs(i) + C);
-        s.in_box[k] = 0;
-      }
-      // Pass 2, camera after camera: bilinear score lookup and the Bayes update of Eq. (2)-(3).
-      for (std::size_t c = 0; c < cameras.size(); ++c) {
-        const Hits& hits = s.hits[c];
-        if (hits.point.empty()) continue;
-        const core::ProbImage& img = *cameras[c].scores;
-        if (img.kind() != core::ScoreKind::kProbabilities) {
-          update_hits(img, hits.u.data(), hits.v.data(), hits.point.data(), hits.point.size(), cloud.logProbs(0));
-        } else {
-          for (std::size_t j = 0; j < hits.point.size(); ++j) {
-            interpolateScores(img, hits.u[j], hits.v[j], s.scores.data());
-            bayesUpdateScores(img.kind(), s.scores.data(), cloud.logProbs(hits.point[j]), C);
-          }
-        }
-      }
-      blk.stats.in_any_camera += s.seen_list.size();
-      for (const std::uint32_t k : s.seen_list) {
-        if (in_camera) (*in_camera)[first + k] = true;  // distinct blocks never share a vector<bool> word: 4096 % 64 == 0
-        s.seen[k] = 0;
-      }
-      s.seen_list.clear(), s.box_list.clear();
-    }
-  });
-  // Gather the blocks in order (deterministic) and run detection fusion, Eq. (4), on each
-  // box's cluster; box points outside the cluster that carry the box's class are reset to
-  // their LiDAR-only distribution.
+  return m;
+}
+
+/// Gathers the blocks in order (deterministic) and runs detection fusion, Eq. (4), on each
+/// box's cluster; box points outside the cluster that carry the box's class are reset to
+/// their LiDAR-only distribution.
+void fuseDetections(core::PointCloud& cloud, std::size_t C, const std::vector<CameraObservation>& cameras, const std::vector<Block>& blocks,
+                    const CloudFusionConfig& config, CloudFusionStats& st) {
   std::vector<std::vector<std::vector<const BoxHit*>>> box_points(cameras.size());
   for (std::size_t c = 0; c < cameras.size(); ++c) box_points[c].resize(cameras[c].detections.size());
   for (const Block& blk : blocks) {
@@ -543,6 +429,130 @@ CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometr
       }
     }
   }
+}
+
+}  // namespace
+
+CloudFusionStats fuseCloud(core::PointCloud& cloud, std::size_t C, const geometry::Trajectory& T_W_B,
+                           const geometry::SE3& T_B_L, const std::vector<CameraObservation>& cameras,
+                           const CloudFusionConfig& config, std::vector<bool>* in_camera) {
+  config.validate();
+  for (std::size_t i = 0; i < cameras.size(); ++i) checkCamera(cameras[i], C, i);
+  if (cloud.size() >= std::numeric_limits<std::uint32_t>::max()) throw std::invalid_argument("fuseCloud: more than 2^32 points");
+  CloudFusionStats st;
+  st.points = cloud.size();
+  for (const auto& cam : cameras) {
+    for (const auto& d : cam.detections) st.unknown_class_detections += d.class_id >= C;
+  }
+  if (config.mode == FusionMode::kCameraOnly) {
+    cloud.initLogProbs(C);
+  } else if (cloud.numClasses() != C) {
+    throw std::invalid_argument("fuseCloud: the mode needs the LiDAR network's " + std::to_string(C) +
+                                " log-probabilities per point; the cloud has " + std::to_string(cloud.numClasses()));
+  }
+  if (in_camera) in_camera->assign(cloud.size(), false);
+  if (config.mode == FusionMode::kLidarOnly) return st;
+  // Eq. (1) in two halves. Every point goes, at its own stamp, into a frame A fixed for
+  // the scan: the LiDAR at the scan's stamp (or the trajectory's nearest end), so that its
+  // coordinates stay small enough for float. T_C_A = T_C_W(t_c) T_W_A is then one matrix
+  // per camera for all points, and the projection runs on whole blocks of points.
+  const double t_A = std::clamp(cloud.stamp_s, T_W_B.empty() ? cloud.stamp_s : T_W_B.startTime(),
+                                T_W_B.empty() ? cloud.stamp_s : T_W_B.endTime());
+  const geometry::SE3 T_W_A = T_W_B.empty() ? geometry::SE3() : T_W_B.poseAt(t_A) * T_B_L;
+  const CameraMatrices M_C_A = cameraMatrices(cameras, T_W_B, T_W_A, st);
+  const std::size_t n_blocks = (cloud.size() + kBlockPoints - 1) / kBlockPoints;
+  std::vector<Block> blocks(n_blocks);
+  // T_A_L(t_l) = T_A_W T_W_B(t_l) T_B_L at every point's stamp, from a table over the scan.
+  const geometry::ScanPoseTable T_A_L = geometry::ScanPoseTable::forCloud(cloud, T_W_B, T_B_L, T_W_A.inverse());
+  // A thread's buffers, kept over its blocks.
+  struct Scratch {
+    std::vector<float> x, y, z, u, v, scores;
+    std::vector<std::uint32_t> index, seen_list, box_list;
+    std::vector<std::uint8_t> seen, in_box;  // all 0 between blocks
+    std::vector<Hits> hits;  // per camera
+  };
+  tbb::enumerable_thread_specific<Scratch> scratch;
+  // Blocks are independent (each point's updates stay in its block), so they run in
+  // parallel; the result does not depend on the number of threads.
+  const UpdateHits update_hits = core::pickChunkKernels<HitKernelMaker>(static_cast<int>(C));
+  const float min_depth = static_cast<float>(config.min_depth_m);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_blocks, 1), [&](const tbb::blocked_range<std::size_t>& range) {
+    Scratch& s = scratch.local();
+    if (s.x.empty()) {
+      for (auto* a : {&s.x, &s.y, &s.z, &s.u, &s.v}) a->resize(kBlockPoints);
+      s.scores.resize(C), s.index.resize(kBlockPoints), s.seen.assign(kBlockPoints, 0), s.in_box.assign(kBlockPoints, 0);
+      s.hits.resize(cameras.size());
+    }
+    float *x = s.x.data(), *y = s.y.data(), *z = s.z.data();
+    for (std::size_t b = range.begin(); b != range.end(); ++b) {
+      Block& blk = blocks[b];
+      const std::size_t first = b * kBlockPoints, last = std::min(cloud.size(), first + kBlockPoints);
+      // Pass 1: every point into A at its own stamp.
+      const std::size_t n = last - first;
+      for (std::size_t k = 0; k < n; ++k) {
+        const std::size_t i = first + k;
+        const Eigen::Vector3f& p = cloud.positions[i];
+        const float offset = cloud.time_offset_s[i];
+        const bool finite = p.allFinite(), covered = T_A_L.covers(offset);
+        const core::Float4 p_A = T_A_L.apply(offset, p.x(), p.y(), p.z());
+        const bool ok = finite && covered;
+        x[k] = ok ? p_A[0] : kNaN, y[k] = ok ? p_A[1] : kNaN, z[k] = ok ? p_A[2] : kNaN;  // NaN projects nowhere
+        blk.stats.non_finite += !finite;
+        blk.stats.outside_trajectory += finite && !covered;
+      }
+      // Per camera: T_C_A and the vector projection, block-wise.
+      for (std::size_t c = 0; c < cameras.size(); ++c) {
+        Hits& hits = s.hits[c];
+        hits.clear();
+        if (!M_C_A.d[c]) continue;
+        const auto& cam = cameras[c];
+        const std::size_t n_seen =
+            cam.camera->projectVisible(M_C_A.f[c], x, y, z, n, min_depth, s.index.data(), s.u.data(), s.v.data());
+        for (std::size_t j = 0; j < n_seen; ++j) {
+          const std::size_t k = s.index[j];
+          if (!s.seen[k]) s.seen[k] = 1, s.seen_list.push_back(static_cast<std::uint32_t>(k));
+          const std::uint32_t point = static_cast<std::uint32_t>(first + k);
+          if (cam.scores) hits.push(point, s.u[j], s.v[j]);
+          for (std::size_t d = 0; d < cam.detections.size(); ++d) {
+            const auto& det = cam.detections[d];
+            if (det.class_id < C && det.box.contains(s.u[j], s.v[j])) {
+              const Eigen::Vector3d p_C = M_C_A.d[c]->leftCols<3>() * Eigen::Vector3d(x[k], y[k], z[k]) + M_C_A.d[c]->col(3);
+              blk.box_hits.push_back({static_cast<std::uint32_t>(c), static_cast<std::uint32_t>(d), point, s.u[j], s.v[j], p_C});
+              if (!s.in_box[k]) s.in_box[k] = 1, s.box_list.push_back(static_cast<std::uint32_t>(k));
+            }
+          }
+        }
+      }
+      std::sort(s.box_list.begin(), s.box_list.end());  // saved_points stays sorted (savedProbs searches it)
+      for (const std::uint32_t k : s.box_list) {  // the LiDAR-only distribution, for the reset after clustering
+        const std::size_t i = first + k;
+        blk.saved_points.push_back(static_cast<std::uint32_t>(i));
+        blk.saved_probs.insert(blk.saved_probs.end(), cloud.logProbs(i), cloud.logProbs(i) + C);
+        s.in_box[k] = 0;
+      }
+      // Pass 2, camera after camera: bilinear score lookup and the Bayes update of Eq. (2)-(3).
+      for (std::size_t c = 0; c < cameras.size(); ++c) {
+        const Hits& hits = s.hits[c];
+        if (hits.point.empty()) continue;
+        const core::ProbImage& img = *cameras[c].scores;
+        if (img.kind() != core::ScoreKind::kProbabilities) {
+          update_hits(img, hits.u.data(), hits.v.data(), hits.point.data(), hits.point.size(), cloud.logProbs(0));
+        } else {
+          for (std::size_t j = 0; j < hits.point.size(); ++j) {
+            interpolateScores(img, hits.u[j], hits.v[j], s.scores.data());
+            bayesUpdateScores(img.kind(), s.scores.data(), cloud.logProbs(hits.point[j]), C);
+          }
+        }
+      }
+      blk.stats.in_any_camera += s.seen_list.size();
+      for (const std::uint32_t k : s.seen_list) {
+        if (in_camera) (*in_camera)[first + k] = true;  // distinct blocks never share a vector<bool> word: 4096 % 64 == 0
+        s.seen[k] = 0;
+      }
+      s.seen_list.clear(), s.box_list.clear();
+    }
+  });
+  fuseDetections(cloud, C, cameras, blocks, config, st);
   return st;
 }
 

@@ -252,6 +252,37 @@ StepLosses trainStepProbe(const TrainConfig& cfg, const ScanDataset& set, int st
   return out;
 }
 
+namespace {
+
+/// Where a run starts: a resumed run's weights, optimizer state, epochs so far and step
+/// (returns the first epoch to train), or the fine-tuning start's weights (epoch 1).
+int startTraining(const TrainConfig& cfg, SalsaNext& net, torch::optim::Optimizer& opt, TrainResult& result, std::int64_t& step) {
+  if (cfg.resume.empty()) {
+    if (!cfg.init_weights.empty()) perception::initFromCheckpoint(cfg.init_weights, cfg.model, net);
+    return 1;
+  }
+  const perception::LidarModelConfig saved = perception::readCheckpointConfig(cfg.resume);
+  if (toJson(saved) != toJson(cfg.model)) {
+    throw core::FileError(cfg.resume, "checkpoint was trained with another network or input configuration");
+  }
+  std::string state;
+  perception::readCheckpoint(cfg.resume, net, &opt, &state);
+  try {
+    const auto j = nlohmann::json::parse(state);
+    for (const auto& r : j.at("records")) result.epochs.push_back(recordFromJson(r));
+    step = j.at("steps").get<std::int64_t>();
+    result.best_epoch = j.at("best_epoch").get<int>();
+    result.best_val_miou = j.at("best_val_miou").get<double>();
+  } catch (const nlohmann::json::exception& e) {
+    throw core::FileError(cfg.resume, std::string("training state unreadable (not a last.pt?): ") + e.what());
+  }
+  const int first_epoch = static_cast<int>(result.epochs.size()) + 1;
+  core::logInfo("resuming " + cfg.resume.string() + " after epoch " + std::to_string(first_epoch - 1));
+  return first_epoch;
+}
+
+}  // namespace
+
 TrainResult train(const TrainConfig& cfg, const ScanDataset& train_set, const ScanDataset* val_set,
                   const std::function<void(const TrainProgress&)>& progress) {
   cfg.validate();
@@ -273,28 +304,7 @@ TrainResult train(const TrainConfig& cfg, const ScanDataset& train_set, const Sc
 
   TrainResult result;
   std::int64_t step = 0;
-  int first_epoch = 1;
-  if (!cfg.resume.empty()) {
-    const perception::LidarModelConfig saved = perception::readCheckpointConfig(cfg.resume);
-    if (toJson(saved) != toJson(cfg.model)) {
-      throw core::FileError(cfg.resume, "checkpoint was trained with another network or input configuration");
-    }
-    std::string state;
-    perception::readCheckpoint(cfg.resume, net, opt.get(), &state);
-    try {
-      const auto j = nlohmann::json::parse(state);
-      for (const auto& r : j.at("records")) result.epochs.push_back(recordFromJson(r));
-      step = j.at("steps").get<std::int64_t>();
-      result.best_epoch = j.at("best_epoch").get<int>();
-      result.best_val_miou = j.at("best_val_miou").get<double>();
-    } catch (const nlohmann::json::exception& e) {
-      throw core::FileError(cfg.resume, std::string("training state unreadable (not a last.pt?): ") + e.what());
-    }
-    first_epoch = static_cast<int>(result.epochs.size()) + 1;
-    core::logInfo("resuming " + cfg.resume.string() + " after epoch " + std::to_string(first_epoch - 1));
-  } else if (!cfg.init_weights.empty()) {
-    perception::initFromCheckpoint(cfg.init_weights, cfg.model, net);
-  }
+  const int first_epoch = startTraining(cfg, net, *opt, result, step);
 
   const std::size_t n = train_set.size();
   const std::size_t per_pass = static_cast<std::size_t>(cfg.batch_size);

@@ -1,5 +1,5 @@
 #pragma once
-/// Causal time synchronisation for the online pipeline (issue 7): a LiDAR scan is fused with
+/// Causal time synchronisation for the online pipeline: a LiDAR scan is fused with
 /// each camera's latest frame that is not newer than the scan's reference stamp and not older
 /// than a maximum age; with none, the scan goes on without that camera (counted). Unlike
 /// ScanFusion's offline choice (the frame nearest to the middle of the sweep), this never

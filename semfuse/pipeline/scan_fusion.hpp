@@ -1,9 +1,10 @@
 #pragma once
 /// One LiDAR scan of a recorded sequence, fused with the camera frames around it: the
-/// offline path from a sequence to a semantic point cloud (the online pipeline of issue 7
-/// schedules the same steps by rate). Camera perception comes from the simulated models, fed
-/// by the sequence's ground truth, until real models replace them (issue 9); the LiDAR
-/// distribution comes from the simulated LiDAR model or from a trained LiDAR network.
+/// offline path from a sequence to a semantic point cloud (the online pipeline, runtime.hpp,
+/// schedules the same steps by rate). Camera perception comes from the simulator's error
+/// models, fed by the sequence's ground truth, or from the real image networks
+/// (setImageNetworks); the LiDAR distribution from the simulated LiDAR model or a trained
+/// LiDAR network (setLidarNetwork).
 
 #include <optional>
 #include <string>

@@ -93,8 +93,8 @@ class DetectionErrorModel {
 };
 
 /// The perception stand-ins, fed from a sequence's ground truth: the LiDAR network, the
-/// image CNN and the RGB and thermal detectors. Real models (issue 9) replace them through
-/// the same outputs.
+/// image CNN and the RGB and thermal detectors. The real networks (perception/image_models.hpp,
+/// the LiDAR network) replace them through the same outputs.
 struct SimulatedPerceptionConfig {
   SegmentationErrorConfig lidar = SegmentationErrorConfig::lidar();
   SegmentationErrorConfig image;

@@ -315,22 +315,31 @@ struct Block {
   std::optional<Eigen::Vector3d> pond;       // centre x, y and radius
 };
 
-void campus(Builder& b) {
+/// The streets and blocks of a campus world (CampusLayout), with the ground classes.
+struct CampusLayout {
+  double lo = 0;  ///< the world's lower corner (x and y)
+  int lines = 0;  ///< street lines in x and in y
+  double road_h = 0, walk = 0, interior = 0, footpath = 0;  ///< half road, road + sidewalk, block interior, footpath ring
+  std::vector<Block> blocks;
+};
+
+CampusLayout campusLayout(Builder& b) {
   const WorldConfig& c = b.cfg;
   World& w = b.world;
   Rng& rng = b.rng;
-  const double lo = w.bounds.min().x();
-  const int lines = static_cast<int>(std::floor(c.size_m / c.block_m)) + 1;
+  CampusLayout L;
+  const double lo = L.lo = w.bounds.min().x();
+  const int lines = L.lines = static_cast<int>(std::floor(c.size_m / c.block_m)) + 1;
   for (int k = 0; k < lines; ++k) {
     w.street_x_m.push_back(lo + k * c.block_m);
     w.street_y_m.push_back(lo + k * c.block_m);
   }
   w.road_width_m = c.road_width_m;
-  const double road_h = 0.5 * c.road_width_m, walk = road_h + c.sidewalk_width_m;
-  const double interior = 0.5 * c.block_m - walk;
-  const double footpath = interior - 5.0;  // ring of paths inside every block
+  const double road_h = L.road_h = 0.5 * c.road_width_m, walk = L.walk = road_h + c.sidewalk_width_m;
+  const double interior = L.interior = 0.5 * c.block_m - walk;
+  const double footpath = L.footpath = interior - 5.0;  // ring of paths inside every block
 
-  std::vector<Block> blocks;
+  std::vector<Block>& blocks = L.blocks;
   for (int i = 0; i + 1 < lines; ++i) {
     for (int j = 0; j + 1 < lines; ++j) {
       Block& blk = blocks.emplace_back();  // in place: moving the optional<Vector3d> trips GCC 12's -Wmaybe-uninitialized
@@ -368,63 +377,78 @@ void campus(Builder& b) {
     return "vegetation";
   });
 
-  for (auto& blk : blocks) {
-    if (blk.pond) blk.keepout.emplace_back(Vector2d(blk.pond->x() - blk.pond->z(), blk.pond->y() - blk.pond->z()),
-                                           Vector2d(blk.pond->x() + blk.pond->z(), blk.pond->y() + blk.pond->z()));
-    if (!blk.park) {
-      // One or two buildings inside the footpath ring; L shapes and gable roofs vary them.
-      const double region = footpath - 3.0;
-      const int count = rng.chance(0.35) ? 2 : 1;
-      for (int n = 0; n < count; ++n) {
-        const double sx = count == 1 ? rng.uniform(10, 2 * region - 2) : rng.uniform(8, region - 2);
-        const double sy = rng.uniform(8, 2 * region - 2);
-        const double cx = count == 1 ? blk.cx + rng.uniform(-(region - sx / 2), region - sx / 2)
-                                     : blk.cx + (n == 0 ? -1 : 1) * (region / 2);
-        const double cy = blk.cy + rng.uniform(-(region - sy / 2), region - sy / 2);
-        const float height = static_cast<float>(rng.uniform(5, 30));
-        TriangleMesh m = b.placed(makeBox({static_cast<float>(sx), static_cast<float>(sy), height}), placeAt(cx, cy, 0));
-        if (rng.chance(0.4)) {  // L shape: a lower wing
-          const double wx = sx * rng.uniform(0.3, 0.6), wy = sy * rng.uniform(0.3, 0.6);
-          m.append(b.placed(makeBox({static_cast<float>(wx), static_cast<float>(wy), height * 0.6f}),
-                            placeAt(cx + 0.5 * (sx - wx), cy + 0.5 * (sy + wy) - 0.1, 0)));
-        }
-        if (rng.chance(0.4)) {
-          m.append(b.placed(makeGableRoof({static_cast<float>(sx), static_cast<float>(sy)},
-                                          static_cast<float>(rng.uniform(2, 4))), placeAt(cx, cy, height)));
-        }
-        b.add("building", "building", std::move(m));
-        blk.keepout.emplace_back(Vector2d(cx - sx / 2 - 1.5, cy - sy / 2 - 1.5), Vector2d(cx + sx / 2 + 1.5, cy + sy / 2 + 1.5));
-        if (rng.chance(0.3)) {  // a fence along one side
-          for (double s = -sx / 2; s < sx / 2 - 2; s += 2.6) {
-            b.add("barrier", "fence", b.placed(makeBox({2.4f, 0.08f, 1.2f}), placeAt(cx + s + 1.2, cy - sy / 2 - 1.0, 0)));
-          }
-        }
-        for (int k = 0; k < 2; ++k) {  // parked bicycles at the door
-          b.add("bicycle", "bicycle", b.placed(bicycleMesh(), placeAt(cx + sx / 2 + 0.8, cy - 1.0 + 0.7 * k, 0, M_PI / 2)));
-        }
-      }
-    }
-    auto freeSpot = [&](double margin) -> std::optional<Vector2d> {
-      for (int attempt = 0; attempt < 30; ++attempt) {
-        const Vector2d p(blk.cx + rng.uniform(-interior + margin, interior - margin),
-                         blk.cy + rng.uniform(-interior + margin, interior - margin));
-        bool ok = std::abs(std::max(std::abs(p.x() - blk.cx), std::abs(p.y() - blk.cy)) - footpath) > 1.0 + margin;
-        for (const auto& k : blk.keepout) ok = ok && k.exteriorDistance(p) > margin;
-        if (ok) return p;
-      }
-      return std::nullopt;
-    };
-    const int trees = blk.park ? 2 * c.trees_per_block : c.trees_per_block;
-    for (int t = 0; t < trees; ++t) if (auto p = freeSpot(2.5)) addTree(b, p->x(), p->y());
-    for (int t = 0; t < c.trees_per_block / 2; ++t) {
-      if (auto p = freeSpot(1.0)) {
-        const float r = static_cast<float>(rng.uniform(0.5, 1.2));
-        b.add("vegetation", "bush", b.placed(makeEllipsoid({r, r * 1.2f, r * 0.8f}, 1), placeAt(p->x(), p->y(), 0.3 * r)));
-      }
-    }
-    for (int t = 0; t < c.clutter_per_block; ++t) if (auto p = freeSpot(0.8)) addClutter(b, p->x(), p->y());
-  }
+  return L;
+}
 
+/// What stands in one block: buildings (unless a park), trees, bushes, clutter.
+void campusBlock(Builder& b, const CampusLayout& L, Block& blk) {
+  const WorldConfig& c = b.cfg;
+  Rng& rng = b.rng;
+  const double interior = L.interior, footpath = L.footpath;
+  if (blk.pond) blk.keepout.emplace_back(Vector2d(blk.pond->x() - blk.pond->z(), blk.pond->y() - blk.pond->z()),
+                                         Vector2d(blk.pond->x() + blk.pond->z(), blk.pond->y() + blk.pond->z()));
+  if (!blk.park) {
+    // One or two buildings inside the footpath ring; L shapes and gable roofs vary them.
+    const double region = footpath - 3.0;
+    const int count = rng.chance(0.35) ? 2 : 1;
+    for (int n = 0; n < count; ++n) {
+      const double sx = count == 1 ? rng.uniform(10, 2 * region - 2) : rng.uniform(8, region - 2);
+      const double sy = rng.uniform(8, 2 * region - 2);
+      const double cx = count == 1 ? blk.cx + rng.uniform(-(region - sx / 2), region - sx / 2)
+                                   : blk.cx + (n == 0 ? -1 : 1) * (region / 2);
+      const double cy = blk.cy + rng.uniform(-(region - sy / 2), region - sy / 2);
+      const float height = static_cast<float>(rng.uniform(5, 30));
+      TriangleMesh m = b.placed(makeBox({static_cast<float>(sx), static_cast<float>(sy), height}), placeAt(cx, cy, 0));
+      if (rng.chance(0.4)) {  // L shape: a lower wing
+        const double wx = sx * rng.uniform(0.3, 0.6), wy = sy * rng.uniform(0.3, 0.6);
+        m.append(b.placed(makeBox({static_cast<float>(wx), static_cast<float>(wy), height * 0.6f}),
+                          placeAt(cx + 0.5 * (sx - wx), cy + 0.5 * (sy + wy) - 0.1, 0)));
+      }
+      if (rng.chance(0.4)) {
+        m.append(b.placed(makeGableRoof({static_cast<float>(sx), static_cast<float>(sy)},
+                                        static_cast<float>(rng.uniform(2, 4))), placeAt(cx, cy, height)));
+      }
+      b.add("building", "building", std::move(m));
+      blk.keepout.emplace_back(Vector2d(cx - sx / 2 - 1.5, cy - sy / 2 - 1.5), Vector2d(cx + sx / 2 + 1.5, cy + sy / 2 + 1.5));
+      if (rng.chance(0.3)) {  // a fence along one side
+        for (double s = -sx / 2; s < sx / 2 - 2; s += 2.6) {
+          b.add("barrier", "fence", b.placed(makeBox({2.4f, 0.08f, 1.2f}), placeAt(cx + s + 1.2, cy - sy / 2 - 1.0, 0)));
+        }
+      }
+      for (int k = 0; k < 2; ++k) {  // parked bicycles at the door
+        b.add("bicycle", "bicycle", b.placed(bicycleMesh(), placeAt(cx + sx / 2 + 0.8, cy - 1.0 + 0.7 * k, 0, M_PI / 2)));
+      }
+    }
+  }
+  auto freeSpot = [&](double margin) -> std::optional<Vector2d> {
+    for (int attempt = 0; attempt < 30; ++attempt) {
+      const Vector2d p(blk.cx + rng.uniform(-interior + margin, interior - margin),
+                       blk.cy + rng.uniform(-interior + margin, interior - margin));
+      bool ok = std::abs(std::max(std::abs(p.x() - blk.cx), std::abs(p.y() - blk.cy)) - footpath) > 1.0 + margin;
+      for (const auto& k : blk.keepout) ok = ok && k.exteriorDistance(p) > margin;
+      if (ok) return p;
+    }
+    return std::nullopt;
+  };
+  const int trees = blk.park ? 2 * c.trees_per_block : c.trees_per_block;
+  for (int t = 0; t < trees; ++t) if (auto p = freeSpot(2.5)) addTree(b, p->x(), p->y());
+  for (int t = 0; t < c.trees_per_block / 2; ++t) {
+    if (auto p = freeSpot(1.0)) {
+      const float r = static_cast<float>(rng.uniform(0.5, 1.2));
+      b.add("vegetation", "bush", b.placed(makeEllipsoid({r, r * 1.2f, r * 0.8f}, 1), placeAt(p->x(), p->y(), 0.3 * r)));
+    }
+  }
+  for (int t = 0; t < c.clutter_per_block; ++t) if (auto p = freeSpot(0.8)) addClutter(b, p->x(), p->y());
+}
+
+/// Street furniture and the cars parked along the kerbs.
+void campusStreets(Builder& b, const CampusLayout& L) {
+  const WorldConfig& c = b.cfg;
+  World& w = b.world;
+  Rng& rng = b.rng;
+  const int lines = L.lines;
+  const double road_h = L.road_h, walk = L.walk, interior = L.interior;
+  const std::vector<Block>& blocks = L.blocks;
   // Street furniture along every street line: lamps on both sidewalks, signs at crossings.
   for (int k = 0; k < lines; ++k) {
     for (int m = 0; m + 1 < lines; ++m) {
@@ -458,6 +482,13 @@ void campus(Builder& b) {
       else b.add("car", "parked-car", b.placed(carMesh(rng), placeAt(x, y, 0, yaw)));
     }
   }
+}
+
+void campusTraffic(Builder& b, const CampusLayout& L) {
+  const WorldConfig& c = b.cfg;
+  Rng& rng = b.rng;
+  const double interior = L.interior, footpath = L.footpath;
+  const std::vector<Block>& blocks = L.blocks;
   // Traffic: cars and trucks loop around blocks in the inner lane; persons walk the
   // footpaths and sidewalks; cyclists ride the sidewalk rings.
   auto randomBlock = [&]() -> const Block& { return blocks[static_cast<std::size_t>(rng.integer(0, static_cast<int>(blocks.size()) - 1))]; };
@@ -482,6 +513,13 @@ void campus(Builder& b) {
     p.z_m = 0.35;
     b.addMoving("person", "cyclist", personMesh(rng), p);
   }
+}
+
+void campus(Builder& b) {
+  CampusLayout layout = campusLayout(b);
+  for (auto& blk : layout.blocks) campusBlock(b, layout, blk);
+  campusStreets(b, layout);
+  campusTraffic(b, layout);
 }
 
 // ---- disaster site ----

@@ -1,4 +1,4 @@
-// Pseudo-labels from a semantic map and the ground reset (paper Sec. 3.5, issue 8).
+// Pseudo-labels from a semantic map and the ground reset (paper Sec. 3.5).
 #include <gtest/gtest.h>
 
 #include <cmath>

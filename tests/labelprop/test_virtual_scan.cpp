@@ -1,4 +1,4 @@
-// Virtual scans of an aggregated labelled cloud (paper Sec. 3.5, issue 8): the z-buffer,
+// Virtual scans of an aggregated labelled cloud (paper Sec. 3.5): the z-buffer,
 // the range limit and the dynamic window.
 #include <gtest/gtest.h>
 

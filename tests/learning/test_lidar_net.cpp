@@ -1,4 +1,4 @@
-// The LiDAR network (issue 6): SalsaNext's shapes, checkpoints and TorchScript, the
+// The LiDAR network: SalsaNext's shapes, checkpoints and TorchScript, the
 // Lovász-softmax loss, training (a step lowers the loss, resume reproduces an uninterrupted
 // run), datasets and training configurations on bad input.
 #include <gtest/gtest.h>

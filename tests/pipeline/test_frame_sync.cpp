@@ -1,4 +1,4 @@
-// Causal frame selection on hand-made stamp sequences (issue 7).
+// Causal frame selection on hand-made stamp sequences.
 #include <gtest/gtest.h>
 
 #include "semfuse/pipeline/frame_sync.hpp"
