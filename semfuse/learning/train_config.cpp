@@ -50,6 +50,17 @@ std::vector<DatasetSource> readSources(const YAML::Node& list, const std::string
 
 }  // namespace
 
+void readAugmentConfig(const YAML::Node& node, const std::string& where, const std::filesystem::path& file, AugmentConfig& a) {
+  YamlMapReader r(node, where, file);
+  r.read("rotation_deg", a.rotation_deg);
+  r.read("flip_probability", a.flip_probability);
+  r.read("translate_xy_m", a.translate_xy_m);
+  r.read("translate_z_m", a.translate_z_m);
+  r.read("scale", a.scale);
+  r.read("dropout_max", a.dropout_max);
+  r.finish();
+}
+
 TrainSetup loadTrainSetup(const std::filesystem::path& path, const core::LabelSpace& space) {
   YAML::Node root;
   try {
@@ -139,16 +150,7 @@ TrainSetup loadTrainSetup(const std::filesystem::path& path, const core::LabelSp
   top.read("lovasz_weight", t.lovasz_weight);
   top.read("seed", t.seed);
   top.read("threads", t.threads);
-  {
-    YamlMapReader r(top.child("augment"), "augment", path);
-    r.read("rotation_deg", t.augment.rotation_deg);
-    r.read("flip_probability", t.augment.flip_probability);
-    r.read("translate_xy_m", t.augment.translate_xy_m);
-    r.read("translate_z_m", t.augment.translate_z_m);
-    r.read("scale", t.augment.scale);
-    r.read("dropout_max", t.augment.dropout_max);
-    r.finish();
-  }
+  readAugmentConfig(top.child("augment"), "augment", path, t.augment);
   top.finish();
   try {
     perception::LidarModelConfig check = m;

@@ -25,6 +25,10 @@
 #include "semfuse/learning/dataset.hpp"
 #include "semfuse/learning/trainer.hpp"
 
+namespace YAML {
+class Node;
+}
+
 namespace semfuse::learning {
 
 struct TrainSetup {
@@ -35,6 +39,12 @@ struct TrainSetup {
 
 /// Reads and validates a training YAML; core::FileError naming the file and the key.
 TrainSetup loadTrainSetup(const std::filesystem::path& path, const core::LabelSpace& space);
+
+/// Reads an `augment:` map (rotation_deg, flip_probability, translate_xy_m, translate_z_m,
+/// scale, dropout_max; keys not given keep `out`'s values) at `where` of `file`; an unknown key
+/// or a bad value is a core::FileError naming it. Other YAML files with an augmentation
+/// (the experiment's recipe) read it here too.
+void readAugmentConfig(const YAML::Node& node, const std::string& where, const std::filesystem::path& file, AugmentConfig& out);
 
 /// Channel statistics over every `every`-th scan of a set (the source-domain normalisation).
 std::vector<perception::ChannelNorm> normFromDataset(const ScanDataset& set, const perception::RangeInputConfig& input,

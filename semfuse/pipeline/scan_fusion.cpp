@@ -104,4 +104,15 @@ FusedScan ScanFusion::fuse(const ScanInputs& in, const fusion::CloudFusionConfig
   return out;
 }
 
+FusedScanModes ScanFusion::fuseAllModes(const ScanInputs& in, fusion::CloudFusionConfig config) const {
+  FusedScanModes m;
+  config.mode = fusion::FusionMode::kFused;
+  m.fused = fuse(in, config);
+  config.mode = fusion::FusionMode::kCameraOnly;
+  m.camera_only = fuse(in, config);
+  config.mode = fusion::FusionMode::kLidarOnly;
+  m.lidar_only = fuse(in, config);
+  return m;
+}
+
 }  // namespace semfuse::pipeline

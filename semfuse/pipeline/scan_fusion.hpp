@@ -46,6 +46,12 @@ struct FusedScan {
   fusion::CloudFusionStats stats;
 };
 
+/// One scan fused in each of the three modes, for comparing them. The cameras' view is
+/// geometric: the fused run's `in_camera` is every mode's.
+struct FusedScanModes {
+  FusedScan lidar_only, camera_only, fused;
+};
+
 class ScanFusion {
  public:
   /// `lidar`: the LiDAR stream's name (empty: the first). Throws std::invalid_argument for
@@ -83,6 +89,8 @@ class ScanFusion {
   ScanInputs load(std::size_t scan) const;
   /// Fuses a copy of the inputs' cloud in the configured mode.
   FusedScan fuse(const ScanInputs& inputs, const fusion::CloudFusionConfig& config) const;
+  /// Fuses copies of the inputs' cloud in the three modes, with `config`'s other settings.
+  FusedScanModes fuseAllModes(const ScanInputs& inputs, fusion::CloudFusionConfig config) const;
   /// Fuses `cloud` in place with the given frames (not owned); `in_camera` as fuseCloud's.
   fusion::CloudFusionStats fuse(core::PointCloud& cloud, const std::vector<const CameraFrame*>& frames,
                                 const fusion::CloudFusionConfig& config, std::vector<bool>* in_camera) const;

@@ -98,20 +98,17 @@ SequenceEvaluation evaluateSequence(const SequenceEvalOptions& o, const core::La
     e.points_outside_trajectory += geometry::deskewToWorld(world_points, seq.trajectory(), sf.lidar().T_B_S);
     std::optional<std::vector<core::ClassId>> map_truth;
     if (gt) map_truth = gt->labelsAt(world_points, geometry::SE3());
-    std::vector<bool> fov;
-    for (const fusion::FusionMode mode : {fusion::FusionMode::kFused, fusion::FusionMode::kCameraOnly, fusion::FusionMode::kLidarOnly}) {
-      fusion::CloudFusionConfig cfg;  // fused first: its camera mask serves all three
-      cfg.mode = mode;
-      pipeline::FusedScan f = sf.fuse(in, cfg);
-      if (mode == fusion::FusionMode::kFused) fov = f.in_camera;
-      const std::vector<core::ClassId> pred = f.cloud.argmaxLabels();
-      eval::PointScores& scores = mode == fusion::FusionMode::kFused ? e.fused : mode == fusion::FusionMode::kCameraOnly ? e.camera : e.lidar;
-      scores.add(f.cloud.labels, map_truth ? &*map_truth : nullptr, pred, fov);
-      if (mode == fusion::FusionMode::kLidarOnly) continue;
-      f.cloud.positions = world_points.positions;
-      if (mode == fusion::FusionMode::kCameraOnly) fusion::dropPointsOutsideCameras(f.cloud, fov);  // the rest is uniform
-      (mode == fusion::FusionMode::kFused ? fused_map : camera_map).integrate(f.cloud, geometry::SE3());
-    }
+    pipeline::FusedScanModes f = sf.fuseAllModes(in, {});
+    const std::vector<bool>& fov = f.fused.in_camera;
+    const auto* truth = map_truth ? &*map_truth : nullptr;
+    e.fused.add(in.cloud.labels, truth, f.fused.cloud.argmaxLabels(), fov);
+    e.camera.add(in.cloud.labels, truth, f.camera_only.cloud.argmaxLabels(), fov);
+    e.lidar.add(in.cloud.labels, truth, f.lidar_only.cloud.argmaxLabels(), fov);
+    f.fused.cloud.positions = world_points.positions;
+    f.camera_only.cloud.positions = world_points.positions;
+    fusion::dropPointsOutsideCameras(f.camera_only.cloud, fov);  // camera-only has no evidence outside the view
+    fused_map.integrate(f.fused.cloud, geometry::SE3());
+    camera_map.integrate(f.camera_only.cloud, geometry::SE3());
     ++e.scans;
     feedback.step(e.scans, total, "evaluating");
   }

@@ -70,20 +70,17 @@ FuseScanResult fuseScan(const FuseScanOptions& o, const core::LabelSpace& space,
   r.points = in.cloud.size(), r.camera_frames = in.frames.size();
   nlohmann::json metrics = {{"sequence", o.sequence}, {"scan", o.scan}, {"points", in.cloud.size()},
                             {"iou_kind", "point-wise IoU against the simulator's ground-truth point labels"}};
-  const std::tuple<const char*, fusion::FusionMode, eval::PointScores*> modes[] = {{"fused", fusion::FusionMode::kFused, &r.fused},
-                                                                                  {"lidar-only", fusion::FusionMode::kLidarOnly, &r.lidar},
-                                                                                  {"camera-only", fusion::FusionMode::kCameraOnly, &r.camera}};
-  std::optional<pipeline::FusedScan> fused;
-  for (const auto& [name, mode, scores] : modes) {  // fused first: its camera mask serves all three
-    fusion::CloudFusionConfig cfg;
-    cfg.mode = mode;
-    cfg.clustering = o.clustering;
-    pipeline::FusedScan f = sf.fuse(in, cfg);
-    if (mode == fusion::FusionMode::kFused) fused = f;
-    scores->add(in.cloud.labels, nullptr, f.cloud.argmaxLabels(), fused->in_camera);
+  fusion::CloudFusionConfig cfg;
+  cfg.clustering = o.clustering;
+  const pipeline::FusedScanModes f = sf.fuseAllModes(in, cfg);
+  const std::vector<bool>& fov = f.fused.in_camera;
+  for (const auto& [name, scan, scores] : {std::tuple{"fused", &f.fused, &r.fused}, std::tuple{"lidar-only", &f.lidar_only, &r.lidar},
+                                           std::tuple{"camera-only", &f.camera_only, &r.camera}}) {
+    scores->add(in.cloud.labels, nullptr, scan->cloud.argmaxLabels(), fov);
     metrics["modes"][name] = {{"miou_camera_fov", scores->point_fov.meanIou()}};
-    if (mode != fusion::FusionMode::kCameraOnly) metrics["modes"][name]["miou_all_points"] = scores->point_all.meanIou();
+    if (scores != &r.camera) metrics["modes"][name]["miou_all_points"] = scores->point_all.meanIou();
   }
+  const pipeline::FusedScan* fused = &f.fused;
   const auto& fs = r.stats = fused->stats;
   metrics["fusion_stats"] = {{"in_any_camera", fs.in_any_camera}, {"detection_updates", fs.detection_updates},
                              {"detection_resets", fs.detection_resets}, {"outside_trajectory", fs.outside_trajectory},

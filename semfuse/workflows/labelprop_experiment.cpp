@@ -13,6 +13,7 @@
 #include "semfuse/io/kitti_export.hpp"
 #include "semfuse/io/yaml_reader.hpp"
 #include "semfuse/labelprop/virtual_scan.hpp"
+#include "semfuse/learning/train_config.hpp"
 #include "semfuse/workflows/lidar_network.hpp"
 #include "semfuse/workflows/lidar_stats.hpp"
 #include "semfuse/workflows/run_and_evaluate.hpp"
@@ -131,14 +132,7 @@ ExperimentConfig loadExperimentConfig(const fs::path& path) {
     r.read("batch_size", t.batch_size);
     r.read("learning_rate", t.learning_rate);
     r.read("warmup_epochs", t.warmup_epochs);
-    io::YamlMapReader a(r.child("augment"), "training.augment", path);
-    a.read("rotation_deg", t.augment.rotation_deg);
-    a.read("flip_probability", t.augment.flip_probability);
-    a.read("translate_xy_m", t.augment.translate_xy_m);
-    a.read("translate_z_m", t.augment.translate_z_m);
-    a.read("scale", t.augment.scale);
-    a.read("dropout_max", t.augment.dropout_max);
-    a.finish();
+    learning::readAugmentConfig(r.child("augment"), "training.augment", path, t.augment);
     r.finish();
     try {
       t.augment.validate();

@@ -14,6 +14,7 @@
 #include "semfuse/pipeline/bounded_queue.hpp"
 #include "semfuse/pipeline/runtime.hpp"
 #include "semfuse/sim/simulation.hpp"
+#include "test_utils/simulated_flight.hpp"
 #include "test_utils/test_utils.hpp"
 
 namespace semfuse::pipeline {
@@ -106,23 +107,12 @@ TEST(PipelineConfig, YamlRoundTripsAndUnknownKeysNameTheField) {
 
 // ------------------------------------------------------------------ flights
 
-class ShortFlight : public ::testing::Test {
+class ShortFlight : public test::SimulatedFlight<ShortFlight> {
  protected:
   static void SetUpTestSuite() {
-    dir_ = new test::TempDir;
-    space_ = new core::LabelSpace(core::LabelSpace::semfuse15());
-    sim::SimulationConfig cfg;
-    cfg.world = sim::presetWorldConfig("campus", 1);
-    cfg.duration_s = 1.6;
+    sim::SimulationConfig cfg = campus(1.6, false);
     cfg.rig = sim::SensorRig::uav(512);
-    cfg.ground_truth_map = false;
-    sim::runSimulation(cfg, *space_, dir_->path());
-    sequence_ = new io::Sequence(io::Sequence::open(dir_->path()));
-  }
-  static void TearDownTestSuite() {
-    delete sequence_;
-    delete space_;
-    delete dir_;
+    simulate(cfg);
   }
   static PipelineConfig fastConfig() {
     PipelineConfig c;
@@ -130,13 +120,7 @@ class ShortFlight : public ::testing::Test {
     c.camera_rate_hz = 0;  // every frame
     return c;
   }
-  static test::TempDir* dir_;
-  static core::LabelSpace* space_;
-  static io::Sequence* sequence_;
 };
-test::TempDir* ShortFlight::dir_ = nullptr;
-core::LabelSpace* ShortFlight::space_ = nullptr;
-io::Sequence* ShortFlight::sequence_ = nullptr;
 
 /// Collects what the sink sees.
 struct Collected {

@@ -9,35 +9,16 @@
 #include "semfuse/eval/confusion_matrix.hpp"
 #include "semfuse/pipeline/scan_fusion.hpp"
 #include "semfuse/sim/simulation.hpp"
+#include "test_utils/simulated_flight.hpp"
 #include "test_utils/test_utils.hpp"
 
 namespace semfuse::pipeline {
 namespace {
 
-class Flight : public ::testing::Test {
+class Flight : public test::SimulatedFlight<Flight> {
  protected:
-  static void SetUpTestSuite() {
-    dir_ = new test::TempDir;
-    space_ = new core::LabelSpace(core::LabelSpace::semfuse15());
-    sim::SimulationConfig cfg;
-    cfg.world = sim::presetWorldConfig("campus", 1);
-    cfg.duration_s = 2.0;
-    cfg.ground_truth_map = false;
-    sim::runSimulation(cfg, *space_, dir_->path());
-    sequence_ = new io::Sequence(io::Sequence::open(dir_->path()));
-  }
-  static void TearDownTestSuite() {
-    delete sequence_;
-    delete space_;
-    delete dir_;
-  }
-  static test::TempDir* dir_;
-  static core::LabelSpace* space_;
-  static io::Sequence* sequence_;
+  static void SetUpTestSuite() { simulate(campus(2.0, false)); }
 };
-test::TempDir* Flight::dir_ = nullptr;
-core::LabelSpace* Flight::space_ = nullptr;
-io::Sequence* Flight::sequence_ = nullptr;
 
 void addPoints(eval::ConfusionMatrix& cm, const FusedScan& f, bool only_in_camera) {
   const auto pred = f.cloud.argmaxLabels();

@@ -6,40 +6,24 @@
 
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/io/kitti.hpp"
-#include "semfuse/sim/simulation.hpp"
 #include "semfuse/workflows/label_propagation.hpp"
+#include "semfuse/workflows/labelprop_experiment.hpp"
 #include "semfuse/workflows/real_data.hpp"
 #include "semfuse/workflows/run_and_evaluate.hpp"
+#include "test_utils/simulated_flight.hpp"
 #include "test_utils/test_utils.hpp"
 
 namespace semfuse::workflows {
 namespace {
 
-class Flight : public ::testing::Test {
+class Flight : public test::SimulatedFlight<Flight> {
  protected:
   static void SetUpTestSuite() {
-    dir_ = new test::TempDir;
-    space_ = new core::LabelSpace(core::LabelSpace::semfuse15());
-    sim::SimulationConfig cfg;
-    cfg.world = sim::presetWorldConfig("campus", 1);
-    cfg.duration_s = 1.6;
+    sim::SimulationConfig cfg = campus(1.6, true);
     cfg.rig = sim::SensorRig::uav(512);
-    cfg.ground_truth_map = true;
-    sim::runSimulation(cfg, *space_, dir_->path() / "flight");
-    sequence_ = new io::Sequence(io::Sequence::open(dir_->path() / "flight"));
+    simulate(cfg);
   }
-  static void TearDownTestSuite() {
-    delete sequence_;
-    delete space_;
-    delete dir_;
-  }
-  static test::TempDir* dir_;
-  static core::LabelSpace* space_;
-  static io::Sequence* sequence_;
 };
-test::TempDir* Flight::dir_ = nullptr;
-core::LabelSpace* Flight::space_ = nullptr;
-io::Sequence* Flight::sequence_ = nullptr;
 
 TEST_F(Flight, LabelPropagationWritesConfidentPseudoLabelsForEveryScan) {
   // Label propagation (Sec. 3.5) on the same flight: the camera-only map's pseudo-labels,
@@ -79,7 +63,7 @@ TEST_F(Flight, LabelPropagationWritesConfidentPseudoLabelsForEveryScan) {
 
 TEST_F(Flight, RunAndEvaluateGivesEveryResultByNameAndWritesThem) {
   RunOptions o;
-  o.sequence = (dir_->path() / "flight").string();
+  o.sequence = flightDir().string();
   o.out = (dir_->path() / "run").string();
   o.playback = pipeline::Playback::kFast;
   o.clouds_every = 5;
@@ -123,10 +107,61 @@ TEST_F(Flight, RunAndEvaluateGivesEveryResultByNameAndWritesThem) {
 
 TEST_F(Flight, RunAndEvaluateNamesABadConfig) {
   RunOptions o;
-  o.sequence = (dir_->path() / "flight").string();
+  o.sequence = flightDir().string();
   o.out = (dir_->path() / "bad").string();
   o.adjust = [](pipeline::PipelineConfig& c) { c.speed = -1; };
   SEMFUSE_EXPECT_THROW_WITH(runAndEvaluate(o, *space_), "'playback.speed' must be positive");
+}
+
+TEST(LabelpropExperiment, TheCommittedConfigHoldsTheTable5ArmsAndBothModes) {
+  const ExperimentConfig c = loadExperimentConfig(std::filesystem::path(SEMFUSE_CONFIG_DIR) / "experiments" / "labelprop.yaml");
+  ASSERT_EQ(c.arms.size(), 11u);  // the paper's Table 5 rows
+  EXPECT_EQ(c.arms.front().id, "source");
+  EXPECT_FALSE(c.arms.front().trained);
+  std::size_t camera_map = 0, without_intensity = 0;
+  for (const ExperimentArm& a : c.arms) {
+    camera_map += a.pseudo == PseudoLabelSource::kCameraMap;
+    without_intensity += !a.intensity;
+  }
+  EXPECT_EQ(camera_map, 4u);
+  EXPECT_EQ(without_intensity, 5u);
+  const ExperimentArm& best = c.arms.back();
+  EXPECT_EQ(best.id, "camera-map-nointensity");
+  EXPECT_DOUBLE_EQ(best.paper_miou, 63.2);
+  const ExperimentSizes& full = c.modes.at("full");
+  const ExperimentSizes& quick = c.modes.at("quick");
+  ASSERT_EQ(full.held_out.size(), 2u);
+  EXPECT_EQ(full.held_out[1].name(), "disaster-1");
+  EXPECT_EQ(full.epochs, 5);
+  EXPECT_EQ(quick.source_scans, 8u);
+  EXPECT_EQ(c.virtual_drive.name(), "campus-6");
+  EXPECT_DOUBLE_EQ(c.training.augment.translate_xy_m, 2.0);
+}
+
+TEST(LabelpropExperiment, BadConfigsAndUnknownArmsAreNamed) {
+  test::TempDir dir;
+  const auto file = [&](const std::string& name, const std::string& text) {
+    io::atomicWriteText(dir.path() / name, text);
+    return dir.path() / name;
+  };
+  const std::string committed = io::readTextFile(std::filesystem::path(SEMFUSE_CONFIG_DIR) / "experiments" / "labelprop.yaml");
+  std::string bad_world = committed;
+  bad_world.replace(bad_world.find("held_out: [campus-1, disaster-1]"), 32, "held_out: [campus, disaster-1]");
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(file("a.yaml", bad_world)), "'modes.full.held_out': 'campus' is not a world and a seed");
+  std::string bad_pseudo = committed;
+  bad_pseudo.replace(bad_pseudo.find("pseudo: fused-map"), 17, "pseudo: lidar-map");
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(file("b.yaml", bad_pseudo)), "'arms[3].pseudo'");
+  std::string bad_key = committed;
+  bad_key.replace(bad_key.find("  subsample: 2"), 14, "  subsampling: 2");
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(file("c.yaml", bad_key)), "'training.subsampling': not a setting here");
+  // An unknown arm is named with the arms there are, before anything is simulated.
+  ExperimentOptions o;
+  o.config = (std::filesystem::path(SEMFUSE_CONFIG_DIR) / "experiments" / "labelprop.yaml").string();
+  o.out = (dir.path() / "exp").string();
+  o.source_model = (dir.path() / "none.pt").string();
+  o.arms = {"camera-map", "no-such-arm"};
+  SEMFUSE_EXPECT_THROW_WITH(runLabelpropExperiment(o, core::LabelSpace::semfuse15()), "unknown arm 'no-such-arm' (one of source, source+virtual,");
+  EXPECT_FALSE(std::filesystem::exists(dir.path() / "exp"));
 }
 
 /// A committed model YAML with its ../shared paths pointed at the shared folder the test found.
