@@ -123,65 +123,128 @@ SequenceSource Runtime::sequenceSource() const {
   return SequenceSource(state_->sequence.manifest(), state_->lidar, t0 + c.start_s, t0 + end);
 }
 
+namespace {
+
+/// The stages of one run, wired downstream first (each knows where its outputs go), started
+/// upstream last, shut down in data-flow order, and reported in it.
+class StageGraph {
+ public:
+  StageGraph(StageContext& ctx, const core::LabelSpace& space, mapping::SemanticMap& map, bool network, const PipelineSinks& sinks,
+             const std::function<void(std::size_t, double)>& progress)
+      : ctx_(ctx), sink_(ctx, sinks), mapping_(ctx, map, sink_.input(), progress), cloud_(ctx, mapping_.input()), lidar_(ctx, network, cloud_.input()) {
+    const std::size_t n = ctx.manifest.cameras.size();
+    images_.resize(n);
+    std::size_t thermal_consumers = 1;  // cloud fusion is every frame buffer's consumer 0
+    for (std::size_t c = 0; c < n; ++c) {
+      if (!ctx.config.image_fusion || ctx.manifest.cameras[c].kind != io::CameraKind::kRgbd) continue;
+      images_[c] = std::make_unique<ImageFusionStage>(ctx, space, c, thermal_consumers++, sink_.input(), sinks.image_probabilities);
+    }
+    for (std::size_t c = 0; c < n; ++c) {
+      cameras_.push_back(std::make_unique<CameraStage>(ctx, c, images_[c] ? &images_[c]->input() : nullptr));
+      const bool thermal = ctx.thermal && c == *ctx.thermal;
+      ctx.buffers[c].configure(thermal ? thermal_consumers : 1, ctx.fast ? kFramesKeptFast : kFramesKeptRealTime);
+    }
+  }
+
+  void start() {
+    for (auto& c : cameras_) c->start();
+    lidar_.start();  // returns after the network's warm-up
+    cloud_.start();
+    forImages([](ImageFusionStage& i) { i.start(); });
+    mapping_.start();
+    sink_.start();
+  }
+
+  Stage<Job>& lidar() { return lidar_; }
+  std::vector<Stage<Job>*> cameras() {
+    std::vector<Stage<Job>*> out;
+    for (auto& c : cameras_) out.push_back(c.get());
+    return out;
+  }
+
+  /// Each queue closes once its producers are done.
+  void shutDown() {
+    for (auto& c : cameras_) c->close();
+    lidar_.close();
+    for (auto& c : cameras_) c->join();
+    lidar_.join();
+    cloud_.close();
+    forImages([](ImageFusionStage& i) { i.close(); });
+    cloud_.join();
+    forImages([](ImageFusionStage& i) { i.join(); });
+    mapping_.close();
+    mapping_.join();
+    sink_.close();
+    sink_.join();
+  }
+
+  /// The stages' rows in data-flow order, and the outputs' rates, latencies and sync counts.
+  void report(SourceStage& playback, PipelineReport& rep) {
+    std::vector<StageMetrics*> order{&playback.metrics()};
+    for (auto& c : cameras_) order.push_back(&c->metrics());
+    order.push_back(&lidar_.metrics());
+    order.push_back(&cloud_.metrics());
+    std::vector<double> image_latency;
+    std::size_t image_cameras = 0;
+    forImages([&](ImageFusionStage& i) {
+      order.push_back(&i.metrics());
+      image_latency.insert(image_latency.end(), i.latencies().begin(), i.latencies().end());
+      rep.image_hz += outputRate(i.metrics().ms.size(), i.metrics().first_done, i.metrics().last_done);
+      ++image_cameras;
+    });
+    if (ctx_.thermal) {  // the image fusions' searches for thermal frames, together
+      FrameSyncStats& t = rep.image_sync[ctx_.manifest.cameras[*ctx_.thermal].name];
+      forImages([&](ImageFusionStage& i) {
+        t.matched += i.thermalSync().matched, t.too_old += i.thermalSync().too_old, t.none_yet += i.thermalSync().none_yet;
+      });
+    }
+    order.push_back(&mapping_.metrics());
+    order.push_back(&sink_.metrics());
+    for (StageMetrics* m : order) rep.stages.push_back(m->report(rep.wall_s));
+    if (image_cameras) rep.image_hz /= static_cast<double>(image_cameras);
+    rep.scans_out = mapping_.latencies().size();
+    rep.images_out = image_latency.size();
+    rep.cloud_hz = outputRate(mapping_.metrics().ms.size(), mapping_.metrics().first_done, mapping_.metrics().last_done);
+    rep.scan_latency_median_ms = 1e3 * quantile(mapping_.latencies(), 0.5);
+    rep.scan_latency_p95_ms = 1e3 * quantile(mapping_.latencies(), 0.95);
+    rep.image_latency_median_ms = 1e3 * quantile(image_latency, 0.5);
+    rep.image_latency_p95_ms = 1e3 * quantile(image_latency, 0.95);
+    rep.scan_sync = cloud_.sync();
+    rep.memory = std::move(mapping_.memory());
+  }
+
+ private:
+  template <typename F>
+  void forImages(F f) {
+    for (auto& i : images_) {
+      if (i) f(*i);
+    }
+  }
+
+  StageContext& ctx_;
+  SinkStage sink_;
+  MappingStage mapping_;
+  CloudFusionStage cloud_;
+  LidarStage lidar_;
+  std::vector<std::unique_ptr<ImageFusionStage>> images_;  ///< per camera, RGB-D ones only
+  std::vector<std::unique_ptr<CameraStage>> cameras_;
+};
+
+}  // namespace
+
 PipelineReport Runtime::run(SensorSource& source, const PipelineSinks& sinks,
                             const std::function<void(std::size_t, double)>& progress) {
   State& s = *state_;
   core::keepLargeAllocationsInHeap();  // per-frame score images are 24 MiB: reuse, don't fault in
   if (s.config.map.max_voxels > 0) s.map.reserve(s.config.map.max_voxels);
   StageContext ctx(s.config, s.fusion);
-  const std::size_t num_cameras = ctx.manifest.cameras.size();
-
-  // The stages, downstream first: each is built knowing where its outputs go.
-  SinkStage sink(ctx, sinks);
-  MappingStage mapping(ctx, s.map, sink.input(), progress);
-  std::vector<std::unique_ptr<ImageFusionStage>> images(num_cameras);
-  std::size_t thermal_consumers = 1;  // cloud fusion is every frame buffer's consumer 0
-  for (std::size_t c = 0; c < num_cameras; ++c) {
-    if (!s.config.image_fusion || ctx.manifest.cameras[c].kind != io::CameraKind::kRgbd) continue;
-    images[c] = std::make_unique<ImageFusionStage>(ctx, s.space, c, thermal_consumers++, sink.input(), sinks.image_probabilities);
-  }
-  CloudFusionStage cloud(ctx, mapping.input());
-  LidarStage lidar(ctx, s.network != nullptr, cloud.input());
-  std::vector<std::unique_ptr<CameraStage>> cameras;
-  for (std::size_t c = 0; c < num_cameras; ++c) {
-    cameras.push_back(std::make_unique<CameraStage>(ctx, c, images[c] ? &images[c]->input() : nullptr));
-    const bool thermal = ctx.thermal && c == *ctx.thermal;
-    ctx.buffers[c].configure(thermal ? thermal_consumers : 1, ctx.fast ? kFramesKeptFast : kFramesKeptRealTime);
-  }
-
-  for (auto& c : cameras) c->start();
-  lidar.start();  // returns after the network's warm-up
-  cloud.start();
-  for (auto& i : images) {
-    if (i) i->start();
-  }
-  mapping.start();
-  sink.start();
-
+  StageGraph stages(ctx, s.space, s.map, s.network != nullptr, sinks, progress);
+  stages.start();
   ctx.wall0 = Clock::now();
   const double cpu0 = processCpuSeconds();
-  std::vector<Stage<Job>*> camera_inputs;
-  for (auto& c : cameras) camera_inputs.push_back(c.get());
-  SourceStage playback(ctx, s.lidar, lidar, camera_inputs);
+  SourceStage playback(ctx, s.lidar, stages.lidar(), stages.cameras());
   playback.play(source);
-
-  // Shut down in data-flow order: each queue closes once its producers are done.
-  for (auto& c : cameras) c->close();
-  lidar.close();
-  for (auto& c : cameras) c->join();
-  lidar.join();
-  cloud.close();
-  for (auto& i : images) {
-    if (i) i->close();
-  }
-  cloud.join();
-  for (auto& i : images) {
-    if (i) i->join();
-  }
-  mapping.close();
-  mapping.join();
-  sink.close();
-  sink.join();
+  stages.shutDown();
   ctx.control.rethrow();
 
   PipelineReport rep;
@@ -192,39 +255,7 @@ PipelineReport Runtime::run(SensorSource& source, const PipelineSinks& sinks,
   rep.peak_rss_mb = peakResidentMemoryMb();
   rep.events_out_of_order = playback.outOfOrder();
   rep.events_unknown_stream = playback.unknownStream();
-  // The stages in the report's order: the data flow.
-  std::vector<StageMetrics*> order{&playback.metrics()};
-  for (auto& c : cameras) order.push_back(&c->metrics());
-  order.push_back(&lidar.metrics());
-  order.push_back(&cloud.metrics());
-  std::vector<double> image_latency;
-  std::size_t image_cameras = 0;
-  for (auto& i : images) {
-    if (!i) continue;
-    order.push_back(&i->metrics());
-    image_latency.insert(image_latency.end(), i->latencies().begin(), i->latencies().end());
-    rep.image_hz += outputRate(i->metrics().ms.size(), i->metrics().first_done, i->metrics().last_done);
-    ++image_cameras;
-  }
-  if (ctx.thermal) {  // the image fusions' searches for thermal frames, together
-    FrameSyncStats& t = rep.image_sync[ctx.manifest.cameras[*ctx.thermal].name];
-    for (auto& i : images) {
-      if (i) t.matched += i->thermalSync().matched, t.too_old += i->thermalSync().too_old, t.none_yet += i->thermalSync().none_yet;
-    }
-  }
-  order.push_back(&mapping.metrics());
-  order.push_back(&sink.metrics());
-  for (StageMetrics* m : order) rep.stages.push_back(m->report(rep.wall_s));
-  if (image_cameras) rep.image_hz /= static_cast<double>(image_cameras);
-  rep.scans_out = mapping.latencies().size();
-  rep.images_out = image_latency.size();
-  rep.cloud_hz = outputRate(mapping.metrics().ms.size(), mapping.metrics().first_done, mapping.metrics().last_done);
-  rep.scan_latency_median_ms = 1e3 * quantile(mapping.latencies(), 0.5);
-  rep.scan_latency_p95_ms = 1e3 * quantile(mapping.latencies(), 0.95);
-  rep.image_latency_median_ms = 1e3 * quantile(image_latency, 0.5);
-  rep.image_latency_p95_ms = 1e3 * quantile(image_latency, 0.95);
-  rep.scan_sync = cloud.sync();
-  rep.memory = std::move(mapping.memory());
+  stages.report(playback, rep);
   return rep;
 }
 
