@@ -13,8 +13,6 @@
 namespace semfuse::apps {
 namespace {
 
-namespace fs = std::filesystem;
-
 struct KittiFrameCli {
   workflows::KittiFrameOptions run;
   std::string clustering = "euclidean";

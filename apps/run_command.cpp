@@ -1,15 +1,16 @@
 // `semfuse run` and `semfuse demo`: the online pipeline over a sequence, evaluated and
 // reported (workflows/run_and_evaluate.hpp).
 #include <iostream>
-#include <sstream>
 
 #include "commands.hpp"
-#include "semfuse/workflows/demo.hpp"
 #include "info_command.hpp"
 #include "progress.hpp"
+#include "semfuse/workflows/demo.hpp"
 #include "semfuse/workflows/text.hpp"
 
 namespace semfuse::apps {
+
+namespace {
 
 namespace fs = std::filesystem;
 
@@ -18,8 +19,6 @@ struct RunOptions {
   workflows::RunOptions run;
   std::string playback;  ///< "" (the config's), realtime or fast
 };
-
-namespace {
 
 std::optional<pipeline::Playback> parsePlaybackOption(const std::string& name) {
   if (name.empty()) return std::nullopt;
