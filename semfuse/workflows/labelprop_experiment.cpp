@@ -251,7 +251,7 @@ class Experiment {
   void simulateData();
   void pseudoLabels();
   void virtualScans();
-  void trainArm(const ExperimentArm& a);
+  void trainArm(const ExperimentArm& a, const perception::LidarModelConfig& source);
   RunSummary evalRun(const fs::path& seq, const std::string& model, const std::string& norm_file, const fs::path& dir, bool camera_only) const;
   void evaluate(ExperimentResults& res);
   std::string modelOf(const ExperimentArm& a) const { return a.trained ? (out_ / "arms" / a.id / "last.pt").string() : o_.source_model; }
@@ -370,10 +370,9 @@ void Experiment::virtualScans() {
   });
 }
 
-void Experiment::trainArm(const ExperimentArm& a) {
+void Experiment::trainArm(const ExperimentArm& a, const perception::LidarModelConfig& source_cfg) {
   const fs::path dir = out_ / "arms" / a.id;
   if (fs::exists(dir / "done")) return;
-  const perception::LidarModelConfig source_cfg = perception::LidarSegmenter::load(o_.source_model).config();
   learning::TrainSetup setup;
   learning::TrainConfig& t = setup.train;
   t.model.net = source_cfg.net;
@@ -614,8 +613,9 @@ ExperimentResults Experiment::run() {
   });
   pseudoLabels();
   virtualScans();
+  const perception::LidarModelConfig source_cfg = perception::LidarSegmenter::load(o_.source_model).config();
   for (const auto& a : arms_) {
-    if (a.trained) steps_.run("train " + a.id, [&] { trainArm(a); });
+    if (a.trained) steps_.run("train " + a.id, [&] { trainArm(a, source_cfg); });
   }
   ExperimentResults res(space_.size());
   evaluate(res);
