@@ -46,7 +46,7 @@ semfuse_add_test(test_labelprop
   LIBS semfuse::labelprop)
 semfuse_add_test(test_pipeline
   SOURCES pipeline/test_scenario.cpp pipeline/test_frame_sync.cpp pipeline/test_runtime.cpp
-  LIBS semfuse::pipeline semfuse::eval)
+  LIBS semfuse::pipeline semfuse::eval semfuse::sim)
 semfuse_add_test(test_workflows
   SOURCES workflows/test_workflows.cpp
   LIBS semfuse::workflows nlohmann_json::nlohmann_json)

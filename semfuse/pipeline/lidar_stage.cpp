@@ -1,6 +1,7 @@
 #include "semfuse/pipeline/lidar_stage.hpp"
 
 #include "semfuse/core/error.hpp"
+#include "semfuse/perception/lidar_segmenter.hpp"
 
 namespace semfuse::pipeline {
 

@@ -3,6 +3,8 @@
 #include <limits>
 
 #include "semfuse/core/allocation.hpp"
+#include "semfuse/perception/image_models.hpp"
+#include "semfuse/perception/lidar_segmenter.hpp"
 #include "semfuse/pipeline/camera_stage.hpp"
 #include "semfuse/pipeline/cloud_fusion_stage.hpp"
 #include "semfuse/pipeline/image_fusion_stage.hpp"
@@ -26,25 +28,27 @@ struct Runtime::State {
   const io::Sequence& sequence;
   const core::LabelSpace& space;
   PipelineConfig config;
-  ScanFusion fusion;
-  std::size_t lidar = 0;
+  const io::LidarStream& lidar_stream;
+  std::size_t lidar = 0;  ///< index of lidar_stream in the manifest
   mapping::SemanticMap map;
   std::optional<perception::LidarSegmenter> own_network;
   const perception::LidarSegmenter* network = nullptr;
   std::unique_ptr<perception::ImageSegmenter> segmenter;
   std::unique_ptr<perception::ObjectDetector> rgb_detector, thermal_detector;
+  std::optional<perception::NetworkPerception> networks;
+  std::optional<ScanFusion> fusion;
 
   State(const io::Sequence& seq, const core::LabelSpace& sp, PipelineConfig cfg)
-      : sequence(seq), space(sp), config(std::move(cfg)), fusion(seq, sp, {}, config.lidar), map(config.map, sp.size()) {}
-  void loadImageNetworks();
+      : sequence(seq), space(sp), config(std::move(cfg)), lidar_stream(ScanFusion::pickLidar(seq, config.lidar)),
+        lidar(static_cast<std::size_t>(&lidar_stream - seq.manifest().lidars.data())), map(config.map, sp.size()) {}
+  void loadImageNetworks(perception::NetworkPerception::Networks& nets);
+  void loadLidarNetwork(perception::NetworkPerception::Networks& nets, const perception::LidarSegmenter* given);
 };
 
-void Runtime::State::loadImageNetworks() {
-  const auto& m = sequence.manifest();
-  ScanFusion::ImageNetworks nets;
+void Runtime::State::loadImageNetworks(perception::NetworkPerception::Networks& nets) {
   for (const auto& [name, scale] : config.camera_image_scales) {
-    const auto& cam = m.camera(name);  // throws for an unknown camera
-    nets.image_scales[static_cast<std::size_t>(&cam - m.cameras.data())] = scale;
+    sequence.manifest().camera(name);  // throws for an unknown camera
+    nets.image_scales[name] = scale;
   }
   if (config.camera_backend != Backend::kNetwork) return;
   segmenter = std::make_unique<perception::ImageSegmenter>(perception::loadImageModelConfig(config.camera_segmenter), space);
@@ -57,31 +61,38 @@ void Runtime::State::loadImageNetworks() {
   nets.segmenter = segmenter.get();
   nets.rgb_detector = rgb_detector.get();
   nets.thermal_detector = thermal_detector.get();
-  fusion.setImageNetworks(nets);
+}
+
+void Runtime::State::loadLidarNetwork(perception::NetworkPerception::Networks& nets, const perception::LidarSegmenter* given) {
+  if (config.lidar_backend != Backend::kNetwork) return;
+  if (!given) {
+    const auto sensor = lidar_stream.projection();
+    own_network.emplace(perception::loadLidarNetwork(config.lidar_model, &sensor, config.lidar_norm, config.lidar_adapt));
+    given = &*own_network;
+  }
+  nets.lidar = network = given;
 }
 
 Runtime::Runtime(const io::Sequence& sequence, const core::LabelSpace& space, PipelineConfig config,
-                 const perception::LidarSegmenter* network) {
+                 const perception::SequencePerception* simulated, const perception::LidarSegmenter* network) {
   config.validate();
+  if (!simulated && (config.lidar_backend == Backend::kSim || config.camera_backend == Backend::kSim)) {
+    throw std::invalid_argument("pipeline: a 'sim' backend is configured but no simulated perception was given");
+  }
   state_ = std::make_unique<State>(sequence, space, std::move(config));
   auto& s = *state_;
-  const auto& m = sequence.manifest();
-  for (std::size_t k = 0; k < m.lidars.size(); ++k) {
-    if (&m.lidars[k] == &s.fusion.lidar()) s.lidar = k;
+  for (const auto& [name, rate] : s.config.camera_rates_hz) sequence.manifest().camera(name);  // throws for an unknown camera
+  perception::NetworkPerception::Networks nets;
+  s.loadImageNetworks(nets);
+  s.loadLidarNetwork(nets, network);
+  const perception::SequencePerception* used = simulated;
+  if (nets.lidar || nets.segmenter) {
+    s.networks.emplace(std::move(nets), space.size(), space.name(), simulated);
+    used = &*s.networks;
   }
-  for (const auto& [name, rate] : s.config.camera_rates_hz) m.camera(name);  // throws for an unknown camera
-  s.loadImageNetworks();
-  if (s.config.lidar_backend == Backend::kNetwork) {
-    if (!network) {
-      const auto sensor = s.fusion.lidar().projection();
-      s.own_network.emplace(perception::loadLidarNetwork(s.config.lidar_model, &sensor, s.config.lidar_norm, s.config.lidar_adapt));
-      network = &*s.own_network;
-    }
-    s.fusion.setLidarNetwork(network);
-    s.network = network;
-  }
+  s.fusion.emplace(sequence, space, *used, s.config.lidar);
   // Eq. (5)'s FoV_vert / Res_vert from this LiDAR's beam table.
-  const auto& beams = s.fusion.lidar().beam_elevations_rad;
+  const auto& beams = s.lidar_stream.beam_elevations_rad;
   if (beams.size() > 1) {
     const auto [lo, hi] = std::minmax_element(beams.begin(), beams.end());
     s.config.cloud.lidar_line_spacing_rad = (*hi - *lo) / static_cast<double>(beams.size());
@@ -91,7 +102,7 @@ Runtime::Runtime(const io::Sequence& sequence, const core::LabelSpace& space, Pi
 Runtime::~Runtime() = default;
 
 const mapping::SemanticMap& Runtime::map() const { return state_->map; }
-const ScanFusion& Runtime::scanFusion() const { return state_->fusion; }
+const ScanFusion& Runtime::scanFusion() const { return *state_->fusion; }
 const PipelineConfig& Runtime::config() const { return state_->config; }
 const perception::LidarSegmenter* Runtime::lidarNetwork() const { return state_->network; }
 
@@ -216,7 +227,7 @@ PipelineReport Runtime::run(SensorSource& source, const PipelineSinks& sinks,
   State& s = *state_;
   core::keepLargeAllocationsInHeap();  // per-frame score images are 24 MiB: reuse, don't fault in
   if (s.config.map.max_voxels > 0) s.map.reserve(s.config.map.max_voxels);
-  StageContext ctx(s.config, s.fusion);
+  StageContext ctx(s.config, *s.fusion);
   StageGraph stages(ctx, s.space, s.map, s.network != nullptr, sinks, progress);
   stages.start();
   ctx.wall0 = Clock::now();

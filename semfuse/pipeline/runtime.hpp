@@ -32,12 +32,15 @@ namespace semfuse::pipeline {
 class Runtime {
  public:
   /// Loads every model the config names: the LiDAR network (lidar.model, set to this
-  /// sequence's LiDAR, with lidar.norm's statistics) and the image networks. `network`, if
-  /// given, is used instead of loading lidar.model (not owned; its input already set).
-  /// Throws std::invalid_argument for a config that does not fit the sequence (no such
-  /// LiDAR or camera), core::FileError for a model that cannot be read.
+  /// sequence's LiDAR, with lidar.norm's statistics) and the image networks. `simulated`
+  /// (not owned) is the perception the config's "sim" backends stand for: the simulator's
+  /// error models (sim::SimulatedPerception); it may be null when both backends are
+  /// "network". `network`, if given, is used instead of loading lidar.model (not owned; its
+  /// input already set). Throws std::invalid_argument for a config that does not fit the
+  /// sequence (no such LiDAR or camera) or a "sim" backend without `simulated`,
+  /// core::FileError for a model that cannot be read.
   Runtime(const io::Sequence& sequence, const core::LabelSpace& space, PipelineConfig config,
-          const perception::LidarSegmenter* network = nullptr);
+          const perception::SequencePerception* simulated, const perception::LidarSegmenter* network = nullptr);
   ~Runtime();
   /// Runs the source to its end through every stage; returns when all outputs are out.
   /// `progress` (may be empty) is called from the mapping thread after each scan with the

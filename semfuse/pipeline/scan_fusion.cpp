@@ -1,28 +1,21 @@
 #include "semfuse/pipeline/scan_fusion.hpp"
 
-#include "semfuse/perception/thermal_agc.hpp"
-
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
 namespace semfuse::pipeline {
 
-ScanFusion::ScanFusion(const io::Sequence& sequence, const core::LabelSpace& space,
-                       sim::SimulatedPerceptionConfig perception, const std::string& lidar)
-    : sequence_(sequence), space_(space), perception_(std::move(perception), space) {
+const io::LidarStream& ScanFusion::pickLidar(const io::Sequence& sequence, const std::string& name) {
   const auto& m = sequence.manifest();
   if (m.lidars.empty()) throw std::invalid_argument(sequence.dir().string() + ": the sequence has no LiDAR stream");
-  lidar_ = lidar.empty() ? &m.lidars.front() : &m.lidar(lidar);
-  for (const auto& c : m.cameras) cameras_.emplace_back(c.intrinsics);
+  return name.empty() ? m.lidars.front() : m.lidar(name);
 }
 
-void ScanFusion::setLidarNetwork(const perception::LidarSegmenter* network) {
-  if (network && static_cast<std::size_t>(network->config().net.classes) != space_.size()) {
-    throw std::invalid_argument("the LiDAR network has " + std::to_string(network->config().net.classes) +
-                                " classes, the label space '" + space_.name() + "' " + std::to_string(space_.size()));
-  }
-  network_ = network;
+ScanFusion::ScanFusion(const io::Sequence& sequence, const core::LabelSpace& space, const perception::SequencePerception& perception,
+                       const std::string& lidar)
+    : sequence_(sequence), space_(space), perception_(perception), lidar_(&pickLidar(sequence, lidar)) {
+  for (const auto& c : sequence.manifest().cameras) cameras_.emplace_back(c.intrinsics);
 }
 
 std::optional<std::size_t> ScanFusion::nearestFrame(std::size_t camera, double t) const {
@@ -40,36 +33,17 @@ CameraFrame ScanFusion::loadFrame(std::size_t camera, std::size_t index) const {
   f.camera = camera;
   f.index = index;
   f.stamp_s = stream.stamps_s.at(index);
-  const bool rgbd = stream.kind == io::CameraKind::kRgbd;
-  const perception::ObjectDetector* detector = rgbd ? image_nets_.rgb_detector : image_nets_.thermal_detector;
-  const bool simulated = !detector || (rgbd && !image_nets_.segmenter);
-  const auto boxes = simulated ? sequence_.readBoxes(stream, index) : std::vector<core::Detection2D>{};
-  cv::Mat image;  // what the real networks see: RGB, or the thermal image after AGC
-  if (detector || (rgbd && image_nets_.segmenter)) {
-    image = rgbd ? sequence_.readCameraImage(stream, "rgb", index) : perception::thermalAgc(sequence_.readCameraImage(stream, "thermal", index));
-  }
-  f.detections = detector ? detector->detect(image) : perception_.detect(stream, boxes, index);
-  if (rgbd) {
+  if (stream.kind == io::CameraKind::kRgbd) {
     sequence_.readCameraImage(stream, "depth", index).convertTo(f.depth_m, CV_32F, stream.depth_unit_m);
     f.label = sequence_.readCameraImage(stream, "label", index);
-    if (image_nets_.segmenter) {
-      const auto scale = image_nets_.image_scales.find(camera);
-      f.scores = image_nets_.segmenter->segment(image, nullptr,
-                                                scale == image_nets_.image_scales.end() ? std::nullopt : std::optional<double>(scale->second));
-    } else {
-      f.scores = perception_.segment(f.label, f.depth_m, boxes, index);
-    }
   }
+  perception::CameraPercept p = perception_.perceiveFrame(sequence_, {stream, index, f.depth_m, f.label});
+  f.scores = std::move(p.scores);
+  f.detections = std::move(p.detections);
   return f;
 }
 
-core::PointCloud ScanFusion::loadCloud(std::size_t scan) const {
-  const io::RangeScan range = sequence_.readScan(*lidar_, scan);
-  if (!network_) return perception_.lidar(range, *lidar_, scan);
-  core::PointCloud cloud = io::rangeScanToCloud(range, *lidar_);
-  network_->segment(cloud);
-  return cloud;
-}
+core::PointCloud ScanFusion::loadCloud(std::size_t scan) const { return perception_.perceiveScan(sequence_, *lidar_, scan); }
 
 ScanInputs ScanFusion::load(std::size_t scan) const {
   ScanInputs in;

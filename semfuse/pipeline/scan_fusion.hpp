@@ -1,10 +1,9 @@
 #pragma once
 /// One LiDAR scan of a recorded sequence, fused with the camera frames around it: the
 /// offline path from a sequence to a semantic point cloud (the online pipeline, runtime.hpp,
-/// schedules the same steps by rate). Camera perception comes from the simulator's error
-/// models, fed by the sequence's ground truth, or from the real image networks
-/// (setImageNetworks); the LiDAR distribution from the simulated LiDAR model or a trained
-/// LiDAR network (setLidarNetwork).
+/// schedules the same steps by rate). The semantics come from the injected perception: the
+/// real networks (perception::NetworkPerception) or the simulator's error models, fed by the
+/// sequence's ground truth (sim::SimulatedPerception).
 
 #include <optional>
 #include <string>
@@ -16,9 +15,7 @@
 #include "semfuse/fusion/cloud_fusion.hpp"
 #include "semfuse/fusion/image_fusion.hpp"
 #include "semfuse/io/sequence.hpp"
-#include "semfuse/perception/lidar_segmenter.hpp"
-#include "semfuse/perception/image_models.hpp"
-#include "semfuse/sim/error_models.hpp"
+#include "semfuse/perception/sequence_perception.hpp"
 
 namespace semfuse::pipeline {
 
@@ -54,36 +51,23 @@ struct FusedScanModes {
 
 class ScanFusion {
  public:
-  /// `lidar`: the LiDAR stream's name (empty: the first). Throws std::invalid_argument for
-  /// a sequence without LiDAR or a name it does not have.
-  ScanFusion(const io::Sequence& sequence, const core::LabelSpace& space, sim::SimulatedPerceptionConfig perception = {},
+  /// `perception` (not owned) gives every scan's and frame's semantics; `lidar`: the LiDAR
+  /// stream's name (empty: the first). Throws std::invalid_argument for a sequence without
+  /// LiDAR or a name it does not have.
+  ScanFusion(const io::Sequence& sequence, const core::LabelSpace& space, const perception::SequencePerception& perception,
              const std::string& lidar = "");
+  /// The LiDAR stream `name` of the sequence (empty: the first), as the constructor picks it.
+  static const io::LidarStream& pickLidar(const io::Sequence& sequence, const std::string& name);
   const io::LidarStream& lidar() const { return *lidar_; }
   const io::Sequence& sequence() const { return sequence_; }
-  /// Takes the LiDAR distribution from `network` (not owned; nullptr: the simulated model).
-  /// Its input should be set for this sequence's sensor (LidarSegmenter::setInput). Throws
-  /// std::invalid_argument when its classes are not the label space's.
-  void setLidarNetwork(const perception::LidarSegmenter* network);
-  /// Real image networks instead of the simulator's error models (not owned; nullptr keeps
-  /// the error model of that part): segmentation and detection of the RGB images, and a
-  /// detector for the thermal images after AGC (16-bit raw to 8 bit, Sec. 3.2).
-  struct ImageNetworks {
-    const perception::ImageSegmenter* segmenter = nullptr;
-    const perception::ObjectDetector* rgb_detector = nullptr;
-    const perception::ObjectDetector* thermal_detector = nullptr;
-    /// Per camera (index into the manifest's cameras), the segmenter's input scale; absent:
-    /// the model config's.
-    std::map<std::size_t, double> image_scales;
-  };
-  void setImageNetworks(const ImageNetworks& networks) { image_nets_ = networks; }
   std::size_t numScans() const { return lidar_->stamps_s.size(); }
 
   /// Frame of `camera` nearest to stamp t, or std::nullopt when the camera has no frames.
   std::optional<std::size_t> nearestFrame(std::size_t camera, double t) const;
   /// Loads one camera frame and runs perception on it.
   CameraFrame loadFrame(std::size_t camera, std::size_t index) const;
-  /// The scan as a cloud in the LiDAR frame with its LiDAR distribution (network or
-  /// simulated model) and ground-truth labels.
+  /// The scan as a cloud in the LiDAR frame with its LiDAR distribution and ground-truth
+  /// labels.
   core::PointCloud loadCloud(std::size_t scan) const;
   /// Loads the scan and, for every camera, the frame nearest to the middle of the sweep.
   ScanInputs load(std::size_t scan) const;
@@ -98,10 +82,8 @@ class ScanFusion {
  private:
   const io::Sequence& sequence_;
   const core::LabelSpace& space_;
-  sim::SimulatedPerception perception_;
+  const perception::SequencePerception& perception_;
   const io::LidarStream* lidar_ = nullptr;
-  const perception::LidarSegmenter* network_ = nullptr;
-  ImageNetworks image_nets_;
   std::vector<geometry::PinholeCamera> cameras_;
 };
 

@@ -223,6 +223,18 @@ core::PointCloud SimulatedPerception::lidar(const io::RangeScan& scan, const io:
   return cloud;
 }
 
+core::PointCloud SimulatedPerception::perceiveScan(const io::Sequence& sequence, const io::LidarStream& stream, std::size_t scan) const {
+  return lidar(sequence.readScan(stream, scan), stream, scan);
+}
+
+perception::CameraPercept SimulatedPerception::perceiveFrame(const io::Sequence& sequence, const perception::CameraFrameInput& frame) const {
+  const auto boxes = sequence.readBoxes(frame.stream, frame.index);
+  perception::CameraPercept p;
+  p.detections = detect(frame.stream, boxes, frame.index);
+  if (frame.stream.kind == io::CameraKind::kRgbd) p.scores = segment(frame.label, frame.depth_m, boxes, frame.index);
+  return p;
+}
+
 core::ProbImage SimulatedPerception::segment(const cv::Mat& label, const cv::Mat& depth_m,
                                              const std::vector<core::Detection2D>& boxes, std::uint64_t frame) const {
   return image_.apply(label, depth_m, boxes, frame);

@@ -13,6 +13,7 @@
 #include "semfuse/core/point_cloud.hpp"
 #include "semfuse/core/prob_image.hpp"
 #include "semfuse/io/sequence.hpp"
+#include "semfuse/perception/sequence_perception.hpp"
 
 namespace semfuse::sim {
 
@@ -93,8 +94,8 @@ class DetectionErrorModel {
 };
 
 /// The perception stand-ins, fed from a sequence's ground truth: the LiDAR network, the
-/// image CNN and the RGB and thermal detectors. The real networks (perception/image_models.hpp,
-/// the LiDAR network) replace them through the same outputs.
+/// image CNN and the RGB and thermal detectors. The real networks (perception::NetworkPerception)
+/// replace them through the same interface.
 struct SimulatedPerceptionConfig {
   SegmentationErrorConfig lidar = SegmentationErrorConfig::lidar();
   SegmentationErrorConfig image;
@@ -102,9 +103,13 @@ struct SimulatedPerceptionConfig {
   DetectionErrorConfig thermal_detector = DetectionErrorConfig::thermal();
 };
 
-class SimulatedPerception {
+class SimulatedPerception : public perception::SequencePerception {
  public:
   SimulatedPerception(SimulatedPerceptionConfig config, const core::LabelSpace& space);
+  /// The scan read from the sequence, through lidar().
+  core::PointCloud perceiveScan(const io::Sequence& sequence, const io::LidarStream& stream, std::size_t scan) const override;
+  /// From the frame's ground truth: its label, depth and boxes (segment(), detect()).
+  perception::CameraPercept perceiveFrame(const io::Sequence& sequence, const perception::CameraFrameInput& frame) const override;
   /// The scan's points in the sensor frame (io::rangeScanToCloud: ground-truth labels) with
   /// the LiDAR network's log-probabilities.
   core::PointCloud lidar(const io::RangeScan& scan, const io::LidarStream& stream, std::uint64_t frame) const;

@@ -73,9 +73,8 @@ std::string reportOf(const SequenceEvalOptions& o, const SequenceEvaluation& e, 
 
 SequenceEvaluation evaluateSequence(const SequenceEvalOptions& o, const core::LabelSpace& space, const Feedback& feedback) {
   const io::Sequence seq = io::Sequence::open(o.sequence);
-  pipeline::ScanFusion sf(seq, space);
-  std::optional<perception::LidarSegmenter> net;
-  attachLidarNetwork(sf, net, o.lidar, feedback);
+  const OfflinePerception perception(seq, space, o.lidar, feedback);
+  const pipeline::ScanFusion sf(seq, space, perception.get());
   const std::size_t last = o.last == 0 ? sf.numScans() : std::min(o.last, sf.numScans());
   if (o.step == 0) throw std::invalid_argument("--step must be positive");
   if (o.first >= last) throw std::out_of_range("--first " + std::to_string(o.first) + ": the sequence has " + std::to_string(sf.numScans()) + " scans");

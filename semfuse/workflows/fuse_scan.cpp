@@ -57,9 +57,8 @@ void fuseImages(const pipeline::ScanFusion& sf, const pipeline::ScanInputs& in, 
 
 FuseScanResult fuseScan(const FuseScanOptions& o, const core::LabelSpace& space, const Feedback& feedback) {
   const io::Sequence seq = io::Sequence::open(o.sequence);
-  pipeline::ScanFusion sf(seq, space);
-  std::optional<perception::LidarSegmenter> net;
-  attachLidarNetwork(sf, net, o.lidar, feedback);
+  const OfflinePerception perception(seq, space, o.lidar, feedback);
+  const pipeline::ScanFusion sf(seq, space, perception.get());
   if (o.scan >= sf.numScans()) {
     throw std::out_of_range("--scan " + std::to_string(o.scan) + ": the sequence has " + std::to_string(sf.numScans()) + " scans");
   }

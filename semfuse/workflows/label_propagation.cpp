@@ -123,9 +123,9 @@ FlightLabelPropagationResult propagateFlightLabels(const FlightLabelPropagation&
     throw std::invalid_argument("--source fused-map needs --lidar-model (the fused map's LiDAR term)");
   }
   const io::Sequence seq = io::Sequence::open(job.sequence);
-  pipeline::ScanFusion sf(seq, space);
-  std::optional<perception::LidarSegmenter> net;
-  if (cfg.source == PseudoLabelSource::kFusedMap) attachLidarNetwork(sf, net, job.lidar, feedback);
+  // Only the fused map has a LiDAR term; the other sources take the camera semantics alone.
+  const OfflinePerception perception(seq, space, cfg.source == PseudoLabelSource::kFusedMap ? job.lidar : LidarModelChoice{}, feedback);
+  const pipeline::ScanFusion sf(seq, space, perception.get());
   const auto st = propagateLabels(sf, space, cfg, job.out, feedback.progress);
   std::ostringstream md;
   md << std::fixed << std::setprecision(1);

@@ -345,9 +345,8 @@ void Experiment::pseudoLabels() {
         const fs::path root = out_ / "pseudo" / name, stats = root / ("stats-" + sequenceId(k) + ".json");
         if (!done(root, sequenceId(k)) || !fs::exists(stats)) {
           const io::Sequence seq = io::Sequence::open(lp_dirs_[k]);
-          pipeline::ScanFusion sf(seq, space_);
-          std::optional<perception::LidarSegmenter> net;
-          if (src == PseudoLabelSource::kFusedMap) attachLidarNetwork(sf, net, source_net, feedback_);
+          const OfflinePerception perception(seq, space_, src == PseudoLabelSource::kFusedMap ? source_net : LidarModelChoice{}, feedback_);
+          const pipeline::ScanFusion sf(seq, space_, perception.get());
           LabelPropagationConfig cfg;
           cfg.source = src;
           cfg.sequence_id = sequenceId(k);

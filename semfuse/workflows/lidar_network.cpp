@@ -13,6 +13,7 @@
 #include "semfuse/io/ply.hpp"
 #include "semfuse/io/sequence.hpp"
 #include "semfuse/learning/trainer.hpp"
+#include "semfuse/pipeline/scan_fusion.hpp"
 
 namespace semfuse::workflows {
 
@@ -70,16 +71,24 @@ std::string trainLidarNetwork(learning::TrainSetup& setup, const core::LabelSpac
   return report.str();
 }
 
-void attachLidarNetwork(pipeline::ScanFusion& fusion, std::optional<perception::LidarSegmenter>& net, const LidarModelChoice& o,
-                        const Feedback& feedback) {
-  if (o.model.empty()) {
+OfflinePerception::OfflinePerception(const io::Sequence& sequence, const core::LabelSpace& space, const LidarModelChoice& choice,
+                                     const Feedback& feedback, const std::string& lidar)
+    : simulated_({}, space) {
+  if (choice.model.empty()) {
     feedback.line("LiDAR distribution: the simulated LiDAR model (sim::SegmentationErrorConfig::lidar)");
     return;
   }
-  const auto sensor = fusion.lidar().projection();
-  net.emplace(perception::loadLidarNetwork(o.model, &sensor, o.norm, o.adapt));
-  fusion.setLidarNetwork(&*net);
-  feedback.line("LiDAR distribution: the network " + o.model + ", input " + describeLidarInput(net->config().input));
+  const auto sensor = pipeline::ScanFusion::pickLidar(sequence, lidar).projection();
+  network_.emplace(perception::loadLidarNetwork(choice.model, &sensor, choice.norm, choice.adapt));
+  perception::NetworkPerception::Networks nets;
+  nets.lidar = &*network_;
+  networks_.emplace(nets, space.size(), space.name(), &simulated_);
+  feedback.line("LiDAR distribution: the network " + choice.model + ", input " + describeLidarInput(network_->config().input));
+}
+
+const perception::SequencePerception& OfflinePerception::get() const {
+  if (networks_) return *networks_;
+  return simulated_;
 }
 
 ScanFile loadScanFile(const fs::path& in, const std::string& metadata, const std::string& labels, const core::LabelSpace& space) {

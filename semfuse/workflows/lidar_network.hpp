@@ -1,7 +1,7 @@
 #pragma once
 /// The LiDAR network's jobs (paper Sec. 3.2): training from a run description, point-wise
-/// evaluation on labelled scans, one scan through the network, and attaching a network to a
-/// sequence's fusion. Real scan files (KITTI .bin with SemanticKITTI labels, Ouster pcap)
+/// evaluation on labelled scans, one scan through the network, and the perception of an
+/// offline job on a sequence. Real scan files (KITTI .bin with SemanticKITTI labels, Ouster pcap)
 /// are read here too.
 
 #include <filesystem>
@@ -12,7 +12,8 @@
 #include "semfuse/eval/report.hpp"
 #include "semfuse/learning/train_config.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
-#include "semfuse/pipeline/scan_fusion.hpp"
+#include "semfuse/perception/sequence_perception.hpp"
+#include "semfuse/sim/error_models.hpp"
 #include "semfuse/workflows/feedback.hpp"
 #include "semfuse/workflows/run_and_evaluate.hpp"
 
@@ -30,11 +31,22 @@ learning::ScanDataset loadScanSet(const std::vector<learning::DatasetSource>& so
 std::string trainLidarNetwork(learning::TrainSetup& setup, const core::LabelSpace& space, const std::string& title,
                               const Feedback& feedback = {});
 
-/// Makes `fusion` take its LiDAR distribution from the network of `choice`, loaded into
-/// `net` for the fusion's sensor; nothing when no model is chosen (the simulated LiDAR
-/// model stays). Says which distribution is used.
-void attachLidarNetwork(pipeline::ScanFusion& fusion, std::optional<perception::LidarSegmenter>& net, const LidarModelChoice& choice,
-                        const Feedback& feedback = {});
+/// The perception of an offline job on a sequence: the simulator's error models, with the
+/// LiDAR network `choice` names (if any) in place of the simulated LiDAR model, its input set
+/// to the sequence's LiDAR `lidar` (empty: the first). Says which LiDAR distribution is used.
+class OfflinePerception {
+ public:
+  OfflinePerception(const io::Sequence& sequence, const core::LabelSpace& space, const LidarModelChoice& choice,
+                    const Feedback& feedback = {}, const std::string& lidar = "");
+  OfflinePerception(const OfflinePerception&) = delete;
+  OfflinePerception& operator=(const OfflinePerception&) = delete;
+  const perception::SequencePerception& get() const;
+
+ private:
+  sim::SimulatedPerception simulated_;
+  std::optional<perception::LidarSegmenter> network_;
+  std::optional<perception::NetworkPerception> networks_;
+};
 
 /// A real scan file: a KITTI .bin (with its SemanticKITTI .label mapped to the label space
 /// when `labels` is given; no projection, the format stores none) or an Ouster .pcap with

@@ -12,7 +12,9 @@
 #include "semfuse/io/image_io.hpp"
 #include "semfuse/io/ply.hpp"
 #include "semfuse/mapping/map_export.hpp"
+#include "semfuse/perception/lidar_segmenter.hpp"
 #include "semfuse/pipeline/runtime.hpp"
+#include "semfuse/sim/error_models.hpp"
 #include "semfuse/workflows/text.hpp"
 
 namespace semfuse::workflows {
@@ -278,7 +280,8 @@ RunSummary runAndEvaluate(const RunOptions& o, const core::LabelSpace& space, co
   const fs::path out(o.out), report_dir = out / "report";
   fs::create_directories(out);
   io::atomicWriteText(out / "config.yaml", pipeline::pipelineConfigYaml(cfg));
-  pipeline::Runtime runtime(seq, space, cfg);
+  const sim::SimulatedPerception simulated({}, space);  // what the "sim" backends stand for
+  pipeline::Runtime runtime(seq, space, cfg, &simulated);
   const std::optional<eval::GroundTruthMap> gt = eval::loadGroundTruthMap(seq);
   RunSummary s{RunEvaluation(space.size()), {}, {}, {}};
   if (cfg.camera_backend == pipeline::Backend::kNetwork) s.evaluation.cnn_name = "image CNN (" + fs::path(cfg.camera_segmenter).stem().string() + ")";

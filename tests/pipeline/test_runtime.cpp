@@ -181,13 +181,13 @@ TEST_F(ShortFlight, FastPlaybackFusesEveryScanReproduciblyAboveTheFloor) {
   Collected a, b;
   PipelineReport rep;
   {
-    Runtime rt(*sequence_, *space_, fastConfig());
+    Runtime rt(*sequence_, *space_, fastConfig(), perception_);
     auto src = rt.sequenceSource();
     rep = rt.run(src, a.sinks());
     EXPECT_GT(rt.map().size(), 1000u);
   }
   {
-    Runtime rt(*sequence_, *space_, fastConfig());
+    Runtime rt(*sequence_, *space_, fastConfig(), perception_);
     auto src = rt.sequenceSource();
     rt.run(src, b.sinks());
   }
@@ -256,7 +256,7 @@ TEST_F(ShortFlight, AMissingCameraAndDroppedFramesDegradeToFewerCamerasAndAreCou
   ASSERT_EQ(m.cameras[0].name, "rgb_top");
   PipelineConfig cfg = fastConfig();
   cfg.max_frame_age_s = 0.12;  // one frame period and a bit: a dropped frame makes the next scan go without
-  Runtime rt(*sequence_, *space_, cfg);
+  Runtime rt(*sequence_, *space_, cfg, perception_);
   // rgb_top delivers nothing; the thermal camera loses every second frame.
   EditedSource src(rt.sequenceSource(), [&](const SensorEvent& e) {
     if (e.kind != SensorEvent::Kind::kCamera) return true;
@@ -280,7 +280,7 @@ TEST_F(ShortFlight, AMissingCameraAndDroppedFramesDegradeToFewerCamerasAndAreCou
 }
 
 TEST_F(ShortFlight, OutOfOrderEventsAreSkippedAndCounted) {
-  Runtime rt(*sequence_, *space_, fastConfig());
+  Runtime rt(*sequence_, *space_, fastConfig(), perception_);
   EditedSource src(rt.sequenceSource(), [](const SensorEvent&) { return true; }, true);
   Collected got;
   const PipelineReport rep = rt.run(src, got.sinks());
@@ -294,7 +294,7 @@ TEST_F(ShortFlight, RealTimePlaybackTooFastForTheStagesDropsTheOldestInputs) {
   cfg.speed = 50;  // a scan every 2 ms: no stage keeps up
   cfg.camera_rate_hz = 0;
   cfg.queue_capacity = 1;
-  Runtime rt(*sequence_, *space_, cfg);
+  Runtime rt(*sequence_, *space_, cfg, perception_);
   auto src = rt.sequenceSource();
   Collected got;
   const PipelineReport rep = rt.run(src, got.sinks());
@@ -317,7 +317,7 @@ TEST_F(ShortFlight, AFailingSinkStopsTheRunWithItsErrorInsteadOfHanging) {
     PipelineConfig cfg = fastConfig();
     cfg.playback = mode;
     cfg.speed = 4;
-    Runtime rt(*sequence_, *space_, cfg);
+    Runtime rt(*sequence_, *space_, cfg, perception_);
     auto src = rt.sequenceSource();
     PipelineSinks sinks;
     std::size_t seen = 0;
@@ -348,7 +348,7 @@ TEST_F(ShortFlight, RealImageNetworksReplaceTheErrorModels) {
   cfg.camera_image_scales["rgb_top"] = 0.5;  // one camera at half its size, the other at the model's
   cfg.camera_detector = rebased("fastestdet.yaml");
   cfg.thermal_detector = rebased("yolo_fastest_body.yaml");
-  Runtime rt(*sequence_, *space_, cfg);
+  Runtime rt(*sequence_, *space_, cfg, perception_);
   std::size_t scans = 0, images = 0;
   PipelineSinks sinks{[&](const ScanResult&) { ++scans; },
                       [&](const ImageResult& r) {
@@ -368,25 +368,27 @@ TEST_F(ShortFlight, RealImageNetworksReplaceTheErrorModels) {
   EXPECT_EQ(stage(rep, "thermal detection thermal").failed, 0u);
   // A per-camera scale for a segmenter that stretches to a fixed input is an error up front.
   cfg.camera_segmenter = rebased("enet_cityscapes.yaml");
-  SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg), "'cameras.image_scales' needs a segmenter with 'input.resize: scale'");
+  SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg, perception_), "'cameras.image_scales' needs a segmenter with 'input.resize: scale'");
 }
 
 TEST_F(ShortFlight, ConfigThatDoesNotFitTheSequenceIsAnError) {
   PipelineConfig cfg;
   cfg.lidar = "hdl-64e";
-  SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg), "hdl-64e");
+  SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg, perception_), "hdl-64e");
   cfg = PipelineConfig();
   cfg.camera_rates_hz["fisheye"] = 1;
-  SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg), "fisheye");
+  SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg, perception_), "fisheye");
   cfg = PipelineConfig();
   cfg.camera_image_scales["fisheye"] = 0.5;
-  SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg), "fisheye");
+  SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg, perception_), "fisheye");
   cfg.camera_image_scales = {{"rgb_top", 0.0}};
-  SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg), "'cameras.image_scales.rgb_top' must be in (0, 8]");
+  SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg, perception_), "'cameras.image_scales.rgb_top' must be in (0, 8]");
   cfg = PipelineConfig();
   cfg.lidar_backend = Backend::kNetwork;
   cfg.lidar_model = (dir_->path() / "no-such-model.pt").string();  // the runtime loads the network itself
-  SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg), "no-such-model.pt");
+  SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg, perception_), "no-such-model.pt");
+  // The "sim" backends (the default cameras here) need the simulator's perception injected.
+  SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, PipelineConfig(), nullptr), "no simulated perception was given");
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 
 #include "semfuse/core/log_prob.hpp"
 #include "semfuse/eval/confusion_matrix.hpp"
+#include "semfuse/perception/lidar_segmenter.hpp"
 #include "semfuse/pipeline/scan_fusion.hpp"
 #include "semfuse/sim/simulation.hpp"
 #include "test_utils/simulated_flight.hpp"
@@ -28,7 +29,7 @@ void addPoints(eval::ConfusionMatrix& cm, const FusedScan& f, bool only_in_camer
 }
 
 TEST_F(Flight, FusedCloudBeatsLidarOnlyAndImageOnly) {
-  const ScanFusion fusion(*sequence_, *space_);
+  const ScanFusion fusion(*sequence_, *space_, *perception_);
   const std::size_t C = space_->size();
   eval::ConfusionMatrix lidar_all(C), fused_all(C), camera_fov(C), fused_fov(C);
   fusion::CloudFusionConfig fused_cfg, lidar_cfg, camera_cfg;
@@ -49,10 +50,58 @@ TEST_F(Flight, FusedCloudBeatsLidarOnlyAndImageOnly) {
   EXPECT_GT(fused_fov.meanIou(), camera_fov.meanIou());
 }
 
+TEST_F(Flight, NetworkPerceptionRunsItsNetworksAndTakesTheRestFromTheStandIn) {
+  const auto& lidar = sequence_->manifest().lidars.front();
+  perception::LidarModelConfig c;
+  c.net.width = 0.25;
+  c.net.classes = static_cast<int>(space_->size());
+  c.net.in_channels = 1;
+  c.input.channels = {perception::LidarChannel::kRange};
+  c.input.projection = lidar.projection();
+  c.input.subsample = 2;
+  for (std::size_t k = 0; k < space_->size(); ++k) c.class_names.push_back(space_->nameOf(static_cast<core::ClassId>(k)));
+  const auto net = perception::LidarSegmenter::create(c, 3);
+  perception::NetworkPerception::Networks nets;
+  nets.lidar = &net;
+  const perception::NetworkPerception real(nets, space_->size(), space_->name(), perception_);
+  // The LiDAR part is the network's: its distribution on the sequence's cloud.
+  core::PointCloud expected = io::rangeScanToCloud(sequence_->readScan(lidar, 1), lidar);
+  net.segment(expected);
+  const core::PointCloud got = real.perceiveScan(*sequence_, lidar, 1);
+  ASSERT_EQ(got.size(), expected.size());
+  EXPECT_EQ(got.logProbData(), expected.logProbData());
+  EXPECT_EQ(got.labels, expected.labels);
+  EXPECT_NE(got.logProbData(), perception_->perceiveScan(*sequence_, lidar, 1).logProbData());
+  // The cameras, without networks, are the stand-in's, through ScanFusion as through it.
+  const ScanFusion with_net(*sequence_, *space_, real), simulated(*sequence_, *space_, *perception_);
+  for (std::size_t cam = 0; cam < sequence_->manifest().cameras.size(); ++cam) {
+    const CameraFrame a = with_net.loadFrame(cam, 2), b = simulated.loadFrame(cam, 2);
+    ASSERT_EQ(a.scores.has_value(), b.scores.has_value()) << "camera " << cam;
+    if (a.scores) {
+      EXPECT_EQ(a.scores->data(), b.scores->data()) << "camera " << cam;
+    }
+    ASSERT_EQ(a.detections.size(), b.detections.size()) << "camera " << cam;
+    for (std::size_t d = 0; d < a.detections.size(); ++d) {
+      EXPECT_EQ(a.detections[d].box.x_min, b.detections[d].box.x_min);
+      EXPECT_EQ(a.detections[d].box.y_max, b.detections[d].box.y_max);
+      EXPECT_EQ(a.detections[d].class_id, b.detections[d].class_id);
+    }
+  }
+  // A network of another label space, or a part with neither network nor stand-in, is an error.
+  c.net.classes = 4;
+  c.class_names.resize(4);
+  const auto four = perception::LidarSegmenter::create(c, 3);
+  nets.lidar = &four;
+  SEMFUSE_EXPECT_THROW_WITH(perception::NetworkPerception(nets, space_->size(), space_->name(), perception_),
+                            "the LiDAR network has 4 classes, the label space 'semfuse15' 15");
+  nets.lidar = &net;
+  SEMFUSE_EXPECT_THROW_WITH(perception::NetworkPerception(nets, space_->size(), space_->name()), "no network for image segmentation");
+}
+
 TEST_F(Flight, TemporalSmoothingReducesStaticFlipsAndKeepsDynamicIou) {
   // The same fused image with Eq. (6) smoothing and without it (alpha = 1), detections in
   // both, on the lower RGB-D camera (most of its pixels have depth).
-  const ScanFusion fusion(*sequence_, *space_);
+  const ScanFusion fusion(*sequence_, *space_, *perception_);
   const std::size_t cam = 1;
   const auto& stream = sequence_->manifest().cameras.at(cam);
   ASSERT_EQ(stream.kind, io::CameraKind::kRgbd);

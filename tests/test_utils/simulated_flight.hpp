@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 
 #include "semfuse/io/sequence.hpp"
+#include "semfuse/sim/error_models.hpp"
 #include "semfuse/sim/simulation.hpp"
 #include "test_utils/test_utils.hpp"
 
@@ -33,17 +34,21 @@ class SimulatedFlight : public ::testing::Test {
     space_ = new core::LabelSpace(core::LabelSpace::semfuse15());
     sim::runSimulation(cfg, *space_, dir_->path() / "flight");
     sequence_ = new io::Sequence(io::Sequence::open(dir_->path() / "flight"));
+    perception_ = new sim::SimulatedPerception(sim::SimulatedPerceptionConfig(), *space_);
   }
   static void TearDownTestSuite() {
+    delete perception_;
     delete sequence_;
     delete space_;
     delete dir_;
-    sequence_ = nullptr, space_ = nullptr, dir_ = nullptr;
+    perception_ = nullptr, sequence_ = nullptr, space_ = nullptr, dir_ = nullptr;
   }
   static std::filesystem::path flightDir() { return dir_->path() / "flight"; }
   static inline TempDir* dir_ = nullptr;
   static inline core::LabelSpace* space_ = nullptr;
   static inline io::Sequence* sequence_ = nullptr;
+  /// The simulator's error models: the perception of the "sim" backends.
+  static inline sim::SimulatedPerception* perception_ = nullptr;
 };
 
 }  // namespace semfuse::test

@@ -28,7 +28,7 @@ class Flight : public test::SimulatedFlight<Flight> {
 TEST_F(Flight, LabelPropagationWritesConfidentPseudoLabelsForEveryScan) {
   // Label propagation (Sec. 3.5) on the same flight: the camera-only map's pseudo-labels,
   // against the simulator's ground truth, and as files that read back.
-  const pipeline::ScanFusion sf(*sequence_, *space_);
+  const pipeline::ScanFusion sf(*sequence_, *space_, *perception_);
   test::TempDir out;
   LabelPropagationConfig cfg;
   const LabelPropagationStats st = propagateLabels(sf, *space_, cfg, out.path());
