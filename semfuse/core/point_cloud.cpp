@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <stdexcept>
+#include <algorithm>
 #include <string>
 
 #include "semfuse/core/log_prob.hpp"
@@ -13,6 +14,10 @@ void PointCloud::reserve(std::size_t n) {
   time_offset_s.reserve(n);
   intensity.reserve(n);
   ring.reserve(n);
+}
+
+bool PointCloud::hasRings() const {
+  return std::any_of(ring.begin(), ring.end(), [](std::uint16_t r) { return r != 0; });
 }
 
 void PointCloud::push_back(const Eigen::Vector3f& p, float dt_s, float value,

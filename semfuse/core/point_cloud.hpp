@@ -17,10 +17,14 @@ class PointCloud {
   std::vector<Eigen::Vector3f> positions;  ///< metres, in the frame the producer states
   std::vector<float> time_offset_s;        ///< per point, relative to stamp_s
   std::vector<float> intensity;            ///< sensor-specific units (reflectivity, remission)
-  std::vector<std::uint16_t> ring;         ///< beam index (0 = top beam)
+  /// Beam index (0 = top beam); 0 for every point where the source does not know it (a
+  /// KITTI .bin whose point order is not the sensor's).
+  std::vector<std::uint16_t> ring;
   std::vector<ClassId> labels;             ///< optional: empty, or one class per point
 
   std::size_t size() const { return positions.size(); }
+  /// Whether the cloud knows its points' beams (some ring is not 0).
+  bool hasRings() const;
   bool empty() const { return positions.empty(); }
   void reserve(std::size_t n);
   /// Appends a point to the always-present fields (positions, times, intensity, ring), and

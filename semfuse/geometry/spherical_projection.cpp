@@ -75,21 +75,35 @@ int SphericalProjection::rowOf(double elevation) const {
   return row;
 }
 
-std::optional<RangePixel> SphericalProjection::pixelOf(const Eigen::Vector3f& p_f) const {
+std::optional<int> SphericalProjection::columnOf(const Eigen::Vector3f& p_f, double* elevation) const {
   if (!p_f.allFinite()) return std::nullopt;
   const Eigen::Vector3d p = p_f.cast<double>();
   const double r = p.norm();
   if (r < config_.min_range_m || r > config_.max_range_m || r == 0.0) return std::nullopt;
-  const int v = rowOf(std::asin(p.z() / r));
-  if (v < 0) return std::nullopt;
-  const double u_cont = 0.5 * (1.0 - std::atan2(p.y(), p.x()) / M_PI) * config_.width;
+  if (elevation) *elevation = std::asin(p.z() / r);
+  const double u_cont = 0.5 * (1.0 - std::atan2(p.y(), p.x()) / M_PI) * config_.width;  // Eq. (18)
   int u = static_cast<int>(std::floor(u_cont));
   if (u >= config_.width) u -= config_.width;  // atan2 = -pi wraps to column 0
   if (u < 0) u = 0;
-  return RangePixel{u, v};
+  return u;
 }
 
-RangeImage SphericalProjection::project(const std::vector<Eigen::Vector3f>& points) const {
+std::optional<RangePixel> SphericalProjection::pixelOf(const Eigen::Vector3f& p_f) const {
+  double elevation = 0.0;
+  const auto u = columnOf(p_f, &elevation);
+  if (!u) return std::nullopt;
+  const int v = rowOf(elevation);
+  if (v < 0) return std::nullopt;
+  return RangePixel{*u, v};
+}
+
+RangeImage SphericalProjection::project(const std::vector<Eigen::Vector3f>& points, const std::vector<std::uint16_t>* rings,
+                                        int ring_divisor) const {
+  if (rings && rings->size() != points.size()) {
+    throw std::invalid_argument("SphericalProjection::project: " + std::to_string(rings->size()) + " rings for " +
+                                std::to_string(points.size()) + " points");
+  }
+  if (ring_divisor < 1) throw std::invalid_argument("SphericalProjection::project: ring_divisor must be positive");
   RangeImage img;
   img.width = config_.width;
   img.height = config_.height;
@@ -98,7 +112,12 @@ RangeImage SphericalProjection::project(const std::vector<Eigen::Vector3f>& poin
   img.index.assign(n_px, -1);
   img.point_pixel.assign(points.size(), RangePixel{-1, -1});
   for (std::size_t i = 0; i < points.size(); ++i) {
-    const auto px = pixelOf(points[i]);
+    std::optional<RangePixel> px;
+    if (!rings) {
+      px = pixelOf(points[i]);
+    } else if (const int v = (*rings)[i] / ring_divisor; v < config_.height) {
+      if (const auto u = columnOf(points[i], nullptr)) px = RangePixel{*u, v};
+    }
     if (!px) continue;
     img.point_pixel[i] = *px;
     ++img.num_projected;

@@ -59,8 +59,13 @@ class SphericalProjection {
   /// The pixel of a point, std::nullopt when outside the range limits or more than half a
   /// row beyond the vertical FoV.
   std::optional<RangePixel> pixelOf(const Eigen::Vector3f& p_L) const;
-  /// Projects a cloud, keeping the closest point per pixel.
-  RangeImage project(const std::vector<Eigen::Vector3f>& points_L) const;
+  /// Projects a cloud, keeping the closest point per pixel. With `rings` (one per point), a
+  /// point's row is its beam divided by `ring_divisor` instead of the row of its elevation:
+  /// the sensor's own rows, where the elevations of one beam scatter over more than a row
+  /// (a real HDL-64E's lasers sit at offsets, and its rows are not the grid's); a point whose
+  /// row is beyond the image gets no pixel.
+  RangeImage project(const std::vector<Eigen::Vector3f>& points_L, const std::vector<std::uint16_t>* rings = nullptr,
+                     int ring_divisor = 1) const;
 
   /// Azimuth atan2(y, x) of column u's centre and elevation asin(z/r) of row v's centre.
   double columnAzimuth(double u) const;
@@ -70,6 +75,8 @@ class SphericalProjection {
 
  private:
   int rowOf(double elevation_rad) const;  ///< -1 when outside the FoV
+  /// The column of a point within the range limits (and its elevation, if asked).
+  std::optional<int> columnOf(const Eigen::Vector3f& p_L, double* elevation) const;
   SphericalProjectionConfig config_;
 };
 

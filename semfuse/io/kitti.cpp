@@ -1,8 +1,10 @@
 #include "semfuse/io/kitti.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <iomanip>
+#include <limits>
 #include <sstream>
 
 #include "semfuse/core/error.hpp"
@@ -33,7 +35,57 @@ core::PointCloud readKittiBin(const std::filesystem::path& path) {
     cloud.positions[i] = {v[0], v[1], v[2]};
     cloud.intensity[i] = v[3];
   }
+  recoverRingsFromOrder(cloud, kKittiBeams);
   return cloud;
+}
+
+bool recoverRingsFromOrder(core::PointCloud& cloud, int beams) {
+  const std::size_t n = cloud.size();
+  if (beams < 2 || n < 8 * static_cast<std::size_t>(beams)) return false;
+  std::vector<double> azimuth(n);
+  for (std::size_t i = 0; i < n; ++i) azimuth[i] = std::atan2(cloud.positions[i].y(), cloud.positions[i].x());
+  auto wrapped = [](double a) { return std::remainder(a, 2 * M_PI); };  // into [-pi, pi]
+  std::size_t forward = 0;
+  for (std::size_t i = 1; i < n; ++i) forward += wrapped(azimuth[i] - azimuth[i - 1]) > 0 ? 1 : 0;
+  // The sweep's direction: KITTI's lasers turn counter-clockwise seen from above, a
+  // simulated export clockwise; a file in another order has no clear direction.
+  const double share = static_cast<double>(forward) / static_cast<double>(n - 1);
+  if (share > 0.1 && share < 0.9) return false;
+  const double direction = share >= 0.9 ? 1.0 : -1.0;
+  constexpr double kFall = 20.0 * M_PI / 180.0;
+  std::vector<std::uint16_t> ring(n, 0);
+  int beam = 0;
+  // Swept since the first point of the beam's crop, or of the whole turns: a turn's
+  // remainder carries into the next beam, so that beams end where the turns do and the
+  // noise at their ends does not drift the later ones.
+  double swept = 0.0;
+  for (std::size_t i = 1; i < n; ++i) {
+    const double step = direction * wrapped(azimuth[i] - azimuth[i - 1]);
+    swept += step;
+    if (step < -kFall || swept >= 2 * M_PI) {
+      if (++beam == beams) return false;
+      swept = step < -kFall ? 0.0 : swept - 2 * M_PI;
+    }
+    ring[i] = static_cast<std::uint16_t>(beam);
+  }
+  if (beam + 1 != beams) return false;
+  // Each beam's median elevation must lie below the one before.
+  std::vector<std::vector<float>> elevation(static_cast<std::size_t>(beams));
+  for (std::size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3f& p = cloud.positions[i];
+    const float r = p.norm();
+    if (r > 0) elevation[ring[i]].push_back(std::asin(p.z() / r));
+  }
+  float above = std::numeric_limits<float>::infinity();
+  for (auto& e : elevation) {
+    if (e.empty()) return false;
+    std::nth_element(e.begin(), e.begin() + static_cast<std::ptrdiff_t>(e.size() / 2), e.end());
+    const float median = e[e.size() / 2];
+    if (!(median < above)) return false;
+    above = median;
+  }
+  cloud.ring = std::move(ring);
+  return true;
 }
 
 void writeKittiBin(const std::filesystem::path& path, const core::PointCloud& cloud) {

@@ -24,10 +24,22 @@
 
 namespace semfuse::io {
 
-/// Reads a velodyne .bin into positions and intensity (ring and time are zero: the format
-/// has neither). A size not a multiple of 16 bytes or a non-finite coordinate throws
-/// core::FileError naming the byte offset.
+/// KITTI's LiDAR, a Velodyne HDL-64E.
+constexpr int kKittiBeams = 64;
+
+/// Reads a velodyne .bin into positions and intensity. The format stores neither time (zero)
+/// nor beams: the rings are recovered from the point order when it is the sensor's
+/// (recoverRingsFromOrder with kKittiBeams), else left 0. A size not a multiple of 16 bytes
+/// or a non-finite coordinate throws core::FileError naming the byte offset.
 core::PointCloud readKittiBin(const std::filesystem::path& path);
+
+/// The beam of every point of a scan stored beam after beam, each in firing order (KITTI's
+/// files: every laser's sweep in turn, the azimuth advancing monotonically within it; whole
+/// turns or a crop to the camera's view). A new beam starts where the azimuth falls back
+/// against the sweep by more than 20 degrees (a crop) or completes a turn (whole turns
+/// counted from the scan's first point). Kept only when consistent: `beams` beams, their median elevations falling
+/// from the first beam to the last. Returns whether cloud.ring was set (else it is left).
+bool recoverRingsFromOrder(core::PointCloud& cloud, int beams);
 void writeKittiBin(const std::filesystem::path& path, const core::PointCloud& cloud);
 
 /// One SemanticKITTI label entry.

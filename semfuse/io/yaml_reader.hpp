@@ -35,6 +35,8 @@ class YamlMapReader {
       fail(key, e.what());
     }
   }
+  /// Whether `key` holds a value.
+  bool has(const std::string& key) const { return yamlPresent(node_) && yamlPresent(node_[key]); }
   YAML::Node child(const std::string& key) {
     known_.insert(key);
     return yamlPresent(node_) ? YAML::Node(node_[key]) : YAML::Node();

@@ -1,6 +1,7 @@
 #include "semfuse/learning/dataset.hpp"
 
 #include <algorithm>
+#include <Eigen/Geometry>
 #include <cmath>
 #include <stdexcept>
 
@@ -172,9 +173,11 @@ void AugmentConfig::validate() const {
   if (!(translate_xy_m >= 0) || !(translate_z_m >= 0)) bad("translate", "must be non-negative");
   if (!(scale >= 0 && scale < 1)) bad("scale", "must be in [0, 1)");
   if (!(dropout_max >= 0 && dropout_max < 1)) bad("dropout_max", "must be in [0, 1)");
+  if (!(tilt_deg >= 0 && tilt_deg <= 30)) bad("tilt_deg", "must be in [0, 30]");
+  if (!(intensity_gain >= 0 && intensity_gain < 1)) bad("intensity_gain", "must be in [0, 1)");
 }
 
-AugmentConfig AugmentConfig::none() { return {0.0, 0.0, 0.0, 0.0, 0.0, 0.0}; }
+AugmentConfig AugmentConfig::none() { return {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0}; }
 
 core::PointCloud augment(const core::PointCloud& scan, const AugmentConfig& a, std::mt19937_64& rng) {
   std::uniform_real_distribution<double> u(-1.0, 1.0), u01(0.0, 1.0);
@@ -185,6 +188,13 @@ core::PointCloud augment(const core::PointCloud& scan, const AugmentConfig& a, s
   const float s = static_cast<float>(1.0 + a.scale * u(rng));
   const double drop = a.dropout_max * u01(rng);
   const float c = static_cast<float>(std::cos(yaw)), sn = static_cast<float>(std::sin(yaw));
+  // Drawn after the others, and only when on: the configs without them augment as before.
+  Eigen::Matrix3f tilt = Eigen::Matrix3f::Identity();
+  if (a.tilt_deg > 0) {
+    const double roll = a.tilt_deg * M_PI / 180.0 * u(rng), pitch = a.tilt_deg * M_PI / 180.0 * u(rng);
+    tilt = (Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX())).toRotationMatrix().cast<float>();
+  }
+  const float gain = a.intensity_gain > 0 ? static_cast<float>(1.0 + a.intensity_gain * u(rng)) : 1.0f;
 
   core::PointCloud out;
   out.stamp_s = scan.stamp_s;
@@ -196,9 +206,10 @@ core::PointCloud augment(const core::PointCloud& scan, const AugmentConfig& a, s
     p = Eigen::Vector3f(c * p.x() - sn * p.y(), sn * p.x() + c * p.y(), p.z());
     if (flip_y) p.y() = -p.y();
     if (flip_x) p.x() = -p.x();
+    if (a.tilt_deg > 0) p = tilt * p;
     p = s * p + t;
     out.push_back(p, scan.time_offset_s.empty() ? 0.0f : scan.time_offset_s[i],
-                  scan.intensity.empty() ? 0.0f : scan.intensity[i], scan.ring.empty() ? 0 : scan.ring[i]);
+                  scan.intensity.empty() ? 0.0f : gain * scan.intensity[i], scan.ring.empty() ? 0 : scan.ring[i]);
     if (labelled) out.labels.push_back(scan.labels[i]);
   }
   return out;

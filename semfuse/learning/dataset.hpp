@@ -87,6 +87,11 @@ struct AugmentConfig {
   double translate_z_m = 0.1;
   double scale = 0.05;             ///< factor in [1 - s, 1 + s]
   double dropout_max = 0.1;        ///< a share in [0, d] of the points is dropped
+  /// Domain randomisation for real sensors (off by default): roll and pitch each in [-t, t]
+  /// (a real car's LiDAR rides tilted, and real roads slope), and the intensity scaled by
+  /// a factor in [1 - g, 1 + g] (a real sensor's remission calibration is not the simulator's).
+  double tilt_deg = 0.0;
+  double intensity_gain = 0.0;
   /// Throws std::invalid_argument naming the field.
   void validate() const;
   static AugmentConfig none();

@@ -58,6 +58,8 @@ void readAugmentConfig(const YAML::Node& node, const std::string& where, const s
   r.read("translate_z_m", a.translate_z_m);
   r.read("scale", a.scale);
   r.read("dropout_max", a.dropout_max);
+  r.read("tilt_deg", a.tilt_deg);
+  r.read("intensity_gain", a.intensity_gain);
   r.finish();
 }
 
@@ -113,14 +115,26 @@ TrainSetup loadTrainSetup(const std::filesystem::path& path, const core::LabelSp
     q.fov_up_rad = up_deg * M_PI / 180.0;
     q.fov_down_rad = down_deg * M_PI / 180.0;
     if (!sequence.empty()) {
+      // The sequence's sensor (its rows and beam table); `width`, when given, keeps its value.
       const io::Sequence seq = io::Sequence::open(sequence);
       if (seq.manifest().lidars.empty()) p.fail("sequence", sequence + " has no LiDAR");
       const double min_r = q.min_range_m, max_r = q.max_range_m;
+      const int width = q.width;
       q = seq.manifest().lidars.front().projection();
       q.min_range_m = min_r;
       q.max_range_m = max_r;
+      if (p.has("width")) q.width = width;
     }
     r.read("subsample", m.input.subsample);
+    std::string rows;
+    r.read("rows", rows);
+    if (!rows.empty()) {
+      try {
+        m.input.rows_from_rings = perception::parseRowSource(rows);
+      } catch (const std::invalid_argument& e) {
+        r.fail("rows", e.what());
+      }
+    }
     std::string norm;
     r.read("norm", norm);
     r.finish();

@@ -23,6 +23,12 @@ const char* lidarChannelName(LidarChannel c) {
   return "?";
 }
 
+bool parseRowSource(const std::string& name) {
+  if (name == "ring") return true;
+  if (name == "elevation") return false;
+  throw std::invalid_argument("rows '" + name + "': must be ring or elevation");
+}
+
 LidarChannel parseLidarChannel(const std::string& name) {
   for (LidarChannel c : {LidarChannel::kRange, LidarChannel::kX, LidarChannel::kY, LidarChannel::kZ, LidarChannel::kIntensity}) {
     if (name == lidarChannelName(c)) return c;
@@ -99,7 +105,8 @@ RangeInput RangeImagePipeline::prepare(const core::PointCloud& cloud) const {
   in.width = projection_.width();
   in.height = projection_.height();
   in.channels = static_cast<int>(config_.channels.size());
-  in.image = projection_.project(cloud.positions);
+  in.rows_from_rings = config_.rows_from_rings && cloud.ring.size() == cloud.size() && cloud.hasRings();
+  in.image = in.rows_from_rings ? projection_.project(cloud.positions, &cloud.ring, config_.subsample) : projection_.project(cloud.positions);
   const std::size_t hw = static_cast<std::size_t>(in.width) * in.height;
   in.data.assign(hw * config_.channels.size(), 0.0f);
   in.mask.assign(hw, 0);

@@ -25,6 +25,10 @@ LidarChannel parseLidarChannel(const std::string& name);
 /// A comma-separated list of channel names ("z,intensity"); empty items are skipped.
 std::vector<LidarChannel> parseLidarChannels(const std::string& list);
 
+/// "ring" (true) or "elevation" (false): where a range image's rows come from
+/// (RangeInputConfig::rows_from_rings); throws std::invalid_argument for another name.
+bool parseRowSource(const std::string& name);
+
 /// Per-channel normalisation: (value - mean) / std.
 struct ChannelNorm {
   float mean = 0.0f, std = 1.0f;
@@ -36,6 +40,9 @@ struct RangeInputConfig {
   std::vector<LidarChannel> channels = {LidarChannel::kRange, LidarChannel::kX, LidarChannel::kY, LidarChannel::kZ,
                                         LidarChannel::kIntensity};
   std::vector<ChannelNorm> norm;  ///< one per channel; empty: identity
+  /// Rows from the points' beams (cloud.ring / subsample) when the cloud knows them, else
+  /// (and when false) from their elevations. Spelled "ring" and "elevation".
+  bool rows_from_rings = false;
   /// Throws std::invalid_argument naming the field.
   void validate() const;
   /// The projection the network sees (after subsampling).
@@ -52,6 +59,7 @@ struct RangeInput {
   std::vector<float> data;          ///< C x H x W (planar, as the network takes it); 0 where no point
   std::vector<std::uint8_t> mask;   ///< H x W: 1 where a point won the pixel
   geometry::RangeImage image;       ///< the projection, with every point's pixel
+  bool rows_from_rings = false;     ///< whether the rows are the points' beams
 };
 
 struct KnnConfig {

@@ -49,6 +49,11 @@ void printCloud(const core::PointCloud& cloud, const core::LabelSpace& space, st
       << "  intensity: [" << *imin << ", " << *imax << "]\n";
   const auto [tmin, tmax] = std::minmax_element(cloud.time_offset_s.begin(), cloud.time_offset_s.end());
   if (*tmax > *tmin) out << "  time offsets: [" << *tmin << ", " << *tmax << "] s\n";
+  if (cloud.hasRings()) {
+    out << "  beams: " << *std::max_element(cloud.ring.begin(), cloud.ring.end()) + 1 << "\n";
+  } else {
+    out << "  beams: unknown\n";
+  }
   std::vector<core::ClassId> labels = cloud.labels;
   if (labels.empty() && cloud.hasLogProbs()) labels = cloud.argmaxLabels();
   if (cloud.hasLogProbs()) out << "  class probabilities: " << cloud.numClasses() << " per point\n";

@@ -22,7 +22,8 @@ namespace fs = std::filesystem;
 std::string describeLidarInput(const perception::RangeInputConfig& in) {
   std::ostringstream s;
   const auto p = in.networkProjection();
-  s << p.width << "x" << p.height << (p.beam_elevations_rad.empty() ? "" : " (beam table)") << ", norm";
+  s << p.width << "x" << p.height << (p.beam_elevations_rad.empty() ? "" : " (beam table)") << (in.rows_from_rings ? ", rows from beams" : "")
+    << ", norm";
   for (std::size_t c = 0; c < in.channels.size(); ++c) {
     s << " " << perception::lidarChannelName(in.channels[c]);
     if (!in.norm.empty()) s << " " << std::setprecision(3) << in.norm[c].mean << "±" << in.norm[c].std;
@@ -193,6 +194,10 @@ SegmentResult segmentScan(const SegmentOptions& o, const core::LabelSpace& space
     j["predicted_share_percent"][space.nameOf(static_cast<core::ClassId>(c))] = share;
     if (hist[c]) line << " " << space.nameOf(static_cast<core::ClassId>(c)) << " " << std::fixed << std::setprecision(1) << share << "%";
   }
+  if (seg.config().input.rows_from_rings && !ri.rows_from_rings) {
+    line << "\nrows by elevation: the scan does not know its points' beams (a file not in the sensor's order)";
+  }
+  j["rows_from_beams"] = ri.rows_from_rings;
   feedback.line(line.str());
   if (!cloud.labels.empty()) {
     eval::ConfusionMatrix cm(C);

@@ -115,6 +115,41 @@ TEST(SphericalProjection, BeamTableForAKittiLikeSensor) {
   SEMFUSE_EXPECT_THROW_WITH(SphericalProjection{c}, "beam_elevations_rad[10]");
 }
 
+TEST(SphericalProjection, RowsFromRingsTakeTheBeamWhateverTheElevation) {
+  SphericalProjectionConfig c;
+  c.width = 360;
+  c.height = 4;
+  c.fov_up_rad = 2.0 * kDeg;
+  c.fov_down_rad = 6.0 * kDeg;  // 2 deg rows
+  const SphericalProjection proj(c);
+  // Three points of beam 2 whose elevations scatter over rows 1 to 3 (and one beyond the
+  // FoV), as a real sensor's do.
+  const std::vector<Eigen::Vector3f> pts = {{10, 0, std::tan(-1.0f * 0.01745f) * 10}, {0, 10, std::tan(-4.5f * 0.01745f) * 10},
+                                            {-10, 0, std::tan(-5.9f * 0.01745f) * 10}, {0, -10, std::tan(5.0f * 0.01745f) * 10}};
+  const std::vector<std::uint16_t> rings = {2, 2, 2, 2};
+  const RangeImage by_elevation = proj.project(pts), by_ring = proj.project(pts, &rings);
+  EXPECT_EQ(by_elevation.point_pixel[0].v, 1);
+  EXPECT_EQ(by_elevation.point_pixel[2].v, 3);
+  EXPECT_EQ(by_elevation.point_pixel[3].v, -1);  // above the FoV
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    EXPECT_EQ(by_ring.point_pixel[i].v, 2) << i;
+    if (i < 3) {
+      EXPECT_EQ(by_ring.point_pixel[i].u, by_elevation.point_pixel[i].u) << i;  // the columns are Eq. (18)'s
+    }
+  }
+  EXPECT_EQ(by_ring.point_pixel[3].u, 270);  // azimuth -90 deg: 0.5 (1 + 1/2) 360
+  EXPECT_EQ(by_ring.num_projected, 4u);
+  // Halved rows (a subsampled image): beam 5 goes to row 2; a beam beyond the image gets none.
+  const std::vector<std::uint16_t> high = {5, 1, 9, 7};
+  const RangeImage halved = proj.project(pts, &high, 2);
+  EXPECT_EQ(halved.point_pixel[0].v, 2);
+  EXPECT_EQ(halved.point_pixel[1].v, 0);
+  EXPECT_EQ(halved.point_pixel[2].v, -1);
+  EXPECT_EQ(halved.point_pixel[3].v, 3);
+  const std::vector<std::uint16_t> short_rings = {1, 2};
+  SEMFUSE_EXPECT_THROW_WITH(proj.project(pts, &short_rings), "2 rings for 4 points");
+}
+
 TEST(SphericalProjectionConfig, ValidateNamesTheField) {
   SphericalProjectionConfig c = os0(0, 64);
   SEMFUSE_EXPECT_THROW_WITH(c.validate(), "width");

@@ -1,7 +1,11 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <limits>
+#include <random>
+#include <tuple>
 
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/io/kitti.hpp"
@@ -37,6 +41,61 @@ TEST(KittiBin, RoundTripAndMalformedFiles) {
   atomicWriteBytes(path, raw, sizeof(raw));
   SEMFUSE_EXPECT_THROW_WITH(readKittiBin(path), "byte offset 16");
   SEMFUSE_EXPECT_THROW_WITH(readKittiBin(dir / "missing.bin"), "missing.bin");
+}
+
+/// A scan stored beam after beam: `beams` beams from +2 deg down in 0.4 deg steps, each
+/// sweeping `sector_deg` from `start_deg` in `direction`, with elevation and azimuth noise.
+core::PointCloud beamOrderedScan(int beams, double start_deg, double sector_deg, double direction, std::mt19937& rng) {
+  std::normal_distribution<double> noise(0.0, 0.1);
+  core::PointCloud c;
+  const int per_beam = 400;
+  for (int b = 0; b < beams; ++b) {
+    for (int k = 0; k < per_beam; ++k) {
+      const double az = (start_deg + direction * sector_deg * k / per_beam + noise(rng)) * M_PI / 180.0;
+      const double el = (2.0 - 0.4 * b + noise(rng)) * M_PI / 180.0, r = 5.0 + 10.0 * k / per_beam;
+      c.push_back(Eigen::Vector3f(static_cast<float>(r * std::cos(el) * std::cos(az)), static_cast<float>(r * std::cos(el) * std::sin(az)),
+                                  static_cast<float>(r * std::sin(el))),
+                  0.0f, 0.0f, 0);
+    }
+  }
+  return c;
+}
+
+TEST(KittiRings, RecoveredFromTheBeamOrderOfWholeTurnsAndCrops) {
+  std::mt19937 rng(4);
+  for (const auto& [start, sector, direction] : {std::tuple{14.0, 359.5, 1.0}, std::tuple{180.0, 359.5, -1.0}, std::tuple{-45.0, 90.0, 1.0}}) {
+    core::PointCloud c = beamOrderedScan(64, start, sector, direction, rng);
+    ASSERT_TRUE(recoverRingsFromOrder(c, 64)) << "start " << start << ", sector " << sector;
+    std::size_t wrong = 0;
+    for (std::size_t i = 0; i < c.size(); ++i) wrong += c.ring[i] != i / 400 ? 1 : 0;
+    // Only points at a beam's ends, where the noise crosses the turn, may go to a neighbour.
+    EXPECT_LT(wrong, c.size() / 200) << "start " << start << ", sector " << sector;
+    EXPECT_TRUE(c.hasRings());
+  }
+  // Another beam count, or the points in another order, is no recovery: the rings stay 0.
+  core::PointCloud c = beamOrderedScan(64, 14.0, 359.5, 1.0, rng);
+  EXPECT_FALSE(recoverRingsFromOrder(c, 32));
+  std::shuffle(c.positions.begin(), c.positions.end(), rng);
+  EXPECT_FALSE(recoverRingsFromOrder(c, 64));
+  EXPECT_FALSE(c.hasRings());
+  // Beams that rise instead of falling are not a LiDAR's firing order either.
+  core::PointCloud up = beamOrderedScan(64, 14.0, 359.5, 1.0, rng);
+  for (auto& p : up.positions) p.z() = -p.z();
+  EXPECT_FALSE(recoverRingsFromOrder(up, 64));
+}
+
+TEST(KittiRings, RealSemanticKittiScanHasItsSixtyFourBeams) {
+  SEMFUSE_REQUIRE_SHARED_DATA(data);
+  // Sequence 04 is stored in the sensor's order: every laser's turn in turn.
+  const core::PointCloud c = readKittiBin(data / "semantickitti_seq04" / "velodyne" / "000000.bin");
+  ASSERT_TRUE(c.hasRings());
+  std::vector<std::size_t> count(kKittiBeams, 0);
+  for (const auto r : c.ring) ++count.at(r);
+  // A whole turn of 2,000-odd returns per laser (the top ones see the sky in part).
+  EXPECT_GT(*std::min_element(count.begin(), count.end()), 500u);
+  EXPECT_LT(*std::max_element(count.begin(), count.end()), 2300u);
+  // Sequence 01's file is in another order: no beams, the rows come from the elevations.
+  EXPECT_FALSE(readKittiBin(data / "semantickitti_seq01" / "velodyne" / "000000.bin").hasRings());
 }
 
 TEST(KittiLabels, InstanceBitsRoundTripAndCountsMustMatch) {

@@ -145,9 +145,28 @@ TEST(Augmentation, KeepsFieldsAlignedAndPreservesGeometry) {
     }
   }
   EXPECT_GT(fewer, 15u);
+  // Tilt keeps the range and moves z; the intensity gain scales every intensity by one factor.
+  AugmentConfig tilt = AugmentConfig::none();
+  tilt.tilt_deg = 5;
+  tilt.intensity_gain = 0.5;
+  const core::PointCloud t = augment(c, tilt, rng);
+  ASSERT_EQ(t.size(), c.size());
+  double max_dz = 0;
+  const float gain = t.intensity[1] / c.intensity[1];
+  EXPECT_GE(gain, 0.5f);
+  EXPECT_LE(gain, 1.5f);
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    EXPECT_NEAR(t.positions[i].norm(), c.positions[i].norm(), 1e-5 * c.positions[i].norm() + 1e-6);
+    max_dz = std::max(max_dz, static_cast<double>(std::abs(t.positions[i].z() - c.positions[i].z())));
+    EXPECT_NEAR(t.intensity[i], gain * c.intensity[i], 1e-4f * (1 + c.intensity[i]));
+  }
+  EXPECT_GT(max_dz, 1e-3);
   AugmentConfig bad;
   bad.scale = 1.5;
   SEMFUSE_EXPECT_THROW_WITH(bad.validate(), "AugmentConfig.scale");
+  bad = AugmentConfig();
+  bad.tilt_deg = 45;
+  SEMFUSE_EXPECT_THROW_WITH(bad.validate(), "AugmentConfig.tilt_deg");
 }
 
 TEST(Datasets, LabelImageHoldsTheWinningPointsClass) {
@@ -201,6 +220,13 @@ augment: {rotation_deg: 90}
   SEMFUSE_EXPECT_THROW_WITH(loadTrainSetup(dir / "badval.yaml", space), "at most 64");
   test::writeBytes(dir / "badtype.yaml", "train: [{root: x}]\nepochs: many\n");
   SEMFUSE_EXPECT_THROW_WITH(loadTrainSetup(dir / "badtype.yaml", space), "'epochs'");
+  test::writeBytes(dir / "rows.yaml", "train: [{root: x}]\ninput: {rows: ring}\naugment: {tilt_deg: 2, intensity_gain: 0.3}\n");
+  const TrainSetup rows = loadTrainSetup(dir / "rows.yaml", space);
+  EXPECT_TRUE(rows.train.model.input.rows_from_rings);
+  EXPECT_EQ(rows.train.augment.tilt_deg, 2);
+  EXPECT_EQ(rows.train.augment.intensity_gain, 0.3);
+  test::writeBytes(dir / "badrows.yaml", "train: [{root: x}]\ninput: {rows: beams}\n");
+  SEMFUSE_EXPECT_THROW_WITH(loadTrainSetup(dir / "badrows.yaml", space), "'input.rows': rows 'beams': must be ring or elevation");
   test::writeBytes(dir / "badchan.yaml", "train: [{root: x}]\nmodel: {channels: [range, colour]}\n");
   SEMFUSE_EXPECT_THROW_WITH(loadTrainSetup(dir / "badchan.yaml", space), "'colour' is not one of");
 }

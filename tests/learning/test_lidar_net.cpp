@@ -134,6 +134,13 @@ TEST(SalsaNext, SaveLoadAndTorchScriptGiveTheSameOutputs) {
   EXPECT_EQ(loaded.forward(in), ref);
   EXPECT_EQ(toJson(loaded.config()), toJson(seg.config()));
 
+  // The rows' source is kept; a checkpoint without it (before it existed) reads as elevation.
+  perception::LidarModelConfig by_ring = seg.config();
+  by_ring.input.rows_from_rings = true;
+  EXPECT_TRUE(perception::lidarModelConfigFromJson(toJson(by_ring)).input.rows_from_rings);
+  EXPECT_EQ(toJson(seg.config()).find("\"rows\""), std::string::npos);
+  EXPECT_FALSE(perception::lidarModelConfigFromJson(toJson(seg.config())).input.rows_from_rings);
+
   seg.exportTorchScript(dir / "m.ts");
   const auto script = LidarSegmenter::load(dir / "m.ts");
   EXPECT_TRUE(script.isTorchScript());

@@ -80,6 +80,29 @@ TEST(RangeImage, SubsamplingHalvesBothDirectionsAndKeepsEverySecondBeam) {
   EXPECT_TRUE(row == 1 || row == 2) << row;  // kept beams 2 and 4 are rows 1 and 2
 }
 
+TEST(RangeImage, RowsFromRingsWhenTheCloudKnowsThemElseFromElevations) {
+  RangeInputConfig c;
+  for (int b = 0; b < 128; ++b) c.projection.beam_elevations_rad.push_back(0.78 - b * (1.56 / 127));
+  c.subsample = 2;
+  c.rows_from_rings = true;
+  const RangeImagePipeline pipeline(c);
+  // A point of beam 7 whose elevation is beam 3's (a laser offset): row 7 / 2 by its beam.
+  const double el = c.projection.beam_elevations_rad[3];
+  core::PointCloud cloud;
+  cloud.push_back(Eigen::Vector3f(static_cast<float>(10 * std::cos(el)), 0, static_cast<float>(10 * std::sin(el))), 0, 0, 7);
+  RangeInput in = pipeline.prepare(cloud);
+  EXPECT_TRUE(in.rows_from_rings);
+  EXPECT_EQ(in.image.point_pixel[0].v, 3);
+  // Rings all 0 (a file without beams): the elevation's row, and said so.
+  cloud.ring[0] = 0;
+  in = pipeline.prepare(cloud);
+  EXPECT_FALSE(in.rows_from_rings);
+  EXPECT_TRUE(in.image.point_pixel[0].v == 1 || in.image.point_pixel[0].v == 2);
+  EXPECT_TRUE(parseRowSource("ring"));
+  EXPECT_FALSE(parseRowSource("elevation"));
+  SEMFUSE_EXPECT_THROW_WITH(parseRowSource("beam"), "rows 'beam': must be ring or elevation");
+}
+
 TEST(RangeImage, OccludedPointsTakeTheirPixelOrTheirNeighboursInRange) {
   const RangeImagePipeline pipeline(smallSensor());
   const geometry::SphericalProjection proj(smallSensor().networkProjection());
