@@ -21,17 +21,28 @@ LabelEncoding parseLabelEncoding(const std::string& name) {
 
 namespace {
 
-std::vector<std::string> sequencesOf(const DatasetSource& src) {
-  const fs::path dir = src.root / "sequences";
-  if (!fs::is_directory(dir)) throw core::FileError(dir, "no such folder (expected the SemanticKITTI layout ROOT/sequences/NN)");
-  if (!src.sequences.empty()) return src.sequences;
-  std::vector<std::string> seqs;
-  for (const auto& e : fs::directory_iterator(dir)) {
-    if (e.is_directory()) seqs.push_back(e.path().filename().string());
+/// The SemanticKITTI sequence folders of a source: ROOT/sequences/NN, or ROOT itself when
+/// it holds velodyne/ (one sequence on its own).
+std::vector<fs::path> sequenceDirsOf(const DatasetSource& src) {
+  if (fs::is_directory(src.root / "velodyne") && !fs::is_directory(src.root / "sequences")) {
+    if (!src.sequences.empty()) throw core::FileError(src.root, "a single sequence folder (velodyne/ in it) takes no sequence ids");
+    return {src.root};
   }
-  std::sort(seqs.begin(), seqs.end());
+  const fs::path dir = src.root / "sequences";
+  if (!fs::is_directory(dir)) {
+    throw core::FileError(dir, "no such folder (expected the SemanticKITTI layout ROOT/sequences/NN, or a sequence folder with velodyne/)");
+  }
+  std::vector<std::string> seqs = src.sequences;
+  if (seqs.empty()) {
+    for (const auto& e : fs::directory_iterator(dir)) {
+      if (e.is_directory()) seqs.push_back(e.path().filename().string());
+    }
+    std::sort(seqs.begin(), seqs.end());
+  }
   if (seqs.empty()) throw core::FileError(dir, "no sequence folders");
-  return seqs;
+  std::vector<fs::path> dirs;
+  for (const auto& s : seqs) dirs.push_back(dir / s);
+  return dirs;
 }
 
 std::vector<fs::path> scansOf(const fs::path& velodyne) {
@@ -103,8 +114,7 @@ ScanDataset ScanDataset::load(const std::vector<DatasetSource>& sources, const c
       const std::size_t last = src.last == 0 ? lidar.stamps_s.size() : std::min(src.last, lidar.stamps_s.size());
       for (std::size_t i = src.first; i < last; i += src.every) items.push_back({{}, {}, sequences.size(), i, &src});
     } else {
-      for (const std::string& seq : sequencesOf(src)) {
-        const fs::path dir = src.root / "sequences" / seq;
+      for (const fs::path& dir : sequenceDirsOf(src)) {
         const auto bins = scansOf(dir / "velodyne");
         const std::size_t last = src.last == 0 ? bins.size() : std::min(src.last, bins.size());
         for (std::size_t i = src.first; i < last; i += src.every) {

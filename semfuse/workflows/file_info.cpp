@@ -214,20 +214,24 @@ void printOusterPcap(const fs::path& path, const core::LabelSpace& space,
   out << path.string() << ": Ouster pcap (metadata " << meta_path.filename().string() << ")\n"
       << "  packets: " << stats.packets << " (" << stats.lidar_packets << " lidar, "
       << stats.other_packets << " other, " << stats.bad_size_packets << " bad size, "
-      << stats.fragments << " fragments)\n  frames: " << scans.size() << "\n";
+      << stats.fragments << " fragments, " << stats.out_of_window << " columns outside the window)\n  frames: " << scans.size() << "\n";
   for (const auto& s : scans) {
     const std::size_t returns = s.validReturns();
-    out << "  frame " << s.frame_id << ": " << s.columns_received << "/" << s.width
+    out << "  frame " << s.frame_id << ": " << s.columns_received << "/" << s.columns_expected
         << " columns, " << returns << " returns (" << std::setprecision(3)
         << 100.0 * returns / (static_cast<double>(s.width) * s.height) << " % of pixels)\n";
     printCloud(io::ousterToCloud(s, meta), space, out);
+    if (meta.dualReturn()) {
+      out << "  second return:\n";
+      printCloud(io::ousterToCloud(s, meta, true), space, out);
+    }
   }
 }
 
 void printJson(const fs::path& path, std::ostream& out) {
   const auto j = nlohmann::json::parse(io::readTextFile(path), nullptr, false);
   if (j.is_discarded()) throw core::FileError(path, "invalid JSON");
-  if (j.contains("beam_altitude_angles")) {
+  if (j.is_object() && (j.contains("beam_altitude_angles") || j.contains("beam_intrinsics"))) {  // flat or nested (firmware 2.4+)
     printOusterMetadata(path, io::OusterMetadata::read(path), out);
     return;
   }

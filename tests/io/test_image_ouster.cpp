@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <cstring>
+#include <functional>
 #include <opencv2/core.hpp>
 
 #include "semfuse/io/file_util.hpp"
@@ -52,6 +54,122 @@ TEST(OusterMetadata, ReadsAndChecksFields) {
   SEMFUSE_EXPECT_THROW_WITH(OusterMetadata::read(dir / "m.json"), "'beam_altitude_angles' missing");
   atomicWriteText(dir / "m.json", "{ not json");
   SEMFUSE_EXPECT_THROW_WITH(OusterMetadata::read(dir / "m.json"), "invalid JSON");
+}
+
+/// The same sensor in the nested layout of firmware 2.4 and 3.x, with `profile`, `window`
+/// and, unless empty, the beam-origin field `origin`.
+std::string nestedMetadataJson(const std::string& profile, const std::string& window, const std::string& origin) {
+  return R"({"sensor_info": {"prod_line": "OS-0-32", "image_rev": "ousteros-image-prod-aries-v3.0.1"},
+    "config_params": {"lidar_mode": "512x10", "udp_port_lidar": 7502, "udp_profile_lidar": ")" + profile + R"("},
+    "beam_intrinsics": {"beam_altitude_angles": [10, 0, -10], "beam_azimuth_angles": [0, 0, 0])" + origin + R"(},
+    "lidar_intrinsics": {"lidar_to_sensor_transform": [-1,0,0,0, 0,-1,0,0, 0,0,1,36.18, 0,0,0,1]},
+    "lidar_data_format": {"columns_per_frame": 512, "columns_per_packet": 16, "pixels_per_column": 3,
+      "pixel_shift_by_row": [6, 3, 0], "udp_profile_lidar": ")" + profile + R"(", "column_window": )" + window + "}}";
+}
+
+TEST(OusterMetadata, NestedLayoutProfilesAndDefaults) {
+  TempDir dir;
+  atomicWriteText(dir / "n.json", nestedMetadataJson("RNG19_RFL8_SIG16_NIR16", "[0, 511]", R"(, "lidar_origin_to_beam_origin_mm": 27.67)"));
+  const auto m = OusterMetadata::read(dir / "n.json");
+  EXPECT_EQ(m.prod_line, "OS-0-32");
+  EXPECT_EQ(m.firmware, "ousteros-image-prod-aries-v3.0.1");
+  EXPECT_EQ(m.lidar_mode, "512x10");
+  EXPECT_EQ(m.columns_per_frame, 512);
+  EXPECT_DOUBLE_EQ(m.lidar_to_sensor(2, 3), 36.18);
+  EXPECT_EQ(m.pixel_shift_by_row, (std::vector<int>{6, 3, 0}));
+  EXPECT_EQ(m.lidarPacketSize(), 32u + 16u * (12u + 12u * 3u) + 32u);  // 12 bytes a pixel
+  EXPECT_FALSE(m.dualReturn());
+  atomicWriteText(dir / "d.json", nestedMetadataJson("RNG19_RFL8_SIG16_NIR16_DUAL", "[0, 511]", ""));
+  const auto d = OusterMetadata::read(dir / "d.json");
+  EXPECT_EQ(d.lidarPacketSize(), 32u + 16u * (12u + 16u * 3u) + 32u);
+  EXPECT_TRUE(d.dualReturn());
+  EXPECT_DOUBLE_EQ(d.lidar_origin_to_beam_origin_mm, 27.67);  // no field: the OS-0's design value
+  atomicWriteText(dir / "f.json", nestedMetadataJson("FUSA_RNG15_RFL8_NIR8_DUAL", "[0, 511]", ""));
+  EXPECT_EQ(OusterMetadata::read(dir / "f.json").lidarPacketSize(), 32u + 16u * (12u + 8u * 3u) + 32u);
+  // A window that wraps past the last column.
+  atomicWriteText(dir / "w.json", nestedMetadataJson("RNG15_RFL8_NIR8", "[500, 20]", ""));
+  EXPECT_EQ(OusterMetadata::read(dir / "w.json").windowColumns(), 33);
+  atomicWriteText(dir / "w.json", nestedMetadataJson("RNG15_RFL8_NIR8", "[0, 512]", ""));
+  SEMFUSE_EXPECT_THROW_WITH(OusterMetadata::read(dir / "w.json"), "'lidar_data_format.column_window': 512 is not a column of 512");
+  atomicWriteText(dir / "p.json", nestedMetadataJson("RNG99", "[0, 511]", ""));
+  SEMFUSE_EXPECT_THROW_WITH(OusterMetadata::read(dir / "p.json"), "profile 'RNG99' not decoded (LEGACY, RNG19_RFL8_SIG16_NIR16,");
+  atomicWriteText(dir / "x.json", R"({"sensor_info": {}, "config_params": {"lidar_mode": "512x10"}})");
+  SEMFUSE_EXPECT_THROW_WITH(OusterMetadata::read(dir / "x.json"), "'beam_intrinsics.beam_altitude_angles' missing");
+  atomicWriteText(dir / "x.json", R"({"sensor_info": {}, "config_params": {"lidar_mode": "fast"}, "beam_intrinsics": {"beam_altitude_angles": [1],
+    "beam_azimuth_angles": [0]}, "lidar_intrinsics": {"lidar_to_sensor_transform": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1]}})");
+  SEMFUSE_EXPECT_THROW_WITH(OusterMetadata::read(dir / "x.json"), "'config_params.lidar_mode': 'fast' is not COLUMNSxRATE");
+}
+
+/// One lidar packet of 16 columns from `first`, every pixel from `pixel(column, row, bytes)`.
+std::vector<std::uint8_t> packet(const OusterMetadata& m, std::size_t pixel_bytes, int first, std::uint16_t frame,
+                                 const std::function<void(int, int, std::uint8_t*)>& pixel) {
+  std::vector<std::uint8_t> p(m.lidarPacketSize(), 0);
+  std::memcpy(p.data() + 2, &frame, 2);
+  const std::size_t col_bytes = 12 + pixel_bytes * 3;
+  for (int c = 0; c < 16; ++c) {
+    std::uint8_t* col = p.data() + 32 + c * col_bytes;
+    const std::uint64_t stamp = 1000000ull * (first + c);
+    const std::uint16_t mid = static_cast<std::uint16_t>(first + c), status = 1;
+    std::memcpy(col, &stamp, 8);
+    std::memcpy(col + 8, &mid, 2);
+    std::memcpy(col + 10, &status, 2);
+    for (int r = 0; r < 3; ++r) pixel(first + c, r, col + 12 + r * pixel_bytes);
+  }
+  return p;
+}
+
+TEST(OusterPackets, DualReturnBitLayoutAndColumnWindow) {
+  TempDir dir;
+  atomicWriteText(dir / "d.json", nestedMetadataJson("RNG19_RFL8_SIG16_NIR16_DUAL", "[16, 47]", R"(, "lidar_origin_to_beam_origin_mm": 27.67)"));
+  const auto m = OusterMetadata::read(dir / "d.json");
+  // Range 19 bits (mm) with flags above them, reflectivity in byte 3; the second return in
+  // bytes 4-7; signal, signal 2 and NIR as u16 at 8, 10 and 12.
+  auto pixel = [](int c, int r, std::uint8_t* q) {
+    const std::uint32_t w1 = (static_cast<std::uint32_t>(400000 + 1000 * c + r)) | (0x1fu << 19) | (static_cast<std::uint32_t>(100 + r) << 24);
+    const std::uint32_t w2 = static_cast<std::uint32_t>(500000 + c) | (static_cast<std::uint32_t>(7) << 24);
+    const std::uint16_t nir = static_cast<std::uint16_t>(3000 + c);
+    std::memcpy(q, &w1, 4);
+    std::memcpy(q + 4, &w2, 4);
+    std::memcpy(q + 12, &nir, 2);
+  };
+  std::vector<OusterScan> scans;
+  OusterPcapStats stats;
+  for (const int first : {0, 16, 32, 48}) {
+    const auto p = packet(m, 16, first, 9, pixel);
+    EXPECT_TRUE(decodeOusterLidarPacket(p.data(), p.size(), m, scans, &stats));
+  }
+  ASSERT_EQ(scans.size(), 1u);
+  const OusterScan& s = scans[0];
+  EXPECT_EQ(stats.out_of_window, 32u);  // columns 0-15 and 48-63
+  EXPECT_EQ(s.columns_received, 32);
+  EXPECT_TRUE(s.complete());  // the window's 32 columns
+  const std::size_t k = 2u * 512u + 20u;  // row 2, column 20
+  EXPECT_EQ(s.range_mm[k], 420002u);
+  EXPECT_EQ(s.reflectivity[k], 102u);
+  EXPECT_EQ(s.range2_mm[k], 500020u);
+  EXPECT_EQ(s.reflectivity2[k], 7u);
+  EXPECT_EQ(s.nir[k], 3020u);
+  EXPECT_EQ(s.range_mm[2u * 512u + 5u], 0u);  // outside the window
+  const auto first = ousterToCloud(s, m), second = ousterToCloud(s, m, true);
+  EXPECT_EQ(first.size(), 96u);
+  EXPECT_EQ(second.size(), 96u);
+  EXPECT_NEAR(second.positions[0].norm(), 500.016, 0.1);  // column 16's second return, about the origin
+  const auto short_packet = packet(m, 16, 0, 9, pixel);
+  EXPECT_FALSE(decodeOusterLidarPacket(short_packet.data(), short_packet.size() - 1, m, scans, &stats));
+  EXPECT_EQ(stats.bad_size_packets, 1u);
+  atomicWriteText(dir / "s.json", nestedMetadataJson("RNG19_RFL8_SIG16_NIR16", "[0, 511]", ""));
+  const auto single = OusterMetadata::read(dir / "s.json");
+  std::vector<OusterScan> one;
+  const auto p = packet(single, 12, 0, 3, [](int c, int, std::uint8_t* q) {
+    const std::uint32_t w1 = static_cast<std::uint32_t>(300000 + c);
+    std::memcpy(q, &w1, 4);
+    q[4] = 55;  // reflectivity in byte 4 in the single-return layout
+  });
+  ASSERT_TRUE(decodeOusterLidarPacket(p.data(), p.size(), single, one));
+  EXPECT_EQ(one[0].range_mm[3], 300003u);
+  EXPECT_EQ(one[0].reflectivity[3], 55u);
+  EXPECT_TRUE(one[0].range2_mm.empty());
+  SEMFUSE_EXPECT_THROW_WITH(ousterToCloud(one[0], single, true), "no second return");
 }
 
 TEST(OusterDestagger, ShiftsEachRowByItsOffset) {

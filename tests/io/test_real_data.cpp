@@ -122,6 +122,53 @@ TEST(RealData, OusterOs0FrameDecodes) {
   EXPECT_LT(rowDiff(destagger(s.range_mm, meta)), 0.5 * rowDiff(s.range_mm));
 }
 
+/// Every point of `cloud` (the returns of `range`, by column then beam) lies at its measured
+/// range from the lidar origin, give or take the beam origin offset.
+void expectPointsAtTheirRanges(const core::PointCloud& cloud, const OusterScan& s, const std::vector<std::uint32_t>& range,
+                               const OusterMetadata& meta) {
+  const Eigen::Vector3d origin = meta.lidar_to_sensor.topRightCorner<3, 1>() * 1e-3;
+  std::vector<double> ranges;
+  for (int c = 0; c < s.width; ++c)
+    for (int r = 0; r < s.height; ++r)
+      if (const auto rm = range[static_cast<std::size_t>(r) * s.width + c]) ranges.push_back(rm * 1e-3);
+  ASSERT_EQ(cloud.size(), ranges.size());
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    const double d = (cloud.positions[i].cast<double>() - origin).norm();
+    ASSERT_NEAR(d, ranges[i], 0.001 * meta.lidar_origin_to_beam_origin_mm + 0.005) << "point " << i;
+  }
+}
+
+TEST(RealData, OusterFirmwareDefaultAndFunctionalSafetyProfiles) {
+  SEMFUSE_REQUIRE_SHARED_DATA(data);
+  const auto dir = data / "ouster_more";
+  // OS-2-128, firmware 2.3, the single-return profile RNG19_RFL8_SIG16_NIR16: a whole frame.
+  const auto os2 = OusterMetadata::read(dir / "OS-2-128-U1_v2.3.0_1024x10.json");
+  EXPECT_EQ(os2.udp_profile_lidar, "RNG19_RFL8_SIG16_NIR16");
+  OusterPcapStats stats;
+  const auto frames = readOusterPcap(dir / "OS-2-128-U1_v2.3.0_1024x10.pcap", os2, &stats);
+  EXPECT_EQ(stats.lidar_packets, 64u);
+  EXPECT_EQ(stats.bad_size_packets, 0u);
+  ASSERT_EQ(frames.size(), 1u);
+  EXPECT_TRUE(frames[0].complete());
+  EXPECT_NEAR(static_cast<double>(frames[0].validReturns()) / (1024.0 * 128.0), 0.913, 0.01);
+  expectPointsAtTheirRanges(ousterToCloud(frames[0], os2), frames[0], frames[0].range_mm, os2);
+  // OS-1-128, firmware 3.1 (the nested metadata), FUSA_RNG15_RFL8_NIR8_DUAL: 8 packets of
+  // one frame, both returns.
+  const auto os1 = OusterMetadata::read(dir / "OS-1-128_767798045_1024x10_20230712_120049.json");
+  EXPECT_EQ(os1.prod_line, "OS-1-128");
+  EXPECT_TRUE(os1.dualReturn());
+  EXPECT_DOUBLE_EQ(os1.lidar_origin_to_beam_origin_mm, 16.721);
+  const auto part = readOusterPcap(dir / "OS-1-128_767798045_1024x10_20230712_120049.pcap", os1, &stats);
+  ASSERT_EQ(part.size(), 1u);
+  EXPECT_EQ(part[0].columns_received, 128);  // 8 packets of 16 columns
+  EXPECT_FALSE(part[0].complete());
+  const auto first = ousterToCloud(part[0], os1), second = ousterToCloud(part[0], os1, true);
+  expectPointsAtTheirRanges(first, part[0], part[0].range_mm, os1);
+  expectPointsAtTheirRanges(second, part[0], part[0].range2_mm, os1);
+  EXPECT_GT(first.size(), 10000u);
+  EXPECT_LT(second.size(), first.size() / 4);  // a second return is the exception
+}
+
 TEST(RealData, TruncatedPcapIsAnErrorNamingThePacket) {
   SEMFUSE_REQUIRE_SHARED_DATA(data);
   const auto dir = data / "ouster_os0_128";

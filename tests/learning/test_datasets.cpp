@@ -59,6 +59,13 @@ TEST(Datasets, ReadsBothLabelEncodings) {
   EXPECT_EQ(b[0].cloud.labels[0], *space.find("road"));
   EXPECT_EQ(b[0].cloud.labels[1], *space.find("car"));
   EXPECT_EQ(b[0].cloud.labels[2], core::kUnknownClass);
+  // One sequence folder on its own (velodyne/ and labels/ in it), as the real scans come.
+  const ScanDataset one = ScanDataset::load({source(dir / "sk" / "sequences" / "00", LabelEncoding::kSemanticKitti)}, space);
+  ASSERT_EQ(one.size(), 2u);
+  EXPECT_EQ(one[0].cloud.labels, b[0].cloud.labels);
+  DatasetSource with_ids = source(dir / "sk" / "sequences" / "00", LabelEncoding::kSemanticKitti);
+  with_ids.sequences = {"00"};
+  SEMFUSE_EXPECT_THROW_WITH(ScanDataset::load({with_ids}, space), "takes no sequence ids");
 }
 
 TEST(Datasets, AMixTakesTheStatedNumberOfEvenlySpacedScansFromEachSource) {
