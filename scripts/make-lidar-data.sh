@@ -6,6 +6,8 @@
 #   OUT/flights/     the target domain: UAV flights with the Ouster OS0-128 (semfuse sequences)
 #   OUT/os0_norm.yaml  adapted input statistics of the OS0-128 (semfuse lidar-stats, no labels)
 # Usage: scripts/make-lidar-data.sh [OUT] [full|tiny]     (default: data/lidar full)
+# GRASS_CLASS=terrain labels the worlds' lawns terrain, as Cityscapes and SemanticKITTI do
+# (the presets label them vegetation): the data of the network for real scans.
 # Deterministic: the same command writes the same data. full: ~9 GB, a few minutes.
 set -euo pipefail
 out=${1:-data/lidar}
@@ -19,9 +21,16 @@ esac
 [ -x "$semfuse" ] || { echo "make-lidar-data: $semfuse not built (run make build)" >&2; exit 2; }
 mkdir -p "$out/sim"
 
+grass=${GRASS_CLASS:-vegetation}
+world() {  # preset seed: the preset's name, or a world file with the grass class
+  if [ "$grass" = vegetation ]; then echo "$1"; return; fi
+  mkdir -p "$out/worlds"
+  printf 'preset: %s\nseed: %s\ngrass_class: %s\n' "$1" "$2" "$grass" > "$out/worlds/$1-$2.yaml"
+  echo "$out/worlds/$1-$2.yaml"
+}
 drive() {  # world seed duration id
   local seq="$out/sim/drive-$1-$2"
-  [ -f "$seq/sequence.yaml" ] || "$semfuse" --log-level warn simulate --world "$1" --seed "$2" --drive \
+  [ -f "$seq/sequence.yaml" ] || "$semfuse" --log-level warn simulate --world "$(world "$1" "$2")" --seed "$2" --drive \
       --duration "$3" --no-gt-map --out "$seq"
   "$semfuse" --log-level warn export-kitti --sequence "$seq" --out "$out/source" --id "$4"
 }
@@ -34,7 +43,7 @@ drive campus 5 "$val_s" 05
 
 flight() {  # world seed
   local seq="$out/flights/$1-$2"
-  [ -f "$seq/sequence.yaml" ] || "$semfuse" --log-level warn simulate --world "$1" --seed "$2" \
+  [ -f "$seq/sequence.yaml" ] || "$semfuse" --log-level warn simulate --world "$(world "$1" "$2")" --seed "$2" \
       --duration "$flight_s" --no-gt-map --out "$seq"
 }
 flight campus 1

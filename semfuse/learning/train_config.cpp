@@ -104,7 +104,9 @@ TrainSetup loadTrainSetup(const std::filesystem::path& path, const core::LabelSp
     auto& q = m.input.projection;
     double up_deg = q.fov_up_rad * 180.0 / M_PI, down_deg = q.fov_down_rad * 180.0 / M_PI;
     std::string sequence;
+    std::vector<double> beams_deg;
     p.read("width", q.width);
+    p.read("beam_elevations_deg", beams_deg);
     p.read("height", q.height);
     p.read("fov_up_deg", up_deg);
     p.read("fov_down_deg", down_deg);
@@ -114,6 +116,14 @@ TrainSetup loadTrainSetup(const std::filesystem::path& path, const core::LabelSp
     p.finish();
     q.fov_up_rad = up_deg * M_PI / 180.0;
     q.fov_down_rad = down_deg * M_PI / 180.0;
+    if (!beams_deg.empty()) {  // a beam table (top beam first): one row a beam, the FoV its ends
+      if (!sequence.empty()) p.fail("beam_elevations_deg", "give a beam table or a sequence, not both");
+      q.beam_elevations_rad.clear();
+      for (const double b : beams_deg) q.beam_elevations_rad.push_back(b * M_PI / 180.0);
+      q.height = static_cast<int>(beams_deg.size());
+      q.fov_up_rad = q.beam_elevations_rad.front();
+      q.fov_down_rad = -q.beam_elevations_rad.back();
+    }
     if (!sequence.empty()) {
       // The sequence's sensor (its rows and beam table); `width`, when given, keeps its value.
       const io::Sequence seq = io::Sequence::open(sequence);
@@ -126,14 +136,18 @@ TrainSetup loadTrainSetup(const std::filesystem::path& path, const core::LabelSp
       if (p.has("width")) q.width = width;
     }
     r.read("subsample", m.input.subsample);
-    std::string rows;
+    std::string rows, intensity;
     r.read("rows", rows);
-    if (!rows.empty()) {
-      try {
-        m.input.rows_from_rings = perception::parseRowSource(rows);
-      } catch (const std::invalid_argument& e) {
-        r.fail("rows", e.what());
-      }
+    r.read("intensity", intensity);
+    try {
+      if (!rows.empty()) m.input.rows_from_rings = perception::parseRowSource(rows);
+    } catch (const std::invalid_argument& e) {
+      r.fail("rows", e.what());
+    }
+    try {
+      if (!intensity.empty()) m.input.intensity_rank = perception::parseIntensityMode(intensity);
+    } catch (const std::invalid_argument& e) {
+      r.fail("intensity", e.what());
     }
     std::string norm;
     r.read("norm", norm);

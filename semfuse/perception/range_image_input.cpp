@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <iomanip>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 #include <yaml-cpp/yaml.h>
@@ -27,6 +28,42 @@ bool parseRowSource(const std::string& name) {
   if (name == "ring") return true;
   if (name == "elevation") return false;
   throw std::invalid_argument("rows '" + name + "': must be ring or elevation");
+}
+
+bool parseIntensityMode(const std::string& name) {
+  if (name == "rank") return true;
+  if (name == "raw") return false;
+  throw std::invalid_argument("intensity '" + name + "': must be rank or raw");
+}
+
+std::vector<float> intensityRanks(const std::vector<float>& intensity) {
+  constexpr int kBins = 1024;
+  std::vector<float> out(intensity.size(), 0.0f);
+  float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+  for (const float v : intensity) {
+    if (std::isfinite(v)) lo = std::min(lo, v), hi = std::max(hi, v);
+  }
+  if (!(hi > lo)) {  // one value (or none): every point at the middle
+    for (std::size_t i = 0; i < intensity.size(); ++i) out[i] = std::isfinite(intensity[i]) ? 0.5f : 0.0f;
+    return out;
+  }
+  const double scale = kBins / (static_cast<double>(hi) - lo);
+  auto bin = [&](float v) { return static_cast<std::size_t>(std::min(kBins - 1, static_cast<int>((v - lo) * scale))); };
+  std::vector<std::size_t> count(kBins, 0);
+  std::size_t n = 0;
+  for (const float v : intensity) {
+    if (std::isfinite(v)) ++count[bin(v)], ++n;
+  }
+  std::vector<float> rank(kBins);
+  std::size_t below = 0;
+  for (std::size_t b = 0; b < kBins; ++b) {
+    rank[b] = static_cast<float>((static_cast<double>(below) + 0.5 * static_cast<double>(count[b])) / static_cast<double>(n));
+    below += count[b];
+  }
+  for (std::size_t i = 0; i < intensity.size(); ++i) {
+    if (std::isfinite(intensity[i])) out[i] = rank[bin(intensity[i])];
+  }
+  return out;
 }
 
 LidarChannel parseLidarChannel(const std::string& name) {
@@ -84,13 +121,15 @@ RangeInputConfig RangeInputConfig::forSensor(const geometry::SphericalProjection
 namespace {
 
 /// The value of one input channel for point i.
-float channelValue(LidarChannel c, const core::PointCloud& cloud, std::size_t i, float range) {
+float channelValue(LidarChannel c, const core::PointCloud& cloud, std::size_t i, float range, const std::vector<float>* ranks) {
   switch (c) {
     case LidarChannel::kRange: return range;
     case LidarChannel::kX: return cloud.positions[i].x();
     case LidarChannel::kY: return cloud.positions[i].y();
     case LidarChannel::kZ: return cloud.positions[i].z();
-    case LidarChannel::kIntensity: return cloud.intensity.empty() ? 0.0f : cloud.intensity[i];
+    case LidarChannel::kIntensity:
+      if (ranks) return (*ranks)[i];
+      return cloud.intensity.empty() ? 0.0f : cloud.intensity[i];
   }
   return 0.0f;
 }
@@ -108,6 +147,9 @@ RangeInput RangeImagePipeline::prepare(const core::PointCloud& cloud) const {
   in.rows_from_rings = config_.rows_from_rings && cloud.ring.size() == cloud.size() && cloud.hasRings();
   in.image = in.rows_from_rings ? projection_.project(cloud.positions, &cloud.ring, config_.subsample) : projection_.project(cloud.positions);
   const std::size_t hw = static_cast<std::size_t>(in.width) * in.height;
+  std::vector<float> ranks;
+  const bool rank = config_.intensity_rank && cloud.intensity.size() == cloud.size();
+  if (rank) ranks = intensityRanks(cloud.intensity);
   in.data.assign(hw * config_.channels.size(), 0.0f);
   in.mask.assign(hw, 0);
   for (std::size_t pix = 0; pix < hw; ++pix) {
@@ -115,7 +157,7 @@ RangeInput RangeImagePipeline::prepare(const core::PointCloud& cloud) const {
     if (i < 0) continue;
     in.mask[pix] = 1;
     for (std::size_t c = 0; c < config_.channels.size(); ++c) {
-      float v = channelValue(config_.channels[c], cloud, static_cast<std::size_t>(i), in.image.range_m[pix]);
+      float v = channelValue(config_.channels[c], cloud, static_cast<std::size_t>(i), in.image.range_m[pix], rank ? &ranks : nullptr);
       if (!config_.norm.empty()) v = (v - config_.norm[c].mean) / config_.norm[c].std;
       in.data[c * hw + pix] = v;
     }

@@ -28,6 +28,12 @@ std::vector<LidarChannel> parseLidarChannels(const std::string& list);
 /// "ring" (true) or "elevation" (false): where a range image's rows come from
 /// (RangeInputConfig::rows_from_rings); throws std::invalid_argument for another name.
 bool parseRowSource(const std::string& name);
+/// "rank" (true) or "raw" (false): RangeInputConfig::intensity_rank; throws
+/// std::invalid_argument for another name.
+bool parseIntensityMode(const std::string& name);
+/// Each intensity's rank among all of them, in [0, 1] (ties at their middle), by a
+/// 1024-bin histogram between the smallest and the largest; non-finite values rank 0.
+std::vector<float> intensityRanks(const std::vector<float>& intensity);
 
 /// Per-channel normalisation: (value - mean) / std.
 struct ChannelNorm {
@@ -43,6 +49,11 @@ struct RangeInputConfig {
   /// Rows from the points' beams (cloud.ring / subsample) when the cloud knows them, else
   /// (and when false) from their elevations. Spelled "ring" and "elevation".
   bool rows_from_rings = false;
+  /// The intensity channel as each point's rank among the scan's intensities (0..1, ties
+  /// at their middle; histogram equalisation over 1024 bins) instead of its value: a real
+  /// sensor's remission calibration, gain and units (0-1 remission, 0-255 reflectivity)
+  /// cancel, only the order within the scan stays. Spelled "rank" and "raw".
+  bool intensity_rank = false;
   /// Throws std::invalid_argument naming the field.
   void validate() const;
   /// The projection the network sees (after subsampling).

@@ -20,6 +20,7 @@ void WorldConfig::validate() const {
     throw std::invalid_argument("WorldConfig." + f + ": " + why);
   };
   if (preset != "campus" && preset != "disaster") bad("preset", "'" + preset + "' is not campus or disaster");
+  if (grass_class != "vegetation" && grass_class != "terrain") bad("grass_class", "'" + grass_class + "' is not vegetation or terrain");
   if (!(size_m >= 60 && size_m <= 2000)) bad("size_m", "must be in [60, 2000]");
   if (!(block_m >= 30 && block_m <= size_m)) bad("block_m", "must be in [30, size_m]");
   if (!(road_width_m >= 4 && road_width_m <= 20)) bad("road_width_m", "must be in [4, 20]");
@@ -78,7 +79,9 @@ WorldConfig worldConfigFromYaml(const std::string& text, const std::string& sour
     const std::string key = kv.first.as<std::string>();
     try {
       if (key == "preset" || key == "seed") continue;
-      if (auto r = reals.find(key); r != reals.end()) {
+      if (key == "grass_class") {
+        c.grass_class = kv.second.as<std::string>();
+      } else if (auto r = reals.find(key); r != reals.end()) {
         *r->second = kv.second.as<double>();
       } else if (auto i = ints.find(key); i != ints.end()) {
         *i->second = kv.second.as<int>();
@@ -202,8 +205,19 @@ class Builder {
         cls = c;
       }
     }
-    for (auto& [cls, mesh] : meshes) add(cls, "ground", std::move(mesh));
+    for (auto& [cls, mesh] : meshes) {
+      // Grass: labelled by the config's convention, with the lawn's material.
+      if (cls == kGrass) {
+        add(cfg.grass_class, "ground", std::move(mesh), material("vegetation"));
+      } else {
+        add(cls, "ground", std::move(mesh));
+      }
+    }
   }
+  /// What a ground class map says for grass: "vegetation" in the presets' convention (the
+  /// ground object as before), else a surface of its own.
+  std::string grass() const { return cfg.grass_class == "vegetation" ? "vegetation" : kGrass; }
+  static constexpr const char* kGrass = "grass";
 
   const WorldConfig& cfg;
   const core::LabelSpace& space;
@@ -374,7 +388,7 @@ CampusLayout campusLayout(Builder& b) {
     if (std::abs(ring - footpath) < 1.0) return "sidewalk";
     if (blk.pond && std::hypot(x - blk.pond->x(), (y - blk.pond->y()) * 1.3) < blk.pond->z()) return "water";
     for (const auto& t : blk.terrain) if (t.contains(Vector2d(x, y))) return "terrain";
-    return "vegetation";
+    return b.grass();
   });
 
   return L;
@@ -539,7 +553,7 @@ void disaster(Builder& b) {
     if (std::abs(y) < road_h) return "road";
     if (std::abs(y) < road_h + c.sidewalk_width_m) return "sidewalk";
     for (const auto& p : puddles) if (std::hypot(x - p.x(), y - p.y()) < p.z()) return "water";
-    for (const auto& g : grass) if (std::hypot(x - g.x(), y - g.y()) < g.z() * (1 + 0.3 * valueNoise(x / 5, y / 5, 0, 7))) return "vegetation";
+    for (const auto& g : grass) if (std::hypot(x - g.x(), y - g.y()) < g.z() * (1 + 0.3 * valueNoise(x / 5, y / 5, 0, 7))) return b.grass();
     return "terrain";
   });
   std::vector<Vector2d> sites;

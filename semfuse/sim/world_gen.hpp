@@ -25,6 +25,11 @@ struct WorldConfig {
   int parked_cars_per_block = 3;
   int trees_per_block = 10;
   int clutter_per_block = 6;
+  /// The class of lawns and grass: "vegetation" (the presets' convention, which every
+  /// committed model and figure was made with) or "terrain", Cityscapes' and SemanticKITTI's
+  /// (grass is terrain; vegetation is trees and bushes), for networks meant for real data.
+  /// The surface keeps its material (grass) either way.
+  std::string grass_class = "vegetation";
   /// Throws std::invalid_argument naming the field.
   void validate() const;
 };

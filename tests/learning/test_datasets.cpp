@@ -227,9 +227,17 @@ augment: {rotation_deg: 90}
   SEMFUSE_EXPECT_THROW_WITH(loadTrainSetup(dir / "badval.yaml", space), "at most 64");
   test::writeBytes(dir / "badtype.yaml", "train: [{root: x}]\nepochs: many\n");
   SEMFUSE_EXPECT_THROW_WITH(loadTrainSetup(dir / "badtype.yaml", space), "'epochs'");
-  test::writeBytes(dir / "rows.yaml", "train: [{root: x}]\ninput: {rows: ring}\naugment: {tilt_deg: 2, intensity_gain: 0.3}\n");
+  test::writeBytes(dir / "rows.yaml", "train: [{root: x}]\ninput: {rows: ring, intensity: rank, projection: {width: 64, "
+                                      "beam_elevations_deg: [2, 0, -3, -4, -5, -6, -7, -8, -9, -10, -11, -12, -13, -14, -15, -16]}}\naugment: {tilt_deg: 2, intensity_gain: 0.3}\n");
   const TrainSetup rows = loadTrainSetup(dir / "rows.yaml", space);
   EXPECT_TRUE(rows.train.model.input.rows_from_rings);
+  EXPECT_TRUE(rows.train.model.input.intensity_rank);
+  EXPECT_EQ(rows.train.model.input.projection.height, 16);
+  EXPECT_EQ(rows.train.model.input.projection.width, 64);
+  EXPECT_NEAR(rows.train.model.input.projection.fov_down_rad, 16 * M_PI / 180, 1e-12);
+  EXPECT_NEAR(rows.train.model.input.projection.beam_elevations_rad[1], 0.0, 1e-12);
+  test::writeBytes(dir / "badint.yaml", "train: [{root: x}]\ninput: {intensity: log}\n");
+  SEMFUSE_EXPECT_THROW_WITH(loadTrainSetup(dir / "badint.yaml", space), "'input.intensity': intensity 'log'");
   EXPECT_EQ(rows.train.augment.tilt_deg, 2);
   EXPECT_EQ(rows.train.augment.intensity_gain, 0.3);
   test::writeBytes(dir / "badrows.yaml", "train: [{root: x}]\ninput: {rows: beams}\n");

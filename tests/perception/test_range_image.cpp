@@ -103,6 +103,38 @@ TEST(RangeImage, RowsFromRingsWhenTheCloudKnowsThemElseFromElevations) {
   SEMFUSE_EXPECT_THROW_WITH(parseRowSource("beam"), "rows 'beam': must be ring or elevation");
 }
 
+TEST(RangeImage, IntensityRanksAreTheOrderWithinTheScan) {
+  const std::vector<float> v = {0.1f, 0.4f, 0.4f, 0.9f, std::nanf("")};
+  const auto r = intensityRanks(v);
+  EXPECT_NEAR(r[0], 0.125f, 1e-6);  // 4 finite values: 0 below it, itself half
+  EXPECT_NEAR(r[1], 0.5f, 1e-6);    // the two ties share their middle
+  EXPECT_EQ(r[1], r[2]);
+  EXPECT_NEAR(r[3], 0.875f, 1e-6);
+  EXPECT_EQ(r[4], 0.0f);
+  // Another calibration, gain and unit (255 x + 7): the same ranks.
+  std::vector<float> scaled;
+  for (const float x : v) scaled.push_back(255 * x + 7);
+  EXPECT_EQ(intensityRanks(scaled), r);
+  EXPECT_EQ(intensityRanks({3.0f, 3.0f}), (std::vector<float>{0.5f, 0.5f}));
+  // Through the pipeline: the channel holds the rank.
+  RangeInputConfig c = smallSensor();
+  c.channels = {LidarChannel::kIntensity};
+  c.intensity_rank = true;
+  core::PointCloud cloud;
+  cloud.push_back({5, 0, 0}, 0, 40, 0);
+  cloud.push_back({0, 5, 0}, 0, 10, 0);
+  const RangeInput in = RangeImagePipeline(c).prepare(cloud);
+  const auto at = [&](std::size_t i) {
+    const auto px = in.image.point_pixel[i];
+    return in.data[static_cast<std::size_t>(px.v) * in.width + px.u];
+  };
+  EXPECT_NEAR(at(0), 0.75f, 1e-6);
+  EXPECT_NEAR(at(1), 0.25f, 1e-6);
+  EXPECT_TRUE(parseIntensityMode("rank"));
+  EXPECT_FALSE(parseIntensityMode("raw"));
+  SEMFUSE_EXPECT_THROW_WITH(parseIntensityMode("log"), "intensity 'log': must be rank or raw");
+}
+
 TEST(RangeImage, OccludedPointsTakeTheirPixelOrTheirNeighboursInRange) {
   const RangeImagePipeline pipeline(smallSensor());
   const geometry::SphericalProjection proj(smallSensor().networkProjection());

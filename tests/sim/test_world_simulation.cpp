@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
 #include <set>
 
@@ -51,6 +52,35 @@ TEST(WorldGen, SameSeedSameWorldOtherSeedOtherWorld) {
     ASSERT_EQ(a.objects[i].mesh.vertices, b.objects[i].mesh.vertices);
   }
   EXPECT_NE(a.triangleCount() + a.objects.size() * 1000, c.triangleCount() + c.objects.size() * 1000);
+}
+
+TEST(WorldGen, GrassIsTerrainInTheRealDatasetsConvention) {
+  for (const std::string preset : {"campus", "disaster"}) {
+    WorldConfig cfg = presetWorldConfig(preset, 4);
+    const World presets = generateWorld(cfg, space());
+    cfg.grass_class = "terrain";
+    const World real = generateWorld(cfg, space());
+    const auto veg = space().id("vegetation"), terrain = space().id("terrain");
+    // Ground area by class: the grass moves from vegetation to terrain with the lawn's material.
+    auto groundArea = [](const World& w, core::ClassId c) {
+      double a = 0;
+      for (const auto& o : w.objects)
+        if (o.kind == "ground" && o.class_id == c) a += o.mesh.area();
+      return a;
+    };
+    EXPECT_GT(groundArea(presets, veg), 0.0) << preset;
+    EXPECT_EQ(groundArea(real, veg), 0.0) << preset;
+    EXPECT_NEAR(groundArea(real, terrain), groundArea(presets, terrain) + groundArea(presets, veg), 1e-3) << preset;
+    const auto lawn = std::find_if(presets.objects.begin(), presets.objects.end(), [&](const WorldObject& o) { return o.kind == "ground" && o.class_id == veg; });
+    const auto grass = std::find_if(real.objects.begin(), real.objects.end(), [&](const WorldObject& o) {
+      return o.kind == "ground" && o.class_id == terrain && o.material.reflectivity == lawn->material.reflectivity;
+    });
+    EXPECT_NE(grass, real.objects.end()) << preset;  // the lawn's material, labelled terrain
+    // Trees and bushes stay vegetation.
+    EXPECT_TRUE(std::any_of(real.objects.begin(), real.objects.end(), [&](const WorldObject& o) { return o.class_id == veg; }));
+  }
+  SEMFUSE_EXPECT_THROW_WITH(worldConfigFromYaml("grass_class: lawn\n", "w.yaml"), "grass_class: 'lawn' is not vegetation or terrain");
+  EXPECT_EQ(worldConfigFromYaml("grass_class: terrain\n", "w.yaml").grass_class, "terrain");
 }
 
 TEST(WorldGen, BadWorldFilesNameTheField) {
