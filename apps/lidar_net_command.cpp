@@ -109,7 +109,7 @@ void addSegment(CLI::App& app, const GlobalOptions& global) {
     bool knn = false;
   };
   auto o = std::make_shared<Opts>();
-  cmd->add_option("--model", o->model, "checkpoint or TorchScript file")->required();
+  cmd->add_option("--model", o->model, std::string("checkpoint or TorchScript file (default for --input: ") + workflows::kRealScanModel + ")");
   cmd->add_option("--input", o->input, "KITTI .bin or Ouster .pcap");
   cmd->add_option("--metadata", o->metadata, "Ouster metadata JSON (with .pcap)");
   cmd->add_option("--labels", o->labels, "SemanticKITTI .label of the .bin (raw ids): prints IoU");

@@ -7,7 +7,8 @@
 #   OUT/os0_norm.yaml  adapted input statistics of the OS0-128 (semfuse lidar-stats, no labels)
 # Usage: scripts/make-lidar-data.sh [OUT] [full|tiny]     (default: data/lidar full)
 # GRASS_CLASS=terrain labels the worlds' lawns terrain, as Cityscapes and SemanticKITTI do
-# (the presets label them vegetation): the data of the network for real scans.
+# (the presets label them vegetation), GROUND_RELIEF=true gives the ground curbs and uneven
+# grass and terrain (the presets' is flat): with both, the data of the network for real scans.
 # Deterministic: the same command writes the same data. full: ~9 GB, a few minutes.
 set -euo pipefail
 out=${1:-data/lidar}
@@ -21,11 +22,11 @@ esac
 [ -x "$semfuse" ] || { echo "make-lidar-data: $semfuse not built (run make build)" >&2; exit 2; }
 mkdir -p "$out/sim"
 
-grass=${GRASS_CLASS:-vegetation}
-world() {  # preset seed: the preset's name, or a world file with the grass class
-  if [ "$grass" = vegetation ]; then echo "$1"; return; fi
+grass=${GRASS_CLASS:-vegetation} relief=${GROUND_RELIEF:-false}
+world() {  # preset seed: the preset's name, or a world file with the grass class and relief
+  if [ "$grass" = vegetation ] && [ "$relief" = false ]; then echo "$1"; return; fi
   mkdir -p "$out/worlds"
-  printf 'preset: %s\nseed: %s\ngrass_class: %s\n' "$1" "$2" "$grass" > "$out/worlds/$1-$2.yaml"
+  printf 'preset: %s\nseed: %s\ngrass_class: %s\nground_relief: %s\n' "$1" "$2" "$grass" "$relief" > "$out/worlds/$1-$2.yaml"
   echo "$out/worlds/$1-$2.yaml"
 }
 drive() {  # world seed duration id

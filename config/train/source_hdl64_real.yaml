@@ -3,6 +3,8 @@
 # sensor differ (docs/lidar.md, "Real scans"):
 # - labels as the real datasets have them: lawns are terrain, vegetation is trees and bushes
 #   (GRASS_CLASS=terrain; the presets label lawns vegetation);
+# - a ground with relief (GROUND_RELIEF=true): curbs, uneven grass and terrain, so that a road
+#   differs from a field by its height and roughness, not only by its intensity;
 # - the range image's rows are the sensor's beams (rows: ring): a real HDL-64E's lasers sit
 #   at offsets and its car rides tilted, so one beam's elevations scatter over two rows of an
 #   even grid and leave wavy empty rows that the simulator never has. A real KITTI .bin gives
@@ -10,7 +12,7 @@
 # - the intensity as its rank within the scan (intensity: rank): the real sensor's remission
 #   calibration is not the simulator's (median 0.28 against 0.09);
 # - roll and pitch randomised by up to 3 degrees (a real car rides tilted, real roads slope).
-# Data: GRASS_CLASS=terrain scripts/make-lidar-data.sh data/lidar-real
+# Data: GRASS_CLASS=terrain GROUND_RELIEF=true scripts/make-lidar-data.sh data/lidar-real
 #   semfuse train --config config/train/source_hdl64_real.yaml --out models/lidar/source_hdl64_real
 model:
   width: 0.25

@@ -81,6 +81,8 @@ WorldConfig worldConfigFromYaml(const std::string& text, const std::string& sour
       if (key == "preset" || key == "seed") continue;
       if (key == "grass_class") {
         c.grass_class = kv.second.as<std::string>();
+      } else if (key == "ground_relief") {
+        c.ground_relief = kv.second.as<bool>();
       } else if (auto r = reals.find(key); r != reals.end()) {
         *r->second = kv.second.as<double>();
       } else if (auto i = ints.find(key); i != ints.end()) {
@@ -185,13 +187,30 @@ class Builder {
     return m;
   }
 
-  /// Builds one ground object per class from a class map sampled on a grid, merging runs of
-  /// equal cells into single quads so that the ground costs few triangles.
+  /// Builds one ground object per class from a class map sampled on a grid: flat, merging
+  /// runs of equal cells into single quads so that the ground costs few triangles, or with
+  /// relief (WorldConfig::ground_relief).
   void ground(const std::function<std::string(double, double)>& classAt) {
+    std::map<std::string, TriangleMesh> meshes;
+    if (cfg.ground_relief) {
+      reliefGround(classAt, meshes);
+    } else {
+      flatGround(classAt, meshes);
+    }
+    for (auto& [cls, mesh] : meshes) {
+      // Grass: labelled by the config's convention, with the lawn's material.
+      if (cls == kGrass) {
+        add(cfg.grass_class, "ground", std::move(mesh), material("vegetation"));
+      } else {
+        add(cls, "ground", std::move(mesh));
+      }
+    }
+  }
+
+  void flatGround(const std::function<std::string(double, double)>& classAt, std::map<std::string, TriangleMesh>& meshes) const {
     const double cell = cfg.ground_cell_m;
     const double lo = world.bounds.min().x();
     const int n = static_cast<int>(std::round(cfg.size_m / cell));
-    std::map<std::string, TriangleMesh> meshes;
     for (int j = 0; j < n; ++j) {
       const double y = lo + (j + 0.5) * cell;
       int start = 0;
@@ -205,12 +224,58 @@ class Builder {
         cls = c;
       }
     }
-    for (auto& [cls, mesh] : meshes) {
-      // Grass: labelled by the config's convention, with the lawn's material.
-      if (cls == kGrass) {
-        add(cfg.grass_class, "ground", std::move(mesh), material("vegetation"));
-      } else {
-        add(cls, "ground", std::move(mesh));
+  }
+
+  /// The ground's height with relief: sidewalks a curb (12 cm) above the road, grass and
+  /// terrain uneven at two scales (a few cm over a metre, +-15 cm over tens of metres,
+  /// 5 cm up on average), water 5 cm down; roads and the rest flat at 0.
+  float reliefAt(const std::string& cls, double x, double y) const {
+    if (cls == "sidewalk") return 0.12f;
+    if (cls == "water") return -0.05f;
+    if (cls == "terrain" || cls == "vegetation" || cls == kGrass) {
+      const std::uint64_t s = deriveSeed(cfg.seed, 31, 0);
+      return 0.05f + 0.15f * valueNoise2(static_cast<float>(x / 12), static_cast<float>(y / 12), s) +
+             0.03f * valueNoise2(static_cast<float>(x / 0.8), static_cast<float>(y / 0.8), s + 1);
+    }
+    return 0.0f;
+  }
+
+  /// One quad a cell, its corners at their class's height, and a wall where two cells'
+  /// heights differ along their shared edge (a curb, a bank), facing the lower one and
+  /// belonging to the higher one's class.
+  void reliefGround(const std::function<std::string(double, double)>& classAt, std::map<std::string, TriangleMesh>& meshes) const {
+    const double cell = cfg.ground_cell_m;
+    const double lo = world.bounds.min().x();
+    const int n = static_cast<int>(std::round(cfg.size_m / cell));
+    std::vector<std::string> cls(static_cast<std::size_t>(n) * n);
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) cls[static_cast<std::size_t>(j) * n + i] = classAt(lo + (i + 0.5) * cell, lo + (j + 0.5) * cell);
+    auto at = [&](int i, int j) -> const std::string& { return cls[static_cast<std::size_t>(j) * n + i]; };
+    auto quad = [](TriangleMesh& m, const Vector3f& a, const Vector3f& b, const Vector3f& c, const Vector3f& d) {
+      const int k = static_cast<int>(m.vertices.size());
+      m.vertices.insert(m.vertices.end(), {a, b, c, d});
+      m.triangles.emplace_back(k, k + 1, k + 2);
+      m.triangles.emplace_back(k, k + 2, k + 3);
+    };
+    for (int j = 0; j < n; ++j) {
+      for (int i = 0; i < n; ++i) {
+        const std::string& c = at(i, j);
+        const float x0 = static_cast<float>(lo + i * cell), x1 = static_cast<float>(lo + (i + 1) * cell);
+        const float y0 = static_cast<float>(lo + j * cell), y1 = static_cast<float>(lo + (j + 1) * cell);
+        const auto h = [&](const std::string& k, float x, float y) { return reliefAt(k, x, y); };
+        quad(meshes[c], {x0, y0, h(c, x0, y0)}, {x1, y0, h(c, x1, y0)}, {x1, y1, h(c, x1, y1)}, {x0, y1, h(c, x0, y1)});
+        if (i + 1 < n && at(i + 1, j) != c) {  // the edge x = x1 with the cell to +x
+          const std::string& o = at(i + 1, j);
+          const float a0 = h(c, x1, y0), a1 = h(c, x1, y1), b0 = h(o, x1, y0), b1 = h(o, x1, y1);
+          if (a0 + a1 > b0 + b1 + 2e-3f) quad(meshes[c], {x1, y0, b0}, {x1, y1, b1}, {x1, y1, a1}, {x1, y0, a0});
+          else if (b0 + b1 > a0 + a1 + 2e-3f) quad(meshes[o], {x1, y1, a1}, {x1, y0, a0}, {x1, y0, b0}, {x1, y1, b1});
+        }
+        if (j + 1 < n && at(i, j + 1) != c) {  // the edge y = y1 with the cell to +y
+          const std::string& o = at(i, j + 1);
+          const float a0 = h(c, x0, y1), a1 = h(c, x1, y1), b0 = h(o, x0, y1), b1 = h(o, x1, y1);
+          if (a0 + a1 > b0 + b1 + 2e-3f) quad(meshes[c], {x1, y1, b1}, {x0, y1, b0}, {x0, y1, a0}, {x1, y1, a1});
+          else if (b0 + b1 > a0 + a1 + 2e-3f) quad(meshes[o], {x0, y1, a0}, {x1, y1, a1}, {x1, y1, b1}, {x0, y1, b0});
+        }
       }
     }
   }

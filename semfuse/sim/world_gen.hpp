@@ -30,6 +30,10 @@ struct WorldConfig {
   /// (grass is terrain; vegetation is trees and bushes), for networks meant for real data.
   /// The surface keeps its material (grass) either way.
   std::string grass_class = "vegetation";
+  /// The ground with relief (off in the presets): curbs, uneven grass and terrain, water a
+  /// little down (Builder::reliefAt). Flat, only the surface's class and intensity tell a
+  /// road from a lawn; on a real street its height and roughness do too.
+  bool ground_relief = false;
   /// Throws std::invalid_argument naming the field.
   void validate() const;
 };

@@ -153,7 +153,13 @@ SegmentResult segmentScan(const SegmentOptions& o, const core::LabelSpace& space
   std::string stem;
   ScanFile scan = segmentInput(o, space, stem);
   core::PointCloud& cloud = scan.cloud;
-  const auto seg = perception::loadLidarNetwork(o.model.model, scan.projection ? &*scan.projection : nullptr, o.model.norm, o.model.adapt);
+  std::string model = o.model.model;
+  if (model.empty()) {
+    if (!o.sequence.empty()) throw std::invalid_argument("--model is needed with --sequence (the default is for real scan files)");
+    model = kRealScanModel;
+    feedback.line(std::string("model: ") + kRealScanModel + " (the default for real scans)");
+  }
+  const auto seg = perception::loadLidarNetwork(model, scan.projection ? &*scan.projection : nullptr, o.model.norm, o.model.adapt);
   perception::KnnConfig knn;
   knn.enabled = o.knn;
   const perception::RangeInput ri = seg.pipeline().prepare(cloud);
@@ -184,7 +190,7 @@ SegmentResult segmentScan(const SegmentOptions& o, const core::LabelSpace& space
   for (std::size_t i = 0; i < cloud.size(); ++i) {
     if (ri.image.point_pixel[i].u >= 0) ++hist[pred[i]];
   }
-  nlohmann::json j = {{"model", o.model.model}, {"points", cloud.size()}, {"without_pixel", r.without_pixel},
+  nlohmann::json j = {{"model", model}, {"points", cloud.size()}, {"without_pixel", r.without_pixel},
                       {"input", describeLidarInput(seg.config().input)}};
   std::ostringstream line;
   line << stem << ": " << cloud.size() << " points (" << r.without_pixel << " outside the network's FoV), input "

@@ -76,6 +76,10 @@ struct SegmentOptions {
   bool knn = false;
   std::string out;
 };
+/// The network for real scan files (a KITTI .bin, an Ouster pcap): `semfuse segment`'s
+/// default (docs/lidar.md, "Real scans").
+constexpr const char* kRealScanModel = "models/lidar/source_hdl64_real/best.pt";
+
 struct SegmentResult {
   std::size_t points = 0, without_pixel = 0;
   std::vector<double> predicted_share;  ///< per class, of the points with a pixel
@@ -83,7 +87,8 @@ struct SegmentResult {
   std::vector<std::filesystem::path> written;  ///< OUT/STEM_pred.{png,ply,json}
 };
 /// `semfuse segment`: one scan through the network; the class image, the PLY with
-/// probabilities and a JSON summary.
+/// probabilities and a JSON summary. Without a model, a real scan file takes kRealScanModel
+/// (a sequence's scan needs one named).
 SegmentResult segmentScan(const SegmentOptions& options, const core::LabelSpace& space, const Feedback& feedback = {});
 
 }  // namespace semfuse::workflows

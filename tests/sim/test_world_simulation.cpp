@@ -83,6 +83,37 @@ TEST(WorldGen, GrassIsTerrainInTheRealDatasetsConvention) {
   EXPECT_EQ(worldConfigFromYaml("grass_class: terrain\n", "w.yaml").grass_class, "terrain");
 }
 
+TEST(WorldGen, GroundReliefRaisesCurbsAndRoughensTerrain) {
+  WorldConfig cfg = presetWorldConfig("campus", 4);
+  cfg.size_m = 120;
+  const World flat = generateWorld(cfg, space());
+  cfg.ground_relief = true;
+  const World relief = generateWorld(cfg, space());
+  ASSERT_EQ(flat.objects.size(), relief.objects.size());  // the same world, only its ground changed
+  auto heights = [](const World& w, core::ClassId c) {
+    std::pair<float, float> r{1e9f, -1e9f};
+    for (const auto& o : w.objects)
+      if (o.kind == "ground" && o.class_id == c)
+        for (const auto& v : o.mesh.vertices) r = {std::min(r.first, v.z()), std::max(r.second, v.z())};
+    return r;
+  };
+  const auto road = heights(relief, space().id("road")), walk = heights(relief, space().id("sidewalk")),
+             lawn = heights(relief, space().id("vegetation"));
+  EXPECT_FLOAT_EQ(road.second, 0.0f);  // flat; its walls only go down (to lower terrain)
+  EXPECT_LE(walk.first, 0.0f);         // the curb's face reaches down to the road
+  std::size_t top = 0, all = 0;        // the sidewalk's surface: 12 cm up
+  for (const auto& o : relief.objects)
+    if (o.kind == "ground" && o.class_id == space().id("sidewalk"))
+      for (const auto& v : o.mesh.vertices) top += v.z() == 0.12f, ++all;
+  EXPECT_GT(top, all * 7 / 10);
+  EXPECT_LT(lawn.first, -0.02f);        // uneven
+  EXPECT_GT(lawn.second, 0.12f);
+  EXPECT_LE(lawn.second, 0.23f + 1e-4f);
+  EXPECT_EQ(heights(flat, space().id("sidewalk")).second, 0.0f);
+  SEMFUSE_EXPECT_THROW_WITH(worldConfigFromYaml("ground_relief: sometimes\n", "w.yaml"), "field 'ground_relief'");
+  EXPECT_TRUE(worldConfigFromYaml("ground_relief: true\n", "w.yaml").ground_relief);
+}
+
 TEST(WorldGen, BadWorldFilesNameTheField) {
   SEMFUSE_EXPECT_THROW_WITH(worldConfigFromYaml("preset: city\n", "w.yaml"), "preset");
   SEMFUSE_EXPECT_THROW_WITH(worldConfigFromYaml("preset: campus\nsize_m: 10\n", "w.yaml"), "size_m");
