@@ -70,4 +70,12 @@ grep -F "espnetv2_s_0.5_city_1024x512.pth: tensor 'base_net.level1.conv.weight' 
 "$semfuse" thermal-detect --images "$shared/data/thermal_flir_jpeg/people_lab.jpg" --out "$out/thermal" > "$out.thermal.log" 2>&1 || { cat "$out.thermal.log"; exit 1; }
 grep -E "people_lab.jpg: 240x240, [1-9][0-9]* person detections" "$out.thermal.log"
 [ -f "$out/thermal/people_lab_detections.png" ]
-echo "real data: kitti-frame and thermal-detect ok"
+# A real scan through segment without --model: the network for real scans, named, with its
+# IoU table against the scan's labels; the same with a simulated sequence is an error.
+k=$shared/data/semantickitti_seq04
+"$semfuse" segment --input "$k/velodyne/000000.bin" --labels "$k/labels/000000.label" --out "$out/segment" > "$out.segment.log" 2>&1 || { cat "$out.segment.log"; exit 1; }
+grep -F "model: models/lidar/source_hdl64_real/best.pt (the default for real scans)" "$out.segment.log"
+grep -F "rows from beams, intensity ranked in the scan" "$out.segment.log"
+grep -E "^\| \*\*mean\*\* \| \*\*[0-9.]+\*\* \|" "$out.segment.log"
+[ -f "$out/segment/000000_pred.png" ] && [ -f "$out/segment/000000_pred.ply" ]
+echo "real data: kitti-frame, thermal-detect and segment ok"

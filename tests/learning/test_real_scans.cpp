@@ -1,8 +1,10 @@
-// The committed source-domain model on the real scans in ../shared/data: the SemanticKITTI
-// scan (a real HDL-64E, the sensor the simulated source domain imitates) and the Ouster
-// OS0-128 frame. Behaviour is asserted (every point gets a distribution, the projected
-// ones from the network); the accuracy on the labelled scan is printed and recorded, not
-// asserted, since the model has never seen real data (docs/lidar.md reports it).
+// The committed LiDAR models on the real scans in ../shared/data: the source-domain model
+// (simulated drives as the presets make them) and the model for real scans (simulated
+// drives made to transfer: docs/lidar.md, "Real scans"), on the SemanticKITTI scans (a real
+// HDL-64E, the sensor the simulated source domain imitates) and the Ouster frames.
+// Behaviour is asserted (every point gets a distribution, the projected ones from the
+// network); the source model's accuracy is printed and recorded, the real-scan model's has
+// floors a little under what docs/lidar.md measures. Neither model has seen a real label.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -11,6 +13,8 @@
 #include "semfuse/eval/confusion_matrix.hpp"
 #include "semfuse/io/kitti.hpp"
 #include "semfuse/io/ouster.hpp"
+#include "semfuse/learning/dataset.hpp"
+#include "semfuse/learning/trainer.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
 #include "test_utils/test_utils.hpp"
 
@@ -18,6 +22,9 @@ namespace semfuse::perception {
 namespace {
 
 const std::filesystem::path kModel = std::filesystem::path(SEMFUSE_MODELS_DIR) / "lidar" / "source_hdl64" / "best.pt";
+// Measured 7.4 % (seq 04, 6 scans) and 9.9 % (seq 01, 1 scan): docs/lidar.md.
+constexpr double kSeq04Floor = 0.06, kSeq01Floor = 0.08;
+const std::filesystem::path kRealModel = std::filesystem::path(SEMFUSE_MODELS_DIR) / "lidar" / "source_hdl64_real" / "best.pt";
 
 void expectDistributions(const core::PointCloud& c) {
   ASSERT_EQ(c.numClasses(), 15u);
@@ -61,6 +68,42 @@ TEST(RealScans, SourceModelOnSemanticKittiAndOuster) {
   const LidarSegmentStats so = seg.segment(os0);
   EXPECT_EQ(so.without_pixel, 0u);
   expectDistributions(os0);
+}
+
+TEST(RealScans, RealScanModelOnSemanticKittiAboveItsFloors) {
+  SEMFUSE_REQUIRE_SHARED_DATA(data);
+  ASSERT_TRUE(std::filesystem::exists(kRealModel)) << kRealModel << " is committed with the repository";
+  const core::LabelSpace space = core::LabelSpace::semfuse15();
+  const auto seg = LidarSegmenter::load(kRealModel);
+  ASSERT_TRUE(seg.config().input.rows_from_rings);
+  ASSERT_TRUE(seg.config().input.intensity_rank);
+  struct Case {
+    const char* folder;
+    double floor;
+  };
+  for (const Case& c : {Case{"semantickitti_seq04", kSeq04Floor}, Case{"semantickitti_seq01", kSeq01Floor}}) {
+    learning::DatasetSource src;
+    src.root = data / c.folder;
+    src.encoding = learning::LabelEncoding::kSemanticKitti;
+    const learning::ScanDataset set = learning::ScanDataset::load({src}, space);
+    const eval::ConfusionMatrix cm = learning::evaluateSegmenter(seg, set);
+    std::printf("%s (%zu scans): point-wise mIoU %.1f %% (floor %.1f %%)\n", c.folder, set.size(), 100 * cm.meanIou(), 100 * c.floor);
+    EXPECT_GE(cm.meanIou(), c.floor) << c.folder;
+  }
+  // Sequence 04's file gives its beams; sequence 01's does not (rows by elevation).
+  EXPECT_TRUE(io::readKittiBin(data / "semantickitti_seq04" / "velodyne" / "000000.bin").hasRings());
+  // The Ouster frames (128 beams to the network's 64 rows by beam, reflectivity ranked):
+  // every point gets a distribution.
+  for (const auto& [dir, name] : {std::pair{"ouster_os0_128", "OS-0-128-U1_v2.3.0_1024x10"}, std::pair{"ouster_more", "OS-2-128-U1_v2.3.0_1024x10"}}) {
+    const auto meta = io::OusterMetadata::read(data / dir / (std::string(name) + ".json"));
+    core::PointCloud cloud = io::ousterToCloud(io::readOusterPcap(data / dir / (std::string(name) + ".pcap"), meta).at(0), meta);
+    LidarSegmenter s = LidarSegmenter::load(kRealModel);
+    s.setInput(s.config().input.forSensor(meta.projectionConfig()));
+    EXPECT_EQ(s.pipeline().height(), 64) << name;
+    const LidarSegmentStats st = s.segment(cloud);
+    EXPECT_EQ(st.without_pixel, 0u) << name;
+    expectDistributions(cloud);
+  }
 }
 
 }  // namespace
