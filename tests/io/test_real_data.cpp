@@ -75,6 +75,22 @@ TEST(RealData, SemanticKittiLabelHistogram) {
   EXPECT_EQ(hist["car"], 321u);
 }
 
+/// Every point of `cloud` (the returns of `range`, by column then beam) lies at its measured
+/// range from the lidar origin, give or take the beam origin offset.
+void expectPointsAtTheirRanges(const core::PointCloud& cloud, const OusterScan& s, const std::vector<std::uint32_t>& range,
+                               const OusterMetadata& meta) {
+  const Eigen::Vector3d origin = meta.lidar_to_sensor.topRightCorner<3, 1>() * 1e-3;
+  std::vector<double> ranges;
+  for (int c = 0; c < s.width; ++c)
+    for (int r = 0; r < s.height; ++r)
+      if (const auto rm = range[static_cast<std::size_t>(r) * s.width + c]) ranges.push_back(rm * 1e-3);
+  ASSERT_EQ(cloud.size(), ranges.size());
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    const double d = (cloud.positions[i].cast<double>() - origin).norm();
+    ASSERT_NEAR(d, ranges[i], 0.001 * meta.lidar_origin_to_beam_origin_mm + 0.005) << "point " << i;
+  }
+}
+
 TEST(RealData, OusterOs0FrameDecodes) {
   SEMFUSE_REQUIRE_SHARED_DATA(data);
   const auto dir = data / "ouster_os0_128";
@@ -94,17 +110,7 @@ TEST(RealData, OusterOs0FrameDecodes) {
   EXPECT_NEAR(span_s, 0.1 * 1023 / 1024, 2e-3);
   const auto cloud = ousterToCloud(s, meta);
   ASSERT_EQ(cloud.size(), s.validReturns());
-  // Each point lies at its measured range from the lidar origin, give or take the beam
-  // origin offset (27.67 mm).
-  const Eigen::Vector3d origin = meta.lidar_to_sensor.topRightCorner<3, 1>() * 1e-3;
-  std::vector<double> ranges;  // in the order ousterToCloud emits points: by column, then beam
-  for (int c = 0; c < s.width; ++c)
-    for (int r = 0; r < s.height; ++r)
-      if (const auto rm = s.range_mm[static_cast<std::size_t>(r) * s.width + c]) ranges.push_back(rm * 1e-3);
-  for (std::size_t i = 0; i < cloud.size(); ++i) {
-    const double d = (cloud.positions[i].cast<double>() - origin).norm();
-    ASSERT_NEAR(d, ranges[i], 0.03) << "point " << i;
-  }
+  expectPointsAtTheirRanges(cloud, s, s.range_mm, meta);
   // Destaggering aligns the beams in azimuth: neighbouring rows then agree far better.
   auto rowDiff = [&](const std::vector<std::uint32_t>& img) {
     double sum = 0;
@@ -120,22 +126,6 @@ TEST(RealData, OusterOs0FrameDecodes) {
     return sum / n;
   };
   EXPECT_LT(rowDiff(destagger(s.range_mm, meta)), 0.5 * rowDiff(s.range_mm));
-}
-
-/// Every point of `cloud` (the returns of `range`, by column then beam) lies at its measured
-/// range from the lidar origin, give or take the beam origin offset.
-void expectPointsAtTheirRanges(const core::PointCloud& cloud, const OusterScan& s, const std::vector<std::uint32_t>& range,
-                               const OusterMetadata& meta) {
-  const Eigen::Vector3d origin = meta.lidar_to_sensor.topRightCorner<3, 1>() * 1e-3;
-  std::vector<double> ranges;
-  for (int c = 0; c < s.width; ++c)
-    for (int r = 0; r < s.height; ++r)
-      if (const auto rm = range[static_cast<std::size_t>(r) * s.width + c]) ranges.push_back(rm * 1e-3);
-  ASSERT_EQ(cloud.size(), ranges.size());
-  for (std::size_t i = 0; i < cloud.size(); ++i) {
-    const double d = (cloud.positions[i].cast<double>() - origin).norm();
-    ASSERT_NEAR(d, ranges[i], 0.001 * meta.lidar_origin_to_beam_origin_mm + 0.005) << "point " << i;
-  }
 }
 
 TEST(RealData, OusterFirmwareDefaultAndFunctionalSafetyProfiles) {
