@@ -1,4 +1,5 @@
-# The source-domain LiDAR network for real HDL-64E scans: as source_hdl64.yaml (SalsaNext
+# A step of docs/lidar.md's table of the network for real scans (its second row, stopped
+# after 3 epochs there): as source_hdl64.yaml (SalsaNext
 # width 0.25 on the simulated car drives), but the range image's rows are the sensor's
 # beams (`rows: ring`, the HDL-64E's beam table) instead of an even grid over its FoV. A
 # real HDL-64E's lasers sit at offsets and its car rides tilted, so one beam's elevations
@@ -12,8 +13,11 @@ model:
   dropout: 0.2
   channels: [range, x, y, z, intensity]
 input:
-  # The simulated HDL-64E's 64 beams at 512 columns (a quarter of its 2048).
-  projection: {sequence: data/lidar/sim/drive-campus-2, width: 512, max_range_m: 120}
+  # The simulated HDL-64E's 64 beams (sim::LidarModel::hdl64e), 512 columns (a quarter of its 2048).
+  projection:
+    width: 512
+    max_range_m: 120
+    beam_elevations_deg: [2.0000, 1.6668, 1.3335, 1.0003, 0.6671, 0.3339, 0.0006, -0.3326, -0.6658, -0.9990, -1.3323, -1.6655, -1.9987, -2.3319, -2.6652, -2.9984, -3.3316, -3.6648, -3.9981, -4.3313, -4.6645, -4.9977, -5.3310, -5.6642, -5.9974, -6.3306, -6.6639, -6.9971, -7.3303, -7.6635, -7.9968, -8.3300, -8.8300, -9.3484, -9.8668, -10.3852, -10.9035, -11.4219, -11.9403, -12.4587, -12.9771, -13.4955, -14.0139, -14.5323, -15.0506, -15.5690, -16.0874, -16.6058, -17.1242, -17.6426, -18.1610, -18.6794, -19.1977, -19.7161, -20.2345, -20.7529, -21.2713, -21.7897, -22.3081, -22.8265, -23.3448, -23.8632, -24.3816, -24.9000]
   subsample: 1
   rows: ring
   norm: auto
