@@ -136,19 +136,18 @@ TrainSetup loadTrainSetup(const std::filesystem::path& path, const core::LabelSp
       if (p.has("width")) q.width = width;
     }
     r.read("subsample", m.input.subsample);
-    std::string rows, intensity;
-    r.read("rows", rows);
-    r.read("intensity", intensity);
-    try {
-      if (!rows.empty()) m.input.rows_from_rings = perception::parseRowSource(rows);
-    } catch (const std::invalid_argument& e) {
-      r.fail("rows", e.what());
-    }
-    try {
-      if (!intensity.empty()) m.input.intensity_rank = perception::parseIntensityMode(intensity);
-    } catch (const std::invalid_argument& e) {
-      r.fail("intensity", e.what());
-    }
+    // A named choice, parsed when present; a bad name fails naming the key.
+    auto readChoice = [&r](const char* key, bool& out, bool (*parse)(const std::string&)) {
+      std::string name;
+      r.read(key, name);
+      try {
+        if (!name.empty()) out = parse(name);
+      } catch (const std::invalid_argument& e) {
+        r.fail(key, e.what());
+      }
+    };
+    readChoice("rows", m.input.rows_from_rings, perception::parseRowSource);
+    readChoice("intensity", m.input.intensity_rank, perception::parseIntensityMode);
     std::string norm;
     r.read("norm", norm);
     r.finish();
