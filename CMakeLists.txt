@@ -38,6 +38,9 @@ find_package(tsl-robin-map REQUIRED)
 find_package(Torch REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(PCAP REQUIRED IMPORTED_TARGET libpcap)
+# MCAP chunk compression (io/mcap.cpp).
+pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
+pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)
 
 # Absolute paths baked into the binaries so that tests and the CLI find the built-in
 # configuration in the source tree and the shared real data beside the checkout.

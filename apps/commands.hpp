@@ -19,6 +19,7 @@ void addInfoCommand(CLI::App& app, const GlobalOptions& global);
 void addSimulateCommand(CLI::App& app, const GlobalOptions& global);
 void addPreviewCommand(CLI::App& app, const GlobalOptions& global);
 void addExportKittiCommand(CLI::App& app, const GlobalOptions& global);
+void addExportBagCommand(CLI::App& app, const GlobalOptions& global);
 void addFuseCommand(CLI::App& app, const GlobalOptions& global);
 void addEvalCommand(CLI::App& app, const GlobalOptions& global);
 void addLidarStatsCommand(CLI::App& app, const GlobalOptions& global);

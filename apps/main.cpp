@@ -28,6 +28,7 @@ int main(int argc, char** argv) {
   apps::addRangeImageCommand(app, global);
   apps::addLidarNetCommands(app, global);
   apps::addRunCommands(app, global);
+  apps::addExportBagCommand(app, global);
   apps::addLabelpropCommand(app, global);
   apps::addVirtualScansCommand(app, global);
   apps::addExperimentCommand(app, global);

@@ -47,6 +47,8 @@ void addOutputOptions(CLI::App* cmd, RunOptions& o) {
   cmd->add_option("--clouds-every", o.run.clouds_every, "write every n-th fused scan as PLY (0: none)")->capture_default_str();
   cmd->add_option("--images-every", o.run.images_every, "write every n-th fused image (0: none)")->capture_default_str();
   cmd->add_flag("--image-probs", o.run.image_probs, "also write the fused images' probabilities (.npz, 24 MB each at 848x480)");
+  cmd->add_option("--record", o.run.record, "record the outputs as ROS 2 messages into this MCAP bag (docs/robot.md)");
+  cmd->add_flag("--record-log-probs", o.run.record_log_probs, "the recorded clouds also carry every class's log-probability");
 }
 
 }  // namespace
@@ -55,11 +57,15 @@ void addRunCommands(CLI::App& app, const GlobalOptions& global) {
   {
     auto* cmd = app.add_subcommand("run", "Run the online pipeline over a sequence: fused clouds and images, the map, timing (Table 2), evaluation, report");
     auto o = std::make_shared<RunOptions>();
-    cmd->add_option("--sequence", o->run.sequence, "sequence folder")->required();
+    auto* seq = cmd->add_option("--sequence", o->run.sequence, "sequence folder");
+    auto* bag = cmd->add_option("--bag", o->run.bag, "a ROS 2 bag (MCAP) instead of a sequence folder (docs/robot.md)");
+    seq->excludes(bag);
+    cmd->add_option("--topics", o->run.topics, "the bag's topic mapping YAML (default: <bag stem>.topics.yaml beside it)")->needs(bag);
     cmd->add_option("--out", o->run.out, "output folder")->required();
     addOutputOptions(cmd, *o);
     addLidarModelOptions(cmd, o->run.lidar);
     cmd->callback([o, &global] {
+      if (o->run.sequence.empty() && o->run.bag.empty()) throw CLI::ValidationError("--sequence or --bag", "one of them is needed");
       workflows::RunOptions run = o->run;
       run.playback = parsePlaybackOption(o->playback);
       ConsoleFeedback feedback;
@@ -79,6 +85,7 @@ void addRunCommands(CLI::App& app, const GlobalOptions& global) {
     cmd->add_option("--out", o->output.run.out, "output folder (the simulation is cached in it)")->capture_default_str();
     cmd->add_option("--flight-duration", o->demo.flight_duration_s, "seconds of flight to simulate")->capture_default_str();
     addOutputOptions(cmd, o->output);
+    cmd->add_flag("--bag", o->demo.from_bag, "run from the flight's MCAP bag (exported once, cached) instead of its sequence folder");
     cmd->add_option("--lidar-model", o->output.run.lidar.model, "LiDAR network; the simulator's LiDAR model when the file is absent")
         ->capture_default_str();
     cmd->callback([o, &global] {

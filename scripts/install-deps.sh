@@ -17,7 +17,8 @@ packages=(
   libembree-dev libtbb-dev  # simulator ray casting
   robin-map-dev           # voxel hash map
   liboctomap-dev          # bench_mapping: the OctoMap comparison
-  zlib1g-dev              # deflate for .npz sequence files
+  zlib1g-dev              # deflate for .npz sequence files; CRC-32 of MCAP
+  libzstd-dev liblz4-dev  # MCAP chunk compression
   libtorch-dev            # the LiDAR network (SalsaNext), CPU
   libopenblas0            # BLAS for LibTorch: the reference BLAS is about 4x slower
 )

@@ -25,7 +25,7 @@ semfuse_add_test(test_geometry
           geometry/test_spherical_projection.cpp
   LIBS semfuse::geometry opencv_calib3d)
 semfuse_add_test(test_io
-  SOURCES io/test_kitti.cpp io/test_ply_pcd.cpp io/test_image_ouster.cpp io/test_real_data.cpp io/test_torch_pickle.cpp
+  SOURCES io/test_kitti.cpp io/test_ply_pcd.cpp io/test_image_ouster.cpp io/test_real_data.cpp io/test_torch_pickle.cpp io/test_mcap.cpp
   LIBS semfuse::io opencv_imgcodecs)
 
 semfuse_add_test(test_sim

@@ -54,7 +54,7 @@ void addPointVsMap(ConfusionMatrix& cm, const GroundTruthMap& gt, const core::Po
 }
 
 std::optional<GroundTruthMap> loadGroundTruthMap(const io::Sequence& seq) {
-  if (!std::filesystem::exists(seq.dir() / "gt" / "voxels.npz")) return std::nullopt;
+  if (!seq.hasGroundTruthVoxels()) return std::nullopt;
   std::vector<Eigen::Vector3i> cells;
   std::vector<core::ClassId> labels;
   seq.readGroundTruthVoxels(cells, labels);

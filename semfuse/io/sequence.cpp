@@ -314,7 +314,18 @@ Sequence Sequence::open(const fs::path& dir) {
   return seq;
 }
 
+Sequence Sequence::fromStore(fs::path source, SequenceManifest manifest, geometry::Trajectory trajectory,
+                            std::shared_ptr<const SequenceStore> store) {
+  Sequence seq;
+  seq.dir_ = std::move(source);
+  seq.manifest_ = std::move(manifest);
+  seq.trajectory_ = std::move(trajectory);
+  seq.store_ = std::move(store);
+  return seq;
+}
+
 RangeScan Sequence::readScan(const LidarStream& stream, std::size_t index) const {
+  if (store_) return store_->readScan(stream, index);
   const fs::path path = scanPath(dir_, stream, index);
   const auto arrays = readNpz(path);
   auto get = [&](const char* name) -> const NpyArray& {
@@ -346,6 +357,7 @@ RangeScan Sequence::readScan(const LidarStream& stream, std::size_t index) const
 }
 
 cv::Mat Sequence::readCameraImage(const CameraStream& stream, const std::string& what, std::size_t index) const {
+  if (store_) return store_->readCameraImage(stream, what, index);
   cv::Mat img = readImage(cameraPath(dir_, stream, what, index));
   if (img.cols != stream.intrinsics.width || img.rows != stream.intrinsics.height) {
     throw FileError(cameraPath(dir_, stream, what, index),
@@ -356,6 +368,7 @@ cv::Mat Sequence::readCameraImage(const CameraStream& stream, const std::string&
 }
 
 std::vector<core::Detection2D> Sequence::readBoxes(const CameraStream& stream, std::size_t index) const {
+  if (store_) return store_->readBoxes(stream, index);
   const fs::path path = cameraPath(dir_, stream, "boxes", index);
   const auto j = nlohmann::json::parse(readTextFile(path), nullptr, false);
   if (j.is_discarded() || !j.is_array()) throw FileError(path, "not a JSON list of boxes");
@@ -378,7 +391,10 @@ std::vector<core::Detection2D> Sequence::readBoxes(const CameraStream& stream, s
   return out;
 }
 
+bool Sequence::hasGroundTruthVoxels() const { return store_ ? store_->hasGroundTruthVoxels() : fs::exists(dir_ / "gt" / "voxels.npz"); }
+
 void Sequence::readGroundTruthVoxels(std::vector<Eigen::Vector3i>& voxels, std::vector<core::ClassId>& labels) const {
+  if (store_) return store_->readGroundTruthVoxels(voxels, labels);
   const fs::path path = dir_ / "gt" / "voxels.npz";
   const auto arrays = readNpz(path);
   if (!arrays.count("index") || !arrays.count("label")) throw FileError(path, "arrays 'index' and 'label' needed");

@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <optional>
 #include <opencv2/core.hpp>
 #include <string>
@@ -64,6 +65,9 @@ struct CameraStream {
   /// RGB storage: 0 = lossless PNG; 1..100 = JPEG of that quality. Depth, thermal and
   /// ground truth are always lossless PNG.
   int rgb_jpeg_quality = 0;
+  /// Whether the frames have ground truth (label and instance images, boxes): always in a
+  /// simulated sequence, in a bag only where the topic mapping names a label topic.
+  bool has_ground_truth = true;
   std::vector<double> stamps_s;
   /// The file of an image of frame `index` ("rgb", "depth", ...) relative to the sequence.
   std::string imagePath(const std::string& what, std::size_t index) const;
@@ -103,10 +107,25 @@ class SequenceWriter {
   std::filesystem::path dir_;
 };
 
+/// Where a sequence's scans, images and ground truth come from when they are not files in
+/// its folder: a bag (bag_sequence.hpp). Reads may come from several threads at once.
+class SequenceStore {
+ public:
+  virtual ~SequenceStore() = default;
+  virtual RangeScan readScan(const LidarStream& stream, std::size_t index) const = 0;
+  virtual cv::Mat readCameraImage(const CameraStream& stream, const std::string& what, std::size_t index) const = 0;
+  virtual std::vector<core::Detection2D> readBoxes(const CameraStream& stream, std::size_t index) const = 0;
+  virtual bool hasGroundTruthVoxels() const = 0;
+  virtual void readGroundTruthVoxels(std::vector<Eigen::Vector3i>& voxels, std::vector<core::ClassId>& labels) const = 0;
+};
+
 /// Reads sequences; errors name the file and the field.
 class Sequence {
  public:
   static Sequence open(const std::filesystem::path& dir);
+  /// A sequence whose data come from `store`; `source` names it in messages (a bag's path).
+  static Sequence fromStore(std::filesystem::path source, SequenceManifest manifest, geometry::Trajectory trajectory,
+                            std::shared_ptr<const SequenceStore> store);
   const SequenceManifest& manifest() const { return manifest_; }
   const std::filesystem::path& dir() const { return dir_; }
   const geometry::Trajectory& trajectory() const { return trajectory_; }
@@ -116,6 +135,8 @@ class Sequence {
   cv::Mat readCameraImage(const CameraStream& stream, const std::string& what,
                           std::size_t index) const;
   std::vector<core::Detection2D> readBoxes(const CameraStream& stream, std::size_t index) const;
+  /// Whether there is a ground-truth voxel map (gt/voxels.npz, or the bag's voxel topic).
+  bool hasGroundTruthVoxels() const;
   void readGroundTruthVoxels(std::vector<Eigen::Vector3i>& voxels,
                              std::vector<core::ClassId>& labels) const;
 
@@ -123,6 +144,7 @@ class Sequence {
   std::filesystem::path dir_;
   SequenceManifest manifest_;
   geometry::Trajectory trajectory_;
+  std::shared_ptr<const SequenceStore> store_;  ///< null: the files in dir_
 };
 
 /// Points of a range scan in the sensor frame: p = r (cos el cos az, cos el sin az, sin el)

@@ -35,7 +35,7 @@ CameraFrame ScanFusion::loadFrame(std::size_t camera, std::size_t index) const {
   f.stamp_s = stream.stamps_s.at(index);
   if (stream.kind == io::CameraKind::kRgbd) {
     sequence_.readCameraImage(stream, "depth", index).convertTo(f.depth_m, CV_32F, stream.depth_unit_m);
-    f.label = sequence_.readCameraImage(stream, "label", index);
+    if (stream.has_ground_truth) f.label = sequence_.readCameraImage(stream, "label", index);
   }
   perception::CameraPercept p = perception_.perceiveFrame(sequence_, {stream, index, f.depth_m, f.label});
   f.scores = std::move(p.scores);

@@ -228,6 +228,10 @@ core::PointCloud SimulatedPerception::perceiveScan(const io::Sequence& sequence,
 }
 
 perception::CameraPercept SimulatedPerception::perceiveFrame(const io::Sequence& sequence, const perception::CameraFrameInput& frame) const {
+  if (!frame.stream.has_ground_truth) {
+    throw std::invalid_argument("camera '" + frame.stream.name + "' has no ground truth (label images, boxes) for the simulated camera perception: "
+                                "use the network camera backend");
+  }
   const auto boxes = sequence.readBoxes(frame.stream, frame.index);
   perception::CameraPercept p;
   p.detections = detect(frame.stream, boxes, frame.index);

@@ -3,6 +3,7 @@
 #include <sstream>
 
 #include "semfuse/io/sequence.hpp"
+#include "semfuse/workflows/bag_io.hpp"
 #include "semfuse/workflows/lidar_stats.hpp"
 #include "semfuse/workflows/pictures.hpp"
 #include "semfuse/workflows/simulate.hpp"
@@ -59,6 +60,17 @@ RunSummary runDemo(const DemoOptions& o, const core::LabelSpace& space, const Fe
     run.lidar.model.clear();
   }
   run.note = noteOn(run.lidar.model);
+  if (o.from_bag) {
+    ExportBagOptions e;
+    e.sequence = seq_dir.string();
+    e.out = (out / (name.str() + ".mcap")).string();
+    if (!fs::exists(e.out)) {
+      exportBag(e, feedback);
+    } else {
+      feedback.line("using the cached bag " + e.out);
+    }
+    run.bag = e.out;
+  }
   // A network trained for another sensor gets the OS0-128's own input statistics (no
   // labels needed: the adapted normalisation of Sec. 3.2); the adapted network was
   // trained with this sensor's projection and statistics already.

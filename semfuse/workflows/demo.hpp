@@ -16,6 +16,7 @@ constexpr const char* kAdaptedModel = "models/lidar/labelprop_os0/last.ts";
 
 struct DemoOptions {
   double flight_duration_s = 10.0;
+  bool from_bag = false;  ///< run from the flight exported as an MCAP bag (cached beside it)
   /// The run's settings: out is the demo's folder (the simulation is cached in it, the run
   /// goes to OUT/run); a LiDAR model that is absent leaves the simulator's LiDAR model.
   RunOptions run;

@@ -15,6 +15,7 @@
 #include "semfuse/perception/lidar_segmenter.hpp"
 #include "semfuse/pipeline/runtime.hpp"
 #include "semfuse/sim/error_models.hpp"
+#include "semfuse/workflows/bag_io.hpp"
 #include "semfuse/workflows/text.hpp"
 
 namespace semfuse::workflows {
@@ -165,7 +166,7 @@ std::string describeRun(const RunOptions& o, const io::Sequence& seq, const pipe
   const perception::LidarSegmenter* net = runtime.lidarNetwork();
   std::ostringstream md;
   md << "# " << o.title << ": " << seq.manifest().name << "\n\n"
-     << "Sequence `" << o.sequence << "`: " << rep.scans_out << " scans and " << rep.images_out << " fused images over "
+     << (o.bag.empty() ? "Sequence `" + o.sequence : "Bag `" + o.bag) << "`: " << rep.scans_out << " scans and " << rep.images_out << " fused images over "
      << fixed(rep.data_s, 1) << " s of sensor data in " << fixed(rep.wall_s, 1) << " s (" << playbackWords(cfg) << ") on "
      << std::thread::hardware_concurrency() << " cores. LiDAR distribution: "
      << (net ? "the network `" + cfg.lidar_model + "` at " + std::to_string(net->config().input.networkProjection().width) + "x" +
@@ -274,8 +275,15 @@ void writeMap(const mapping::SemanticMap& map, const core::LabelSpace& space, co
 
 }  // namespace
 
+io::Sequence openRunInput(const RunOptions& o) {
+  if (o.bag.empty()) return io::Sequence::open(o.sequence);
+  const fs::path bag(o.bag);
+  const fs::path topics = o.topics.empty() ? bag.parent_path() / (bag.stem().string() + ".topics.yaml") : fs::path(o.topics);
+  return io::openBag(bag, io::readBagTopics(topics));
+}
+
 RunSummary runAndEvaluate(const RunOptions& o, const core::LabelSpace& space, const Feedback& feedback) {
-  const io::Sequence seq = io::Sequence::open(o.sequence);
+  const io::Sequence seq = openRunInput(o);
   const pipeline::PipelineConfig cfg = effectiveConfig(o);
   const fs::path out(o.out), report_dir = out / "report";
   fs::create_directories(out);
@@ -287,22 +295,36 @@ RunSummary runAndEvaluate(const RunOptions& o, const core::LabelSpace& space, co
   if (cfg.camera_backend == pipeline::Backend::kNetwork) s.evaluation.cnn_name = "image CNN (" + fs::path(cfg.camera_segmenter).stem().string() + ")";
   RunSink sink(seq, space, o, out, gt ? &*gt : nullptr, s.evaluation);
   pipeline::SequenceSource source = runtime.sequenceSource();
+  std::optional<BagRecorder> recorder;
+  if (!o.record.empty()) recorder.emplace(o.record, seq, space, o.record_log_probs);
   std::size_t scans = 0;
   {
     pipeline::SequenceSource count = runtime.sequenceSource();
     while (const auto e = count.next()) scans += e->kind == pipeline::SensorEvent::Kind::kLidar ? 1 : 0;
     const perception::LidarSegmenter* net = runtime.lidarNetwork();
-    feedback.line(o.title + ": " + o.sequence + ", " + std::to_string(scans) + " scans of " + runtime.scanFusion().lidar().name + ", " +
+    feedback.line(o.title + ": " + (o.bag.empty() ? o.sequence : o.bag) + ", " + std::to_string(scans) + " scans of " + runtime.scanFusion().lidar().name + ", " +
                           std::to_string(seq.manifest().cameras.size()) + " cameras; " + playbackWords(cfg) + "; LiDAR: " +
                           (net ? "network " + cfg.lidar_model : std::string("the simulator's LiDAR model")) + "; " +
                   std::to_string(std::thread::hardware_concurrency()) + " cores");
   }
   s.timing = runtime.run(source,
-                         {[&](const pipeline::ScanResult& r) { sink.scan(r); }, [&](const pipeline::ImageResult& r) { sink.image(r); },
+                         {[&](const pipeline::ScanResult& r) {
+                            sink.scan(r);
+                            if (recorder) recorder->scan(r);
+                          },
+                          [&](const pipeline::ImageResult& r) {
+                            sink.image(r);
+                            if (recorder) recorder->image(r);
+                          },
                           [&](std::size_t camera, std::size_t frame) { return sink.wantProbabilities(camera, frame); }},
                          [&](std::size_t done, double) { feedback.step(done, scans, "pipeline"); });
   s.written = sink.written();
   writeMap(runtime.map(), space, out, gt ? &*gt : nullptr, s);
+  if (recorder) {
+    recorder->finish(runtime.map(), seq.trajectory().startTime() + s.timing.data_s);
+    feedback.line("recorded " + std::to_string(recorder->messages()) + " messages in " + o.record);
+    s.written.insert(s.written.begin(), o.record);
+  }
 
   std::ostringstream md;
   md << describeRun(o, seq, runtime, s.timing);
@@ -323,7 +345,7 @@ RunSummary runAndEvaluate(const RunOptions& o, const core::LabelSpace& space, co
   write(out / "timing.csv", s.timing.stagesCsv());
   write(out / "memory.csv", s.timing.memoryCsv());
   write(out / "iou.csv", eval::iouTableCsv(all, space));
-  const nlohmann::json metrics = {{"sequence", o.sequence},
+  const nlohmann::json metrics = {{"sequence", o.bag.empty() ? o.sequence : o.bag},
                                   {"lidar", runtime.lidarNetwork() ? cfg.lidar_model : std::string("sim")},
                                   {"camera_frames_missing_for_scans", s.evaluation.camera_frames_missing},
                                   {"timing", nlohmann::json::parse(s.timing.json())},

@@ -29,6 +29,11 @@ struct LidarModelChoice {
 
 struct RunOptions {
   std::string sequence, config, out;  ///< config: a pipeline YAML (empty: the defaults)
+  /// A ROS 2 bag (MCAP) instead of the sequence folder, with its topic mapping (empty: the
+  /// <bag stem>.topics.yaml beside it, as export-bag writes).
+  std::string bag, topics;
+  std::string record;          ///< a bag to record the outputs into (empty: none)
+  bool record_log_probs = false;  ///< the recorded clouds also carry every class's log-probability
   std::optional<pipeline::Playback> playback;  ///< overrides the config's
   double speed = 0;            ///< 0: the config's
   double duration_s = -1;      ///< < 0: the config's
@@ -73,6 +78,9 @@ struct RunSummary {
 /// Every 4th pixel in u and v of the fused images is evaluated: 25,000 samples of an
 /// 848x480 frame, plenty for IoU over a flight, at a sixteenth of the evaluation's CPU.
 constexpr int kPixelStride = 4;
+
+/// The sequence a run reads: the bag through its topic mapping, or the sequence folder.
+io::Sequence openRunInput(const RunOptions& options);
 
 /// Runs the pipeline over the sequence and writes OUT/{clouds,images,map.sfmap,map.ply,
 /// timing.csv,memory.csv,iou.csv,metrics.json,config.yaml,report/}. Says what runs once the

@@ -1,0 +1,861 @@
+#include "semfuse/io/bag_sequence.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <numeric>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <optional>
+
+#include "semfuse/core/error.hpp"
+#include "semfuse/core/logging.hpp"
+#include "semfuse/io/file_util.hpp"
+#include "semfuse/io/mcap.hpp"
+#include "semfuse/io/yaml_reader.hpp"
+
+namespace semfuse::io {
+
+namespace fs = std::filesystem;
+using core::FileError;
+
+// ---------------------------------------------------------------------------------------
+// The topic mapping
+
+BagTopics readBagTopics(const fs::path& path) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(readTextFile(path));
+  } catch (const YAML::Exception& e) {
+    throw FileError(path, std::string("invalid YAML: ") + e.what());
+  }
+  BagTopics t;
+  YamlMapReader r(root, "", path);
+  r.read("label_space", t.label_space);
+  r.read("base_frame", t.base_frame);
+  r.read("tf_static", t.tf_static);
+  {
+    YamlMapReader tr(r.child("trajectory"), "trajectory", path);
+    tr.read("odometry", t.odometry);
+    tr.read("pose", t.pose);
+    tr.read("tf_world", t.tf_world);
+    tr.read("tf", t.tf);
+    tr.finish();
+    const int given = !t.odometry.empty() + !t.pose.empty() + !t.tf_world.empty();
+    if (given != 1) tr.fail("", "needs exactly one of 'odometry', 'pose' or 'tf_world'");
+  }
+  {
+    YamlMapReader g(r.child("ground_truth"), "ground_truth", path);
+    g.read("voxels", t.gt_voxels);
+    g.read("voxel_size_m", t.gt_voxel_size_m);
+    g.finish();
+  }
+  const YAML::Node lidars = r.child("lidars"), cameras = r.child("cameras");
+  if (!yamlPresent(lidars) || !lidars.IsSequence() || lidars.size() == 0) r.fail("lidars", "needs a list of at least one LiDAR");
+  for (std::size_t i = 0; i < lidars.size(); ++i) {
+    BagTopics::Lidar l;
+    YamlMapReader lr(lidars[i], "lidars[" + std::to_string(i) + "]", path);
+    lr.read("name", l.name);
+    lr.read("topic", l.topic);
+    lr.read("model", l.model);
+    lr.read("frame", l.frame);
+    lr.read("rate_hz", l.rate_hz);
+    lr.read("width", l.width);
+    lr.read("intensity_scale", l.intensity_scale);
+    lr.read("beam_elevations_deg", l.beam_elevations_deg);
+    lr.finish();
+    if (l.name.empty() || l.topic.empty()) lr.fail("", "needs 'name' and 'topic'");
+    if (!(l.rate_hz > 0) || l.width < 2 || !(l.intensity_scale > 0)) lr.fail("", "'rate_hz' and 'intensity_scale' must be > 0, 'width' >= 2");
+    t.lidars.push_back(std::move(l));
+  }
+  if (yamlPresent(cameras) && !cameras.IsSequence()) r.fail("cameras", "must be a list");
+  for (std::size_t i = 0; yamlPresent(cameras) && i < cameras.size(); ++i) {
+    BagTopics::Camera c;
+    YamlMapReader cr(cameras[i], "cameras[" + std::to_string(i) + "]", path);
+    std::string kind = "rgbd";
+    cr.read("name", c.name);
+    cr.read("kind", kind);
+    cr.read("image", c.image);
+    cr.read("depth", c.depth);
+    cr.read("info", c.info);
+    cr.read("label", c.label);
+    cr.read("boxes", c.boxes);
+    cr.read("frame", c.frame);
+    cr.read("rate_hz", c.rate_hz);
+    cr.read("depth_unit_m", c.depth_unit_m);
+    cr.read("thermal_unit_K", c.thermal_unit_K);
+    cr.finish();
+    try {
+      c.kind = parseCameraKind(kind);
+    } catch (const std::invalid_argument& e) {
+      cr.fail("kind", e.what());
+    }
+    if (c.name.empty() || c.image.empty() || c.info.empty()) cr.fail("", "needs 'name', 'image' and 'info'");
+    if (c.kind == CameraKind::kRgbd && c.depth.empty()) cr.fail("depth", "an rgbd camera needs its depth topic");
+    t.cameras.push_back(std::move(c));
+  }
+  r.finish();
+  return t;
+}
+
+void writeBagTopics(const fs::path& path, const BagTopics& t) {
+  YAML::Emitter out;
+  out << YAML::BeginMap << YAML::Key << "label_space" << YAML::Value << t.label_space << YAML::Key << "base_frame" << YAML::Value
+      << t.base_frame << YAML::Key << "tf_static" << YAML::Value << t.tf_static;
+  out << YAML::Key << "trajectory" << YAML::Value << YAML::BeginMap;
+  if (!t.odometry.empty()) out << YAML::Key << "odometry" << YAML::Value << t.odometry;
+  if (!t.pose.empty()) out << YAML::Key << "pose" << YAML::Value << t.pose;
+  if (!t.tf_world.empty()) out << YAML::Key << "tf_world" << YAML::Value << t.tf_world << YAML::Key << "tf" << YAML::Value << t.tf;
+  out << YAML::EndMap;
+  if (!t.gt_voxels.empty()) {
+    out << YAML::Key << "ground_truth" << YAML::Value << YAML::BeginMap << YAML::Key << "voxels" << YAML::Value << t.gt_voxels << YAML::Key
+        << "voxel_size_m" << YAML::Value << t.gt_voxel_size_m << YAML::EndMap;
+  }
+  out << YAML::Key << "lidars" << YAML::Value << YAML::BeginSeq;
+  for (const auto& l : t.lidars) {
+    out << YAML::BeginMap << YAML::Key << "name" << YAML::Value << l.name << YAML::Key << "topic" << YAML::Value << l.topic << YAML::Key
+        << "model" << YAML::Value << l.model << YAML::Key << "rate_hz" << YAML::Value << l.rate_hz << YAML::Key << "width" << YAML::Value
+        << l.width << YAML::Key << "intensity_scale" << YAML::Value << l.intensity_scale;
+    if (!l.frame.empty()) out << YAML::Key << "frame" << YAML::Value << l.frame;
+    if (!l.beam_elevations_deg.empty()) out << YAML::Key << "beam_elevations_deg" << YAML::Value << YAML::Flow << l.beam_elevations_deg;
+    out << YAML::EndMap;
+  }
+  out << YAML::EndSeq << YAML::Key << "cameras" << YAML::Value << YAML::BeginSeq;
+  for (const auto& c : t.cameras) {
+    out << YAML::BeginMap << YAML::Key << "name" << YAML::Value << c.name << YAML::Key << "kind" << YAML::Value << cameraKindName(c.kind);
+    const auto topic = [&](const char* k, const std::string& v) {
+      if (!v.empty()) out << YAML::Key << k << YAML::Value << v;
+    };
+    topic("image", c.image), topic("depth", c.depth), topic("info", c.info), topic("label", c.label), topic("boxes", c.boxes);
+    topic("frame", c.frame);
+    if (c.rate_hz > 0) out << YAML::Key << "rate_hz" << YAML::Value << c.rate_hz;
+    out << YAML::Key << "depth_unit_m" << YAML::Value << c.depth_unit_m << YAML::Key << "thermal_unit_K" << YAML::Value << c.thermal_unit_K
+        << YAML::EndMap;
+  }
+  out << YAML::EndSeq << YAML::EndMap;
+  atomicWriteText(path, std::string(out.c_str()) + "\n");
+}
+
+// ---------------------------------------------------------------------------------------
+// PointCloud2 fields
+
+namespace {
+
+/// One scalar field of a PointCloud2, read as double.
+struct FieldReader {
+  const ros::PointField* f = nullptr;
+  explicit operator bool() const { return f != nullptr; }
+  double operator()(const char* point) const {
+    const char* p = point + f->offset;
+    switch (f->datatype) {
+      case ros::PointField::kInt8: return static_cast<double>(*reinterpret_cast<const std::int8_t*>(p));
+      case ros::PointField::kUint8: return static_cast<double>(*reinterpret_cast<const std::uint8_t*>(p));
+      default: break;
+    }
+    const auto get = [p](auto v) {
+      std::memcpy(&v, p, sizeof v);
+      return static_cast<double>(v);
+    };
+    switch (f->datatype) {
+      case ros::PointField::kInt16: return get(std::int16_t{});
+      case ros::PointField::kUint16: return get(std::uint16_t{});
+      case ros::PointField::kInt32: return get(std::int32_t{});
+      case ros::PointField::kUint32: return get(std::uint32_t{});
+      case ros::PointField::kFloat32: return get(float{});
+      default: return get(double{});
+    }
+  }
+};
+
+FieldReader fieldOf(const ros::PointCloud2& c, std::initializer_list<const char*> names) {
+  for (const char* n : names) {
+    if (const ros::PointField* f = c.field(n)) {
+      const std::size_t size = ros::PointField::size(f->datatype);
+      if (size == 0) throw std::runtime_error(std::string("field '") + n + "' has unknown datatype " + std::to_string(f->datatype));
+      if (f->offset + size > c.point_step) throw std::runtime_error(std::string("field '") + n + "' lies beyond point_step " + std::to_string(c.point_step));
+      return {f};
+    }
+  }
+  return {};
+}
+
+void checkLayout(const ros::PointCloud2& c) {
+  if (c.is_bigendian) throw std::runtime_error("is_bigendian is set: big-endian point data are not supported");
+  if (c.point_step == 0 || static_cast<std::uint64_t>(c.width) * c.point_step > c.row_step) {
+    throw std::runtime_error("point_step " + std::to_string(c.point_step) + " x width " + std::to_string(c.width) + " does not fit row_step " +
+                             std::to_string(c.row_step));
+  }
+  if (static_cast<std::uint64_t>(c.row_step) * c.height > c.data.size()) {
+    throw std::runtime_error("data holds " + std::to_string(c.data.size()) + " bytes, row_step x height needs " +
+                             std::to_string(static_cast<std::uint64_t>(c.row_step) * c.height));
+  }
+}
+
+/// A cloud's usable points: position, ring (or organized row), time offset from the header
+/// stamp, intensity, label.
+struct CloudPoints {
+  std::vector<Eigen::Vector3f> xyz;
+  std::vector<int> ring;
+  std::vector<double> t;
+  std::vector<float> intensity;
+  std::vector<core::ClassId> label;
+  bool has_time = false, has_label = false;
+  std::size_t dropped = 0;  ///< non-finite or at the origin (no return)
+};
+
+CloudPoints cloudPoints(const ros::PointCloud2& c, double period_s, bool need_rings = true) {
+  checkLayout(c);
+  const FieldReader x = fieldOf(c, {"x"}), y = fieldOf(c, {"y"}), z = fieldOf(c, {"z"});
+  if (!x || !y || !z) throw std::runtime_error("needs float fields x, y and z");
+  const FieldReader ring = fieldOf(c, {"ring", "channel"});
+  if (need_rings && !ring && c.height < 2) throw std::runtime_error("an unorganized cloud (height 1) needs a 'ring' field");
+  const FieldReader t_ns = fieldOf(c, {"t"}), t_s = fieldOf(c, {"time"}), t_abs = fieldOf(c, {"timestamp"});
+  const FieldReader intensity = fieldOf(c, {"intensity", "signal", "reflectivity"}), label = fieldOf(c, {"label"});
+  CloudPoints out;
+  out.has_time = t_ns || t_s || t_abs;
+  out.has_label = bool(label);
+  const double stamp = c.header.stamp.seconds();
+  const std::size_t n = static_cast<std::size_t>(c.width) * c.height;
+  out.xyz.reserve(n), out.ring.reserve(n), out.t.reserve(n), out.intensity.reserve(n), out.label.reserve(n);
+  for (std::uint32_t r = 0; r < c.height; ++r) {
+    for (std::uint32_t k = 0; k < c.width; ++k) {
+      const char* p = c.data.data() + static_cast<std::size_t>(r) * c.row_step + static_cast<std::size_t>(k) * c.point_step;
+      const Eigen::Vector3f v(static_cast<float>(x(p)), static_cast<float>(y(p)), static_cast<float>(z(p)));
+      if (!v.allFinite() || v.squaredNorm() < 1e-6f) {
+        ++out.dropped;
+        continue;
+      }
+      out.xyz.push_back(v);
+      out.ring.push_back(ring ? static_cast<int>(ring(p)) : static_cast<int>(r));
+      double t;
+      if (t_ns) t = 1e-9 * t_ns(p);
+      else if (t_s) t = t_s(p);
+      else if (t_abs) t = t_abs(p) - stamp;
+      else t = period_s * (c.height > 1 ? static_cast<double>(k) / c.width : static_cast<double>(r * c.width + k) / static_cast<double>(n));
+      out.t.push_back(t);
+      out.intensity.push_back(intensity ? static_cast<float>(intensity(p)) : 0.0f);
+      out.label.push_back(label ? static_cast<core::ClassId>(std::min(255.0, label(p))) : core::kUnknownClass);
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+RangeScan cloudToRangeScan(const ros::PointCloud2& cloud, const LidarStream& stream, const std::vector<int>& ring_to_row, bool* warn_no_time) {
+  CloudPoints pts = cloudPoints(cloud, 1.0 / stream.rate_hz);
+  if (warn_no_time) *warn_no_time = !pts.has_time;
+  std::vector<Eigen::Vector3f> xyz;
+  std::vector<std::uint16_t> rows;
+  std::vector<std::size_t> from;
+  xyz.reserve(pts.xyz.size()), rows.reserve(pts.xyz.size()), from.reserve(pts.xyz.size());
+  for (std::size_t i = 0; i < pts.xyz.size(); ++i) {
+    const int ring = pts.ring[i];
+    if (ring < 0 || ring >= static_cast<int>(ring_to_row.size())) continue;  // a beam the stream does not have
+    xyz.push_back(pts.xyz[i]);
+    rows.push_back(static_cast<std::uint16_t>(ring_to_row[ring]));
+    from.push_back(i);
+  }
+  const geometry::SphericalProjection proj(stream.projection());
+  const geometry::RangeImage img = proj.project(xyz, &rows, 1);
+  RangeScan s;
+  s.width = stream.width, s.height = stream.height;
+  const std::size_t n = static_cast<std::size_t>(s.width) * s.height;
+  s.range_m = img.range_m;
+  s.intensity.assign(n, 0);
+  s.label.assign(n, core::kUnknownClass);
+  s.instance.assign(n, 0);
+  std::vector<double> t_sum(s.width, 0.0);
+  std::vector<int> t_count(s.width, 0);
+  const double stamp = cloud.header.stamp.seconds();
+  for (std::size_t k = 0; k < n; ++k) {
+    if (img.index[k] < 0) continue;
+    const std::size_t i = from[static_cast<std::size_t>(img.index[k])];
+    s.intensity[k] = static_cast<std::uint16_t>(std::clamp(std::lround(pts.intensity[i] / stream.intensity_scale), 0L, 65535L));
+    s.label[k] = pts.label[i];
+    t_sum[k % s.width] += pts.t[i], ++t_count[k % s.width];
+  }
+  // Each column's time is its points' mean; a column without points takes its neighbour's.
+  s.column_time_s.assign(s.width, std::numeric_limits<double>::quiet_NaN());
+  for (int u = 0; u < s.width; ++u) {
+    if (t_count[u]) s.column_time_s[u] = stamp + t_sum[u] / t_count[u];
+  }
+  double last = stamp;
+  const auto first = std::find_if(s.column_time_s.begin(), s.column_time_s.end(), [](double v) { return !std::isnan(v); });
+  if (first != s.column_time_s.end()) last = *first;
+  for (double& v : s.column_time_s) {
+    if (std::isnan(v)) v = last;
+    last = v;
+  }
+  return s;
+}
+
+// ---------------------------------------------------------------------------------------
+// The bag
+
+namespace {
+
+/// The schema names a topic may carry for a message type (ROS 2 spells pkg/msg/Name; older
+/// tools pkg/Name).
+template <typename T>
+void checkSchema(const mcap::Reader& bag, const mcap::Channel& ch) {
+  const std::string want = ros::Schema<T>::name;
+  const mcap::Schema& s = bag.schemaOf(ch);
+  std::string short_name = want;
+  short_name.erase(short_name.find("/msg/"), 4);
+  if (s.name != want && s.name != short_name) {
+    throw FileError(bag.path(), "topic '" + ch.topic + "': schema '" + s.name + "' is not " + want);
+  }
+  if (ch.message_encoding != "cdr") {
+    throw FileError(bag.path(), "topic '" + ch.topic + "': message encoding '" + ch.message_encoding + "' is not cdr");
+  }
+}
+
+/// A message of a topic with its header stamp.
+struct Stamped {
+  mcap::MessageEntry entry;
+  double stamp_s = 0;
+};
+
+/// Static transforms as a tree: child -> (parent, T_parent_child).
+class TransformTree {
+ public:
+  void add(const ros::TransformStamped& t) {
+    const auto& q = t.rotation;
+    edges_[t.child_frame_id] = {t.header.frame_id,
+                                geometry::SE3(Eigen::Quaterniond(q.w, q.x, q.y, q.z).normalized(), Eigen::Vector3d(t.translation.x, t.translation.y, t.translation.z))};
+  }
+  /// T_target_source, or nullopt when the frames are not connected.
+  std::optional<geometry::SE3> lookup(const std::string& target, const std::string& source) const {
+    const auto up = [&](std::string f) {  // frame -> T_f_root ... as a chain of T_root_f
+      std::map<std::string, geometry::SE3> T_root;  // T_f_frame for each ancestor f
+      geometry::SE3 T;
+      T_root[f] = T;
+      for (int depth = 0; depth < 64; ++depth) {
+        const auto it = edges_.find(f);
+        if (it == edges_.end()) break;
+        T = it->second.second * T;
+        f = it->second.first;
+        T_root[f] = T;
+      }
+      return T_root;
+    };
+    const auto a = up(target), b = up(source);
+    for (const auto& [frame, T_f_source] : b) {
+      const auto it = a.find(frame);
+      if (it != a.end()) return it->second.inverse() * T_f_source;
+    }
+    return std::nullopt;
+  }
+  std::string frames() const {
+    std::string s;
+    for (const auto& [child, e] : edges_) s += (s.empty() ? "" : ", ") + e.first + " -> " + child;
+    return s.empty() ? "none" : s;
+  }
+
+ private:
+  std::map<std::string, std::pair<std::string, geometry::SE3>> edges_;
+};
+
+geometry::SE3 poseToSE3(const ros::Pose& p) {
+  const auto& q = p.orientation;
+  return geometry::SE3(Eigen::Quaterniond(q.w, q.x, q.y, q.z).normalized(), Eigen::Vector3d(p.position.x, p.position.y, p.position.z));
+}
+
+/// The image of a message as OpenCV wants it: BGR for colour, 16-bit for depth and thermal.
+cv::Mat imageOf(const std::string& schema, const std::string& cdr, const std::string& what, double depth_unit_m) {
+  if (schema.find("CompressedImage") != std::string::npos) {
+    const auto m = ros::decode<ros::CompressedImage>(cdr);
+    if (m.format.find("compressedDepth") != std::string::npos) throw std::runtime_error("compressedDepth images are not supported");
+    cv::Mat img = cv::imdecode(cv::Mat(1, static_cast<int>(m.data.size()), CV_8UC1, const_cast<char*>(m.data.data())), cv::IMREAD_UNCHANGED);
+    if (img.empty()) throw std::runtime_error("the " + m.format + " data do not decode");
+    if (what == "rgb" && img.channels() == 1) cv::cvtColor(img, img, cv::COLOR_GRAY2BGR);
+    return img;
+  }
+  const auto m = ros::decode<ros::Image>(cdr);
+  if (m.is_bigendian) throw std::runtime_error("big-endian image data are not supported");
+  struct Enc {
+    int type;
+    int code;  // cvtColor code to BGR for colour, -1 none
+  };
+  static const std::map<std::string, Enc> encodings{
+      {"rgb8", {CV_8UC3, cv::COLOR_RGB2BGR}}, {"bgr8", {CV_8UC3, -1}},  {"rgba8", {CV_8UC4, cv::COLOR_RGBA2BGR}},
+      {"bgra8", {CV_8UC4, cv::COLOR_BGRA2BGR}}, {"mono8", {CV_8UC1, -1}}, {"8UC1", {CV_8UC1, -1}},
+      {"mono16", {CV_16UC1, -1}}, {"16UC1", {CV_16UC1, -1}}, {"32FC1", {CV_32FC1, -1}}};
+  const auto it = encodings.find(m.encoding);
+  if (it == encodings.end()) throw std::runtime_error("image encoding '" + m.encoding + "' is not supported");
+  const cv::Mat wrapped(static_cast<int>(m.height), static_cast<int>(m.width), it->second.type, const_cast<char*>(m.data.data()), m.step);
+  if (static_cast<std::uint64_t>(m.step) * m.height > m.data.size() || m.step < m.width * wrapped.elemSize()) {
+    throw std::runtime_error("image data (" + std::to_string(m.data.size()) + " bytes, step " + std::to_string(m.step) + ") do not hold " +
+                             std::to_string(m.width) + "x" + std::to_string(m.height) + " " + m.encoding);
+  }
+  cv::Mat img;
+  if (what == "rgb") {
+    if (it->second.code >= 0) cv::cvtColor(wrapped, img, it->second.code);
+    else if (wrapped.channels() == 1) cv::cvtColor(wrapped, img, cv::COLOR_GRAY2BGR);
+    else img = wrapped.clone();
+    if (img.depth() != CV_8U) throw std::runtime_error("a colour image needs 8-bit data, not " + m.encoding);
+  } else if (wrapped.type() == CV_32FC1) {  // depth in metres
+    cv::Mat clean = wrapped.clone();
+    cv::patchNaNs(clean, 0.0);
+    clean.convertTo(img, CV_16UC1, 1.0 / depth_unit_m);
+  } else {
+    img = wrapped.clone();
+  }
+  return img;
+}
+
+class BagStore : public SequenceStore {
+ public:
+  struct CameraTopics {
+    std::vector<mcap::MessageEntry> image, depth, label, boxes;  ///< per frame; empty entries: none
+    std::string image_schema, depth_schema, label_schema;
+    std::string image_topic, depth_topic, label_topic, boxes_topic;
+  };
+  struct LidarTopic {
+    std::vector<mcap::MessageEntry> scans;
+    std::vector<int> ring_to_row;
+    std::string topic;
+  };
+
+  explicit BagStore(fs::path path) : bag(std::move(path)) {}
+
+  RangeScan readScan(const LidarStream& stream, std::size_t index) const override {
+    const LidarTopic& l = lidarOf(stream);
+    if (index >= l.scans.size()) throw FileError(bag.path(), "topic '" + l.topic + "': no scan " + std::to_string(index));
+    try {
+      bool no_time = false;
+      RangeScan s = cloudToRangeScan(ros::decode<ros::PointCloud2>(bag.read(l.scans[index])), stream, l.ring_to_row, &no_time);
+      if (no_time) no_time_.report("topic '" + l.topic + "' has no per-point time field (t, time, timestamp): column times from the point order");
+      return s;
+    } catch (const FileError&) {
+      throw;
+    } catch (const std::exception& e) {
+      throw FileError(bag.path(), "topic '" + l.topic + "', message " + std::to_string(index) + ": " + e.what());
+    }
+  }
+
+  cv::Mat readCameraImage(const CameraStream& stream, const std::string& what, std::size_t index) const override {
+    const CameraTopics& c = cameraOf(stream);
+    const std::vector<mcap::MessageEntry>* list = nullptr;
+    const std::string* schema = nullptr;
+    const std::string* topic = nullptr;
+    if (what == "rgb" || what == "thermal") list = &c.image, schema = &c.image_schema, topic = &c.image_topic;
+    else if (what == "depth") list = &c.depth, schema = &c.depth_schema, topic = &c.depth_topic;
+    else if (what == "label") list = &c.label, schema = &c.label_schema, topic = &c.label_topic;
+    if (!list || list->empty()) {
+      throw FileError(bag.path(), "camera '" + stream.name + "' has no '" + what + "' images in the topic mapping");
+    }
+    if (index >= list->size()) throw FileError(bag.path(), "topic '" + *topic + "': no frame " + std::to_string(index));
+    cv::Mat img;
+    try {
+      img = imageOf(*schema, bag.read((*list)[index]), what, stream.depth_unit_m);
+    } catch (const FileError&) {
+      throw;
+    } catch (const std::exception& e) {
+      throw FileError(bag.path(), "topic '" + *topic + "', frame " + std::to_string(index) + ": " + e.what());
+    }
+    if (img.cols != stream.intrinsics.width || img.rows != stream.intrinsics.height) {
+      throw FileError(bag.path(), "topic '" + *topic + "', frame " + std::to_string(index) + ": image is " + std::to_string(img.cols) + "x" +
+                                      std::to_string(img.rows) + ", the camera info says " + std::to_string(stream.intrinsics.width) + "x" +
+                                      std::to_string(stream.intrinsics.height));
+    }
+    return img;
+  }
+
+  std::vector<core::Detection2D> readBoxes(const CameraStream& stream, std::size_t index) const override {
+    const CameraTopics& c = cameraOf(stream);
+    if (c.boxes.empty()) throw FileError(bag.path(), "camera '" + stream.name + "' has no 'boxes' topic in the topic mapping");
+    if (index >= c.boxes.size()) throw FileError(bag.path(), "topic '" + c.boxes_topic + "': no frame " + std::to_string(index));
+    std::vector<core::Detection2D> out;
+    try {
+      const auto m = ros::decode<ros::Detection2DArray>(bag.read(c.boxes[index]));
+      for (std::size_t i = 0; i < m.detections.size(); ++i) {
+        const auto& d = m.detections[i];
+        if (d.results.empty()) throw std::runtime_error("detection " + std::to_string(i) + " has no class hypothesis");
+        core::Detection2D b;
+        b.box = {static_cast<float>(d.center_x - 0.5 * d.size_x), static_cast<float>(d.center_y - 0.5 * d.size_y),
+                 static_cast<float>(d.center_x + 0.5 * d.size_x), static_cast<float>(d.center_y + 0.5 * d.size_y)};
+        std::size_t used = 0;
+        const int cls = std::stoi(d.results[0].class_id, &used);
+        if (used != d.results[0].class_id.size() || cls < 0 || cls >= core::kUnknownClass) throw std::invalid_argument(d.results[0].class_id);
+        b.class_id = static_cast<core::ClassId>(cls);
+        b.score = 1.0f;  // ground truth: the score carries the visible fraction
+        b.visible_fraction = static_cast<float>(d.results[0].score);
+        b.instance = static_cast<std::uint32_t>(std::stoul(d.id.empty() ? "0" : d.id));
+        out.push_back(b);
+      }
+    } catch (const FileError&) {
+      throw;
+    } catch (const std::invalid_argument& e) {
+      throw FileError(bag.path(), "topic '" + c.boxes_topic + "', frame " + std::to_string(index) + ": class or id '" + e.what() +
+                                      "' is not a class index / instance number");
+    } catch (const std::exception& e) {
+      throw FileError(bag.path(), "topic '" + c.boxes_topic + "', frame " + std::to_string(index) + ": " + e.what());
+    }
+    return out;
+  }
+
+  bool hasGroundTruthVoxels() const override { return gt_voxels.has_value(); }
+
+  void readGroundTruthVoxels(std::vector<Eigen::Vector3i>& voxels, std::vector<core::ClassId>& labels) const override {
+    if (!gt_voxels) throw FileError(bag.path(), "no ground-truth voxel topic in the topic mapping");
+    voxels.clear(), labels.clear();
+    try {
+      const CloudPoints p = cloudPoints(ros::decode<ros::PointCloud2>(bag.read(*gt_voxels)), 0.1, false);
+      if (!p.has_label) throw std::runtime_error("needs a 'label' field");
+      for (std::size_t i = 0; i < p.xyz.size(); ++i) {
+        voxels.push_back((p.xyz[i].cast<double>() / gt_voxel_size).array().floor().cast<int>());
+        labels.push_back(p.label[i]);
+      }
+    } catch (const std::exception& e) {
+      throw FileError(bag.path(), "the ground-truth voxels: " + std::string(e.what()));
+    }
+  }
+
+  mcap::Reader bag;
+  std::map<std::string, LidarTopic> lidars;
+  std::map<std::string, CameraTopics> cameras;
+  std::optional<mcap::MessageEntry> gt_voxels;
+  double gt_voxel_size = 0.25;
+
+ private:
+  const LidarTopic& lidarOf(const LidarStream& s) const { return lidars.at(s.name); }
+  const CameraTopics& cameraOf(const CameraStream& s) const { return cameras.at(s.name); }
+  mutable core::RateLimitedWarning no_time_{"bag"};
+};
+
+/// Every message of a topic, with header stamps; messages older than the one before are
+/// skipped (counted).
+template <typename T>
+std::vector<Stamped> stampedMessages(const mcap::Reader& bag, const std::string& topic) {
+  const mcap::Channel& ch = bag.channel(topic);
+  checkSchema<T>(bag, ch);
+  std::vector<Stamped> out;
+  std::size_t skipped = 0;
+  for (const auto& e : bag.messages()) {
+    if (e.channel != ch.id) continue;
+    double t = 0;
+    try {
+      t = ros::decodeHeader(bag.read(e)).stamp.seconds();
+    } catch (const FileError&) {
+      throw;
+    } catch (const std::exception& ex) {
+      throw FileError(bag.path(), "topic '" + topic + "', message " + std::to_string(out.size() + skipped) + ": " + ex.what());
+    }
+    if (!out.empty() && !(t > out.back().stamp_s)) {
+      ++skipped;
+      continue;
+    }
+    out.push_back({e, t});
+  }
+  if (skipped) core::logWarn("bag " + bag.path().string() + ": topic '" + topic + "': " + std::to_string(skipped) + " messages not newer than the one before skipped");
+  if (out.empty()) throw FileError(bag.path(), "topic '" + topic + "' has no messages");
+  return out;
+}
+
+template <typename T>
+T decodeAt(const mcap::Reader& bag, const std::string& topic, const mcap::MessageEntry& e) {
+  try {
+    return ros::decode<T>(bag.read(e));
+  } catch (const FileError&) {
+    throw;
+  } catch (const std::exception& ex) {
+    throw FileError(bag.path(), "topic '" + topic + "': " + ex.what());
+  }
+}
+
+/// For each frame, the message of `other` with the same stamp (within `tol`), or none.
+std::vector<std::optional<std::size_t>> match(const std::vector<Stamped>& frames, const std::vector<Stamped>& other, double tol) {
+  std::vector<std::optional<std::size_t>> out(frames.size());
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    const auto it = std::lower_bound(other.begin(), other.end(), frames[i].stamp_s, [](const Stamped& s, double t) { return s.stamp_s < t; });
+    std::optional<std::size_t> best;
+    for (auto j = it == other.begin() ? it : it - 1; j != other.end() && j <= it; ++j) {
+      if (std::abs(j->stamp_s - frames[i].stamp_s) <= tol && (!best || std::abs(j->stamp_s - frames[i].stamp_s) < std::abs(other[*best].stamp_s - frames[i].stamp_s))) {
+        best = static_cast<std::size_t>(j - other.begin());
+      }
+    }
+    out[i] = best;
+  }
+  return out;
+}
+
+double medianPeriod(const std::vector<Stamped>& s) {
+  if (s.size() < 2) return 0;
+  std::vector<double> d;
+  for (std::size_t i = 1; i < s.size(); ++i) d.push_back(s[i].stamp_s - s[i - 1].stamp_s);
+  std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+  return d[d.size() / 2];
+}
+
+/// Per-ring elevations from the first scans (median per ring; rings never hit are filled
+/// from their neighbours), then rows ordered top first.
+void estimateBeams(const std::vector<CloudPoints>& scans, int rings, std::vector<double>& elevations_top_first, std::vector<int>& ring_to_row) {
+  std::vector<std::vector<double>> el(rings);
+  for (const auto& s : scans) {
+    for (std::size_t i = 0; i < s.xyz.size(); ++i) {
+      if (s.ring[i] >= 0 && s.ring[i] < rings) el[s.ring[i]].push_back(std::atan2(s.xyz[i].z(), std::hypot(s.xyz[i].x(), s.xyz[i].y())));
+    }
+  }
+  std::vector<double> e(rings, std::numeric_limits<double>::quiet_NaN());
+  std::vector<int> known;
+  for (int r = 0; r < rings; ++r) {
+    if (el[r].empty()) continue;
+    std::nth_element(el[r].begin(), el[r].begin() + el[r].size() / 2, el[r].end());
+    e[r] = el[r][el[r].size() / 2];
+    known.push_back(r);
+  }
+  if (known.size() < 2) throw std::runtime_error("fewer than two beams have returns in the first scans: the beam elevations cannot be estimated (give 'beam_elevations_deg')");
+  for (int r = 0; r < rings; ++r) {  // linear inter- and extrapolation in ring order
+    if (!std::isnan(e[r])) continue;
+    auto hi = std::upper_bound(known.begin(), known.end(), r);
+    if (hi == known.end()) --hi;
+    if (hi == known.begin()) ++hi;
+    const int a = *(hi - 1), b = *hi;
+    e[r] = e[a] + (e[b] - e[a]) * (r - a) / static_cast<double>(b - a);
+  }
+  std::vector<int> order(rings);
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return e[a] > e[b]; });
+  ring_to_row.assign(rings, 0);
+  elevations_top_first.resize(rings);
+  for (int row = 0; row < rings; ++row) {
+    ring_to_row[order[row]] = row;
+    elevations_top_first[row] = e[order[row]];
+    // Strictly decreasing (the projection's beam table): separate equal estimates.
+    if (row > 0 && !(elevations_top_first[row] < elevations_top_first[row - 1])) elevations_top_first[row] = elevations_top_first[row - 1] - 1e-6;
+  }
+}
+
+}  // namespace
+
+Sequence openBag(const fs::path& path, const BagTopics& topics) {
+  auto store = std::make_shared<BagStore>(path);
+  const mcap::Reader& bag = store->bag;
+  SequenceManifest m;
+  m.name = path.stem().string();
+  m.label_space = topics.label_space;
+  m.source["bag"] = path.string();
+  m.gt_voxel_size_m = topics.gt_voxel_size_m;
+
+  // Static transforms: every sensor's frame in the base frame.
+  TransformTree tree;
+  if (!topics.tf_static.empty()) {
+    const mcap::Channel& ch = bag.channel(topics.tf_static);
+    checkSchema<ros::TFMessage>(bag, ch);
+    for (const auto& e : bag.messages()) {
+      if (e.channel != ch.id) continue;
+      for (const auto& t : decodeAt<ros::TFMessage>(bag, topics.tf_static, e).transforms) tree.add(t);
+    }
+  }
+  const auto extrinsics = [&](const std::string& frame, const std::string& topic) {
+    const auto T = tree.lookup(topics.base_frame, frame);
+    if (!T) {
+      throw FileError(path, "topic '" + topic + "': frame '" + frame + "' is not connected to base frame '" + topics.base_frame + "' in " +
+                                topics.tf_static + " (transforms there: " + tree.frames() + ")");
+    }
+    return *T;
+  };
+
+  // Trajectory.
+  geometry::Trajectory trajectory;
+  std::size_t poses_skipped = 0;
+  const auto addPose = [&](double t, const geometry::SE3& T) {
+    if (!trajectory.empty() && !(t > trajectory.endTime())) return void(++poses_skipped);
+    trajectory.append(t, T);
+  };
+  if (!topics.odometry.empty() || !topics.pose.empty()) {
+    const std::string& topic = topics.odometry.empty() ? topics.pose : topics.odometry;
+    const mcap::Channel& ch = bag.channel(topic);
+    if (!topics.odometry.empty()) checkSchema<ros::Odometry>(bag, ch);
+    else checkSchema<ros::PoseStamped>(bag, ch);
+    for (const auto& e : bag.messages()) {
+      if (e.channel != ch.id) continue;
+      if (!topics.odometry.empty()) {
+        const auto o = decodeAt<ros::Odometry>(bag, topic, e);
+        geometry::SE3 T_W_C = poseToSE3(o.pose);
+        if (!o.child_frame_id.empty() && o.child_frame_id != topics.base_frame) T_W_C = T_W_C * extrinsics(o.child_frame_id, topic).inverse();
+        addPose(o.header.stamp.seconds(), T_W_C);
+      } else {
+        const auto p = decodeAt<ros::PoseStamped>(bag, topic, e);
+        addPose(p.header.stamp.seconds(), poseToSE3(p.pose));
+      }
+    }
+  } else {
+    const mcap::Channel& ch = bag.channel(topics.tf);
+    checkSchema<ros::TFMessage>(bag, ch);
+    for (const auto& e : bag.messages()) {
+      if (e.channel != ch.id) continue;
+      for (const auto& t : decodeAt<ros::TFMessage>(bag, topics.tf, e).transforms) {
+        if (t.header.frame_id != topics.tf_world || t.child_frame_id != topics.base_frame) continue;
+        const auto& q = t.rotation;
+        addPose(t.header.stamp.seconds(), geometry::SE3(Eigen::Quaterniond(q.w, q.x, q.y, q.z).normalized(), Eigen::Vector3d(t.translation.x, t.translation.y, t.translation.z)));
+      }
+    }
+  }
+  if (poses_skipped) core::logWarn("bag " + path.string() + ": " + std::to_string(poses_skipped) + " poses not newer than the one before skipped");
+  if (trajectory.size() < 2) throw FileError(path, "the trajectory (" + (topics.odometry + topics.pose + topics.tf_world) + ") has fewer than two poses");
+
+  // LiDARs: stamps, sensor frame, beams.
+  for (const auto& lt : topics.lidars) {
+    const auto msgs = stampedMessages<ros::PointCloud2>(bag, lt.topic);
+    LidarStream l;
+    l.name = lt.name, l.model = lt.model, l.rate_hz = lt.rate_hz, l.width = lt.width, l.intensity_scale = lt.intensity_scale;
+    BagStore::LidarTopic& store_l = store->lidars[lt.name];
+    store_l.topic = lt.topic;
+    std::vector<CloudPoints> first;
+    ros::PointCloud2 head;
+    int rings = 0;
+    double t0 = 0;
+    for (std::size_t k = 0; k < std::min<std::size_t>(msgs.size(), 5); ++k) {
+      try {
+        const auto c = ros::decode<ros::PointCloud2>(bag.read(msgs[k].entry));
+        if (k == 0) head = c;
+        first.push_back(cloudPoints(c, 1.0 / lt.rate_hz));
+      } catch (const FileError&) {
+        throw;
+      } catch (const std::exception& e) {
+        throw FileError(path, "topic '" + lt.topic + "', message " + std::to_string(k) + ": " + e.what());
+      }
+      for (int r : first.back().ring) rings = std::max(rings, r + 1);
+      if (k == 0 && !first[0].t.empty()) t0 = *std::min_element(first[0].t.begin(), first[0].t.end());
+    }
+    l.height = std::max<int>(rings, head.height > 1 ? static_cast<int>(head.height) : 0);
+    if (!lt.beam_elevations_deg.empty()) {
+      if (static_cast<int>(lt.beam_elevations_deg.size()) < l.height) {
+        throw FileError(path, "topic '" + lt.topic + "': 'beam_elevations_deg' has " + std::to_string(lt.beam_elevations_deg.size()) + " beams, the clouds " +
+                                  std::to_string(l.height));
+      }
+      l.height = static_cast<int>(lt.beam_elevations_deg.size());
+      std::vector<int> order(l.height);
+      std::iota(order.begin(), order.end(), 0);
+      std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return lt.beam_elevations_deg[a] > lt.beam_elevations_deg[b]; });
+      store_l.ring_to_row.assign(l.height, 0);
+      for (int row = 0; row < l.height; ++row) {
+        store_l.ring_to_row[order[row]] = row;
+        l.beam_elevations_rad.push_back(lt.beam_elevations_deg[order[row]] * M_PI / 180.0);
+      }
+    } else {
+      try {
+        estimateBeams(first, l.height, l.beam_elevations_rad, store_l.ring_to_row);
+      } catch (const std::exception& e) {
+        throw FileError(path, "topic '" + lt.topic + "': " + e.what());
+      }
+    }
+    const std::string frame = lt.frame.empty() ? head.header.frame_id : lt.frame;
+    l.T_B_S = extrinsics(frame, lt.topic);
+    // Scans whose sweep the trajectory does not cover cannot be de-skewed (Eq. 1): skipped.
+    std::size_t uncovered = 0;
+    for (const auto& s : msgs) {
+      const double begin = s.stamp_s + t0;
+      if (!trajectory.covers(begin) || !trajectory.covers(begin + 1.0 / lt.rate_hz)) {
+        ++uncovered;
+        continue;
+      }
+      l.stamps_s.push_back(begin);
+      store_l.scans.push_back(s.entry);
+    }
+    if (uncovered) {
+      core::logWarn("bag " + path.string() + ": topic '" + lt.topic + "': " + std::to_string(uncovered) + " of " + std::to_string(msgs.size()) +
+                    " scans outside the trajectory's time span skipped");
+    }
+    if (l.stamps_s.empty()) throw FileError(path, "topic '" + lt.topic + "': no scan lies within the trajectory's time span");
+    m.lidars.push_back(std::move(l));
+  }
+
+  // Cameras: frames of the image topic, each with its depth (and ground truth) of that stamp.
+  for (const auto& ct : topics.cameras) {
+    CameraStream c;
+    c.name = ct.name, c.kind = ct.kind, c.depth_unit_m = ct.depth_unit_m, c.thermal_unit_K = ct.thermal_unit_K;
+    // Ground truth: boxes, and for an RGB-D camera label images.
+    c.has_ground_truth = !ct.boxes.empty() && (ct.kind == CameraKind::kThermal || !ct.label.empty());
+    const auto info_msgs = stampedMessages<ros::CameraInfo>(bag, ct.info);
+    const auto info = decodeAt<ros::CameraInfo>(bag, ct.info, info_msgs.front().entry);
+    c.intrinsics.width = static_cast<int>(info.width), c.intrinsics.height = static_cast<int>(info.height);
+    c.intrinsics.fx = info.k[0], c.intrinsics.fy = info.k[4], c.intrinsics.cx = info.k[2], c.intrinsics.cy = info.k[5];
+    if ((info.distortion_model.empty() || info.distortion_model == "plumb_bob" || info.distortion_model == "rational_polynomial") && info.d.size() >= 5) {
+      c.intrinsics.k1 = info.d[0], c.intrinsics.k2 = info.d[1], c.intrinsics.p1 = info.d[2], c.intrinsics.p2 = info.d[3], c.intrinsics.k3 = info.d[4];
+    } else if (std::any_of(info.d.begin(), info.d.end(), [](double v) { return v != 0; })) {
+      throw FileError(path, "topic '" + ct.info + "': distortion model '" + info.distortion_model + "' is not supported (plumb_bob)");
+    }
+    try {
+      c.intrinsics.validate();
+    } catch (const std::invalid_argument& e) {
+      throw FileError(path, "topic '" + ct.info + "': " + e.what());
+    }
+    BagStore::CameraTopics& st = store->cameras[ct.name];
+    const auto schemaName = [&](const std::string& topic) {
+      const mcap::Channel& ch = bag.channel(topic);
+      const std::string& s = bag.schemaOf(ch).name;
+      if (s.find("CompressedImage") != std::string::npos) checkSchema<ros::CompressedImage>(bag, ch);
+      else checkSchema<ros::Image>(bag, ch);
+      return s;
+    };
+    const auto images = [&](const std::string& topic) {
+      return bag.schemaOf(bag.channel(topic)).name.find("CompressedImage") != std::string::npos ? stampedMessages<ros::CompressedImage>(bag, topic)
+                                                                                              : stampedMessages<ros::Image>(bag, topic);
+    };
+    st.image_schema = schemaName(ct.image), st.image_topic = ct.image;
+    const auto frames = images(ct.image);
+    const double period = ct.rate_hz > 0 ? 1.0 / ct.rate_hz : medianPeriod(frames);
+    c.rate_hz = period > 0 ? 1.0 / period : 10.0;
+    const double tol = std::max(1e-3, 0.25 * period);
+    std::vector<std::vector<std::optional<std::size_t>>> matched;
+    std::vector<std::vector<Stamped>> others;
+    std::vector<std::vector<mcap::MessageEntry>*> lists;
+    const auto want = [&](const std::string& topic, std::vector<mcap::MessageEntry>& list, std::vector<Stamped> msgs) {
+      matched.push_back(match(frames, msgs, tol));
+      others.push_back(std::move(msgs));
+      lists.push_back(&list);
+      (void)topic;
+    };
+    if (!ct.depth.empty()) st.depth_schema = schemaName(ct.depth), st.depth_topic = ct.depth, want(ct.depth, st.depth, images(ct.depth));
+    if (c.has_ground_truth) {
+      if (!ct.label.empty()) st.label_schema = schemaName(ct.label), st.label_topic = ct.label, want(ct.label, st.label, images(ct.label));
+      checkSchema<ros::Detection2DArray>(bag, bag.channel(ct.boxes));
+      st.boxes_topic = ct.boxes, want(ct.boxes, st.boxes, stampedMessages<ros::Detection2DArray>(bag, ct.boxes));
+    }
+    std::size_t unpaired = 0;
+    std::size_t uncovered = 0;
+    for (std::size_t i = 0; i < frames.size(); ++i) {
+      if (!trajectory.covers(frames[i].stamp_s)) {
+        ++uncovered;
+        continue;
+      }
+      const bool all = std::all_of(matched.begin(), matched.end(), [&](const auto& mm) { return mm[i].has_value(); });
+      if (!all) {
+        ++unpaired;
+        continue;
+      }
+      c.stamps_s.push_back(frames[i].stamp_s);
+      st.image.push_back(frames[i].entry);
+      for (std::size_t k = 0; k < lists.size(); ++k) lists[k]->push_back(others[k][*matched[k][i]].entry);
+    }
+    if (unpaired) {
+      core::logWarn("bag " + path.string() + ": camera '" + ct.name + "': " + std::to_string(unpaired) + " of " + std::to_string(frames.size()) +
+                    " frames without a depth (or ground-truth) message of their stamp skipped");
+    }
+    if (uncovered) {
+      core::logWarn("bag " + path.string() + ": camera '" + ct.name + "': " + std::to_string(uncovered) + " frames outside the trajectory's time span skipped");
+    }
+    if (c.stamps_s.empty()) throw FileError(path, "camera '" + ct.name + "': no frame of '" + ct.image + "' has its depth (or ground truth) of the same stamp");
+    const std::string frame = ct.frame.empty() ? decodeAt<ros::CameraInfo>(bag, ct.info, info_msgs.front().entry).header.frame_id : ct.frame;
+    c.T_B_S = extrinsics(frame, ct.info);
+    m.cameras.push_back(std::move(c));
+  }
+
+  if (!topics.gt_voxels.empty()) {
+    const mcap::Channel& ch = bag.channel(topics.gt_voxels);
+    checkSchema<ros::PointCloud2>(bag, ch);
+    for (const auto& e : bag.messages()) {
+      if (e.channel == ch.id) store->gt_voxels = e;  // the last one
+    }
+    store->gt_voxel_size = topics.gt_voxel_size_m;
+  }
+  return Sequence::fromStore(path, std::move(m), std::move(trajectory), std::move(store));
+}
+
+}  // namespace semfuse::io

@@ -1,0 +1,153 @@
+#pragma once
+/// MCAP (https://mcap.dev/spec), the default bag format of ROS 2: a reader and a writer of
+/// our own, from the spec. A file is
+///
+///   magic  Header  data section (Schema, Channel, Chunk + Message Index ..., DataEnd)
+///          summary section (Schema, Channel, Statistics, Chunk Index ...)
+///          Summary Offset records  Footer  magic
+///
+/// Chunks hold the messages, compressed with zstd or lz4 (frame format) or stored; each
+/// carries the CRC-32 of its uncompressed records, the DataEnd record the CRC of the data
+/// section, the Footer the CRC of the summary. The writer emits all of it; the reader checks
+/// every CRC it meets and indexes the messages from the summary's chunk indexes and the
+/// message index records (or, where a file has none, from the chunks themselves).
+///
+/// Errors are core::FileError naming the file and the record (its opcode and byte offset) or
+/// the topic.
+
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+namespace semfuse::io::mcap {
+
+enum class Compression { kNone, kZstd, kLz4 };
+/// "" (none), "zstd", "lz4": the spec's names; parseCompression also takes "none" and throws
+/// std::invalid_argument listing the choices for anything else.
+const char* compressionName(Compression c);
+Compression parseCompression(const std::string& name);
+
+struct Schema {
+  std::uint16_t id = 0;
+  std::string name;      ///< e.g. sensor_msgs/msg/PointCloud2
+  std::string encoding;  ///< e.g. ros2msg
+  std::string data;      ///< the message definition
+};
+
+struct Channel {
+  std::uint16_t id = 0;
+  std::uint16_t schema_id = 0;
+  std::string topic;
+  std::string message_encoding;  ///< e.g. cdr
+  std::map<std::string, std::string> metadata;
+};
+
+/// A message as the index knows it: where it is, not its bytes.
+struct MessageEntry {
+  std::uint16_t channel = 0;
+  std::uint32_t sequence = 0;
+  std::uint64_t log_time_ns = 0, publish_time_ns = 0;
+  std::uint64_t chunk = 0;   ///< file offset of its Chunk record; 0 = not in a chunk
+  std::uint64_t offset = 0;  ///< its Message record: in the chunk's records, or in the file
+};
+
+class Writer {
+ public:
+  struct Options {
+    Compression compression = Compression::kZstd;
+    std::size_t chunk_size = 4u << 20;  ///< a chunk is closed once its records reach this
+    std::string profile = "ros2";
+    std::string library = "semfuse";
+  };
+  /// Writes into "<path>.partial" and renames it onto `path` in close(), so that `path` only
+  /// ever names a complete file; core::FileError when it cannot be created.
+  Writer(std::filesystem::path path, Options options);
+  Writer(const Writer&) = delete;
+  Writer& operator=(const Writer&) = delete;
+  /// Closes the file if close() was not called (a recording ended by an exception keeps what
+  /// it had); errors there are logged, not thrown.
+  ~Writer();
+
+  std::uint16_t addSchema(const std::string& name, const std::string& encoding, const std::string& data);
+  std::uint16_t addChannel(std::uint16_t schema, const std::string& topic, const std::string& message_encoding,
+                           const std::map<std::string, std::string>& metadata = {});
+  /// Thread-safe. Messages may come in any log-time order (the indexes record each time).
+  void write(std::uint16_t channel, std::uint64_t log_time_ns, std::uint64_t publish_time_ns, const void* data,
+             std::size_t size);
+  /// Flushes the open chunk, writes DataEnd, the summary, the summary offsets and the footer,
+  /// and renames the file into place. Idempotent.
+  void close();
+  const std::filesystem::path& path() const { return path_; }
+  std::uint64_t messageCount() const { return message_count_; }
+
+ private:
+  void flushChunk();
+  void put(const std::string& bytes);
+
+  std::filesystem::path path_, partial_;
+  Options options_;
+  std::ofstream out_;
+  std::uint64_t pos_ = 0;   ///< bytes written to out_
+  std::uint32_t data_crc_ = 0;
+  std::vector<Schema> schemas_;
+  std::vector<Channel> channels_;
+  std::string chunk_;       ///< the open chunk's records
+  std::uint64_t chunk_start_ = 0, chunk_end_ = 0;
+  std::map<std::uint16_t, std::vector<std::pair<std::uint64_t, std::uint64_t>>> chunk_index_;  ///< per channel: (time, offset)
+  std::vector<std::string> chunk_indexes_;  ///< serialized Chunk Index records
+  std::map<std::uint16_t, std::uint64_t> channel_counts_;
+  std::map<std::uint16_t, std::uint32_t> sequences_;
+  std::uint64_t message_count_ = 0, start_ns_ = 0, end_ns_ = 0;
+  std::uint32_t chunk_count_ = 0;
+  bool closed_ = false;
+  std::mutex mutex_;
+};
+
+class Reader {
+ public:
+  /// Opens and indexes a file: magic, header, footer, summary (CRC-checked). Without a
+  /// summary the data section is scanned (its CRC checked). core::FileError for a file that
+  /// is not MCAP, is truncated (no footer), or has a bad CRC or a malformed record.
+  explicit Reader(std::filesystem::path path);
+  ~Reader();
+  const std::filesystem::path& path() const { return path_; }
+  const std::string& profile() const { return profile_; }
+  const std::map<std::uint16_t, Schema>& schemas() const { return schemas_; }
+  const std::map<std::uint16_t, Channel>& channels() const { return channels_; }
+  /// The channel of a topic; core::FileError naming the topic and listing those there are.
+  const Channel& channel(const std::string& topic) const;
+  const Schema& schemaOf(const Channel& channel) const;
+  /// Every message, by log time (ties in file order).
+  const std::vector<MessageEntry>& messages() const { return messages_; }
+  /// The message's bytes. Thread-safe; a chunk is decompressed (and its CRC checked) once
+  /// and kept in a small cache.
+  std::string read(const MessageEntry& entry) const;
+
+ private:
+  struct ChunkData;
+  std::string readAt(std::uint64_t offset, std::uint64_t size) const;
+  void readSummary(std::uint64_t summary_start, std::uint64_t summary_offset_start, std::uint32_t crc);
+  void scanDataSection();
+  void indexChunk(std::uint64_t chunk_offset, std::uint64_t length, const std::map<std::uint16_t, std::uint64_t>& index_offsets,
+                  std::uint64_t index_length);
+  std::shared_ptr<const std::string> chunkRecords(std::uint64_t chunk_offset) const;
+  [[noreturn]] void fail(const std::string& what) const;
+
+  std::filesystem::path path_;
+  int fd_ = -1;
+  std::uint64_t size_ = 0;
+  std::string profile_;
+  std::map<std::uint16_t, Schema> schemas_;
+  std::map<std::uint16_t, Channel> channels_;
+  std::vector<MessageEntry> messages_;
+  mutable std::mutex cache_mutex_;
+  mutable std::vector<std::pair<std::uint64_t, std::shared_ptr<const std::string>>> cache_;  ///< newest last
+};
+
+}  // namespace semfuse::io::mcap
