@@ -23,6 +23,12 @@ packages=(
   libopenblas0            # BLAS for LibTorch: the reference BLAS is about 4x slower
 )
 
+# node and npm run the MCAP checks by independent tools (tests/mcap_node); Debian's
+# packages only where the machine has none.
+if ! command -v node >/dev/null || ! command -v npm >/dev/null; then
+  packages+=(nodejs npm)
+fi
+
 missing=()
 for p in "${packages[@]}"; do
   if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then

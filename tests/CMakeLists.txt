@@ -28,6 +28,17 @@ semfuse_add_test(test_io
   SOURCES io/test_kitti.cpp io/test_ply_pcd.cpp io/test_image_ouster.cpp io/test_real_data.cpp io/test_torch_pickle.cpp io/test_mcap.cpp
   LIBS semfuse::io opencv_imgcodecs)
 
+# semfuse's MCAP against independent tools: node with the npm packages of tests/mcap_node
+# (pinned by its package-lock.json; `make deps` runs npm ci there).
+find_program(SEMFUSE_NODE node)
+if(SEMFUSE_NODE)
+  semfuse_add_test(test_mcap_node SOURCES io/test_mcap_independent.cpp LIBS semfuse::io nlohmann_json::nlohmann_json)
+  target_compile_definitions(test_mcap_node PRIVATE SEMFUSE_NODE="${SEMFUSE_NODE}"
+                             SEMFUSE_MCAP_NODE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/mcap_node")
+else()
+  message(WARNING "node not found: the MCAP checks by independent tools (test_mcap_node) are not built")
+endif()
+
 semfuse_add_test(test_sim
   SOURCES sim/test_raycast_lidar.cpp sim/test_world_simulation.cpp
   LIBS semfuse::sim)
@@ -159,6 +170,28 @@ add_test(NAME cli.run_broken_manifest COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/c
          ${CMAKE_CURRENT_BINARY_DIR}/cli-sim ${CMAKE_CURRENT_BINARY_DIR}/cli-run-broken)
 set_tests_properties(cli.run_broken_manifest PROPERTIES FIXTURES_REQUIRED cli_sim
                      PASS_REGULAR_EXPRESSION "sequence.yaml: field 'lidars.0..width' missing.*exit status 1")
+# The flight as a ROS 2 bag: export-bag, the pipeline from the bag recording its outputs,
+# both files read by the independent tools, and broken bags.
+set(CLI_BAG ${CMAKE_CURRENT_BINARY_DIR}/cli-bag)
+add_test(NAME cli.export_bag COMMAND semfuse export-bag --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CLI_BAG}/sim.mcap)
+set_tests_properties(cli.export_bag PROPERTIES FIXTURES_REQUIRED cli_sim FIXTURES_SETUP cli_bag
+                     PASS_REGULAR_EXPRESSION "wrote [0-9]+ messages.*topic mapping: .*sim.topics.yaml")
+add_test(NAME cli.run_bag COMMAND semfuse run --bag ${CLI_BAG}/sim.mcap --out ${CLI_BAG}/run --playback fast --record ${CLI_BAG}/out.mcap
+         --record-log-probs)
+set_tests_properties(cli.run_bag PROPERTIES FIXTURES_REQUIRED cli_bag FIXTURES_SETUP cli_bag_run
+                     PASS_REGULAR_EXPRESSION "sim.mcap, 5 scans of os0-128, 3 cameras.*recorded [0-9]+ messages in .*out.mcap.*point-wise mIoU, fused, camera FoV")
+add_test(NAME cli.bad_bags COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/bad_bags.sh $<TARGET_FILE:semfuse> ${CLI_BAG}/sim.mcap
+         ${CLI_BAG}/sim.topics.yaml ${CLI_BAG}/bad)
+set_tests_properties(cli.bad_bags PROPERTIES FIXTURES_REQUIRED cli_bag PASS_REGULAR_EXPRESSION
+  "truncated: exit 1: .*truncated.mcap: no footer and trailing magic: the file is truncated.*\nbad_crc: exit 1: .*crc.mcap: record Chunk .* CRC mismatch.*\nmissing_topic: exit 1: .*sim.mcap: no topic '/os0-128/nope' \\(there are: /tf_static, /odom, /os0-128/points.*\nwrong_schema: exit 1: .*topic '/rgb_top/camera_info': schema 'sensor_msgs/msg/CameraInfo' is not sensor_msgs/msg/PointCloud2.*\ngood bag untouched")
+if(SEMFUSE_NODE)
+  add_test(NAME cli.mcap_node_export COMMAND ${SEMFUSE_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/mcap_node/check.mjs ${CLI_BAG}/sim.mcap)
+  set_tests_properties(cli.mcap_node_export PROPERTIES FIXTURES_REQUIRED cli_bag
+                       PASS_REGULAR_EXPRESSION "\"/os0-128/points\":{\"count\":5,\"schema\":\"sensor_msgs/msg/PointCloud2\"")
+  add_test(NAME cli.mcap_node_record COMMAND ${SEMFUSE_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/mcap_node/check.mjs ${CLI_BAG}/out.mcap)
+  set_tests_properties(cli.mcap_node_record PROPERTIES FIXTURES_REQUIRED cli_bag_run
+                       PASS_REGULAR_EXPRESSION "\"/semfuse/cloud\":{\"count\":5.*logp_vegetation.*\"/semfuse/map\":{\"count\":1")
+endif()
 # `semfuse demo` (what `make demo` runs) on a short flight: simulation, the network, the report.
 add_test(NAME cli.demo COMMAND semfuse demo --out ${CMAKE_CURRENT_BINARY_DIR}/cli-demo --flight-duration 0.6
          --lidar-model ${PROJECT_SOURCE_DIR}/models/lidar/source_hdl64/best.pt)

@@ -277,17 +277,26 @@ RangeScan cloudToRangeScan(const ros::PointCloud2& cloud, const LidarStream& str
     s.label[k] = pts.label[i];
     t_sum[k % s.width] += pts.t[i], ++t_count[k % s.width];
   }
-  // Each column's time is its points' mean; a column without points takes its neighbour's.
-  s.column_time_s.assign(s.width, std::numeric_limits<double>::quiet_NaN());
+  // Each column's time is its points' mean; a column without points is interpolated
+  // between the nearest columns with points (a spinning sensor's time is linear in its
+  // azimuth), or extrapolated beyond the first and last of them.
+  std::vector<int> known;
   for (int u = 0; u < s.width; ++u) {
-    if (t_count[u]) s.column_time_s[u] = stamp + t_sum[u] / t_count[u];
+    if (t_count[u]) known.push_back(u);
   }
-  double last = stamp;
-  const auto first = std::find_if(s.column_time_s.begin(), s.column_time_s.end(), [](double v) { return !std::isnan(v); });
-  if (first != s.column_time_s.end()) last = *first;
-  for (double& v : s.column_time_s) {
-    if (std::isnan(v)) v = last;
-    last = v;
+  s.column_time_s.assign(s.width, stamp);
+  if (known.size() == 1) s.column_time_s.assign(s.width, stamp + t_sum[known[0]] / t_count[known[0]]);
+  if (known.size() < 2) return s;
+  const auto at = [&](int u) { return stamp + t_sum[u] / t_count[u]; };
+  std::size_t j = 0;  // known[j] <= u < known[j + 1], clamped to the first and last pair
+  for (int u = 0; u < s.width; ++u) {
+    while (j + 2 < known.size() && known[j + 1] <= u) ++j;
+    if (t_count[u]) {
+      s.column_time_s[u] = at(u);
+      continue;
+    }
+    const int a = known[j], b = known[j + 1];
+    s.column_time_s[u] = at(a) + (at(b) - at(a)) * (u - a) / static_cast<double>(b - a);
   }
   return s;
 }

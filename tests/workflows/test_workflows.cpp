@@ -6,6 +6,7 @@
 
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/io/kitti.hpp"
+#include "semfuse/workflows/bag_io.hpp"
 #include "semfuse/workflows/label_propagation.hpp"
 #include "semfuse/workflows/labelprop_experiment.hpp"
 #include "semfuse/workflows/real_data.hpp"
@@ -103,6 +104,91 @@ TEST_F(Flight, RunAndEvaluateGivesEveryResultByNameAndWritesThem) {
     EXPECT_TRUE(std::filesystem::exists(dir_->path() / "run" / f)) << f;
   }
   EXPECT_NE(s.report_md.find("## Voxel-wise IoU of the semantic map"), std::string::npos);
+}
+
+TEST_F(Flight, ExportedBagReadsBackAsTheSameSequence) {
+  // export-bag, then the bag through its topic mapping: the scans, images, boxes, poses and
+  // the ground-truth map come back as the sequence folder has them.
+  ExportBagOptions e;
+  e.sequence = flightDir().string();
+  e.out = (dir_->path() / "flight.mcap").string();
+  e.compression = io::mcap::Compression::kLz4;
+  const ExportBagSummary sum = exportBag(e);
+  EXPECT_GT(sum.messages, 100u);
+  const io::Sequence bag = io::openBag(sum.bag, io::readBagTopics(sum.topics));
+  const auto& a = sequence_->manifest();
+  const auto& b = bag.manifest();
+  ASSERT_EQ(b.lidars.size(), 1u);
+  ASSERT_EQ(b.cameras.size(), a.cameras.size());
+  const auto& la = a.lidars[0];
+  const auto& lb = b.lidars[0];
+  ASSERT_EQ(lb.stamps_s.size(), la.stamps_s.size());
+  EXPECT_EQ(lb.height, la.height);
+  EXPECT_NEAR((lb.T_B_S.translation() - la.T_B_S.translation()).norm(), 0.0, 1e-9);
+  for (std::size_t k = 0; k < la.stamps_s.size(); ++k) {
+    EXPECT_NEAR(lb.stamps_s[k], la.stamps_s[k], 1e-6);
+    const io::RangeScan sa = sequence_->readScan(la, k), sb = bag.readScan(lb, k);
+    ASSERT_EQ(sa.range_m.size(), sb.range_m.size());
+    std::size_t differ = 0;
+    for (std::size_t i = 0; i < sa.range_m.size(); ++i) {
+      differ += std::abs(sa.range_m[i] - sb.range_m[i]) > 1e-3f || sa.label[i] != sb.label[i] || sa.intensity[i] != sb.intensity[i];
+    }
+    EXPECT_EQ(differ, 0u) << "scan " << k;
+    for (int u = 0; u < sa.width; u += 97) EXPECT_NEAR(sb.column_time_s[u], sa.column_time_s[u], 1e-6);
+  }
+  for (std::size_t c = 0; c < a.cameras.size(); ++c) {
+    ASSERT_EQ(b.cameras[c].stamps_s.size(), a.cameras[c].stamps_s.size()) << a.cameras[c].name;
+    EXPECT_EQ(b.cameras[c].intrinsics.fx, a.cameras[c].intrinsics.fx);
+    const std::size_t k = a.cameras[c].stamps_s.size() / 2;
+    for (const char* what : {"rgb", "depth", "label", "thermal"}) {
+      const bool rgbd = a.cameras[c].kind == io::CameraKind::kRgbd;
+      if (rgbd == (std::string(what) == "thermal")) continue;
+      const cv::Mat ia = sequence_->readCameraImage(a.cameras[c], what, k), ib = bag.readCameraImage(b.cameras[c], what, k);
+      EXPECT_EQ(cv::norm(ia, ib, cv::NORM_INF), 0.0) << a.cameras[c].name << " " << what;
+    }
+    const auto ba = sequence_->readBoxes(a.cameras[c], k), bb = bag.readBoxes(b.cameras[c], k);
+    ASSERT_EQ(ba.size(), bb.size());
+    for (std::size_t i = 0; i < ba.size(); ++i) {
+      EXPECT_EQ(ba[i].class_id, bb[i].class_id);
+      EXPECT_EQ(ba[i].instance, bb[i].instance);
+      EXPECT_NEAR(ba[i].box.x_min, bb[i].box.x_min, 1e-3);
+      EXPECT_NEAR(*ba[i].visible_fraction, *bb[i].visible_fraction, 1e-6);
+    }
+  }
+  EXPECT_NEAR((bag.trajectory().poseAt(la.stamps_s[3]).translation() - sequence_->trajectory().poseAt(la.stamps_s[3]).translation()).norm(), 0.0, 1e-9);
+  std::vector<Eigen::Vector3i> va, vb;
+  std::vector<core::ClassId> ca, cb;
+  sequence_->readGroundTruthVoxels(va, ca);
+  ASSERT_TRUE(bag.hasGroundTruthVoxels());
+  bag.readGroundTruthVoxels(vb, cb);
+  EXPECT_EQ(va, vb);
+  EXPECT_EQ(ca, cb);
+
+  // The pipeline from the bag gives the results it gives from the folder, and records its
+  // outputs into a bag that reads back.
+  RunOptions o;
+  o.sequence = flightDir().string();
+  o.out = (dir_->path() / "run-folder").string();
+  o.clouds_every = o.images_every = 0;
+  o.playback = pipeline::Playback::kFast;
+  const RunSummary from_folder = runAndEvaluate(o, *space_);
+  o.bag = e.out;
+  o.out = (dir_->path() / "run-bag").string();
+  o.record = (dir_->path() / "out.mcap").string();
+  const RunSummary from_bag = runAndEvaluate(o, *space_);
+  const auto ra = from_folder.evaluation.allRows(), rb = from_bag.evaluation.allRows();
+  ASSERT_EQ(ra.size(), rb.size());
+  // Points carry float coordinates through the bag (the folder: ranges in 4 mm units), so a
+  // point may fall into the next voxel: equal to within 0.05 points.
+  for (std::size_t i = 0; i < ra.size(); ++i) EXPECT_NEAR(ra[i].cm.meanIou(), rb[i].cm.meanIou(), 5e-4) << ra[i].kind << " " << ra[i].name;
+  const io::mcap::Reader rec(o.record);
+  std::map<std::string, std::size_t> count;
+  for (const auto& m : rec.messages()) ++count[rec.channels().at(m.channel).topic];
+  EXPECT_EQ(count["/semfuse/cloud"], from_bag.timing.scans_out);
+  EXPECT_EQ(count["/semfuse/map"], 1u);
+  EXPECT_EQ(count["/semfuse/rgb_top/labels"] + count["/semfuse/rgb_bottom/labels"], from_bag.timing.images_out);
+  const auto cloud = io::ros::decode<io::ros::PointCloud2>(rec.read(rec.messages()[1]));
+  EXPECT_NE(cloud.field("confidence"), nullptr);
 }
 
 TEST_F(Flight, RunAndEvaluateNamesABadConfig) {
