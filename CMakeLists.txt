@@ -30,6 +30,7 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs dnn)
 find_package(CLI11 REQUIRED)
 find_package(ZLIB REQUIRED)
+find_package(BZip2 REQUIRED)  # bz2 chunks of ROS 1 bags
 find_package(embree 3 REQUIRED)
 find_package(TBB REQUIRED)
 find_package(tsl-robin-map REQUIRED)

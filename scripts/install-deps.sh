@@ -19,6 +19,9 @@ packages=(
   liboctomap-dev          # bench_mapping: the OctoMap comparison
   zlib1g-dev              # deflate for .npz sequence files; CRC-32 of MCAP
   libzstd-dev liblz4-dev  # MCAP chunk compression
+  libbz2-dev              # bz2 chunks of ROS 1 bags
+  python3-rosbag python3-sensor-msgs python3-nav-msgs python3-tf2-msgs python3-geometry-msgs
+                          # tests: ROS 1 bags written by Debian's rosbag
   libtorch-dev            # the LiDAR network (SalsaNext), CPU
   libopenblas0            # BLAS for LibTorch: the reference BLAS is about 4x slower
 )

@@ -27,6 +27,7 @@ semfuse_add_test(test_geometry
 semfuse_add_test(test_io
   SOURCES io/test_kitti.cpp io/test_ply_pcd.cpp io/test_image_ouster.cpp io/test_real_data.cpp io/test_torch_pickle.cpp io/test_mcap.cpp
   LIBS semfuse::io opencv_imgcodecs)
+target_compile_definitions(test_io PRIVATE SEMFUSE_TESTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 
 # semfuse's MCAP against independent tools: node with the npm packages of tests/mcap_node
 # (pinned by its package-lock.json; `make deps` runs npm ci there).

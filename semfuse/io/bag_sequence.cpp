@@ -13,7 +13,7 @@
 #include "semfuse/core/error.hpp"
 #include "semfuse/core/logging.hpp"
 #include "semfuse/io/file_util.hpp"
-#include "semfuse/io/mcap.hpp"
+#include "semfuse/io/bag_file.hpp"
 #include "semfuse/io/yaml_reader.hpp"
 
 namespace semfuse::io {
@@ -309,22 +309,29 @@ namespace {
 /// The schema names a topic may carry for a message type (ROS 2 spells pkg/msg/Name; older
 /// tools pkg/Name).
 template <typename T>
-void checkSchema(const mcap::Reader& bag, const mcap::Channel& ch) {
+void checkSchema(const BagFile& bag, const BagChannel& ch) {
   const std::string want = ros::Schema<T>::name;
-  const mcap::Schema& s = bag.schemaOf(ch);
+  const BagSchema& s = bag.schemaOf(ch);
   std::string short_name = want;
   short_name.erase(short_name.find("/msg/"), 4);
   if (s.name != want && s.name != short_name) {
     throw FileError(bag.path(), "topic '" + ch.topic + "': schema '" + s.name + "' is not " + want);
   }
-  if (ch.message_encoding != "cdr") {
-    throw FileError(bag.path(), "topic '" + ch.topic + "': message encoding '" + ch.message_encoding + "' is not cdr");
+  if (ch.message_encoding != "cdr" && ch.message_encoding != "ros1") {
+    throw FileError(bag.path(), "topic '" + ch.topic + "': message encoding '" + ch.message_encoding + "' is neither cdr (ROS 2) nor ros1");
   }
+}
+
+/// A message of T in its channel's encoding (ROS 2 CDR or ROS 1).
+template <typename T>
+T decodeMessage(const BagFile& bag, const BagMessage& e) {
+  const std::string bytes = bag.read(e);
+  return bag.channels().at(e.channel).message_encoding == "ros1" ? ros::decodeRos1<T>(bytes) : ros::decode<T>(bytes);
 }
 
 /// A message of a topic with its header stamp.
 struct Stamped {
-  mcap::MessageEntry entry;
+  BagMessage entry;
   double stamp_s = 0;
 };
 
@@ -374,16 +381,16 @@ geometry::SE3 poseToSE3(const ros::Pose& p) {
 }
 
 /// The image of a message as OpenCV wants it: BGR for colour, 16-bit for depth and thermal.
-cv::Mat imageOf(const std::string& schema, const std::string& cdr, const std::string& what, double depth_unit_m) {
+cv::Mat imageOf(const BagFile& bag, const std::string& schema, const BagMessage& e, const std::string& what, double depth_unit_m) {
   if (schema.find("CompressedImage") != std::string::npos) {
-    const auto m = ros::decode<ros::CompressedImage>(cdr);
+    const auto m = decodeMessage<ros::CompressedImage>(bag, e);
     if (m.format.find("compressedDepth") != std::string::npos) throw std::runtime_error("compressedDepth images are not supported");
     cv::Mat img = cv::imdecode(cv::Mat(1, static_cast<int>(m.data.size()), CV_8UC1, const_cast<char*>(m.data.data())), cv::IMREAD_UNCHANGED);
     if (img.empty()) throw std::runtime_error("the " + m.format + " data do not decode");
     if (what == "rgb" && img.channels() == 1) cv::cvtColor(img, img, cv::COLOR_GRAY2BGR);
     return img;
   }
-  const auto m = ros::decode<ros::Image>(cdr);
+  const auto m = decodeMessage<ros::Image>(bag, e);
   if (m.is_bigendian) throw std::runtime_error("big-endian image data are not supported");
   struct Enc {
     int type;
@@ -419,55 +426,56 @@ cv::Mat imageOf(const std::string& schema, const std::string& cdr, const std::st
 class BagStore : public SequenceStore {
  public:
   struct CameraTopics {
-    std::vector<mcap::MessageEntry> image, depth, label, boxes;  ///< per frame; empty entries: none
+    std::vector<BagMessage> image, depth, label, boxes;  ///< per frame; empty entries: none
     std::string image_schema, depth_schema, label_schema;
     std::string image_topic, depth_topic, label_topic, boxes_topic;
   };
   struct LidarTopic {
-    std::vector<mcap::MessageEntry> scans;
+    std::vector<BagMessage> scans;
     std::vector<int> ring_to_row;
     std::string topic;
   };
 
-  explicit BagStore(fs::path path) : bag(std::move(path)) {}
+  explicit BagStore(const fs::path& path) : file(openBagFile(path)) {}
+  const BagFile& bag() const { return *file; }
 
   RangeScan readScan(const LidarStream& stream, std::size_t index) const override {
     const LidarTopic& l = lidarOf(stream);
-    if (index >= l.scans.size()) throw FileError(bag.path(), "topic '" + l.topic + "': no scan " + std::to_string(index));
+    if (index >= l.scans.size()) throw FileError(bag().path(), "topic '" + l.topic + "': no scan " + std::to_string(index));
     try {
       bool no_time = false;
-      RangeScan s = cloudToRangeScan(ros::decode<ros::PointCloud2>(bag.read(l.scans[index])), stream, l.ring_to_row, &no_time);
+      RangeScan s = cloudToRangeScan(decodeMessage<ros::PointCloud2>(bag(), l.scans[index]), stream, l.ring_to_row, &no_time);
       if (no_time) no_time_.report("topic '" + l.topic + "' has no per-point time field (t, time, timestamp): column times from the point order");
       return s;
     } catch (const FileError&) {
       throw;
     } catch (const std::exception& e) {
-      throw FileError(bag.path(), "topic '" + l.topic + "', message " + std::to_string(index) + ": " + e.what());
+      throw FileError(bag().path(), "topic '" + l.topic + "', message " + std::to_string(index) + ": " + e.what());
     }
   }
 
   cv::Mat readCameraImage(const CameraStream& stream, const std::string& what, std::size_t index) const override {
     const CameraTopics& c = cameraOf(stream);
-    const std::vector<mcap::MessageEntry>* list = nullptr;
+    const std::vector<BagMessage>* list = nullptr;
     const std::string* schema = nullptr;
     const std::string* topic = nullptr;
     if (what == "rgb" || what == "thermal") list = &c.image, schema = &c.image_schema, topic = &c.image_topic;
     else if (what == "depth") list = &c.depth, schema = &c.depth_schema, topic = &c.depth_topic;
     else if (what == "label") list = &c.label, schema = &c.label_schema, topic = &c.label_topic;
     if (!list || list->empty()) {
-      throw FileError(bag.path(), "camera '" + stream.name + "' has no '" + what + "' images in the topic mapping");
+      throw FileError(bag().path(), "camera '" + stream.name + "' has no '" + what + "' images in the topic mapping");
     }
-    if (index >= list->size()) throw FileError(bag.path(), "topic '" + *topic + "': no frame " + std::to_string(index));
+    if (index >= list->size()) throw FileError(bag().path(), "topic '" + *topic + "': no frame " + std::to_string(index));
     cv::Mat img;
     try {
-      img = imageOf(*schema, bag.read((*list)[index]), what, stream.depth_unit_m);
+      img = imageOf(bag(), *schema, (*list)[index], what, stream.depth_unit_m);
     } catch (const FileError&) {
       throw;
     } catch (const std::exception& e) {
-      throw FileError(bag.path(), "topic '" + *topic + "', frame " + std::to_string(index) + ": " + e.what());
+      throw FileError(bag().path(), "topic '" + *topic + "', frame " + std::to_string(index) + ": " + e.what());
     }
     if (img.cols != stream.intrinsics.width || img.rows != stream.intrinsics.height) {
-      throw FileError(bag.path(), "topic '" + *topic + "', frame " + std::to_string(index) + ": image is " + std::to_string(img.cols) + "x" +
+      throw FileError(bag().path(), "topic '" + *topic + "', frame " + std::to_string(index) + ": image is " + std::to_string(img.cols) + "x" +
                                       std::to_string(img.rows) + ", the camera info says " + std::to_string(stream.intrinsics.width) + "x" +
                                       std::to_string(stream.intrinsics.height));
     }
@@ -476,11 +484,11 @@ class BagStore : public SequenceStore {
 
   std::vector<core::Detection2D> readBoxes(const CameraStream& stream, std::size_t index) const override {
     const CameraTopics& c = cameraOf(stream);
-    if (c.boxes.empty()) throw FileError(bag.path(), "camera '" + stream.name + "' has no 'boxes' topic in the topic mapping");
-    if (index >= c.boxes.size()) throw FileError(bag.path(), "topic '" + c.boxes_topic + "': no frame " + std::to_string(index));
+    if (c.boxes.empty()) throw FileError(bag().path(), "camera '" + stream.name + "' has no 'boxes' topic in the topic mapping");
+    if (index >= c.boxes.size()) throw FileError(bag().path(), "topic '" + c.boxes_topic + "': no frame " + std::to_string(index));
     std::vector<core::Detection2D> out;
     try {
-      const auto m = ros::decode<ros::Detection2DArray>(bag.read(c.boxes[index]));
+      const auto m = decodeMessage<ros::Detection2DArray>(bag(), c.boxes[index]);
       for (std::size_t i = 0; i < m.detections.size(); ++i) {
         const auto& d = m.detections[i];
         if (d.results.empty()) throw std::runtime_error("detection " + std::to_string(i) + " has no class hypothesis");
@@ -499,10 +507,10 @@ class BagStore : public SequenceStore {
     } catch (const FileError&) {
       throw;
     } catch (const std::invalid_argument& e) {
-      throw FileError(bag.path(), "topic '" + c.boxes_topic + "', frame " + std::to_string(index) + ": class or id '" + e.what() +
+      throw FileError(bag().path(), "topic '" + c.boxes_topic + "', frame " + std::to_string(index) + ": class or id '" + e.what() +
                                       "' is not a class index / instance number");
     } catch (const std::exception& e) {
-      throw FileError(bag.path(), "topic '" + c.boxes_topic + "', frame " + std::to_string(index) + ": " + e.what());
+      throw FileError(bag().path(), "topic '" + c.boxes_topic + "', frame " + std::to_string(index) + ": " + e.what());
     }
     return out;
   }
@@ -510,24 +518,24 @@ class BagStore : public SequenceStore {
   bool hasGroundTruthVoxels() const override { return gt_voxels.has_value(); }
 
   void readGroundTruthVoxels(std::vector<Eigen::Vector3i>& voxels, std::vector<core::ClassId>& labels) const override {
-    if (!gt_voxels) throw FileError(bag.path(), "no ground-truth voxel topic in the topic mapping");
+    if (!gt_voxels) throw FileError(bag().path(), "no ground-truth voxel topic in the topic mapping");
     voxels.clear(), labels.clear();
     try {
-      const CloudPoints p = cloudPoints(ros::decode<ros::PointCloud2>(bag.read(*gt_voxels)), 0.1, false);
+      const CloudPoints p = cloudPoints(decodeMessage<ros::PointCloud2>(bag(), *gt_voxels), 0.1, false);
       if (!p.has_label) throw std::runtime_error("needs a 'label' field");
       for (std::size_t i = 0; i < p.xyz.size(); ++i) {
         voxels.push_back((p.xyz[i].cast<double>() / gt_voxel_size).array().floor().cast<int>());
         labels.push_back(p.label[i]);
       }
     } catch (const std::exception& e) {
-      throw FileError(bag.path(), "the ground-truth voxels: " + std::string(e.what()));
+      throw FileError(bag().path(), "the ground-truth voxels: " + std::string(e.what()));
     }
   }
 
-  mcap::Reader bag;
+  std::unique_ptr<BagFile> file;
   std::map<std::string, LidarTopic> lidars;
   std::map<std::string, CameraTopics> cameras;
-  std::optional<mcap::MessageEntry> gt_voxels;
+  std::optional<BagMessage> gt_voxels;
   double gt_voxel_size = 0.25;
 
  private:
@@ -539,8 +547,8 @@ class BagStore : public SequenceStore {
 /// Every message of a topic, with header stamps; messages older than the one before are
 /// skipped (counted).
 template <typename T>
-std::vector<Stamped> stampedMessages(const mcap::Reader& bag, const std::string& topic) {
-  const mcap::Channel& ch = bag.channel(topic);
+std::vector<Stamped> stampedMessages(const BagFile& bag, const std::string& topic) {
+  const BagChannel& ch = bag.channel(topic);
   checkSchema<T>(bag, ch);
   std::vector<Stamped> out;
   std::size_t skipped = 0;
@@ -548,7 +556,7 @@ std::vector<Stamped> stampedMessages(const mcap::Reader& bag, const std::string&
     if (e.channel != ch.id) continue;
     double t = 0;
     try {
-      t = ros::decodeHeader(bag.read(e)).stamp.seconds();
+      t = ros::decodeHeader(bag.read(e), bag.channels().at(e.channel).message_encoding == "ros1").stamp.seconds();
     } catch (const FileError&) {
       throw;
     } catch (const std::exception& ex) {
@@ -566,9 +574,9 @@ std::vector<Stamped> stampedMessages(const mcap::Reader& bag, const std::string&
 }
 
 template <typename T>
-T decodeAt(const mcap::Reader& bag, const std::string& topic, const mcap::MessageEntry& e) {
+T decodeAt(const BagFile& bag, const std::string& topic, const BagMessage& e) {
   try {
-    return ros::decode<T>(bag.read(e));
+    return decodeMessage<T>(bag, e);
   } catch (const FileError&) {
     throw;
   } catch (const std::exception& ex) {
@@ -643,7 +651,7 @@ void estimateBeams(const std::vector<CloudPoints>& scans, int rings, std::vector
 
 Sequence openBag(const fs::path& path, const BagTopics& topics) {
   auto store = std::make_shared<BagStore>(path);
-  const mcap::Reader& bag = store->bag;
+  const BagFile& bag = store->bag();
   SequenceManifest m;
   m.name = path.stem().string();
   m.label_space = topics.label_space;
@@ -653,7 +661,7 @@ Sequence openBag(const fs::path& path, const BagTopics& topics) {
   // Static transforms: every sensor's frame in the base frame.
   TransformTree tree;
   if (!topics.tf_static.empty()) {
-    const mcap::Channel& ch = bag.channel(topics.tf_static);
+    const BagChannel& ch = bag.channel(topics.tf_static);
     checkSchema<ros::TFMessage>(bag, ch);
     for (const auto& e : bag.messages()) {
       if (e.channel != ch.id) continue;
@@ -678,7 +686,7 @@ Sequence openBag(const fs::path& path, const BagTopics& topics) {
   };
   if (!topics.odometry.empty() || !topics.pose.empty()) {
     const std::string& topic = topics.odometry.empty() ? topics.pose : topics.odometry;
-    const mcap::Channel& ch = bag.channel(topic);
+    const BagChannel& ch = bag.channel(topic);
     if (!topics.odometry.empty()) checkSchema<ros::Odometry>(bag, ch);
     else checkSchema<ros::PoseStamped>(bag, ch);
     for (const auto& e : bag.messages()) {
@@ -694,7 +702,7 @@ Sequence openBag(const fs::path& path, const BagTopics& topics) {
       }
     }
   } else {
-    const mcap::Channel& ch = bag.channel(topics.tf);
+    const BagChannel& ch = bag.channel(topics.tf);
     checkSchema<ros::TFMessage>(bag, ch);
     for (const auto& e : bag.messages()) {
       if (e.channel != ch.id) continue;
@@ -721,7 +729,7 @@ Sequence openBag(const fs::path& path, const BagTopics& topics) {
     double t0 = 0;
     for (std::size_t k = 0; k < std::min<std::size_t>(msgs.size(), 5); ++k) {
       try {
-        const auto c = ros::decode<ros::PointCloud2>(bag.read(msgs[k].entry));
+        const auto c = decodeMessage<ros::PointCloud2>(bag, msgs[k].entry);
         if (k == 0) head = c;
         first.push_back(cloudPoints(c, 1.0 / lt.rate_hz));
       } catch (const FileError&) {
@@ -797,7 +805,7 @@ Sequence openBag(const fs::path& path, const BagTopics& topics) {
     }
     BagStore::CameraTopics& st = store->cameras[ct.name];
     const auto schemaName = [&](const std::string& topic) {
-      const mcap::Channel& ch = bag.channel(topic);
+      const BagChannel& ch = bag.channel(topic);
       const std::string& s = bag.schemaOf(ch).name;
       if (s.find("CompressedImage") != std::string::npos) checkSchema<ros::CompressedImage>(bag, ch);
       else checkSchema<ros::Image>(bag, ch);
@@ -814,8 +822,8 @@ Sequence openBag(const fs::path& path, const BagTopics& topics) {
     const double tol = std::max(1e-3, 0.25 * period);
     std::vector<std::vector<std::optional<std::size_t>>> matched;
     std::vector<std::vector<Stamped>> others;
-    std::vector<std::vector<mcap::MessageEntry>*> lists;
-    const auto want = [&](const std::string& topic, std::vector<mcap::MessageEntry>& list, std::vector<Stamped> msgs) {
+    std::vector<std::vector<BagMessage>*> lists;
+    const auto want = [&](const std::string& topic, std::vector<BagMessage>& list, std::vector<Stamped> msgs) {
       matched.push_back(match(frames, msgs, tol));
       others.push_back(std::move(msgs));
       lists.push_back(&list);
@@ -857,7 +865,7 @@ Sequence openBag(const fs::path& path, const BagTopics& topics) {
   }
 
   if (!topics.gt_voxels.empty()) {
-    const mcap::Channel& ch = bag.channel(topics.gt_voxels);
+    const BagChannel& ch = bag.channel(topics.gt_voxels);
     checkSchema<ros::PointCloud2>(bag, ch);
     for (const auto& e : bag.messages()) {
       if (e.channel == ch.id) store->gt_voxels = e;  // the last one

@@ -354,7 +354,7 @@ void Writer::close() {
 // ---------------------------------------------------------------------------------------
 // Reader
 
-Reader::Reader(std::filesystem::path path) : path_(std::move(path)) {
+Reader::Reader(std::filesystem::path path) : BagFile(std::move(path)) {
   fd_ = ::open(path_.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd_ < 0) throw core::FileError(path_, std::string("cannot open: ") + std::strerror(errno));
   try {
@@ -387,10 +387,10 @@ Reader::Reader(std::filesystem::path path) : path_(std::move(path)) {
     if (summary_start == 0) {
       scanDataSection();
     } else {
-      readSummary(summary_start, summary_offset_start, summary_crc);
+      readSummary(summary_start, summary_crc);
     }
-    std::stable_sort(messages_.begin(), messages_.end(),
-                     [](const MessageEntry& a, const MessageEntry& b) { return a.log_time_ns < b.log_time_ns; });
+    (void)summary_offset_start;  // the summary is read whole; its offsets are for partial readers
+    sortMessages();
   } catch (...) {
     ::close(fd_);
     throw;
@@ -400,8 +400,6 @@ Reader::Reader(std::filesystem::path path) : path_(std::move(path)) {
 Reader::~Reader() {
   if (fd_ >= 0) ::close(fd_);
 }
-
-void Reader::fail(const std::string& what) const { throw core::FileError(path_, what); }
 
 std::string Reader::readAt(std::uint64_t offset, std::uint64_t size) const {
   if (offset > size_ || size > size_ - offset) {
@@ -450,7 +448,7 @@ MessageEntry parseMessageHead(In& in) {
 
 }  // namespace
 
-void Reader::readSummary(std::uint64_t summary_start, std::uint64_t summary_offset_start, std::uint32_t crc) {
+void Reader::readSummary(std::uint64_t summary_start, std::uint32_t crc) {
   const std::uint64_t footer_at = size_ - (kRecordHeader + 20 + 8);
   if (summary_start > footer_at) fail("the footer's summary_start " + std::to_string(summary_start) + " is beyond the footer");
   const std::string summary = readAt(summary_start, footer_at - summary_start);
@@ -460,7 +458,6 @@ void Reader::readSummary(std::uint64_t summary_start, std::uint64_t summary_offs
     c = crc32Of(footer_fields.data(), footer_fields.size(), c);
     if (c != crc) fail("summary CRC mismatch (footer says " + std::to_string(crc) + ", the bytes give " + std::to_string(c) + ")");
   }
-  (void)summary_offset_start;
   std::vector<std::tuple<std::uint64_t, std::uint64_t, std::map<std::uint16_t, std::uint64_t>, std::uint64_t>> chunks;
   In in(summary.data(), summary.size(), "summary section");
   while (!in.done()) {
@@ -494,14 +491,13 @@ void Reader::readSummary(std::uint64_t summary_start, std::uint64_t summary_offs
       fail(e.what());
     }
   }
-  for (const auto& [offset, length, index_offsets, index_length] : chunks) indexChunk(offset, length, index_offsets, index_length);
+  for (const auto& [offset, length, index_offsets, index_length] : chunks) indexChunk(offset, index_offsets, index_length);
   // Messages outside chunks are only found by a scan; a file with a summary but no chunk
   // indexes has them so.
   if (chunks.empty()) scanDataSection();
 }
 
-void Reader::indexChunk(std::uint64_t chunk_offset, std::uint64_t length, const std::map<std::uint16_t, std::uint64_t>& index_offsets,
-                        std::uint64_t index_length) {
+void Reader::indexChunk(std::uint64_t chunk_offset, const std::map<std::uint16_t, std::uint64_t>& index_offsets, std::uint64_t index_length) {
   if (index_offsets.empty() || index_length == 0) {  // no message indexes: read the chunk itself
     const auto records = chunkRecords(chunk_offset);
     In in(records->data(), records->size(), recordName(kChunk, chunk_offset));
@@ -525,7 +521,6 @@ void Reader::indexChunk(std::uint64_t chunk_offset, std::uint64_t length, const 
     }
     return;
   }
-  (void)length;
   for (const auto& [channel, off] : index_offsets) {
     const std::string head = readAt(off, kRecordHeader);
     In h(head.data(), head.size(), recordName(kMessageIndex, off));
@@ -570,7 +565,7 @@ void Reader::scanDataSection() {
     if (op == kFooter) return;  // no Data End: nothing to check
     if (len > size_ - at - kRecordHeader) fail(name + " runs past the end of the file");
     if (op == kChunk) {
-      indexChunk(at, kRecordHeader + len, {}, 0);
+      indexChunk(at, {}, 0);
       const std::string all = readAt(at, kRecordHeader + len);
       crc = crc32Of(all.data(), all.size(), crc);
     } else {
@@ -654,21 +649,6 @@ std::string Reader::read(const MessageEntry& e) const {
   std::memcpy(&channel, p + kRecordHeader, 2);
   if (channel != e.channel) fail(where + " is of channel " + std::to_string(channel) + ", the index says " + std::to_string(e.channel));
   return std::string(p + kRecordHeader + 22, len - 22);
-}
-
-const Channel& Reader::channel(const std::string& topic) const {
-  for (const auto& [id, c] : channels_) {
-    if (c.topic == topic) return c;
-  }
-  std::string there;
-  for (const auto& [id, c] : channels_) there += (there.empty() ? "" : ", ") + c.topic;
-  fail("no topic '" + topic + "' (there are: " + (there.empty() ? "none" : there) + ")");
-}
-
-const Schema& Reader::schemaOf(const Channel& c) const {
-  const auto it = schemas_.find(c.schema_id);
-  if (it == schemas_.end()) fail("topic '" + c.topic + "' names schema " + std::to_string(c.schema_id) + ", which the file does not have");
-  return it->second;
 }
 
 }  // namespace semfuse::io::mcap

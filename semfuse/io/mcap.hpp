@@ -25,6 +25,8 @@
 #include <string>
 #include <vector>
 
+#include "semfuse/io/bag_file.hpp"
+
 namespace semfuse::io::mcap {
 
 enum class Compression { kNone, kZstd, kLz4 };
@@ -33,29 +35,9 @@ enum class Compression { kNone, kZstd, kLz4 };
 const char* compressionName(Compression c);
 Compression parseCompression(const std::string& name);
 
-struct Schema {
-  std::uint16_t id = 0;
-  std::string name;      ///< e.g. sensor_msgs/msg/PointCloud2
-  std::string encoding;  ///< e.g. ros2msg
-  std::string data;      ///< the message definition
-};
-
-struct Channel {
-  std::uint16_t id = 0;
-  std::uint16_t schema_id = 0;
-  std::string topic;
-  std::string message_encoding;  ///< e.g. cdr
-  std::map<std::string, std::string> metadata;
-};
-
-/// A message as the index knows it: where it is, not its bytes.
-struct MessageEntry {
-  std::uint16_t channel = 0;
-  std::uint32_t sequence = 0;
-  std::uint64_t log_time_ns = 0, publish_time_ns = 0;
-  std::uint64_t chunk = 0;   ///< file offset of its Chunk record; 0 = not in a chunk
-  std::uint64_t offset = 0;  ///< its Message record: in the chunk's records, or in the file
-};
+using Schema = BagSchema;
+using Channel = BagChannel;
+using MessageEntry = BagMessage;
 
 class Writer {
  public:
@@ -109,43 +91,28 @@ class Writer {
   std::mutex mutex_;
 };
 
-class Reader {
+class Reader : public BagFile {
  public:
   /// Opens and indexes a file: magic, header, footer, summary (CRC-checked). Without a
   /// summary the data section is scanned (its CRC checked). core::FileError for a file that
   /// is not MCAP, is truncated (no footer), or has a bad CRC or a malformed record.
   explicit Reader(std::filesystem::path path);
-  ~Reader();
-  const std::filesystem::path& path() const { return path_; }
+  ~Reader() override;
   const std::string& profile() const { return profile_; }
-  const std::map<std::uint16_t, Schema>& schemas() const { return schemas_; }
-  const std::map<std::uint16_t, Channel>& channels() const { return channels_; }
-  /// The channel of a topic; core::FileError naming the topic and listing those there are.
-  const Channel& channel(const std::string& topic) const;
-  const Schema& schemaOf(const Channel& channel) const;
-  /// Every message, by log time (ties in file order).
-  const std::vector<MessageEntry>& messages() const { return messages_; }
   /// The message's bytes. Thread-safe; a chunk is decompressed (and its CRC checked) once
   /// and kept in a small cache.
-  std::string read(const MessageEntry& entry) const;
+  std::string read(const MessageEntry& entry) const override;
 
  private:
-  struct ChunkData;
   std::string readAt(std::uint64_t offset, std::uint64_t size) const;
-  void readSummary(std::uint64_t summary_start, std::uint64_t summary_offset_start, std::uint32_t crc);
+  void readSummary(std::uint64_t summary_start, std::uint32_t crc);
   void scanDataSection();
-  void indexChunk(std::uint64_t chunk_offset, std::uint64_t length, const std::map<std::uint16_t, std::uint64_t>& index_offsets,
-                  std::uint64_t index_length);
+  void indexChunk(std::uint64_t chunk_offset, const std::map<std::uint16_t, std::uint64_t>& index_offsets, std::uint64_t index_length);
   std::shared_ptr<const std::string> chunkRecords(std::uint64_t chunk_offset) const;
-  [[noreturn]] void fail(const std::string& what) const;
 
-  std::filesystem::path path_;
   int fd_ = -1;
   std::uint64_t size_ = 0;
   std::string profile_;
-  std::map<std::uint16_t, Schema> schemas_;
-  std::map<std::uint16_t, Channel> channels_;
-  std::vector<MessageEntry> messages_;
   mutable std::mutex cache_mutex_;
   mutable std::vector<std::pair<std::uint64_t, std::shared_ptr<const std::string>>> cache_;  ///< newest last
 };

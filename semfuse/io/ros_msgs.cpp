@@ -74,6 +74,7 @@ class Writer {
     field(n, static_cast<std::uint32_t>(v.size()));
     for (const T& e : v) each(const_cast<T&>(e));
   }
+  bool ros1() const { return false; }
   std::string take() { return std::move(s_); }
 
  private:
@@ -86,7 +87,10 @@ class Writer {
 /// Reads CDR with the same calls; every read is bounds-checked and names its field.
 class Reader {
  public:
-  explicit Reader(const std::string& s) : s_(s) {
+  /// ROS 1 serialization (`ros1`): no encapsulation header, no alignment, strings without
+  /// their NUL, and a Header that begins with its uint32 seq.
+  explicit Reader(const std::string& s, bool ros1 = false) : s_(s), ros1_(ros1) {
+    if (ros1_) return;
     if (s_.size() < 4) throw std::runtime_error("CDR message of " + std::to_string(s_.size()) + " bytes has no encapsulation header");
     if (s_[0] != 0 || (s_[1] != 0x00 && s_[1] != 0x01)) {
       throw std::runtime_error("unknown CDR encapsulation kind 0x" + hex(s_[0]) + hex(s_[1]) + " (CDR_LE is 0x0001)");
@@ -111,9 +115,10 @@ class Reader {
     std::uint32_t len = 0;
     field(n, len);
     need(n, len);
-    v.assign(s_.data() + pos_, len > 0 && s_[pos_ + len - 1] == '\0' ? len - 1 : len);
+    v.assign(s_.data() + pos_, !ros1_ && len > 0 && s_[pos_ + len - 1] == '\0' ? len - 1 : len);
     pos_ += len;
   }
+  bool ros1() const { return ros1_; }
   void blob(const char* n, std::string& v) {
     std::uint32_t len = 0;
     field(n, len);
@@ -148,7 +153,9 @@ class Reader {
     return b;
   }
   std::size_t left() const { return s_.size() - pos_; }
-  void align(std::size_t n) { pos_ = std::min(s_.size(), 4 + (pos_ - 4 + n - 1) / n * n); }
+  void align(std::size_t n) {
+    if (!ros1_) pos_ = std::min(s_.size(), 4 + (pos_ - 4 + n - 1) / n * n);
+  }
   void need(const char* n, std::size_t bytes) const {
     if (bytes > left()) {
       throw std::runtime_error(std::string("field '") + n + "' is cut short (" + std::to_string(bytes) + " bytes wanted at byte " +
@@ -156,12 +163,19 @@ class Reader {
     }
   }
   const std::string& s_;
+  bool ros1_ = false;
   std::size_t pos_ = 0;
 };
 
 // The messages' fields, once for both directions.
 template <typename A> void io(A& a, Time& t) { a.field("stamp.sec", t.sec), a.field("stamp.nanosec", t.nanosec); }
-template <typename A> void io(A& a, Header& h) { io(a, h.stamp), a.field("header.frame_id", h.frame_id); }
+template <typename A> void io(A& a, Header& h) {
+  if (a.ros1()) {
+    std::uint32_t seq = 0;
+    a.field("header.seq", seq);
+  }
+  io(a, h.stamp), a.field("header.frame_id", h.frame_id);
+}
 template <typename A> void io(A& a, Vector3& v) { a.field("x", v.x), a.field("y", v.y), a.field("z", v.z); }
 template <typename A> void io(A& a, Quaternion& q) { a.field("x", q.x), a.field("y", q.y), a.field("z", q.z), a.field("w", q.w); }
 template <typename A> void io(A& a, Pose& p) { io(a, p.position), io(a, p.orientation); }
@@ -241,6 +255,13 @@ template <typename A> void io(A& a, Detection2DArray& m) {
     T m;                                       \
     io(r, m);                                  \
     return m;                                  \
+  }                                            \
+  template <>                                  \
+  T decodeRos1<T>(const std::string& bytes) {  \
+    Reader r(bytes, true);                     \
+    T m;                                       \
+    io(r, m);                                  \
+    return m;                                  \
   }
 SEMFUSE_ROS_CODEC(PointCloud2)
 SEMFUSE_ROS_CODEC(Image)
@@ -252,8 +273,8 @@ SEMFUSE_ROS_CODEC(PoseStamped)
 SEMFUSE_ROS_CODEC(Detection2DArray)
 #undef SEMFUSE_ROS_CODEC
 
-Header decodeHeader(const std::string& cdr) {
-  Reader r(cdr);
+Header decodeHeader(const std::string& cdr, bool ros1) {
+  Reader r(cdr, ros1);
   Header h;
   io(r, h);
   return h;

@@ -3,7 +3,7 @@
 /// bags: a 4-byte encapsulation header, little-endian XCDR1 with every primitive aligned to
 /// its size from the header's end), with their `ros2msg` schema texts for MCAP.
 ///
-/// decode() throws std::runtime_error naming the field that is cut short or malformed, and
+/// decode() and decodeRos1() throw std::runtime_error naming the field that is cut short or malformed, and
 /// for a big-endian encapsulation (semfuse reads only little-endian CDR, what every ROS 2
 /// middleware on x86 and ARM writes); callers add the topic and message.
 
@@ -160,8 +160,12 @@ std::string encode(const Detection2DArray& m);
 /// decode<T>(bytes): the message, or std::runtime_error (see above).
 template <typename T>
 T decode(const std::string& cdr);
+/// The same messages in ROS 1 serialization (ROS 1 bags): no encapsulation, no alignment,
+/// strings without NUL, Header with its seq. Detection2DArray is ROS 2's only.
+template <typename T>
+T decodeRos1(const std::string& bytes);
 /// Only the header, for indexing without decoding the payload; every message above but
 /// TFMessage begins with one.
-Header decodeHeader(const std::string& cdr);
+Header decodeHeader(const std::string& bytes, bool ros1 = false);
 
 }  // namespace semfuse::io::ros

@@ -327,3 +327,89 @@ TEST(Bag, TopicMappingRoundTripsThroughItsYaml) {
 
 }  // namespace
 }  // namespace semfuse
+
+namespace semfuse {
+namespace {
+
+/// A ROS 1 bag written by Debian's rosbag (tests/io/write_ros1_bag.py) in the given
+/// compression; fails the test when Debian's python3-rosbag is missing (make deps).
+fs::path ros1Bag(const TempDir& dir, const std::string& compression) {
+  const fs::path out = dir / ("v_" + compression + ".bag");
+  const std::string cmd = std::string("/usr/bin/python3 ") + SEMFUSE_TESTS_DIR + "/io/write_ros1_bag.py " + out.string() + " " + compression + " 2>&1";
+  EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd << " (Debian's python3-rosbag and the message packages: make deps)";
+  return out;
+}
+
+io::BagTopics velodyneAndRealsense() {
+  io::BagTopics t;
+  t.odometry = "/odom";
+  io::BagTopics::Lidar l;
+  l.name = "velodyne", l.topic = "/velodyne_points", l.model = "vlp-16", l.width = 64;
+  t.lidars.push_back(l);
+  io::BagTopics::Camera c;
+  c.name = "color", c.image = "/camera/color/image_raw", c.depth = "/camera/depth/image_rect_raw", c.info = "/camera/color/camera_info";
+  t.cameras.push_back(c);
+  return t;
+}
+
+TEST(Ros1Bag, BagsOfDebiansRosbagReadAsSequencesInEveryCompression) {
+  TempDir dir;
+  constexpr double kT0 = 1700000000.0;
+  for (const char* compression : {"none", "bz2", "lz4"}) {
+    const fs::path bag = ros1Bag(dir, compression);
+    const auto file = io::openBagFile(bag);
+    EXPECT_EQ(file->schemaOf(file->channel("/velodyne_points")).name, "sensor_msgs/PointCloud2");
+    EXPECT_EQ(file->channel("/odom").message_encoding, "ros1");
+    const io::Sequence seq = io::openBag(bag, velodyneAndRealsense());
+    const auto& l = seq.manifest().lidars.at(0);
+    ASSERT_EQ(l.height, 16) << compression;
+    // Velodyne's ring 0 is the lowest beam; semfuse's row 0 the top one.
+    EXPECT_NEAR(l.beam_elevations_rad.front(), 15 * M_PI / 180, 1e-5);
+    EXPECT_NEAR(l.beam_elevations_rad.back(), -15 * M_PI / 180, 1e-5);
+    EXPECT_NEAR(l.T_B_S.translation().z(), 0.3, 1e-12);
+    ASSERT_EQ(l.stamps_s.size(), 5u);
+    // The driver stamps the sweep's end and gives times from -0.1 s: the scan's stamp is its start.
+    EXPECT_NEAR(l.stamps_s[2], kT0 + 0.2, 1e-5);
+    const io::RangeScan s = seq.readScan(l, 2);
+    for (int row = 0; row < 16; ++row) {
+      const int ring = 15 - row;
+      EXPECT_NEAR(s.range_m[row * 64 + 10], 4.0 + 0.1 * ring, 1e-4) << compression << " row " << row;
+      EXPECT_EQ(s.intensity[row * 64 + 10], ring);
+    }
+    EXPECT_NEAR(s.column_time_s[32], kT0 + 0.2 + 0.05, 1e-5);
+    const auto& c = seq.manifest().cameras.at(0);
+    ASSERT_EQ(c.stamps_s.size(), 6u);
+    EXPECT_EQ(c.intrinsics.fx, 5.0);
+    EXPECT_FALSE(c.has_ground_truth);
+    EXPECT_NEAR(c.rate_hz, 1 / 0.15, 1e-4);  // stamps in ns at 1.7e9 s
+    const cv::Mat rgb = seq.readCameraImage(c, "rgb", 3), depth = seq.readCameraImage(c, "depth", 3);
+    EXPECT_EQ(rgb.at<cv::Vec3b>(1, 1), cv::Vec3b(30, 20, 10));  // rgb8 -> BGR
+    EXPECT_EQ(depth.at<std::uint16_t>(2, 2), 1503);
+    // The optical frame in base_link: +z (viewing) along the base's +x.
+    EXPECT_NEAR((c.T_B_S.rotationMatrix() * Eigen::Vector3d::UnitZ() - Eigen::Vector3d::UnitX()).norm(), 0.0, 1e-9);
+    EXPECT_NEAR(seq.trajectory().poseAt(kT0 + 0.5).translation().x(), 0.25, 1e-9);
+    EXPECT_NE(errorOf([&] { seq.readCameraImage(c, "label", 0); }).find("camera 'color' has no 'label' images"), std::string::npos);
+  }
+}
+
+TEST(Ros1Bag, BrokenBagsAreErrorsNamingTheFile) {
+  TempDir dir;
+  const fs::path bag = ros1Bag(dir, "bz2");
+  const std::string bytes = bytesOf(bag);
+  writeBytes(dir / "cut.bag", bytes.substr(0, bytes.size() - 300));
+  std::string e = errorOf([&] { io::openBagFile(dir / "cut.bag"); });
+  EXPECT_NE(e.find("cut.bag"), std::string::npos) << e;
+  EXPECT_NE(e.find("truncated"), std::string::npos) << e;
+  // A recording that was not closed has index_pos 0.
+  std::string open = bytes;
+  const std::size_t at = open.find("index_pos=");
+  ASSERT_NE(at, std::string::npos);
+  open.replace(at + 10, 8, std::string(8, '\0'));
+  writeBytes(dir / "open.bag", open);
+  EXPECT_NE(errorOf([&] { io::openBagFile(dir / "open.bag"); }).find("not indexed"), std::string::npos);
+  writeBytes(dir / "neither.bag", "#ROSBAG V1.2\n");
+  EXPECT_NE(errorOf([&] { io::openBagFile(dir / "neither.bag"); }).find("neither an MCAP file nor a ROS 1 bag"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace semfuse
