@@ -10,6 +10,10 @@ option(SEMFUSE_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(SEMFUSE_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(SEMFUSE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(SEMFUSE_WERROR "Treat warnings as errors on semfuse targets" ON)
+option(SEMFUSE_FUZZ "Build the libFuzzer targets (clang; implies the sanitizers)" OFF)
+if(SEMFUSE_FUZZ)
+  set(SEMFUSE_SANITIZE ON)
+endif()
 # The portable default targets the compiler's baseline (x86-64: SSE2, no FMA). On the robot's
 # own computer, -DSEMFUSE_ARCH=native (or x86-64-v3, armv8.2-a, ...) lets the vectorised
 # log-space kernels use AVX2/FMA or NEON; docs/performance.md has both figures.
@@ -60,6 +64,9 @@ endif()
 if(SEMFUSE_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)
+endif()
+if(SEMFUSE_FUZZ)
+  add_subdirectory(fuzz)
 endif()
 
 # Installation and an exported CMake package: find_package(semfuse) then link semfuse::io.

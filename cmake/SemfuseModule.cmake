@@ -2,8 +2,8 @@
 function(semfuse_target_options target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic)
   # The 8-lane vector helpers (core/fast_math.hpp) are forced inline into AVX2 kernels and
-  # never cross a call boundary, so GCC's note on the AVX vector-argument ABI is moot.
-  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  # never cross a call boundary, so the compilers' note on the AVX vector-argument ABI is moot.
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" OR CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
     target_compile_options(${target} PRIVATE -Wno-psabi)
   endif()
   if(SEMFUSE_ARCH)
@@ -16,6 +16,9 @@ function(semfuse_target_options target)
     target_compile_options(${target} PRIVATE -fsanitize=address,undefined
                            -fno-sanitize-recover=all -fno-omit-frame-pointer)
     target_link_options(${target} PRIVATE -fsanitize=address,undefined)
+  endif()
+  if(SEMFUSE_FUZZ)  # coverage for libFuzzer in the libraries; the targets link its main
+    target_compile_options(${target} PRIVATE -fsanitize=fuzzer-no-link)
   endif()
 endfunction()
 

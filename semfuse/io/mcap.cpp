@@ -12,6 +12,7 @@
 
 #include "semfuse/core/error.hpp"
 #include "semfuse/core/logging.hpp"
+#include "semfuse/io/decompress.hpp"
 
 namespace semfuse::io::mcap {
 
@@ -142,38 +143,14 @@ std::string compress(Compression c, const std::string& raw) {
   return raw;
 }
 
-/// Decompresses into exactly `size` bytes; a runtime_error for anything else.
+/// A chunk's records in exactly `size` bytes; a runtime_error for anything else.
 std::string decompress(const std::string& compression, const std::string& data, std::uint64_t size) {
   if (compression.empty()) {
     if (data.size() != size) throw std::runtime_error("stored records are " + std::to_string(data.size()) + " bytes, not " + std::to_string(size));
     return data;
   }
-  if (size > (std::uint64_t{1} << 34)) throw std::runtime_error("uncompressed size " + std::to_string(size) + " is implausible");
-  std::string out(size, '\0');
-  if (compression == "zstd") {
-    const std::size_t n = ZSTD_decompress(out.data(), out.size(), data.data(), data.size());
-    if (ZSTD_isError(n)) throw std::runtime_error(std::string("zstd: ") + ZSTD_getErrorName(n));
-    if (n != size) throw std::runtime_error("zstd gave " + std::to_string(n) + " bytes, not " + std::to_string(size));
-    return out;
-  }
-  if (compression == "lz4") {
-    LZ4F_dctx* ctx = nullptr;
-    if (LZ4F_isError(LZ4F_createDecompressionContext(&ctx, LZ4F_VERSION))) throw std::runtime_error("lz4: no context");
-    std::size_t in_pos = 0, out_pos = 0, hint = 1;
-    while (hint != 0 && in_pos < data.size() && out_pos <= out.size()) {
-      std::size_t in_n = data.size() - in_pos, out_n = out.size() - out_pos;
-      hint = LZ4F_decompress(ctx, out.data() + out_pos, &out_n, data.data() + in_pos, &in_n, nullptr);
-      if (LZ4F_isError(hint)) {
-        LZ4F_freeDecompressionContext(ctx);
-        throw std::runtime_error(std::string("lz4: ") + LZ4F_getErrorName(hint));
-      }
-      in_pos += in_n, out_pos += out_n;
-      if (in_n == 0 && out_n == 0) break;  // no progress: output full or input bad
-    }
-    LZ4F_freeDecompressionContext(ctx);
-    if (hint != 0 || out_pos != size) throw std::runtime_error("lz4 frame gave " + std::to_string(out_pos) + " bytes, not " + std::to_string(size));
-    return out;
-  }
+  if (compression == "zstd") return decompressExactly(Codec::kZstd, data, size);
+  if (compression == "lz4") return decompressExactly(Codec::kLz4Frame, data, size);
   throw std::runtime_error("compression '" + compression + "' is not supported (zstd, lz4 or none)");
 }
 

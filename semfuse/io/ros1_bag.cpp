@@ -1,14 +1,12 @@
 #include "semfuse/io/ros1_bag.hpp"
 
-#include <bzlib.h>
 #include <fcntl.h>
-#include <lz4frame.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cstring>
 
-#include "semfuse/io/mcap.hpp"
+#include "semfuse/io/decompress.hpp"
 
 namespace semfuse::io {
 
@@ -66,22 +64,8 @@ std::string decompressChunk(const std::string& compression, const std::string& d
     if (data.size() != size) throw std::runtime_error("stored chunk holds " + std::to_string(data.size()) + " bytes, its header says " + std::to_string(size));
     return data;
   }
-  std::string out(size, '\0');
-  if (compression == "bz2") {
-    unsigned int n = size;
-    const int rc = BZ2_bzBuffToBuffDecompress(out.data(), &n, const_cast<char*>(data.data()), static_cast<unsigned int>(data.size()), 0, 0);
-    if (rc != BZ_OK || n != size) throw std::runtime_error("bz2 chunk does not decompress to its " + std::to_string(size) + " bytes (code " + std::to_string(rc) + ")");
-    return out;
-  }
-  if (compression == "lz4") {  // roslz4 writes LZ4 frames
-    LZ4F_dctx* ctx = nullptr;
-    if (LZ4F_isError(LZ4F_createDecompressionContext(&ctx, LZ4F_VERSION))) throw std::runtime_error("lz4: no context");
-    std::size_t in_n = data.size(), out_n = out.size();
-    const std::size_t rc = LZ4F_decompress(ctx, out.data(), &out_n, data.data(), &in_n, nullptr);
-    LZ4F_freeDecompressionContext(ctx);
-    if (LZ4F_isError(rc) || out_n != size) throw std::runtime_error("lz4 chunk does not decompress to its " + std::to_string(size) + " bytes");
-    return out;
-  }
+  if (compression == "bz2") return decompressExactly(Codec::kBzip2, data, size);
+  if (compression == "lz4") return decompressExactly(Codec::kLz4Frame, data, size);  // roslz4 writes LZ4 frames
   throw std::runtime_error("chunk compression '" + compression + "' is not supported (none, bz2, lz4)");
 }
 

@@ -4,7 +4,8 @@ for semfuse's ROS 1 bag reader: /tf_static, /odom, /velodyne_points (unorganized
 per-point time), /camera/color/image_raw (rgb8), /camera/depth/image_rect_raw (16UC1),
 /camera/color/camera_info.
 
-Usage: write_ros1_bag.py OUT.bag none|bz2|lz4
+Usage: write_ros1_bag.py OUT.bag none|bz2|lz4 [small]
+(small: one scan of 2 columns and one camera frame, a seed for the fuzzer)
 """
 import math
 import struct
@@ -19,8 +20,9 @@ from std_msgs.msg import Header
 from tf2_msgs.msg import TFMessage
 
 out, compression = sys.argv[1], sys.argv[2]
+small = len(sys.argv) > 3 and sys.argv[3] == "small"
 T0 = 1700000000.0
-BEAMS, COLUMNS = 16, 64
+BEAMS, COLUMNS = 16, (2 if small else 64)
 ELEVATIONS = [math.radians(-15 + 2 * b) for b in range(BEAMS)]  # ring 0 = lowest, as Velodyne's driver
 
 
@@ -40,7 +42,7 @@ with rosbag.Bag(out, "w", compression=compression, chunk_threshold=64 * 1024) as
     cam.transform.translation.x = 0.1
     cam.transform.rotation.x, cam.transform.rotation.y, cam.transform.rotation.z, cam.transform.rotation.w = -0.5, 0.5, -0.5, 0.5
     bag.write("/tf_static", TFMessage(transforms=[tf, cam]), stamp(T0))
-    for k in range(21):
+    for k in range(3 if small else 21):
         o = Odometry()
         o.header = Header(stamp=stamp(T0 + 0.05 * k), frame_id="odom")
         o.child_frame_id = "base_link"
@@ -50,7 +52,7 @@ with rosbag.Bag(out, "w", compression=compression, chunk_threshold=64 * 1024) as
     fields = [PointField("x", 0, PointField.FLOAT32, 1), PointField("y", 4, PointField.FLOAT32, 1),
               PointField("z", 8, PointField.FLOAT32, 1), PointField("intensity", 12, PointField.FLOAT32, 1),
               PointField("ring", 16, PointField.UINT16, 1), PointField("time", 18, PointField.FLOAT32, 1)]
-    for s in range(5):
+    for s in range(1 if small else 5):
         t_end = T0 + 0.1 + 0.1 * s  # Velodyne's driver stamps the end of the sweep
         data = bytearray()
         for u in range(COLUMNS):
@@ -63,7 +65,7 @@ with rosbag.Bag(out, "w", compression=compression, chunk_threshold=64 * 1024) as
         c = PointCloud2(header=Header(stamp=stamp(t_end), frame_id="velodyne"), height=1, width=COLUMNS * BEAMS, fields=fields,
                         is_bigendian=False, point_step=22, row_step=22 * COLUMNS * BEAMS, data=bytes(data), is_dense=True)
         bag.write("/velodyne_points", c, stamp(t_end))
-    for f in range(6):
+    for f in range(1 if small else 6):
         t = T0 + 0.1 + 0.15 * f
         h = Header(stamp=stamp(t), frame_id="camera_color_optical_frame")
         rgb = Image(header=h, height=4, width=6, encoding="rgb8", is_bigendian=0, step=18, data=bytes([10, 20, 30] * 24))
