@@ -64,6 +64,7 @@ bench: build
 	$(BUILD)/bench/bench_mapping --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 	$(BUILD)/bench/bench_lidar --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 	$(BUILD)/bench/bench_perception --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+	$(BUILD)/bench/bench_bag --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 
 install: build
 	cmake --install $(BUILD) --prefix $(PREFIX)

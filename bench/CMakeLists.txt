@@ -24,3 +24,7 @@ add_executable(bench_perception bench_perception.cpp)
 target_link_libraries(bench_perception PRIVATE semfuse::perception benchmark::benchmark opencv_imgcodecs opencv_imgproc)
 target_compile_definitions(bench_perception PRIVATE SEMFUSE_SHARED_DIR="${SEMFUSE_SHARED_DIR}" SEMFUSE_CONFIG_DIR="${SEMFUSE_CONFIG_DIR}")
 semfuse_target_options(bench_perception)
+
+add_executable(bench_bag bench_bag.cpp)
+target_link_libraries(bench_bag PRIVATE semfuse::io semfuse::core benchmark::benchmark opencv_core)
+semfuse_target_options(bench_bag)

@@ -27,13 +27,13 @@ void BagFile::sortMessages() {
   std::stable_sort(messages_.begin(), messages_.end(), [](const BagMessage& a, const BagMessage& b) { return a.log_time_ns < b.log_time_ns; });
 }
 
-std::unique_ptr<BagFile> openBagFile(const std::filesystem::path& path) {
+std::unique_ptr<BagFile> openBagFile(const std::filesystem::path& path, bool check_crcs) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw core::FileError(path, "cannot open");
   char head[13] = {};
   in.read(head, 13);
   if (std::string(head, 13) == std::string("#ROSBAG V2.0\n", 13)) return std::make_unique<Ros1Bag>(path);
-  if (std::string(head, 5) == std::string("\x89MCAP", 5)) return std::make_unique<mcap::Reader>(path);
+  if (std::string(head, 5) == std::string("\x89MCAP", 5)) return std::make_unique<mcap::Reader>(path, check_crcs);
   throw core::FileError(path, "neither an MCAP file nor a ROS 1 bag (by its first bytes)");
 }
 

@@ -7,6 +7,7 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "semfuse/core/error.hpp"
@@ -49,8 +50,15 @@ class BagFile {
   /// The channel of a topic; core::FileError naming the topic and listing those there are.
   const BagChannel& channel(const std::string& topic) const;
   const BagSchema& schemaOf(const BagChannel& channel) const;
-  /// The message's bytes (thread-safe).
-  virtual std::string read(const BagMessage& message) const = 0;
+  /// The message's bytes in place, valid while `keep` lives (thread-safe): a view into the
+  /// file's mapping or a decompressed chunk, no copy.
+  struct Bytes {
+    std::shared_ptr<const void> keep;
+    std::string_view bytes;
+  };
+  virtual Bytes view(const BagMessage& message) const = 0;
+  /// A copy of the message's bytes.
+  std::string read(const BagMessage& message) const { return std::string(view(message).bytes); }
 
  protected:
   explicit BagFile(std::filesystem::path path) : path_(std::move(path)) {}
@@ -64,6 +72,7 @@ class BagFile {
 };
 
 /// An MCAP file or a ROS 1 bag, by its first bytes; core::FileError for anything else.
-std::unique_ptr<BagFile> openBagFile(const std::filesystem::path& path);
+/// `check_crcs`: MCAP chunks' CRCs (ROS 1 bags have none).
+std::unique_ptr<BagFile> openBagFile(const std::filesystem::path& path, bool check_crcs = true);
 
 }  // namespace semfuse::io

@@ -9,6 +9,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <optional>
+#include <set>
 
 #include "semfuse/core/error.hpp"
 #include "semfuse/core/logging.hpp"
@@ -325,8 +326,8 @@ void checkSchema(const BagFile& bag, const BagChannel& ch) {
 /// A message of T in its channel's encoding (ROS 2 CDR or ROS 1).
 template <typename T>
 T decodeMessage(const BagFile& bag, const BagMessage& e) {
-  const std::string bytes = bag.read(e);
-  return bag.channels().at(e.channel).message_encoding == "ros1" ? ros::decodeRos1<T>(bytes) : ros::decode<T>(bytes);
+  const auto v = bag.view(e);
+  return bag.channels().at(e.channel).message_encoding == "ros1" ? ros::decodeRos1<T>(v.bytes) : ros::decode<T>(v.bytes);
 }
 
 /// A message of a topic with its header stamp.
@@ -436,7 +437,7 @@ class BagStore : public SequenceStore {
     std::string topic;
   };
 
-  explicit BagStore(const fs::path& path) : file(openBagFile(path)) {}
+  BagStore(const fs::path& path, bool check_crcs) : file(openBagFile(path, check_crcs)) {}
   const BagFile& bag() const { return *file; }
 
   RangeScan readScan(const LidarStream& stream, std::size_t index) const override {
@@ -544,34 +545,68 @@ class BagStore : public SequenceStore {
   mutable core::RateLimitedWarning no_time_{"bag"};
 };
 
-/// Every message of a topic, with header stamps; messages older than the one before are
-/// skipped (counted).
-template <typename T>
-std::vector<Stamped> stampedMessages(const BagFile& bag, const std::string& topic) {
-  const BagChannel& ch = bag.channel(topic);
-  checkSchema<T>(bag, ch);
-  std::vector<Stamped> out;
-  std::size_t skipped = 0;
-  for (const auto& e : bag.messages()) {
-    if (e.channel != ch.id) continue;
-    double t = 0;
-    try {
-      t = ros::decodeHeader(bag.read(e), bag.channels().at(e.channel).message_encoding == "ros1").stamp.seconds();
-    } catch (const FileError&) {
-      throw;
-    } catch (const std::exception& ex) {
-      throw FileError(bag.path(), "topic '" + topic + "', message " + std::to_string(out.size() + skipped) + ": " + ex.what());
+/// The header stamps of the messages of the mapped topics, found in one pass over the bag in
+/// file order (each chunk decompressed once, headers decoded in place).
+class HeaderStamps {
+ public:
+  HeaderStamps(const BagFile& bag, const std::set<std::string>& topics) {
+    std::set<std::uint16_t> wanted;
+    for (const auto& [id, c] : bag.channels()) {
+      if (topics.count(c.topic)) wanted.insert(id);
     }
-    if (!out.empty() && !(t > out.back().stamp_s)) {
-      ++skipped;
-      continue;
+    std::vector<std::size_t> order;
+    for (std::size_t i = 0; i < bag.messages().size(); ++i) {
+      if (wanted.count(bag.messages()[i].channel)) order.push_back(i);
     }
-    out.push_back({e, t});
+    std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+      const BagMessage &x = bag.messages()[a], &y = bag.messages()[b];
+      return x.chunk != y.chunk ? x.chunk < y.chunk : x.offset < y.offset;
+    });
+    std::map<std::uint16_t, std::vector<std::pair<std::size_t, double>>> found;
+    for (const std::size_t i : order) {
+      const BagMessage& e = bag.messages()[i];
+      const BagChannel& ch = bag.channels().at(e.channel);
+      try {
+        const auto v = bag.view(e);
+        found[e.channel].emplace_back(i, ros::decodeHeader(v.bytes, ch.message_encoding == "ros1").stamp.seconds());
+      } catch (const FileError&) {
+        throw;
+      } catch (const std::exception& ex) {
+        throw FileError(bag.path(), "topic '" + ch.topic + "', the message logged at " + std::to_string(e.log_time_ns) + " ns: " + ex.what());
+      }
+    }
+    for (auto& [channel, list] : found) {  // back into log-time order
+      std::sort(list.begin(), list.end());
+      auto& out = stamps_[channel];
+      for (const auto& [i, t] : list) out.push_back({bag.messages()[i], t});
+    }
   }
-  if (skipped) core::logWarn("bag " + bag.path().string() + ": topic '" + topic + "': " + std::to_string(skipped) + " messages not newer than the one before skipped");
-  if (out.empty()) throw FileError(bag.path(), "topic '" + topic + "' has no messages");
-  return out;
-}
+  /// The messages of a topic of type T by log time, with their stamps; those not newer
+  /// than the one before are skipped (counted, logged).
+  template <typename T>
+  std::vector<Stamped> of(const BagFile& bag, const std::string& topic) const {
+    const BagChannel& ch = bag.channel(topic);
+    checkSchema<T>(bag, ch);
+    std::vector<Stamped> out;
+    std::size_t skipped = 0;
+    const auto it = stamps_.find(ch.id);
+    if (it != stamps_.end()) {
+      for (const Stamped& s : it->second) {
+        if (!out.empty() && !(s.stamp_s > out.back().stamp_s)) {
+          ++skipped;
+          continue;
+        }
+        out.push_back(s);
+      }
+    }
+    if (skipped) core::logWarn("bag " + bag.path().string() + ": topic '" + topic + "': " + std::to_string(skipped) + " messages not newer than the one before skipped");
+    if (out.empty()) throw FileError(bag.path(), "topic '" + topic + "' has no messages");
+    return out;
+  }
+
+ private:
+  std::map<std::uint16_t, std::vector<Stamped>> stamps_;
+};
 
 template <typename T>
 T decodeAt(const BagFile& bag, const std::string& topic, const BagMessage& e) {
@@ -649,9 +684,13 @@ void estimateBeams(const std::vector<CloudPoints>& scans, int rings, std::vector
 
 }  // namespace
 
-Sequence openBag(const fs::path& path, const BagTopics& topics) {
-  auto store = std::make_shared<BagStore>(path);
+Sequence openBag(const fs::path& path, const BagTopics& topics, bool check_crcs) {
+  auto store = std::make_shared<BagStore>(path, check_crcs);
   const BagFile& bag = store->bag();
+  std::set<std::string> mapped;
+  for (const auto& l : topics.lidars) mapped.insert(l.topic);
+  for (const auto& c : topics.cameras) mapped.insert({c.image, c.depth, c.info, c.label, c.boxes});
+  const HeaderStamps headers(bag, mapped);
   SequenceManifest m;
   m.name = path.stem().string();
   m.label_space = topics.label_space;
@@ -718,7 +757,7 @@ Sequence openBag(const fs::path& path, const BagTopics& topics) {
 
   // LiDARs: stamps, sensor frame, beams.
   for (const auto& lt : topics.lidars) {
-    const auto msgs = stampedMessages<ros::PointCloud2>(bag, lt.topic);
+    const auto msgs = headers.of<ros::PointCloud2>(bag, lt.topic);
     LidarStream l;
     l.name = lt.name, l.model = lt.model, l.rate_hz = lt.rate_hz, l.width = lt.width, l.intensity_scale = lt.intensity_scale;
     BagStore::LidarTopic& store_l = store->lidars[lt.name];
@@ -789,7 +828,7 @@ Sequence openBag(const fs::path& path, const BagTopics& topics) {
     c.name = ct.name, c.kind = ct.kind, c.depth_unit_m = ct.depth_unit_m, c.thermal_unit_K = ct.thermal_unit_K;
     // Ground truth: boxes, and for an RGB-D camera label images.
     c.has_ground_truth = !ct.boxes.empty() && (ct.kind == CameraKind::kThermal || !ct.label.empty());
-    const auto info_msgs = stampedMessages<ros::CameraInfo>(bag, ct.info);
+    const auto info_msgs = headers.of<ros::CameraInfo>(bag, ct.info);
     const auto info = decodeAt<ros::CameraInfo>(bag, ct.info, info_msgs.front().entry);
     c.intrinsics.width = static_cast<int>(info.width), c.intrinsics.height = static_cast<int>(info.height);
     c.intrinsics.fx = info.k[0], c.intrinsics.fy = info.k[4], c.intrinsics.cx = info.k[2], c.intrinsics.cy = info.k[5];
@@ -812,8 +851,8 @@ Sequence openBag(const fs::path& path, const BagTopics& topics) {
       return s;
     };
     const auto images = [&](const std::string& topic) {
-      return bag.schemaOf(bag.channel(topic)).name.find("CompressedImage") != std::string::npos ? stampedMessages<ros::CompressedImage>(bag, topic)
-                                                                                              : stampedMessages<ros::Image>(bag, topic);
+      return bag.schemaOf(bag.channel(topic)).name.find("CompressedImage") != std::string::npos ? headers.of<ros::CompressedImage>(bag, topic)
+                                                                                              : headers.of<ros::Image>(bag, topic);
     };
     st.image_schema = schemaName(ct.image), st.image_topic = ct.image;
     const auto frames = images(ct.image);
@@ -833,7 +872,7 @@ Sequence openBag(const fs::path& path, const BagTopics& topics) {
     if (c.has_ground_truth) {
       if (!ct.label.empty()) st.label_schema = schemaName(ct.label), st.label_topic = ct.label, want(ct.label, st.label, images(ct.label));
       checkSchema<ros::Detection2DArray>(bag, bag.channel(ct.boxes));
-      st.boxes_topic = ct.boxes, want(ct.boxes, st.boxes, stampedMessages<ros::Detection2DArray>(bag, ct.boxes));
+      st.boxes_topic = ct.boxes, want(ct.boxes, st.boxes, headers.of<ros::Detection2DArray>(bag, ct.boxes));
     }
     std::size_t unpaired = 0;
     std::size_t uncovered = 0;

@@ -67,7 +67,8 @@ void writeBagTopics(const std::filesystem::path& path, const BagTopics& topics);
 
 /// The bag as a sequence (see above). Messages that cannot be used (a camera frame without
 /// its depth, an out-of-order pose) are skipped, counted and logged.
-Sequence openBag(const std::filesystem::path& bag, const BagTopics& topics);
+/// `check_crcs`: the MCAP chunks' CRCs (on by default; off is a third faster on stored chunks).
+Sequence openBag(const std::filesystem::path& bag, const BagTopics& topics, bool check_crcs = true);
 
 /// A PointCloud2 as a range image of the stream's geometry (Eq. (18) columns, the rows of
 /// its rings or organized rows through `ring_to_row`); std::runtime_error naming the field

@@ -40,7 +40,7 @@ class Output {
   std::size_t used_ = 0;
 };
 
-std::string zstd(const std::string& data, std::uint64_t size) {
+std::string zstd(std::string_view data, std::uint64_t size) {
   const unsigned long long declared = ZSTD_getFrameContentSize(data.data(), data.size());
   if (declared == ZSTD_CONTENTSIZE_ERROR) throw std::runtime_error("zstd: not a zstd frame");
   if (declared != ZSTD_CONTENTSIZE_UNKNOWN && declared != size) {
@@ -60,7 +60,7 @@ std::string zstd(const std::string& data, std::uint64_t size) {
   return out.take();
 }
 
-std::string lz4(const std::string& data, std::uint64_t size) {
+std::string lz4(std::string_view data, std::uint64_t size) {
   LZ4F_dctx* raw = nullptr;
   if (LZ4F_isError(LZ4F_createDecompressionContext(&raw, LZ4F_VERSION))) throw std::runtime_error("lz4: no context");
   std::unique_ptr<LZ4F_dctx, decltype(&LZ4F_freeDecompressionContext)> ctx(raw, LZ4F_freeDecompressionContext);
@@ -78,7 +78,7 @@ std::string lz4(const std::string& data, std::uint64_t size) {
   return out.take();
 }
 
-std::string bzip2(const std::string& data, std::uint64_t size) {
+std::string bzip2(std::string_view data, std::uint64_t size) {
   bz_stream s{};
   if (BZ2_bzDecompressInit(&s, 0, 0) != BZ_OK) throw std::runtime_error("bz2: no stream");
   Output out(size, data.size());
@@ -101,7 +101,7 @@ std::string bzip2(const std::string& data, std::uint64_t size) {
 
 }  // namespace
 
-std::string decompressExactly(Codec codec, const std::string& data, std::uint64_t size) {
+std::string decompressExactly(Codec codec, std::string_view data, std::uint64_t size) {
   if (size > kMaxChunkBytes) throw std::runtime_error("a chunk of " + std::to_string(size) + " bytes is beyond the " + std::to_string(kMaxChunkBytes >> 20) + " MiB limit");
   const std::string out = codec == Codec::kZstd ? zstd(data, size) : codec == Codec::kLz4Frame ? lz4(data, size) : bzip2(data, size);
   if (out.size() != size) throw std::runtime_error("the data expand to " + std::to_string(out.size()) + " bytes, the record says " + std::to_string(size));

@@ -5,12 +5,13 @@
 
 #include <cstdint>
 #include <string>
+#include <string_view>
 
 namespace semfuse::io {
 
 enum class Codec { kZstd, kLz4Frame, kBzip2 };
 inline constexpr std::uint64_t kMaxChunkBytes = std::uint64_t{1} << 30;
 
-std::string decompressExactly(Codec codec, const std::string& data, std::uint64_t size);
+std::string decompressExactly(Codec codec, std::string_view data, std::uint64_t size);
 
 }  // namespace semfuse::io

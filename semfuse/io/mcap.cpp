@@ -1,6 +1,7 @@
 #include "semfuse/io/mcap.hpp"
 
 #include <fcntl.h>
+#include <sys/mman.h>
 #include <lz4frame.h>
 #include <unistd.h>
 #include <zlib.h>
@@ -78,9 +79,10 @@ class In {
     p_ += sizeof(T);
     return v;
   }
-  std::string bytes(std::uint64_t n) {
+  std::string bytes(std::uint64_t n) { return std::string(view(n)); }
+  std::string_view view(std::uint64_t n) {
     need(n);
-    std::string v(p_, n);
+    std::string_view v(p_, n);
     p_ += n;
     return v;
   }
@@ -144,10 +146,10 @@ std::string compress(Compression c, const std::string& raw) {
 }
 
 /// A chunk's records in exactly `size` bytes; a runtime_error for anything else.
-std::string decompress(const std::string& compression, const std::string& data, std::uint64_t size) {
+std::string decompress(const std::string& compression, std::string_view data, std::uint64_t size) {
   if (compression.empty()) {
     if (data.size() != size) throw std::runtime_error("stored records are " + std::to_string(data.size()) + " bytes, not " + std::to_string(size));
-    return data;
+    return std::string(data);
   }
   if (compression == "zstd") return decompressExactly(Codec::kZstd, data, size);
   if (compression == "lz4") return decompressExactly(Codec::kLz4Frame, data, size);
@@ -331,21 +333,36 @@ void Writer::close() {
 // ---------------------------------------------------------------------------------------
 // Reader
 
-Reader::Reader(std::filesystem::path path) : BagFile(std::move(path)) {
-  fd_ = ::open(path_.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd_ < 0) throw core::FileError(path_, std::string("cannot open: ") + std::strerror(errno));
-  try {
-    const off_t end = ::lseek(fd_, 0, SEEK_END);
-    if (end < 0) fail("cannot seek");
-    size_ = static_cast<std::uint64_t>(end);
+Reader::Reader(std::filesystem::path path, bool check_crcs) : BagFile(std::move(path)), check_crcs_(check_crcs) {
+  const int fd = ::open(path_.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw core::FileError(path_, std::string("cannot open: ") + std::strerror(errno));
+  const off_t end = ::lseek(fd, 0, SEEK_END);
+  if (end < 0) {
+    ::close(fd);
+    fail("cannot seek");
+  }
+  size_ = static_cast<std::uint64_t>(end);
+  // The file mapped once: records are read in place, and stored chunks' messages are views.
+  if (size_ > 0) {
+    void* m = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE, fd, 0);
+    if (m == MAP_FAILED) {
+      ::close(fd);
+      fail(std::string("cannot map: ") + std::strerror(errno));
+    }
+    const std::uint64_t n = size_;
+    mapping_ = std::shared_ptr<const void>(m, [n](const void* p) { ::munmap(const_cast<void*>(p), n); });
+    map_ = static_cast<const char*>(m);
+  }
+  ::close(fd);
+  {
     const std::uint64_t footer_size = kRecordHeader + 20 + 8;
     if (size_ < 8 || readAt(0, 8) != std::string(kMagic, 8)) fail("not an MCAP file (no leading magic)");
     try {
-      const std::string head = readAt(8, kRecordHeader);
+      const std::string_view head = readAt(8, kRecordHeader);
       In hh(head.data(), head.size(), recordName(kHeader, 8));
       if (hh.num<std::uint8_t>() != kHeader) fail("the first record is not a Header");
       const std::uint64_t len = hh.num<std::uint64_t>();
-      const std::string body = readAt(8 + kRecordHeader, len);
+      const std::string_view body = readAt(8 + kRecordHeader, len);
       In b(body.data(), body.size(), recordName(kHeader, 8));
       profile_ = b.str();
     } catch (const std::runtime_error& e) {
@@ -355,7 +372,7 @@ Reader::Reader(std::filesystem::path path) : BagFile(std::move(path)) {
     if (size_ < 8 + footer_size || readAt(size_ - 8, 8) != std::string(kMagic, 8)) {
       fail("no footer and trailing magic: the file is truncated (a recording that was not closed?)");
     }
-    const std::string footer = readAt(size_ - footer_size, footer_size - 8);
+    const std::string_view footer = readAt(size_ - footer_size, footer_size - 8);
     In f(footer.data(), footer.size(), recordName(kFooter, size_ - footer_size));
     if (f.num<std::uint8_t>() != kFooter || f.num<std::uint64_t>() != 20) fail("the record before the trailing magic is not a Footer");
     const auto summary_start = f.num<std::uint64_t>();
@@ -368,29 +385,17 @@ Reader::Reader(std::filesystem::path path) : BagFile(std::move(path)) {
     }
     (void)summary_offset_start;  // the summary is read whole; its offsets are for partial readers
     sortMessages();
-  } catch (...) {
-    ::close(fd_);
-    throw;
   }
 }
 
-Reader::~Reader() {
-  if (fd_ >= 0) ::close(fd_);
-}
+Reader::~Reader() = default;
 
-std::string Reader::readAt(std::uint64_t offset, std::uint64_t size) const {
+std::string_view Reader::readAt(std::uint64_t offset, std::uint64_t size) const {
   if (offset > size_ || size > size_ - offset) {
     fail(std::to_string(size) + " bytes at byte " + std::to_string(offset) + " lie beyond the end of the file (" + std::to_string(size_) +
          " bytes): truncated or a bad offset");
   }
-  std::string out(size, '\0');
-  std::uint64_t done = 0;
-  while (done < size) {
-    const ssize_t n = ::pread(fd_, out.data() + done, size - done, static_cast<off_t>(offset + done));
-    if (n <= 0) fail("read failed at byte " + std::to_string(offset + done));
-    done += static_cast<std::uint64_t>(n);
-  }
-  return out;
+  return std::string_view(map_ + offset, size);
 }
 
 namespace {
@@ -428,10 +433,10 @@ MessageEntry parseMessageHead(In& in) {
 void Reader::readSummary(std::uint64_t summary_start, std::uint32_t crc) {
   const std::uint64_t footer_at = size_ - (kRecordHeader + 20 + 8);
   if (summary_start > footer_at) fail("the footer's summary_start " + std::to_string(summary_start) + " is beyond the footer");
-  const std::string summary = readAt(summary_start, footer_at - summary_start);
+  const std::string_view summary = readAt(summary_start, footer_at - summary_start);
   if (crc != 0) {
     std::uint32_t c = crc32Of(summary.data(), summary.size());
-    const std::string footer_fields = readAt(footer_at, kRecordHeader + 16);
+    const std::string_view footer_fields = readAt(footer_at, kRecordHeader + 16);
     c = crc32Of(footer_fields.data(), footer_fields.size(), c);
     if (c != crc) fail("summary CRC mismatch (footer says " + std::to_string(crc) + ", the bytes give " + std::to_string(c) + ")");
   }
@@ -476,10 +481,11 @@ void Reader::readSummary(std::uint64_t summary_start, std::uint32_t crc) {
 
 void Reader::indexChunk(std::uint64_t chunk_offset, const std::map<std::uint16_t, std::uint64_t>& index_offsets, std::uint64_t index_length) {
   if (index_offsets.empty() || index_length == 0) {  // no message indexes: read the chunk itself
-    const auto records = chunkRecords(chunk_offset);
-    In in(records->data(), records->size(), recordName(kChunk, chunk_offset));
+    const Chunk chunk = chunkRecords(chunk_offset);
+    const std::string_view records = chunk.records;
+    In in(records.data(), records.size(), recordName(kChunk, chunk_offset));
     while (!in.done()) {
-      const std::uint64_t at = static_cast<std::uint64_t>(in.here() - records->data());
+      const std::uint64_t at = static_cast<std::uint64_t>(in.here() - records.data());
       const auto op = in.num<std::uint8_t>();
       const auto len = in.num<std::uint64_t>();
       In r(in.here(), std::min<std::uint64_t>(len, in.left()), recordName(op, at) + " in the chunk at byte " + std::to_string(chunk_offset));
@@ -499,10 +505,10 @@ void Reader::indexChunk(std::uint64_t chunk_offset, const std::map<std::uint16_t
     return;
   }
   for (const auto& [channel, off] : index_offsets) {
-    const std::string head = readAt(off, kRecordHeader);
+    const std::string_view head = readAt(off, kRecordHeader);
     In h(head.data(), head.size(), recordName(kMessageIndex, off));
     if (h.num<std::uint8_t>() != kMessageIndex) fail(recordName(head[0], off) + " is where the chunk index says a Message Index is");
-    const std::string body = readAt(off + kRecordHeader, h.num<std::uint64_t>());
+    const std::string_view body = readAt(off + kRecordHeader, h.num<std::uint64_t>());
     In r(body.data(), body.size(), recordName(kMessageIndex, off));
     if (r.num<std::uint16_t>() != channel) fail(recordName(kMessageIndex, off) + " is not of channel " + std::to_string(channel));
     const std::string list = r.str();
@@ -522,13 +528,13 @@ void Reader::scanDataSection() {
   std::uint64_t at = 8;
   std::uint32_t crc = crc32Of(kMagic, 8);
   for (;;) {
-    const std::string head = readAt(at, kRecordHeader);
+    const std::string_view head = readAt(at, kRecordHeader);
     const auto op = static_cast<std::uint8_t>(head[0]);
     std::uint64_t len;
     std::memcpy(&len, head.data() + 1, 8);
     const std::string name = recordName(op, at);
     if (op == kDataEnd) {
-      const std::string body = readAt(at + kRecordHeader, len);
+      const std::string_view body = readAt(at + kRecordHeader, len);
       In r(body.data(), body.size(), name);
       std::uint32_t want = 0;
       try {
@@ -543,10 +549,10 @@ void Reader::scanDataSection() {
     if (len > size_ - at - kRecordHeader) fail(name + " runs past the end of the file");
     if (op == kChunk) {
       indexChunk(at, {}, 0);
-      const std::string all = readAt(at, kRecordHeader + len);
+      const std::string_view all = readAt(at, kRecordHeader + len);
       crc = crc32Of(all.data(), all.size(), crc);
     } else {
-      const std::string body = readAt(at + kRecordHeader, len);
+      const std::string_view body = readAt(at + kRecordHeader, len);
       crc = crc32Of(head.data(), head.size(), crc);
       crc = crc32Of(body.data(), body.size(), crc);
       try {
@@ -571,61 +577,74 @@ void Reader::scanDataSection() {
   }
 }
 
-std::shared_ptr<const std::string> Reader::chunkRecords(std::uint64_t chunk_offset) const {
+Reader::Chunk Reader::chunkRecords(std::uint64_t chunk_offset) const {
   {
     std::lock_guard<std::mutex> lock(cache_mutex_);
-    for (const auto& [off, data] : cache_) {
-      if (off == chunk_offset) return data;
+    for (const auto& [off, chunk] : cache_) {
+      if (off == chunk_offset) return chunk;
     }
   }
   const std::string name = recordName(kChunk, chunk_offset);
-  const std::string head = readAt(chunk_offset, kRecordHeader);
+  const std::string_view head = readAt(chunk_offset, kRecordHeader);
   if (static_cast<std::uint8_t>(head[0]) != kChunk) fail(recordName(head[0], chunk_offset) + " is where a Chunk should be");
   std::uint64_t len;
   std::memcpy(&len, head.data() + 1, 8);
-  const std::string body = readAt(chunk_offset + kRecordHeader, len);
-  std::shared_ptr<const std::string> records;
+  const std::string_view body = readAt(chunk_offset + kRecordHeader, len);
+  Chunk chunk;
   try {
     In r(body.data(), body.size(), name);
     r.num<std::uint64_t>(), r.num<std::uint64_t>();
     const auto uncompressed = r.num<std::uint64_t>();
     const auto crc = r.num<std::uint32_t>();
     const std::string compression = r.str();
-    const std::string packed = r.bytes(r.num<std::uint64_t>());
-    auto raw = std::make_shared<std::string>(decompress(compression, packed, uncompressed));
-    if (crc != 0 && crc32Of(raw->data(), raw->size()) != crc) throw std::runtime_error("CRC mismatch of its uncompressed records");
-    records = std::move(raw);
+    const std::string_view packed = r.view(r.num<std::uint64_t>());
+    if (compression.empty()) {  // stored: the records in place
+      if (packed.size() != uncompressed) throw std::runtime_error("stored records are " + std::to_string(packed.size()) + " bytes, not " + std::to_string(uncompressed));
+      chunk = {mapping_, packed};
+    } else {
+      auto raw = std::make_shared<const std::string>(decompress(compression, packed, uncompressed));
+      chunk = {raw, *raw};
+    }
+    // Checked on the chunk's first load; a chunk read again after leaving the cache was fine.
+    bool checked;
+    {
+      std::lock_guard<std::mutex> lock(cache_mutex_);
+      checked = crc_checked_.count(chunk_offset) > 0;
+    }
+    if (crc != 0 && check_crcs_ && !checked && crc32Of(chunk.records.data(), chunk.records.size()) != crc) throw std::runtime_error("CRC mismatch of its uncompressed records");
   } catch (const std::runtime_error& e) {
     if (dynamic_cast<const core::FileError*>(&e)) throw;
     fail(name + ": " + e.what());
   }
   std::lock_guard<std::mutex> lock(cache_mutex_);
-  cache_.emplace_back(chunk_offset, records);
+  crc_checked_.insert(chunk_offset);
+  cache_.emplace_back(chunk_offset, chunk);
   if (cache_.size() > 4) cache_.erase(cache_.begin());
-  return records;
+  return chunk;
 }
 
-std::string Reader::read(const MessageEntry& e) const {
+BagFile::Bytes Reader::view(const MessageEntry& e) const {
   if (e.chunk == 0) {  // a Message record in the data section itself
-    const std::string head = readAt(e.offset, kRecordHeader);
+    const std::string_view head = readAt(e.offset, kRecordHeader);
     std::uint64_t len;
     std::memcpy(&len, head.data() + 1, 8);
     if (static_cast<std::uint8_t>(head[0]) != kMessage || len < 22) fail(recordName(head[0], e.offset) + " is not a Message");
-    return readAt(e.offset + kRecordHeader + 22, len - 22);
+    return {mapping_, readAt(e.offset + kRecordHeader + 22, len - 22)};
   }
-  const auto records = chunkRecords(e.chunk);
+  const Chunk chunk = chunkRecords(e.chunk);
+  const std::string_view records = chunk.records;
   const std::string where = "the Message at byte " + std::to_string(e.offset) + " of " + recordName(kChunk, e.chunk);
-  if (e.offset > records->size() || records->size() - e.offset < kRecordHeader + 22) fail(where + " lies beyond the chunk's records");
-  const char* p = records->data() + e.offset;
+  if (e.offset > records.size() || records.size() - e.offset < kRecordHeader + 22) fail(where + " lies beyond the chunk's records");
+  const char* p = records.data() + e.offset;
   std::uint64_t len;
   std::memcpy(&len, p + 1, 8);
-  if (static_cast<std::uint8_t>(p[0]) != kMessage || len < 22 || len > records->size() - e.offset - kRecordHeader) {
+  if (static_cast<std::uint8_t>(p[0]) != kMessage || len < 22 || len > records.size() - e.offset - kRecordHeader) {
     fail(where + " is not a well-formed Message record");
   }
   std::uint16_t channel;
   std::memcpy(&channel, p + kRecordHeader, 2);
   if (channel != e.channel) fail(where + " is of channel " + std::to_string(channel) + ", the index says " + std::to_string(e.channel));
-  return std::string(p + kRecordHeader + 22, len - 22);
+  return {chunk.keep, std::string_view(p + kRecordHeader + 22, len - 22)};
 }
 
 }  // namespace semfuse::io::mcap

@@ -22,6 +22,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -96,25 +97,34 @@ class Reader : public BagFile {
   /// Opens and indexes a file: magic, header, footer, summary (CRC-checked). Without a
   /// summary the data section is scanned (its CRC checked). core::FileError for a file that
   /// is not MCAP, is truncated (no footer), or has a bad CRC or a malformed record.
-  explicit Reader(std::filesystem::path path);
+  /// `check_crcs` false skips the chunks' CRCs (the summary's is always checked): a third
+  /// faster on stored chunks, for trusted recordings.
+  explicit Reader(std::filesystem::path path, bool check_crcs = true);
   ~Reader() override;
   const std::string& profile() const { return profile_; }
   /// The message's bytes. Thread-safe; a chunk is decompressed (and its CRC checked) once
-  /// and kept in a small cache.
-  std::string read(const MessageEntry& entry) const override;
+  /// and kept in a small cache; a stored chunk's messages are views into the file's mapping.
+  Bytes view(const MessageEntry& entry) const override;
 
  private:
-  std::string readAt(std::uint64_t offset, std::uint64_t size) const;
+  struct Chunk {
+    std::shared_ptr<const void> keep;
+    std::string_view records;
+  };
+  std::string_view readAt(std::uint64_t offset, std::uint64_t size) const;
   void readSummary(std::uint64_t summary_start, std::uint32_t crc);
   void scanDataSection();
   void indexChunk(std::uint64_t chunk_offset, const std::map<std::uint16_t, std::uint64_t>& index_offsets, std::uint64_t index_length);
-  std::shared_ptr<const std::string> chunkRecords(std::uint64_t chunk_offset) const;
+  Chunk chunkRecords(std::uint64_t chunk_offset) const;
 
-  int fd_ = -1;
+  std::shared_ptr<const void> mapping_;  ///< the whole file, mapped read-only
+  const char* map_ = nullptr;
   std::uint64_t size_ = 0;
+  bool check_crcs_ = true;
   std::string profile_;
   mutable std::mutex cache_mutex_;
-  mutable std::vector<std::pair<std::uint64_t, std::shared_ptr<const std::string>>> cache_;  ///< newest last
+  mutable std::vector<std::pair<std::uint64_t, Chunk>> cache_;  ///< newest last
+  mutable std::set<std::uint64_t> crc_checked_;  ///< chunks whose CRC was checked
 };
 
 }  // namespace semfuse::io::mcap

@@ -239,7 +239,7 @@ std::shared_ptr<const std::string> Ros1Bag::chunk(std::uint64_t offset) const {
   return data;
 }
 
-std::string Ros1Bag::read(const BagMessage& m) const {
+BagFile::Bytes Ros1Bag::view(const BagMessage& m) const {
   const auto records = chunk(m.chunk);
   const std::string where = "the message at byte " + std::to_string(m.offset) + " of the " + recordName(kChunk, m.chunk);
   if (m.offset > records->size() || records->size() - m.offset < 8) fail(where + " lies beyond the chunk");
@@ -248,7 +248,7 @@ std::string Ros1Bag::read(const BagMessage& m) const {
   if (hlen > records->size() - m.offset - 8) fail(where + " is malformed");
   std::memcpy(&dlen, records->data() + m.offset + 4 + hlen, 4);
   if (dlen > records->size() - m.offset - 8 - hlen) fail(where + " runs past the chunk");
-  return records->substr(m.offset + 8 + hlen, dlen);
+  return {records, std::string_view(*records).substr(m.offset + 8 + hlen, dlen)};
 }
 
 }  // namespace semfuse::io

@@ -24,7 +24,7 @@ class Ros1Bag : public BagFile {
   /// was not closed: `rosbag reindex` it), an unsupported compression or a malformed record.
   explicit Ros1Bag(std::filesystem::path path);
   ~Ros1Bag() override;
-  std::string read(const BagMessage& message) const override;
+  Bytes view(const BagMessage& message) const override;
 
  private:
   struct Record;

@@ -89,7 +89,7 @@ class Reader {
  public:
   /// ROS 1 serialization (`ros1`): no encapsulation header, no alignment, strings without
   /// their NUL, and a Header that begins with its uint32 seq.
-  explicit Reader(const std::string& s, bool ros1 = false) : s_(s), ros1_(ros1) {
+  explicit Reader(std::string_view s, bool ros1 = false) : s_(s), ros1_(ros1) {
     if (ros1_) return;
     if (s_.size() < 4) throw std::runtime_error("CDR message of " + std::to_string(s_.size()) + " bytes has no encapsulation header");
     if (s_[0] != 0 || (s_[1] != 0x00 && s_[1] != 0x01)) {
@@ -162,7 +162,7 @@ class Reader {
                                std::to_string(pos_) + ", " + std::to_string(left()) + " left)");
     }
   }
-  const std::string& s_;
+  std::string_view s_;
   bool ros1_ = false;
   std::size_t pos_ = 0;
 };
@@ -250,14 +250,14 @@ template <typename A> void io(A& a, Detection2DArray& m) {
     return w.take();                           \
   }                                            \
   template <>                                  \
-  T decode<T>(const std::string& cdr) {        \
+  T decode<T>(std::string_view cdr) {        \
     Reader r(cdr);                             \
     T m;                                       \
     io(r, m);                                  \
     return m;                                  \
   }                                            \
   template <>                                  \
-  T decodeRos1<T>(const std::string& bytes) {  \
+  T decodeRos1<T>(std::string_view bytes) {  \
     Reader r(bytes, true);                     \
     T m;                                       \
     io(r, m);                                  \
@@ -273,7 +273,7 @@ SEMFUSE_ROS_CODEC(PoseStamped)
 SEMFUSE_ROS_CODEC(Detection2DArray)
 #undef SEMFUSE_ROS_CODEC
 
-Header decodeHeader(const std::string& cdr, bool ros1) {
+Header decodeHeader(std::string_view cdr, bool ros1) {
   Reader r(cdr, ros1);
   Header h;
   io(r, h);

@@ -10,6 +10,7 @@
 #include <array>
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace semfuse::io::ros {
@@ -159,13 +160,13 @@ std::string encode(const Detection2DArray& m);
 
 /// decode<T>(bytes): the message, or std::runtime_error (see above).
 template <typename T>
-T decode(const std::string& cdr);
+T decode(std::string_view cdr);
 /// The same messages in ROS 1 serialization (ROS 1 bags): no encapsulation, no alignment,
 /// strings without NUL, Header with its seq. Detection2DArray is ROS 2's only.
 template <typename T>
-T decodeRos1(const std::string& bytes);
+T decodeRos1(std::string_view bytes);
 /// Only the header, for indexing without decoding the payload; every message above but
 /// TFMessage begins with one.
-Header decodeHeader(const std::string& bytes, bool ros1 = false);
+Header decodeHeader(std::string_view bytes, bool ros1 = false);
 
 }  // namespace semfuse::io::ros
