@@ -46,6 +46,7 @@ pkg_check_modules(PCAP REQUIRED IMPORTED_TARGET libpcap)
 # MCAP chunk compression (io/mcap.cpp).
 pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
 pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)
+pkg_check_modules(DEFLATE REQUIRED IMPORTED_TARGET libdeflate)  # fast CRC-32 of MCAP chunks
 
 # Absolute paths baked into the binaries so that tests and the CLI find the built-in
 # configuration in the source tree and the shared real data beside the checkout.

@@ -6,7 +6,7 @@ JOBS       ?= $(shell nproc)
 PREFIX     ?= /usr/local
 CMAKE_ARGS ?=
 
-.PHONY: all deps configure build test test-asan package-test ci demo bench install clean
+.PHONY: all deps configure build test test-asan package-test fuzz-smoke ci demo bench install clean
 
 all: build
 
@@ -43,8 +43,13 @@ package-test: build
 	cmake --build $(BUILD)/pkg-consumer -j$(JOBS)
 	$(BUILD)/pkg-consumer/consumer
 
+# The libFuzzer targets (MCAP, ROS 1 bag and Ouster readers; clang-16, ASan + UBSan) built
+# in build-fuzz and run briefly; scripts/fuzz.sh 600 runs them ten minutes each.
+fuzz-smoke: deps
+	bash scripts/fuzz.sh 15
+
 # What CI runs (.ci/run).
-ci: test test-asan package-test
+ci: test test-asan package-test fuzz-smoke
 
 # The demo: `semfuse demo` simulates the default 10 s campus flight (OS0-128, two RGB-D
 # cameras, the thermal camera; cached in demo-out/), runs the whole online pipeline on it in

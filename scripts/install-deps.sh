@@ -17,13 +17,15 @@ packages=(
   libembree-dev libtbb-dev  # simulator ray casting
   robin-map-dev           # voxel hash map
   liboctomap-dev          # bench_mapping: the OctoMap comparison
-  zlib1g-dev              # deflate for .npz sequence files; CRC-32 of MCAP
+  zlib1g-dev              # deflate for .npz sequence files
+  libdeflate-dev          # CRC-32 of MCAP chunks (PCLMUL)
   libzstd-dev liblz4-dev  # MCAP chunk compression
   libbz2-dev              # bz2 chunks of ROS 1 bags
-  python3-rosbag python3-sensor-msgs python3-nav-msgs python3-tf2-msgs python3-geometry-msgs
+  python3-rosbag python3-roslz4 python3-sensor-msgs python3-nav-msgs python3-tf2-msgs python3-geometry-msgs
                           # tests: ROS 1 bags written by Debian's rosbag
   libtorch-dev            # the LiDAR network (SalsaNext), CPU
   libopenblas0            # BLAS for LibTorch: the reference BLAS is about 4x slower
+  clang-16 libfuzzer-16-dev libclang-rt-16-dev  # the fuzz targets (make fuzz-smoke)
 )
 
 # node and npm run the MCAP checks by independent tools (tests/mcap_node); Debian's

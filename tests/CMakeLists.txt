@@ -27,7 +27,7 @@ semfuse_add_test(test_geometry
 semfuse_add_test(test_io
   SOURCES io/test_kitti.cpp io/test_ply_pcd.cpp io/test_image_ouster.cpp io/test_real_data.cpp io/test_torch_pickle.cpp io/test_mcap.cpp
   LIBS semfuse::io opencv_imgcodecs)
-target_compile_definitions(test_io PRIVATE SEMFUSE_TESTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+target_compile_definitions(test_io PRIVATE SEMFUSE_TESTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}" SEMFUSE_CONFIG_DIR="${SEMFUSE_CONFIG_DIR}")
 
 # semfuse's MCAP against independent tools: node with the npm packages of tests/mcap_node
 # (pinned by its package-lock.json; `make deps` runs npm ci there).
@@ -177,6 +177,9 @@ set(CLI_BAG ${CMAKE_CURRENT_BINARY_DIR}/cli-bag)
 add_test(NAME cli.export_bag COMMAND semfuse export-bag --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CLI_BAG}/sim.mcap)
 set_tests_properties(cli.export_bag PROPERTIES FIXTURES_REQUIRED cli_sim FIXTURES_SETUP cli_bag
                      PASS_REGULAR_EXPRESSION "wrote [0-9]+ messages.*topic mapping: .*sim.topics.yaml")
+add_test(NAME cli.info_bag COMMAND semfuse info ${CLI_BAG}/sim.mcap)
+set_tests_properties(cli.info_bag PROPERTIES FIXTURES_REQUIRED cli_bag
+                     PASS_REGULAR_EXPRESSION "MCAP bag, [0-9]+ messages on 17 topics.*/os0-128/points: sensor_msgs/msg/PointCloud2, 5 messages, 10.0 Hz")
 add_test(NAME cli.run_bag COMMAND semfuse run --bag ${CLI_BAG}/sim.mcap --out ${CLI_BAG}/run --playback fast --record ${CLI_BAG}/out.mcap
          --record-log-probs)
 set_tests_properties(cli.run_bag PROPERTIES FIXTURES_REQUIRED cli_bag FIXTURES_SETUP cli_bag_run
@@ -198,6 +201,10 @@ add_test(NAME cli.demo COMMAND semfuse demo --out ${CMAKE_CURRENT_BINARY_DIR}/cl
          --lidar-model ${PROJECT_SOURCE_DIR}/models/lidar/source_hdl64/best.pt)
 set_tests_properties(cli.demo PROPERTIES FIXTURES_SETUP cli_demo ENVIRONMENT SEMFUSE_TORCH_THREADS=1
                      PASS_REGULAR_EXPRESSION "(simulated 6 scans|using the cached simulation).*LiDAR: network .*best.pt.*LiDAR output.*report: .*cli-demo/run/report/index.html")
+add_test(NAME cli.demo_bag COMMAND semfuse demo --out ${CMAKE_CURRENT_BINARY_DIR}/cli-demo --flight-duration 0.6 --bag
+         --lidar-model none --playback fast --clouds-every 0 --images-every 0)
+set_tests_properties(cli.demo_bag PROPERTIES FIXTURES_REQUIRED cli_demo
+                     PASS_REGULAR_EXPRESSION "using the cached simulation.*(export-bag: .*campus-0.6s.mcap|using the cached bag).*semfuse demo: .*campus-0.6s.mcap, 6 scans of os0-128.*point-wise mIoU, fused, camera FoV")
 add_test(NAME cli.demo_report_files COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_report.sh ${CMAKE_CURRENT_BINARY_DIR}/cli-demo/run/report/index.html)
 set_tests_properties(cli.demo_report_files PROPERTIES FIXTURES_REQUIRED cli_demo PASS_REGULAR_EXPRESSION "files that .* references exist")
 # Label propagation on the short flight: pseudo-labels from the camera-only map as a dataset.

@@ -4,7 +4,7 @@
 #include <sys/mman.h>
 #include <lz4frame.h>
 #include <unistd.h>
-#include <zlib.h>
+#include <libdeflate.h>
 #include <zstd.h>
 
 #include <algorithm>
@@ -27,15 +27,9 @@ enum Op : std::uint8_t {
   kMessageIndex = 0x07, kChunkIndex = 0x08, kStatistics = 0x0B, kSummaryOffset = 0x0E, kDataEnd = 0x0F,
 };
 
-std::uint32_t crc32Of(const void* data, std::size_t size, std::uint32_t crc = 0) {
-  const auto* p = static_cast<const Bytef*>(data);
-  while (size > 0) {  // zlib's crc32 takes a uInt length
-    const uInt n = static_cast<uInt>(std::min<std::size_t>(size, 1u << 30));
-    crc = static_cast<std::uint32_t>(::crc32(crc, p, n));
-    p += n, size -= n;
-  }
-  return crc;
-}
+/// CRC-32 (ISO-HDLC, zlib's) with libdeflate: PCLMUL/AVX where the CPU has them, about six
+/// times zlib's speed, which matters at a bag's data rates.
+std::uint32_t crc32Of(const void* data, std::size_t size, std::uint32_t crc = 0) { return libdeflate_crc32(crc, data, size); }
 
 /// Little-endian serialization of the spec's field types.
 class Out {

@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "semfuse/core/error.hpp"
+#include "semfuse/io/bag_file.hpp"
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/io/image_io.hpp"
 #include "semfuse/io/kitti.hpp"
@@ -299,6 +300,35 @@ void printStateDict(const fs::path& path, std::ostream& out) {
   if (const auto s = perception::espNetV2WidthOf(sd)) out << "  ESPNetv2 encoder of width s = " << *s << "\n";
 }
 
+/// A bag's topics: message type, count, rate and time span (what a topic mapping needs).
+void printBag(const fs::path& path, std::ostream& out) {
+  const auto bag = io::openBagFile(path);
+  const bool ros1 = !bag->channels().empty() && bag->channels().begin()->second.message_encoding == "ros1";
+  const auto& msgs = bag->messages();
+  out << path.string() << ": " << (ros1 ? "ROS 1 bag" : "MCAP bag") << ", " << msgs.size() << " messages on " << bag->channels().size() << " topics";
+  if (!msgs.empty()) {
+    const double span = 1e-9 * static_cast<double>(msgs.back().log_time_ns - msgs.front().log_time_ns);
+    out << " over " << std::fixed << std::setprecision(2) << span << " s";
+  }
+  out << "\n";
+  std::map<std::uint16_t, std::pair<std::size_t, std::pair<std::uint64_t, std::uint64_t>>> per;
+  for (const auto& m : msgs) {
+    auto& p = per[m.channel];
+    if (p.first++ == 0) p.second.first = m.log_time_ns;
+    p.second.second = m.log_time_ns;
+  }
+  for (const auto& [id, c] : bag->channels()) {
+    const auto it = per.find(id);
+    const std::size_t n = it == per.end() ? 0 : it->second.first;
+    out << "  " << c.topic << ": " << bag->schemaOf(c).name << ", " << n << " messages";
+    if (n > 1) {
+      const double span = 1e-9 * static_cast<double>(it->second.second.second - it->second.second.first);
+      out << ", " << std::fixed << std::setprecision(1) << (n - 1) / span << " Hz";
+    }
+    out << "\n";
+  }
+}
+
 void printFile(const fs::path& path, const core::LabelSpace& space, const InfoOptions& options,
                std::ostream& out) {
   const std::string ext = lower(path.extension().string());
@@ -326,6 +356,8 @@ void printFile(const fs::path& path, const core::LabelSpace& space, const InfoOp
     printYaml(path, out);
   } else if (ext == ".pth") {
     printStateDict(path, out);
+  } else if (ext == ".mcap" || ext == ".bag") {
+    printBag(path, out);
   } else {
     throw core::FileError(path, "unknown file type '" + ext + "'");
   }

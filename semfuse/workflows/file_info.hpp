@@ -1,6 +1,6 @@
 #pragma once
 /// `semfuse info FILE...`: a summary of any file semfuse reads (clouds, labels, images,
-/// calibration, Ouster metadata and pcaps, sequences, configs, weights).
+/// calibration, Ouster metadata and pcaps, bags, sequences, configs, weights).
 
 #include <filesystem>
 #include <iosfwd>

@@ -287,6 +287,24 @@ TEST(Bag, CloudWithoutTimeFieldTakesItsColumnTimesFromThePointOrder) {
   EXPECT_NEAR(s.column_time_s[4], 100.05 + 0.05, 1e-9);
 }
 
+TEST(Bag, BigEndianOrMalformedCloudsAreErrorsNamingTheField) {
+  io::LidarStream l;
+  l.width = 8, l.height = 1, l.beam_elevations_rad = {0.0};
+  io::CloudBuilder b(io::rosHeader(1, "os"), 1, 2);
+  b.add("x", ros::PointField::kFloat32), b.add("y", ros::PointField::kFloat32), b.add("z", ros::PointField::kFloat32);
+  b.add("ring", ros::PointField::kUint16);
+  b.allocate();
+  ros::PointCloud2 c = b.take();
+  c.is_bigendian = true;
+  EXPECT_NE(errorOf([&] { io::cloudToRangeScan(c, l, {0}); }).find("is_bigendian is set"), std::string::npos);
+  c.is_bigendian = false;
+  c.data.resize(10);
+  EXPECT_NE(errorOf([&] { io::cloudToRangeScan(c, l, {0}); }).find("data holds 10 bytes"), std::string::npos);
+  c.data.resize(c.row_step);
+  c.fields[0].datatype = 42;
+  EXPECT_NE(errorOf([&] { io::cloudToRangeScan(c, l, {0}); }).find("field 'x' has unknown datatype 42"), std::string::npos);
+}
+
 TEST(Bag, BadMappingsAndBagsAreErrorsNamingTheTopic) {
   TempDir dir;
   writeBag(dir / "b.mcap", true);
@@ -323,6 +341,11 @@ TEST(Bag, TopicMappingRoundTripsThroughItsYaml) {
   EXPECT_EQ(r.lidars.at(0).beam_elevations_deg, (std::vector<double>{2, 1, -1}));
   EXPECT_EQ(r.cameras.at(0).depth, "/c/depth");
   EXPECT_EQ(r.cameras.at(0).rate_hz, 30.0);
+  // The example in config/bags (docs/robot.md) stays valid.
+  const io::BagTopics ex = io::readBagTopics(fs::path(SEMFUSE_CONFIG_DIR) / "bags" / "ouster_realsense.yaml");
+  EXPECT_EQ(ex.lidars.at(0).topic, "/ouster/points");
+  EXPECT_EQ(ex.cameras.at(1).kind, io::CameraKind::kThermal);
+  EXPECT_EQ(ex.odometry, "/odometry");
 }
 
 }  // namespace
