@@ -2,6 +2,7 @@
 // classes at 0.25 m, n = 10, against OctoMap updating its nodes for the same points (no ray
 // casting), and the hash-map choice behind the map. One core.
 //   bench_mapping --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+#include <cstdlib>
 #include <benchmark/benchmark.h>
 #include <octomap/OcTree.h>
 
@@ -63,6 +64,39 @@ void BM_SemanticMapIntegrate(benchmark::State& state) {
   state.counters["ns_per_point"] = benchmark::Counter(static_cast<double>(f.cloud.size()), benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_SemanticMapIntegrate)->ArgName("horizon")->Arg(10)->Arg(0)->Unit(benchmark::kMillisecond);
+
+/// The map saved and loaded in both forms: the demo's map when SEMFUSE_BENCH_MAP names its
+/// map.sfmap (demo-out/run/map.sfmap), else the fixture's points integrated ten times.
+const mapping::SemanticMap& benchMap() {
+  static const mapping::SemanticMap map = [] {
+    if (const char* p = std::getenv("SEMFUSE_BENCH_MAP")) return mapping::SemanticMap::load(p);
+    Fixture& f = fixture();
+    mapping::SemanticMap m(mapping::SemanticMapConfig{}, f.space.size());
+    for (int k = 0; k < 10; ++k) m.integrate(f.cloud, geometry::SE3());
+    return m;
+  }();
+  return map;
+}
+
+void BM_MapSaveLoad(benchmark::State& state) {
+  const bool compact = state.range(0) != 0, load = state.range(1) != 0;
+  const mapping::SemanticMap& map = benchMap();
+  const std::filesystem::path path = std::filesystem::temp_directory_path() / (compact ? "semfuse-bench-compact.sfmap" : "semfuse-bench-full.sfmap");
+  const auto save = [&] { compact ? map.saveCompact(path) : map.save(path); };
+  save();
+  for (auto _ : state) {
+    if (load) {
+      benchmark::DoNotOptimize(mapping::SemanticMap::load(path).size());
+    } else {
+      save();
+    }
+  }
+  state.counters["voxels"] = static_cast<double>(map.size());
+  state.counters["MB"] = static_cast<double>(std::filesystem::file_size(path)) / 1e6;
+  state.counters["B_per_voxel"] = static_cast<double>(std::filesystem::file_size(path)) / static_cast<double>(map.size());
+  state.SetLabel(std::string(compact ? "compact" : "full") + (load ? " load" : " save"));
+}
+BENCHMARK(BM_MapSaveLoad)->ArgNames({"compact", "load"})->Args({0, 0})->Args({0, 1})->Args({1, 0})->Args({1, 1})->Unit(benchmark::kMillisecond);
 
 // OctoMap, the reference occupancy map: updateNode per point (one log-odds float per node),
 // no ray casting, the same points.

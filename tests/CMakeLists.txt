@@ -52,7 +52,7 @@ semfuse_add_test(test_perception
 target_compile_definitions(test_perception PRIVATE SEMFUSE_CONFIG_DIR="${SEMFUSE_CONFIG_DIR}")
 semfuse_add_test(test_mapping
   SOURCES mapping/test_semantic_map.cpp
-  LIBS semfuse::mapping)
+  LIBS semfuse::mapping ZLIB::ZLIB)
 semfuse_add_test(test_labelprop
   SOURCES labelprop/test_pseudo_labels.cpp labelprop/test_virtual_scan.cpp
   LIBS semfuse::labelprop)
@@ -161,6 +161,9 @@ add_test(NAME cli.run COMMAND semfuse run --sequence ${CMAKE_CURRENT_BINARY_DIR}
          --playback fast --clouds-every 2 --images-every 2)
 set_tests_properties(cli.run PROPERTIES FIXTURES_REQUIRED cli_sim FIXTURES_SETUP cli_run
                      PASS_REGULAR_EXPRESSION "\\| cloud fusion \\| 5 \\| 5 \\| 0 \\|.*whole process.*point-wise mIoU, fused, camera FoV.*voxel-wise mIoU.*report: .*cli-run/report/index.html")
+add_test(NAME cli.info_maps COMMAND semfuse info ${CMAKE_CURRENT_BINARY_DIR}/cli-run/map.sfmap ${CMAKE_CURRENT_BINARY_DIR}/cli-run/map_compact.sfmap)
+set_tests_properties(cli.info_maps PROPERTIES FIXTURES_REQUIRED cli_run PASS_REGULAR_EXPRESSION
+  "map.sfmap: semantic map, full state \\(resumable\\), [0-9]+ voxels of 0.25 m, 15 classes, [0-9.]+ B a voxel, checksum ok.*horizon 10 scans.*map_compact.sfmap: semantic map, compact form \\(distribution only\\), [0-9]+ voxels of 0.25 m, 15 classes, 40.[0-9] B a voxel, checksum ok.*voxels by class: ")
 add_test(NAME cli.run_report_files COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_report.sh ${CMAKE_CURRENT_BINARY_DIR}/cli-run/report/index.html)
 set_tests_properties(cli.run_report_files PROPERTIES FIXTURES_REQUIRED cli_run PASS_REGULAR_EXPRESSION "files that .* references exist")
 add_test(NAME cli.run_bad_config COMMAND semfuse run --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CMAKE_CURRENT_BINARY_DIR}/cli-run-bad

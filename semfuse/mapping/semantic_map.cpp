@@ -405,7 +405,81 @@ std::uint32_t crc(const char* p, std::size_t n) {
   return static_cast<std::uint32_t>(c);
 }
 
+// The compact form (saveCompact): magic "SEMFMAPc", version u32, classes u32, horizon
+// saved u8 (0 short, 1 infinite), voxel_size_m f64, voxels u64, stats 7 x u64, then per voxel
+// keys u64, counts u16 (saturated), log-probabilities C x IEEE binary16, and the CRC-32.
+// 10 + 2 C bytes a voxel: 40 at C = 15.
+constexpr char kCompactMagic[8] = {'S', 'E', 'M', 'F', 'M', 'A', 'P', 'c'};
+constexpr std::uint32_t kCompactVersion = 1;
+/// The lowest log-probability kept: exp(-60) is far below any class's share that matters,
+/// and binary16 holds it to 0.03 (its step at 32-64).
+constexpr float kMinCompactLogProb = -60.0f;
+
+/// float -> IEEE 754 binary16, round to nearest even (finite inputs in binary16's range).
+std::uint16_t toHalf(float f) {
+  std::uint32_t x;
+  std::memcpy(&x, &f, 4);
+  const std::uint32_t sign = (x >> 16) & 0x8000u;
+  const int exp = static_cast<int>((x >> 23) & 0xFF) - 127 + 15;
+  std::uint32_t mant = x & 0x7FFFFFu;
+  if (exp >= 31) return static_cast<std::uint16_t>(sign | 0x7BFFu);  // clamp to the largest finite
+  if (exp <= 0) {                                                    // subnormal or zero
+    if (exp < -10) return static_cast<std::uint16_t>(sign);
+    mant |= 0x800000u;
+    const int shift = 14 - exp;
+    std::uint32_t h = mant >> shift;
+    const std::uint32_t rest = mant & ((1u << shift) - 1), half = 1u << (shift - 1);
+    if (rest > half || (rest == half && (h & 1u))) ++h;
+    return static_cast<std::uint16_t>(sign | h);
+  }
+  std::uint32_t h = (static_cast<std::uint32_t>(exp) << 10) | (mant >> 13);
+  const std::uint32_t rest = mant & 0x1FFFu;
+  if (rest > 0x1000u || (rest == 0x1000u && (h & 1u))) ++h;  // may carry into the exponent: still right
+  return static_cast<std::uint16_t>(sign | std::min<std::uint32_t>(h, 0x7BFFu));
+}
+
+float fromHalf(std::uint16_t h) {
+  const std::uint32_t sign = static_cast<std::uint32_t>(h & 0x8000u) << 16;
+  const int exp = (h >> 10) & 0x1F;
+  const std::uint32_t mant = h & 0x3FFu;
+  float f;
+  if (exp == 0) {
+    f = std::ldexp(static_cast<float>(mant), -24);
+  } else if (exp == 31) {
+    f = mant ? std::numeric_limits<float>::quiet_NaN() : std::numeric_limits<float>::infinity();
+  } else {
+    f = std::ldexp(static_cast<float>(mant | 0x400u), exp - 25);
+  }
+  return sign ? -f : f;
+}
+
 }  // namespace
+
+void SemanticMap::saveCompact(const std::filesystem::path& path, Horizon h) const {
+  std::string out(kCompactMagic, sizeof kCompactMagic);
+  put(out, kCompactVersion);
+  put(out, static_cast<std::uint32_t>(classes_));
+  put(out, static_cast<std::uint8_t>(h == Horizon::kInfinite ? 1 : 0));
+  put(out, config_.voxel_size_m);
+  put(out, static_cast<std::uint64_t>(keys_.size()));
+  for (std::uint64_t v : {static_cast<std::uint64_t>(stats_.scans), stats_.points_integrated, stats_.points_non_finite,
+                          stats_.points_out_of_range, stats_.voxel_updates, stats_.voxels_cropped, stats_.voxels_evicted}) {
+    put(out, v);
+  }
+  putArray(out, keys_);
+  std::vector<std::uint16_t> counts(keys_.size());
+  for (std::size_t i = 0; i < counts.size(); ++i) counts[i] = static_cast<std::uint16_t>(std::min<std::uint32_t>(counts_[i], 0xFFFFu));
+  putArray(out, counts);
+  std::vector<float> lp(classes_);
+  std::vector<std::uint16_t> halves(keys_.size() * classes_);
+  for (std::size_t i = 0; i < keys_.size(); ++i) {
+    logProbs(i, lp.data(), h);  // normalized (Eq. 13)
+    for (std::size_t c = 0; c < classes_; ++c) halves[i * classes_ + c] = toHalf(std::max(lp[c], kMinCompactLogProb));
+  }
+  putArray(out, halves);
+  put(out, crc(out.data(), out.size()));
+  io::atomicWriteBytes(path, out.data(), out.size());
+}
 
 void SemanticMap::save(const std::filesystem::path& path) const {
   std::string out(kMagic, sizeof kMagic);
@@ -435,6 +509,7 @@ void SemanticMap::save(const std::filesystem::path& path) const {
 
 SemanticMap SemanticMap::load(const std::filesystem::path& path) {
   const std::vector<char> data = io::readBinaryFile(path);
+  if (data.size() >= sizeof kCompactMagic && std::memcmp(data.data(), kCompactMagic, sizeof kCompactMagic) == 0) return loadCompact(data, path);
   if (data.size() < sizeof kMagic || std::memcmp(data.data(), kMagic, sizeof kMagic) != 0) {
     throw core::FileError(path, "not a semfuse map (bad magic)");
   }
@@ -485,6 +560,58 @@ SemanticMap SemanticMap::load(const std::filesystem::path& path) {
       throw core::FileError(path, "voxel " + std::to_string(i) + ": deque state out of range");
     }
     VoxelIndex::Entry& slot = map.index_.slot(core::unpackCell(map.keys_[i]));
+    if (slot.voxel != VoxelIndex::kNone) throw core::FileError(path, "voxel " + std::to_string(i) + ": duplicate cell");
+    slot.voxel = static_cast<std::uint32_t>(i);
+  }
+  return map;
+}
+
+SemanticMap SemanticMap::loadCompact(const std::vector<char>& data, const std::filesystem::path& path) {
+  if (data.size() < sizeof kCompactMagic + 8) throw core::FileError(path, "truncated in the header");
+  std::uint32_t stored;
+  std::memcpy(&stored, data.data() + data.size() - 4, 4);
+  if (crc(data.data(), data.size() - 4) != stored) throw core::FileError(path, "checksum mismatch: the file is corrupt or truncated");
+  Reader r(data, path);
+  r.get<std::array<char, 8>>("magic");
+  const auto version = r.get<std::uint32_t>("version");
+  if (version != kCompactVersion) {
+    throw core::FileError(path, "compact map format version " + std::to_string(version) + ", this build reads " + std::to_string(kCompactVersion));
+  }
+  const auto classes = r.get<std::uint32_t>("classes");
+  if (r.get<std::uint8_t>("horizon") > 1) throw core::FileError(path, "the saved horizon is neither short (0) nor infinite (1)");
+  SemanticMapConfig cfg;
+  cfg.horizon_scans = 0;  // the saved distribution is the whole estimate
+  cfg.voxel_size_m = r.get<double>("voxel_size_m");
+  SemanticMap map = [&] {
+    try {
+      return SemanticMap(cfg, classes);
+    } catch (const std::invalid_argument& e) {
+      throw core::FileError(path, e.what());
+    }
+  }();
+  const auto n = r.get<std::uint64_t>("voxels");
+  std::uint64_t s[7];
+  for (auto& v : s) v = r.get<std::uint64_t>("stats");
+  map.stats_ = {static_cast<std::size_t>(s[0]), s[1], s[2], s[3], s[4], s[5], s[6]};
+  r.getArray(map.keys_, n, "keys");
+  std::vector<std::uint16_t> counts, halves;
+  r.getArray(counts, n, "counts");
+  r.getArray(halves, n * classes, "log_probs");
+  if (r.pos() + 4 != data.size()) throw core::FileError(path, "unexpected bytes after the voxel arrays");
+  map.counts_.assign(counts.begin(), counts.end());
+  map.last_scan_.assign(n, 0);
+  map.ring_head_.assign(n, 0);
+  map.ring_len_.assign(n, 0);
+  map.infinite_.resize(halves.size());
+  for (std::size_t k = 0; k < halves.size(); ++k) {
+    map.infinite_[k] = fromHalf(halves[k]);
+    if (!std::isfinite(map.infinite_[k])) throw core::FileError(path, "voxel " + std::to_string(k / classes) + ": a log-probability is not finite");
+  }
+  map.means_.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3i cell = core::unpackCell(map.keys_[i]);
+    map.means_[i] = map.cellCenter(cell).cast<float>();  // the compact form keeps no means
+    VoxelIndex::Entry& slot = map.index_.slot(cell);
     if (slot.voxel != VoxelIndex::kNone) throw core::FileError(path, "voxel " + std::to_string(i) + ": duplicate cell");
     slot.voxel = static_cast<std::uint32_t>(i);
   }

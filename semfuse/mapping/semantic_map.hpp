@@ -117,11 +117,19 @@ class SemanticMap {
   /// Whole-map persistence: a versioned binary file with a CRC-32, written atomically. A
   /// corrupt, truncated or foreign file is a core::FileError naming what is wrong.
   void save(const std::filesystem::path& path) const;
+  /// The compact form: per voxel its cell, point count (saturated at 65535) and the class
+  /// distribution of horizon `h` as binary16 log-probabilities (floored at -60): 10 + 2 C
+  /// bytes, 40 at C = 15, against the full state's ~630. Enough for queries and evaluation,
+  /// not for resuming a run (no deque, no means: load() gives the cell centres).
+  void saveCompact(const std::filesystem::path& path, Horizon h = Horizon::kShort) const;
+  /// Either form (by its magic). A compact map loads as a map of horizon 0 whose estimate is
+  /// the saved distribution.
   static SemanticMap load(const std::filesystem::path& path);
   /// True when both maps hold the same voxels with bit-identical contents.
   bool identical(const SemanticMap& other) const;
 
  private:
+  static SemanticMap loadCompact(const std::vector<char>& data, const std::filesystem::path& path);
   std::size_t ringSize() const { return config_.horizon_scans; }
   bool hasInfinite() const { return config_.horizon_scans == 0 || config_.horizon_mode == HorizonMode::kFold; }
   std::uint32_t newVoxel(std::uint64_t key);

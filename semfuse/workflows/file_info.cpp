@@ -13,6 +13,7 @@
 
 #include "semfuse/core/error.hpp"
 #include "semfuse/io/bag_file.hpp"
+#include "semfuse/mapping/semantic_map.hpp"
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/io/image_io.hpp"
 #include "semfuse/io/kitti.hpp"
@@ -300,6 +301,38 @@ void printStateDict(const fs::path& path, std::ostream& out) {
   if (const auto s = perception::espNetV2WidthOf(sd)) out << "  ESPNetv2 encoder of width s = " << *s << "\n";
 }
 
+/// A semantic map (either form): voxels, bounds, classes, format; load() checks the CRC.
+void printMap(const fs::path& path, const core::LabelSpace& space, std::ostream& out) {
+  const mapping::SemanticMap map = mapping::SemanticMap::load(path);
+  const auto& cfg = map.config();
+  char magic[8] = {};
+  std::ifstream(path, std::ios::binary).read(magic, 8);
+  const bool compact = std::string(magic, 8) == std::string("SEMFMAPc", 8);
+  out << path.string() << ": semantic map, " << (compact ? "compact form (distribution only)" : "full state (resumable)") << ", "
+      << map.size() << " voxels of " << cfg.voxel_size_m << " m, " << map.numClasses() << " classes, "
+      << std::fixed << std::setprecision(1) << static_cast<double>(fs::file_size(path)) / std::max<std::size_t>(map.size(), 1)
+      << " B a voxel, checksum ok\n";
+  if (!compact) out << "  horizon " << cfg.horizon_scans << " scans (" << mapping::horizonModeName(cfg.horizon_mode) << ")\n";
+  out << "  " << map.stats().scans << " scans integrated, " << map.stats().points_integrated << " points\n";
+  if (map.size() == 0) return;
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+  std::vector<std::size_t> hist(map.numClasses() + 1, 0);
+  for (std::size_t i = 0; i < map.size(); ++i) {
+    const mapping::Voxel v = map.voxel(i);
+    const Eigen::Vector3d c = map.cellCenter(v.cell);
+    lo = lo.cwiseMin(c), hi = hi.cwiseMax(c);
+    ++hist[std::min<std::size_t>(v.label, map.numClasses())];
+  }
+  out << std::setprecision(2) << "  bounds [" << lo.x() << ", " << hi.x() << "] x [" << lo.y() << ", " << hi.y() << "] x [" << lo.z() << ", "
+      << hi.z() << "] m\n  voxels by class:";
+  for (std::size_t c = 0; c < map.numClasses(); ++c) {
+    if (!hist[c]) continue;
+    const std::string name = c < space.size() && map.numClasses() == space.size() ? space.info(static_cast<core::ClassId>(c)).name : std::to_string(c);
+    out << " " << name << " " << hist[c];
+  }
+  out << "\n";
+}
+
 /// A bag's topics: message type, count, rate and time span (what a topic mapping needs).
 void printBag(const fs::path& path, std::ostream& out) {
   const auto bag = io::openBagFile(path);
@@ -356,6 +389,8 @@ void printFile(const fs::path& path, const core::LabelSpace& space, const InfoOp
     printYaml(path, out);
   } else if (ext == ".pth") {
     printStateDict(path, out);
+  } else if (ext == ".sfmap") {
+    printMap(path, space, out);
   } else if (ext == ".mcap" || ext == ".bag") {
     printBag(path, out);
   } else {

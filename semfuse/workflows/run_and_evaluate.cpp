@@ -258,8 +258,10 @@ std::string pictureSections(const RunOptions& o, const RunSink& sink, const mapp
 /// The map, its picture and its evaluation.
 void writeMap(const mapping::SemanticMap& map, const core::LabelSpace& space, const fs::path& out, const eval::GroundTruthMap* gt,
               RunSummary& s) {
-  s.written.push_back(out / "map.sfmap");
+  s.written.push_back(out / "map.sfmap");  // the whole state: a run can resume from it
   map.save(s.written.back());
+  s.written.push_back(out / "map_compact.sfmap");  // the distribution only, 40 B a voxel
+  map.saveCompact(s.written.back());
   s.written.push_back(out / "map.ply");
   mapping::writeMapPly(s.written.back(), map, space);
   std::vector<Eigen::Vector3f> means;

@@ -3,6 +3,8 @@
 #include <cmath>
 #include <fstream>
 
+#include <zlib.h>
+
 #include "semfuse/core/error.hpp"
 #include "semfuse/core/log_prob.hpp"
 #include "semfuse/io/file_util.hpp"
@@ -203,6 +205,68 @@ TEST(SemanticMap, SaveLoadIsBitExactAndCorruptFilesAreRejected) {
   test::writeBytes(dir / "foreign.sfmap", "ply\nformat ascii 1.0\n");
   SEMFUSE_EXPECT_THROW_WITH(SemanticMap::load(dir / "foreign.sfmap"), "not a semfuse map");
   SEMFUSE_EXPECT_THROW_WITH(SemanticMap::load(dir / "missing.sfmap"), "missing.sfmap");
+}
+
+/// Recomputes a map file's trailing CRC-32 after an edit, so that the checks behind it run.
+std::string withCrc(std::string s) {
+  const uLong c = crc32(crc32(0L, Z_NULL, 0), reinterpret_cast<const Bytef*>(s.data()), static_cast<uInt>(s.size() - 4));
+  const auto v = static_cast<std::uint32_t>(c);
+  std::memcpy(s.data() + s.size() - 4, &v, 4);
+  return s;
+}
+
+TEST(SemanticMap, CompactFormKeepsTheDistributionInFortyBytesAVoxel) {
+  test::TempDir dir;
+  for (HorizonMode mode : {HorizonMode::kDrop, HorizonMode::kFold}) {
+    const SemanticMap map = sampleMap(mode);
+    map.saveCompact(dir / "map.sfmapc");
+    const std::size_t header = 8 + 4 + 4 + 1 + 8 + 8 + 7 * 8, per_voxel = 8 + 2 + 2 * kC;
+    EXPECT_EQ(std::filesystem::file_size(dir / "map.sfmapc"), header + map.size() * per_voxel + 4);
+    const SemanticMap back = SemanticMap::load(dir / "map.sfmapc");
+    ASSERT_EQ(back.size(), map.size());
+    EXPECT_EQ(back.config().horizon_scans, 0u);
+    EXPECT_EQ(back.stats().scans, 6u);
+    double worst = 0;
+    for (std::size_t i = 0; i < map.size(); ++i) {
+      const Voxel a = map.voxel(i), b = back.voxel(i);
+      EXPECT_EQ(a.cell, b.cell);
+      EXPECT_EQ(a.label, b.label);
+      EXPECT_EQ(a.count, b.count);
+      std::vector<float> la(kC), lb(kC);
+      map.logProbs(i, la.data());
+      back.logProbs(i, lb.data());
+      for (std::size_t c = 0; c < kC; ++c) worst = std::max(worst, std::abs(std::exp(double(la[c])) - std::exp(double(lb[c]))));
+    }
+    EXPECT_LT(worst, 1e-3);  // binary16 keeps 11 bits: a probability to about 5e-4
+    // Queries work on the loaded map.
+    const auto q = back.at({0.31, 0.11, 0.11});
+    ASSERT_TRUE(q);
+    EXPECT_EQ(q->label, map.at({0.31, 0.11, 0.11})->label);
+  }
+  // The checks behind the CRC: each edit is re-checksummed so that it reaches them.
+  const auto bytes = io::readBinaryFile(dir / "map.sfmapc");
+  const std::string s(bytes.begin(), bytes.end());
+  std::string v2 = s;
+  v2[8] = 2;
+  test::writeBytes(dir / "v2.sfmapc", withCrc(v2));
+  SEMFUSE_EXPECT_THROW_WITH(SemanticMap::load(dir / "v2.sfmapc"), "compact map format version 2");
+  std::string dup = s;
+  const std::size_t keys = 8 + 4 + 4 + 1 + 8 + 8 + 7 * 8;
+  dup.replace(keys + 8, 8, dup.substr(keys, 8));  // voxel 1 gets voxel 0's cell
+  test::writeBytes(dir / "dup.sfmapc", withCrc(dup));
+  SEMFUSE_EXPECT_THROW_WITH(SemanticMap::load(dir / "dup.sfmapc"), "voxel 1: duplicate cell");
+  std::string extra = s;
+  extra.insert(extra.size() - 4, "junk");
+  test::writeBytes(dir / "extra.sfmapc", withCrc(extra));
+  SEMFUSE_EXPECT_THROW_WITH(SemanticMap::load(dir / "extra.sfmapc"), "unexpected bytes after the voxel arrays");
+  std::string horizon = s;
+  horizon[16] = 7;
+  test::writeBytes(dir / "horizon.sfmapc", withCrc(horizon));
+  SEMFUSE_EXPECT_THROW_WITH(SemanticMap::load(dir / "horizon.sfmapc"), "neither short (0) nor infinite (1)");
+  std::string flipped = s;
+  flipped[s.size() / 2] ^= 0x10;
+  test::writeBytes(dir / "flipped.sfmapc", flipped);
+  SEMFUSE_EXPECT_THROW_WITH(SemanticMap::load(dir / "flipped.sfmapc"), "checksum mismatch");
 }
 
 TEST(SemanticMap, ExportsPlyAndSemanticKitti) {

@@ -4,6 +4,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "semfuse/eval/map_eval.hpp"
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/io/kitti.hpp"
 #include "semfuse/workflows/bag_io.hpp"
@@ -104,6 +105,18 @@ TEST_F(Flight, RunAndEvaluateGivesEveryResultByNameAndWritesThem) {
     EXPECT_TRUE(std::filesystem::exists(dir_->path() / "run" / f)) << f;
   }
   EXPECT_NE(s.report_md.find("## Voxel-wise IoU of the semantic map"), std::string::npos);
+  // The compact map (40 B a voxel) evaluates as the full one, to 0.1 points of mIoU.
+  const auto full_bytes = std::filesystem::file_size(dir_->path() / "run" / "map.sfmap");
+  const auto compact_bytes = std::filesystem::file_size(dir_->path() / "run" / "map_compact.sfmap");
+  const mapping::SemanticMap compact = mapping::SemanticMap::load(dir_->path() / "run" / "map_compact.sfmap");
+  const auto gt = eval::loadGroundTruthMap(*sequence_);
+  ASSERT_TRUE(gt);
+  const eval::MapVsMap c = eval::mapVsMap(compact, *gt);
+  std::printf("map: %zu voxels, full %.1f MB (%.0f B a voxel), compact %.1f MB (%.1f B a voxel); voxel-wise mIoU %.2f %% full, %.2f %% compact\n",
+              compact.size(), full_bytes / 1e6, double(full_bytes) / compact.size(), compact_bytes / 1e6, double(compact_bytes) / compact.size(),
+              100 * ev.map->cm.meanIou(), 100 * c.cm.meanIou());
+  EXPECT_LE(double(compact_bytes) / compact.size(), 40.5);  // 40 B and the header
+  EXPECT_NEAR(c.cm.meanIou(), ev.map->cm.meanIou(), 1e-3);
 }
 
 TEST_F(Flight, ExportedBagReadsBackAsTheSameSequence) {
