@@ -1,5 +1,6 @@
 #include "semfuse/io/ouster.hpp"
 
+#include <limits>
 #include <pcap/pcap.h>
 
 #include <cmath>
@@ -70,14 +71,45 @@ const json* find(const json& j, const std::string& dotted) {
 }
 
 template <typename T>
+struct IsVector : std::false_type {};
+template <typename U>
+struct IsVector<std::vector<U>> : std::true_type {};
+
+/// A JSON value as T. An integer field must hold a whole number within T's range (a
+/// conversion of 1e103 to int is undefined behaviour, which the fuzzer found); a floating
+/// one a finite number.
+template <typename T>
+T convert(const json& v, const std::string& key, const std::filesystem::path& path) {
+  if constexpr (IsVector<T>::value) {
+    if (!v.is_array()) throw FileError(path, "field '" + key + "': not a list");
+    T out;
+    for (std::size_t i = 0; i < v.size(); ++i) out.push_back(convert<typename T::value_type>(v[i], key + "[" + std::to_string(i) + "]", path));
+    return out;
+  } else if constexpr (std::is_arithmetic_v<T> && !std::is_same_v<T, bool>) {
+    if (!v.is_number()) throw FileError(path, "field '" + key + "': not a number");
+    const double d = v.get<double>();
+    if (!std::isfinite(d)) throw FileError(path, "field '" + key + "': not finite");
+    if constexpr (std::is_integral_v<T>) {
+      if (d != std::floor(d) || d < static_cast<double>(std::numeric_limits<T>::lowest()) || d > static_cast<double>(std::numeric_limits<T>::max())) {
+        throw FileError(path, "field '" + key + "': " + v.dump() + " is not a whole number in range");
+      }
+      if (v.is_number_integer()) return v.get<T>();
+    }
+    return static_cast<T>(d);
+  } else {
+    try {
+      return v.get<T>();
+    } catch (const json::exception& e) {
+      throw FileError(path, "field '" + key + "': " + e.what());
+    }
+  }
+}
+
+template <typename T>
 T required(const json& j, const std::string& key, const std::filesystem::path& path) {
   const json* node = find(j, key);
   if (!node) throw FileError(path, "field '" + key + "' missing");
-  try {
-    return node->get<T>();
-  } catch (const json::exception& e) {
-    throw FileError(path, "field '" + key + "': " + e.what());
-  }
+  return convert<T>(*node, key, path);
 }
 
 template <typename T>

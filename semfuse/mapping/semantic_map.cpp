@@ -405,6 +405,28 @@ std::uint32_t crc(const char* p, std::size_t n) {
   return static_cast<std::uint32_t>(c);
 }
 
+void putStats(std::string& out, const MapStats& st) {
+  for (std::uint64_t v : {static_cast<std::uint64_t>(st.scans), st.points_integrated, st.points_non_finite, st.points_out_of_range,
+                          st.voxel_updates, st.voxels_cropped, st.voxels_evicted}) {
+    put(out, v);
+  }
+}
+
+MapStats getStats(Reader& r) {
+  std::uint64_t s[7];
+  for (auto& v : s) v = r.get<std::uint64_t>("stats");
+  return {static_cast<std::size_t>(s[0]), s[1], s[2], s[3], s[4], s[5], s[6]};
+}
+
+/// A map of the file's configuration; a configuration the map refuses names the file.
+SemanticMap mapFor(const SemanticMapConfig& cfg, std::uint32_t classes, const std::filesystem::path& path) {
+  try {
+    return SemanticMap(cfg, classes);
+  } catch (const std::invalid_argument& e) {
+    throw core::FileError(path, e.what());
+  }
+}
+
 // The compact form (saveCompact): magic "SEMFMAPc", version u32, classes u32, horizon
 // saved u8 (0 short, 1 infinite), voxel_size_m f64, voxels u64, stats 7 x u64, then per voxel
 // keys u64, counts u16 (saturated), log-probabilities C x IEEE binary16, and the CRC-32.
@@ -462,10 +484,7 @@ void SemanticMap::saveCompact(const std::filesystem::path& path, Horizon h) cons
   put(out, static_cast<std::uint8_t>(h == Horizon::kInfinite ? 1 : 0));
   put(out, config_.voxel_size_m);
   put(out, static_cast<std::uint64_t>(keys_.size()));
-  for (std::uint64_t v : {static_cast<std::uint64_t>(stats_.scans), stats_.points_integrated, stats_.points_non_finite,
-                          stats_.points_out_of_range, stats_.voxel_updates, stats_.voxels_cropped, stats_.voxels_evicted}) {
-    put(out, v);
-  }
+  putStats(out, stats_);
   putArray(out, keys_);
   std::vector<std::uint16_t> counts(keys_.size());
   for (std::size_t i = 0; i < counts.size(); ++i) counts[i] = static_cast<std::uint16_t>(std::min<std::uint32_t>(counts_[i], 0xFFFFu));
@@ -491,10 +510,7 @@ void SemanticMap::save(const std::filesystem::path& path) const {
   put(out, config_.crop_radius_m);
   put(out, static_cast<std::uint64_t>(config_.max_voxels));
   put(out, static_cast<std::uint64_t>(keys_.size()));
-  for (std::uint64_t v : {static_cast<std::uint64_t>(stats_.scans), stats_.points_integrated, stats_.points_non_finite,
-                          stats_.points_out_of_range, stats_.voxel_updates, stats_.voxels_cropped, stats_.voxels_evicted}) {
-    put(out, v);
-  }
+  putStats(out, stats_);
   putArray(out, keys_);
   for (const auto& m : means_) out.append(reinterpret_cast<const char*>(m.data()), 3 * sizeof(float));
   putArray(out, counts_);
@@ -532,17 +548,9 @@ SemanticMap SemanticMap::load(const std::filesystem::path& path) {
   cfg.voxel_size_m = r.get<double>("voxel_size_m");
   cfg.crop_radius_m = r.get<double>("crop_radius_m");
   cfg.max_voxels = r.get<std::uint64_t>("max_voxels");
-  SemanticMap map = [&] {
-    try {
-      return SemanticMap(cfg, classes);
-    } catch (const std::invalid_argument& e) {
-      throw core::FileError(path, e.what());
-    }
-  }();
+  SemanticMap map = mapFor(cfg, classes, path);
   const auto n = r.get<std::uint64_t>("voxels");
-  std::uint64_t s[7];
-  for (auto& v : s) v = r.get<std::uint64_t>("stats");
-  map.stats_ = {static_cast<std::size_t>(s[0]), s[1], s[2], s[3], s[4], s[5], s[6]};
+  map.stats_ = getStats(r);
   r.getArray(map.keys_, n, "keys");
   std::vector<float> means;
   r.getArray(means, 3 * n, "means");
@@ -582,17 +590,9 @@ SemanticMap SemanticMap::loadCompact(const std::vector<char>& data, const std::f
   SemanticMapConfig cfg;
   cfg.horizon_scans = 0;  // the saved distribution is the whole estimate
   cfg.voxel_size_m = r.get<double>("voxel_size_m");
-  SemanticMap map = [&] {
-    try {
-      return SemanticMap(cfg, classes);
-    } catch (const std::invalid_argument& e) {
-      throw core::FileError(path, e.what());
-    }
-  }();
+  SemanticMap map = mapFor(cfg, classes, path);
   const auto n = r.get<std::uint64_t>("voxels");
-  std::uint64_t s[7];
-  for (auto& v : s) v = r.get<std::uint64_t>("stats");
-  map.stats_ = {static_cast<std::size_t>(s[0]), s[1], s[2], s[3], s[4], s[5], s[6]};
+  map.stats_ = getStats(r);
   r.getArray(map.keys_, n, "keys");
   std::vector<std::uint16_t> counts, halves;
   r.getArray(counts, n, "counts");

@@ -67,6 +67,21 @@ std::string nestedMetadataJson(const std::string& profile, const std::string& wi
       "pixel_shift_by_row": [6, 3, 0], "udp_profile_lidar": ")" + profile + R"(", "column_window": )" + window + "}}";
 }
 
+TEST(OusterMetadata, NumbersOutOfTheirTypesRangeAreErrors) {
+  // The fuzzer's find: 1e103 where an int belongs was converted (undefined behaviour).
+  TempDir dir;
+  std::string j = nestedMetadataJson("LEGACY", "[0, 511]", "");
+  j.replace(j.find("\"columns_per_packet\": 16"), 24, "\"columns_per_packet\": 1e103");
+  atomicWriteText(dir / "big.json", j);
+  SEMFUSE_EXPECT_THROW_WITH(OusterMetadata::read(dir / "big.json"), "'lidar_data_format.columns_per_packet': 1e+103 is not a whole number in range");
+  j = nestedMetadataJson("LEGACY", "[0, 511.5]", "");
+  atomicWriteText(dir / "half.json", j);
+  SEMFUSE_EXPECT_THROW_WITH(OusterMetadata::read(dir / "half.json"), "'lidar_data_format.column_window[1]': 511.5 is not a whole number");
+  j = nestedMetadataJson("LEGACY", "[0, \"x\"]", "");
+  atomicWriteText(dir / "text.json", j);
+  SEMFUSE_EXPECT_THROW_WITH(OusterMetadata::read(dir / "text.json"), "'lidar_data_format.column_window[1]': not a number");
+}
+
 TEST(OusterMetadata, NestedLayoutProfilesAndDefaults) {
   TempDir dir;
   atomicWriteText(dir / "n.json", nestedMetadataJson("RNG19_RFL8_SIG16_NIR16", "[0, 511]", R"(, "lidar_origin_to_beam_origin_mm": 27.67)"));
