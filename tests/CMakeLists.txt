@@ -72,50 +72,52 @@ semfuse_add_test(test_eval
   SOURCES eval/test_eval_agc.cpp eval/test_map_eval.cpp
   LIBS semfuse::eval semfuse::perception nlohmann_json::nlohmann_json opencv_imgcodecs)
 
-# The command line on good and bad input: exit status and what it prints.
-add_test(NAME cli.version COMMAND semfuse --version)
+# The command line on good and bad input: exit status and what it prints. Each command runs
+# under cli/expect_status.sh, which reports an exit status other than the expected one.
+set(CLI_EXPECT bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/expect_status.sh)
+add_test(NAME cli.version COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> --version)
 set_tests_properties(cli.version PROPERTIES PASS_REGULAR_EXPRESSION "semfuse [0-9]+\\.[0-9]+")
-add_test(NAME cli.info_label_space COMMAND semfuse info ${SEMFUSE_CONFIG_DIR}/labels/semfuse15.yaml)
+add_test(NAME cli.info_label_space COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> info ${SEMFUSE_CONFIG_DIR}/labels/semfuse15.yaml)
 set_tests_properties(cli.info_label_space PROPERTIES PASS_REGULAR_EXPRESSION "15 classes")
-add_test(NAME cli.info_missing_file COMMAND semfuse info /nonexistent/scan.bin)
-set_tests_properties(cli.info_missing_file PROPERTIES WILL_FAIL TRUE)
+add_test(NAME cli.info_missing_file COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> info /nonexistent/scan.bin)
+set_tests_properties(cli.info_missing_file PROPERTIES PASS_REGULAR_EXPRESSION "semfuse info: /nonexistent/scan.bin: no such file or folder")
 # A short simulated flight end to end, read back by `semfuse info` and `semfuse preview`.
-add_test(NAME cli.simulate COMMAND semfuse simulate --world disaster --seed 2 --duration 0.5
+add_test(NAME cli.simulate COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> simulate --world disaster --seed 2 --duration 0.5
          --lidar-columns 512 --out ${CMAKE_CURRENT_BINARY_DIR}/cli-sim)
 set_tests_properties(cli.simulate PROPERTIES PASS_REGULAR_EXPRESSION "simulated 5 scans and 15 camera frames"
                      FIXTURES_SETUP cli_sim)
-add_test(NAME cli.info_sequence COMMAND semfuse info ${CMAKE_CURRENT_BINARY_DIR}/cli-sim/sequence.yaml)
+add_test(NAME cli.info_sequence COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> info ${CMAKE_CURRENT_BINARY_DIR}/cli-sim/sequence.yaml)
 set_tests_properties(cli.info_sequence PROPERTIES FIXTURES_REQUIRED cli_sim PASS_REGULAR_EXPRESSION "semfuse sequence")
-add_test(NAME cli.preview COMMAND semfuse preview --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --frame 4
+add_test(NAME cli.preview COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> preview --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --frame 4
          --out ${CMAKE_CURRENT_BINARY_DIR}/cli-preview)
 set_tests_properties(cli.preview PROPERTIES FIXTURES_REQUIRED cli_sim PASS_REGULAR_EXPRESSION "os0-128_range_labels.png")
-add_test(NAME cli.export_kitti COMMAND semfuse export-kitti --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim
+add_test(NAME cli.export_kitti COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> export-kitti --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim
          --out ${CMAKE_CURRENT_BINARY_DIR}/cli-kitti)
 set_tests_properties(cli.export_kitti PROPERTIES FIXTURES_REQUIRED cli_sim FIXTURES_SETUP cli_kitti
                      PASS_REGULAR_EXPRESSION "exported 5 scans")
-add_test(NAME cli.info_exported_labels COMMAND semfuse info ${CMAKE_CURRENT_BINARY_DIR}/cli-kitti/sequences/00/labels/000004.label)
+add_test(NAME cli.info_exported_labels COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> info ${CMAKE_CURRENT_BINARY_DIR}/cli-kitti/sequences/00/labels/000004.label)
 set_tests_properties(cli.info_exported_labels PROPERTIES FIXTURES_REQUIRED cli_kitti
                      PASS_REGULAR_EXPRESSION "semfuse15 labels in SemanticKITTI layout.*building")
-add_test(NAME cli.simulate_bad_world COMMAND semfuse simulate --world ${CMAKE_CURRENT_SOURCE_DIR}/data/bad_world.yaml --out ${CMAKE_CURRENT_BINARY_DIR}/cli-bad)
+add_test(NAME cli.simulate_bad_world COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> simulate --world ${CMAKE_CURRENT_SOURCE_DIR}/data/bad_world.yaml --out ${CMAKE_CURRENT_BINARY_DIR}/cli-bad)
 set_tests_properties(cli.simulate_bad_world PROPERTIES PASS_REGULAR_EXPRESSION "field 'trees' is not a world setting")
 # Fusion of one scan of the short flight: the three modes' table and every output file.
-add_test(NAME cli.fuse COMMAND semfuse fuse --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --scan 3 --history 2
+add_test(NAME cli.fuse COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> fuse --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --scan 3 --history 2
          --out ${CMAKE_CURRENT_BINARY_DIR}/cli-fuse)
 set_tests_properties(cli.fuse PROPERTIES FIXTURES_REQUIRED cli_sim FIXTURES_SETUP cli_fuse
                      PASS_REGULAR_EXPRESSION "\\| fused \\|.*scan_000003_fused.ply.*rgb_top_[0-9]+_fused.npz.*_fused_overlay.jpg.*fusion.json")
-add_test(NAME cli.info_fused_cloud COMMAND semfuse info ${CMAKE_CURRENT_BINARY_DIR}/cli-fuse/scan_000003_fused.ply)
+add_test(NAME cli.info_fused_cloud COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> info ${CMAKE_CURRENT_BINARY_DIR}/cli-fuse/scan_000003_fused.ply)
 set_tests_properties(cli.info_fused_cloud PROPERTIES FIXTURES_REQUIRED cli_fuse PASS_REGULAR_EXPRESSION "class probabilities: 15 per point")
-add_test(NAME cli.fuse_scan_out_of_range COMMAND semfuse fuse --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --scan 99
+add_test(NAME cli.fuse_scan_out_of_range COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> fuse --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --scan 99
          --out ${CMAKE_CURRENT_BINARY_DIR}/cli-fuse-bad)
 set_tests_properties(cli.fuse_scan_out_of_range PROPERTIES FIXTURES_REQUIRED cli_sim PASS_REGULAR_EXPRESSION "--scan 99: the sequence has 5 scans")
 # The evaluation of the short flight: every table, the charts and the map.
-add_test(NAME cli.eval COMMAND semfuse eval --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CMAKE_CURRENT_BINARY_DIR}/cli-eval)
+add_test(NAME cli.eval COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> eval --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CMAKE_CURRENT_BINARY_DIR}/cli-eval)
 set_tests_properties(cli.eval PROPERTIES FIXTURES_REQUIRED cli_sim FIXTURES_SETUP cli_eval
                      PASS_REGULAR_EXPRESSION "Point-wise IoU.*Point-vs-map IoU.*Voxel-wise IoU.*Coverage.*iou_point_vs_map.png.*map.sfmap.*map.ply")
-add_test(NAME cli.info_map_ply COMMAND semfuse info ${CMAKE_CURRENT_BINARY_DIR}/cli-eval/map.ply)
+add_test(NAME cli.info_map_ply COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> info ${CMAKE_CURRENT_BINARY_DIR}/cli-eval/map.ply)
 set_tests_properties(cli.info_map_ply PROPERTIES FIXTURES_REQUIRED cli_eval PASS_REGULAR_EXPRESSION "PLY point cloud")
 # The LiDAR input statistics of the short flight (adapted normalisation).
-add_test(NAME cli.lidar_stats COMMAND semfuse lidar-stats --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --every 1
+add_test(NAME cli.lidar_stats COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> lidar-stats --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --every 1
          --out ${CMAKE_CURRENT_BINARY_DIR}/cli-lidar-stats.yaml)
 set_tests_properties(cli.lidar_stats PROPERTIES FIXTURES_REQUIRED cli_sim
                      PASS_REGULAR_EXPRESSION "from 5 scans.*256x64.*name: z, mean: -?[0-9.]+, std: [0-9.]+")
@@ -125,48 +127,48 @@ set(LIDAR_DIR ${CMAKE_CURRENT_BINARY_DIR}/cli-lidar)
 add_test(NAME cli.lidar_data COMMAND ${CMAKE_COMMAND} -E env SEMFUSE=$<TARGET_FILE:semfuse>
          bash ${PROJECT_SOURCE_DIR}/scripts/make-lidar-data.sh ${LIDAR_DIR} tiny)
 set_tests_properties(cli.lidar_data PROPERTIES FIXTURES_SETUP cli_lidar_data PASS_REGULAR_EXPRESSION "ready")
-add_test(NAME cli.train COMMAND semfuse train --config ${CMAKE_CURRENT_SOURCE_DIR}/data/train_tiny.yaml --out run --epochs 1)
+add_test(NAME cli.train COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> train --config ${CMAKE_CURRENT_SOURCE_DIR}/data/train_tiny.yaml --out run --epochs 1)
 set_tests_properties(cli.train PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_lidar_data
                      FIXTURES_SETUP cli_train RESOURCE_LOCK lidar_run
                      PASS_REGULAR_EXPRESSION "training SalsaNext width 0.25 on 25 scans.*Validation \\(best.pt\\), point-wise IoU")
-add_test(NAME cli.train_resume COMMAND semfuse train --config ${CMAKE_CURRENT_SOURCE_DIR}/data/train_tiny.yaml --out run --resume)
+add_test(NAME cli.train_resume COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> train --config ${CMAKE_CURRENT_SOURCE_DIR}/data/train_tiny.yaml --out run --resume)
 set_tests_properties(cli.train_resume PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_train
                      RESOURCE_LOCK lidar_run PASS_REGULAR_EXPRESSION "resuming run/last.pt after epoch 1.*epoch 2/2")
-add_test(NAME cli.eval_lidar_adapted COMMAND semfuse eval-lidar --model run/best.pt --data flights/campus-1
+add_test(NAME cli.eval_lidar_adapted COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> eval-lidar --model run/best.pt --data flights/campus-1
          --norm os0_norm.yaml --out eval-adapted)
 set_tests_properties(cli.eval_lidar_adapted PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_train
                      PASS_REGULAR_EXPRESSION "on 10 scans of os0-128, input 512x64 \\(beam table\\).*\\*\\*mean\\*\\*")
-add_test(NAME cli.segment COMMAND semfuse segment --model run/best.pt --sequence flights/disaster-1 --scan 3 --knn --out seg)
+add_test(NAME cli.segment COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> segment --model run/best.pt --sequence flights/disaster-1 --scan 3 --knn --out seg)
 set_tests_properties(cli.segment PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_train
                      PASS_REGULAR_EXPRESSION "os0-128-3: [0-9]+ points.*predicted classes:.*os0-128-3_pred.png")
-add_test(NAME cli.export_torchscript COMMAND semfuse export-torchscript --model run/best.pt --out run/model.ts)
+add_test(NAME cli.export_torchscript COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> export-torchscript --model run/best.pt --out run/model.ts)
 set_tests_properties(cli.export_torchscript PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_train
                      FIXTURES_SETUP cli_ts PASS_REGULAR_EXPRESSION "wrote run/model.ts")
-add_test(NAME cli.segment_torchscript COMMAND semfuse segment --model run/model.ts --sequence flights/campus-1 --scan 2 --out seg-ts)
+add_test(NAME cli.segment_torchscript COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> segment --model run/model.ts --sequence flights/campus-1 --scan 2 --out seg-ts)
 set_tests_properties(cli.segment_torchscript PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_ts
                      PASS_REGULAR_EXPRESSION "predicted classes:")
-add_test(NAME cli.train_bad_key COMMAND semfuse train --config ${CMAKE_CURRENT_SOURCE_DIR}/data/train_bad_key.yaml --out bad)
+add_test(NAME cli.train_bad_key COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> train --config ${CMAKE_CURRENT_SOURCE_DIR}/data/train_bad_key.yaml --out bad)
 set_tests_properties(cli.train_bad_key PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_lidar_data
                      PASS_REGULAR_EXPRESSION "train_bad_key.yaml: 'optimiser': not a setting here")
 # ctest runs tests side by side: one LibTorch thread each keeps them from stalling each other.
 set_tests_properties(cli.train cli.train_resume cli.eval_lidar_adapted cli.segment cli.export_torchscript
                      cli.segment_torchscript PROPERTIES ENVIRONMENT SEMFUSE_TORCH_THREADS=1)
-add_test(NAME cli.segment_bad_model COMMAND semfuse segment --model ${CMAKE_CURRENT_SOURCE_DIR}/data/train_tiny.yaml
+add_test(NAME cli.segment_bad_model COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> segment --model ${CMAKE_CURRENT_SOURCE_DIR}/data/train_tiny.yaml
          --sequence flights/campus-1 --out seg-bad)
 set_tests_properties(cli.segment_bad_model PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_lidar_data
                      PASS_REGULAR_EXPRESSION "train_tiny.yaml: not a readable LibTorch archive")
 # The online pipeline on the short flight: timing table, evaluation, outputs, the report and
 # every file it references; a bad config and a broken manifest.
-add_test(NAME cli.run COMMAND semfuse run --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CMAKE_CURRENT_BINARY_DIR}/cli-run
+add_test(NAME cli.run COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> run --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CMAKE_CURRENT_BINARY_DIR}/cli-run
          --playback fast --clouds-every 2 --images-every 2)
 set_tests_properties(cli.run PROPERTIES FIXTURES_REQUIRED cli_sim FIXTURES_SETUP cli_run
                      PASS_REGULAR_EXPRESSION "\\| cloud fusion \\| 5 \\| 5 \\| 0 \\|.*whole process.*point-wise mIoU, fused, camera FoV.*voxel-wise mIoU.*report: .*cli-run/report/index.html")
-add_test(NAME cli.info_maps COMMAND semfuse info ${CMAKE_CURRENT_BINARY_DIR}/cli-run/map.sfmap ${CMAKE_CURRENT_BINARY_DIR}/cli-run/map_compact.sfmap)
+add_test(NAME cli.info_maps COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> info ${CMAKE_CURRENT_BINARY_DIR}/cli-run/map.sfmap ${CMAKE_CURRENT_BINARY_DIR}/cli-run/map_compact.sfmap)
 set_tests_properties(cli.info_maps PROPERTIES FIXTURES_REQUIRED cli_run PASS_REGULAR_EXPRESSION
   "map.sfmap: semantic map, full state \\(resumable\\), [0-9]+ voxels of 0.25 m, 15 classes, [0-9.]+ B a voxel, checksum ok.*horizon 10 scans.*map_compact.sfmap: semantic map, compact form \\(distribution only\\), [0-9]+ voxels of 0.25 m, 15 classes, 40.[0-9] B a voxel, checksum ok.*voxels by class: ")
 add_test(NAME cli.run_report_files COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_report.sh ${CMAKE_CURRENT_BINARY_DIR}/cli-run/report/index.html)
 set_tests_properties(cli.run_report_files PROPERTIES FIXTURES_REQUIRED cli_run PASS_REGULAR_EXPRESSION "files that .* references exist")
-add_test(NAME cli.run_bad_config COMMAND semfuse run --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CMAKE_CURRENT_BINARY_DIR}/cli-run-bad
+add_test(NAME cli.run_bad_config COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> run --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CMAKE_CURRENT_BINARY_DIR}/cli-run-bad
          --config ${CMAKE_CURRENT_SOURCE_DIR}/data/pipeline_bad_key.yaml)
 set_tests_properties(cli.run_bad_config PROPERTIES FIXTURES_REQUIRED cli_sim
                      PASS_REGULAR_EXPRESSION "pipeline_bad_key.yaml: 'sync.max_age_s': not a setting here")
@@ -177,13 +179,13 @@ set_tests_properties(cli.run_broken_manifest PROPERTIES FIXTURES_REQUIRED cli_si
 # The flight as a ROS 2 bag: export-bag, the pipeline from the bag recording its outputs,
 # both files read by the independent tools, and broken bags.
 set(CLI_BAG ${CMAKE_CURRENT_BINARY_DIR}/cli-bag)
-add_test(NAME cli.export_bag COMMAND semfuse export-bag --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CLI_BAG}/sim.mcap)
+add_test(NAME cli.export_bag COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> export-bag --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CLI_BAG}/sim.mcap)
 set_tests_properties(cli.export_bag PROPERTIES FIXTURES_REQUIRED cli_sim FIXTURES_SETUP cli_bag
                      PASS_REGULAR_EXPRESSION "wrote [0-9]+ messages.*topic mapping: .*sim.topics.yaml")
-add_test(NAME cli.info_bag COMMAND semfuse info ${CLI_BAG}/sim.mcap)
+add_test(NAME cli.info_bag COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> info ${CLI_BAG}/sim.mcap)
 set_tests_properties(cli.info_bag PROPERTIES FIXTURES_REQUIRED cli_bag
                      PASS_REGULAR_EXPRESSION "MCAP bag, [0-9]+ messages on 17 topics.*/os0-128/points: sensor_msgs/msg/PointCloud2, 5 messages, 10.0 Hz")
-add_test(NAME cli.run_bag COMMAND semfuse run --bag ${CLI_BAG}/sim.mcap --out ${CLI_BAG}/run --playback fast --record ${CLI_BAG}/out.mcap
+add_test(NAME cli.run_bag COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> run --bag ${CLI_BAG}/sim.mcap --out ${CLI_BAG}/run --playback fast --record ${CLI_BAG}/out.mcap
          --record-log-probs)
 set_tests_properties(cli.run_bag PROPERTIES FIXTURES_REQUIRED cli_bag FIXTURES_SETUP cli_bag_run
                      PASS_REGULAR_EXPRESSION "sim.mcap, 5 scans of os0-128, 3 cameras.*recorded [0-9]+ messages in .*out.mcap.*point-wise mIoU, fused, camera FoV")
@@ -192,35 +194,35 @@ add_test(NAME cli.bad_bags COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/bad_bags
 set_tests_properties(cli.bad_bags PROPERTIES FIXTURES_REQUIRED cli_bag PASS_REGULAR_EXPRESSION
   "truncated: exit 1: .*truncated.mcap: no footer and trailing magic: the file is truncated.*\nbad_crc: exit 1: .*crc.mcap: record Chunk .* CRC mismatch.*\nmissing_topic: exit 1: .*sim.mcap: no topic '/os0-128/nope' \\(there are: /tf_static, /odom, /os0-128/points.*\nwrong_schema: exit 1: .*topic '/rgb_top/camera_info': schema 'sensor_msgs/msg/CameraInfo' is not sensor_msgs/msg/PointCloud2.*\ngood bag untouched")
 if(SEMFUSE_NODE)
-  add_test(NAME cli.mcap_node_export COMMAND ${SEMFUSE_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/mcap_node/check.mjs ${CLI_BAG}/sim.mcap)
+  add_test(NAME cli.mcap_node_export COMMAND ${CLI_EXPECT} ok ${SEMFUSE_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/mcap_node/check.mjs ${CLI_BAG}/sim.mcap)
   set_tests_properties(cli.mcap_node_export PROPERTIES FIXTURES_REQUIRED cli_bag
                        PASS_REGULAR_EXPRESSION "\"/os0-128/points\":{\"count\":5,\"schema\":\"sensor_msgs/msg/PointCloud2\"")
-  add_test(NAME cli.mcap_node_record COMMAND ${SEMFUSE_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/mcap_node/check.mjs ${CLI_BAG}/out.mcap)
+  add_test(NAME cli.mcap_node_record COMMAND ${CLI_EXPECT} ok ${SEMFUSE_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/mcap_node/check.mjs ${CLI_BAG}/out.mcap)
   set_tests_properties(cli.mcap_node_record PROPERTIES FIXTURES_REQUIRED cli_bag_run
                        PASS_REGULAR_EXPRESSION "\"/semfuse/cloud\":{\"count\":5.*logp_vegetation.*\"/semfuse/map\":{\"count\":1")
 endif()
 # `semfuse demo` (what `make demo` runs) on a short flight: simulation, the network, the report.
-add_test(NAME cli.demo COMMAND semfuse demo --out ${CMAKE_CURRENT_BINARY_DIR}/cli-demo --flight-duration 0.6
+add_test(NAME cli.demo COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> demo --out ${CMAKE_CURRENT_BINARY_DIR}/cli-demo --flight-duration 0.6
          --lidar-model ${PROJECT_SOURCE_DIR}/models/lidar/source_hdl64/best.pt)
 set_tests_properties(cli.demo PROPERTIES FIXTURES_SETUP cli_demo ENVIRONMENT SEMFUSE_TORCH_THREADS=1
                      PASS_REGULAR_EXPRESSION "(simulated 6 scans|using the cached simulation).*LiDAR: network .*best.pt.*LiDAR output.*report: .*cli-demo/run/report/index.html")
-add_test(NAME cli.demo_bag COMMAND semfuse demo --out ${CMAKE_CURRENT_BINARY_DIR}/cli-demo --flight-duration 0.6 --bag
+add_test(NAME cli.demo_bag COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> demo --out ${CMAKE_CURRENT_BINARY_DIR}/cli-demo --flight-duration 0.6 --bag
          --lidar-model none --playback fast --clouds-every 0 --images-every 0)
 set_tests_properties(cli.demo_bag PROPERTIES FIXTURES_REQUIRED cli_demo
                      PASS_REGULAR_EXPRESSION "using the cached simulation.*(export-bag: .*campus-0.6s.mcap|using the cached bag).*semfuse demo: .*campus-0.6s.mcap, 6 scans of os0-128.*point-wise mIoU, fused, camera FoV")
 add_test(NAME cli.demo_report_files COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_report.sh ${CMAKE_CURRENT_BINARY_DIR}/cli-demo/run/report/index.html)
 set_tests_properties(cli.demo_report_files PROPERTIES FIXTURES_REQUIRED cli_demo PASS_REGULAR_EXPRESSION "files that .* references exist")
 # Label propagation on the short flight: pseudo-labels from the camera-only map as a dataset.
-add_test(NAME cli.labelprop COMMAND semfuse labelprop --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CMAKE_CURRENT_BINARY_DIR}/cli-labelprop)
+add_test(NAME cli.labelprop COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> labelprop --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CMAKE_CURRENT_BINARY_DIR}/cli-labelprop)
 set_tests_properties(cli.labelprop PROPERTIES FIXTURES_REQUIRED cli_sim
                      PASS_REGULAR_EXPRESSION "5 scans written of 5 fused.*accuracy of the labels given: [0-9.]+ %.*cli-labelprop/sequences/00")
-add_test(NAME cli.labelprop_bad_source COMMAND semfuse labelprop --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CMAKE_CURRENT_BINARY_DIR}/cli-labelprop-bad --source fused-map)
+add_test(NAME cli.labelprop_bad_source COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> labelprop --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CMAKE_CURRENT_BINARY_DIR}/cli-labelprop-bad --source fused-map)
 set_tests_properties(cli.labelprop_bad_source PROPERTIES FIXTURES_REQUIRED cli_sim PASS_REGULAR_EXPRESSION "fused-map needs --lidar-model")
 # Real networks on real data (skipped where ../shared is absent).
 add_test(NAME cli.real_data COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/real_data.sh $<TARGET_FILE:semfuse> ${CMAKE_CURRENT_BINARY_DIR}/cli-real ${SEMFUSE_SHARED_DIR}
          WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli.real_data PROPERTIES SKIP_RETURN_CODE 77 PASS_REGULAR_EXPRESSION "kitti-frame, thermal-detect and segment ok")
-add_test(NAME cli.kitti_frame_missing COMMAND semfuse kitti-frame --kitti ${CMAKE_CURRENT_BINARY_DIR}/no-such-kitti --out ${CMAKE_CURRENT_BINARY_DIR}/cli-kitti-missing)
+add_test(NAME cli.kitti_frame_missing COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> kitti-frame --kitti ${CMAKE_CURRENT_BINARY_DIR}/no-such-kitti --out ${CMAKE_CURRENT_BINARY_DIR}/cli-kitti-missing)
 set_tests_properties(cli.kitti_frame_missing PROPERTIES PASS_REGULAR_EXPRESSION "no-such-kitti/image_2/000008.png: no such image")
 # The label-propagation ablation (Tables 4-6) end to end on tiny data, and its resume.
 add_test(NAME cli.experiment_labelprop_quick
@@ -228,7 +230,16 @@ add_test(NAME cli.experiment_labelprop_quick
                  ${PROJECT_SOURCE_DIR}/models/lidar/source_hdl64/best.pt ${CMAKE_CURRENT_BINARY_DIR}/cli-experiment
                  ${SEMFUSE_CONFIG_DIR}/experiments/labelprop.yaml)
 set_tests_properties(cli.experiment_labelprop_quick PROPERTIES PASS_REGULAR_EXPRESSION "resumed run identical" TIMEOUT 900)
-add_test(NAME cli.experiment_bad_arm COMMAND semfuse experiment labelprop --quick --arms camera-map,no-such-arm
+add_test(NAME cli.experiment_bad_arm COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> experiment labelprop --quick --arms camera-map,no-such-arm
                                                 --config ${SEMFUSE_CONFIG_DIR}/experiments/labelprop.yaml
                                                 --out ${CMAKE_CURRENT_BINARY_DIR}/cli-experiment-bad)
 set_tests_properties(cli.experiment_bad_arm PROPERTIES PASS_REGULAR_EXPRESSION "--arms: unknown arm 'no-such-arm' \\(one of source, ")
+
+# Every command-line test fails on an unexpected exit status (cli/expect_status.sh), whatever
+# it printed.
+get_property(semfuse_all_tests DIRECTORY PROPERTY TESTS)
+foreach(t ${semfuse_all_tests})
+  if(t MATCHES "^cli\\.")
+    set_property(TEST ${t} APPEND PROPERTY FAIL_REGULAR_EXPRESSION "UNEXPECTED EXIT STATUS")
+  endif()
+endforeach()
