@@ -7,6 +7,7 @@
 /// fall into one pixel, the closest one is kept. Any beam count works, and a per-beam
 /// elevation table (Ouster metadata) replaces the uniform rows of Eq. (18) when given.
 
+#include <cmath>
 #include <Eigen/Core>
 #include <cstdint>
 #include <optional>
@@ -67,6 +68,14 @@ class SphericalProjection {
   RangeImage project(const std::vector<Eigen::Vector3f>& points_L, const std::vector<std::uint16_t>* rings = nullptr,
                      int ring_divisor = 1) const;
 
+  /// The column of Eq. (18) of a point in single precision (atan2f, no range limits): for
+  /// decoding whole clouds, where columnOf's double precision costs a third of the time and
+  /// changes a column only for points within 1e-6 of its edge.
+  int columnOfFast(float x, float y) const {
+    int u = static_cast<int>(std::floor(0.5f * (1.0f - std::atan2(y, x) * static_cast<float>(M_1_PI)) * static_cast<float>(config_.width)));
+    if (u >= config_.width) u -= config_.width;  // atan2 = -pi wraps to column 0
+    return u < 0 ? 0 : u;
+  }
   /// Azimuth atan2(y, x) of column u's centre and elevation asin(z/r) of row v's centre.
   double columnAzimuth(double u) const;
   double rowElevation(int v) const;

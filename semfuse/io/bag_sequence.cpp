@@ -194,90 +194,128 @@ void checkLayout(const ros::PointCloud2& c) {
   }
 }
 
-/// A cloud's usable points: position, ring (or organized row), time offset from the header
-/// stamp, intensity, label.
+/// The fields semfuse reads of a PointCloud2, and a walk over its points: position, ring
+/// (or organized row), time offset from the header stamp (from `t`, `time` or `timestamp`,
+/// else from the point order), intensity and label. Points at the origin (no return) or
+/// not finite are skipped.
+class CloudFields {
+ public:
+  CloudFields(const ros::PointCloud2& c, double period_s, bool need_rings) : c_(c), period_(period_s) {
+    checkLayout(c);
+    x_ = fieldOf(c, {"x"}), y_ = fieldOf(c, {"y"}), z_ = fieldOf(c, {"z"});
+    if (!x_ || !y_ || !z_) throw std::runtime_error("needs float fields x, y and z");
+    ring_ = fieldOf(c, {"ring", "channel"});
+    if (need_rings && !ring_ && c.height < 2) throw std::runtime_error("an unorganized cloud (height 1) needs a 'ring' field");
+    t_ns_ = fieldOf(c, {"t"}), t_s_ = fieldOf(c, {"time"}), t_abs_ = fieldOf(c, {"timestamp"});
+    intensity_ = fieldOf(c, {"intensity", "signal", "reflectivity"}), label_ = fieldOf(c, {"label"});
+    // x, y, z as consecutive float32 (every driver's layout) are read directly.
+    xyz_f32_ = x_.f->datatype == ros::PointField::kFloat32 && y_.f->datatype == ros::PointField::kFloat32 &&
+               z_.f->datatype == ros::PointField::kFloat32 && y_.f->offset == x_.f->offset + 4 && z_.f->offset == x_.f->offset + 8;
+  }
+  bool hasTime() const { return t_ns_ || t_s_ || t_abs_; }
+  bool hasLabel() const { return bool(label_); }
+
+  struct Point {
+    float xyz[3];
+    float r2;  ///< squared range
+    int ring;
+    double t;
+    const char* bytes;
+  };
+  /// Calls f(point) for every usable point, in the cloud's order; returns the points skipped.
+  template <typename F>
+  std::size_t forEach(F f) const {
+    const double stamp = c_.header.stamp.seconds();
+    const std::size_t n = static_cast<std::size_t>(c_.width) * c_.height;
+    std::size_t skipped = 0;
+    for (std::uint32_t r = 0; r < c_.height; ++r) {
+      const char* row = c_.data.data() + static_cast<std::size_t>(r) * c_.row_step;
+      for (std::uint32_t k = 0; k < c_.width; ++k) {
+        Point q;
+        q.bytes = row + static_cast<std::size_t>(k) * c_.point_step;
+        if (xyz_f32_) {
+          std::memcpy(q.xyz, q.bytes + x_.f->offset, 12);
+        } else {
+          q.xyz[0] = static_cast<float>(x_(q.bytes)), q.xyz[1] = static_cast<float>(y_(q.bytes)), q.xyz[2] = static_cast<float>(z_(q.bytes));
+        }
+        q.r2 = q.xyz[0] * q.xyz[0] + q.xyz[1] * q.xyz[1] + q.xyz[2] * q.xyz[2];
+        if (!(q.r2 >= 1e-6f) || !std::isfinite(q.r2)) {
+          ++skipped;
+          continue;
+        }
+        q.ring = ring_ ? static_cast<int>(ring_(q.bytes)) : static_cast<int>(r);
+        if (t_ns_) q.t = 1e-9 * t_ns_(q.bytes);
+        else if (t_s_) q.t = t_s_(q.bytes);
+        else if (t_abs_) q.t = t_abs_(q.bytes) - stamp;
+        else q.t = period_ * (c_.height > 1 ? static_cast<double>(k) / c_.width : static_cast<double>(static_cast<std::size_t>(r) * c_.width + k) / static_cast<double>(n));
+        f(q);
+      }
+    }
+    return skipped;
+  }
+  float intensity(const Point& q) const { return intensity_ ? static_cast<float>(intensity_(q.bytes)) : 0.0f; }
+  core::ClassId label(const Point& q) const { return label_ ? static_cast<core::ClassId>(std::min(255.0, label_(q.bytes))) : core::kUnknownClass; }
+
+ private:
+  const ros::PointCloud2& c_;
+  double period_;
+  FieldReader x_, y_, z_, ring_, t_ns_, t_s_, t_abs_, intensity_, label_;
+  bool xyz_f32_ = false;
+};
+
+/// A cloud's usable points as arrays (for the beam estimate and the ground-truth voxels).
 struct CloudPoints {
   std::vector<Eigen::Vector3f> xyz;
   std::vector<int> ring;
   std::vector<double> t;
-  std::vector<float> intensity;
   std::vector<core::ClassId> label;
   bool has_time = false, has_label = false;
-  std::size_t dropped = 0;  ///< non-finite or at the origin (no return)
 };
 
 CloudPoints cloudPoints(const ros::PointCloud2& c, double period_s, bool need_rings = true) {
-  checkLayout(c);
-  const FieldReader x = fieldOf(c, {"x"}), y = fieldOf(c, {"y"}), z = fieldOf(c, {"z"});
-  if (!x || !y || !z) throw std::runtime_error("needs float fields x, y and z");
-  const FieldReader ring = fieldOf(c, {"ring", "channel"});
-  if (need_rings && !ring && c.height < 2) throw std::runtime_error("an unorganized cloud (height 1) needs a 'ring' field");
-  const FieldReader t_ns = fieldOf(c, {"t"}), t_s = fieldOf(c, {"time"}), t_abs = fieldOf(c, {"timestamp"});
-  const FieldReader intensity = fieldOf(c, {"intensity", "signal", "reflectivity"}), label = fieldOf(c, {"label"});
+  const CloudFields fields(c, period_s, need_rings);
   CloudPoints out;
-  out.has_time = t_ns || t_s || t_abs;
-  out.has_label = bool(label);
-  const double stamp = c.header.stamp.seconds();
-  const std::size_t n = static_cast<std::size_t>(c.width) * c.height;
-  out.xyz.reserve(n), out.ring.reserve(n), out.t.reserve(n), out.intensity.reserve(n), out.label.reserve(n);
-  for (std::uint32_t r = 0; r < c.height; ++r) {
-    for (std::uint32_t k = 0; k < c.width; ++k) {
-      const char* p = c.data.data() + static_cast<std::size_t>(r) * c.row_step + static_cast<std::size_t>(k) * c.point_step;
-      const Eigen::Vector3f v(static_cast<float>(x(p)), static_cast<float>(y(p)), static_cast<float>(z(p)));
-      if (!v.allFinite() || v.squaredNorm() < 1e-6f) {
-        ++out.dropped;
-        continue;
-      }
-      out.xyz.push_back(v);
-      out.ring.push_back(ring ? static_cast<int>(ring(p)) : static_cast<int>(r));
-      double t;
-      if (t_ns) t = 1e-9 * t_ns(p);
-      else if (t_s) t = t_s(p);
-      else if (t_abs) t = t_abs(p) - stamp;
-      else t = period_s * (c.height > 1 ? static_cast<double>(k) / c.width : static_cast<double>(r * c.width + k) / static_cast<double>(n));
-      out.t.push_back(t);
-      out.intensity.push_back(intensity ? static_cast<float>(intensity(p)) : 0.0f);
-      out.label.push_back(label ? static_cast<core::ClassId>(std::min(255.0, label(p))) : core::kUnknownClass);
-    }
-  }
+  out.has_time = fields.hasTime();
+  out.has_label = fields.hasLabel();
+  fields.forEach([&](const CloudFields::Point& q) {
+    out.xyz.emplace_back(q.xyz[0], q.xyz[1], q.xyz[2]);
+    out.ring.push_back(q.ring);
+    out.t.push_back(q.t);
+    out.label.push_back(fields.label(q));
+  });
   return out;
 }
 
 }  // namespace
 
 RangeScan cloudToRangeScan(const ros::PointCloud2& cloud, const LidarStream& stream, const std::vector<int>& ring_to_row, bool* warn_no_time) {
-  CloudPoints pts = cloudPoints(cloud, 1.0 / stream.rate_hz);
-  if (warn_no_time) *warn_no_time = !pts.has_time;
-  std::vector<Eigen::Vector3f> xyz;
-  std::vector<std::uint16_t> rows;
-  std::vector<std::size_t> from;
-  xyz.reserve(pts.xyz.size()), rows.reserve(pts.xyz.size()), from.reserve(pts.xyz.size());
-  for (std::size_t i = 0; i < pts.xyz.size(); ++i) {
-    const int ring = pts.ring[i];
-    if (ring < 0 || ring >= static_cast<int>(ring_to_row.size())) continue;  // a beam the stream does not have
-    xyz.push_back(pts.xyz[i]);
-    rows.push_back(static_cast<std::uint16_t>(ring_to_row[ring]));
-    from.push_back(i);
-  }
+  // One pass over the cloud's bytes into the range image: row from the ring, column from
+  // the azimuth (Eq. 18), the closest point per pixel.
+  const CloudFields fields(cloud, 1.0 / stream.rate_hz, true);
+  if (warn_no_time) *warn_no_time = !fields.hasTime();
   const geometry::SphericalProjection proj(stream.projection());
-  const geometry::RangeImage img = proj.project(xyz, &rows, 1);
   RangeScan s;
   s.width = stream.width, s.height = stream.height;
   const std::size_t n = static_cast<std::size_t>(s.width) * s.height;
-  s.range_m = img.range_m;
+  s.range_m.assign(n, 0.0f);
   s.intensity.assign(n, 0);
   s.label.assign(n, core::kUnknownClass);
   s.instance.assign(n, 0);
   std::vector<double> t_sum(s.width, 0.0);
   std::vector<int> t_count(s.width, 0);
   const double stamp = cloud.header.stamp.seconds();
-  for (std::size_t k = 0; k < n; ++k) {
-    if (img.index[k] < 0) continue;
-    const std::size_t i = from[static_cast<std::size_t>(img.index[k])];
-    s.intensity[k] = static_cast<std::uint16_t>(std::clamp(std::lround(pts.intensity[i] / stream.intensity_scale), 0L, 65535L));
-    s.label[k] = pts.label[i];
-    t_sum[k % s.width] += pts.t[i], ++t_count[k % s.width];
-  }
+  const int rings = static_cast<int>(ring_to_row.size());
+  fields.forEach([&](const CloudFields::Point& q) {
+    if (q.ring < 0 || q.ring >= rings) return;  // a beam the stream does not have
+    const int u = proj.columnOfFast(q.xyz[0], q.xyz[1]);
+    const std::size_t px = static_cast<std::size_t>(ring_to_row[q.ring]) * s.width + u;
+    const float range = std::sqrt(q.r2);
+    t_sum[u] += q.t, ++t_count[u];
+    if (s.range_m[px] > 0 && s.range_m[px] <= range) return;  // the closest point wins
+    s.range_m[px] = range;
+    s.intensity[px] = static_cast<std::uint16_t>(std::clamp(std::lround(fields.intensity(q) / stream.intensity_scale), 0L, 65535L));
+    s.label[px] = fields.label(q);
+  });
   // Each column's time is its points' mean; a column without points is interpolated
   // between the nearest columns with points (a spinning sensor's time is linear in its
   // azimuth), or extrapolated beyond the first and last of them.
