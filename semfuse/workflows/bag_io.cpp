@@ -194,8 +194,13 @@ ExportBagSummary exportBag(const ExportBagOptions& o, const Feedback& feedback) 
 // The recorder
 
 struct BagRecorder::Impl {
-  Impl(const fs::path& path, const io::Sequence& seq, const core::LabelSpace& sp, bool lp)
-      : bag(path), sequence(seq), space(sp), log_probs(lp) {}
+  Impl(const fs::path& path, const io::Sequence& seq, const core::LabelSpace& sp, bool lp, io::mcap::Compression c)
+      : bag(path, options(c)), sequence(seq), space(sp), log_probs(lp) {}
+  static io::mcap::Writer::Options options(io::mcap::Compression c) {
+    io::mcap::Writer::Options o;
+    o.compression = c;
+    return o;
+  }
   io::RosBagWriter bag;
   const io::Sequence& sequence;
   const core::LabelSpace& space;
@@ -204,8 +209,8 @@ struct BagRecorder::Impl {
   bool finished = false;
 };
 
-BagRecorder::BagRecorder(const fs::path& path, const io::Sequence& seq, const core::LabelSpace& space, bool log_probs)
-    : impl_(std::make_unique<Impl>(path, seq, space, log_probs)) {
+BagRecorder::BagRecorder(const fs::path& path, const io::Sequence& seq, const core::LabelSpace& space, bool log_probs, io::mcap::Compression compression)
+    : impl_(std::make_unique<Impl>(path, seq, space, log_probs, compression)) {
   const auto& m = seq.manifest();
   ros::TFMessage tf;
   const double t0 = seq.trajectory().startTime();

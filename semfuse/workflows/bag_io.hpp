@@ -45,7 +45,10 @@ ExportBagSummary exportBag(const ExportBagOptions& options, const Feedback& feed
 ///   /tf                       map -> base_link at each scan; /tf_static base_link -> sensors
 class BagRecorder {
  public:
-  BagRecorder(const std::filesystem::path& path, const io::Sequence& sequence, const core::LabelSpace& space, bool log_probs);
+  /// lz4 chunks by default: on the demo flight recording costs 3.6 % more process CPU with
+  /// lz4 and 5.2 % with zstd, for files of 98 and 75 MB (docs/robot.md).
+  BagRecorder(const std::filesystem::path& path, const io::Sequence& sequence, const core::LabelSpace& space, bool log_probs,
+              io::mcap::Compression compression = io::mcap::Compression::kLz4);
   ~BagRecorder();
   void scan(const pipeline::ScanResult& r);
   void image(const pipeline::ImageResult& r);
