@@ -7,6 +7,7 @@
 /// fall into one pixel, the closest one is kept. Any beam count works, and a per-beam
 /// elevation table (Ouster metadata) replaces the uniform rows of Eq. (18) when given.
 
+#include <algorithm>
 #include <cmath>
 #include <Eigen/Core>
 #include <cstdint>
@@ -68,13 +69,25 @@ class SphericalProjection {
   RangeImage project(const std::vector<Eigen::Vector3f>& points_L, const std::vector<std::uint16_t>* rings = nullptr,
                      int ring_divisor = 1) const;
 
-  /// The column of Eq. (18) of a point in single precision (atan2f, no range limits): for
-  /// decoding whole clouds, where columnOf's double precision costs a third of the time and
-  /// changes a column only for points within 1e-6 of its edge.
+  /// The column of Eq. (18) of a point with a polynomial atan2 (error below 1e-5 rad, a six
+  /// hundredth of a column at 1024): for decoding whole clouds, where columnOf's double
+  /// atan2 costs a third of the time; it differs only for points within 1e-5 rad of a
+  /// column's edge.
   int columnOfFast(float x, float y) const {
-    int u = static_cast<int>(std::floor(0.5f * (1.0f - std::atan2(y, x) * static_cast<float>(M_1_PI)) * static_cast<float>(config_.width)));
+    int u = static_cast<int>(std::floor(0.5f * (1.0f - fastAtan2(y, x) * static_cast<float>(M_1_PI)) * static_cast<float>(config_.width)));
     if (u >= config_.width) u -= config_.width;  // atan2 = -pi wraps to column 0
     return u < 0 ? 0 : u;
+  }
+  /// atan2 from the odd degree-9 polynomial of Abramowitz and Stegun 4.4.49 on min/max in
+  /// [0, 1] (error at most 1e-5 rad).
+  static float fastAtan2(float y, float x) {
+    const float ax = std::fabs(x), ay = std::fabs(y), hi = std::max(ax, ay);
+    if (hi == 0.0f) return 0.0f;
+    const float a = std::min(ax, ay) / hi, s = a * a;
+    float r = a * (0.9998660f + s * (-0.3302995f + s * (0.1801410f + s * (-0.0851330f + s * 0.0208351f))));
+    if (ay > ax) r = 1.57079637f - r;
+    if (x < 0.0f) r = 3.14159274f - r;
+    return std::signbit(y) ? -r : r;
   }
   /// Azimuth atan2(y, x) of column u's centre and elevation asin(z/r) of row v's centre.
   double columnAzimuth(double u) const;

@@ -188,8 +188,8 @@ void checkLayout(const ros::PointCloud2& c) {
     throw std::runtime_error("point_step " + std::to_string(c.point_step) + " x width " + std::to_string(c.width) + " does not fit row_step " +
                              std::to_string(c.row_step));
   }
-  if (static_cast<std::uint64_t>(c.row_step) * c.height > c.data.size()) {
-    throw std::runtime_error("data holds " + std::to_string(c.data.size()) + " bytes, row_step x height needs " +
+  if (static_cast<std::uint64_t>(c.row_step) * c.height > c.bytes().size()) {
+    throw std::runtime_error("data holds " + std::to_string(c.bytes().size()) + " bytes, row_step x height needs " +
                              std::to_string(static_cast<std::uint64_t>(c.row_step) * c.height));
   }
 }
@@ -229,7 +229,7 @@ class CloudFields {
     const std::size_t n = static_cast<std::size_t>(c_.width) * c_.height;
     std::size_t skipped = 0;
     for (std::uint32_t r = 0; r < c_.height; ++r) {
-      const char* row = c_.data.data() + static_cast<std::size_t>(r) * c_.row_step;
+      const char* row = c_.bytes().data() + static_cast<std::size_t>(r) * c_.row_step;
       for (std::uint32_t k = 0; k < c_.width; ++k) {
         Point q;
         q.bytes = row + static_cast<std::size_t>(k) * c_.point_step;
@@ -421,15 +421,17 @@ geometry::SE3 poseToSE3(const ros::Pose& p) {
 
 /// The image of a message as OpenCV wants it: BGR for colour, 16-bit for depth and thermal.
 cv::Mat imageOf(const BagFile& bag, const std::string& schema, const BagMessage& e, const std::string& what, double depth_unit_m) {
+  const auto view = bag.view(e);  // the pixels are read where they lie (decodeInPlace)
+  const bool ros1 = bag.channels().at(e.channel).message_encoding == "ros1";
   if (schema.find("CompressedImage") != std::string::npos) {
-    const auto m = decodeMessage<ros::CompressedImage>(bag, e);
+    const auto m = ros::decodeInPlace<ros::CompressedImage>(view.bytes, ros1);
     if (m.format.find("compressedDepth") != std::string::npos) throw std::runtime_error("compressedDepth images are not supported");
-    cv::Mat img = cv::imdecode(cv::Mat(1, static_cast<int>(m.data.size()), CV_8UC1, const_cast<char*>(m.data.data())), cv::IMREAD_UNCHANGED);
+    cv::Mat img = cv::imdecode(cv::Mat(1, static_cast<int>(m.bytes().size()), CV_8UC1, const_cast<char*>(m.bytes().data())), cv::IMREAD_UNCHANGED);
     if (img.empty()) throw std::runtime_error("the " + m.format + " data do not decode");
     if (what == "rgb" && img.channels() == 1) cv::cvtColor(img, img, cv::COLOR_GRAY2BGR);
     return img;
   }
-  const auto m = decodeMessage<ros::Image>(bag, e);
+  const auto m = ros::decodeInPlace<ros::Image>(view.bytes, ros1);
   if (m.is_bigendian) throw std::runtime_error("big-endian image data are not supported");
   struct Enc {
     int type;
@@ -441,11 +443,12 @@ cv::Mat imageOf(const BagFile& bag, const std::string& schema, const BagMessage&
       {"mono16", {CV_16UC1, -1}}, {"16UC1", {CV_16UC1, -1}}, {"32FC1", {CV_32FC1, -1}}};
   const auto it = encodings.find(m.encoding);
   if (it == encodings.end()) throw std::runtime_error("image encoding '" + m.encoding + "' is not supported");
-  const cv::Mat wrapped(static_cast<int>(m.height), static_cast<int>(m.width), it->second.type, const_cast<char*>(m.data.data()), m.step);
-  if (static_cast<std::uint64_t>(m.step) * m.height > m.data.size() || m.step < m.width * wrapped.elemSize()) {
-    throw std::runtime_error("image data (" + std::to_string(m.data.size()) + " bytes, step " + std::to_string(m.step) + ") do not hold " +
+  const std::string_view data = m.bytes();
+  if (static_cast<std::uint64_t>(m.step) * m.height > data.size() || m.step < m.width * CV_ELEM_SIZE(it->second.type)) {
+    throw std::runtime_error("image data (" + std::to_string(data.size()) + " bytes, step " + std::to_string(m.step) + ") do not hold " +
                              std::to_string(m.width) + "x" + std::to_string(m.height) + " " + m.encoding);
   }
+  const cv::Mat wrapped(static_cast<int>(m.height), static_cast<int>(m.width), it->second.type, const_cast<char*>(data.data()), m.step);
   cv::Mat img;
   if (what == "rgb") {
     if (it->second.code >= 0) cv::cvtColor(wrapped, img, it->second.code);
@@ -483,7 +486,9 @@ class BagStore : public SequenceStore {
     if (index >= l.scans.size()) throw FileError(bag().path(), "topic '" + l.topic + "': no scan " + std::to_string(index));
     try {
       bool no_time = false;
-      RangeScan s = cloudToRangeScan(decodeMessage<ros::PointCloud2>(bag(), l.scans[index]), stream, l.ring_to_row, &no_time);
+      const auto view = bag().view(l.scans[index]);  // the points are read where they lie
+      const bool ros1 = bag().channels().at(l.scans[index].channel).message_encoding == "ros1";
+      RangeScan s = cloudToRangeScan(ros::decodeInPlace<ros::PointCloud2>(view.bytes, ros1), stream, l.ring_to_row, &no_time);
       if (no_time) no_time_.report("topic '" + l.topic + "' has no per-point time field (t, time, timestamp): column times from the point order");
       return s;
     } catch (const FileError&) {

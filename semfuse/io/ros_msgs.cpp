@@ -57,9 +57,10 @@ class Writer {
     s_ += v;
     s_.push_back('\0');
   }
-  void blob(const char* n, const std::string& v) {  // uint8[]
-    field(n, static_cast<std::uint32_t>(v.size()));
-    s_ += v;
+  void blob(const char* n, const std::string& v, std::string_view view = {}) {  // uint8[]
+    const std::string_view b = view.data() ? view : std::string_view(v);
+    field(n, static_cast<std::uint32_t>(b.size()));
+    s_ += b;
   }
   template <typename T, std::size_t N>
   void field(const char* n, const std::array<T, N>& a) {
@@ -119,13 +120,18 @@ class Reader {
     pos_ += len;
   }
   bool ros1() const { return ros1_; }
-  void blob(const char* n, std::string& v) {
+  void blob(const char* n, std::string& v, std::string_view* view = nullptr) {
     std::uint32_t len = 0;
     field(n, len);
     need(n, len);
-    v.assign(s_.data() + pos_, len);
+    if (view && in_place_) {
+      *view = s_.substr(pos_, len);
+    } else {
+      v.assign(s_.data() + pos_, len);
+    }
     pos_ += len;
   }
+  void inPlace() { in_place_ = true; }
   template <typename T, std::size_t N>
   void field(const char* n, std::array<T, N>& a) {
     for (T& v : a) field(n, v);
@@ -164,6 +170,7 @@ class Reader {
   }
   std::string_view s_;
   bool ros1_ = false;
+  bool in_place_ = false;
   std::size_t pos_ = 0;
 };
 
@@ -180,6 +187,17 @@ template <typename A> void io(A& a, Vector3& v) { a.field("x", v.x), a.field("y"
 template <typename A> void io(A& a, Quaternion& q) { a.field("x", q.x), a.field("y", q.y), a.field("z", q.z), a.field("w", q.w); }
 template <typename A> void io(A& a, Pose& p) { io(a, p.position), io(a, p.orientation); }
 
+/// The uint8[] data of a message with data_view: written from whichever holds them, read
+/// into data or (in place) into data_view.
+template <typename M>
+void blobOf(Writer& a, M& m) {
+  a.blob("data", m.data, m.data_view);
+}
+template <typename M>
+void blobOf(Reader& a, M& m) {
+  a.blob("data", m.data, &m.data_view);
+}
+
 template <typename A> void io(A& a, PointCloud2& m) {
   io(a, m.header);
   a.field("height", m.height), a.field("width", m.width);
@@ -188,7 +206,7 @@ template <typename A> void io(A& a, PointCloud2& m) {
   });
   a.field("is_bigendian", m.is_bigendian);
   a.field("point_step", m.point_step), a.field("row_step", m.row_step);
-  a.blob("data", m.data);
+  blobOf(a, m);
   a.field("is_dense", m.is_dense);
 }
 
@@ -196,10 +214,10 @@ template <typename A> void io(A& a, Image& m) {
   io(a, m.header);
   a.field("height", m.height), a.field("width", m.width), a.field("encoding", m.encoding);
   a.field("is_bigendian", m.is_bigendian), a.field("step", m.step);
-  a.blob("data", m.data);
+  blobOf(a, m);
 }
 
-template <typename A> void io(A& a, CompressedImage& m) { io(a, m.header), a.field("format", m.format), a.blob("data", m.data); }
+template <typename A> void io(A& a, CompressedImage& m) { io(a, m.header), a.field("format", m.format), blobOf(a, m); }
 
 template <typename A> void io(A& a, CameraInfo& m) {
   io(a, m.header);
@@ -259,6 +277,14 @@ template <typename A> void io(A& a, Detection2DArray& m) {
   template <>                                  \
   T decodeRos1<T>(std::string_view bytes) {  \
     Reader r(bytes, true);                     \
+    T m;                                       \
+    io(r, m);                                  \
+    return m;                                  \
+  }                                            \
+  template <>                                  \
+  T decodeInPlace<T>(std::string_view bytes, bool ros1) { \
+    Reader r(bytes, ros1);                     \
+    r.inPlace();                               \
     T m;                                       \
     io(r, m);                                  \
     return m;                                  \

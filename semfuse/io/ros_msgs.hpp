@@ -55,6 +55,9 @@ struct PointCloud2 {
   bool is_bigendian = false;
   std::uint32_t point_step = 0, row_step = 0;
   std::string data;
+  std::string_view data_view;  ///< decodeInPlace(): the data where they lie, not copied
+  /// The point data: data_view after decodeInPlace(), else data.
+  std::string_view bytes() const { return data_view.data() ? data_view : std::string_view(data); }
   bool is_dense = false;
   /// The field of that name, or nullptr.
   const PointField* field(const std::string& name) const;
@@ -67,12 +70,16 @@ struct Image {
   std::uint8_t is_bigendian = 0;
   std::uint32_t step = 0;
   std::string data;
+  std::string_view data_view;  ///< decodeInPlace(): the data where they lie, not copied
+  std::string_view bytes() const { return data_view.data() ? data_view : std::string_view(data); }
 };
 
 struct CompressedImage {
   Header header;
   std::string format;  ///< jpeg or png (image_transport also writes "rgb8; jpeg compressed bgr8")
   std::string data;
+  std::string_view data_view;  ///< decodeInPlace(): the data where they lie, not copied
+  std::string_view bytes() const { return data_view.data() ? data_view : std::string_view(data); }
 };
 
 struct CameraInfo {
@@ -165,6 +172,10 @@ T decode(std::string_view cdr);
 /// strings without NUL, Header with its seq. Detection2DArray is ROS 2's only.
 template <typename T>
 T decodeRos1(std::string_view bytes);
+/// decode() (ros1: decodeRos1()) leaving a PointCloud2's, Image's or CompressedImage's data
+/// in `bytes` (data_view), which must outlive the message: no copy of megabytes per scan.
+template <typename T>
+T decodeInPlace(std::string_view bytes, bool ros1);
 /// Only the header, for indexing without decoding the payload; every message above but
 /// TFMessage begins with one.
 Header decodeHeader(std::string_view bytes, bool ros1 = false);

@@ -62,6 +62,32 @@ INSTANTIATE_TEST_SUITE_P(Sizes, SphericalRoundTrip,
                          ::testing::Values(std::make_tuple(1024, 128), std::make_tuple(512, 64),
                                            std::make_tuple(2048, 128), std::make_tuple(2048, 64)));
 
+TEST(SphericalProjection, FastColumnIsEq18ButWithinMicroradiansOfAnEdge) {
+  // The polynomial atan2 against libm's over every direction (1e-5 rad bound), and the
+  // column it gives equal to columnOf's away from the columns' edges.
+  SphericalProjectionConfig c;
+  c.width = 1024;
+  const SphericalProjection proj(c);
+  double worst = 0;
+  std::size_t differ = 0, far_from_edge = 0;
+  for (int k = 0; k < 200000; ++k) {
+    const double a = -M_PI + 2 * M_PI * (k + 0.37) / 200000;
+    const float x = static_cast<float>(7 * std::cos(a)), y = static_cast<float>(7 * std::sin(a));
+    worst = std::max(worst, std::abs(double(SphericalProjection::fastAtan2(y, x)) - std::atan2(double(y), double(x))));
+    const double u_cont = 0.5 * (1 - std::atan2(double(y), double(x)) / M_PI) * 1024;
+    if (std::abs(u_cont - std::round(u_cont)) < 2e-3) continue;  // within 1.2e-5 rad of an edge
+    ++far_from_edge;
+    differ += proj.columnOfFast(x, y) != proj.pixelOf({x, y, 0.0f})->u;
+  }
+  EXPECT_LT(worst, 1.2e-5);
+  EXPECT_GT(far_from_edge, 199000u);
+  EXPECT_EQ(differ, 0u);
+  // The seams: +x is column 512's edge, -x (either sign of zero) wraps to column 0.
+  EXPECT_EQ(proj.columnOfFast(-1.0f, 0.0f), 0);
+  EXPECT_EQ(proj.columnOfFast(-1.0f, -0.0f), 0);
+  EXPECT_EQ(SphericalProjection::fastAtan2(0.0f, 0.0f), 0.0f);
+}
+
 TEST(SphericalProjection, ClosestPointWinsAndEveryPointKeepsItsPixel) {
   const SphericalProjection proj(os0(512, 64));
   const Eigen::Vector3f dir = proj.unproject(100, 20, 1.0f);

@@ -49,7 +49,8 @@ void writeEveryType(const fs::path& path, mcap::Compression c) {
   cv::Mat rgb(4, 6, CV_8UC3, cv::Scalar(10, 20, 30));  // BGR
   bag.write(bag.topic<ros::Image>("/image"), io::rosImage(rgb, 5.5, "cam"), 5.5);
   bag.write(bag.topic<ros::CameraInfo>("/info"), io::rosCameraInfo({6, 4, 3.5, 3.25, 3, 2}, 5.5, "cam"), 5.5);
-  ros::CompressedImage ci{io::rosHeader(5.5, "cam"), "png", std::string("\x89PNG", 4)};
+  ros::CompressedImage ci;
+  ci.header = io::rosHeader(5.5, "cam"), ci.format = "png", ci.data = std::string("\x89PNG", 4);
   bag.write(bag.topic<ros::CompressedImage>("/image/compressed"), ci, 5.5);
   bag.write(bag.topic<ros::TFMessage>("/tf"), ros::TFMessage{{io::rosTransform(geometry::SE3::fromYawPitchRoll(0, 0, 0, {1, 2, 3}), 6, "map", "base_link")}}, 6);
   ros::Odometry odom;
