@@ -83,6 +83,25 @@ TEST(Mcap, EveryCompressionRoundTripsInLogTimeOrder) {
   }
 }
 
+TEST(Mcap, AWriterEndedByAnExceptionKeepsWhatItWrote) {
+  // A recording cut short by an error (the writer destroyed, not closed) is a complete file
+  // with every message written so far; until then only the .partial file exists.
+  TempDir dir;
+  const fs::path p = dir / "cut.mcap";
+  try {
+    mcap::Writer w(p, {});
+    const auto c = w.addChannel(w.addSchema("test/msg/Blob", "ros2msg", "uint8[] data\n"), "/a", "cdr");
+    for (int i = 0; i < 3; ++i) w.write(c, 10 + i, 10 + i, "abc", 3);
+    EXPECT_FALSE(fs::exists(p));
+    EXPECT_TRUE(fs::exists(p.string() + ".partial"));
+    throw std::runtime_error("the pipeline failed");
+  } catch (const std::runtime_error&) {
+  }
+  const mcap::Reader r(p);
+  ASSERT_EQ(r.messages().size(), 3u);
+  EXPECT_EQ(r.read(r.messages()[2]), "abc");
+}
+
 TEST(Mcap, TruncatedFileIsAnErrorNamingIt) {
   TempDir dir;
   writeSample(dir / "s.mcap", mcap::Compression::kZstd);
