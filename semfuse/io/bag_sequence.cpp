@@ -374,14 +374,15 @@ struct Stamped {
   double stamp_s = 0;
 };
 
+/// A ROS transform or pose as SE(3) (the quaternion normalized: drivers write 4 digits).
+geometry::SE3 se3Of(const ros::Vector3& t, const ros::Quaternion& q) {
+  return geometry::SE3(Eigen::Quaterniond(q.w, q.x, q.y, q.z).normalized(), Eigen::Vector3d(t.x, t.y, t.z));
+}
+
 /// Static transforms as a tree: child -> (parent, T_parent_child).
 class TransformTree {
  public:
-  void add(const ros::TransformStamped& t) {
-    const auto& q = t.rotation;
-    edges_[t.child_frame_id] = {t.header.frame_id,
-                                geometry::SE3(Eigen::Quaterniond(q.w, q.x, q.y, q.z).normalized(), Eigen::Vector3d(t.translation.x, t.translation.y, t.translation.z))};
-  }
+  void add(const ros::TransformStamped& t) { edges_[t.child_frame_id] = {t.header.frame_id, se3Of(t.translation, t.rotation)}; }
   /// T_target_source, or nullopt when the frames are not connected.
   std::optional<geometry::SE3> lookup(const std::string& target, const std::string& source) const {
     const auto up = [&](std::string f) {  // frame -> T_f_root ... as a chain of T_root_f
@@ -414,10 +415,7 @@ class TransformTree {
   std::map<std::string, std::pair<std::string, geometry::SE3>> edges_;
 };
 
-geometry::SE3 poseToSE3(const ros::Pose& p) {
-  const auto& q = p.orientation;
-  return geometry::SE3(Eigen::Quaterniond(q.w, q.x, q.y, q.z).normalized(), Eigen::Vector3d(p.position.x, p.position.y, p.position.z));
-}
+geometry::SE3 poseToSE3(const ros::Pose& p) { return se3Of(p.position, p.orientation); }
 
 /// The image of a message as OpenCV wants it: BGR for colour, 16-bit for depth and thermal.
 cv::Mat imageOf(const BagFile& bag, const std::string& schema, const BagMessage& e, const std::string& what, double depth_unit_m) {
@@ -790,8 +788,7 @@ Sequence openBag(const fs::path& path, const BagTopics& topics, bool check_crcs)
       if (e.channel != ch.id) continue;
       for (const auto& t : decodeAt<ros::TFMessage>(bag, topics.tf, e).transforms) {
         if (t.header.frame_id != topics.tf_world || t.child_frame_id != topics.base_frame) continue;
-        const auto& q = t.rotation;
-        addPose(t.header.stamp.seconds(), geometry::SE3(Eigen::Quaterniond(q.w, q.x, q.y, q.z).normalized(), Eigen::Vector3d(t.translation.x, t.translation.y, t.translation.z)));
+        addPose(t.header.stamp.seconds(), se3Of(t.translation, t.rotation));
       }
     }
   }

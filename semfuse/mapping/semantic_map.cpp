@@ -405,6 +405,17 @@ std::uint32_t crc(const char* p, std::size_t n) {
   return static_cast<std::uint32_t>(c);
 }
 
+/// A reader past the magic of a file whose trailing CRC-32 matches; core::FileError else.
+Reader checkedReader(const std::vector<char>& data, const std::filesystem::path& path) {
+  if (data.size() < sizeof kMagic + 4 + 4) throw core::FileError(path, "truncated in the header");
+  std::uint32_t stored;
+  std::memcpy(&stored, data.data() + data.size() - 4, 4);
+  if (crc(data.data(), data.size() - 4) != stored) throw core::FileError(path, "checksum mismatch: the file is corrupt or truncated");
+  Reader r(data, path);
+  r.get<std::array<char, 8>>("magic");
+  return r;
+}
+
 void putStats(std::string& out, const MapStats& st) {
   for (std::uint64_t v : {static_cast<std::uint64_t>(st.scans), st.points_integrated, st.points_non_finite, st.points_out_of_range,
                           st.voxel_updates, st.voxels_cropped, st.voxels_evicted}) {
@@ -529,12 +540,7 @@ SemanticMap SemanticMap::load(const std::filesystem::path& path) {
   if (data.size() < sizeof kMagic || std::memcmp(data.data(), kMagic, sizeof kMagic) != 0) {
     throw core::FileError(path, "not a semfuse map (bad magic)");
   }
-  if (data.size() < sizeof kMagic + 4 + 4) throw core::FileError(path, "truncated in the header");
-  std::uint32_t stored;
-  std::memcpy(&stored, data.data() + data.size() - 4, 4);
-  if (crc(data.data(), data.size() - 4) != stored) throw core::FileError(path, "checksum mismatch: the file is corrupt or truncated");
-  Reader r(data, path);
-  r.get<std::array<char, 8>>("magic");
+  Reader r = checkedReader(data, path);
   const auto version = r.get<std::uint32_t>("version");
   if (version != kVersion) {
     throw core::FileError(path, "map format version " + std::to_string(version) + ", this build reads " + std::to_string(kVersion));
@@ -575,12 +581,7 @@ SemanticMap SemanticMap::load(const std::filesystem::path& path) {
 }
 
 SemanticMap SemanticMap::loadCompact(const std::vector<char>& data, const std::filesystem::path& path) {
-  if (data.size() < sizeof kCompactMagic + 8) throw core::FileError(path, "truncated in the header");
-  std::uint32_t stored;
-  std::memcpy(&stored, data.data() + data.size() - 4, 4);
-  if (crc(data.data(), data.size() - 4) != stored) throw core::FileError(path, "checksum mismatch: the file is corrupt or truncated");
-  Reader r(data, path);
-  r.get<std::array<char, 8>>("magic");
+  Reader r = checkedReader(data, path);
   const auto version = r.get<std::uint32_t>("version");
   if (version != kCompactVersion) {
     throw core::FileError(path, "compact map format version " + std::to_string(version) + ", this build reads " + std::to_string(kCompactVersion));
