@@ -938,7 +938,7 @@ Sequence openBag(const fs::path& path, const BagTopics& topics, bool check_crcs)
       core::logWarn("bag " + path.string() + ": camera '" + ct.name + "': " + std::to_string(uncovered) + " frames outside the trajectory's time span skipped");
     }
     if (c.stamps_s.empty()) throw FileError(path, "camera '" + ct.name + "': no frame of '" + ct.image + "' has its depth (or ground truth) of the same stamp");
-    const std::string frame = ct.frame.empty() ? decodeAt<ros::CameraInfo>(bag, ct.info, info_msgs.front().entry).header.frame_id : ct.frame;
+    const std::string frame = ct.frame.empty() ? info.header.frame_id : ct.frame;
     c.T_B_S = extrinsics(frame, ct.info);
     m.cameras.push_back(std::move(c));
   }

@@ -121,6 +121,12 @@ std::string recordName(std::uint8_t op, std::uint64_t offset) {
   return std::string("record ") + (it != names.end() ? it->second : "") + " (opcode " + hex + ") at byte " + std::to_string(offset);
 }
 
+/// The Schema and Channel records, as the data section and the summary both hold them.
+std::string schemaRecord(const Schema& s) { return record(kSchema, Out().num(s.id).str(s.name).str(s.encoding).str(s.data).s); }
+std::string channelRecord(const Channel& c) {
+  return record(kChannel, Out().num(c.id).num(c.schema_id).str(c.topic).str(c.message_encoding).map(c.metadata).s);
+}
+
 std::string compress(Compression c, const std::string& raw) {
   if (c == Compression::kZstd) {
     std::string out(ZSTD_compressBound(raw.size()), '\0');
@@ -197,7 +203,7 @@ void Writer::put(const std::string& bytes) {
 std::uint16_t Writer::addSchema(const std::string& name, const std::string& encoding, const std::string& data) {
   std::lock_guard<std::mutex> lock(mutex_);
   Schema s{static_cast<std::uint16_t>(schemas_.size() + 1), name, encoding, data};  // 0 = no schema
-  const std::string r = record(kSchema, Out().num(s.id).str(s.name).str(s.encoding).str(s.data).s);
+  const std::string r = schemaRecord(s);
   data_crc_ = crc32Of(r.data(), r.size(), data_crc_);
   put(r);
   schemas_.push_back(std::move(s));
@@ -209,7 +215,7 @@ std::uint16_t Writer::addChannel(std::uint16_t schema, const std::string& topic,
   std::lock_guard<std::mutex> lock(mutex_);
   if (schema > schemas_.size()) throw std::invalid_argument("mcap: channel '" + topic + "' names schema " + std::to_string(schema) + ", not added");
   Channel c{static_cast<std::uint16_t>(channels_.size()), schema, topic, message_encoding, metadata};
-  const std::string r = record(kChannel, Out().num(c.id).num(c.schema_id).str(c.topic).str(c.message_encoding).map(c.metadata).s);
+  const std::string r = channelRecord(c);
   data_crc_ = crc32Of(r.data(), r.size(), data_crc_);
   put(r);
   channels_.push_back(std::move(c));
@@ -294,10 +300,10 @@ void Writer::close() {
     offsets.push_back(record(kSummaryOffset, Out().num(static_cast<std::uint8_t>(op)).num(start).num(pos_ - start).s));
   };
   std::vector<std::string> rs;
-  for (const auto& s : schemas_) rs.push_back(record(kSchema, Out().num(s.id).str(s.name).str(s.encoding).str(s.data).s));
+  for (const auto& s : schemas_) rs.push_back(schemaRecord(s));
   group(kSchema, rs);
   rs.clear();
-  for (const auto& c : channels_) rs.push_back(record(kChannel, Out().num(c.id).num(c.schema_id).str(c.topic).str(c.message_encoding).map(c.metadata).s));
+  for (const auto& c : channels_) rs.push_back(channelRecord(c));
   group(kChannel, rs);
   Out stats;
   stats.num(message_count_).num(static_cast<std::uint16_t>(schemas_.size())).num(static_cast<std::uint32_t>(channels_.size()));
