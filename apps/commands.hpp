@@ -16,6 +16,8 @@ struct GlobalOptions {
 };
 
 void addInfoCommand(CLI::App& app, const GlobalOptions& global);
+/// `semfuse view PATH --out DIR`: the 3D viewer page (workflows/view.hpp).
+void addViewCommand(CLI::App& app, const GlobalOptions& global);
 void addSimulateCommand(CLI::App& app, const GlobalOptions& global);
 void addPreviewCommand(CLI::App& app, const GlobalOptions& global);
 void addExportKittiCommand(CLI::App& app, const GlobalOptions& global);

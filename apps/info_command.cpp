@@ -3,7 +3,9 @@
 #include "commands.hpp"
 #include <iostream>
 
+#include "progress.hpp"
 #include "semfuse/workflows/file_info.hpp"
+#include "semfuse/workflows/view.hpp"
 
 namespace semfuse::apps {
 
@@ -31,6 +33,23 @@ void addInfoCommand(CLI::App& app, const GlobalOptions& global) {
       }
     }
     if (failures) throw CLI::RuntimeError(1);
+  });
+}
+
+void addViewCommand(CLI::App& app, const GlobalOptions& global) {
+  auto* cmd = app.add_subcommand("view", "Write a 3D view (an offline page) of a map (.sfmap), a PLY cloud, a run folder or a KITTI frame's output");
+  auto path = std::make_shared<std::string>();
+  auto out = std::make_shared<std::string>();
+  auto o = std::make_shared<workflows::ViewOptions>();
+  cmd->add_option("path", *path, "a .sfmap, a .ply, a run folder (semfuse run/demo) or a kitti-frame output folder")->required();
+  cmd->add_option("--out", *out, "the page's folder (index.html and its data)")->required();
+  cmd->add_option("--title", o->title, "the page's title (default: the path's name)");
+  cmd->add_option("--max-scan-points", o->max_scan_points, "a cloud with more points is drawn every k-th point")->capture_default_str();
+  cmd->callback([path, out, o, &global] {
+    ConsoleFeedback feedback;
+    const auto written = workflows::writeView(*path, *out, loadLabelSpace(global), *o, feedback);
+    feedback.finish();
+    std::cout << "open " << (std::filesystem::path(*out) / "index.html").string() << " (" << written.size() << " files)\n";
   });
 }
 

@@ -19,6 +19,7 @@ int main(int argc, char** argv) {
   app.add_option("--labels", global.labels_path, "label space YAML (default: built-in semfuse15)");
   app.parse_complete_callback([&] { core::setLogLevel(core::parseLogLevel(global.log_level)); });
   apps::addInfoCommand(app, global);
+  apps::addViewCommand(app, global);
   apps::addSimulateCommand(app, global);
   apps::addPreviewCommand(app, global);
   apps::addExportKittiCommand(app, global);

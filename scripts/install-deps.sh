@@ -26,6 +26,8 @@ packages=(
   libtorch-dev            # the LiDAR network (SalsaNext), CPU
   libopenblas0            # BLAS for LibTorch: the reference BLAS is about 4x slower
   clang-16 libfuzzer-16-dev libclang-rt-16-dev  # the fuzz targets (make fuzz-smoke)
+  pybind11-dev python3-dev python3-numpy python3-pytest  # the Python module and its tests
+  chromium                # the viewer's browser test (headless, driven by playwright-core)
 )
 
 # node and npm run the MCAP checks by independent tools (tests/mcap_node); Debian's

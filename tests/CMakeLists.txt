@@ -60,7 +60,7 @@ semfuse_add_test(test_pipeline
   SOURCES pipeline/test_scenario.cpp pipeline/test_frame_sync.cpp pipeline/test_runtime.cpp
   LIBS semfuse::pipeline semfuse::eval semfuse::sim)
 semfuse_add_test(test_workflows
-  SOURCES workflows/test_workflows.cpp
+  SOURCES workflows/test_workflows.cpp workflows/test_view.cpp
   LIBS semfuse::workflows nlohmann_json::nlohmann_json)
 target_compile_definitions(test_workflows PRIVATE SEMFUSE_CONFIG_DIR="${SEMFUSE_CONFIG_DIR}")
 semfuse_add_test(test_learning
@@ -69,7 +69,7 @@ semfuse_add_test(test_learning
 target_compile_definitions(test_learning PRIVATE SEMFUSE_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
 target_compile_definitions(test_pipeline PRIVATE SEMFUSE_CONFIG_DIR="${SEMFUSE_CONFIG_DIR}")
 semfuse_add_test(test_eval
-  SOURCES eval/test_eval_agc.cpp eval/test_map_eval.cpp
+  SOURCES eval/test_eval_agc.cpp eval/test_map_eval.cpp eval/test_viewer.cpp
   LIBS semfuse::eval semfuse::perception nlohmann_json::nlohmann_json opencv_imgcodecs)
 
 # The command line on good and bad input: exit status and what it prints. Each command runs
@@ -212,6 +212,37 @@ set_tests_properties(cli.demo_bag PROPERTIES FIXTURES_REQUIRED cli_demo
                      PASS_REGULAR_EXPRESSION "using the cached simulation.*(export-bag: .*campus-0.6s.mcap|using the cached bag).*semfuse demo: .*campus-0.6s.mcap, 6 scans of os0-128.*point-wise mIoU, fused, camera FoV")
 add_test(NAME cli.demo_report_files COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_report.sh ${CMAKE_CURRENT_BINARY_DIR}/cli-demo/run/report/index.html)
 set_tests_properties(cli.demo_report_files PROPERTIES FIXTURES_REQUIRED cli_demo PASS_REGULAR_EXPRESSION "files that .* references exist")
+# The 3D viewer: `semfuse view` of a run folder, a map, a cloud and bad input; then the browser
+# test (headless chromium) on the demo report's view and on a cloud's.
+set(CLI_DEMO_RUN ${CMAKE_CURRENT_BINARY_DIR}/cli-demo/run)
+add_test(NAME cli.view_run COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> view ${CLI_DEMO_RUN} --out ${CMAKE_CURRENT_BINARY_DIR}/cli-view-run)
+set_tests_properties(cli.view_run PROPERTIES FIXTURES_REQUIRED cli_demo PASS_REGULAR_EXPRESSION "open .*cli-view-run/index.html \\([0-9]+ files\\)")
+add_test(NAME cli.view_map COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> view ${CLI_DEMO_RUN}/map_compact.sfmap --out ${CMAKE_CURRENT_BINARY_DIR}/cli-view-map)
+set_tests_properties(cli.view_map PROPERTIES FIXTURES_REQUIRED cli_demo PASS_REGULAR_EXPRESSION "open .*cli-view-map/index.html \\(6 files\\)")
+add_test(NAME cli.view_ply COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> view ${CLI_DEMO_RUN}/clouds/scan_000000_fused.ply --out ${CMAKE_CURRENT_BINARY_DIR}/cli-view-ply)
+set_tests_properties(cli.view_ply PROPERTIES FIXTURES_REQUIRED cli_demo FIXTURES_SETUP cli_view_ply PASS_REGULAR_EXPRESSION "open .*cli-view-ply/index.html")
+add_test(NAME cli.view_missing COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> view ${CMAKE_CURRENT_BINARY_DIR}/no-such-run --out ${CMAKE_CURRENT_BINARY_DIR}/cli-view-missing)
+set_tests_properties(cli.view_missing PROPERTIES PASS_REGULAR_EXPRESSION "no-such-run: no such file or folder")
+add_test(NAME cli.view_not_a_scene COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> view ${SEMFUSE_CONFIG_DIR}/labels/semfuse15.yaml --out ${CMAKE_CURRENT_BINARY_DIR}/cli-view-yaml)
+set_tests_properties(cli.view_not_a_scene PROPERTIES PASS_REGULAR_EXPRESSION "semfuse15.yaml is neither a map \\(.sfmap\\) nor a cloud")
+set(cli_demo_readers cli.demo_report_files cli.view_run cli.view_map cli.view_ply)
+find_program(SEMFUSE_CHROMIUM chromium)
+if(SEMFUSE_NODE AND SEMFUSE_CHROMIUM AND EXISTS ${PROJECT_SOURCE_DIR}/viewer/node_modules/playwright-core)
+  add_test(NAME browser.viewer_demo_report COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/browser/check_viewer.sh $<TARGET_FILE:semfuse>
+           ${CLI_DEMO_RUN}/report/viewer ${CLI_DEMO_RUN}/map_compact.sfmap)
+  add_test(NAME browser.viewer_cloud COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/browser/check_viewer.sh $<TARGET_FILE:semfuse>
+           ${CMAKE_CURRENT_BINARY_DIR}/cli-view-ply)
+  set_tests_properties(browser.viewer_demo_report PROPERTIES FIXTURES_REQUIRED cli_demo ENVIRONMENT CHROMIUM=${SEMFUSE_CHROMIUM}
+                       PASS_REGULAR_EXPRESSION "viewer checks passed" FAIL_REGULAR_EXPRESSION "FAIL")
+  set_tests_properties(browser.viewer_cloud PROPERTIES FIXTURES_REQUIRED cli_view_ply ENVIRONMENT CHROMIUM=${SEMFUSE_CHROMIUM}
+                       PASS_REGULAR_EXPRESSION "viewer checks passed" FAIL_REGULAR_EXPRESSION "FAIL")
+  list(APPEND cli_demo_readers browser.viewer_demo_report)
+else()
+  message(WARNING "node, chromium or viewer/node_modules/playwright-core missing (make deps installs them): "
+                  "the viewer's browser tests are not run")
+endif()
+# The bag demo writes the same run folder: after everything that reads the first one.
+set_tests_properties(cli.demo_bag PROPERTIES DEPENDS "${cli_demo_readers}")
 # Label propagation on the short flight: pseudo-labels from the camera-only map as a dataset.
 add_test(NAME cli.labelprop COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> labelprop --sequence ${CMAKE_CURRENT_BINARY_DIR}/cli-sim --out ${CMAKE_CURRENT_BINARY_DIR}/cli-labelprop)
 set_tests_properties(cli.labelprop PROPERTIES FIXTURES_REQUIRED cli_sim

@@ -1,5 +1,6 @@
 #include "semfuse/io/ply.hpp"
 
+#include <cstdio>
 #include <sstream>
 #include <stdexcept>
 
@@ -48,6 +49,7 @@ struct PlyHeader {
   std::vector<Column> columns;  // vertex properties, values empty
   std::size_t data_offset = 0;
   std::size_t header_lines = 0;
+  std::optional<double> stamp_s;  // "comment stamp_s T", as writePly writes it
 };
 
 PlyHeader parseHeader(const std::vector<char>& bytes, const std::filesystem::path& path) {
@@ -72,6 +74,7 @@ PlyHeader parseHeader(const std::vector<char>& bytes, const std::filesystem::pat
     const auto line = next_line();
     if (!line) bad("no end_header before the end of the file");
     const auto tok = splitWhitespace(*line);
+    if (tok.size() == 3 && tok[0] == "comment" && tok[1] == "stamp_s") h.stamp_s = parseDouble(tok[2], path, line_no, 2);
     if (tok.empty() || tok[0] == "comment" || tok[0] == "obj_info") continue;
     if (tok[0] == "end_header") break;
     if (tok[0] == "format") {
@@ -110,9 +113,7 @@ PlyHeader parseHeader(const std::vector<char>& bytes, const std::filesystem::pat
   return h;
 }
 
-}  // namespace
-
-std::vector<Column> readPlyColumns(const std::filesystem::path& path) {
+PlyHeader readPlyFile(const std::filesystem::path& path) {
   const std::vector<char> bytes = readBinaryFile(path);
   PlyHeader h = parseHeader(bytes, path);
   for (auto& c : h.columns) c.values.resize(h.num_vertices);
@@ -153,11 +154,18 @@ std::vector<Column> readPlyColumns(const std::filesystem::path& path) {
       }
     }
   }
-  return h.columns;
+  return h;
 }
 
+}  // namespace
+
+std::vector<Column> readPlyColumns(const std::filesystem::path& path) { return readPlyFile(path).columns; }
+
 core::PointCloud readPly(const std::filesystem::path& path) {
-  return cloudFromColumns(readPlyColumns(path), path);
+  const PlyHeader h = readPlyFile(path);
+  core::PointCloud cloud = cloudFromColumns(h.columns, path);
+  cloud.stamp_s = h.stamp_s.value_or(0.0);
+  return cloud;
 }
 
 void writePlyColumns(const std::filesystem::path& path, std::size_t n, const std::vector<Column>& cols,
@@ -192,7 +200,9 @@ void writePlyColumns(const std::filesystem::path& path, std::size_t n, const std
 
 void writePly(const std::filesystem::path& path, const core::PointCloud& cloud,
               const core::LabelSpace* space, const CloudColumnsOptions& options) {
-  writePlyColumns(path, cloud.size(), columnsFromCloud(cloud, space, options));
+  char comment[64];
+  std::snprintf(comment, sizeof comment, "semfuse point cloud\ncomment stamp_s %.9f", cloud.stamp_s);
+  writePlyColumns(path, cloud.size(), columnsFromCloud(cloud, space, options), comment);
 }
 
 }  // namespace semfuse::io

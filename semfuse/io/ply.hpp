@@ -1,6 +1,7 @@
 #pragma once
 /// PLY point clouds (Stanford polygon format, vertices only). Writes binary little endian
-/// with x, y, z, intensity, t, ring, and when the cloud has classes label (uint8, 255 =
+/// with the cloud's stamp (a "comment stamp_s T" line, read back by readPly) and x, y, z,
+/// intensity, t, ring, and when the cloud has classes label (uint8, 255 =
 /// unknown), red, green, blue (class colour) and optionally prob_0..prob_{C-1}. Reads ascii
 /// and binary little-endian files from any tool (CloudCompare, Open3D, PCL); faces and other
 /// elements after the vertices are ignored.

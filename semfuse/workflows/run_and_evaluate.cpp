@@ -8,6 +8,7 @@
 
 #include "semfuse/core/log_prob.hpp"
 #include "semfuse/eval/pictures.hpp"
+#include "semfuse/eval/viewer.hpp"
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/io/image_io.hpp"
 #include "semfuse/io/ply.hpp"
@@ -17,6 +18,7 @@
 #include "semfuse/sim/error_models.hpp"
 #include "semfuse/workflows/bag_io.hpp"
 #include "semfuse/workflows/text.hpp"
+#include "semfuse/workflows/view.hpp"
 
 namespace semfuse::workflows {
 
@@ -80,10 +82,13 @@ class RunSink {
     ev_.fused.add(r.cloud.labels, map_truth ? &*map_truth : nullptr, pred, r.in_camera);
     if (!r.lidar_labels.empty()) ev_.lidar.add(r.cloud.labels, map_truth ? &*map_truth : nullptr, r.lidar_labels, r.in_camera);
     for (std::size_t c = 0; c < r.frames.size(); ++c) ev_.camera_frames_missing += r.frames[c] == SIZE_MAX ? 1 : 0;
+    if (const auto T_W_B = seq_.trajectory().tryPoseAt(r.cloud.stamp_s); T_W_B && (poses_.empty() || r.cloud.stamp_s > poses_.endTime()))
+      poses_.append(r.cloud.stamp_s, *T_W_B);
     if (o_.clouds_every == 0 || r.scan % o_.clouds_every != 0) return;
     const std::string name = stem("scan_", r.scan);
     written_.push_back(out_ / "clouds" / (name + "_fused.ply"));
     io::writePly(written_.back(), r.cloud, &space_, {true, true});
+    viewer_scans_.push_back(eval::viewerLayerFromCloud(r.cloud, written_.back().stem().string()));
     const fs::path top = out_ / "report" / "img" / (name + "_top.png");
     io::writeImage(top, eval::topView(r.cloud.positions, pred, space_, 0.1, 900, 2));
     cloud_pictures_.push_back(top);
@@ -115,6 +120,9 @@ class RunSink {
   const std::vector<fs::path>& written() const { return written_; }
   const std::vector<fs::path>& cloudPictures() const { return cloud_pictures_; }
   const std::vector<fs::path>& imagePictures() const { return image_pictures_; }
+  /// The body's poses at the scans, and the written clouds as the viewer draws them.
+  const geometry::Trajectory& poses() const { return poses_; }
+  std::vector<eval::ViewerLayer>& viewerScans() { return viewer_scans_; }
 
  private:
   const io::Sequence& seq_;
@@ -125,6 +133,8 @@ class RunSink {
   RunEvaluation& ev_;
   std::vector<fs::path> written_, cloud_pictures_, image_pictures_;
   std::map<std::string, int> picture_cameras_;
+  geometry::Trajectory poses_;
+  std::vector<eval::ViewerLayer> viewer_scans_;
 };
 
 /// A picture's path relative to the report folder (pictures live below it).
@@ -248,7 +258,10 @@ std::string pictureSections(const RunOptions& o, const RunSink& sink, const mapp
   for (std::size_t k = 0; k < clouds.size(); k += std::max<std::size_t>(1, clouds.size() / 3)) {
     md << "![" << clouds[k].filename().string() << "](" << rel(clouds[k], report_dir) << ")\n";
   }
-  md << "\nThe semantic map from above (" << map.size() << " voxels of " << map.config().voxel_size_m << " m; `map.ply`, `map.sfmap`):\n\n"
+  md << "\n" << (eval::viewerAvailable() ? "[The 3D view](viewer/index.html): the map, the fused clouds written, the trajectory "
+                                             "and the camera frusta (offline; drag to turn, a slider over the scans).\n"
+                                           : "No 3D view: this semfuse was built without three.js (scripts/install-npm-deps.sh).\n")
+     << "\nThe semantic map from above (" << map.size() << " voxels of " << map.config().voxel_size_m << " m; `map.ply`, `map.sfmap`):\n\n"
      << "![map](img/map_top.png)\n\n## Files\n\n"
      << "- [metrics.json](../metrics.json), [timing.csv](../timing.csv), [memory.csv](../memory.csv), [iou.csv](../iou.csv), "
         "[config.yaml](../config.yaml)\n";
@@ -273,6 +286,25 @@ void writeMap(const mapping::SemanticMap& map, const core::LabelSpace& space, co
   }
   io::writeImage(out / "report" / "img" / "map_top.png", eval::topView(means, labels, space, map.config().voxel_size_m, 1400));
   if (gt) s.evaluation.map = eval::mapVsMap(map, *gt);
+}
+
+/// The body's poses at the scans and the cameras (what `semfuse view RUN` reads besides the
+/// map and the clouds), and the report's 3D view, from what is in memory.
+void writeRunView(const RunOptions& o, const io::Sequence& seq, const mapping::SemanticMap& map, const core::LabelSpace& space,
+                  RunSink& sink, RunSummary& s) {
+  const fs::path out(o.out);
+  if (!sink.poses().empty()) {
+    s.written.push_back(out / kRunTrajectoryFile);
+    io::writeTumTrajectory(s.written.back(), sink.poses());
+  }
+  const std::vector<eval::ViewerCamera> cameras = viewerCameras(seq.manifest());
+  s.written.push_back(out / kRunCamerasFile);
+  writeViewerCameras(s.written.back(), cameras);
+  if (!eval::viewerAvailable()) return;
+  const eval::ViewerScene scene =
+      runScene(o.title + ": " + seq.manifest().name, eval::viewerLayerFromMap(map), std::move(sink.viewerScans()), sink.poses(), cameras);
+  const auto files = eval::writeViewer(out / "report" / "viewer", scene, space);
+  s.written.insert(s.written.end(), files.begin(), files.end());
 }
 
 }  // namespace
@@ -322,6 +354,7 @@ RunSummary runAndEvaluate(const RunOptions& o, const core::LabelSpace& space, co
                          [&](std::size_t done, double) { feedback.step(done, scans, "pipeline"); });
   s.written = sink.written();
   writeMap(runtime.map(), space, out, gt ? &*gt : nullptr, s);
+  writeRunView(o, seq, runtime.map(), space, sink, s);
   if (recorder) {
     recorder->finish(runtime.map(), seq.trajectory().startTime() + s.timing.data_s);
     feedback.line("recorded " + std::to_string(recorder->messages()) + " messages in " + o.record);

@@ -49,7 +49,9 @@ TEST(Ply, BinaryRoundTripWithProbabilitiesAndColours) {
   const auto space = core::LabelSpace::semfuse15();
   const core::PointCloud c = labelledCloud();
   writePly(dir / "c.ply", c, &space, {/*probabilities=*/true, /*colors=*/true});
-  expectSameCloud(c, readPly(dir / "c.ply"), true);
+  const core::PointCloud back = readPly(dir / "c.ply");
+  expectSameCloud(c, back, true);
+  EXPECT_EQ(back.stamp_s, 3.0);  // from the "comment stamp_s" line
   const auto cols = readPlyColumns(dir / "c.ply");
   const auto red = std::find_if(cols.begin(), cols.end(), [](auto& col) { return col.name == "red"; });
   ASSERT_NE(red, cols.end());
