@@ -11,6 +11,7 @@ option(SEMFUSE_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(SEMFUSE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(SEMFUSE_WERROR "Treat warnings as errors on semfuse targets" ON)
 option(SEMFUSE_FUZZ "Build the libFuzzer targets (clang; implies the sanitizers)" OFF)
+option(SEMFUSE_PYTHON "Build the Python module (import semfuse; pybind11)" ON)
 if(SEMFUSE_FUZZ)
   set(SEMFUSE_SANITIZE ON)
 endif()
@@ -56,6 +57,12 @@ set(SEMFUSE_SHARED_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../shared" CACHE PATH
 
 add_subdirectory(semfuse)
 add_subdirectory(apps)
+if(SEMFUSE_PYTHON AND NOT SEMFUSE_SANITIZE)
+  # Python loads the module into its own process: the sanitizers' runtimes would have to be
+  # preloaded, so the sanitizer builds leave it out.
+  set(Python3_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Debian's Python, whose python3-* packages the module's tests use")
+  add_subdirectory(python)
+endif()
 
 if(SEMFUSE_BUILD_TESTS)
   enable_testing()

@@ -266,11 +266,38 @@ add_test(NAME cli.experiment_bad_arm COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:se
                                                 --out ${CMAKE_CURRENT_BINARY_DIR}/cli-experiment-bad)
 set_tests_properties(cli.experiment_bad_arm PROPERTIES PASS_REGULAR_EXPRESSION "--arms: unknown arm 'no-such-arm' \\(one of source, ")
 
-# Every command-line test fails on an unexpected exit status (cli/expect_status.sh), whatever
+# The Python module's pytest suite on the short simulated flight and its bag.
+if(TARGET semfuse_python)
+  add_test(NAME python.pytest COMMAND ${Python3_EXECUTABLE} -m pytest -ra -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(python.pytest PROPERTIES FIXTURES_REQUIRED "cli_sim;cli_bag"
+                       ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;SEMFUSE_TEST_SEQUENCE=${CMAKE_CURRENT_BINARY_DIR}/cli-sim;SEMFUSE_TEST_BAG=${CMAKE_CURRENT_BINARY_DIR}/cli-bag/sim.mcap;SEMFUSE_SHARED_DATA=${SEMFUSE_SHARED_DIR}/data"
+                       PASS_REGULAR_EXPRESSION "[0-9]+ passed" FAIL_REGULAR_EXPRESSION "[0-9]+ (failed|error)")
+  # The examples and the overhead benchmark, small, so that they keep working.
+  set(py_env "PYTHONPATH=${CMAKE_BINARY_DIR}/python")
+  set(CLI_SIM ${CMAKE_CURRENT_BINARY_DIR}/cli-sim)
+  add_test(NAME python.example_fuse_and_map COMMAND ${CLI_EXPECT} ok ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/examples/fuse_and_map.py
+           ${CLI_SIM} ${CMAKE_CURRENT_BINARY_DIR}/py-example.sfmap)
+  add_test(NAME python.example_run_pipeline COMMAND ${CLI_EXPECT} ok ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/examples/run_pipeline.py
+           ${CLI_SIM} ${CMAKE_CURRENT_BINARY_DIR}/py-example-run)
+  add_test(NAME python.bench_overhead COMMAND ${CLI_EXPECT} ok ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/bench/bench_python.py ${CLI_SIM} --scans 3 --rounds 1)
+  set_tests_properties(python.example_fuse_and_map PROPERTIES FIXTURES_REQUIRED cli_sim ENVIRONMENT ${py_env}
+                       PASS_REGULAR_EXPRESSION "disaster-flight-2-2: [0-9]+ voxels.*saved .*py-example.sfmap")
+  set_tests_properties(python.example_run_pipeline PROPERTIES FIXTURES_REQUIRED cli_sim ENVIRONMENT ${py_env}
+                       PASS_REGULAR_EXPRESSION "pipeline 5/5.*map: [0-9]+ voxels.*point-wise.*3D view: .*py-example-run/view/index.html")
+  set_tests_properties(python.bench_overhead PROPERTIES FIXTURES_REQUIRED cli_sim ENVIRONMENT ${py_env}
+                       PASS_REGULAR_EXPRESSION "C\\+\\+ +median .*Python / C\\+\\+ +[0-9.]+")
+  if(EXISTS ${SEMFUSE_SHARED_DIR}/data/semantickitti_seq01)
+    add_test(NAME python.example_real_scans COMMAND ${CLI_EXPECT} ok ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/examples/real_scans.py ${SEMFUSE_SHARED_DIR}/data)
+    set_tests_properties(python.example_real_scans PROPERTIES ENVIRONMENT ${py_env}
+                         PASS_REGULAR_EXPRESSION "SemanticKITTI: [0-9]+ points.*pcap: [0-9]+ frames")
+  endif()
+endif()
+
+# Every command-line and Python test fails on an unexpected exit status (cli/expect_status.sh), whatever
 # it printed.
 get_property(semfuse_all_tests DIRECTORY PROPERTY TESTS)
 foreach(t ${semfuse_all_tests})
-  if(t MATCHES "^cli\\.")
+  if(t MATCHES "^(cli|python)\\.")
     set_property(TEST ${t} APPEND PROPERTY FAIL_REGULAR_EXPRESSION "UNEXPECTED EXIT STATUS")
   endif()
 endforeach()
