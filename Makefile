@@ -35,13 +35,16 @@ test-asan: deps
 	cd $(ASAN_BUILD) && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
 	  ctest --output-on-failure -j$(JOBS) -L '^(core|geometry|io|fusion|mapping|labelprop|perception|learning)$$'
 
-# Installs into a temporary prefix and builds a consumer project with find_package(semfuse).
+# Installs into a temporary prefix, builds a consumer project with find_package(semfuse) and
+# imports the installed Python module.
 package-test: build
 	rm -rf $(BUILD)/pkg-prefix $(BUILD)/pkg-consumer
 	cmake --install $(BUILD) --prefix $(CURDIR)/$(BUILD)/pkg-prefix
 	cmake -S tests/package -B $(BUILD)/pkg-consumer -DCMAKE_PREFIX_PATH=$(CURDIR)/$(BUILD)/pkg-prefix
 	cmake --build $(BUILD)/pkg-consumer -j$(JOBS)
 	$(BUILD)/pkg-consumer/consumer
+	PYTHONPATH=$$(echo $(CURDIR)/$(BUILD)/pkg-prefix/lib/python3*/dist-packages) /usr/bin/python3 -c \
+	  "import semfuse; s = semfuse.LabelSpace.semfuse15(); print('installed Python module:', semfuse.__file__, s)"
 
 # The libFuzzer targets (MCAP, ROS 1 bag and Ouster readers; clang-16, ASan + UBSan) built
 # in build-fuzz and run briefly; scripts/fuzz.sh 600 runs them ten minutes each.

@@ -8,6 +8,9 @@ set_target_properties(semfuse_python PROPERTIES OUTPUT_NAME semfuse LIBRARY_OUTP
 target_include_directories(semfuse_python PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(semfuse_python PRIVATE semfuse::workflows semfuse::pipeline semfuse::eval semfuse::mapping semfuse::io semfuse::core)
 semfuse_target_options(semfuse_python)
-set(SEMFUSE_PYTHON_INSTALL_DIR "${CMAKE_INSTALL_LIBDIR}/python${Python3_VERSION_MAJOR}.${Python3_VERSION_MINOR}/dist-packages"
-    CACHE STRING "Where `make install` puts the Python module, relative to the prefix")
+# Where `make install` puts the module, relative to the prefix (-DSEMFUSE_PYTHON_INSTALL_DIR=
+# to change): Debian's Python looks in PREFIX/lib/python3.X/dist-packages for /usr/local and /usr.
+if(NOT DEFINED SEMFUSE_PYTHON_INSTALL_DIR)
+  set(SEMFUSE_PYTHON_INSTALL_DIR "lib/python${Python3_VERSION_MAJOR}.${Python3_VERSION_MINOR}/dist-packages")
+endif()
 install(TARGETS semfuse_python LIBRARY DESTINATION ${SEMFUSE_PYTHON_INSTALL_DIR})

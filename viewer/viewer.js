@@ -162,7 +162,7 @@
   function makeFrusta(T_W_B) {
     const group = new THREE.Group();
     (state.scene.cameras || []).forEach(function (cam) {
-      const depth = 1.5, corners = [[0, 0], [cam.width, 0], [cam.width, cam.height], [0, cam.height]];
+      const depth = 3.0, corners = [[0, 0], [cam.width, 0], [cam.width, cam.height], [0, cam.height]];
       const far = corners.map(function (uv) {
         return new THREE.Vector3((uv[0] - cam.cx) / cam.fx * depth, (uv[1] - cam.cy) / cam.fy * depth, depth);
       });
@@ -300,7 +300,7 @@
     view.target.copy(lo).add(hi).multiplyScalar(0.5);
     const size = new THREE.Vector3().subVectors(hi, lo);
     view.radius = 0.5 * Math.max(size.x, size.y, 1) * 1.02;
-    view.distance = 1.1 * Math.max(size.length(), 1);
+    view.distance = 0.75 * Math.max(size.length(), 1);
   }
 
   function poseAt(stamp) {

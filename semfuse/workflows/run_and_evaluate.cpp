@@ -1,5 +1,7 @@
 #include "semfuse/workflows/run_and_evaluate.hpp"
 
+#include <chrono>
+#include <cstdio>
 #include <iomanip>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -291,7 +293,8 @@ void writeMap(const mapping::SemanticMap& map, const core::LabelSpace& space, co
 /// The body's poses at the scans and the cameras (what `semfuse view RUN` reads besides the
 /// map and the clouds), and the report's 3D view, from what is in memory.
 void writeRunView(const RunOptions& o, const io::Sequence& seq, const mapping::SemanticMap& map, const core::LabelSpace& space,
-                  RunSink& sink, RunSummary& s) {
+                  RunSink& sink, RunSummary& s, const Feedback& feedback) {
+  const auto start = std::chrono::steady_clock::now();
   const fs::path out(o.out);
   if (!sink.poses().empty()) {
     s.written.push_back(out / kRunTrajectoryFile);
@@ -305,6 +308,12 @@ void writeRunView(const RunOptions& o, const io::Sequence& seq, const mapping::S
       runScene(o.title + ": " + seq.manifest().name, eval::viewerLayerFromMap(map), std::move(sink.viewerScans()), sink.poses(), cameras);
   const auto files = eval::writeViewer(out / "report" / "viewer", scene, space);
   s.written.insert(s.written.end(), files.begin(), files.end());
+  std::uintmax_t bytes = 0;
+  for (const auto& f : files) bytes += fs::file_size(f);
+  char line[160];
+  std::snprintf(line, sizeof line, "3D view: %zu map voxels and %zu clouds, %.1f MB in %.2f s", map.size(), scene.scans.size(), bytes / 1e6,
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+  feedback.line(line);
 }
 
 }  // namespace
@@ -354,7 +363,7 @@ RunSummary runAndEvaluate(const RunOptions& o, const core::LabelSpace& space, co
                          [&](std::size_t done, double) { feedback.step(done, scans, "pipeline"); });
   s.written = sink.written();
   writeMap(runtime.map(), space, out, gt ? &*gt : nullptr, s);
-  writeRunView(o, seq, runtime.map(), space, sink, s);
+  writeRunView(o, seq, runtime.map(), space, sink, s, feedback);
   if (recorder) {
     recorder->finish(runtime.map(), seq.trajectory().startTime() + s.timing.data_s);
     feedback.line("recorded " + std::to_string(recorder->messages()) + " messages in " + o.record);
