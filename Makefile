@@ -26,14 +26,16 @@ build: configure
 test: build
 	cd $(BUILD) && ctest --output-on-failure -j$(JOBS)
 
-# The library tests (all but the simulator, eval and pipeline suites, which are long under
-# the sanitizers) under AddressSanitizer + UndefinedBehaviorSanitizer.
+# The library and pipeline tests (all but the simulator's, eval's and the workflows', which are
+# long under the sanitizers) under AddressSanitizer + UndefinedBehaviorSanitizer. -O1 -g1: what
+# ASan recommends, and it compiles in about half the time of -O2 -g.
+ASAN_FLAGS ?= -O1 -g1 -DNDEBUG
 test-asan: deps
-	cmake -S . -B $(ASAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSEMFUSE_SANITIZE=ON \
-	  -DSEMFUSE_BUILD_BENCH=OFF $(CMAKE_ARGS)
-	cmake --build $(ASAN_BUILD) -j$(JOBS) --target test_core test_geometry test_io test_fusion test_mapping test_labelprop test_perception test_learning
+	cmake -S . -B $(ASAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$(ASAN_FLAGS)" \
+	  -DSEMFUSE_SANITIZE=ON -DSEMFUSE_BUILD_BENCH=OFF $(CMAKE_ARGS)
+	cmake --build $(ASAN_BUILD) -j$(JOBS) --target test_core test_geometry test_io test_fusion test_mapping test_labelprop test_perception test_learning test_pipeline
 	cd $(ASAN_BUILD) && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
-	  ctest --output-on-failure -j$(JOBS) -L '^(core|geometry|io|fusion|mapping|labelprop|perception|learning)$$'
+	  ctest --output-on-failure -j$(JOBS) -L '^(core|geometry|io|fusion|mapping|labelprop|perception|learning|pipeline)$$'
 
 # Installs into a temporary prefix, builds a consumer project with find_package(semfuse) and
 # imports the installed Python module.

@@ -3,7 +3,7 @@
 set(PYBIND11_FINDPYTHON ON)
 find_package(Python3 REQUIRED COMPONENTS Interpreter Development.Module)
 find_package(pybind11 CONFIG REQUIRED)
-pybind11_add_module(semfuse_python module.cpp module_workflows.cpp)
+pybind11_add_module(semfuse_python NO_EXTRAS module.cpp module_workflows.cpp)  # NO_EXTRAS: no LTO, a quicker link
 set_target_properties(semfuse_python PROPERTIES OUTPUT_NAME semfuse LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python)
 target_include_directories(semfuse_python PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(semfuse_python PRIVATE semfuse::workflows semfuse::pipeline semfuse::eval semfuse::mapping semfuse::io semfuse::core)

@@ -14,7 +14,8 @@ function(semfuse_add_test name)
   target_link_libraries(${name} PRIVATE semfuse_test_utils GTest::gtest_main ${ARG_LIBS})
   semfuse_target_options(${name})
   string(REPLACE "test_" "" module ${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${module})
+  # A hang fails its test within 10 minutes (ctest's default is 25).
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${module} TIMEOUT 600)
 endfunction()
 
 semfuse_add_test(test_core

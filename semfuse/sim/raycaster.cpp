@@ -133,7 +133,7 @@ void RayCaster::intersectPacket(const Ray* rays, RayHit* hits, std::size_t n) co
   rtcInitIntersectContext(&context);
   context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
   RTCRayHit16 rh;
-  int valid[16];
+  alignas(64) int valid[16];  // rtcIntersect16 loads the mask (and the packet) 64-byte aligned
   for (std::size_t i = 0; i < 16; ++i) {
     valid[i] = i < n ? -1 : 0;
     const Ray& r = rays[i < n ? i : 0];

@@ -6,11 +6,17 @@
 # boxes (95.2 %), pedestrians labelled person >= 75 % (90.0 %); camera points outside every
 # box labelled car, pooled, <= 5 % (4.3 %; the issue's 3 % is not reached, see the doc);
 # the tiled detector's recall over the 11 scored boxes >= 80 % (10 of 11).
-# Exit 77 (skipped) where the shared folder is absent. Run from the repository (the model
-# configs' paths are relative to it).
+# Exit 77 (skipped) where the shared folder is absent, 1 (failed) when SEMFUSE_REQUIRE_SHARED=1
+# (CI). The data come from the configured folder (ctest passes SEMFUSE_SHARED_DIR); the built-in
+# model configs name their weights as ../shared/models, relative to the repository, which is
+# where ctest runs this.
 set -euo pipefail
 semfuse=$1 out=$2 shared=${3:-../shared}
 if [ ! -d "$shared/data/kitti_object_000008" ] || [ ! -d "$shared/models/espnetv2_cityscapes" ]; then
+  if [ "${SEMFUSE_REQUIRE_SHARED:-0}" = 1 ]; then
+    echo "$shared absent, and SEMFUSE_REQUIRE_SHARED=1: failed"
+    exit 1
+  fi
   echo "$shared absent: skipped"
   exit 77
 fi

@@ -1,5 +1,9 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <fstream>
+#include <map>
+
 #include "semfuse/core/error.hpp"
 #include "semfuse/core/label_space.hpp"
 #include "test_utils/test_utils.hpp"
@@ -54,6 +58,74 @@ TEST(LabelSpace, MappingTablesCoverTheExternalSpaces) {
   EXPECT_EQ(kitti.externalName(72), std::optional<std::string>("terrain"));
   EXPECT_FALSE(kitti.tryMap(12345).has_value());
   SEMFUSE_EXPECT_THROW_WITH(kitti.map(12345), "12345");
+}
+
+// The official class lists, written out here as an independent reference: Cityscapes' 19
+// train classes with ENet's "Unlabeled" first, COCO's 80 detector classes (coco.names), and
+// SemanticKITTI's 34 raw ids (semantic-kitti.yaml, "labels:").
+const std::vector<std::string> kCityscapesEnet = {
+    "Unlabeled", "Road", "Sidewalk", "Building", "Wall", "Fence", "Pole", "TrafficLight", "TrafficSign", "Vegetation",
+    "Terrain", "Sky", "Person", "Rider", "Car", "Truck", "Bus", "Train", "Motorcycle", "Bicycle"};
+const std::vector<std::string> kCoco = {
+    "person", "bicycle", "car", "motorcycle", "airplane", "bus", "train", "truck", "boat", "traffic light", "fire hydrant",
+    "stop sign", "parking meter", "bench", "bird", "cat", "dog", "horse", "sheep", "cow", "elephant", "bear", "zebra",
+    "giraffe", "backpack", "umbrella", "handbag", "tie", "suitcase", "frisbee", "skis", "snowboard", "sports ball", "kite",
+    "baseball bat", "baseball glove", "skateboard", "surfboard", "tennis racket", "bottle", "wine glass", "cup", "fork",
+    "knife", "spoon", "bowl", "banana", "apple", "sandwich", "orange", "broccoli", "carrot", "hot dog", "pizza", "donut",
+    "cake", "chair", "couch", "potted plant", "bed", "dining table", "toilet", "tv", "laptop", "mouse", "remote",
+    "keyboard", "cell phone", "microwave", "oven", "toaster", "sink", "refrigerator", "book", "clock", "vase", "scissors",
+    "teddy bear", "hair drier", "toothbrush"};
+const std::vector<std::pair<std::uint32_t, std::string>> kSemanticKitti = {
+    {0, "unlabeled"}, {1, "outlier"}, {10, "car"}, {11, "bicycle"}, {13, "bus"}, {15, "motorcycle"}, {16, "on-rails"},
+    {18, "truck"}, {20, "other-vehicle"}, {30, "person"}, {31, "bicyclist"}, {32, "motorcyclist"}, {40, "road"},
+    {44, "parking"}, {48, "sidewalk"}, {49, "other-ground"}, {50, "building"}, {51, "fence"}, {52, "other-structure"},
+    {60, "lane-marking"}, {70, "vegetation"}, {71, "trunk"}, {72, "terrain"}, {80, "pole"}, {81, "traffic-sign"},
+    {99, "other-object"}, {252, "moving-car"}, {253, "moving-bicyclist"}, {254, "moving-person"},
+    {255, "moving-motorcyclist"}, {256, "moving-on-rails"}, {257, "moving-bus"}, {258, "moving-truck"},
+    {259, "moving-other-vehicle"}};
+
+std::vector<std::string> lines(const std::filesystem::path& path) {
+  std::vector<std::string> out;
+  std::ifstream in(path);
+  for (std::string l; std::getline(in, l);)
+    if (!l.empty()) out.push_back(l);
+  return out;
+}
+
+TEST(LabelSpace, MappingTablesAreTheOfficialClassLists) {
+  const LabelSpace space = LabelSpace::semfuse15();
+  const auto check = [](const LabelMapping& table, const std::vector<std::pair<std::uint32_t, std::string>>& official) {
+    ASSERT_EQ(table.entries().size(), official.size()) << table.name();
+    for (const auto& [id, name] : official) EXPECT_EQ(table.externalName(id), std::optional<std::string>(name)) << table.name() << " " << id;
+  };
+  std::vector<std::pair<std::uint32_t, std::string>> cs, coco;
+  for (std::uint32_t i = 0; i < kCityscapesEnet.size(); ++i) cs.emplace_back(i, kCityscapesEnet[i]);
+  for (std::uint32_t i = 0; i < kCoco.size(); ++i) coco.emplace_back(i, kCoco[i]);
+  EXPECT_EQ(cs.size(), 20u);
+  EXPECT_EQ(coco.size(), 80u);
+  EXPECT_EQ(kSemanticKitti.size(), 34u);
+  check(space.mapping("cityscapes"), cs);
+  check(space.mapping("coco"), coco);
+  check(space.mapping("semantickitti"), kSemanticKitti);
+  // Every target is a class of the space or explicitly none; the street classes all map.
+  for (const char* name : {"cityscapes", "coco", "semantickitti"})
+    for (const auto& e : space.mapping(name).entries()) EXPECT_TRUE(e.target < space.size() || e.target == kUnknownClass) << name;
+  for (const char* street : {"person", "bicycle", "car", "motorcycle", "bus", "truck"}) {
+    const auto at = std::find(kCoco.begin(), kCoco.end(), street) - kCoco.begin();
+    EXPECT_NE(space.mapping("coco").map(static_cast<std::uint32_t>(at)), kUnknownClass) << street;
+  }
+  // The models' own class files agree, where ../shared has them.
+  const auto data = test::sharedDataDir();
+  if (!data) SEMFUSE_SKIP_WITHOUT_SHARED(test::sharedDataPath().string());
+  const auto models = data->parent_path() / "models";
+  // Darknet's coco.names spells six classes its own way; in COCO's order all the same.
+  const std::map<std::string, std::string> darknet = {{"motorbike", "motorcycle"}, {"aeroplane", "airplane"}, {"sofa", "couch"},
+                                                      {"pottedplant", "potted plant"}, {"diningtable", "dining table"}, {"tvmonitor", "tv"}};
+  std::vector<std::string> names = lines(models / "fastestdet" / "coco.names");
+  for (auto& n : names)
+    if (darknet.count(n)) n = darknet.at(n);
+  EXPECT_EQ(names, kCoco);
+  EXPECT_EQ(lines(models / "enet_cityscapes" / "enet-classes.txt"), kCityscapesEnet);
 }
 
 TEST(LabelSpace, BadYamlNamesTheField) {

@@ -187,6 +187,102 @@ TEST(OusterPackets, DualReturnBitLayoutAndColumnWindow) {
   SEMFUSE_EXPECT_THROW_WITH(ousterToCloud(one[0], single, true), "no second return");
 }
 
+/// A pcap (libpcap format, Ethernet) of the given frames, written byte by byte as tcpdump would.
+class PcapWriter {
+ public:
+  void udp(const std::vector<std::uint8_t>& payload, std::uint16_t port, bool fragment = false, std::uint8_t protocol = 17,
+           bool vlan = false) {
+    std::vector<std::uint8_t> f(12, 0x11);  // destination and source MAC
+    if (vlan) f.insert(f.end(), {0x81, 0x00, 0x00, 0x05});
+    f.insert(f.end(), {0x08, 0x00});
+    const std::size_t ip_len = 20 + 8 + payload.size();
+    const std::uint8_t ip[20] = {0x45, 0, static_cast<std::uint8_t>(ip_len >> 8), static_cast<std::uint8_t>(ip_len), 0, 1,
+                                 static_cast<std::uint8_t>(fragment ? 0x20 : 0x40), 0, 64, protocol, 0, 0, 10, 5, 5, 1, 10, 5, 5, 2};
+    f.insert(f.end(), ip, ip + 20);
+    const std::size_t udp_len = 8 + payload.size();
+    const std::uint8_t udp[8] = {0x1d, 0x4c, static_cast<std::uint8_t>(port >> 8), static_cast<std::uint8_t>(port),
+                                 static_cast<std::uint8_t>(udp_len >> 8), static_cast<std::uint8_t>(udp_len), 0, 0};
+    f.insert(f.end(), udp, udp + 8);
+    f.insert(f.end(), payload.begin(), payload.end());
+    frames_.push_back(std::move(f));
+  }
+  void write(const std::filesystem::path& path) const {
+    std::string bytes;
+    const auto put = [&](std::uint32_t v, int n) { bytes.append(reinterpret_cast<const char*>(&v), n); };
+    put(0xa1b2c3d4u, 4), put(2, 2), put(4, 2), put(0, 4), put(0, 4), put(65535, 4), put(1, 4);  // v2.4, Ethernet
+    for (std::size_t i = 0; i < frames_.size(); ++i) {
+      put(static_cast<std::uint32_t>(i), 4), put(0, 4);
+      put(static_cast<std::uint32_t>(frames_[i].size()), 4), put(static_cast<std::uint32_t>(frames_[i].size()), 4);
+      bytes.append(frames_[i].begin(), frames_[i].end());
+    }
+    test::writeBytes(path, bytes);
+  }
+
+ private:
+  std::vector<std::vector<std::uint8_t>> frames_;
+};
+
+TEST(OusterPcap, EveryKindOfBadPacketIsCountedAndSkipped) {
+  TempDir dir;
+  atomicWriteText(dir / "m.json", metadataJson("[10, 0, -10]", "[6, 3, 0]"));  // RNG15_RFL8_NIR8, 512 x 3, port 7502
+  const auto m = OusterMetadata::read(dir / "m.json");
+  const auto pixel = [](int c, int r, std::uint8_t* q) {
+    const auto v = static_cast<std::uint16_t>(100 + c + 1000 * r);  // range (100 + c + 1000 r) * 8 mm
+    std::memcpy(q, &v, 2);
+  };
+  const auto lidar = [&](int first, std::uint16_t frame) { return packet(m, 4, first, frame, pixel); };
+  const std::size_t col_bytes = 12 + 4 * 3;
+  PcapWriter w;
+  w.udp(lidar(0, 9), 7502);                      // frame 9, columns 0-15
+  w.udp(lidar(16, 9), 7502);                     // columns 16-31
+  auto short_payload = lidar(32, 9);
+  short_payload.resize(short_payload.size() - 8);
+  w.udp(short_payload, 7502);                    // wrong size: bad_size_packets
+  w.udp(lidar(32, 9), 7502, /*fragment=*/true);  // an IP fragment
+  w.udp(lidar(32, 9), 7503);                     // the IMU port: other
+  w.udp(lidar(32, 9), 7502, false, /*TCP*/ 6);   // not UDP: other
+  auto bad_ids = lidar(48, 9);
+  for (int c = 0; c < 16; ++c) {
+    const std::uint16_t mid = 600;  // beyond the 512 columns
+    std::memcpy(bad_ids.data() + 32 + c * col_bytes + 8, &mid, 2);
+  }
+  w.udp(bad_ids, 7502);
+  auto invalid = lidar(64, 9);
+  for (int c = 0; c < 16; ++c) invalid[32 + c * col_bytes + 10] = 0;  // status: column not valid
+  w.udp(invalid, 7502);
+  auto duplicate = lidar(0, 9);
+  for (int c = 0; c < 16; ++c) duplicate[32 + c * col_bytes + 12] = 0xee;  // other ranges: must not replace the first
+  w.udp(duplicate, 7502);
+  w.udp(lidar(0, 10), 7502);                     // frame 10 starts a new scan
+  w.udp(lidar(16, 10), 7502, false, 17, /*vlan=*/true);
+  w.write(dir / "t.pcap");
+
+  OusterPcapStats stats;
+  const auto scans = readOusterPcap(dir / "t.pcap", m, &stats);
+  EXPECT_EQ(stats.packets, 11u);
+  EXPECT_EQ(stats.lidar_packets, 7u);  // the good ones, bad ids, invalid columns, the duplicate, frame 10's two
+  EXPECT_EQ(stats.bad_size_packets, 1u);
+  EXPECT_EQ(stats.fragments, 1u);
+  EXPECT_EQ(stats.other_packets, 2u);
+  EXPECT_EQ(stats.out_of_window, 0u);
+  ASSERT_EQ(scans.size(), 2u);
+  EXPECT_EQ(scans[0].frame_id, 9);
+  EXPECT_EQ(scans[1].frame_id, 10);
+  EXPECT_EQ(scans[0].columns_received, 32);  // 0-31: not the bad ids, the invalid ones or the duplicates
+  EXPECT_EQ(scans[1].columns_received, 32);
+  EXPECT_FALSE(scans[0].complete());
+  for (int c = 0; c < 80; ++c) EXPECT_EQ(scans[0].column_valid[c] != 0, c < 32) << c;
+  EXPECT_EQ(scans[0].range_mm[5], (100u + 5u) * 8u);            // row 0, column 5: the first packet's, not the duplicate's
+  EXPECT_EQ(scans[0].range_mm[2 * 512 + 20], (100u + 20u + 2000u) * 8u);
+  EXPECT_EQ(scans[0].column_stamp_ns[20], 20000000u);
+  EXPECT_EQ(scans[1].range_mm[512 + 17], (100u + 17u + 1000u) * 8u);  // through the VLAN tag
+  EXPECT_EQ(ousterToCloud(scans[0], m).size(), 96u);  // 32 columns x 3 beams
+
+  test::writeBytes(dir / "cut.pcap", io::readTextFile(dir / "t.pcap").substr(0, 600));  // the second packet cut short
+  OusterPcapStats cut_stats;
+  SEMFUSE_EXPECT_THROW_WITH(readOusterPcap(dir / "cut.pcap", m, &cut_stats), "cut.pcap: after packet 1");
+}
+
 TEST(OusterDestagger, ShiftsEachRowByItsOffset) {
   TempDir dir;
   atomicWriteText(dir / "m.json", metadataJson("[10, 0, -10]", "[6, 3, 0]"));

@@ -142,7 +142,7 @@ TEST(TorchPickle, AViewOutsideItsStorageIsAnError) {
 TEST(TorchPickle, EveryEspNetV2CityscapesFileHas526Tensors) {
   const auto data = test::sharedDataDir();
   const fs::path dir = data ? data->parent_path() / "models" / "espnetv2_cityscapes" : fs::path();
-  if (!data || !fs::is_directory(dir)) GTEST_SKIP() << "../shared/models/espnetv2_cityscapes absent";
+  if (!data || !fs::is_directory(dir)) SEMFUSE_SKIP_WITHOUT_SHARED("../shared/models/espnetv2_cityscapes");
   for (const char* s : {"0.5_city_1024x512", "1.0_city_1024x512", "1.0_city_512x256", "1.5_city_1024x512", "2.0_city_1024x512"}) {
     const StateDict sd = readLegacyTorchStateDict(dir / (std::string("espnetv2_s_") + s + ".pth"));
     EXPECT_EQ(sd.tensors.size(), 526u) << s;

@@ -215,6 +215,45 @@ std::string withCrc(std::string s) {
   return s;
 }
 
+TEST(SemanticMap, TheChecksBehindTheChecksumNameWhatIsWrong) {
+  // Each field edited and the CRC recomputed, so that the reader's own checks are reached.
+  // Offsets of the full form (semantic_map.cpp): version 8, classes 12, horizon 16, mode 20,
+  // voxel size 21, voxels 45, keys from 109 (after the 7 u64 stats).
+  test::TempDir dir;
+  const SemanticMap map = sampleMap(HorizonMode::kDrop);
+  ASSERT_GE(map.size(), 2u);
+  map.save(dir / "map.sfmap");
+  const auto bytes = io::readBinaryFile(dir / "map.sfmap");
+  const std::string s(bytes.begin(), bytes.end());
+  const auto edited = [&](std::size_t offset, const void* value, std::size_t size) {
+    std::string e = s;
+    std::memcpy(e.data() + offset, value, size);
+    return withCrc(e);
+  };
+  const auto expectError = [&](const std::string& file, const std::string& needle) {
+    test::writeBytes(dir / "e.sfmap", file);
+    SEMFUSE_EXPECT_THROW_WITH(SemanticMap::load(dir / "e.sfmap"), needle);
+  };
+  const std::uint32_t v7 = 7;
+  expectError(edited(8, &v7, 4), "map format version 7, this build reads 1");
+  const std::uint8_t mode = 5;
+  expectError(edited(20, &mode, 1), "horizon_mode 5 is not drop (0) or fold (1)");
+  const double negative = -0.25;
+  expectError(edited(21, &negative, 8), "voxel_size");
+  std::uint64_t key0;
+  std::memcpy(&key0, s.data() + 109, 8);
+  expectError(edited(109 + 8, &key0, 8), "voxel 1: duplicate cell");
+  const std::size_t n = map.size();
+  const std::size_t ring_len = 109 + n * (8 + 12 + 4 + 4 + 1);  // keys, means, counts, last scan, ring heads
+  const std::uint8_t too_long = 200;
+  expectError(edited(ring_len, &too_long, 1), "voxel 0: deque state out of range");
+  std::string extra = s;
+  extra.insert(extra.size() - 4, "junk");
+  expectError(withCrc(extra), "unexpected bytes after the voxel arrays");
+  const std::uint64_t more = n + 1000;
+  expectError(edited(45, &more, 8), "e.sfmap");  // the arrays of more voxels than the file holds
+}
+
 TEST(SemanticMap, CompactFormKeepsTheDistributionInFortyBytesAVoxel) {
   test::TempDir dir;
   for (HorizonMode mode : {HorizonMode::kDrop, HorizonMode::kFold}) {

@@ -112,7 +112,7 @@ std::optional<fs::path> weights(const std::string& s) {
 TEST(EspNetV2, LoadsEveryTensorOfEachWidthByNameAndRefusesAnotherWidth) {
   for (const char* s : {"0.5", "1.0", "1.5", "2.0"}) {
     const auto f = weights(s);
-    if (!f) GTEST_SKIP() << "../shared models absent";
+    if (!f) SEMFUSE_SKIP_WITHOUT_SHARED("../shared/models/espnetv2_cityscapes");
     const io::StateDict sd = io::readLegacyTorchStateDict(*f);
     const EspNetV2 net(sd, std::stod(s), 20);
     EXPECT_EQ(net.tensorsLoaded(), 526) << s;
@@ -131,7 +131,7 @@ TEST(EspNetV2, LoadsEveryTensorOfEachWidthByNameAndRefusesAnotherWidth) {
 
 TEST(EspNetV2, IsDeterministicAndItsFastPathIsLibTorchsOwnOperators) {
   const auto f = weights("0.5");
-  if (!f) GTEST_SKIP() << "../shared models absent";
+  if (!f) SEMFUSE_SKIP_WITHOUT_SHARED("../shared/models/espnetv2_cityscapes");
   const io::StateDict sd = io::readLegacyTorchStateDict(*f);
   const EspNetV2 fast(sd, 0.5, 20);
   EspNetV2Options ref_options;
@@ -163,7 +163,7 @@ TEST(EspNetV2, IsDeterministicAndItsFastPathIsLibTorchsOwnOperators) {
 TEST(EspNetV2, SegmentsTheRealKittiFrameAtItsOwnAspect) {
   const auto f = weights("1.0");
   const auto data = test::sharedDataDir();
-  if (!f || !data) GTEST_SKIP() << "../shared absent";
+  if (!f || !data) SEMFUSE_SKIP_WITHOUT_SHARED("../shared");
   const auto space = core::LabelSpace::semfuse15();
   ImageModelConfig c = loadImageModelConfig(fs::path(SEMFUSE_CONFIG_DIR) / "models" / "espnetv2_s1.0.yaml");
   c.model = *f;

@@ -288,6 +288,45 @@ TEST_F(ShortFlight, OutOfOrderEventsAreSkippedAndCounted) {
   EXPECT_EQ(got.scans.size(), sequence_->manifest().lidars[0].stamps_s.size() - 1);
 }
 
+const StageReport& stageStartingWith(const PipelineReport& rep, const std::string& prefix) {
+  for (const auto& s : rep.stages)
+    if (s.name.rfind(prefix, 0) == 0) return s;
+  throw std::out_of_range("no stage " + prefix + "...");
+}
+
+TEST_F(ShortFlight, AnUnreadableScanAndAMissingFrameAreSkippedCountedAndTheRunGoesOn) {
+  // docs/pipeline.md: an unreadable scan or frame is skipped, counted as failed, and the run
+  // goes on. A copy of the flight with scan 3 truncated and rgb_top's frame 2 deleted: its
+  // depth image, which the camera stage reads with either backend (the simulator's error
+  // models take the label image, not the RGB; the networks take the RGB as well).
+  test::TempDir dir;
+  const auto copy = dir / "flight";
+  std::filesystem::copy(flightDir(), copy, std::filesystem::copy_options::recursive);
+  const auto& m = sequence_->manifest();
+  const std::size_t scans = m.lidars[0].stamps_s.size();
+  ASSERT_GT(scans, 5u);
+  char scan_file[32];
+  std::snprintf(scan_file, sizeof scan_file, "%06d.npz", 3);
+  const auto scan3 = copy / "lidar" / m.lidars[0].name / scan_file;
+  ASSERT_TRUE(std::filesystem::exists(scan3)) << scan3;
+  test::truncateFile(scan3, std::filesystem::file_size(scan3) / 2);
+  const io::CameraStream& top = m.camera("rgb_top");
+  ASSERT_TRUE(std::filesystem::remove(copy / top.imagePath("depth", 2)));
+  const io::Sequence damaged = io::Sequence::open(copy);
+  Runtime rt(damaged, *space_, fastConfig(), perception_);
+  Collected got;
+  SequenceSource src = rt.sequenceSource();
+  const PipelineReport rep = rt.run(src, got.sinks());
+  EXPECT_EQ(stageStartingWith(rep, "LiDAR ").failed, 1u);
+  EXPECT_EQ(stage(rep, "RGB-D perception rgb_top").failed, 1u);
+  EXPECT_EQ(stage(rep, "RGB-D perception rgb_bottom").failed, 0u);
+  EXPECT_EQ(rep.scans_out, scans - 1);
+  EXPECT_EQ(got.scans.size(), scans - 1);
+  EXPECT_EQ(std::count(got.scans.begin(), got.scans.end(), 3u), 0);
+  EXPECT_EQ(got.images, m.cameras[0].stamps_s.size() + m.cameras[1].stamps_s.size() - 1);
+  EXPECT_GT(got.fused_fov.meanIou(), 0.3);  // the rest as good as ever
+}
+
 TEST_F(ShortFlight, RealTimePlaybackTooFastForTheStagesDropsTheOldestInputs) {
   PipelineConfig cfg;
   cfg.playback = Playback::kRealTime;

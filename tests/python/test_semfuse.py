@@ -2,7 +2,8 @@
 
 SEMFUSE_TEST_SEQUENCE: a short simulated sequence (the cli.simulate fixture),
 SEMFUSE_TEST_BAG: an MCAP with its .topics.yaml (the cli.export_bag fixture),
-SEMFUSE_SHARED_DATA: ../shared/data (the real scans; those tests skip where it is absent).
+SEMFUSE_SHARED_DATA: ../shared/data (the real scans; those tests skip where it is absent, and
+fail instead under SEMFUSE_REQUIRE_SHARED=1).
 """
 import json
 import math
@@ -17,6 +18,17 @@ import semfuse
 SEQUENCE = os.environ.get("SEMFUSE_TEST_SEQUENCE", "")
 BAG = os.environ.get("SEMFUSE_TEST_BAG", "")
 SHARED = pathlib.Path(os.environ.get("SEMFUSE_SHARED_DATA", "/nonexistent"))
+REQUIRE_SHARED = os.environ.get("SEMFUSE_REQUIRE_SHARED") == "1"
+
+
+def shared(folder):
+    """The real-data folder, or a skip; a failure where SEMFUSE_REQUIRE_SHARED=1 (CI has the data)."""
+    path = SHARED / folder
+    if not path.is_dir():
+        if REQUIRE_SHARED:
+            pytest.fail(f"{path} absent, and SEMFUSE_REQUIRE_SHARED=1")
+        pytest.skip(f"{path} absent")
+    return path
 
 
 @pytest.fixture(scope="module")
@@ -90,9 +102,8 @@ def test_kitti_and_ply_files(tmp_path, space):
         semfuse.read_kitti_bin(tmp_path / "bad.bin")
 
 
-@pytest.mark.skipif(not (SHARED / "semantickitti_seq01").is_dir(), reason="../shared/data is absent")
 def test_real_semantickitti_scan(space):
-    scan = SHARED / "semantickitti_seq01"
+    scan = shared("semantickitti_seq01")
     cloud = semfuse.read_kitti_bin(scan / "velodyne" / "000000.bin")
     semantic, instance = semfuse.read_kitti_labels(scan / "labels" / "000000.label", len(cloud))
     assert len(semantic) == len(cloud) > 80000
@@ -100,9 +111,8 @@ def test_real_semantickitti_scan(space):
     assert (labels != 255).mean() > 0.9
 
 
-@pytest.mark.skipif(not (SHARED / "ouster_more").is_dir(), reason="../shared/data is absent")
 def test_real_ouster_pcap():
-    pcap = next((SHARED / "ouster_more").glob("OS-2*.pcap"))
+    pcap = next(shared("ouster_more").glob("OS-2*.pcap"))
     clouds = semfuse.read_ouster_pcap(pcap, pcap.with_suffix(".json"))
     assert len(clouds) >= 1 and len(clouds[0]) > 10000
     assert np.isfinite(clouds[0].positions).all()
@@ -197,8 +207,8 @@ def test_pipeline_evaluation_and_view(sequence, tmp_path):
         semfuse.run(sequence=SEQUENCE, out=str(tmp_path / "run2"), progress=lambda d, t, p: 1 / 0)
 
 
-@pytest.mark.skipif(not BAG, reason="SEMFUSE_TEST_BAG is not set")
 def test_bag_as_a_sequence(sequence):
+    assert BAG, "SEMFUSE_TEST_BAG is not set"
     bag = semfuse.Sequence.open_bag(BAG)
     assert bag.lidars[0]["scans"] == sequence.lidars[0]["scans"]
     a, b = bag.scan(1), sequence.scan(1)

@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cstdlib>
 #include <fstream>
 #include <random>
 
@@ -21,10 +22,17 @@ TempDir::~TempDir() {
   std::filesystem::remove_all(path_, ec);
 }
 
+std::filesystem::path sharedDataPath() { return std::filesystem::path(SEMFUSE_SHARED_DIR) / "data"; }
+
 std::optional<std::filesystem::path> sharedDataDir() {
-  const std::filesystem::path dir = std::filesystem::path(SEMFUSE_SHARED_DIR) / "data";
+  const std::filesystem::path dir = sharedDataPath();
   if (std::filesystem::is_directory(dir)) return dir;
   return std::nullopt;
+}
+
+bool sharedRequired() {
+  const char* v = std::getenv("SEMFUSE_REQUIRE_SHARED");
+  return v != nullptr && std::string(v) == "1";
 }
 
 void writeBytes(const std::filesystem::path& path, const std::string& bytes) {

@@ -47,6 +47,10 @@ class TempDir {
 
 /// The shared real-data folder (../shared/data beside the checkout), if present.
 std::optional<std::filesystem::path> sharedDataDir();
+/// Where the shared real data are looked for (the configured SEMFUSE_SHARED_DIR/data).
+std::filesystem::path sharedDataPath();
+/// Whether SEMFUSE_REQUIRE_SHARED=1: real-data tests fail instead of skipping.
+bool sharedRequired();
 
 /// Writes raw bytes to a file (for malformed-input tests).
 void writeBytes(const std::filesystem::path& path, const std::string& bytes);
@@ -67,8 +71,16 @@ void truncateFile(const std::filesystem::path& path, std::size_t size);
 
 }  // namespace semfuse::test
 
-/// Skips the test cleanly when ../shared/data is absent; else binds `var` to its path.
+/// A test whose real data (../shared) are absent: skipped, or failed where the environment
+/// says SEMFUSE_REQUIRE_SHARED=1 (CI, which has them: a missing file must not pass as a skip).
+#define SEMFUSE_SKIP_WITHOUT_SHARED(what)                                                         \
+  do {                                                                                            \
+    if (::semfuse::test::sharedRequired()) GTEST_FAIL() << (what) << " absent, and SEMFUSE_REQUIRE_SHARED=1"; \
+    GTEST_SKIP() << (what) << " absent";                                                        \
+  } while (0)
+
+/// Binds `var` to ../shared/data, or skips (fails under SEMFUSE_REQUIRE_SHARED=1) without it.
 #define SEMFUSE_REQUIRE_SHARED_DATA(var)                                   \
   const auto var##_opt = ::semfuse::test::sharedDataDir();                 \
-  if (!var##_opt) GTEST_SKIP() << "../shared/data not present";            \
+  if (!var##_opt) SEMFUSE_SKIP_WITHOUT_SHARED(::semfuse::test::sharedDataPath().string()); \
   const std::filesystem::path var = *var##_opt
