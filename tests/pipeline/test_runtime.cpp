@@ -5,6 +5,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstring>
 #include <thread>
 
 #include "semfuse/eval/confusion_matrix.hpp"
@@ -126,6 +127,7 @@ class ShortFlight : public test::SimulatedFlight<ShortFlight> {
 struct Collected {
   std::vector<std::size_t> scans;
   std::vector<std::vector<core::ClassId>> labels;
+  std::vector<std::vector<float>> log_probs;
   std::size_t images = 0, images_with_thermal = 0;
   eval::ConfusionMatrix fused_fov{15}, lidar_all{15}, fused_all{15};
   PipelineSinks sinks() {
@@ -133,6 +135,7 @@ struct Collected {
               scans.push_back(r.scan);
               const auto pred = r.cloud.argmaxLabels();
               labels.push_back(pred);
+              log_probs.push_back(r.cloud.logProbData());
               eval::addPointWise(fused_fov, r.cloud, pred, {&r.in_camera});
               eval::addPointWise(fused_all, r.cloud, pred);
               eval::addPointWise(lidar_all, r.cloud, r.lidar_labels);
@@ -179,18 +182,13 @@ TEST(SequenceSourceOrder, ScansAreReleasedAtTheEndOfTheSweepAfterTheFramesBefore
 TEST_F(ShortFlight, FastPlaybackFusesEveryScanReproduciblyAboveTheFloor) {
   const std::size_t scans = sequence_->manifest().lidars[0].stamps_s.size();
   Collected a, b;
-  PipelineReport rep;
-  {
-    Runtime rt(*sequence_, *space_, fastConfig(), perception_);
-    auto src = rt.sequenceSource();
-    rep = rt.run(src, a.sinks());
-    EXPECT_GT(rt.map().size(), 1000u);
-  }
-  {
-    Runtime rt(*sequence_, *space_, fastConfig(), perception_);
-    auto src = rt.sequenceSource();
-    rt.run(src, b.sinks());
-  }
+  Runtime rt_a(*sequence_, *space_, fastConfig(), perception_);
+  auto src_a = rt_a.sequenceSource();
+  const PipelineReport rep = rt_a.run(src_a, a.sinks());
+  EXPECT_GT(rt_a.map().size(), 1000u);
+  Runtime rt_b(*sequence_, *space_, fastConfig(), perception_);
+  auto src_b = rt_b.sequenceSource();
+  rt_b.run(src_b, b.sinks());
   ASSERT_EQ(a.scans.size(), scans);
   EXPECT_EQ(rep.scans_out, scans);
   EXPECT_EQ(a.images, 2 * sequence_->manifest().cameras[0].stamps_s.size());  // two RGB-D cameras
@@ -207,9 +205,14 @@ TEST_F(ShortFlight, FastPlaybackFusesEveryScanReproduciblyAboveTheFloor) {
   }
   EXPECT_EQ(stage(rep, "cloud fusion").processed, scans);
   for (const auto& [name, st] : rep.scan_sync) EXPECT_EQ(st.matched, scans) << name;
-  // Reproducible: the same labels for every point of every scan.
+  // Reproducible bit for bit: every point's fused log-probabilities, and the map.
   ASSERT_EQ(b.labels.size(), a.labels.size());
-  for (std::size_t k = 0; k < a.labels.size(); ++k) EXPECT_EQ(a.labels[k], b.labels[k]) << "scan " << k;
+  for (std::size_t k = 0; k < a.labels.size(); ++k) {
+    EXPECT_EQ(a.labels[k], b.labels[k]) << "scan " << k;
+    ASSERT_EQ(a.log_probs[k].size(), b.log_probs[k].size()) << "scan " << k;
+    EXPECT_EQ(std::memcmp(a.log_probs[k].data(), b.log_probs[k].data(), a.log_probs[k].size() * sizeof(float)), 0) << "scan " << k;
+  }
+  EXPECT_TRUE(rt_a.map().identical(rt_b.map()));
   // The floor: fusion with the simulated cameras beats the simulated LiDAR model.
   std::printf("pipeline on a 1.6 s flight: point-wise mIoU LiDAR-only %.1f %%, fused %.1f %% (all points), fused %.1f %% (camera FoV)\n",
               100 * a.lidar_all.meanIou(), 100 * a.fused_all.meanIou(), 100 * a.fused_fov.meanIou());
