@@ -48,10 +48,11 @@ package-test: build
 	PYTHONPATH=$$(echo $(CURDIR)/$(BUILD)/pkg-prefix/lib/python3*/dist-packages) /usr/bin/python3 -c \
 	  "import semfuse; s = semfuse.LabelSpace.semfuse15(); print('installed Python module:', semfuse.__file__, s)"
 
-# The libFuzzer targets (MCAP, ROS 1 bag and Ouster readers; clang-16, ASan + UBSan) built
-# in build-fuzz and run briefly; scripts/fuzz.sh 600 runs them ten minutes each.
+# The libFuzzer targets (every reader of outside files: MCAP, ROS 1 bags, Ouster, KITTI,
+# PLY/PCD/npz, manifests, label spaces, topic mappings, maps; clang-16, ASan + UBSan) built in
+# build-fuzz and run 30 s each, two at a time; scripts/fuzz.sh 600 runs them ten minutes each.
 fuzz-smoke: deps
-	bash scripts/fuzz.sh 15
+	bash scripts/fuzz.sh 30
 
 # What CI runs (.ci/run).
 ci: test test-asan package-test fuzz-smoke

@@ -2,6 +2,7 @@
 
 #include <bzlib.h>
 #include <lz4frame.h>
+#include <zlib.h>
 #include <zstd.h>
 
 #include <algorithm>
@@ -99,11 +100,36 @@ std::string bzip2(std::string_view data, std::uint64_t size) {
   return out.take();
 }
 
+/// Raw deflate (zip's method 8, no zlib header), as .npz entries hold it.
+std::string deflateRaw(std::string_view data, std::uint64_t size) {
+  z_stream zs{};
+  if (inflateInit2(&zs, -15) != Z_OK) throw std::runtime_error("deflate: no stream");
+  Output out(size, data.size());
+  zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(data.data()));
+  zs.avail_in = static_cast<uInt>(std::min<std::size_t>(data.size(), 0xFFFFFFFFu));
+  int rc = Z_OK;
+  for (;;) {
+    if (!out.grow()) break;
+    zs.next_out = reinterpret_cast<Bytef*>(out.free());
+    zs.avail_out = static_cast<uInt>(std::min<std::size_t>(out.room(), 0xFFFFFFFFu));
+    const uInt before = zs.avail_out;
+    rc = inflate(&zs, Z_NO_FLUSH);
+    out.produced(before - zs.avail_out);
+    if (rc != Z_OK || (before == zs.avail_out && zs.avail_in == 0)) break;
+  }
+  inflateEnd(&zs);
+  if (rc != Z_OK && rc != Z_STREAM_END) throw std::runtime_error("deflate: corrupt data (code " + std::to_string(rc) + ")");
+  return out.take();
+}
+
 }  // namespace
 
 std::string decompressExactly(Codec codec, std::string_view data, std::uint64_t size) {
   if (size > kMaxChunkBytes) throw std::runtime_error("a chunk of " + std::to_string(size) + " bytes is beyond the " + std::to_string(kMaxChunkBytes >> 20) + " MiB limit");
-  const std::string out = codec == Codec::kZstd ? zstd(data, size) : codec == Codec::kLz4Frame ? lz4(data, size) : bzip2(data, size);
+  const std::string out = codec == Codec::kZstd       ? zstd(data, size)
+                          : codec == Codec::kLz4Frame ? lz4(data, size)
+                          : codec == Codec::kBzip2    ? bzip2(data, size)
+                                                      : deflateRaw(data, size);
   if (out.size() != size) throw std::runtime_error("the data expand to " + std::to_string(out.size()) + " bytes, the record says " + std::to_string(size));
   return out;
 }

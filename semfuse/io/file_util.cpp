@@ -90,4 +90,15 @@ double parseDouble(const std::string& token, const std::filesystem::path& path,
   return value;
 }
 
+std::size_t parseCount(const std::string& token, const std::filesystem::path& path, std::size_t line_no, std::size_t column,
+                       std::size_t max) {
+  const double value = parseDouble(token, path, line_no, column);
+  // Compared as doubles before the cast: a count beyond size_t's range would be undefined.
+  if (value < 0 || value != std::floor(value) || value > static_cast<double>(max)) {
+    throw FileError(path, "line " + std::to_string(line_no) + ", value " + std::to_string(column + 1) + ": '" + token +
+                              "' is not a count from 0 to " + std::to_string(max));
+  }
+  return static_cast<std::size_t>(value);
+}
+
 }  // namespace semfuse::io

@@ -30,5 +30,9 @@ std::vector<std::string> splitWhitespace(const std::string& line);
 /// for anything else (garbage, trailing characters, nan, inf).
 double parseDouble(const std::string& token, const std::filesystem::path& path,
                    std::size_t line_no, std::size_t column);
+/// A whole token as a whole number from 0 to `max` (a header's count or size); core::FileError
+/// as parseDouble's, and for a fraction, a negative number or one above `max`.
+std::size_t parseCount(const std::string& token, const std::filesystem::path& path, std::size_t line_no, std::size_t column,
+                       std::size_t max = std::size_t{1} << 40);
 
 }  // namespace semfuse::io

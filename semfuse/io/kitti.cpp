@@ -298,6 +298,8 @@ std::vector<KittiObject> readKittiObjects(const std::filesystem::path& path) {
     KittiObject o;
     o.type = tok[0];
     o.truncated = v[1];
+    if (!(v[2] >= -1 && v[2] <= 3 && v[2] == std::floor(v[2])))  // 0-3, DontCare's -1
+      throw FileError(path, "line " + std::to_string(line_no) + ": occluded " + tok[2] + " is not -1, 0, 1, 2 or 3");
     o.occluded = static_cast<int>(v[2]);
     o.alpha = v[3];
     o.box = {static_cast<float>(v[4]), static_cast<float>(v[5]), static_cast<float>(v[6]),

@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "semfuse/core/error.hpp"
+#include "semfuse/io/decompress.hpp"
 #include "semfuse/io/file_util.hpp"
 
 namespace semfuse::io {
@@ -111,20 +112,12 @@ std::string deflateRaw(const std::string& in, int level) {
 
 std::string inflateRaw(const char* in, std::size_t n, std::size_t out_size,
                        const std::filesystem::path& path, const std::string& name) {
-  z_stream zs{};
-  if (inflateInit2(&zs, -15) != Z_OK) throw FileError(path, "zlib inflateInit2 failed");
-  std::string out(out_size, '\0');
-  zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(in));
-  zs.avail_in = static_cast<uInt>(n);
-  zs.next_out = reinterpret_cast<Bytef*>(out.data());
-  zs.avail_out = static_cast<uInt>(out.size());
-  const int rc = inflate(&zs, Z_FINISH);
-  const auto got = zs.total_out;
-  inflateEnd(&zs);
-  if (rc != Z_STREAM_END || got != out_size) {
-    throw FileError(path, "array '" + name + "': corrupt compressed data");
+  try {
+    // Grows with the data: a forged size in the zip header costs nothing (found by fuzz_clouds).
+    return decompressExactly(Codec::kDeflateRaw, std::string_view(in, n), out_size);
+  } catch (const std::runtime_error& e) {
+    throw FileError(path, "array '" + name + "': corrupt compressed data (" + e.what() + ")");
   }
-  return out;
 }
 
 NpyArray parseNpy(const std::string& bytes, const std::filesystem::path& path,
@@ -216,6 +209,7 @@ std::map<std::string, NpyArray> readNpz(const std::filesystem::path& path) {
     const std::uint32_t crc = get32(c + 16), comp = get32(c + 20), raw_size = get32(c + 24);
     const std::size_t name_len = get16(c + 28), extra = get16(c + 30), comment = get16(c + 32);
     const std::size_t local = get32(c + 42);
+    if (cd + 46 + name_len > n) throw FileError(path, "zip central directory entry " + std::to_string(e) + ": its name runs past the end");
     std::string name(c + 46, name_len);
     cd += 46 + name_len + extra + comment;
     if (local + 30 > n) throw FileError(path, "'" + name + "': local header beyond the end");

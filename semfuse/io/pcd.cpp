@@ -76,17 +76,15 @@ std::vector<Column> readPcdColumns(const std::filesystem::path& path) {
   std::vector<PcdField> fields;
   std::size_t stride = 0;
   for (std::size_t k = 0; k < names.size(); ++k) {
-    const int size = static_cast<int>(parseDouble(sizes[k], path, 0, k));
+    const int size = static_cast<int>(parseCount(sizes[k], path, 0, k, 8));
     const auto type = pcdType(types[k].empty() ? '?' : types[k][0], size);
     if (!type) throw FileError(path, "PCD field '" + names[k] + "': TYPE " + types[k] + " SIZE " + sizes[k] + " unsupported");
-    const int count = static_cast<int>(parseDouble(counts[k], path, 0, k));
+    const int count = static_cast<int>(parseCount(counts[k], path, 0, k, 1 << 20));
     if (count < 1) throw FileError(path, "PCD field '" + names[k] + "': COUNT must be >= 1");
     fields.push_back({names[k], *type, count});
     stride += static_cast<std::size_t>(size) * count;
   }
-  const double points = parseDouble(field("POINTS").at(0), path, 0, 0);
-  if (points < 0) throw FileError(path, "PCD header: POINTS is negative");
-  const std::size_t n = static_cast<std::size_t>(points);
+  const std::size_t n = parseCount(field("POINTS").at(0), path, 0, 0);
   const std::string data = field("DATA").at(0);
   std::vector<Column> cols;
   for (const auto& f : fields) cols.push_back({f.name, f.type, std::vector<double>(n)});

@@ -94,7 +94,7 @@ PlyHeader parseHeader(const std::vector<char>& bytes, const std::filesystem::pat
       }
       if (in_vertex) {
         seen_vertex = true;
-        h.num_vertices = static_cast<std::size_t>(parseDouble(tok[2], path, line_no, 2));
+        h.num_vertices = parseCount(tok[2], path, line_no, 2);
       }
     } else if (tok[0] == "property") {
       if (!in_vertex) continue;  // properties of later elements: ignored

@@ -172,6 +172,11 @@ TEST(KittiObjects, RoundTripAndBoxContainment) {
   EXPECT_FALSE(back[0].contains({3.0, 1.0, 10.0}));  // beyond its half width
   test::writeBytes(dir / "bad.txt", "Car 0 0 0 1 2 3\n");
   SEMFUSE_EXPECT_THROW_WITH(readKittiObjects(dir / "bad.txt"), "line 1: 7 fields");
+  // Found by fuzz_kitti: an occlusion beyond int's range was cast (undefined behaviour).
+  test::writeBytes(dir / "bad.txt", "Car 0 6.7e61 0 1 2 3 4 1 1 1 0 0 10 0\n");
+  SEMFUSE_EXPECT_THROW_WITH(readKittiObjects(dir / "bad.txt"), "line 1: occluded 6.7e61 is not -1, 0, 1, 2 or 3");
+  test::writeBytes(dir / "dontcare.txt", "DontCare -1 -1 -10 1 2 3 4 -1 -1 -1 -1000 -1000 -1000 -10\n");
+  EXPECT_EQ(readKittiObjects(dir / "dontcare.txt").at(0).occluded, -1);
 }
 
 TEST(AtomicWrite, AFailedWriteLeavesTheOldFileAndNoTemporary) {

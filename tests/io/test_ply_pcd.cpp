@@ -1,10 +1,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 
 #include "semfuse/core/label_space.hpp"
 #include "semfuse/core/log_prob.hpp"
 #include "semfuse/io/file_util.hpp"
+#include "semfuse/io/npz.hpp"
 #include "semfuse/io/pcd.hpp"
 #include "semfuse/io/ply.hpp"
 #include "test_utils/test_utils.hpp"
@@ -93,6 +95,11 @@ TEST(Ply, MalformedFilesNameWhatIsWrong) {
   test::writeBytes(path, "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n"
                          "property float y\nproperty float z\nend_header\n0 nan 0\n");
   SEMFUSE_EXPECT_THROW_WITH(readPly(path), "not finite");
+  // Counts beyond any size (a double cast to size_t would be undefined; found by fuzz_clouds).
+  test::writeBytes(path, "ply\nformat ascii 1.0\nelement vertex 1e30\nproperty float x\nend_header\n");
+  SEMFUSE_EXPECT_THROW_WITH(readPly(path), "line 3, value 3: '1e30' is not a count");
+  test::writeBytes(path, "ply\nformat ascii 1.0\nelement vertex 2.5\nproperty float x\nend_header\n");
+  SEMFUSE_EXPECT_THROW_WITH(readPly(path), "'2.5' is not a count");
 }
 
 TEST(Pcd, BinaryRoundTripAndAscii) {
@@ -125,6 +132,33 @@ TEST(Pcd, MalformedFilesNameWhatIsWrong) {
   SEMFUSE_EXPECT_THROW_WITH(readPcd(path), "differ in length");
   test::writeBytes(path, "VERSION 0.7\nFIELDS x y z\n");
   SEMFUSE_EXPECT_THROW_WITH(readPcd(path), "no DATA line");
+  test::writeBytes(path, "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS 6.7e61\nDATA ascii\n");
+  SEMFUSE_EXPECT_THROW_WITH(readPcd(path), "'6.7e61' is not a count");
+  test::writeBytes(path, "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 -4\nTYPE F F F\nPOINTS 1\nDATA ascii\n");
+  SEMFUSE_EXPECT_THROW_WITH(readPcd(path), "'-4' is not a count");
+}
+
+TEST(Npz, ForgedZipFieldsAreErrors) {
+  // Found by fuzz_clouds: the central directory's name length was trusted before the check.
+  TempDir dir;
+  writeNpz(dir / "a.npz", {{"cells", makeNpyArray(std::vector<std::int32_t>{1, 2, 3}, {3})}});
+  std::string bytes = readTextFile(dir / "a.npz");
+  const std::size_t cd = bytes.find("PK\x01\x02");
+  ASSERT_NE(cd, std::string::npos);
+  bytes[cd + 28] = '\x00';
+  bytes[cd + 29] = '\xb0';  // name length 45056
+  test::writeBytes(dir / "b.npz", bytes);
+  SEMFUSE_EXPECT_THROW_WITH(readNpz(dir / "b.npz"), "zip central directory entry 0: its name runs past the end");
+  // Found by fuzz_clouds: a forged uncompressed size of 3.4 GB was allocated up front. Now
+  // beyond 1 GiB it is refused, below it the output grows only as the data expand.
+  for (const auto& [forged, needle] : {std::pair<std::uint32_t, const char*>{0xcaac3cdcu, "a chunk of 3400285404 bytes is beyond the 1024 MiB limit"},
+                                       {1000000000u, "the data expand to 140 bytes, the record says 1000000000"}}) {
+    bytes = readTextFile(dir / "a.npz");
+    std::memcpy(bytes.data() + cd + 24, &forged, 4);
+    test::writeBytes(dir / "c.npz", bytes);
+    SEMFUSE_EXPECT_THROW_WITH(readNpz(dir / "c.npz"), std::string("array 'cells': corrupt compressed data (") + needle);
+  }
+  EXPECT_EQ(readNpz(dir / "a.npz").at("cells").shape, std::vector<std::size_t>{3});
 }
 
 }  // namespace
