@@ -342,7 +342,8 @@
     if (state.scanPoints) {
       const l = state.layers[state.scene.scans[state.scan].name];
       n += l.count;
-      parts.push(l.count.toLocaleString('en') + ' scan points' + (l.meta.source_count > l.count ? ' (every ' + l.meta.stride + 'th of ' + l.meta.source_count.toLocaleString('en') + ')' : ''));
+      parts.push(l.count.toLocaleString('en') + ' scan points' +
+                 (l.meta.stride > 1 ? ' (one in ' + l.meta.stride + ' of ' + l.meta.source_count.toLocaleString('en') + ')' : ''));
     }
     document.body.dataset.pointsDrawn = n;
     $('sf-status').textContent = n.toLocaleString('en') + ' points drawn: ' + parts.join(', ');
@@ -382,6 +383,7 @@
     state.renderer.setPixelRatio(window.devicePixelRatio);
     state.renderer.setClearColor(0x000000);
     $('sf-canvas-box').appendChild(state.renderer.domElement);
+    state.renderer.setSize($('sf-canvas-box').clientWidth, $('sf-canvas-box').clientHeight);  // before the first frame
     state.world = new THREE.Scene();
     state.paletteTexture = makePalette();
     attachControls(state.renderer.domElement);
@@ -403,8 +405,10 @@
     else if (wanted !== null && +wanted >= 0 && +wanted < scans.length) initialScan = +wanted;
     slider.value = Math.max(initialScan, 0);
     const finish = function () {
-      resize();
-      document.body.dataset.drawMs = (performance.now()).toFixed(0);
+      // The frame is drawn (showScan drew it at the canvas's size); wait for the GPU to
+      // finish it, so that the time below is the time the user waits.
+      state.renderer.getContext().finish();
+      document.body.dataset.drawMs = performance.now().toFixed(0);
       document.body.dataset.ready = '1';
     };
     const openScan = function () {
