@@ -74,9 +74,14 @@ run_target() {  # target: fuzz it; its summary line in $build/$t.result
   echo "$t: ${seconds} s, $runs runs, corpus $(ls "$corpus" | wc -l) inputs, $result" > "$build/$t.result"
 }
 parallel=${FUZZ_JOBS:-$jobs}
+running=0
 for t in "${targets[@]}"; do
-  while [ "$(jobs -rp | wc -l)" -ge "$parallel" ]; do wait -n || true; done
+  if [ "$running" -ge "$parallel" ]; then
+    wait -n || true  # one target done: its slot is free
+    running=$((running - 1))
+  fi
   run_target "$t" &
+  running=$((running + 1))
 done
 wait
 status=0

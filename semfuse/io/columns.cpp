@@ -184,4 +184,11 @@ core::PointCloud cloudFromColumns(const std::vector<Column>& columns,
   return cloud;
 }
 
+void checkPointsFit(std::size_t n, std::size_t min_point_bytes, std::size_t available, const std::filesystem::path& path) {
+  if (min_point_bytes > 0 && n > available / min_point_bytes) {
+    throw core::FileError(path, "truncated: " + std::to_string(n) + " points need at least " + std::to_string(min_point_bytes) +
+                                    " bytes each, the file has " + std::to_string(available) + " after its header");
+  }
+}
+
 }  // namespace semfuse::io

@@ -26,6 +26,12 @@ struct Column {
   std::vector<double> values;
 };
 
+/// Throws core::FileError naming `path` when `n` points cannot fit in the `available` bytes
+/// after a header, at `min_point_bytes` a point at the least (binary: the stride; ascii: a
+/// digit and a separator per value). Readers check before they allocate their columns, so a
+/// forged count costs nothing.
+void checkPointsFit(std::size_t n, std::size_t min_point_bytes, std::size_t available, const std::filesystem::path& path);
+
 /// What to write besides positions.
 struct CloudColumnsOptions {
   bool probabilities = false;  ///< prob_0..prob_{C-1} (probabilities, not logs)

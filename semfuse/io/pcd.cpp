@@ -1,5 +1,6 @@
 #include "semfuse/io/pcd.hpp"
 
+#include <algorithm>
 #include <map>
 #include <sstream>
 
@@ -86,14 +87,17 @@ std::vector<Column> readPcdColumns(const std::filesystem::path& path) {
   }
   const std::size_t n = parseCount(field("POINTS").at(0), path, 0, 0);
   const std::string data = field("DATA").at(0);
+  const std::size_t available = bytes.size() - std::min(pos, bytes.size());
+  std::size_t values = 0;
+  for (const auto& f : fields) values += static_cast<std::size_t>(f.count);
+  if (data == "binary" && stride > 0 && n > available / stride) {
+    throw FileError(path, "truncated: " + std::to_string(n) + " points need " + std::to_string(pos + stride * n) +
+                              " bytes, the file has " + std::to_string(bytes.size()));
+  }
+  if (data == "ascii") checkPointsFit(n, 2 * values, available, path);
   std::vector<Column> cols;
-  for (const auto& f : fields) cols.push_back({f.name, f.type, std::vector<double>(n)});
+  for (const auto& f : fields) cols.push_back({f.name, f.type, std::vector<double>(data == "binary" || data == "ascii" ? n : 0)});
   if (data == "binary") {
-    if (bytes.size() < pos + stride * n) {
-      throw FileError(path, "truncated: " + std::to_string(n) + " points need " +
-                                std::to_string(pos + stride * n) + " bytes, the file has " +
-                                std::to_string(bytes.size()));
-    }
     const char* p = bytes.data() + pos;
     for (std::size_t i = 0; i < n; ++i) {
       for (std::size_t k = 0; k < fields.size(); ++k) {

@@ -1,5 +1,6 @@
 #include "semfuse/io/ply.hpp"
 
+#include <algorithm>
 #include <cstdio>
 #include <sstream>
 #include <stdexcept>
@@ -116,18 +117,17 @@ PlyHeader parseHeader(const std::vector<char>& bytes, const std::filesystem::pat
 PlyHeader readPlyFile(const std::filesystem::path& path) {
   const std::vector<char> bytes = readBinaryFile(path);
   PlyHeader h = parseHeader(bytes, path);
-  for (auto& c : h.columns) c.values.resize(h.num_vertices);
+  const std::size_t available = bytes.size() - std::min(h.data_offset, bytes.size());
   if (h.binary) {
     std::size_t stride = 0;
     for (const auto& c : h.columns) stride += scalarSize(c.type);
-    const std::size_t need = h.data_offset + stride * h.num_vertices;
-    if (bytes.size() < need) {
+    if (stride > 0 && h.num_vertices > available / stride) {
       throw FileError(path, "truncated: " + std::to_string(h.num_vertices) + " vertices need " +
-                                std::to_string(need) + " bytes, the file has " +
-                                std::to_string(bytes.size()) + " (vertex " +
-                                std::to_string((bytes.size() - h.data_offset) / stride) +
+                                std::to_string(h.data_offset + stride * h.num_vertices) + " bytes, the file has " +
+                                std::to_string(bytes.size()) + " (vertex " + std::to_string(available / stride) +
                                 " is incomplete)");
     }
+    for (auto& c : h.columns) c.values.resize(h.num_vertices);
     const char* p = bytes.data() + h.data_offset;
     for (std::size_t i = 0; i < h.num_vertices; ++i) {
       for (auto& c : h.columns) {
@@ -136,6 +136,8 @@ PlyHeader readPlyFile(const std::filesystem::path& path) {
       }
     }
   } else {
+    checkPointsFit(h.num_vertices, 2 * h.columns.size(), available, path);
+    for (auto& c : h.columns) c.values.resize(h.num_vertices);
     std::istringstream in(std::string(bytes.begin() + h.data_offset, bytes.end()));
     std::string line;
     for (std::size_t i = 0; i < h.num_vertices; ++i) {

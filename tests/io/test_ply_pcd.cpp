@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <tuple>
 
 #include "semfuse/core/label_space.hpp"
 #include "semfuse/core/log_prob.hpp"
@@ -95,11 +96,15 @@ TEST(Ply, MalformedFilesNameWhatIsWrong) {
   test::writeBytes(path, "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n"
                          "property float y\nproperty float z\nend_header\n0 nan 0\n");
   SEMFUSE_EXPECT_THROW_WITH(readPly(path), "not finite");
-  // Counts beyond any size (a double cast to size_t would be undefined; found by fuzz_clouds).
-  test::writeBytes(path, "ply\nformat ascii 1.0\nelement vertex 1e30\nproperty float x\nend_header\n");
-  SEMFUSE_EXPECT_THROW_WITH(readPly(path), "line 3, value 3: '1e30' is not a count");
-  test::writeBytes(path, "ply\nformat ascii 1.0\nelement vertex 2.5\nproperty float x\nend_header\n");
-  SEMFUSE_EXPECT_THROW_WITH(readPly(path), "'2.5' is not a count");
+  // Counts beyond any size or not whole (a double cast to size_t would be undefined).
+  for (const char* count : {"1e30", "2.5", "-1"}) {
+    test::writeBytes(path, std::string("ply\nformat ascii 1.0\nelement vertex ") + count + "\nproperty float x\nend_header\n");
+    SEMFUSE_EXPECT_THROW_WITH(readPly(path), std::string("line 3, value 3: '") + count + "' is not a count");
+  }
+  // A count the file cannot hold is refused before anything is allocated (fuzz_clouds: an
+  // ascii header of 1,091,409,692 vertices asked for 8.7 GB).
+  test::writeBytes(path, "ply\nformat ascii 1.0\nelement vertex 1091409692\nproperty float x\nend_header\n1\n");
+  SEMFUSE_EXPECT_THROW_WITH(readPly(path), "truncated: 1091409692 points need at least 2 bytes each, the file has 2 after its header");
 }
 
 TEST(Pcd, BinaryRoundTripAndAscii) {
@@ -132,10 +137,16 @@ TEST(Pcd, MalformedFilesNameWhatIsWrong) {
   SEMFUSE_EXPECT_THROW_WITH(readPcd(path), "differ in length");
   test::writeBytes(path, "VERSION 0.7\nFIELDS x y z\n");
   SEMFUSE_EXPECT_THROW_WITH(readPcd(path), "no DATA line");
-  test::writeBytes(path, "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS 6.7e61\nDATA ascii\n");
-  SEMFUSE_EXPECT_THROW_WITH(readPcd(path), "'6.7e61' is not a count");
-  test::writeBytes(path, "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 -4\nTYPE F F F\nPOINTS 1\nDATA ascii\n");
-  SEMFUSE_EXPECT_THROW_WITH(readPcd(path), "'-4' is not a count");
+  // SIZE and POINTS beyond their range or not whole.
+  for (const auto& [sizes, points, bad] : {std::tuple<const char*, const char*, const char*>{"4 4 4", "6.7e61", "6.7e61"},
+                                           {"4 4 -4", "1", "-4"}, {"4 4 4.5", "1", "4.5"}}) {
+    test::writeBytes(path, std::string("VERSION 0.7\nFIELDS x y z\nSIZE ") + sizes + "\nTYPE F F F\nPOINTS " + points + "\nDATA ascii\n");
+    SEMFUSE_EXPECT_THROW_WITH(readPcd(path), std::string("'") + bad + "' is not a count");
+  }
+  test::writeBytes(path, "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS 900000000\nDATA ascii\n1 2 3\n");
+  SEMFUSE_EXPECT_THROW_WITH(readPcd(path), "truncated: 900000000 points need at least 6 bytes each");
+  test::writeBytes(path, "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS 900000000\nDATA binary\n");
+  SEMFUSE_EXPECT_THROW_WITH(readPcd(path), "truncated: 900000000 points need");
 }
 
 TEST(Npz, ForgedZipFieldsAreErrors) {
