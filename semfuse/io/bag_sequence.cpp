@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <numeric>
 #include <opencv2/imgcodecs.hpp>
@@ -144,6 +145,16 @@ void writeBagTopics(const fs::path& path, const BagTopics& t) {
 
 namespace {
 
+/// A cloud field's value as float; beyond float's range (a FLOAT64 field, converting would be
+/// undefined) it becomes NaN, and the point is skipped and counted as non-finite.
+float floatOrNan(double v) {
+  return std::fabs(v) <= std::numeric_limits<float>::max() ? static_cast<float>(v) : std::numeric_limits<float>::quiet_NaN();
+}
+
+/// A ring field's value as a beam index; -1 (a beam the stream does not have: skipped) for
+/// anything but a whole number 0..65535.
+int ringOf(double v) { return v >= 0 && v <= 65535 && v == std::floor(v) ? static_cast<int>(v) : -1; }
+
 /// One scalar field of a PointCloud2, read as double.
 struct FieldReader {
   const ros::PointField* f = nullptr;
@@ -236,14 +247,14 @@ class CloudFields {
         if (xyz_f32_) {
           std::memcpy(q.xyz, q.bytes + x_.f->offset, 12);
         } else {
-          q.xyz[0] = static_cast<float>(x_(q.bytes)), q.xyz[1] = static_cast<float>(y_(q.bytes)), q.xyz[2] = static_cast<float>(z_(q.bytes));
+          q.xyz[0] = floatOrNan(x_(q.bytes)), q.xyz[1] = floatOrNan(y_(q.bytes)), q.xyz[2] = floatOrNan(z_(q.bytes));
         }
         q.r2 = q.xyz[0] * q.xyz[0] + q.xyz[1] * q.xyz[1] + q.xyz[2] * q.xyz[2];
         if (!(q.r2 >= 1e-6f) || !std::isfinite(q.r2)) {
           ++skipped;
           continue;
         }
-        q.ring = ring_ ? static_cast<int>(ring_(q.bytes)) : static_cast<int>(r);
+        q.ring = ring_ ? ringOf(ring_(q.bytes)) : static_cast<int>(r);
         if (t_ns_) q.t = 1e-9 * t_ns_(q.bytes);
         else if (t_s_) q.t = t_s_(q.bytes);
         else if (t_abs_) q.t = t_abs_(q.bytes) - stamp;
@@ -253,8 +264,12 @@ class CloudFields {
     }
     return skipped;
   }
-  float intensity(const Point& q) const { return intensity_ ? static_cast<float>(intensity_(q.bytes)) : 0.0f; }
-  core::ClassId label(const Point& q) const { return label_ ? static_cast<core::ClassId>(std::min(255.0, label_(q.bytes))) : core::kUnknownClass; }
+  float intensity(const Point& q) const { return intensity_ ? floatOrNan(intensity_(q.bytes)) : 0.0f; }
+  core::ClassId label(const Point& q) const {
+    if (!label_) return core::kUnknownClass;
+    const double v = label_(q.bytes);
+    return v >= 0 && v < 255 ? static_cast<core::ClassId>(v) : core::kUnknownClass;
+  }
 
  private:
   const ros::PointCloud2& c_;
@@ -535,14 +550,15 @@ class BagStore : public SequenceStore {
         const auto& d = m.detections[i];
         if (d.results.empty()) throw std::runtime_error("detection " + std::to_string(i) + " has no class hypothesis");
         core::Detection2D b;
-        b.box = {static_cast<float>(d.center_x - 0.5 * d.size_x), static_cast<float>(d.center_y - 0.5 * d.size_y),
-                 static_cast<float>(d.center_x + 0.5 * d.size_x), static_cast<float>(d.center_y + 0.5 * d.size_y)};
+        const std::string what = "boxes message " + std::to_string(index) + ", detection " + std::to_string(i);
+        b.box = {narrowToFloat(d.center_x - 0.5 * d.size_x, bag().path(), what), narrowToFloat(d.center_y - 0.5 * d.size_y, bag().path(), what),
+                 narrowToFloat(d.center_x + 0.5 * d.size_x, bag().path(), what), narrowToFloat(d.center_y + 0.5 * d.size_y, bag().path(), what)};
         std::size_t used = 0;
         const int cls = std::stoi(d.results[0].class_id, &used);
         if (used != d.results[0].class_id.size() || cls < 0 || cls >= core::kUnknownClass) throw std::invalid_argument(d.results[0].class_id);
         b.class_id = static_cast<core::ClassId>(cls);
         b.score = 1.0f;  // ground truth: the score carries the visible fraction
-        b.visible_fraction = static_cast<float>(d.results[0].score);
+        b.visible_fraction = narrowToFloat(d.results[0].score, bag().path(), what);
         b.instance = static_cast<std::uint32_t>(std::stoul(d.id.empty() ? "0" : d.id));
         out.push_back(b);
       }

@@ -1,12 +1,14 @@
 #include "semfuse/io/columns.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <map>
 #include <optional>
 
 #include "semfuse/core/error.hpp"
 #include "semfuse/core/log_prob.hpp"
+#include "semfuse/io/file_util.hpp"
 
 namespace semfuse::io {
 
@@ -128,22 +130,35 @@ core::PointCloud cloudFromColumns(const std::vector<Column>& columns,
   const Column* z = find({"z"});
   if (!x || !y || !z) throw FileError(path, "no x, y, z fields");
   const std::size_t n = x->values.size();
+  // A finite double beyond float's range may not be converted (undefined; found by
+  // fuzz_clouds): such a value is an error naming the point. NaN passes to the checks below.
+  const auto asFloat = [&](double v, std::size_t i, const std::string& field) {
+    return narrowToFloat(v, path, "point " + std::to_string(i) + ": " + field);
+  };
   core::PointCloud cloud;
   cloud.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
-    cloud.positions[i] = Eigen::Vector3d(x->values[i], y->values[i], z->values[i]).cast<float>();
+    cloud.positions[i] = {asFloat(x->values[i], i, "x"), asFloat(y->values[i], i, "y"), asFloat(z->values[i], i, "z")};
     if (!cloud.positions[i].allFinite()) {
       throw FileError(path, "point " + std::to_string(i) + " has a non-finite coordinate");
     }
   }
   if (const Column* c = find({"intensity", "reflectance", "remission", "scalar_intensity"})) {
-    for (std::size_t i = 0; i < n; ++i) cloud.intensity[i] = static_cast<float>(c->values[i]);
+    for (std::size_t i = 0; i < n; ++i) cloud.intensity[i] = asFloat(c->values[i], i, c->name);
   }
   if (const Column* c = find({"t", "time"})) {
-    for (std::size_t i = 0; i < n; ++i) cloud.time_offset_s[i] = static_cast<float>(c->values[i]);
+    for (std::size_t i = 0; i < n; ++i) cloud.time_offset_s[i] = asFloat(c->values[i], i, c->name);
   }
   if (const Column* c = find({"ring"})) {
-    for (std::size_t i = 0; i < n; ++i) cloud.ring[i] = static_cast<std::uint16_t>(c->values[i]);
+    for (std::size_t i = 0; i < n; ++i) {
+      const double v = c->values[i];
+      if (!(v >= 0 && v <= 65535) || v != std::floor(v)) {
+        char text[32];
+        std::snprintf(text, sizeof text, "%g", v);
+        throw FileError(path, "point " + std::to_string(i) + ": ring " + text + " is not a beam 0..65535");
+      }
+      cloud.ring[i] = static_cast<std::uint16_t>(v);
+    }
   }
   if (const Column* c = find({"label"})) {
     cloud.labels.resize(n);
@@ -167,7 +182,7 @@ core::PointCloud cloudFromColumns(const std::vector<Column>& columns,
     for (std::size_t i = 0; i < n; ++i) {
       double sum = 0;
       for (std::size_t k = 0; k < probs.size(); ++k) {
-        p[k] = static_cast<float>(probs[k]->values[i]);
+        p[k] = asFloat(probs[k]->values[i], i, probs[k]->name);
         sum += p[k];
         if (!(p[k] >= 0.0f && p[k] <= 1.0f)) {
           throw FileError(path, "point " + std::to_string(i) + ": prob_" + std::to_string(k) +

@@ -4,6 +4,8 @@
 
 #include <atomic>
 #include <cmath>
+#include <cstdio>
+#include <limits>
 #include <fstream>
 #include <sstream>
 
@@ -88,6 +90,15 @@ double parseDouble(const std::string& token, const std::filesystem::path& path,
                               std::to_string(column + 1) + ": '" + token + "' is not finite");
   }
   return value;
+}
+
+float narrowToFloat(double value, const std::filesystem::path& path, const std::string& what) {
+  if (std::isfinite(value) && std::fabs(value) > std::numeric_limits<float>::max()) {
+    char text[32];
+    std::snprintf(text, sizeof text, "%g", value);
+    throw FileError(path, what + " " + text + " is beyond float's range");
+  }
+  return static_cast<float>(value);
 }
 
 std::size_t parseCount(const std::string& token, const std::filesystem::path& path, std::size_t line_no, std::size_t column,

@@ -30,6 +30,10 @@ std::vector<std::string> splitWhitespace(const std::string& line);
 /// for anything else (garbage, trailing characters, nan, inf).
 double parseDouble(const std::string& token, const std::filesystem::path& path,
                    std::size_t line_no, std::size_t column);
+/// A double as a float: NaN and infinities pass (the callers check what they allow); a finite
+/// value beyond float's range is a core::FileError naming `path` and `what` (converting it
+/// would be undefined behaviour).
+float narrowToFloat(double value, const std::filesystem::path& path, const std::string& what);
 /// A whole token as a whole number from 0 to `max` (a header's count or size); core::FileError
 /// as parseDouble's, and for a fraction, a negative number or one above `max`.
 std::size_t parseCount(const std::string& token, const std::filesystem::path& path, std::size_t line_no, std::size_t column,

@@ -302,8 +302,9 @@ std::vector<KittiObject> readKittiObjects(const std::filesystem::path& path) {
       throw FileError(path, "line " + std::to_string(line_no) + ": occluded " + tok[2] + " is not -1, 0, 1, 2 or 3");
     o.occluded = static_cast<int>(v[2]);
     o.alpha = v[3];
-    o.box = {static_cast<float>(v[4]), static_cast<float>(v[5]), static_cast<float>(v[6]),
-             static_cast<float>(v[7])};
+    const std::string at = "line " + std::to_string(line_no) + ": box";
+    o.box = {narrowToFloat(v[4], path, at), narrowToFloat(v[5], path, at), narrowToFloat(v[6], path, at),
+             narrowToFloat(v[7], path, at)};
     if (!(o.box.x_max >= o.box.x_min && o.box.y_max >= o.box.y_min)) {
       throw FileError(path, "line " + std::to_string(line_no) + ": box has right < left or bottom < top");
     }

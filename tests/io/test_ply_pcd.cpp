@@ -101,6 +101,14 @@ TEST(Ply, MalformedFilesNameWhatIsWrong) {
     test::writeBytes(path, std::string("ply\nformat ascii 1.0\nelement vertex ") + count + "\nproperty float x\nend_header\n");
     SEMFUSE_EXPECT_THROW_WITH(readPly(path), std::string("line 3, value 3: '") + count + "' is not a count");
   }
+  // Values a float or a ring cannot hold (converting them would be undefined; fuzz_clouds).
+  for (const auto& [row, needle] : {std::pair<const char*, const char*>{"1e300 0 0 0", "point 0: x 1e+300 is beyond float's range"},
+                                    {"0 0 0 9.3e9", "point 0: ring 9.3e+09 is not a beam 0..65535"},
+                                    {"0 0 0 2.5", "point 0: ring 2.5 is not a beam"}}) {
+    test::writeBytes(path, std::string("ply\nformat ascii 1.0\nelement vertex 1\nproperty double x\nproperty double y\n"
+                                       "property double z\nproperty double ring\nend_header\n") + row + "\n");
+    SEMFUSE_EXPECT_THROW_WITH(readPly(path), needle);
+  }
   // A count the file cannot hold is refused before anything is allocated (fuzz_clouds: an
   // ascii header of 1,091,409,692 vertices asked for 8.7 GB).
   test::writeBytes(path, "ply\nformat ascii 1.0\nelement vertex 1091409692\nproperty float x\nend_header\n1\n");
