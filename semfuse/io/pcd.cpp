@@ -90,11 +90,9 @@ std::vector<Column> readPcdColumns(const std::filesystem::path& path) {
   const std::size_t available = bytes.size() - std::min(pos, bytes.size());
   std::size_t values = 0;
   for (const auto& f : fields) values += static_cast<std::size_t>(f.count);
-  if (data == "binary" && stride > 0 && n > available / stride) {
-    throw FileError(path, "truncated: " + std::to_string(n) + " points need " + std::to_string(pos + stride * n) +
-                              " bytes, the file has " + std::to_string(bytes.size()));
-  }
-  if (data == "ascii") checkPointsFit(n, 2 * values, available, path);
+  // Before the columns are allocated: binary points take the stride, ascii ones at least a
+  // digit and a separator per value.
+  if (data == "binary" || data == "ascii") checkPointsFit(n, data == "binary" ? stride : 2 * values, available, path);
   std::vector<Column> cols;
   for (const auto& f : fields) cols.push_back({f.name, f.type, std::vector<double>(data == "binary" || data == "ascii" ? n : 0)});
   if (data == "binary") {

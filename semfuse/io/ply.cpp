@@ -171,10 +171,11 @@ core::PointCloud readPly(const std::filesystem::path& path) {
 }
 
 void writePlyColumns(const std::filesystem::path& path, std::size_t n, const std::vector<Column>& cols,
-                     const std::string& comment) {
+                     const std::vector<std::string>& comments) {
   std::ostringstream header;
-  header << "ply\nformat binary_little_endian 1.0\ncomment " << comment << "\n"
-         << "element vertex " << n << "\n";
+  header << "ply\nformat binary_little_endian 1.0\n";
+  for (const auto& c : comments) header << "comment " << c << "\n";
+  header << "element vertex " << n << "\n";
   std::size_t stride = 0;
   for (const auto& c : cols) {
     if (c.values.size() != n) {
@@ -202,9 +203,9 @@ void writePlyColumns(const std::filesystem::path& path, std::size_t n, const std
 
 void writePly(const std::filesystem::path& path, const core::PointCloud& cloud,
               const core::LabelSpace* space, const CloudColumnsOptions& options) {
-  char comment[64];
-  std::snprintf(comment, sizeof comment, "semfuse point cloud\ncomment stamp_s %.9f", cloud.stamp_s);
-  writePlyColumns(path, cloud.size(), columnsFromCloud(cloud, space, options), comment);
+  char stamp[48];
+  std::snprintf(stamp, sizeof stamp, "stamp_s %.9f", cloud.stamp_s);
+  writePlyColumns(path, cloud.size(), columnsFromCloud(cloud, space, options), {"semfuse point cloud", stamp});
 }
 
 }  // namespace semfuse::io

@@ -16,9 +16,10 @@ namespace semfuse::io {
 
 void writePly(const std::filesystem::path& path, const core::PointCloud& cloud,
               const core::LabelSpace* space = nullptr, const CloudColumnsOptions& options = {});
-/// Writes `n` vertices of arbitrary columns (each with n values), binary little endian.
+/// Writes `n` vertices of arbitrary columns (each with n values), binary little endian, with a
+/// header "comment" line for each of `comments`.
 void writePlyColumns(const std::filesystem::path& path, std::size_t n, const std::vector<Column>& columns,
-                     const std::string& comment = "semfuse point cloud");
+                     const std::vector<std::string>& comments = {"semfuse point cloud"});
 /// Errors (core::FileError) name the header line or the vertex and byte offset at fault.
 core::PointCloud readPly(const std::filesystem::path& path);
 

@@ -39,7 +39,7 @@ void writeMapPly(const std::filesystem::path& path, const SemanticMap& map, cons
       for (std::size_t c = 0; c < C; ++c) cols[first_prob + c].values[i] = std::exp(lp[c]);
     }
   }
-  io::writePlyColumns(path, n, cols, "semfuse semantic map, voxel " + std::to_string(map.config().voxel_size_m) + " m");
+  io::writePlyColumns(path, n, cols, {"semfuse semantic map, voxel " + std::to_string(map.config().voxel_size_m) + " m"});
 }
 
 void writeMapKitti(const std::filesystem::path& bin, const std::filesystem::path& label, const SemanticMap& map,
