@@ -212,15 +212,15 @@ void bindCore(py::module_& m) {
   }, py::arg("path"), py::arg("cloud"), py::arg("space") = nullptr, py::arg("probabilities") = false,
         "Writes a binary PLY (atomically): positions, intensity, t, ring, label, class colours (with a label space), probabilities.");
   m.def("read_pcd", [](const std::filesystem::path& p) { return io::readPcd(p); }, py::arg("path"), "A PCD cloud (PCL).");
-  m.def("read_ouster_pcap", [](const std::filesystem::path& pcap, const std::filesystem::path& metadata) {
+  m.def("read_ouster_pcap", [](const std::filesystem::path& pcap, const std::filesystem::path& metadata, bool complete_only) {
     const io::OusterMetadata meta = io::OusterMetadata::read(metadata);
-    io::OusterPcapStats stats;
     std::vector<core::PointCloud> clouds;
-    for (const auto& scan : io::readOusterPcap(pcap, meta, &stats))
-      if (scan.complete()) clouds.push_back(io::ousterToCloud(scan, meta));
+    for (const auto& scan : io::readOusterPcap(pcap, meta))
+      if (scan.complete() || !complete_only) clouds.push_back(io::ousterToCloud(scan, meta));
     return clouds;
-  }, py::arg("pcap"), py::arg("metadata"), py::call_guard<py::gil_scoped_release>(),
-        "The complete frames of an Ouster packet capture as clouds in the sensor frame (metadata: the sensor's JSON).");
+  }, py::arg("pcap"), py::arg("metadata"), py::arg("complete_only") = false, py::call_guard<py::gil_scoped_release>(),
+        "The frames of an Ouster packet capture as clouds in the sensor frame (metadata: the sensor's JSON), as `semfuse "
+        "info` lists them: partial frames too (a capture may start or end mid-frame), unless complete_only.");
 
   py::class_<mapping::SemanticMap>(m, "SemanticMap",
                                    "The allocentric semantic voxel map (paper Sec. 3.4): per voxel C class log-probabilities fused "

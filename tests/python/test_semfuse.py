@@ -111,11 +111,14 @@ def test_real_semantickitti_scan(space):
     assert (labels != 255).mean() > 0.9
 
 
-def test_real_ouster_pcap():
-    pcap = next(shared("ouster_more").glob("OS-2*.pcap"))
-    clouds = semfuse.read_ouster_pcap(pcap, pcap.with_suffix(".json"))
-    assert len(clouds) >= 1 and len(clouds[0]) > 10000
-    assert np.isfinite(clouds[0].positions).all()
+def test_real_ouster_pcaps():
+    # Every recording in ../shared; the OS-1's holds one partial frame (128 of 1024 columns).
+    points = {}
+    for pcap in sorted(shared("ouster_more").glob("*.pcap")) + sorted(shared("ouster_os0_128").glob("*.pcap")):
+        clouds = semfuse.read_ouster_pcap(pcap, pcap.with_suffix(".json"))
+        assert len(clouds) >= 1 and np.isfinite(clouds[0].positions).all()
+        points[pcap.name.split("_")[0]] = (len(clouds[0]), len(semfuse.read_ouster_pcap(pcap, pcap.with_suffix(".json"), complete_only=True)))
+    assert points == {"OS-1-128": (16373, 0), "OS-2-128-U1": (119682, 1), "OS-0-128-U1": (97299, 1)}
 
 
 def test_sequence(sequence):
