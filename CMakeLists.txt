@@ -9,11 +9,15 @@ endif()
 option(SEMFUSE_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(SEMFUSE_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(SEMFUSE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(SEMFUSE_TSAN "Build with ThreadSanitizer (not with SEMFUSE_SANITIZE)" OFF)
 option(SEMFUSE_WERROR "Treat warnings as errors on semfuse targets" ON)
 option(SEMFUSE_FUZZ "Build the libFuzzer targets (clang; implies the sanitizers)" OFF)
 option(SEMFUSE_PYTHON "Build the Python module (import semfuse; pybind11)" ON)
 if(SEMFUSE_FUZZ)
   set(SEMFUSE_SANITIZE ON)
+endif()
+if(SEMFUSE_TSAN AND SEMFUSE_SANITIZE)
+  message(FATAL_ERROR "SEMFUSE_TSAN and SEMFUSE_SANITIZE exclude each other: ThreadSanitizer runs alone")
 endif()
 # The portable default targets the compiler's baseline (x86-64: SSE2, no FMA). On the robot's
 # own computer, -DSEMFUSE_ARCH=native (or x86-64-v3, armv8.2-a, ...) lets the vectorised
@@ -57,7 +61,7 @@ set(SEMFUSE_SHARED_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../shared" CACHE PATH
 
 add_subdirectory(semfuse)
 add_subdirectory(apps)
-if(SEMFUSE_PYTHON AND NOT SEMFUSE_SANITIZE)
+if(SEMFUSE_PYTHON AND NOT SEMFUSE_SANITIZE AND NOT SEMFUSE_TSAN)
   # Python loads the module into its own process: the sanitizers' runtimes would have to be
   # preloaded, so the sanitizer builds leave it out.
   set(Python3_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Debian's Python, whose python3-* packages the module's tests use")

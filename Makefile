@@ -2,11 +2,12 @@
 # packages (scripts/install-deps.sh), configure, build and run.
 BUILD      ?= build
 ASAN_BUILD ?= build-asan
+TSAN_BUILD ?= build-tsan
 JOBS       ?= $(shell nproc)
 PREFIX     ?= /usr/local
 CMAKE_ARGS ?=
 
-.PHONY: all deps configure build test test-asan package-test fuzz-smoke ci demo bench install clean
+.PHONY: all deps configure build test test-asan test-tsan package-test fuzz-smoke ci demo bench install clean
 
 all: build
 
@@ -36,6 +37,16 @@ test-asan: deps
 	cmake --build $(ASAN_BUILD) -j$(JOBS) --target test_core test_geometry test_io test_fusion test_mapping test_labelprop test_perception test_learning test_pipeline
 	cd $(ASAN_BUILD) && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
 	  ctest --output-on-failure -j$(JOBS) -L '^(core|geometry|io|fusion|mapping|labelprop|perception|learning|pipeline)$$'
+
+# The pipeline's stage threads, queues and frame buffers, and the fusion, under
+# ThreadSanitizer (docs/testing.md says what it covers and what it cannot: LibTorch and TBB
+# are not instrumented).
+test-tsan: deps
+	cmake -S . -B $(TSAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$(ASAN_FLAGS)" \
+	  -DSEMFUSE_TSAN=ON -DSEMFUSE_BUILD_BENCH=OFF $(CMAKE_ARGS)
+	cmake --build $(TSAN_BUILD) -j$(JOBS) --target test_fusion test_pipeline
+	cd $(TSAN_BUILD) && TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" \
+	  ctest --output-on-failure -j$(JOBS) -L '^(fusion|pipeline)$$'
 
 # Installs into a temporary prefix, builds a consumer project with find_package(semfuse) and
 # imports the installed Python module.
@@ -81,4 +92,4 @@ install: build
 	cmake --install $(BUILD) --prefix $(PREFIX)
 
 clean:
-	rm -rf $(BUILD) $(ASAN_BUILD)
+	rm -rf $(BUILD) $(ASAN_BUILD) $(TSAN_BUILD)

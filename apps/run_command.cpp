@@ -6,6 +6,7 @@
 #include "info_command.hpp"
 #include "progress.hpp"
 #include "semfuse/workflows/demo.hpp"
+#include "semfuse/workflows/soak.hpp"
 #include "semfuse/workflows/text.hpp"
 
 namespace semfuse::apps {
@@ -95,6 +96,40 @@ void addRunCommands(CLI::App& app, const GlobalOptions& global) {
       const workflows::RunSummary s = workflows::runDemo(o->demo, loadLabelSpace(global), feedback);
       feedback.finish();
       printSummary(s);
+    });
+  }
+  {
+    auto* cmd = app.add_subcommand("soak", "A long live-simulated flight through the whole pipeline in real time, with faults injected: "
+                                           "memory, map size, drops and latency every minute (docs/testing.md)");
+    auto o = std::make_shared<workflows::SoakOptions>();
+    cmd->add_option("--duration", o->duration_s, "seconds of flight")->capture_default_str();
+    cmd->add_option("--out", o->out, "output folder")->capture_default_str();
+    cmd->add_option("--config", o->config, "pipeline config YAML (default: the built-in defaults)");
+    cmd->add_option("--lidar-model", o->lidar.model, "LiDAR network (\"\": the simulator's LiDAR model)")->capture_default_str();
+    cmd->add_option("--seed", o->seed, "world, flight and noise seed")->capture_default_str();
+    cmd->add_option("--sample-every", o->sample_every_s, "seconds of flight per row of soak.csv")->capture_default_str();
+    cmd->add_flag("!--no-faults", o->faults, "inject no faults");
+    cmd->callback([o, &global] {
+      using workflows::fixed;
+      ConsoleFeedback feedback;
+      const workflows::SoakSummary s = workflows::runSoak(*o, loadLabelSpace(global), feedback);
+      feedback.finish();
+      const pipeline::PipelineReport& rep = s.timing;
+      std::cout << "\n" << rep.table() << "\nLiDAR output " << fixed(rep.cloud_hz, 2) << " Hz, images " << fixed(rep.image_hz, 2)
+                << " Hz per camera, CPU load " << fixed(100 * rep.cpu_load, 1) << " %, peak memory " << fixed(rep.peak_rss_mb, 0) << " MiB\n"
+                << "memory from " << fixed(s.plateau_from_s / 60, 1) << " min: " << fixed(s.rss_plateau_min_mb, 0) << " to "
+                << fixed(s.rss_plateau_max_mb, 0) << " MiB (" << fixed(100 * s.rssSpread(), 1) << " %); map " << s.map_voxels
+                << " voxels; scan latency p50 " << fixed(s.latency_p50_ms, 1) << " ms, p95 " << fixed(s.latency_p95_ms, 1) << " ms, p99 "
+                << fixed(s.latency_p99_ms, 1) << " ms, max " << fixed(s.latency_max_ms, 1) << " ms\n";
+      for (const auto& f : s.faults) {
+        std::cout << "fault " << f.kind << " at " << fixed(f.at_s, 1) << " s: injected " << f.injected << ", expected " << f.expected
+                  << ", counted " << f.counted << (f.accounted() ? "" : "  MISMATCH") << "\n";
+      }
+      for (const auto& b : s.balance) {
+        if (b.unaccounted) std::cout << "stage " << b.stage << ": " << b.unaccounted << " inputs unaccounted for\n";
+      }
+      std::cout << "soak record: " << (fs::path(o->out) / "soak.md").string() << "\n";
+      if (!s.ok()) throw std::runtime_error("soak: a fault or an input went uncounted (see above)");
     });
   }
 }

@@ -177,6 +177,15 @@ add_test(NAME cli.run_broken_manifest COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/c
          ${CMAKE_CURRENT_BINARY_DIR}/cli-sim ${CMAKE_CURRENT_BINARY_DIR}/cli-run-broken)
 set_tests_properties(cli.run_broken_manifest PROPERTIES FIXTURES_REQUIRED cli_sim
                      PASS_REGULAR_EXPRESSION "sequence.yaml: field 'lidars.0..width' missing.*exit status 1")
+# A short soak: a live-simulated flight in real time through the pipeline with the committed
+# LiDAR network, with every fault injected; it exits non-zero if one is not counted. RUN_SERIAL:
+# real-time playback measures nothing useful with other tests on the cores.
+add_test(NAME cli.soak COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> soak --duration 12 --sample-every 3
+         --out ${CMAKE_CURRENT_BINARY_DIR}/cli-soak)
+set_tests_properties(cli.soak PROPERTIES WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} RUN_SERIAL TRUE PASS_REGULAR_EXPRESSION
+  "soak: 120 scans, 3 cameras; real-time playback.*LiDAR: network models/lidar/labelprop_os0/last.ts; faults on.*soak: [0-9.]+ min, [0-9]+/120 scans; RSS [0-9]+ MiB; map [1-9][0-9]* voxels.*whole process.*fault camera-outage at 3.0 s: injected [1-9].*fault camera-outage at 6.0 s: injected [1-9].*fault out-of-order at 4.8 s: injected 20, expected 20, counted 20.*fault nan-returns at 7.2 s: injected [1-9][0-9]*, expected.*soak record: .*cli-soak/soak.md")
+add_test(NAME cli.soak_too_short COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> soak --duration 5 --out ${CMAKE_CURRENT_BINARY_DIR}/cli-soak-bad)
+set_tests_properties(cli.soak_too_short PROPERTIES PASS_REGULAR_EXPRESSION "soak: the duration must be at least 10 s")
 # The flight as a ROS 2 bag: export-bag, the pipeline from the bag recording its outputs,
 # both files read by the independent tools, and broken bags.
 set(CLI_BAG ${CMAKE_CURRENT_BINARY_DIR}/cli-bag)

@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "semfuse/core/error.hpp"
+#include "semfuse/core/logging.hpp"
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/io/image_io.hpp"
 #include "semfuse/io/kitti.hpp"
@@ -325,7 +326,19 @@ Sequence Sequence::fromStore(fs::path source, SequenceManifest manifest, geometr
 }
 
 RangeScan Sequence::readScan(const LidarStream& stream, std::size_t index) const {
-  if (store_) return store_->readScan(stream, index);
+  if (store_) {
+    RangeScan s = store_->readScan(stream, index);
+    std::size_t bad = 0;
+    for (float& r : s.range_m) {
+      if (!(r >= 0) || !std::isfinite(r)) r = 0, ++bad;
+    }
+    if (bad) {
+      *non_finite_ += bad;
+      core::logWarn(dir_.string() + ": scan " + std::to_string(index) + " of " + stream.name + ": " + std::to_string(bad) +
+              " ranges not finite or negative, taken as no return");
+    }
+    return s;
+  }
   const fs::path path = scanPath(dir_, stream, index);
   const auto arrays = readNpz(path);
   auto get = [&](const char* name) -> const NpyArray& {

@@ -3,6 +3,7 @@
 /// intrinsics, extrinsics T_B_S, rates, stamps files), the base trajectory, LiDAR scans as
 /// compact range images in .npz (numpy-readable), camera images as PNG, and ground truth.
 
+#include <atomic>
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -130,7 +131,11 @@ class Sequence {
   const std::filesystem::path& dir() const { return dir_; }
   const geometry::Trajectory& trajectory() const { return trajectory_; }
 
+  /// A scan from a store is checked: a range that is not finite or is negative (a driver's
+  /// NaN, a fault) becomes no return, logged and counted (nonFiniteRanges()).
   RangeScan readScan(const LidarStream& stream, std::size_t index) const;
+  /// Ranges turned into no return by readScan so far, over every copy of this sequence.
+  std::uint64_t nonFiniteRanges() const { return non_finite_->load(); }
   /// An image of a camera frame: "rgb", "depth", "thermal", "label" or "instance".
   cv::Mat readCameraImage(const CameraStream& stream, const std::string& what,
                           std::size_t index) const;
@@ -145,6 +150,7 @@ class Sequence {
   SequenceManifest manifest_;
   geometry::Trajectory trajectory_;
   std::shared_ptr<const SequenceStore> store_;  ///< null: the files in dir_
+  std::shared_ptr<std::atomic<std::uint64_t>> non_finite_ = std::make_shared<std::atomic<std::uint64_t>>(0);
 };
 
 /// Points of a range scan in the sensor frame: p = r (cos el cos az, cos el sin az, sin el)

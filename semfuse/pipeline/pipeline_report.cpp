@@ -66,6 +66,7 @@ std::string PipelineReport::json() const {
   j["scans_out"] = scans_out;
   j["events_out_of_order"] = events_out_of_order;
   j["events_unknown_stream"] = events_unknown_stream;
+  j["ranges_non_finite"] = ranges_non_finite;
   j["images_out"] = images_out;
   j["cloud_hz"] = cloud_hz;
   j["image_hz_per_camera"] = image_hz;

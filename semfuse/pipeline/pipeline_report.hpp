@@ -3,6 +3,7 @@
 /// paper's Table 2), as Markdown, CSV and JSON.
 
 #include <cstddef>
+#include <cstdint>
 #include <map>
 #include <string>
 #include <vector>
@@ -41,6 +42,7 @@ struct PipelineReport {
   std::size_t scans_out = 0, images_out = 0;
   std::size_t events_out_of_order = 0;  ///< older than the event before them: skipped (logged)
   std::size_t events_unknown_stream = 0;  ///< of a stream the runtime does not run: skipped
+  std::uint64_t ranges_non_finite = 0;    ///< LiDAR ranges not finite: taken as no return (logged)
   double cloud_hz = 0;       ///< fused, mapped scans per second (first to last output)
   double image_hz = 0;       ///< fused images per second per RGB-D camera (likewise)
   double scan_latency_median_ms = 0, scan_latency_p95_ms = 0;

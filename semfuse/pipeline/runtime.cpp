@@ -232,6 +232,7 @@ PipelineReport Runtime::run(SensorSource& source, const PipelineSinks& sinks,
   stages.start();
   ctx.wall0 = Clock::now();
   const double cpu0 = processCpuSeconds();
+  const std::uint64_t non_finite0 = s.sequence.nonFiniteRanges();
   SourceStage playback(ctx, s.lidar, stages.lidar(), stages.cameras());
   playback.play(source);
   stages.shutDown();
@@ -245,6 +246,7 @@ PipelineReport Runtime::run(SensorSource& source, const PipelineSinks& sinks,
   rep.peak_rss_mb = peakResidentMemoryMb();
   rep.events_out_of_order = playback.outOfOrder();
   rep.events_unknown_stream = playback.unknownStream();
+  rep.ranges_non_finite = s.sequence.nonFiniteRanges() - non_finite0;
   stages.report(playback, rep);
   return rep;
 }

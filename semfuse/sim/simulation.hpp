@@ -49,7 +49,9 @@ struct SimulationConfig {
   /// ground truth); depth, thermal and ground truth are always lossless.
   int rgb_jpeg_quality = 95;
   std::uint64_t noise_seed = 1;
-  void validate() const;
+  /// duration_s at most `max_duration_s`: an hour for a recording (about 40 GB at the demo's
+  /// rates), longer for a live simulation, which stores nothing.
+  void validate(double max_duration_s = 3600) const;
 };
 
 struct SimulationStats {
@@ -70,5 +72,19 @@ using ProgressCallback = std::function<void(std::size_t, std::size_t)>;
 SimulationStats runSimulation(const SimulationConfig& config, const core::LabelSpace& space,
                               const std::filesystem::path& out_dir,
                               const ProgressCallback& progress = {});
+
+/// A simulated sequence rendered on demand (a live simulation): the manifest, trajectory and
+/// world of runSimulation(cfg) without its files. Every scan and camera frame is ray cast
+/// when it is read, with the same noise seeds as runSimulation, so it equals the recorded
+/// one up to the files' quantisation; nothing is stored, and a flight of any length runs in
+/// constant memory (`semfuse soak`). Reads may come from several threads, one per stream at
+/// a time being the fast case: each stream has its own ray caster. No ground-truth map.
+struct LiveSimulationOptions {
+  /// Called on every scan after it is cast, before it is returned: fault injection (the
+  /// soak's NaN returns). Empty: none. May be called from several threads.
+  std::function<void(std::size_t scan, io::RangeScan&)> tamper_scan;
+};
+io::Sequence simulateLive(const SimulationConfig& config, const core::LabelSpace& space,
+                          LiveSimulationOptions options = {});
 
 }  // namespace semfuse::sim

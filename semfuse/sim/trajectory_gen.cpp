@@ -10,7 +10,7 @@ namespace semfuse::sim {
 
 void FlightConfig::validate() const {
   auto bad = [](const std::string& f, const std::string& why) { throw std::invalid_argument("FlightConfig." + f + ": " + why); };
-  if (!(duration_s > 0 && duration_s <= 3600)) bad("duration_s", "must be in (0, 3600]");
+  if (!(duration_s > 0 && duration_s <= kMaxTrajectoryDurationS)) bad("duration_s", "must be in (0, 86400]");
   if (!(rate_hz >= 10 && rate_hz <= 1000)) bad("rate_hz", "must be in [10, 1000]");
   if (!(min_altitude_m > 0 && max_altitude_m >= min_altitude_m)) bad("min_altitude_m/max_altitude_m", "need 0 < min <= max");
   if (!(max_speed_mps > 0 && max_speed_mps <= 30)) bad("max_speed_mps", "must be in (0, 30]");
@@ -18,7 +18,7 @@ void FlightConfig::validate() const {
 
 void DriveConfig::validate() const {
   auto bad = [](const std::string& f, const std::string& why) { throw std::invalid_argument("DriveConfig." + f + ": " + why); };
-  if (!(duration_s > 0 && duration_s <= 3600)) bad("duration_s", "must be in (0, 3600]");
+  if (!(duration_s > 0 && duration_s <= kMaxTrajectoryDurationS)) bad("duration_s", "must be in (0, 86400]");
   if (!(rate_hz >= 10 && rate_hz <= 1000)) bad("rate_hz", "must be in [10, 1000]");
   if (!(speed_mps > 0 && speed_mps <= 40)) bad("speed_mps", "must be in (0, 40]");
 }

@@ -8,6 +8,9 @@
 
 namespace semfuse::sim {
 
+/// The longest trajectory generated: a day (the soak flies an hour, the recorded flights less).
+inline constexpr double kMaxTrajectoryDurationS = 86400.0;
+
 struct FlightConfig {
   double duration_s = 30.0;
   double rate_hz = 100.0;

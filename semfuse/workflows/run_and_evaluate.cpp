@@ -152,26 +152,6 @@ std::string syncLine(const std::map<std::string, pipeline::FrameSyncStats>& m) {
   return s.str();
 }
 
-pipeline::PipelineConfig effectiveConfig(const RunOptions& o) {
-  pipeline::PipelineConfig cfg = o.config.empty() ? pipeline::PipelineConfig() : pipeline::loadPipelineConfig(o.config);
-  if (o.playback) cfg.playback = *o.playback;
-  if (o.speed > 0) cfg.speed = o.speed;
-  if (o.duration_s >= 0) cfg.duration_s = o.duration_s;
-  if (o.adjust) o.adjust(cfg);
-  if (!o.lidar.model.empty()) {
-    cfg.lidar_backend = pipeline::Backend::kNetwork;
-    cfg.lidar_model = o.lidar.model;
-    if (!o.lidar.norm.empty()) cfg.lidar_norm = o.lidar.norm;
-    cfg.lidar_adapt = o.lidar.adapt;
-  }
-  cfg.validate();
-  return cfg;
-}
-
-std::string playbackWords(const pipeline::PipelineConfig& cfg) {
-  return cfg.playback == pipeline::Playback::kRealTime ? "real-time playback at " + fixed(cfg.speed, 2) + "x" : std::string("as fast as possible");
-}
-
 /// The report's head: what ran on what.
 std::string describeRun(const RunOptions& o, const io::Sequence& seq, const pipeline::Runtime& runtime, const pipeline::PipelineReport& rep) {
   const pipeline::PipelineConfig& cfg = runtime.config();
@@ -317,6 +297,26 @@ void writeRunView(const RunOptions& o, const io::Sequence& seq, const mapping::S
 }
 
 }  // namespace
+
+pipeline::PipelineConfig effectiveConfig(const RunOptions& o) {
+  pipeline::PipelineConfig cfg = o.config.empty() ? pipeline::PipelineConfig() : pipeline::loadPipelineConfig(o.config);
+  if (o.playback) cfg.playback = *o.playback;
+  if (o.speed > 0) cfg.speed = o.speed;
+  if (o.duration_s >= 0) cfg.duration_s = o.duration_s;
+  if (o.adjust) o.adjust(cfg);
+  if (!o.lidar.model.empty()) {
+    cfg.lidar_backend = pipeline::Backend::kNetwork;
+    cfg.lidar_model = o.lidar.model;
+    if (!o.lidar.norm.empty()) cfg.lidar_norm = o.lidar.norm;
+    cfg.lidar_adapt = o.lidar.adapt;
+  }
+  cfg.validate();
+  return cfg;
+}
+
+std::string playbackWords(const pipeline::PipelineConfig& cfg) {
+  return cfg.playback == pipeline::Playback::kRealTime ? "real-time playback at " + fixed(cfg.speed, 2) + "x" : std::string("as fast as possible");
+}
 
 io::Sequence openRunInput(const RunOptions& o) {
   if (o.bag.empty()) return io::Sequence::open(o.sequence);

@@ -79,6 +79,12 @@ struct RunSummary {
 /// 848x480 frame, plenty for IoU over a flight, at a sixteenth of the evaluation's CPU.
 constexpr int kPixelStride = 4;
 
+/// The pipeline config of a run: the config file (or the defaults) with the
+/// options' overrides (playback, speed, duration, adjust, the LiDAR model), validated.
+pipeline::PipelineConfig effectiveConfig(const RunOptions& options);
+/// "real-time playback at 1.00x" or "as fast as possible".
+std::string playbackWords(const pipeline::PipelineConfig& config);
+
 /// The sequence a run reads: the bag through its topic mapping, or the sequence folder.
 io::Sequence openRunInput(const RunOptions& options);
 

@@ -23,9 +23,7 @@ nlohmann::json detectionJson(const eval::DetectionScore& s) {
 
 }  // namespace
 
-void simulate(const SimulateOptions& o, const core::LabelSpace& space, const Feedback& feedback) {
-  std::optional<tbb::global_control> threads;
-  if (o.threads > 0) threads.emplace(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(o.threads));
+sim::SimulationConfig simulationConfig(const SimulateOptions& o) {
   sim::SimulationConfig cfg;
   const bool preset = o.world == "campus" || o.world == "disaster";
   cfg.world = preset ? sim::presetWorldConfig(o.world, o.seed) : sim::loadWorldConfig(o.world);
@@ -45,6 +43,13 @@ void simulate(const SimulateOptions& o, const core::LabelSpace& space, const Fee
   cfg.rgb_jpeg_quality = o.rgb_png ? 0 : o.rgb_jpeg_quality;
   cfg.noise_seed = sim::deriveSeed(cfg.world.seed, 7, traj_seed);
   cfg.name = cfg.world.preset + (o.drive ? "-drive-" : "-flight-") + std::to_string(cfg.world.seed) + "-" + std::to_string(traj_seed);
+  return cfg;
+}
+
+void simulate(const SimulateOptions& o, const core::LabelSpace& space, const Feedback& feedback) {
+  std::optional<tbb::global_control> threads;
+  if (o.threads > 0) threads.emplace(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(o.threads));
+  const sim::SimulationConfig cfg = simulationConfig(o);
   std::ostringstream head;
   head << "semfuse simulate: " << cfg.name << ", " << o.duration_s << " s, LiDAR " << cfg.rig.lidar.name << " " << cfg.rig.lidar.columns
        << "x" << cfg.rig.lidar.beam_elevations_deg.size() << ", " << cfg.rig.cameras.size() << " cameras -> " << o.out;

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "semfuse/core/label_space.hpp"
+#include "semfuse/sim/simulation.hpp"
 #include "semfuse/workflows/feedback.hpp"
 
 namespace semfuse::workflows {
@@ -27,6 +28,8 @@ struct SimulateOptions {
   double lidar_tilt_deg = 0;  ///< drives: the LiDAR rolled about the driving direction (Paris-CARLA-3D's tilted sensor)
 };
 
+/// The simulator's settings for these options (what `semfuse simulate` and `semfuse soak` fly).
+sim::SimulationConfig simulationConfig(const SimulateOptions& options);
 /// Simulates and writes the sequence; says what it does, progress "simulating" per scan.
 void simulate(const SimulateOptions& options, const core::LabelSpace& space, const Feedback& feedback = {});
 

@@ -1,9 +1,11 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <atomic>
 #include <fstream>
 #include <set>
 
+#include "semfuse/core/error.hpp"
 #include "semfuse/core/label_space.hpp"
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/io/sequence.hpp"
@@ -248,6 +250,68 @@ TEST(Simulation, SequenceReadsBackWithGroundTruth) {
   manifest.replace(manifest.find("rate_hz"), 7, "rate_xx");
   io::atomicWriteText(dir / "sequence.yaml", manifest);
   SEMFUSE_EXPECT_THROW_WITH(io::Sequence::open(dir.path()), "field 'lidars[0].rate_hz' missing");
+}
+
+// The live simulation renders on read what runSimulation records: the same stamps, and the
+// same scans and frames up to the files' quantisation.
+TEST(Simulation, LiveSimulationReadsWhatTheRecordingHolds) {
+  test::TempDir dir;
+  SimulationConfig cfg = tinyConfig();
+  cfg.rgb_jpeg_quality = 0;  // lossless, to compare pixels
+  runSimulation(cfg, space(), dir.path());
+  const io::Sequence rec = io::Sequence::open(dir.path());
+  std::atomic<int> tampered{0};
+  LiveSimulationOptions opt;
+  opt.tamper_scan = [&](std::size_t scan, io::RangeScan& s) {
+    if (scan == 1) s.range_m[5] = std::numeric_limits<float>::quiet_NaN(), s.range_m[6] = -1.0f, ++tampered;
+  };
+  const io::Sequence live = simulateLive(cfg, space(), opt);
+  EXPECT_FALSE(live.hasGroundTruthVoxels());
+  const auto& l = rec.manifest().lidars[0];
+  // The same stamps, to the manifest's printed precision.
+  const auto same = [](const std::vector<double>& a, const std::vector<double>& b, const std::string& what) {
+    ASSERT_EQ(a.size(), b.size()) << what;
+    for (std::size_t i = 0; i < a.size(); ++i) EXPECT_NEAR(a[i], b[i], 1e-9) << what << " " << i;
+  };
+  same(live.manifest().lidars[0].stamps_s, l.stamps_s, l.name);
+  ASSERT_EQ(live.manifest().cameras.size(), rec.manifest().cameras.size());
+  for (std::size_t c = 0; c < rec.manifest().cameras.size(); ++c) {
+    same(live.manifest().cameras[c].stamps_s, rec.manifest().cameras[c].stamps_s, rec.manifest().cameras[c].name);
+  }
+  for (std::size_t k = 0; k < l.stamps_s.size(); ++k) {
+    const io::RangeScan a = rec.readScan(l, k), b = live.readScan(live.manifest().lidars[0], k);
+    ASSERT_EQ(a.range_m.size(), b.range_m.size());
+    EXPECT_EQ(a.label, b.label);
+    EXPECT_EQ(a.intensity, b.intensity);
+    std::size_t off = 0;
+    for (std::size_t i = 0; i < a.range_m.size(); ++i) off += std::fabs(a.range_m[i] - b.range_m[i]) > 0.5 * l.range_unit_m + 1e-6;
+    // Scan 1's two tampered ranges became no return, and were counted.
+    EXPECT_EQ(off, k == 1 ? (a.range_m[5] > 0) + (a.range_m[6] > 0) : 0u) << "scan " << k;
+    if (k == 1) {
+      EXPECT_EQ(b.range_m[5], 0.0f);
+      EXPECT_EQ(b.range_m[6], 0.0f);
+    }
+  }
+  EXPECT_EQ(tampered, 1);
+  EXPECT_EQ(live.nonFiniteRanges(), 2u);
+  for (const auto& cam : rec.manifest().cameras) {
+    const auto& lc = live.manifest().camera(cam.name);
+    for (std::size_t i = 0; i < cam.stamps_s.size(); ++i) {
+      for (const char* what : {"rgb", "depth", "thermal", "label", "instance"}) {
+        cv::Mat a;
+        try {
+          a = rec.readCameraImage(cam, what, i);
+        } catch (const core::FileError&) {
+          continue;  // this camera has no such image
+        }
+        const cv::Mat b = live.readCameraImage(lc, what, i);
+        ASSERT_EQ(a.size(), b.size()) << cam.name << " " << what;
+        EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0.0) << cam.name << " " << what << " frame " << i;
+      }
+      EXPECT_EQ(rec.readBoxes(cam, i).size(), live.readBoxes(lc, i).size());
+    }
+  }
+  SEMFUSE_EXPECT_THROW_WITH(live.readCameraImage(live.manifest().camera("thermal"), "rgb", 0), "camera 'thermal' has no rgb image");
 }
 
 TEST(Simulation, RgbAsJpegIsRecordedAndReadBack) {

@@ -20,10 +20,14 @@ namespace semfuse::test {
 template <typename Tag>
 class SimulatedFlight : public ::testing::Test {
  protected:
-  /// The campus world of seed 1 with the given duration, rig and ground-truth map.
+  /// The campus world of seed 1 (or $SEMFUSE_TEST_SEED: scripts/seed-sweep.sh runs the
+  /// flight suites over several worlds, flights and noise draws, to set their floors) with
+  /// the given duration, rig and ground-truth map.
   static sim::SimulationConfig campus(double duration_s, bool ground_truth_map) {
     sim::SimulationConfig cfg;
-    cfg.world = sim::presetWorldConfig("campus", 1);
+    const std::uint64_t seed = testSeed();
+    cfg.world = sim::presetWorldConfig("campus", seed);
+    cfg.flight.seed = cfg.noise_seed = seed;
     cfg.duration_s = duration_s;
     cfg.ground_truth_map = ground_truth_map;
     return cfg;

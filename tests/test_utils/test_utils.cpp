@@ -5,6 +5,7 @@
 #include <atomic>
 #include <cstdlib>
 #include <fstream>
+#include <stdexcept>
 #include <random>
 
 namespace semfuse::test {
@@ -33,6 +34,15 @@ std::optional<std::filesystem::path> sharedDataDir() {
 bool sharedRequired() {
   const char* v = std::getenv("SEMFUSE_REQUIRE_SHARED");
   return v != nullptr && std::string(v) == "1";
+}
+
+std::uint64_t testSeed() {
+  const char* v = std::getenv("SEMFUSE_TEST_SEED");
+  if (v == nullptr || *v == '\0') return 1;
+  char* end = nullptr;
+  const unsigned long long seed = std::strtoull(v, &end, 10);
+  if (*end != '\0' || seed == 0) throw std::invalid_argument(std::string("SEMFUSE_TEST_SEED: '") + v + "' is not a positive whole number");
+  return seed;
 }
 
 void writeBytes(const std::filesystem::path& path, const std::string& bytes) {

@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdint>
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -51,6 +52,9 @@ std::optional<std::filesystem::path> sharedDataDir();
 std::filesystem::path sharedDataPath();
 /// Whether SEMFUSE_REQUIRE_SHARED=1: real-data tests fail instead of skipping.
 bool sharedRequired();
+
+/// The seed of the simulated flights of the scenario suites: $SEMFUSE_TEST_SEED, else 1.
+std::uint64_t testSeed();
 
 /// Writes raw bytes to a file (for malformed-input tests).
 void writeBytes(const std::filesystem::path& path, const std::string& bytes);

@@ -90,6 +90,8 @@ TEST_F(Flight, RunAndEvaluateGivesEveryResultByNameAndWritesThem) {
   EXPECT_GT(ev.map->observed, 0u);
   // The simulator's LiDAR model is fused with the cameras' error models: inside the cameras'
   // view the fused cloud is better than the LiDAR alone (the paper's Table 3).
+  std::printf("run on a 1.6 s flight: camera-FoV mIoU LiDAR %.1f %%, fused %.1f %% (points), fused %.1f %% (point-vs-map)\n",
+              100 * ev.lidar.point_fov.meanIou(), 100 * ev.fused.point_fov.meanIou(), 100 * ev.fused.map_fov.meanIou());
   EXPECT_GT(ev.fused.point_fov.meanIou(), ev.lidar.point_fov.meanIou());
   EXPECT_GT(ev.fused.map_fov.meanIou(), 0.3);
   // The rows are the typed results under their display names, and metrics.json holds them.
