@@ -38,15 +38,19 @@ test-asan: deps
 	cd $(ASAN_BUILD) && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
 	  ctest --output-on-failure -j$(JOBS) -L '^(core|geometry|io|fusion|mapping|labelprop|perception|learning|pipeline)$$'
 
-# The pipeline's stage threads, queues and frame buffers, and the fusion, under
-# ThreadSanitizer (docs/testing.md says what it covers and what it cannot: LibTorch and TBB
-# are not instrumented).
+# The pipeline's threads (stages, queues, frame buffers, shared frames, the run's control)
+# and the fusion under ThreadSanitizer, TBB on one thread (tests/test_utils/tsan_tbb.cpp:
+# libtbb is not instrumented), with the suppressions of tests/tsan.supp (inside GDAL and
+# libtbb only). The scenario suite (Flight.*) is left out: it fuses on the test's one thread.
+# Each program runs whole, in one process: the pipeline suite simulates its flight once
+# (ctest's process per test would simulate it for each, three times the time under TSan).
+TSAN_OPTIONS_ALL = halt_on_error=1 second_deadlock_stack=1 suppressions=$(CURDIR)/tests/tsan.supp
 test-tsan: deps
 	cmake -S . -B $(TSAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$(ASAN_FLAGS)" \
 	  -DSEMFUSE_TSAN=ON -DSEMFUSE_BUILD_BENCH=OFF $(CMAKE_ARGS)
 	cmake --build $(TSAN_BUILD) -j$(JOBS) --target test_fusion test_pipeline
-	cd $(TSAN_BUILD) && TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" \
-	  ctest --output-on-failure -j$(JOBS) -L '^(fusion|pipeline)$$'
+	TSAN_OPTIONS="$(TSAN_OPTIONS_ALL)" $(TSAN_BUILD)/tests/test_fusion
+	TSAN_OPTIONS="$(TSAN_OPTIONS_ALL)" $(TSAN_BUILD)/tests/test_pipeline --gtest_filter='-Flight.*'
 
 # Installs into a temporary prefix, builds a consumer project with find_package(semfuse) and
 # imports the installed Python module.
@@ -66,7 +70,7 @@ fuzz-smoke: deps
 	bash scripts/fuzz.sh 30
 
 # What CI runs (.ci/run).
-ci: test test-asan package-test fuzz-smoke
+ci: test test-asan test-tsan package-test fuzz-smoke
 
 # The demo: `semfuse demo` simulates the default 10 s campus flight (OS0-128, two RGB-D
 # cameras, the thermal camera; cached in demo-out/), runs the whole online pipeline on it in

@@ -57,6 +57,9 @@ open(sys.argv[2], 'wb').write(b'\\x02' + b.getvalue())" "$seeds/fuzz_clouds/stor
   seed fuzz_configs topics.yaml 2 config/bags/ouster_realsense.yaml
   printf '\x00format_version: 1\nname: s\nlabel_space: semfuse15\nlidars: []\ncameras: []\n' > "$seeds/fuzz_configs/manifest.yaml"
   printf '\x03SEMFMAP\n\x01\x00\x00\x00' > "$seeds/fuzz_configs/map.sfmap"
+  for p in config/pipeline/*.yaml tests/data/pipeline_bad_key.yaml; do seed fuzz_configs "pipeline_$(basename "$p")" 4 "$p"; done
+  seed fuzz_configs world_bad.yaml 5 tests/data/bad_world.yaml
+  printf '\x05preset: campus\nseed: 3\nsize_m: 120\npersons: 12\n' > "$seeds/fuzz_configs/world.yaml"
   touch "$seeds/.complete"
 fi
 

@@ -11,7 +11,7 @@ seeds=("$@")
 [ ${#seeds[@]} -gt 0 ] || seeds=(1 2 3 4 5)
 out="$build/seed-sweep"
 mkdir -p "$out"
-suites=("$build/tests/test_pipeline --gtest_filter=Flight.*:ShortFlight.FastPlayback*"
+suites=("$build/tests/test_pipeline --gtest_filter=Flight.*:ShortFlight.FastPlayback*:ShortFlight.AMissingCamera*:ShortFlight.AnUnreadable*"
         "$build/tests/test_workflows --gtest_filter=Flight.LabelPropagation*:Flight.RunAndEvaluate*")
 failed=0
 for seed in "${seeds[@]}"; do

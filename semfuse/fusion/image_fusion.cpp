@@ -19,12 +19,6 @@
 
 namespace semfuse::fusion {
 
-void ImageFusionConfig::validate() const {
-  auto in01 = [](float a) { return a >= 0.0f && a <= 1.0f; };
-  if (!in01(alpha_dynamic) || !in01(alpha_static)) throw std::invalid_argument("ImageFusionConfig.alpha_dynamic/alpha_static: must be in [0, 1]");
-  if (!(max_relative_depth_error > 0)) throw std::invalid_argument("ImageFusionConfig.max_relative_depth_error: must be positive");
-}
-
 namespace {
 
 /// What the pixel kernels see of a frame.

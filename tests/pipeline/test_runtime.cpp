@@ -216,8 +216,11 @@ TEST_F(ShortFlight, FastPlaybackFusesEveryScanReproduciblyAboveTheFloor) {
   // The floor: fusion with the simulated cameras beats the simulated LiDAR model.
   std::printf("pipeline on a 1.6 s flight: point-wise mIoU LiDAR-only %.1f %%, fused %.1f %% (all points), fused %.1f %% (camera FoV)\n",
               100 * a.lidar_all.meanIou(), 100 * a.fused_all.meanIou(), 100 * a.fused_fov.meanIou());
-  EXPECT_GT(a.fused_fov.meanIou(), 0.35);
-  EXPECT_GT(a.fused_all.meanIou(), a.lidar_all.meanIou() + 0.02);
+  // Floors from seeds 1-5 (scripts/seed-sweep.sh; docs/testing.md: the lowest less 3 points,
+  // a difference less 1): fused in the camera FoV 54.1, 62.6, 73.8, 76.4, 53.6 %; fused over
+  // LiDAR-only, all points, +6.5, +3.8, +4.7, +4.3, +3.6.
+  EXPECT_GT(a.fused_fov.meanIou(), 0.506);
+  EXPECT_GT(a.fused_all.meanIou(), a.lidar_all.meanIou() + 0.026);
   EXPECT_GT(rep.cpu_s, 0.0);
   EXPECT_FALSE(rep.memory.empty());
   EXPECT_NE(rep.table().find("| cloud fusion | " + std::to_string(scans) + " | " + std::to_string(scans) + " | 0 |"), std::string::npos);
@@ -279,7 +282,10 @@ TEST_F(ShortFlight, AMissingCameraAndDroppedFramesDegradeToFewerCamerasAndAreCou
   EXPECT_EQ(rep.image_sync.at("thermal").matched + rep.image_sync.at("thermal").too_old + rep.image_sync.at("thermal").none_yet,
             got.images);
   EXPECT_EQ(got.images, m.cameras[1].stamps_s.size());  // only rgb_bottom's
-  EXPECT_GT(got.fused_fov.meanIou(), 0.3);
+  std::printf("pipeline without rgb_top and half the thermal frames: fused %.1f %% mIoU (camera FoV)\n", 100 * got.fused_fov.meanIou());
+  // Seeds 1-5 (scripts/seed-sweep.sh): 48.6, 47.0, 62.2, 58.6, 69.8 %; the floor is the
+  // lowest less 3 points.
+  EXPECT_GT(got.fused_fov.meanIou(), 0.44);
 }
 
 TEST_F(ShortFlight, OutOfOrderEventsAreSkippedAndCounted) {
@@ -327,7 +333,10 @@ TEST_F(ShortFlight, AnUnreadableScanAndAMissingFrameAreSkippedCountedAndTheRunGo
   EXPECT_EQ(got.scans.size(), scans - 1);
   EXPECT_EQ(std::count(got.scans.begin(), got.scans.end(), 3u), 0);
   EXPECT_EQ(got.images, m.cameras[0].stamps_s.size() + m.cameras[1].stamps_s.size() - 1);
-  EXPECT_GT(got.fused_fov.meanIou(), 0.3);  // the rest as good as ever
+  std::printf("pipeline with an unreadable scan and frame: fused %.1f %% mIoU (camera FoV)\n", 100 * got.fused_fov.meanIou());
+  // The rest as good as ever. Seeds 1-5 (scripts/seed-sweep.sh): 53.9, 61.7, 74.0, 76.2,
+  // 54.7 %; the floor is the lowest less 3 points.
+  EXPECT_GT(got.fused_fov.meanIou(), 0.509);
 }
 
 TEST_F(ShortFlight, RealTimePlaybackTooFastForTheStagesDropsTheOldestInputs) {

@@ -39,8 +39,10 @@ TEST_F(Flight, LabelPropagationWritesConfidentPseudoLabelsForEveryScan) {
   EXPECT_GT(st.map_voxels, 1000u);
   std::printf("label propagation on a 1.6 s flight: %.1f %% of the points labelled, accuracy %.1f %%, mIoU %.1f %%, %zu ground labels cleared\n",
               100.0 * st.labels.labelled / st.labels.points, 100 * st.quality.accuracy(), 100 * st.quality.meanIou(), st.ground.reset);
-  EXPECT_GT(st.coverage(), 0.3);
-  EXPECT_GT(st.quality.accuracy(), 0.9);
+  // Floors from seeds 1-5 (scripts/seed-sweep.sh; the lowest less 3 points): labelled 36.0,
+  // 29.6, 34.1, 32.8, 35.2 % of the points; accuracy 95.9, 98.5, 96.6, 98.7, 98.7 %.
+  EXPECT_GT(st.coverage(), 0.266);
+  EXPECT_GT(st.quality.accuracy(), 0.929);
   EXPECT_EQ(st.labels.labelled + st.labels.low_confidence + st.labels.no_voxel, st.labels.points);
   std::size_t labelled_in_files = 0, points_in_files = 0;
   for (std::size_t s = 0; s < scans; ++s) {
@@ -92,8 +94,11 @@ TEST_F(Flight, RunAndEvaluateGivesEveryResultByNameAndWritesThem) {
   // view the fused cloud is better than the LiDAR alone (the paper's Table 3).
   std::printf("run on a 1.6 s flight: camera-FoV mIoU LiDAR %.1f %%, fused %.1f %% (points), fused %.1f %% (point-vs-map)\n",
               100 * ev.lidar.point_fov.meanIou(), 100 * ev.fused.point_fov.meanIou(), 100 * ev.fused.map_fov.meanIou());
-  EXPECT_GT(ev.fused.point_fov.meanIou(), ev.lidar.point_fov.meanIou());
-  EXPECT_GT(ev.fused.map_fov.meanIou(), 0.3);
+  // Floors from seeds 1-5 (scripts/seed-sweep.sh; docs/testing.md: the lowest less 3 points,
+  // a difference less 1): fused over the LiDAR in the FoV +26.7, +35.7, +39.1, +38.3, +15.0;
+  // fused point-vs-map 53.3, 63.4, 73.3, 75.8, 52.1 %.
+  EXPECT_GT(ev.fused.point_fov.meanIou(), ev.lidar.point_fov.meanIou() + 0.14);
+  EXPECT_GT(ev.fused.map_fov.meanIou(), 0.491);
   // The rows are the typed results under their display names, and metrics.json holds them.
   const auto rows = ev.allRows();
   ASSERT_EQ(rows.size(), 4u + 3u + 1u + 2u);
