@@ -5,19 +5,21 @@
 arms:
   # pseudo: where the pseudo-labels come from (none, camera-map, fused-map, single-scan);
   # virtual: the virtual scans of the target sensor are trained on; trained: retrained from
-  # the source weights (the source arm is the pretrained network itself); paper_miou: the
-  # paper's Table 5 figure for the row the arm stands for.
+  # the source weights (the source arm is the pretrained network itself); repeated: trained
+  # once per training seed, 1..the mode's repeats, and reported as mean ± spread (the main
+  # arms; the source arm is deterministic); paper_miou: the paper's Table 5 figure for the
+  # row the arm stands for.
   - {id: source,                           pseudo: none,        virtual: false, intensity: true,  trained: false, paper_miou: 27.8}
-  - {id: source+virtual,                   pseudo: none,        virtual: true,  intensity: true,  trained: true,  paper_miou: 32.7}
+  - {id: source+virtual,                   pseudo: none,        virtual: true,  intensity: true,  trained: true,  repeated: true, paper_miou: 32.7}
   - {id: source+virtual-nointensity,       pseudo: none,        virtual: true,  intensity: false, trained: true,  paper_miou: 41.2}
   - {id: fused-map,                        pseudo: fused-map,   virtual: true,  intensity: true,  trained: true,  paper_miou: 37.5}
   - {id: fused-map-nointensity,            pseudo: fused-map,   virtual: true,  intensity: false, trained: true,  paper_miou: 38.5}
-  - {id: single-scan,                      pseudo: single-scan, virtual: true,  intensity: true,  trained: true,  paper_miou: 49.4}
+  - {id: single-scan,                      pseudo: single-scan, virtual: true,  intensity: true,  trained: true,  repeated: true, paper_miou: 49.4}
   - {id: single-scan-nointensity,          pseudo: single-scan, virtual: true,  intensity: false, trained: true,  paper_miou: 57.0}
   - {id: camera-map-novirtual,             pseudo: camera-map,  virtual: false, intensity: true,  trained: true,  paper_miou: 57.6}
   - {id: camera-map-novirtual-nointensity, pseudo: camera-map,  virtual: false, intensity: false, trained: true,  paper_miou: 60.4}
-  - {id: camera-map,                       pseudo: camera-map,  virtual: true,  intensity: true,  trained: true,  paper_miou: 57.8}
-  - {id: camera-map-nointensity,           pseudo: camera-map,  virtual: true,  intensity: false, trained: true,  paper_miou: 63.2}
+  - {id: camera-map,                       pseudo: camera-map,  virtual: true,  intensity: true,  trained: true,  repeated: true, paper_miou: 57.8}
+  - {id: camera-map-nointensity,           pseudo: camera-map,  virtual: true,  intensity: false, trained: true,  repeated: true, paper_miou: 63.2}
 
 modes:
   full:
@@ -30,6 +32,7 @@ modes:
     virtual_every: 2         # a virtual scan from every n-th scan of the drive
     stats_every: 5           # the target statistics over every n-th scan
     epochs: 5
+    repeats: 3               # training seeds of each repeated arm
     source_scans: 200        # at most this many scans of each part of the mix ...
     virtual_scans: 150
     pseudo_scans: 200        # ... per label-propagation flight
@@ -43,6 +46,7 @@ modes:
     virtual_every: 1
     stats_every: 1
     epochs: 1
+    repeats: 2
     source_scans: 8
     virtual_scans: 8
     pseudo_scans: 8

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -62,12 +63,15 @@ ExperimentSizes readSizes(const YAML::Node& node, const std::string& where, cons
   r.read("virtual_every", s.virtual_every);
   r.read("stats_every", s.stats_every);
   r.read("epochs", s.epochs);
+  r.read("repeats", s.repeats);
   r.read("source_scans", s.source_scans);
   r.read("virtual_scans", s.virtual_scans);
   r.read("pseudo_scans", s.pseudo_scans);
   r.finish();
   if (s.lp_flights.empty() || s.held_out.empty()) r.fail("", "needs lp_flights and held_out");
-  if (s.virtual_every == 0 || s.stats_every == 0 || s.epochs < 1) r.fail("", "virtual_every, stats_every and epochs must be positive");
+  if (s.virtual_every == 0 || s.stats_every == 0 || s.epochs < 1 || s.repeats < 1) {
+    r.fail("", "virtual_every, stats_every, epochs and repeats must be positive");
+  }
   return s;
 }
 
@@ -80,9 +84,14 @@ ExperimentArm readArm(const YAML::Node& node, const std::string& where, const fs
   r.read("virtual", a.virtual_scans);
   r.read("intensity", a.intensity);
   r.read("trained", a.trained);
+  r.read("repeated", a.repeated);
   r.read("paper_miou", a.paper_miou);
   r.finish();
   if (a.id.empty()) r.fail("id", "is required");
+  if (a.id.find_first_of("/\\") != std::string::npos || a.id.find(".seed") != std::string::npos) {
+    r.fail("id", "'" + a.id + "' names a folder: no slash, no '.seed'");
+  }
+  if (a.repeated && !a.trained) r.fail("repeated", "only a trained arm has training seeds to repeat");
   if (pseudo != "none") {
     try {
       a.pseudo = parsePseudoLabelSource(pseudo);
@@ -144,6 +153,28 @@ ExperimentConfig loadExperimentConfig(const fs::path& path) {
   return c;
 }
 
+MeanSpread meanSpread(const std::vector<double>& v) {
+  MeanSpread m;
+  m.n = v.size();
+  if (v.empty()) return m;
+  m.min = *std::min_element(v.begin(), v.end());
+  m.max = *std::max_element(v.begin(), v.end());
+  for (double x : v) m.mean += x / static_cast<double>(v.size());
+  if (v.size() > 1) {
+    double ss = 0;
+    for (double x : v) ss += (x - m.mean) * (x - m.mean);
+    m.sd = std::sqrt(ss / static_cast<double>(v.size() - 1));
+  }
+  return m;
+}
+
+eval::ConfusionMatrix ArmResult::pooled(eval::ConfusionMatrix ArmRun::*which) const {
+  if (runs.empty()) throw std::logic_error("ArmResult::pooled: no runs");
+  eval::ConfusionMatrix cm((runs.front().*which).numClasses());
+  for (const auto& r : runs) cm.merge(r.*which);
+  return cm;
+}
+
 // ---------------------------------------------------------------------------------------
 // The run
 
@@ -175,6 +206,17 @@ bool done(const fs::path& kitti_root, const std::string& id) { return fs::exists
 
 std::string sequenceId(std::size_t k) { return (k < 10 ? "0" : "") + std::to_string(k); }
 
+/// An arm's run with one training seed: its folder under arms/ and eval/. Seed 1 keeps the
+/// arm's own name, so that a run made before repeats existed is reused as the first.
+std::string runName(const ExperimentArm& a, int seed) { return seed == 1 ? a.id : a.id + ".seed" + std::to_string(seed); }
+
+/// "34.3 ± 0.8" over several runs (mean ± sample standard deviation, in %), "34.3" over one.
+std::string pctSpread(const MeanSpread& m) { return pct(m.mean) + (m.n > 1 ? " ± " + pct(m.sd) : std::string()); }
+
+nlohmann::ordered_json spreadJson(const MeanSpread& m) {
+  return {{"mean", m.mean}, {"sd", m.sd}, {"min", m.min}, {"max", m.max}, {"n", m.n}};
+}
+
 std::string datasetsOf(const ExperimentArm& a) {
   return a.trained ? (a.virtual_scans ? "source + virtual" : "source") : "source (pretrained)";
 }
@@ -201,7 +243,7 @@ double trainingSeconds(const fs::path& csv) {
   return total;
 }
 
-void mergeRun(ArmResult& a, const RunSummary& r, const std::string& where) {
+void mergeRun(ArmRun& a, const RunSummary& r, const std::string& where) {
   const RunEvaluation& ev = r.evaluation;
   if (!ev.fused.has_map_truth || !ev.fused.has_point_truth || !ev.map) {
     throw std::runtime_error(where + ": the run has no point labels or no ground-truth map");
@@ -251,10 +293,18 @@ class Experiment {
   void simulateData();
   void pseudoLabels();
   void virtualScans();
-  void trainArm(const ExperimentArm& a, const perception::LidarModelConfig& source);
+  void trainArm(const ExperimentArm& a, int seed, const perception::LidarModelConfig& source);
   RunSummary evalRun(const fs::path& seq, const std::string& model, const std::string& norm_file, const fs::path& dir, bool camera_only) const;
   void evaluate(ExperimentResults& res);
-  std::string modelOf(const ExperimentArm& a) const { return a.trained ? (out_ / "arms" / a.id / "last.pt").string() : o_.source_model; }
+  /// The training seeds of an arm: 1..repeats when it is repeated, 1 otherwise.
+  std::vector<int> seedsOf(const ExperimentArm& a) const {
+    std::vector<int> seeds{1};
+    for (int k = 2; a.repeated && k <= sz_.repeats; ++k) seeds.push_back(k);
+    return seeds;
+  }
+  std::string modelOf(const ExperimentArm& a, int seed) const {
+    return a.trained ? (out_ / "arms" / runName(a, seed) / "last.pt").string() : o_.source_model;
+  }
   std::string table5(const ExperimentResults& res, std::string& csv, nlohmann::ordered_json& arms_json) const;
   std::string findings(const ExperimentResults& res, std::string& best_lp) const;
   std::string tables4And6(const ExperimentResults& res, const std::string& best_lp) const;
@@ -278,6 +328,7 @@ Experiment::Experiment(const ExperimentOptions& o, const core::LabelSpace& space
     : o_(o), space_(space), feedback_(feedback), cfg_(loadExperimentConfig(o.config)), steps_(feedback) {
   sz_ = cfg_.modes.at(o.quick ? "quick" : "full");
   if (o.epochs > 0) sz_.epochs = o.epochs;
+  if (o.repeats > 0) sz_.repeats = o.repeats;
   arms_ = chooseArms(cfg_, o.arms);
   // Trained in the order given; the tables list the arms in the config's (the paper's) order.
   for (const auto& a : cfg_.arms) {
@@ -369,8 +420,8 @@ void Experiment::virtualScans() {
   });
 }
 
-void Experiment::trainArm(const ExperimentArm& a, const perception::LidarModelConfig& source_cfg) {
-  const fs::path dir = out_ / "arms" / a.id;
+void Experiment::trainArm(const ExperimentArm& a, int seed, const perception::LidarModelConfig& source_cfg) {
+  const fs::path dir = out_ / "arms" / runName(a, seed);
   if (fs::exists(dir / "done")) return;
   learning::TrainSetup setup;
   learning::TrainConfig& t = setup.train;
@@ -388,6 +439,7 @@ void Experiment::trainArm(const ExperimentArm& a, const perception::LidarModelCo
   t.learning_rate = cfg_.training.learning_rate;
   t.warmup_epochs = cfg_.training.warmup_epochs;
   t.threads = o_.threads;
+  t.seed = static_cast<std::uint64_t>(seed);  // the sampling order, augmentation and dropout of this run
   t.augment = cfg_.training.augment;
   t.init_weights = o_.source_model;
   t.out_dir = dir;
@@ -400,7 +452,7 @@ void Experiment::trainArm(const ExperimentArm& a, const perception::LidarModelCo
       setup.train_data.push_back({root, {sequenceId(k)}, learning::LabelEncoding::kSemfuse, 1, 0, 0, sz_.pseudo_scans});
     }
   }
-  trainLidarNetwork(setup, space_, "experiment arm " + a.id, feedback_);
+  trainLidarNetwork(setup, space_, "experiment arm " + runName(a, seed), feedback_);
   io::atomicWriteText(dir / "done", "trained\n");
 }
 
@@ -435,19 +487,23 @@ void Experiment::evaluate(ExperimentResults& res) {
     }
   });
   for (const auto& a : arms_) {
-    steps_.run("evaluate " + a.id, [&] {
-      ArmResult arm(space_.size());
-      for (std::size_t f = 0; f < held_dirs_.size(); ++f) {
-        const fs::path dir = out_ / "eval" / a.id / held_dirs_[f].filename();
-        const RunSummary r = evalRun(held_dirs_[f], modelOf(a), a.trained ? "" : norm_.string(), dir, false);
-        mergeRun(arm, r, dir.string());
-        if (a.id == cfg_.arms.front().id) {
-          res.source_map_full.merge(r.evaluation.map->cm);
-          addOverReference(res.camera_map_full, camera_maps[f], *r.evaluation.map, gts[f]);
+    ArmResult arm;
+    for (const int seed : seedsOf(a)) {
+      steps_.run("evaluate " + runName(a, seed), [&] {
+        ArmRun run(space_.size(), seed);
+        for (std::size_t f = 0; f < held_dirs_.size(); ++f) {
+          const fs::path dir = out_ / "eval" / runName(a, seed) / held_dirs_[f].filename();
+          const RunSummary r = evalRun(held_dirs_[f], modelOf(a, seed), a.trained ? "" : norm_.string(), dir, false);
+          mergeRun(run, r, dir.string());
+          if (a.id == cfg_.arms.front().id) {
+            res.source_map_full.merge(r.evaluation.map->cm);
+            addOverReference(res.camera_map_full, camera_maps[f], *r.evaluation.map, gts[f]);
+          }
         }
-      }
-      res.arms.emplace(a.id, std::move(arm));
-    });
+        arm.runs.push_back(std::move(run));
+      });
+    }
+    res.arms.emplace(a.id, std::move(arm));
   }
 }
 
@@ -456,28 +512,45 @@ std::string Experiment::table5(const ExperimentResults& res, std::string& csv_te
   std::ostringstream md, csv;
   md << "## Table 5: training data and pseudo-label source\n\nLiDAR-only mIoU %: point-vs-map (each point of each scan "
         "against the ground-truth voxel map, the paper's measure), per held-out flight and summed; point-wise (against the "
-        "simulator's point labels); the map of the fused clouds against the ground-truth map (voxel-wise).\n\n"
+        "simulator's point labels); the map of the fused clouds against the ground-truth map (voxel-wise). An arm trained "
+        "with several training seeds (runs) gives the mean ± the sample standard deviation over them; its other columns "
+        "are means.\n\n"
      << "| training data | LP | intensity |";
   for (const auto& w : sz_.held_out) md << " " << w.name() << " |";
-  md << " point-vs-map | point-wise | fused map | paper | training |\n|---|---|---|";
+  md << " point-vs-map | point-wise | fused map | paper | runs | training |\n|---|---|---|";
   for (std::size_t f = 0; f < held_dirs_.size(); ++f) md << "---|";
-  md << "---|---|---|---|---|\n";
-  csv << "arm,datasets,pseudo_labels,intensity,point_vs_map_miou,point_wise_miou,fused_point_vs_map_miou,map_miou,paper_miou\n";
+  md << "---|---|---|---|---|---|\n";
+  csv << "arm,seed,datasets,pseudo_labels,intensity,point_vs_map_miou,point_wise_miou,fused_point_vs_map_miou,map_miou,paper_miou\n";
   for (const auto& a : table_arms_) {
     const ArmResult& r = res.arms.at(a.id);
     const std::string lp = a.pseudo ? pseudoLabelSourceName(*a.pseudo) : "-";
     md << "| " << datasetsOf(a) << " | " << lp << " | " << (a.intensity ? "yes" : "-") << " |";
-    for (double v : r.lidar_pvm_per_flight) md << " " << pct(v) << " |";
-    const double train_s = a.trained ? trainingSeconds(out_ / "arms" / a.id / "train_log.csv") : 0.0;
-    md << " **" << miou(r.lidar_pvm) << "** | " << miou(r.lidar_pw) << " | " << miou(r.map) << " | " << fixed(a.paper_miou) << " | "
-       << (a.trained ? fixed(train_s / 60) + " min" : std::string("-")) << " |\n";
-    csv << a.id << "," << datasetsOf(a) << "," << lp << "," << a.intensity << "," << r.lidar_pvm.meanIou() << "," << r.lidar_pw.meanIou()
-        << "," << r.fused_pvm.meanIou() << "," << r.map.meanIou() << "," << a.paper_miou / 100 << "\n";
+    for (std::size_t f = 0; f < held_dirs_.size(); ++f) {
+      md << " " << pct(r.over([f](const ArmRun& x) { return x.lidar_pvm_per_flight.at(f); }).mean) << " |";
+    }
+    nlohmann::ordered_json runs = nlohmann::ordered_json::array();
+    std::vector<double> train_s;
+    for (const ArmRun& x : r.runs) {
+      const std::string model = modelOf(a, x.seed);
+      train_s.push_back(a.trained ? trainingSeconds(out_ / "arms" / runName(a, x.seed) / "train_log.csv") : 0.0);
+      csv << a.id << "," << x.seed << "," << datasetsOf(a) << "," << lp << "," << a.intensity << "," << x.lidar_pvm.meanIou() << ","
+          << x.lidar_pw.meanIou() << "," << x.fused_pvm.meanIou() << "," << x.map.meanIou() << "," << a.paper_miou / 100 << "\n";
+      runs.push_back({{"seed", x.seed}, {"point_vs_map_miou", x.lidar_pvm.meanIou()}, {"point_vs_map_miou_per_flight", x.lidar_pvm_per_flight},
+                      {"point_wise_miou", x.lidar_pw.meanIou()}, {"fused_point_vs_map_miou", x.fused_pvm.meanIou()},
+                      {"map_miou", x.map.meanIou()}, {"model", model}, {"training_seconds", train_s.back()}});
+    }
+    const MeanSpread pvm = r.lidarPvm(), map = r.map(), train = meanSpread(train_s);
+    const double pw = r.over([](const ArmRun& x) { return x.lidar_pw.meanIou(); }).mean;
+    const double fused = r.over([](const ArmRun& x) { return x.fused_pvm.meanIou(); }).mean;
+    md << " **" << pctSpread(pvm) << "** | " << pct(pw) << " | " << pctSpread(map) << " | " << fixed(a.paper_miou) << " | "
+       << r.runs.size() << " | " << (a.trained ? fixed(train.mean / 60) + " min" + (r.runs.size() > 1 ? " each" : "") : std::string("-"))
+       << " |\n";
+    // The means under the names a single run had, the runs and the spreads beside them.
     arms_json[a.id] = {{"datasets", datasetsOf(a)}, {"pseudo_labels", lp}, {"intensity", a.intensity},
-                       {"point_vs_map_miou", r.lidar_pvm.meanIou()}, {"point_vs_map_miou_per_flight", r.lidar_pvm_per_flight},
-                       {"point_wise_miou", r.lidar_pw.meanIou()}, {"fused_point_vs_map_miou", r.fused_pvm.meanIou()},
-                       {"map_miou", r.map.meanIou()}, {"paper_miou", a.paper_miou / 100}, {"model", modelOf(a)},
-                       {"training_seconds", train_s}};
+                       {"point_vs_map_miou", pvm.mean}, {"point_vs_map_miou_spread", spreadJson(pvm)},
+                       {"point_wise_miou", pw}, {"fused_point_vs_map_miou", fused},
+                       {"map_miou", map.mean}, {"map_miou_spread", spreadJson(map)}, {"paper_miou", a.paper_miou / 100},
+                       {"training_seconds", train.mean * static_cast<double>(train_s.size())}, {"runs", runs}};
   }
   md << "\nThe image projection (camera-only fusion), point-vs-map in the camera FoV: " << miou(res.camera_fov_points)
      << " % (the paper: 55.1 %).\n\n";
@@ -487,7 +560,7 @@ std::string Experiment::table5(const ExperimentResults& res, std::string& csv_te
 
 std::string Experiment::findings(const ExperimentResults& res, std::string& best_lp) const {
   const auto has = [&](const std::string& id) { return res.arms.count(id) > 0; };
-  const auto val = [&](const std::string& id) { return res.arms.at(id).lidar_pvm.meanIou(); };
+  const auto val = [&](const std::string& id) { return res.arms.at(id).lidarPvm().mean; };  // over the training seeds
   const std::string source = cfg_.arms.front().id;
   std::ostringstream md;
   md << "## The paper's findings, checked\n\n";
@@ -497,7 +570,9 @@ std::string Experiment::findings(const ExperimentResults& res, std::string& best
   }
   if (!best_lp.empty()) {
     const double gain = 100 * (val(best_lp) - val(source));
-    md << "- label propagation (" << best_lp << ") over the source network: " << (gain >= 0 ? "+" : "") << fixed(gain)
+    const MeanSpread lp = res.arms.at(best_lp).lidarPvm();
+    md << "- label propagation (" << best_lp << ", " << pctSpread(lp) << " over " << lp.n << " run" << (lp.n > 1 ? "s" : "")
+       << ") over the source network: " << (gain >= 0 ? "+" : "") << fixed(gain)
        << " points (expected: at least +20): " << (gain >= 20 ? "holds" : "does not hold") << "\n"
        << "- above the image projection's camera-FoV mIoU (" << pct(res.camera_fov_points.meanIou()) << " %): "
        << (val(best_lp) > res.camera_fov_points.meanIou() ? "holds" : "does not hold") << "\n";
@@ -511,9 +586,16 @@ std::string Experiment::findings(const ExperimentResults& res, std::string& best
   }
   for (const auto& a : table_arms_) {
     if (!a.trained || !a.intensity || !has(a.id + "-nointensity")) continue;
-    const bool holds = val(a.id + "-nointensity") > val(a.id);
-    md << "- " << a.id << ": without intensity better (" << pct(val(a.id + "-nointensity")) << " against " << pct(val(a.id))
-       << "): " << (holds ? "holds" : "does not hold") << "\n";
+    const MeanSpread with = res.arms.at(a.id).lidarPvm(), without = res.arms.at(a.id + "-nointensity").lidarPvm();
+    const bool holds = without.mean > with.mean;
+    md << "- " << a.id << ": without intensity better (" << pctSpread(without) << " against " << pctSpread(with)
+       << "): " << (holds ? "holds" : "does not hold");
+    // A difference inside the seeds' spread is no finding either way.
+    if (with.n > 1 && without.n > 1) {
+      const double diff = std::abs(without.mean - with.mean), spread = std::max(with.sd, without.sd);
+      md << " (the difference, " << pct(diff) << " points, is " << (diff > 2 * spread ? "more" : "less") << " than twice the larger sd)";
+    }
+    md << "\n";
   }
   return md.str();
 }
@@ -526,12 +608,13 @@ std::string Experiment::tables4And6(const ExperimentResults& res, const std::str
   for (const char* id : {"camera-map", "camera-map-nointensity"}) {
     if (!res.arms.count(id)) continue;
     const std::string tag = std::string(std::string(id).find("nointensity") != std::string::npos ? "without" : "with") + " intensity";
-    t4.push_back({"single, " + tag, "point-vs-map", res.arms.at(id).lidar_pvm});
-    t4.push_back({"fused, " + tag, "point-vs-map", res.arms.at(id).fused_pvm});
+    t4.push_back({"single, " + tag, "point-vs-map", res.arms.at(id).pooled(&ArmRun::lidar_pvm)});
+    t4.push_back({"fused, " + tag, "point-vs-map", res.arms.at(id).pooled(&ArmRun::fused_pvm)});
   }
   if (!t4.empty()) {
     md << "\n## Table 4: after label propagation (camera-only-map pseudo-labels), per class\n\nThe paper (512 columns): single "
-          "57.8 / 63.2 %, fused 57.8 / 62.3 % with / without intensity.\n\n"
+          "57.8 / 63.2 %, fused 57.8 / 62.3 % with / without intensity. An arm trained with several seeds: its confusion "
+          "matrices summed over them.\n\n"
        << eval::iouTableMarkdown(t4, space_);
   }
   // Table 6: maps against the ground-truth map.
@@ -539,7 +622,7 @@ std::string Experiment::tables4And6(const ExperimentResults& res, const std::str
      << "Over the ground-truth voxels the fused map observed (the LiDAR's view); 'camera FoV' counts only the voxels the "
         "camera-only map observed.\n\n| | fused cloud | camera-only | camera-only (camera FoV) | fused cloud w/ LP |\n|---|---|---|---|---|\n"
      << "| semfuse | " << miou(res.source_map_full) << " | " << miou(res.camera_map_full) << " | " << miou(res.camera_map_fov) << " | "
-     << (best_lp.empty() ? std::string("-") : miou(res.arms.at(best_lp).map)) << " |\n| paper | 29.5 | 41.8 | 60.3 | 68.0 |\n";
+     << (best_lp.empty() ? std::string("-") : pctSpread(res.arms.at(best_lp).map())) << " |\n| paper | 29.5 | 41.8 | 60.3 | 68.0 |\n";
   if (!best_lp.empty()) md << "\n'w/ LP': the " << best_lp << " network.\n";
   return md.str();
 }
@@ -570,7 +653,7 @@ void Experiment::writeResults(ExperimentResults& res) {
      << " s each, never used for label propagation) in the online pipeline. Training: " << sz_.epochs << " epochs, batch "
      << cfg_.training.batch_size << ", from the source weights (`" << o_.source_model << "`), at most " << sz_.source_scans << " source, "
      << sz_.virtual_scans << " virtual and " << sz_.pseudo_scans << " pseudo-labelled scans per flight; the final weights, no model "
-     << "selection. The paper's 'Sem.KITTI' is our source domain (simulated car drives, HDL-64E-like), 'Paris' our virtual scans of a "
+     << "selection; the repeated arms with training seeds 1-" << sz_.repeats << ". The paper's 'Sem.KITTI' is our source domain (simulated car drives, HDL-64E-like), 'Paris' our virtual scans of a "
      << "tilted drive.\n\n";
   std::string csv, best_lp;
   nlohmann::ordered_json arms_json = nlohmann::ordered_json::object();
@@ -614,7 +697,9 @@ ExperimentResults Experiment::run() {
   virtualScans();
   const perception::LidarModelConfig source_cfg = perception::LidarSegmenter::load(o_.source_model).config();
   for (const auto& a : arms_) {
-    if (a.trained) steps_.run("train " + a.id, [&] { trainArm(a, source_cfg); });
+    for (const int seed : seedsOf(a)) {
+      if (a.trained) steps_.run("train " + runName(a, seed), [&] { trainArm(a, seed, source_cfg); });
+    }
   }
   ExperimentResults res(space_.size());
   evaluate(res);

@@ -41,6 +41,7 @@ struct ExperimentSizes {
   std::vector<WorldSeed> lp_flights, held_out, source_drives;
   std::size_t virtual_every = 2, stats_every = 5;
   int epochs = 5;
+  int repeats = 1;  ///< trainings of each repeated arm, training seeds 1..repeats (mean ± spread)
   std::size_t source_scans = 200, virtual_scans = 150, pseudo_scans = 200;  ///< per part of the mix (pseudo: per flight)
 };
 
@@ -49,6 +50,7 @@ struct ExperimentArm {
   std::string id;
   std::optional<PseudoLabelSource> pseudo;  ///< none: no label propagation
   bool virtual_scans = false, intensity = true, trained = true;
+  bool repeated = false;  ///< trained once per training seed (the mode's repeats), reported as mean ± spread
   double paper_miou = 0;  ///< the paper's Table 5, for the row it stands for
 };
 
@@ -79,14 +81,39 @@ struct ExperimentOptions {
   std::string source_data;        ///< empty: simulated into OUT/source
   std::vector<std::string> arms;  ///< empty: all; the source arm always
   int epochs = 0;                 ///< > 0: instead of the mode's
+  int repeats = 0;                ///< > 0: instead of the mode's repeats
   int threads = 0;                ///< LibTorch threads for training (0: all cores)
 };
 
-/// An arm's results over the held-out flights (summed, as the paper averages over its data).
-struct ArmResult {
-  explicit ArmResult(std::size_t classes) : lidar_pvm(classes), fused_pvm(classes), lidar_pw(classes), map(classes) {}
+/// One trained network's results over the held-out flights (summed, as the paper averages
+/// over its data).
+struct ArmRun {
+  explicit ArmRun(std::size_t classes, int seed = 1) : seed(seed), lidar_pvm(classes), fused_pvm(classes), lidar_pw(classes), map(classes) {}
+  int seed = 1;  ///< the training seed
   eval::ConfusionMatrix lidar_pvm, fused_pvm, lidar_pw, map;  ///< point-vs-map LiDAR-only and fused, point-wise, map vs map
   std::vector<double> lidar_pvm_per_flight;
+};
+
+/// A mean over an arm's training seeds, with its spread.
+struct MeanSpread {
+  double mean = 0, sd = 0, min = 0, max = 0;  ///< sd: the sample standard deviation (0 for one run)
+  std::size_t n = 0;
+};
+MeanSpread meanSpread(const std::vector<double>& values);
+
+/// An arm's runs, one per training seed (one for an arm that is not repeated).
+struct ArmResult {
+  std::vector<ArmRun> runs;
+  template <class F>
+  MeanSpread over(F&& measure) const {
+    std::vector<double> v;
+    for (const auto& r : runs) v.push_back(measure(r));
+    return meanSpread(v);
+  }
+  MeanSpread lidarPvm() const { return over([](const ArmRun& r) { return r.lidar_pvm.meanIou(); }); }
+  MeanSpread map() const { return over([](const ArmRun& r) { return r.map.meanIou(); }); }
+  /// The confusion matrices of every run summed (Table 4's per-class figures).
+  eval::ConfusionMatrix pooled(eval::ConfusionMatrix ArmRun::*which) const;
 };
 
 struct ExperimentResults {

@@ -239,9 +239,42 @@ TEST(LabelpropExperiment, TheCommittedConfigHoldsTheTable5ArmsAndBothModes) {
   ASSERT_EQ(full.held_out.size(), 2u);
   EXPECT_EQ(full.held_out[1].name(), "disaster-1");
   EXPECT_EQ(full.epochs, 5);
+  EXPECT_EQ(full.repeats, 3);  // issue 23: at least 3 seeds for the main arms
+  EXPECT_EQ(quick.repeats, 2);
   EXPECT_EQ(quick.source_scans, 8u);
+  std::vector<std::string> repeated;
+  for (const ExperimentArm& a : c.arms) {
+    if (a.repeated) repeated.push_back(a.id);
+  }
+  EXPECT_EQ(repeated, (std::vector<std::string>{"source+virtual", "single-scan", "camera-map", "camera-map-nointensity"}));
   EXPECT_EQ(c.virtual_drive.name(), "campus-6");
   EXPECT_DOUBLE_EQ(c.training.augment.translate_xy_m, 2.0);
+}
+
+TEST(LabelpropExperiment, RepeatedArmsGiveTheMeanAndTheSampleSpread) {
+  // By hand: 30, 34, 38 % -> mean 34 %, sample sd sqrt((4^2 + 0 + 4^2) / 2) = 4 points.
+  const MeanSpread m = meanSpread({0.30, 0.34, 0.38});
+  EXPECT_EQ(m.n, 3u);
+  EXPECT_NEAR(m.mean, 0.34, 1e-12);
+  EXPECT_NEAR(m.sd, 0.04, 1e-12);
+  EXPECT_DOUBLE_EQ(m.min, 0.30);
+  EXPECT_DOUBLE_EQ(m.max, 0.38);
+  const MeanSpread one = meanSpread({0.5});
+  EXPECT_EQ(one.n, 1u);
+  EXPECT_DOUBLE_EQ(one.mean, 0.5);
+  EXPECT_DOUBLE_EQ(one.sd, 0.0);  // one run has no spread, not a NaN
+  // Table 4 sums the runs' confusion matrices: two runs of one class each, 1 of 2 right and 2 of 2.
+  ArmResult arm;
+  arm.runs.emplace_back(2, 1);
+  arm.runs.emplace_back(2, 2);
+  arm.runs[0].lidar_pvm.add(0, 0);
+  arm.runs[0].lidar_pvm.add(0, 1);
+  arm.runs[1].lidar_pvm.add(0, 0, 2);
+  const eval::ConfusionMatrix pooled = arm.pooled(&ArmRun::lidar_pvm);
+  EXPECT_EQ(pooled.at(0, 0), 3u);
+  EXPECT_EQ(pooled.at(0, 1), 1u);
+  // Run 1: class 0's IoU 1 / (1 + 1) (class 1 is absent from the truth: out of the mean); run 2: 1.
+  EXPECT_NEAR(arm.lidarPvm().mean, (0.5 + 1.0) / 2, 1e-12);
 }
 
 TEST(LabelpropExperiment, BadConfigsAndUnknownArmsAreNamed) {
@@ -260,6 +293,15 @@ TEST(LabelpropExperiment, BadConfigsAndUnknownArmsAreNamed) {
   std::string bad_key = committed;
   bad_key.replace(bad_key.find("  subsample: 2"), 14, "  subsampling: 2");
   SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(file("c.yaml", bad_key)), "'training.subsampling': not a setting here");
+  std::string untrained_repeat = committed;
+  untrained_repeat.replace(untrained_repeat.find("trained: false,"), 15, "trained: false, repeated: true,");
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(file("d.yaml", untrained_repeat)), "'arms[0].repeated': only a trained arm");
+  std::string no_repeats = committed;
+  no_repeats.replace(no_repeats.find("repeats: 2"), 10, "repeats: 0");
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(file("e.yaml", no_repeats)), "'modes.quick': virtual_every, stats_every, epochs and repeats");
+  std::string slash = committed;
+  slash.replace(slash.find("id: single-scan,"), 16, "id: single/scan,");
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(file("f.yaml", slash)), "'arms[5].id': 'single/scan' names a folder");
   // An unknown arm is named with the arms there are, before anything is simulated.
   ExperimentOptions o;
   o.config = (std::filesystem::path(SEMFUSE_CONFIG_DIR) / "experiments" / "labelprop.yaml").string();
