@@ -279,29 +279,30 @@ TEST(LabelpropExperiment, RepeatedArmsGiveTheMeanAndTheSampleSpread) {
 
 TEST(LabelpropExperiment, BadConfigsAndUnknownArmsAreNamed) {
   test::TempDir dir;
-  const auto file = [&](const std::string& name, const std::string& text) {
-    io::atomicWriteText(dir.path() / name, text);
-    return dir.path() / name;
-  };
   const std::string committed = io::readTextFile(std::filesystem::path(SEMFUSE_CONFIG_DIR) / "experiments" / "labelprop.yaml");
-  std::string bad_world = committed;
-  bad_world.replace(bad_world.find("held_out: [campus-1, disaster-1]"), 32, "held_out: [campus, disaster-1]");
-  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(file("a.yaml", bad_world)), "'modes.full.held_out': 'campus' is not a world and a seed");
-  std::string bad_pseudo = committed;
-  bad_pseudo.replace(bad_pseudo.find("pseudo: fused-map"), 17, "pseudo: lidar-map");
-  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(file("b.yaml", bad_pseudo)), "'arms[3].pseudo'");
-  std::string bad_key = committed;
-  bad_key.replace(bad_key.find("  subsample: 2"), 14, "  subsampling: 2");
-  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(file("c.yaml", bad_key)), "'training.subsampling': not a setting here");
-  std::string untrained_repeat = committed;
-  untrained_repeat.replace(untrained_repeat.find("trained: false,"), 15, "trained: false, repeated: true,");
-  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(file("d.yaml", untrained_repeat)), "'arms[0].repeated': only a trained arm");
-  std::string no_repeats = committed;
-  no_repeats.replace(no_repeats.find("repeats: 2"), 10, "repeats: 0");
-  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(file("e.yaml", no_repeats)), "'modes.quick': virtual_every, stats_every, epochs and repeats");
-  std::string slash = committed;
-  slash.replace(slash.find("id: single-scan,"), 16, "id: single/scan,");
-  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(file("f.yaml", slash)), "'arms[5].id': 'single/scan' names a folder");
+  int files = 0;
+  // The committed config with one edit, in a file of its own.
+  const auto edited = [&](const std::string& from, const std::string& to) {
+    std::string text = committed;
+    const auto at = text.find(from);
+    if (at == std::string::npos) {
+      ADD_FAILURE() << "the committed config has no '" << from << "'";
+    } else {
+      text.replace(at, from.size(), to);
+    }
+    const auto path = dir.path() / ("edited-" + std::to_string(files++) + ".yaml");
+    io::atomicWriteText(path, text);
+    return path;
+  };
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("held_out: [campus-1, disaster-1]", "held_out: [campus, disaster-1]")),
+                            "'modes.full.held_out': 'campus' is not a world and a seed");
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("pseudo: fused-map", "pseudo: lidar-map")), "'arms[3].pseudo'");
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("  subsample: 2", "  subsampling: 2")), "'training.subsampling': not a setting here");
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("trained: false,", "trained: false, repeated: true,")),
+                            "'arms[0].repeated': only a trained arm");
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("repeats: 2", "repeats: 0")),
+                            "'modes.quick': virtual_every, stats_every, epochs and repeats");
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("id: single-scan,", "id: single/scan,")), "'arms[5].id': 'single/scan' names a folder");
   // An unknown arm is named with the arms there are, before anything is simulated.
   ExperimentOptions o;
   o.config = (std::filesystem::path(SEMFUSE_CONFIG_DIR) / "experiments" / "labelprop.yaml").string();
