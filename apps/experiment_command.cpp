@@ -23,7 +23,7 @@ void addExperimentCommand(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--source-data", o->source_data, "source-domain scans, SemanticKITTI layout (default: simulated into OUT/source)");
   cmd->add_option("--arms", o->arms, "rows of Table 5 to run (default: all; the source row always)")->delimiter(',');
   cmd->add_option("--epochs", o->epochs, "training epochs per arm (default: the mode's)");
-  cmd->add_option("--repeats", o->repeats, "training seeds of each repeated arm (default: the mode's)");
+  cmd->add_option("--repeats", o->repeats, "training seeds of each repeated arm (default: the mode's)")->check(CLI::Range(1, 100));
   cmd->add_option("--threads", o->threads, "LibTorch threads for training (0: all cores)")->capture_default_str();
   cmd->callback([o, &global] {
     ConsoleFeedback feedback;

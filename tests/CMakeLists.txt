@@ -279,6 +279,10 @@ add_test(NAME cli.experiment_bad_arm COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:se
                                                 --config ${SEMFUSE_CONFIG_DIR}/experiments/labelprop.yaml
                                                 --out ${CMAKE_CURRENT_BINARY_DIR}/cli-experiment-bad)
 set_tests_properties(cli.experiment_bad_arm PROPERTIES PASS_REGULAR_EXPRESSION "--arms: unknown arm 'no-such-arm' \\(one of source, ")
+add_test(NAME cli.experiment_bad_repeats COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> experiment labelprop --quick --repeats 0
+                                                    --config ${SEMFUSE_CONFIG_DIR}/experiments/labelprop.yaml
+                                                    --out ${CMAKE_CURRENT_BINARY_DIR}/cli-experiment-bad)
+set_tests_properties(cli.experiment_bad_repeats PROPERTIES PASS_REGULAR_EXPRESSION "--repeats: Value 0 not in range 1 to 100")
 
 # The Python module's pytest suite on the short simulated flight and its bag.
 if(TARGET semfuse_python)

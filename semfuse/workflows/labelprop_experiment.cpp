@@ -697,9 +697,8 @@ ExperimentResults Experiment::run() {
   virtualScans();
   const perception::LidarModelConfig source_cfg = perception::LidarSegmenter::load(o_.source_model).config();
   for (const auto& a : arms_) {
-    for (const int seed : seedsOf(a)) {
-      if (a.trained) steps_.run("train " + runName(a, seed), [&] { trainArm(a, seed, source_cfg); });
-    }
+    if (!a.trained) continue;
+    for (const int seed : seedsOf(a)) steps_.run("train " + runName(a, seed), [&] { trainArm(a, seed, source_cfg); });
   }
   ExperimentResults res(space_.size());
   evaluate(res);
