@@ -23,7 +23,7 @@ function(semfuse_add_test name)
 endfunction()
 
 semfuse_add_test(test_core
-  SOURCES core/test_label_space.cpp core/test_log_prob.cpp core/test_containers.cpp core/test_simd.cpp
+  SOURCES core/test_label_space.cpp core/test_log_prob.cpp core/test_containers.cpp core/test_simd.cpp core/test_allocation.cpp
   LIBS semfuse::core)
 semfuse_add_test(test_geometry
   SOURCES geometry/test_se3_trajectory.cpp geometry/test_pinhole_camera.cpp

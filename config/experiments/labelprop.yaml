@@ -7,8 +7,9 @@ arms:
   # virtual: the virtual scans of the target sensor are trained on; trained: retrained from
   # the source weights (the source arm is the pretrained network itself); repeated: trained
   # once per training seed, 1..the mode's repeats, and reported as mean ± spread (the main
-  # arms; the source arm is deterministic); paper_miou: the paper's Table 5 figure for the
-  # row the arm stands for.
+  # arms; the source arm is deterministic); subsample: of the target projection's columns and
+  # rows (the recipe's when left out); paper_miou: the paper's Table 5 (Table 4 for 1024
+  # columns) figure for the row the arm stands for.
   - {id: source,                           pseudo: none,        virtual: false, intensity: true,  trained: false, paper_miou: 27.8}
   - {id: source+virtual,                   pseudo: none,        virtual: true,  intensity: true,  trained: true,  repeated: true, paper_miou: 32.7}
   - {id: source+virtual-nointensity,       pseudo: none,        virtual: true,  intensity: false, trained: true,  paper_miou: 41.2}
@@ -20,6 +21,9 @@ arms:
   - {id: camera-map-novirtual-nointensity, pseudo: camera-map,  virtual: false, intensity: false, trained: true,  paper_miou: 60.4}
   - {id: camera-map,                       pseudo: camera-map,  virtual: true,  intensity: true,  trained: true,  repeated: true, paper_miou: 57.8}
   - {id: camera-map-nointensity,           pseudo: camera-map,  virtual: true,  intensity: false, trained: true,  repeated: true, paper_miou: 63.2}
+  # Table 4's 1024-column row: the OS0-128's full 1024 x 128 projection (subsample 1; the
+  # recipe's 2 gives 512 x 64), four times the pixels to train and infer; the paper's 60.7 %.
+  - {id: camera-map-nointensity-1024,      pseudo: camera-map,  virtual: true,  intensity: false, trained: true,  subsample: 1, paper_miou: 60.7}
 
 modes:
   full:

@@ -85,8 +85,10 @@ ExperimentArm readArm(const YAML::Node& node, const std::string& where, const fs
   r.read("intensity", a.intensity);
   r.read("trained", a.trained);
   r.read("repeated", a.repeated);
+  r.read("subsample", a.subsample);
   r.read("paper_miou", a.paper_miou);
   r.finish();
+  if (a.subsample < 0) r.fail("subsample", "must be 1 or more (0 or left out: the recipe's)");
   if (a.id.empty()) r.fail("id", "is required");
   if (a.id.find_first_of("/\\") != std::string::npos || a.id.find(".seed") != std::string::npos) {
     r.fail("id", "'" + a.id + "' names a folder: no slash, no '.seed'");
@@ -302,6 +304,11 @@ class Experiment {
     for (int k = 2; a.repeated && k <= sz_.repeats; ++k) seeds.push_back(k);
     return seeds;
   }
+  int subsampleOf(const ExperimentArm& a) const { return a.subsample > 0 ? a.subsample : cfg_.training.subsample; }
+  /// The columns of the arm's network input (the paper's 'Res': 512 or 1024 of the OS0-128).
+  int columnsOf(const ExperimentArm& a) const {
+    return a.trained ? (target_lidar_->projection().width + subsampleOf(a) - 1) / subsampleOf(a) : source_columns_;
+  }
   std::string modelOf(const ExperimentArm& a, int seed) const {
     return a.trained ? (out_ / "arms" / runName(a, seed) / "last.pt").string() : o_.source_model;
   }
@@ -320,6 +327,7 @@ class Experiment {
   fs::path out_, source_root_, drive_dir_, norm_;
   std::vector<fs::path> lp_dirs_, held_dirs_;
   std::optional<io::LidarStream> target_lidar_;
+  int source_columns_ = 0;  ///< the source network's input columns
   nlohmann::ordered_json pseudo_json_ = nlohmann::ordered_json::object();
   Steps steps_;
 };
@@ -428,7 +436,7 @@ void Experiment::trainArm(const ExperimentArm& a, int seed, const perception::Li
   t.model.net = source_cfg.net;
   t.model.class_names = source_cfg.class_names;
   t.model.input.projection = target_lidar_->projection();
-  t.model.input.subsample = cfg_.training.subsample;
+  t.model.input.subsample = subsampleOf(a);
   using perception::LidarChannel;
   t.model.input.channels = {LidarChannel::kRange, LidarChannel::kX, LidarChannel::kY, LidarChannel::kZ};
   if (a.intensity) t.model.input.channels.push_back(LidarChannel::kIntensity);
@@ -515,16 +523,16 @@ std::string Experiment::table5(const ExperimentResults& res, std::string& csv_te
         "simulator's point labels); the map of the fused clouds against the ground-truth map (voxel-wise). An arm trained "
         "with several training seeds (runs) gives the mean ± the sample standard deviation over them; its other columns "
         "are means.\n\n"
-     << "| training data | LP | intensity |";
+     << "| training data | LP | intensity | columns |";
   for (const auto& w : sz_.held_out) md << " " << w.name() << " |";
-  md << " point-vs-map | point-wise | fused map | paper | runs | training |\n|---|---|---|";
+  md << " point-vs-map | point-wise | fused map | paper | runs | training |\n|---|---|---|---|";
   for (std::size_t f = 0; f < held_dirs_.size(); ++f) md << "---|";
   md << "---|---|---|---|---|---|\n";
-  csv << "arm,seed,datasets,pseudo_labels,intensity,point_vs_map_miou,point_wise_miou,fused_point_vs_map_miou,map_miou,paper_miou\n";
+  csv << "arm,seed,datasets,pseudo_labels,intensity,columns,point_vs_map_miou,point_wise_miou,fused_point_vs_map_miou,map_miou,paper_miou\n";
   for (const auto& a : table_arms_) {
     const ArmResult& r = res.arms.at(a.id);
     const std::string lp = a.pseudo ? pseudoLabelSourceName(*a.pseudo) : "-";
-    md << "| " << datasetsOf(a) << " | " << lp << " | " << (a.intensity ? "yes" : "-") << " |";
+    md << "| " << datasetsOf(a) << " | " << lp << " | " << (a.intensity ? "yes" : "-") << " | " << columnsOf(a) << " |";
     for (std::size_t f = 0; f < held_dirs_.size(); ++f) {
       md << " " << pct(r.over([f](const ArmRun& x) { return x.lidar_pvm_per_flight.at(f); }).mean) << " |";
     }
@@ -533,7 +541,8 @@ std::string Experiment::table5(const ExperimentResults& res, std::string& csv_te
     for (const ArmRun& x : r.runs) {
       const std::string model = modelOf(a, x.seed);
       train_s.push_back(a.trained ? trainingSeconds(out_ / "arms" / runName(a, x.seed) / "train_log.csv") : 0.0);
-      csv << a.id << "," << x.seed << "," << datasetsOf(a) << "," << lp << "," << a.intensity << "," << x.lidar_pvm.meanIou() << ","
+      csv << a.id << "," << x.seed << "," << datasetsOf(a) << "," << lp << "," << a.intensity << "," << columnsOf(a) << ","
+          << x.lidar_pvm.meanIou() << ","
           << x.lidar_pw.meanIou() << "," << x.fused_pvm.meanIou() << "," << x.map.meanIou() << "," << a.paper_miou / 100 << "\n";
       runs.push_back({{"seed", x.seed}, {"point_vs_map_miou", x.lidar_pvm.meanIou()}, {"point_vs_map_miou_per_flight", x.lidar_pvm_per_flight},
                       {"point_wise_miou", x.lidar_pw.meanIou()}, {"fused_point_vs_map_miou", x.fused_pvm.meanIou()},
@@ -546,7 +555,7 @@ std::string Experiment::table5(const ExperimentResults& res, std::string& csv_te
        << r.runs.size() << " | " << (a.trained ? fixed(train.mean / 60) + " min" + (r.runs.size() > 1 ? " each" : "") : std::string("-"))
        << " |\n";
     // The means under the names a single run had, the runs and the spreads beside them.
-    arms_json[a.id] = {{"datasets", datasetsOf(a)}, {"pseudo_labels", lp}, {"intensity", a.intensity},
+    arms_json[a.id] = {{"datasets", datasetsOf(a)}, {"pseudo_labels", lp}, {"intensity", a.intensity}, {"columns", columnsOf(a)},
                        {"point_vs_map_miou", pvm.mean}, {"point_vs_map_miou_spread", spreadJson(pvm)},
                        {"point_wise_miou", pw}, {"fused_point_vs_map_miou", fused},
                        {"map_miou", map.mean}, {"map_miou_spread", spreadJson(map)}, {"paper_miou", a.paper_miou / 100},
@@ -605,15 +614,17 @@ std::string Experiment::tables4And6(const ExperimentResults& res, const std::str
   std::ostringstream md;
   // Table 4: the retrained networks per class, LiDAR-only ("single") and fused.
   std::vector<eval::IouResult> t4;
-  for (const char* id : {"camera-map", "camera-map-nointensity"}) {
-    if (!res.arms.count(id)) continue;
-    const std::string tag = std::string(std::string(id).find("nointensity") != std::string::npos ? "without" : "with") + " intensity";
-    t4.push_back({"single, " + tag, "point-vs-map", res.arms.at(id).pooled(&ArmRun::lidar_pvm)});
-    t4.push_back({"fused, " + tag, "point-vs-map", res.arms.at(id).pooled(&ArmRun::fused_pvm)});
+  // Every arm of the camera-only-map pseudo-labels with all the data, at either input width.
+  for (const auto& a : table_arms_) {
+    if (a.pseudo != PseudoLabelSource::kCameraMap || !a.virtual_scans || !res.arms.count(a.id)) continue;
+    const std::string tag = std::to_string(columnsOf(a)) + ", " + (a.intensity ? "with" : "without") + " intensity";
+    t4.push_back({"single, " + tag, "point-vs-map", res.arms.at(a.id).pooled(&ArmRun::lidar_pvm)});
+    t4.push_back({"fused, " + tag, "point-vs-map", res.arms.at(a.id).pooled(&ArmRun::fused_pvm)});
   }
   if (!t4.empty()) {
-    md << "\n## Table 4: after label propagation (camera-only-map pseudo-labels), per class\n\nThe paper (512 columns): single "
-          "57.8 / 63.2 %, fused 57.8 / 62.3 % with / without intensity. An arm trained with several seeds: its confusion "
+    md << "\n## Table 4: after label propagation (camera-only-map pseudo-labels), per class\n\nThe paper: single "
+          "57.8 / 63.2 %, fused 57.8 / 62.3 % with / without intensity at 512 columns; single 60.7 %, fused 60.5 % without "
+          "intensity at 1024. An arm trained with several seeds: its confusion "
           "matrices summed over them.\n\n"
        << eval::iouTableMarkdown(t4, space_);
   }
@@ -696,6 +707,10 @@ ExperimentResults Experiment::run() {
   pseudoLabels();
   virtualScans();
   const perception::LidarModelConfig source_cfg = perception::LidarSegmenter::load(o_.source_model).config();
+  {  // on the target sensor the source network keeps its rows (RangeInputConfig::onSensor): 512 of the OS0's 1024 columns
+    const geometry::SphericalProjectionConfig target_proj = target_lidar_->projection();
+    source_columns_ = target_proj.width / std::max(1, target_proj.height / source_cfg.input.networkProjection().height);
+  }
   for (const auto& a : arms_) {
     if (!a.trained) continue;
     for (const int seed : seedsOf(a)) steps_.run("train " + runName(a, seed), [&] { trainArm(a, seed, source_cfg); });

@@ -221,7 +221,7 @@ TEST_F(Flight, RunAndEvaluateNamesABadConfig) {
 
 TEST(LabelpropExperiment, TheCommittedConfigHoldsTheTable5ArmsAndBothModes) {
   const ExperimentConfig c = loadExperimentConfig(std::filesystem::path(SEMFUSE_CONFIG_DIR) / "experiments" / "labelprop.yaml");
-  ASSERT_EQ(c.arms.size(), 11u);  // the paper's Table 5 rows
+  ASSERT_EQ(c.arms.size(), 12u);  // the paper's Table 5 rows and Table 4's 1024-column row
   EXPECT_EQ(c.arms.front().id, "source");
   EXPECT_FALSE(c.arms.front().trained);
   std::size_t camera_map = 0, without_intensity = 0;
@@ -229,11 +229,18 @@ TEST(LabelpropExperiment, TheCommittedConfigHoldsTheTable5ArmsAndBothModes) {
     camera_map += a.pseudo == PseudoLabelSource::kCameraMap;
     without_intensity += !a.intensity;
   }
-  EXPECT_EQ(camera_map, 4u);
-  EXPECT_EQ(without_intensity, 5u);
-  const ExperimentArm& best = c.arms.back();
+  EXPECT_EQ(camera_map, 5u);
+  EXPECT_EQ(without_intensity, 6u);
+  const ExperimentArm& best = c.arms[10];
   EXPECT_EQ(best.id, "camera-map-nointensity");
   EXPECT_DOUBLE_EQ(best.paper_miou, 63.2);
+  EXPECT_EQ(best.subsample, 0);  // the recipe's: 512 x 64
+  EXPECT_EQ(c.training.subsample, 2);
+  const ExperimentArm& wide = c.arms.back();
+  EXPECT_EQ(wide.id, "camera-map-nointensity-1024");
+  EXPECT_EQ(wide.subsample, 1);  // the OS0-128's 1024 x 128
+  EXPECT_FALSE(wide.intensity);
+  EXPECT_DOUBLE_EQ(wide.paper_miou, 60.7);
   const ExperimentSizes& full = c.modes.at("full");
   const ExperimentSizes& quick = c.modes.at("quick");
   ASSERT_EQ(full.held_out.size(), 2u);
@@ -303,6 +310,7 @@ TEST(LabelpropExperiment, BadConfigsAndUnknownArmsAreNamed) {
   SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("repeats: 2", "repeats: 0")),
                             "'modes.quick': virtual_every, stats_every, epochs and repeats");
   SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("id: single-scan,", "id: single/scan,")), "'arms[5].id': 'single/scan' names a folder");
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("subsample: 1,", "subsample: -1,")), "'arms[11].subsample': must be 1 or more");
   // An unknown arm is named with the arms there are, before anything is simulated.
   ExperimentOptions o;
   o.config = (std::filesystem::path(SEMFUSE_CONFIG_DIR) / "experiments" / "labelprop.yaml").string();
