@@ -8,8 +8,9 @@ arms:
   # the source weights (the source arm is the pretrained network itself); repeated: trained
   # once per training seed, 1..the mode's repeats, and reported as mean ± spread (the main
   # arms; the source arm is deterministic); subsample: of the target projection's columns and
-  # rows (the recipe's when left out); paper_miou: the paper's Table 5 (Table 4 for 1024
-  # columns) figure for the row the arm stands for.
+  # rows (the recipe's when left out); min_confidence: of the pseudo-labels (0.8 when left
+  # out); paper_miou: the paper's Table 5 (Table 4 for 1024 columns) figure for the row the
+  # arm stands for.
   - {id: source,                           pseudo: none,        virtual: false, intensity: true,  trained: false, paper_miou: 27.8}
   - {id: source+virtual,                   pseudo: none,        virtual: true,  intensity: true,  trained: true,  repeated: true, paper_miou: 32.7}
   - {id: source+virtual-nointensity,       pseudo: none,        virtual: true,  intensity: false, trained: true,  paper_miou: 41.2}
@@ -24,6 +25,10 @@ arms:
   # Table 4's 1024-column row: the OS0-128's full 1024 x 128 projection (subsample 1; the
   # recipe's 2 gives 512 x 64), four times the pixels to train and infer; the paper's 60.7 %.
   - {id: camera-map-nointensity-1024,      pseudo: camera-map,  virtual: true,  intensity: false, trained: true,  subsample: 1, paper_miou: 60.7}
+  # The confidence threshold of the camera-map pseudo-labels (Sec. 3.5: the paper's 0.8)
+  # swept: fewer and surer labels, or more and noisier ones on the rare classes. Not in the paper.
+  - {id: camera-map-c0.5,                  pseudo: camera-map,  virtual: true,  intensity: true,  trained: true,  min_confidence: 0.5}
+  - {id: camera-map-c0.95,                 pseudo: camera-map,  virtual: true,  intensity: true,  trained: true,  min_confidence: 0.95}
 
 modes:
   full:

@@ -86,8 +86,10 @@ ExperimentArm readArm(const YAML::Node& node, const std::string& where, const fs
   r.read("trained", a.trained);
   r.read("repeated", a.repeated);
   r.read("subsample", a.subsample);
+  r.read("min_confidence", a.min_confidence);
   r.read("paper_miou", a.paper_miou);
   r.finish();
+  if (!(a.min_confidence > 0 && a.min_confidence <= 1)) r.fail("min_confidence", "must be in (0, 1]");
   if (a.subsample < 0) r.fail("subsample", "must be 1 or more (0 or left out: the recipe's)");
   if (a.id.empty()) r.fail("id", "is required");
   if (a.id.find_first_of("/\\") != std::string::npos || a.id.find(".seed") != std::string::npos) {
@@ -217,6 +219,20 @@ std::string pctSpread(const MeanSpread& m) { return pct(m.mean) + (m.n > 1 ? " Â
 
 nlohmann::ordered_json spreadJson(const MeanSpread& m) {
   return {{"mean", m.mean}, {"sd", m.sd}, {"min", m.min}, {"max", m.max}, {"n", m.n}};
+}
+
+/// An arm's pseudo-labels: their folder under pseudo/ and their name in the tables, the
+/// source's name ("camera-map"), with the confidence threshold where it is not the paper's
+/// ("camera-map-c0.5").
+std::string pseudoName(const ExperimentArm& a) {
+  if (!a.pseudo) return "-";
+  std::string name = pseudoLabelSourceName(*a.pseudo);
+  if (a.min_confidence != LabelPropagationConfig{}.min_confidence) {
+    std::ostringstream c;
+    c << a.min_confidence;
+    name += "-c" + c.str();
+  }
+  return name;
 }
 
 std::string datasetsOf(const ExperimentArm& a) {
@@ -392,13 +408,17 @@ void Experiment::simulateData() {
 }
 
 void Experiment::pseudoLabels() {
-  std::vector<PseudoLabelSource> sources;
+  // One set of pseudo-labels per source and confidence threshold the arms use.
+  std::vector<const ExperimentArm*> kinds;
   for (const auto& a : arms_) {
-    if (a.pseudo && std::find(sources.begin(), sources.end(), *a.pseudo) == sources.end()) sources.push_back(*a.pseudo);
+    if (a.pseudo && std::none_of(kinds.begin(), kinds.end(), [&](const ExperimentArm* k) { return pseudoName(*k) == pseudoName(a); })) {
+      kinds.push_back(&a);
+    }
   }
   const LidarModelChoice source_net{o_.source_model, norm_.string(), "z,intensity"};
-  for (const PseudoLabelSource src : sources) {
-    const std::string name = pseudoLabelSourceName(src);
+  for (const ExperimentArm* kind : kinds) {
+    const PseudoLabelSource src = *kind->pseudo;
+    const std::string name = pseudoName(*kind);
     steps_.run(std::string("pseudo-labels: ") + name, [&] {
       for (std::size_t k = 0; k < lp_dirs_.size(); ++k) {
         const fs::path root = out_ / "pseudo" / name, stats = root / ("stats-" + sequenceId(k) + ".json");
@@ -408,6 +428,7 @@ void Experiment::pseudoLabels() {
           const pipeline::ScanFusion sf(seq, space_, perception.get());
           LabelPropagationConfig cfg;
           cfg.source = src;
+          cfg.min_confidence = kind->min_confidence;
           cfg.sequence_id = sequenceId(k);
           const auto st = propagateLabels(sf, space_, cfg, root, feedback_.progress);
           io::atomicWriteText(stats, pseudoLabelJson(st).dump(2) + "\n");
@@ -455,7 +476,7 @@ void Experiment::trainArm(const ExperimentArm& a, int seed, const perception::Li
   setup.train_data.push_back({source_root_, {}, learning::LabelEncoding::kSemfuse, 1, 0, 0, sz_.source_scans});
   if (a.virtual_scans) setup.train_data.push_back({out_ / "virtual", {}, learning::LabelEncoding::kSemfuse, 1, 0, 0, sz_.virtual_scans});
   if (a.pseudo) {
-    const fs::path root = out_ / "pseudo" / pseudoLabelSourceName(*a.pseudo);
+    const fs::path root = out_ / "pseudo" / pseudoName(a);
     for (std::size_t k = 0; k < lp_dirs_.size(); ++k) {
       setup.train_data.push_back({root, {sequenceId(k)}, learning::LabelEncoding::kSemfuse, 1, 0, 0, sz_.pseudo_scans});
     }
@@ -531,7 +552,7 @@ std::string Experiment::table5(const ExperimentResults& res, std::string& csv_te
   csv << "arm,seed,datasets,pseudo_labels,intensity,columns,point_vs_map_miou,point_wise_miou,fused_point_vs_map_miou,map_miou,paper_miou\n";
   for (const auto& a : table_arms_) {
     const ArmResult& r = res.arms.at(a.id);
-    const std::string lp = a.pseudo ? pseudoLabelSourceName(*a.pseudo) : "-";
+    const std::string lp = pseudoName(a);
     md << "| " << datasetsOf(a) << " | " << lp << " | " << (a.intensity ? "yes" : "-") << " | " << columnsOf(a) << " |";
     for (std::size_t f = 0; f < held_dirs_.size(); ++f) {
       md << " " << pct(r.over([f](const ArmRun& x) { return x.lidar_pvm_per_flight.at(f); }).mean) << " |";
@@ -551,7 +572,7 @@ std::string Experiment::table5(const ExperimentResults& res, std::string& csv_te
     const MeanSpread pvm = r.lidarPvm(), map = r.map(), train = meanSpread(train_s);
     const double pw = r.over([](const ArmRun& x) { return x.lidar_pw.meanIou(); }).mean;
     const double fused = r.over([](const ArmRun& x) { return x.fused_pvm.meanIou(); }).mean;
-    md << " **" << pctSpread(pvm) << "** | " << pct(pw) << " | " << pctSpread(map) << " | " << fixed(a.paper_miou) << " | "
+    md << " **" << pctSpread(pvm) << "** | " << pct(pw) << " | " << pctSpread(map) << " | " << (a.paper_miou > 0 ? fixed(a.paper_miou) : std::string("-")) << " | "
        << r.runs.size() << " | " << (a.trained ? fixed(train.mean / 60) + " min" + (r.runs.size() > 1 ? " each" : "") : std::string("-"))
        << " |\n";
     // The means under the names a single run had, the runs and the spreads beside them.
@@ -616,7 +637,7 @@ std::string Experiment::tables4And6(const ExperimentResults& res, const std::str
   std::vector<eval::IouResult> t4;
   // Every arm of the camera-only-map pseudo-labels with all the data, at either input width.
   for (const auto& a : table_arms_) {
-    if (a.pseudo != PseudoLabelSource::kCameraMap || !a.virtual_scans || !res.arms.count(a.id)) continue;
+    if (pseudoName(a) != "camera-map" || !a.virtual_scans || !res.arms.count(a.id)) continue;
     const std::string tag = std::to_string(columnsOf(a)) + ", " + (a.intensity ? "with" : "without") + " intensity";
     t4.push_back({"single, " + tag, "point-vs-map", res.arms.at(a.id).pooled(&ArmRun::lidar_pvm)});
     t4.push_back({"fused, " + tag, "point-vs-map", res.arms.at(a.id).pooled(&ArmRun::fused_pvm)});

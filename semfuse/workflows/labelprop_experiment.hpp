@@ -51,6 +51,7 @@ struct ExperimentArm {
   std::optional<PseudoLabelSource> pseudo;  ///< none: no label propagation
   bool virtual_scans = false, intensity = true, trained = true;
   bool repeated = false;  ///< trained once per training seed (the mode's repeats), reported as mean ± spread
+  double min_confidence = 0.8;  ///< of the pseudo-labels (the paper's 80 %; Sec. 3.5)
   int subsample = 0;      ///< columns of the target projection kept (1: 1024 of the OS0-128's); 0: the recipe's
   double paper_miou = 0;  ///< the paper's Table 5 (or Table 4), for the row it stands for
 };

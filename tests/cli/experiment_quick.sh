@@ -5,14 +5,20 @@ set -euo pipefail
 semfuse=$1 model=$2 out=$3 config=$4
 rm -rf "$out"
 "$semfuse" --log-level warn experiment labelprop --quick --config "$config" --source-model "$model" --out "$out" > "$out.log" 2>&1 || { tail -30 "$out.log"; exit 1; }
-for f in results.md results.csv metrics.json arms/camera-map-nointensity/last.pt arms/camera-map-nointensity-1024/last.pt arms/camera-map.seed2/last.pt pseudo/single-scan/sequences/01/poses.txt \
+for f in results.md results.csv metrics.json arms/camera-map-nointensity/last.pt arms/camera-map-nointensity-1024/last.pt arms/camera-map.seed2/last.pt pseudo/single-scan/sequences/01/poses.txt pseudo/camera-map-c0.5/sequences/00/poses.txt \
          virtual/sequences/00/poses.txt held-out/campus-1/gt/voxels.npz eval/camera-map/campus-1/metrics.json eval/single-scan.seed2/campus-1/metrics.json; do
   [ -f "$out/$f" ] || { echo "missing $out/$f"; exit 1; }
 done
 rows=$(sed -n '/^## Table 5/,/^The image projection/p' "$out/results.md" | grep -c '^| source')
-[ "$rows" -eq 12 ] || { echo "Table 5 has $rows rows, not 12"; exit 1; }
+[ "$rows" -eq 14 ] || { echo "Table 5 has $rows rows, not 14"; exit 1; }
 # One row per arm and training seed: the 4 repeated arms twice (the quick mode's repeats).
-[ "$(wc -l < "$out/results.csv")" -eq 17 ] || { echo "results.csv is not a header and 16 rows"; exit 1; }
+[ "$(wc -l < "$out/results.csv")" -eq 19 ] || { echo "results.csv is not a header and 18 rows"; exit 1; }
+# The confidence sweep: its own pseudo-labels, less labelled at the higher threshold.
+grep -q '^| camera-map-c0.5 | campus-6 |' "$out/results.md" || { echo "results.md: no pseudo-labels at confidence 0.5"; exit 1; }
+grep -q '^| source + virtual | camera-map-c0.95 | yes | 512 |' "$out/results.md" || { echo "results.md: no 0.95 arm"; exit 1; }
+labelled() { grep "^| $1 | campus-6 |" "$out/results.md" | awk -F'|' '{gsub(/[ %]/, "", $4); print $4}'; }
+awk -v lo="$(labelled camera-map-c0.5)" -v hi="$(labelled camera-map-c0.95)" 'BEGIN { exit !(lo > hi) }' \
+  || { echo "confidence 0.5 labels $(labelled camera-map-c0.5) %, 0.95 $(labelled camera-map-c0.95) %: not fewer at the higher"; exit 1; }
 grep -q '^| source + virtual | camera-map | yes | 512 |.*\*\*[0-9.]* ± [0-9.]*\*\* |.*| 2 |' "$out/results.md" \
   || { echo "results.md: the camera-map row has no mean ± sd over 2 runs"; exit 1; }
 # Table 4's 1024-column row: that network's input is the OS0-128's full width.
@@ -25,4 +31,4 @@ cp "$out/results.csv" "$out.first.csv"
 "$semfuse" --log-level warn experiment labelprop --quick --config "$config" --source-model "$model" --out "$out" > "$out.log2" 2>&1 || { tail -30 "$out.log2"; exit 1; }
 if grep -q "training SalsaNext" "$out.log2"; then echo "the second run trained again"; exit 1; fi
 cmp "$out/results.csv" "$out.first.csv" || { echo "the resumed run gave other results"; exit 1; }
-echo "experiment quick: 12 arms, 4 of them over 2 training seeds, tables written, resumed run identical"
+echo "experiment quick: 14 arms, 4 of them over 2 training seeds, tables written, resumed run identical"

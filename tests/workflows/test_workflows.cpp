@@ -221,7 +221,7 @@ TEST_F(Flight, RunAndEvaluateNamesABadConfig) {
 
 TEST(LabelpropExperiment, TheCommittedConfigHoldsTheTable5ArmsAndBothModes) {
   const ExperimentConfig c = loadExperimentConfig(std::filesystem::path(SEMFUSE_CONFIG_DIR) / "experiments" / "labelprop.yaml");
-  ASSERT_EQ(c.arms.size(), 12u);  // the paper's Table 5 rows and Table 4's 1024-column row
+  ASSERT_EQ(c.arms.size(), 14u);  // the paper's Table 5 rows, Table 4's 1024-column row, two confidence thresholds
   EXPECT_EQ(c.arms.front().id, "source");
   EXPECT_FALSE(c.arms.front().trained);
   std::size_t camera_map = 0, without_intensity = 0;
@@ -229,18 +229,21 @@ TEST(LabelpropExperiment, TheCommittedConfigHoldsTheTable5ArmsAndBothModes) {
     camera_map += a.pseudo == PseudoLabelSource::kCameraMap;
     without_intensity += !a.intensity;
   }
-  EXPECT_EQ(camera_map, 5u);
+  EXPECT_EQ(camera_map, 7u);
   EXPECT_EQ(without_intensity, 6u);
   const ExperimentArm& best = c.arms[10];
   EXPECT_EQ(best.id, "camera-map-nointensity");
   EXPECT_DOUBLE_EQ(best.paper_miou, 63.2);
   EXPECT_EQ(best.subsample, 0);  // the recipe's: 512 x 64
   EXPECT_EQ(c.training.subsample, 2);
-  const ExperimentArm& wide = c.arms.back();
+  EXPECT_DOUBLE_EQ(best.min_confidence, 0.8);  // the paper's
+  const ExperimentArm& wide = c.arms[11];
   EXPECT_EQ(wide.id, "camera-map-nointensity-1024");
   EXPECT_EQ(wide.subsample, 1);  // the OS0-128's 1024 x 128
   EXPECT_FALSE(wide.intensity);
   EXPECT_DOUBLE_EQ(wide.paper_miou, 60.7);
+  EXPECT_DOUBLE_EQ(c.arms[12].min_confidence, 0.5);
+  EXPECT_DOUBLE_EQ(c.arms[13].min_confidence, 0.95);
   const ExperimentSizes& full = c.modes.at("full");
   const ExperimentSizes& quick = c.modes.at("quick");
   ASSERT_EQ(full.held_out.size(), 2u);
@@ -311,6 +314,8 @@ TEST(LabelpropExperiment, BadConfigsAndUnknownArmsAreNamed) {
                             "'modes.quick': virtual_every, stats_every, epochs and repeats");
   SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("id: single-scan,", "id: single/scan,")), "'arms[5].id': 'single/scan' names a folder");
   SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("subsample: 1,", "subsample: -1,")), "'arms[11].subsample': must be 1 or more");
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("min_confidence: 0.5", "min_confidence: 1.5")),
+                            "'arms[12].min_confidence': must be in (0, 1]");
   // An unknown arm is named with the arms there are, before anything is simulated.
   ExperimentOptions o;
   o.config = (std::filesystem::path(SEMFUSE_CONFIG_DIR) / "experiments" / "labelprop.yaml").string();
