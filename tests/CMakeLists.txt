@@ -72,7 +72,7 @@ semfuse_add_test(test_learning
   SOURCES learning/test_lidar_net.cpp learning/test_datasets.cpp learning/test_real_scans.cpp
   LIBS semfuse::learning semfuse::io)
 target_compile_definitions(test_learning PRIVATE SEMFUSE_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
-target_compile_definitions(test_pipeline PRIVATE SEMFUSE_CONFIG_DIR="${SEMFUSE_CONFIG_DIR}")
+target_compile_definitions(test_pipeline PRIVATE SEMFUSE_CONFIG_DIR="${SEMFUSE_CONFIG_DIR}" SEMFUSE_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
 semfuse_add_test(test_eval
   SOURCES eval/test_eval_agc.cpp eval/test_map_eval.cpp eval/test_viewer.cpp
   LIBS semfuse::eval semfuse::perception nlohmann_json::nlohmann_json opencv_imgcodecs)

@@ -13,6 +13,7 @@ lidar:
   norm: ""              # the sensor's input statistics (semfuse lidar-stats), optional
   adapt: z,intensity    # channels whose statistics `norm` replaces (paper Sec. 3.2)
   torch_threads: 1      # LibTorch threads: the other stages need the second core
+  knn: false            # RangeNet++'s kNN vote in the back-projection to the points
   rate_hz: 0            # LiDAR segmentation rate (0: every scan)
 cameras:
   backend: sim          # sim: the simulator's camera error models; network: the models below

@@ -26,7 +26,7 @@ NetworkPerception::NetworkPerception(Networks networks, std::size_t classes, con
 core::PointCloud NetworkPerception::perceiveScan(const io::Sequence& sequence, const io::LidarStream& stream, std::size_t scan) const {
   if (!nets_.lidar) return fallback_->perceiveScan(sequence, stream, scan);
   core::PointCloud cloud = io::rangeScanToCloud(sequence.readScan(stream, scan), stream);
-  nets_.lidar->segment(cloud);
+  nets_.lidar->segment(cloud, nets_.lidar_knn);
   return cloud;
 }
 

@@ -14,6 +14,7 @@
 #include "semfuse/core/point_cloud.hpp"
 #include "semfuse/core/prob_image.hpp"
 #include "semfuse/io/sequence.hpp"
+#include "semfuse/perception/range_image_input.hpp"
 
 namespace semfuse::perception {
 
@@ -52,6 +53,7 @@ class NetworkPerception : public SequencePerception {
  public:
   struct Networks {
     const LidarSegmenter* lidar = nullptr;  ///< its input set to the sequence's sensor (LidarSegmenter::setInput)
+    KnnConfig lidar_knn;                    ///< its back-projection to the points
     const ImageSegmenter* segmenter = nullptr;
     const ObjectDetector* rgb_detector = nullptr;
     /// Run on the thermal images after AGC (16-bit raw to 8 bit, Sec. 3.2).

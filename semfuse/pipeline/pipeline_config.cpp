@@ -76,6 +76,7 @@ void forEachKey(C& c, V& v) {
   v.key("norm", c.lidar_norm);
   v.key("adapt", c.lidar_adapt);
   v.key("torch_threads", c.torch_threads, kAtLeastOne);
+  v.key("knn", c.lidar_knn);
   v.key("rate_hz", c.lidar_rate_hz, kNonNegative);
   v.section("cameras");
   v.key("backend", named(c.camera_backend, backendName, parseBackend));

@@ -43,6 +43,10 @@ struct PipelineConfig {
   std::string lidar_norm;    ///< adapted input statistics (semfuse lidar-stats YAML), optional
   std::string lidar_adapt = "z,intensity";  ///< channels whose statistics lidar_norm replaces
   int torch_threads = 1;     ///< LibTorch intra-op threads (the other stages need the rest)
+  /// RangeNet++'s kNN back-projection (perception::KnnConfig): a point takes the vote of the
+  /// pixels near it in range, not its pixel's scores alone (points hidden behind an occluder,
+  /// and with a 2x subsampled input the half of the points that gave no pixel).
+  bool lidar_knn = false;
   double lidar_rate_hz = 0.0;   ///< LiDAR segmentation rate (0: every scan)
   /// kSim: the simulator's camera error models; kNetwork: the real image networks below
   /// (model YAMLs, config/models/*.yaml) on the rendered images.

@@ -71,6 +71,7 @@ void Runtime::State::loadLidarNetwork(perception::NetworkPerception::Networks& n
     given = &*own_network;
   }
   nets.lidar = network = given;
+  nets.lidar_knn.enabled = config.lidar_knn;
 }
 
 Runtime::Runtime(const io::Sequence& sequence, const core::LabelSpace& space, PipelineConfig config,

@@ -126,7 +126,7 @@ class ShortFlight : public test::SimulatedFlight<ShortFlight> {
 /// Collects what the sink sees.
 struct Collected {
   std::vector<std::size_t> scans;
-  std::vector<std::vector<core::ClassId>> labels;
+  std::vector<std::vector<core::ClassId>> labels, lidar_labels;
   std::vector<std::vector<float>> log_probs;
   std::size_t images = 0, images_with_thermal = 0;
   eval::ConfusionMatrix fused_fov{15}, lidar_all{15}, fused_all{15};
@@ -135,6 +135,7 @@ struct Collected {
               scans.push_back(r.scan);
               const auto pred = r.cloud.argmaxLabels();
               labels.push_back(pred);
+              lidar_labels.push_back(r.lidar_labels);
               log_probs.push_back(r.cloud.logProbData());
               eval::addPointWise(fused_fov, r.cloud, pred, {&r.in_camera});
               eval::addPointWise(fused_all, r.cloud, pred);
@@ -420,6 +421,36 @@ TEST_F(ShortFlight, RealImageNetworksReplaceTheErrorModels) {
   // A per-camera scale for a segmenter that stretches to a fixed input is an error up front.
   cfg.camera_segmenter = rebased("enet_cityscapes.yaml");
   SEMFUSE_EXPECT_THROW_WITH(Runtime(*sequence_, *space_, cfg, perception_), "'cameras.image_scales' needs a segmenter with 'input.resize: scale'");
+}
+
+TEST_F(ShortFlight, KnnBackProjectionRelabelsSomePointsOfTheLidarNetwork) {
+  // The committed source network on the UAV's 128 beams, subsampled to its 64 rows: half of
+  // the points gave no pixel and take their pixel's neighbour's scores, unless kNN votes.
+  PipelineConfig cfg = fastConfig();
+  cfg.lidar_backend = Backend::kNetwork;
+  cfg.lidar_model = SEMFUSE_MODELS_DIR "/lidar/source_hdl64/best.pt";
+  cfg.image_fusion = false;
+  const auto run = [&](bool knn) {
+    cfg.lidar_knn = knn;
+    Collected c;
+    Runtime rt(*sequence_, *space_, cfg, perception_);
+    auto src = rt.sequenceSource();
+    rt.run(src, c.sinks());
+    return c;
+  };
+  const Collected plain = run(false), knn = run(true);
+  ASSERT_EQ(plain.lidar_labels.size(), knn.lidar_labels.size());
+  std::size_t points = 0, changed = 0;
+  for (std::size_t s = 0; s < plain.lidar_labels.size(); ++s) {
+    ASSERT_EQ(plain.lidar_labels[s].size(), knn.lidar_labels[s].size()) << s;
+    for (std::size_t i = 0; i < plain.lidar_labels[s].size(); ++i) changed += plain.lidar_labels[s][i] != knn.lidar_labels[s][i];
+    points += plain.lidar_labels[s].size();
+  }
+  ASSERT_GT(points, 10000u);
+  // A vote among the nearest pixels in range changes few labels (the points at depth edges
+  // and of small objects), but some.
+  EXPECT_GT(changed, 0u);
+  EXPECT_LT(static_cast<double>(changed) / static_cast<double>(points), 0.2);
 }
 
 TEST_F(ShortFlight, ConfigThatDoesNotFitTheSequenceIsAnError) {
