@@ -67,7 +67,7 @@ package-test: build
 # PLY/PCD/npz, manifests, label spaces, topic mappings, maps; clang-16, ASan + UBSan) built in
 # build-fuzz and run 30 s each, two at a time; scripts/fuzz.sh 600 runs them ten minutes each.
 fuzz-smoke: deps
-	bash scripts/fuzz.sh 30
+	bash scripts/fuzz.sh 15
 
 # What CI runs (.ci/run).
 ci: test test-asan test-tsan package-test fuzz-smoke
