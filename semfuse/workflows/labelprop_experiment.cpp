@@ -323,7 +323,11 @@ class Experiment {
   int subsampleOf(const ExperimentArm& a) const { return a.subsample > 0 ? a.subsample : cfg_.training.subsample; }
   /// The columns of the arm's network input (the paper's 'Res': 512 or 1024 of the OS0-128).
   int columnsOf(const ExperimentArm& a) const {
-    return a.trained ? (target_lidar_->projection().width + subsampleOf(a) - 1) / subsampleOf(a) : source_columns_;
+    if (!a.trained) return source_columns_;
+    perception::RangeInputConfig in;
+    in.projection = target_lidar_->projection();
+    in.subsample = subsampleOf(a);
+    return in.networkProjection().width;
   }
   std::string modelOf(const ExperimentArm& a, int seed) const {
     return a.trained ? (out_ / "arms" / runName(a, seed) / "last.pt").string() : o_.source_model;
@@ -728,10 +732,8 @@ ExperimentResults Experiment::run() {
   pseudoLabels();
   virtualScans();
   const perception::LidarModelConfig source_cfg = perception::LidarSegmenter::load(o_.source_model).config();
-  {  // on the target sensor the source network keeps its rows (RangeInputConfig::onSensor): 512 of the OS0's 1024 columns
-    const geometry::SphericalProjectionConfig target_proj = target_lidar_->projection();
-    source_columns_ = target_proj.width / std::max(1, target_proj.height / source_cfg.input.networkProjection().height);
-  }
+  // On the target sensor the source network keeps its rows: 512 of the OS0-128's 1024 columns.
+  source_columns_ = source_cfg.input.forSensor(target_lidar_->projection()).networkProjection().width;
   for (const auto& a : arms_) {
     if (!a.trained) continue;
     for (const int seed : seedsOf(a)) steps_.run("train " + runName(a, seed), [&] { trainArm(a, seed, source_cfg); });
