@@ -3,6 +3,8 @@
 //                           Velodyne scan with the KITTI calibration (camera-only, or fused
 //                           with a LiDAR network), scored per ground-truth box and class
 //   semfuse thermal-detect  AGC and the person detector on thermal images
+//   semfuse kitti-labelprop camera-only pseudo-labels of KITTI frames' scans, a
+//                           SemanticKITTI-layout dataset for `semfuse train`
 #include <iostream>
 
 #include "commands.hpp"
@@ -39,6 +41,24 @@ void addRealDataCommands(CLI::App& app, const GlobalOptions& global) {
       const workflows::KittiFrameResult r = workflows::runKittiFrame(cli->run, loadLabelSpace(global), feedback);
       std::cout << r.report_md << "\n";
       for (const auto& p : r.written) std::cout << p.string() << "\n";
+    });
+  }
+  {
+    auto* cmd = app.add_subcommand("kitti-labelprop", "Label propagation on real data: camera-only pseudo-labels of KITTI frames' scans (paper Sec. 3.5), as a SemanticKITTI-layout dataset");
+    auto o = std::make_shared<workflows::KittiPseudoLabelOptions>();
+    auto no_reset = std::make_shared<bool>(false);
+    cmd->add_option("--frames", o->frames, "KITTI object frames, FOLDER/FRAME each (e.g. ../shared/data/kitti_object_more/000001)")->required();
+    cmd->add_option("--out", o->out, "output dataset folder")->required();
+    cmd->add_option("--segmenter", o->segmenter, "segmentation model YAML")->capture_default_str();
+    cmd->add_option("--detector", o->detector, "detection model YAML")->capture_default_str();
+    cmd->add_option("--min-confidence", o->min_confidence, "label a point where its fused probability reaches this (the paper: 0.8)")->capture_default_str();
+    cmd->add_flag("--no-ground-reset", *no_reset, "keep object labels on the ground plane");
+    cmd->add_option("--tolerance-scale", o->tolerance_scale, "s of Eq. (5), the box clustering's tolerance")->capture_default_str();
+    cmd->callback([o, no_reset, &global] {
+      o->ground_reset = !*no_reset;
+      ConsoleFeedback feedback;
+      const workflows::KittiPseudoLabelResult r = workflows::pseudoLabelKittiFrames(*o, loadLabelSpace(global), feedback);
+      std::cout << r.report_md << "\n";
     });
   }
   {

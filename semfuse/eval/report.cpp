@@ -1,5 +1,6 @@
 #include "semfuse/eval/report.hpp"
 
+#include <algorithm>
 #include <iomanip>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
@@ -76,8 +77,18 @@ std::string iouJson(const std::vector<IouResult>& results, const core::LabelSpac
         absent.push_back(name);
       }
     }
+    // Rows: ground truth, columns: prediction, in the label space's order (what a class is
+    // taken for, which the IoU alone does not say).
+    nlohmann::json confusion = nlohmann::json::array();
+    const std::size_t n = std::min(space.size(), r.cm.numClasses());
+    for (std::size_t g = 0; g < n; ++g) {
+      nlohmann::json row = nlohmann::json::array();
+      for (std::size_t p = 0; p < n; ++p) row.push_back(r.cm.at(g, p));
+      confusion.push_back(row);
+    }
     j.push_back({{"name", r.name}, {"iou_kind", r.kind}, {"miou", r.cm.meanIou()}, {"accuracy", r.cm.accuracy()},
-                 {"samples", r.cm.total()}, {"iou", per_class}, {"ground_truth_counts", counts}, {"absent_classes", absent}});
+                 {"samples", r.cm.total()}, {"iou", per_class}, {"ground_truth_counts", counts}, {"absent_classes", absent},
+                 {"confusion", confusion}});
   }
   return j.dump(2) + "\n";
 }

@@ -26,7 +26,8 @@ std::string iouTableMarkdown(const std::vector<IouResult>& results, const core::
 /// then a "mean" row.
 std::string iouTableCsv(const std::vector<IouResult>& results, const core::LabelSpace& space);
 /// metrics.json content: per result its kind, mIoU, accuracy, samples, per-class IoU and
-/// ground-truth counts, and the absent classes.
+/// ground-truth counts, the absent classes, and the confusion matrix (rows ground truth,
+/// columns prediction).
 std::string iouJson(const std::vector<IouResult>& results, const core::LabelSpace& space);
 /// A grouped bar chart of per-class IoU, one colour per result, as a PNG (atomically).
 void writeIouBarChart(const std::filesystem::path& path, const std::vector<IouResult>& results, const core::LabelSpace& space,

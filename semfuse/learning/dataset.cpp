@@ -98,6 +98,7 @@ ScanDataset ScanDataset::load(const std::vector<DatasetSource>& sources, const c
   set.num_classes_ = space.size();
   for (const DatasetSource& src : sources) {
     if (src.every == 0) throw std::invalid_argument("DatasetSource.every must be positive");
+    if (src.repeat == 0) throw std::invalid_argument("DatasetSource.repeat must be positive");
     const std::size_t first_item = items.size();
     if (fs::exists(src.root / "sequence.yaml")) {
       sequences.push_back(io::Sequence::open(src.root));
@@ -152,6 +153,7 @@ ScanDataset ScanDataset::load(const std::vector<DatasetSource>& sources, const c
         s.cloud.labels[i] = decode(labels[i].semantic, it.src->encoding, kitti, space.size(), it.label, i);
       }
     }
+    s.repeat = it.src->repeat;
     set.scans_.push_back(std::move(s));
     if (progress) progress(k + 1, items.size());
   }
@@ -161,14 +163,20 @@ ScanDataset ScanDataset::load(const std::vector<DatasetSource>& sources, const c
 ScanDataset::ScanDataset(std::vector<LabelledScan> scans, std::size_t num_classes)
     : scans_(std::move(scans)), num_classes_(num_classes) {}
 
+std::vector<std::size_t> ScanDataset::draws() const {
+  std::vector<std::size_t> out;
+  for (std::size_t i = 0; i < scans_.size(); ++i) out.insert(out.end(), scans_[i].repeat, i);
+  return out;
+}
+
 std::vector<double> ScanDataset::classFrequencies() const {
   std::vector<double> f(num_classes_, 0.0);
   double total = 0.0;
   for (const auto& s : scans_) {
     for (core::ClassId c : s.cloud.labels) {
-      if (c < num_classes_) {
-        f[c] += 1.0;
-        total += 1.0;
+      if (c < num_classes_) {  // as often as an epoch draws the scan
+        f[c] += static_cast<double>(s.repeat);
+        total += static_cast<double>(s.repeat);
       }
     }
   }
@@ -185,6 +193,8 @@ void AugmentConfig::validate() const {
   if (!(dropout_max >= 0 && dropout_max < 1)) bad("dropout_max", "must be in [0, 1)");
   if (!(tilt_deg >= 0 && tilt_deg <= 30)) bad("tilt_deg", "must be in [0, 30]");
   if (!(intensity_gain >= 0 && intensity_gain < 1)) bad("intensity_gain", "must be in [0, 1)");
+  if (!(missing_intensity_probability >= 0 && missing_intensity_probability <= 1)) bad("missing_intensity_probability", "must be in [0, 1]");
+  if (!(missing_rings_probability >= 0 && missing_rings_probability <= 1)) bad("missing_rings_probability", "must be in [0, 1]");
 }
 
 AugmentConfig AugmentConfig::none() { return {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0}; }
@@ -204,7 +214,9 @@ core::PointCloud augment(const core::PointCloud& scan, const AugmentConfig& a, s
     const double roll = a.tilt_deg * M_PI / 180.0 * u(rng), pitch = a.tilt_deg * M_PI / 180.0 * u(rng);
     tilt = (Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX())).toRotationMatrix().cast<float>();
   }
-  const float gain = a.intensity_gain > 0 ? static_cast<float>(1.0 + a.intensity_gain * u(rng)) : 1.0f;
+  float gain = a.intensity_gain > 0 ? static_cast<float>(1.0 + a.intensity_gain * u(rng)) : 1.0f;
+  if (a.missing_intensity_probability > 0 && u01(rng) < a.missing_intensity_probability) gain = 0.0f;  // every intensity 0
+  const bool keep_rings = !(a.missing_rings_probability > 0 && u01(rng) < a.missing_rings_probability);
 
   core::PointCloud out;
   out.stamp_s = scan.stamp_s;
@@ -219,7 +231,7 @@ core::PointCloud augment(const core::PointCloud& scan, const AugmentConfig& a, s
     if (a.tilt_deg > 0) p = tilt * p;
     p = s * p + t;
     out.push_back(p, scan.time_offset_s.empty() ? 0.0f : scan.time_offset_s[i],
-                  scan.intensity.empty() ? 0.0f : gain * scan.intensity[i], scan.ring.empty() ? 0 : scan.ring[i]);
+                  scan.intensity.empty() ? 0.0f : gain * scan.intensity[i], scan.ring.empty() || !keep_rings ? 0 : scan.ring[i]);
     if (labelled) out.labels.push_back(scan.labels[i]);
   }
   return out;

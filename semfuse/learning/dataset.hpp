@@ -37,6 +37,10 @@ struct DatasetSource {
   /// over them; 0: all. Sets the proportions of a dataset mix (the paper retrains on source,
   /// virtual and pseudo-labelled scans in comparable amounts).
   std::size_t scans = 0;
+  /// Each scan of the source this many times an epoch (each time augmented anew): a few
+  /// precious scans, such as pseudo-labelled real ones among thousands of simulated ones,
+  /// weigh more without being copied in memory.
+  std::size_t repeat = 1;
 };
 
 /// The `scans` limit: `count` evenly spaced indices into n items (all when count is 0 or >= n).
@@ -47,6 +51,7 @@ std::vector<std::size_t> evenlySpaced(std::size_t n, std::size_t count);
 struct LabelledScan {
   core::PointCloud cloud;
   std::string name;  ///< "root/sequences/NN/velodyne/NNNNNN.bin", for messages
+  std::size_t repeat = 1;  ///< draws an epoch (DatasetSource::repeat)
 };
 
 class ScanDataset {
@@ -63,7 +68,9 @@ class ScanDataset {
   bool empty() const { return scans_.empty(); }
   const LabelledScan& operator[](std::size_t i) const { return scans_[i]; }
   std::size_t numClasses() const { return num_classes_; }
-  /// Share of the labelled points in each class.
+  /// An epoch's draws, unshuffled: every scan's index `repeat` times.
+  std::vector<std::size_t> draws() const;
+  /// Share of the labelled points in each class, over an epoch's draws.
   std::vector<double> classFrequencies() const;
   /// The LiDAR's projection (with its beam table) when the scans come from semfuse
   /// sequences of one sensor model; empty for the SemanticKITTI layout, which stores none.
@@ -92,6 +99,12 @@ struct AugmentConfig {
   /// a factor in [1 - g, 1 + g] (a real sensor's remission calibration is not the simulator's).
   double tilt_deg = 0.0;
   double intensity_gain = 0.0;
+  /// Fields a real file may lack, each dropped from a whole scan with this probability (off
+  /// by default): the remission (SemanticKITTI samples without it store 0 for every point)
+  /// and the beams (a file whose point order does not give them: rows then come by
+  /// elevation, with the empty and doubled rows of a real sensor's laser offsets).
+  double missing_intensity_probability = 0.0;
+  double missing_rings_probability = 0.0;
   /// Throws std::invalid_argument naming the field.
   void validate() const;
   static AugmentConfig none();

@@ -34,6 +34,7 @@ std::vector<DatasetSource> readSources(const YAML::Node& list, const std::string
     r.read("first", src.first);
     r.read("last", src.last);
     r.read("scans", src.scans);
+    r.read("repeat", src.repeat);
     r.finish();
     if (root.empty()) r.fail("root", "required");
     src.root = root;
@@ -43,6 +44,7 @@ std::vector<DatasetSource> readSources(const YAML::Node& list, const std::string
       r.fail("encoding", e.what());
     }
     if (src.every == 0) r.fail("every", "must be positive");
+    if (src.repeat == 0) r.fail("repeat", "must be positive");
     out.push_back(std::move(src));
   }
   return out;
@@ -60,6 +62,8 @@ void readAugmentConfig(const YAML::Node& node, const std::string& where, const s
   r.read("dropout_max", a.dropout_max);
   r.read("tilt_deg", a.tilt_deg);
   r.read("intensity_gain", a.intensity_gain);
+  r.read("missing_intensity_probability", a.missing_intensity_probability);
+  r.read("missing_rings_probability", a.missing_rings_probability);
   r.finish();
 }
 

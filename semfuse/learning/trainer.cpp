@@ -306,7 +306,7 @@ TrainResult train(const TrainConfig& cfg, const ScanDataset& train_set, const Sc
   std::int64_t step = 0;
   const int first_epoch = startTraining(cfg, net, *opt, result, step);
 
-  const std::size_t n = train_set.size();
+  const std::size_t n = train_set.draws().size();
   const std::size_t per_pass = static_cast<std::size_t>(cfg.batch_size);
   const std::size_t passes = (n + per_pass - 1) / per_pass;
   const auto steps_per_epoch = static_cast<std::int64_t>((passes + cfg.accumulate - 1) / cfg.accumulate);
@@ -317,8 +317,7 @@ TrainResult train(const TrainConfig& cfg, const ScanDataset& train_set, const Sc
     // Seeds per epoch, so a resumed run draws what the uninterrupted one would have.
     torch::manual_seed(cfg.seed * 1000003ULL + static_cast<std::uint64_t>(epoch));
     std::mt19937_64 rng(cfg.seed * 7919ULL + static_cast<std::uint64_t>(epoch));
-    std::vector<std::size_t> order(n);
-    std::iota(order.begin(), order.end(), 0);
+    std::vector<std::size_t> order = train_set.draws();
     std::shuffle(order.begin(), order.end(), rng);
 
     net->train();

@@ -13,6 +13,7 @@
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/io/image_io.hpp"
 #include "semfuse/io/kitti.hpp"
+#include "semfuse/io/kitti_export.hpp"
 #include "semfuse/io/ply.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
 #include "semfuse/perception/thermal_agc.hpp"
@@ -122,11 +123,11 @@ BoxScores scoreBoxes(const core::PointCloud& cloud, const std::vector<bool>& in_
   return out;
 }
 
-/// The camera's points drawn over the image in their fused classes' colours.
-cv::Mat drawCloudLabels(const cv::Mat& image, const core::PointCloud& cloud, const std::vector<bool>& in_camera,
-                        const geometry::PinholeCamera& camera, const geometry::SE3& T_C_V, const core::LabelSpace& space) {
+/// The camera's points drawn over the image in the colours of their labels (unknown: not drawn).
+cv::Mat drawCloudLabels(const cv::Mat& image, const core::PointCloud& cloud, const std::vector<core::ClassId>& pred,
+                        const std::vector<bool>& in_camera, const geometry::PinholeCamera& camera, const geometry::SE3& T_C_V,
+                        const core::LabelSpace& space) {
   cv::Mat picture = image * 0.6;
-  const std::vector<core::ClassId> pred = cloud.argmaxLabels();
   for (std::size_t i = 0; i < cloud.size(); ++i) {
     if (!in_camera[i] || pred[i] >= space.size()) continue;
     const auto uv = camera.project(T_C_V * cloud.positions[i].cast<double>());
@@ -192,56 +193,84 @@ nlohmann::ordered_json kittiMetrics(const KittiFrameOptions& o, const KittiFrame
 
 }  // namespace
 
-KittiFrameResult runKittiFrame(const KittiFrameOptions& o, const core::LabelSpace& space, const Feedback& feedback) {
-  const fs::path root(o.kitti), out(o.out);
-  const cv::Mat image = readImageOrThrow(root / "image_2" / (o.frame + ".png"), cv::IMREAD_COLOR);
-  core::PointCloud cloud = io::readKittiBin(root / "velodyne" / (o.frame + ".bin"));
-  const io::KittiCalib calib = io::KittiCalib::read(root / "calib" / (o.frame + ".txt"));
-  const fs::path label_file = root / "label_2" / (o.frame + ".txt");
-  const std::vector<io::KittiObject> objects = fs::exists(label_file) ? io::readKittiObjects(label_file) : std::vector<io::KittiObject>{};
-  fs::create_directories(out);
+namespace {
 
-  const perception::ImageSegmenter segmenter(perception::loadImageModelConfig(o.segmenter), space);
-  const perception::ObjectDetector detector(perception::loadImageModelConfig(o.detector), space);
-  perception::ImageTiming seg_t, det_t;
-  const core::ProbImage scores = segmenter.segment(image, &seg_t);
-  const std::vector<core::Detection2D> dets = detector.detect(image, &det_t);
-  feedback.line("segmentation: " + segmenter.backend().describe() + " (" + timingLine(seg_t) + ")");
-  feedback.line("detection: " + std::to_string(dets.size()) + " boxes (" + timingLine(det_t) + ")");
+/// One KITTI object frame with the image networks' output fused into its scan (camera-only,
+/// or fused with a LiDAR network): what kitti-frame scores and the pseudo-labeller labels.
+struct FusedKittiFrame {
+  cv::Mat image;
+  core::PointCloud cloud;  ///< in the Velodyne frame, with the fused distributions
+  std::vector<bool> in_camera;
+  std::vector<io::KittiObject> objects;  ///< label_2, empty where the frame has none
+  Eigen::Matrix4d T_R_V;                 ///< Velodyne to the rectified camera-0 frame
+  geometry::SE3 T_C_V;                   ///< Velodyne to the left colour camera
+  std::optional<geometry::PinholeCamera> camera;
+  core::ProbImage scores;
+  std::vector<core::Detection2D> dets;
+  perception::ImageTiming segmentation, detection;
+  fusion::CloudFusionStats fusion;
+};
+
+FusedKittiFrame fuseKittiFrame(const fs::path& root, const std::string& frame, const perception::ImageSegmenter& segmenter,
+                               const perception::ObjectDetector& detector, const perception::LidarSegmenter* lidar,
+                               double tolerance_scale, fusion::BoxClustering clustering, std::size_t classes) {
+  FusedKittiFrame f;
+  f.image = readImageOrThrow(root / "image_2" / (frame + ".png"), cv::IMREAD_COLOR);
+  f.cloud = io::readKittiBin(root / "velodyne" / (frame + ".bin"));
+  const io::KittiCalib calib = io::KittiCalib::read(root / "calib" / (frame + ".txt"));
+  const fs::path label_file = root / "label_2" / (frame + ".txt");
+  if (fs::exists(label_file)) f.objects = io::readKittiObjects(label_file);
+
+  f.scores = segmenter.segment(f.image, &f.segmentation);
+  f.dets = detector.detect(f.image, &f.detection);
 
   // The left colour camera: P2 = K [I | t] in the rectified frame of camera 0, so
   // T_C2_V = [I | t] * R0_rect * Tr_velo_to_cam. The base frame is the Velodyne's.
   const Eigen::Matrix<double, 3, 4> P2 = calib.matrix3x4("P2");
   geometry::PinholeIntrinsics k;
-  k.width = image.cols;
-  k.height = image.rows;
+  k.width = f.image.cols;
+  k.height = f.image.rows;
   k.fx = P2(0, 0), k.fy = P2(1, 1), k.cx = P2(0, 2), k.cy = P2(1, 2);
-  const geometry::PinholeCamera camera(k);
+  f.camera.emplace(k);
   Eigen::Matrix4d T_C2_R = Eigen::Matrix4d::Identity();
   T_C2_R.block<3, 1>(0, 3) = P2.leftCols<3>().inverse() * P2.col(3);
-  const Eigen::Matrix4d T_R_V = calib.veloToRectCam();
-  const geometry::SE3 T_C_V = geometry::SE3::fromMatrix4(T_C2_R * T_R_V);
+  f.T_R_V = calib.veloToRectCam();
+  f.T_C_V = geometry::SE3::fromMatrix4(T_C2_R * f.T_R_V);
   // One frame, no motion: a constant trajectory around its stamp.
   const geometry::Trajectory still({{-1.0, geometry::SE3()}, {1.0, geometry::SE3()}});
-  cloud.stamp_s = 0;
-  std::fill(cloud.time_offset_s.begin(), cloud.time_offset_s.end(), 0.0f);
+  f.cloud.stamp_s = 0;
+  std::fill(f.cloud.time_offset_s.begin(), f.cloud.time_offset_s.end(), 0.0f);
   fusion::CloudFusionConfig fcfg;
-  std::optional<perception::LidarSegmenter> lidar;
-  if (!o.lidar_model.empty()) {
-    lidar.emplace(perception::LidarSegmenter::load(o.lidar_model));
-    lidar->segment(cloud);  // the Velodyne frame is the sensor frame
-  }
+  if (lidar) lidar->segment(f.cloud);  // the Velodyne frame is the sensor frame
   fcfg.mode = lidar ? fusion::FusionMode::kFused : fusion::FusionMode::kCameraOnly;
   fcfg.lidar_line_spacing_rad = 26.9 * M_PI / 180 / 64;  // HDL-64E: 26.9 degrees over 64 lines
-  fcfg.tolerance_scale = o.tolerance_scale;
-  fcfg.clustering = o.clustering;
-  std::vector<bool> in_camera;
-  const fusion::CloudFusionStats fst =
-      fusion::fuseCloud(cloud, space.size(), still, geometry::SE3(), {{&camera, T_C_V.inverse(), 0.0, &scores, dets}}, fcfg, &in_camera);
+  fcfg.tolerance_scale = tolerance_scale;
+  fcfg.clustering = clustering;
+  f.fusion = fusion::fuseCloud(f.cloud, classes, still, geometry::SE3(), {{&*f.camera, f.T_C_V.inverse(), 0.0, &f.scores, f.dets}}, fcfg,
+                               &f.in_camera);
+  return f;
+}
+
+}  // namespace
+
+KittiFrameResult runKittiFrame(const KittiFrameOptions& o, const core::LabelSpace& space, const Feedback& feedback) {
+  const fs::path root(o.kitti), out(o.out);
+  const perception::ImageSegmenter segmenter(perception::loadImageModelConfig(o.segmenter), space);
+  const perception::ObjectDetector detector(perception::loadImageModelConfig(o.detector), space);
+  std::optional<perception::LidarSegmenter> lidar;
+  if (!o.lidar_model.empty()) lidar.emplace(perception::LidarSegmenter::load(o.lidar_model));
+  FusedKittiFrame f = fuseKittiFrame(root, o.frame, segmenter, detector, lidar ? &*lidar : nullptr, o.tolerance_scale, o.clustering, space.size());
+  fs::create_directories(out);
+  feedback.line("segmentation: " + segmenter.backend().describe() + " (" + timingLine(f.segmentation) + ")");
+  feedback.line("detection: " + std::to_string(f.dets.size()) + " boxes (" + timingLine(f.detection) + ")");
+  const cv::Mat& image = f.image;
+  core::PointCloud& cloud = f.cloud;
+  const geometry::PinholeCamera& camera = *f.camera;
+  const auto& dets = f.dets;
 
   // The fused image (segmentation and detections, Eq. 6-7; no depth, no thermal camera).
   fusion::ImageFusion image_fusion({}, space, camera);
-  const core::ProbImage fused = image_fusion.fuse(scores, cv::Mat(), geometry::SE3(), dets, std::nullopt);
+  const core::ProbImage fused = image_fusion.fuse(f.scores, cv::Mat(), geometry::SE3(), dets, std::nullopt);
   std::vector<fs::path> written = eval::writeSemanticImage(out / (o.frame + "_fused"), fused, space, image, false);
   cv::Mat labels(fused.height(), fused.width(), CV_8UC1);
   const auto argmax = fused.argmaxLabels();
@@ -254,10 +283,10 @@ KittiFrameResult runKittiFrame(const KittiFrameOptions& o, const core::LabelSpac
   io::writePly(written.back(), cloud, &space, {true, true});
 
   KittiFrameResult r;
-  r.segmentation = seg_t, r.detection = det_t, r.fusion = fst;
-  r.scores = scoreBoxes(cloud, in_camera, T_R_V, camera, T_C_V, objects, dets, space);
+  r.segmentation = f.segmentation, r.detection = f.detection, r.fusion = f.fusion;
+  r.scores = scoreBoxes(cloud, f.in_camera, f.T_R_V, camera, f.T_C_V, f.objects, dets, space);
   written.push_back(out / (o.frame + "_cloud_labels.png"));
-  io::writeImage(written.back(), drawCloudLabels(image, cloud, in_camera, camera, T_C_V, space));
+  io::writeImage(written.back(), drawCloudLabels(image, cloud, cloud.argmaxLabels(), f.in_camera, camera, f.T_C_V, space));
   const std::string describe = segmenter.backend().describe();
   written.push_back(out / "metrics.json");
   io::atomicWriteText(written.back(), kittiMetrics(o, r, dets.size()).dump(2) + "\n");
@@ -265,6 +294,103 @@ KittiFrameResult runKittiFrame(const KittiFrameOptions& o, const core::LabelSpac
   r.report_md = kittiReport(o, r, describe, dets.size());
   io::atomicWriteText(written.back(), r.report_md);
   r.written = std::move(written);
+  return r;
+}
+
+void KittiPseudoLabelOptions::validate() const {
+  if (frames.empty()) throw std::invalid_argument("kitti-labelprop: frames: at least one FOLDER/FRAME is needed");
+  for (const auto& f : frames) {
+    if (fs::path(f).filename().empty() || fs::path(f).parent_path().empty()) {
+      throw std::invalid_argument("kitti-labelprop: frames: '" + f + "' is not FOLDER/FRAME (e.g. ../shared/data/kitti_object_more/000001)");
+    }
+  }
+  if (!(min_confidence > 0 && min_confidence <= 1)) throw std::invalid_argument("kitti-labelprop: min_confidence must be in (0, 1]");
+  if (out.empty()) throw std::invalid_argument("kitti-labelprop: out: required");
+  ground.validate();
+}
+
+namespace {
+
+std::string kittiPseudoLabelReport(const KittiPseudoLabelOptions& o, const KittiPseudoLabelResult& r, const core::LabelSpace& space) {
+  std::ostringstream md;
+  md << std::fixed << std::setprecision(1);
+  md << "# Camera-only pseudo-labels of real KITTI scans (label propagation on real data)\n\n"
+     << "- segmentation `" << o.segmenter << "`, detection `" << o.detector << "`, camera-only cloud fusion (s = " << o.tolerance_scale
+     << ")\n- a point is labelled where its fused probability is >= " << o.min_confidence << "; ground reset "
+     << (o.ground_reset ? "on" : "off") << "; points outside the camera stay unlabelled\n\n"
+     << "| scan | frame | points | in the camera | confident | below the threshold | reset on the ground | labelled |\n|---|---|---|---|---|---|---|---|\n";
+  for (std::size_t k = 0; k < r.frames.size(); ++k) {
+    const KittiPseudoLabelFrame& f = r.frames[k];
+    md << "| " << k << " | `" << f.frame << "` | " << f.points << " | " << f.in_camera << " | " << f.labels.labelled << " | "
+       << f.labels.low_confidence << " | " << f.ground.reset << " | " << f.labels.labelled - f.ground.reset << " |\n";
+  }
+  md << "\nPseudo-labelled points per class:\n\n| class |";
+  for (std::size_t k = 0; k < r.frames.size(); ++k) md << " scan " << k << " |";
+  md << "\n|---|";
+  for (std::size_t k = 0; k < r.frames.size(); ++k) md << "---|";
+  md << "\n";
+  for (core::ClassId c = 0; c < space.size(); ++c) {
+    std::size_t any = 0;
+    for (const auto& f : r.frames) any += f.class_points[c];
+    if (any == 0) continue;
+    md << "| " << space.info(c).name << " |";
+    for (const auto& f : r.frames) md << " " << f.class_points[c] << " |";
+    md << "\n";
+  }
+  md << "\nThe labels drawn over each image: `pictures/SCAN_pseudo_labels.png`.\n";
+  return md.str();
+}
+
+}  // namespace
+
+KittiPseudoLabelResult pseudoLabelKittiFrames(const KittiPseudoLabelOptions& o, const core::LabelSpace& space, const Feedback& feedback) {
+  o.validate();
+  const fs::path out(o.out);
+  const perception::ImageSegmenter segmenter(perception::loadImageModelConfig(o.segmenter), space);
+  const perception::ObjectDetector detector(perception::loadImageModelConfig(o.detector), space);
+  fs::create_directories(out / "pictures");
+  io::KittiSequenceWriter writer(out, o.sequence_id, space);
+  KittiPseudoLabelResult r;
+  nlohmann::ordered_json frames = nlohmann::ordered_json::array();
+  for (std::size_t k = 0; k < o.frames.size(); ++k) {
+    const fs::path spec(o.frames[k]);
+    FusedKittiFrame f = fuseKittiFrame(spec.parent_path(), spec.filename().string(), segmenter, detector, nullptr, o.tolerance_scale,
+                                       fusion::BoxClustering::kEuclidean, space.size());
+    KittiPseudoLabelFrame pf;
+    pf.frame = o.frames[k];
+    pf.points = f.cloud.size();
+    pf.in_camera = f.fusion.in_any_camera;
+    // The single-scan pseudo-labels of Sec. 3.5: argmax where confident, the camera's points only.
+    std::vector<core::ClassId> labels = labelprop::pseudoLabelsFromCloud(f.cloud, o.min_confidence, &f.in_camera, &pf.labels);
+    // The Velodyne frame's z is up (the sensor rides level on the car), as the reset needs.
+    if (o.ground_reset) pf.ground = labelprop::groundReset(f.cloud, labels, space, o.ground);
+    pf.class_points.assign(space.size(), 0);
+    for (const core::ClassId c : labels) {
+      if (c < space.size()) ++pf.class_points[c];
+    }
+    // Each frame is a scan of its own: no motion between them, stamps one second apart.
+    writer.writeScan(k, f.cloud, labels, geometry::SE3(), static_cast<double>(k));
+    io::writeImage(out / "pictures" / (std::to_string(k) + "_pseudo_labels.png"),
+                   drawCloudLabels(f.image, f.cloud, labels, f.in_camera, *f.camera, f.T_C_V, space));
+    std::ostringstream line;
+    line << o.frames[k] << ": " << pf.labels.labelled << " of " << pf.in_camera << " camera points labelled, " << pf.ground.reset
+         << " reset on the ground (" << timingLine(f.segmentation) << ")";
+    feedback.line(line.str());
+    feedback.step(k + 1, o.frames.size(), "pseudo-labelling");
+    nlohmann::ordered_json classes = nlohmann::ordered_json::object();
+    for (core::ClassId c = 0; c < space.size(); ++c) {
+      if (pf.class_points[c]) classes[space.info(c).name] = pf.class_points[c];
+    }
+    frames.push_back({{"frame", pf.frame}, {"points", pf.points}, {"in_camera", pf.in_camera}, {"labelled", pf.labels.labelled},
+                      {"low_confidence", pf.labels.low_confidence}, {"ground_reset", pf.ground.reset}, {"classes", classes}});
+    r.frames.push_back(std::move(pf));
+  }
+  writer.finish();
+  r.report_md = kittiPseudoLabelReport(o, r, space);
+  io::atomicWriteText(out / "kitti_labelprop.md", r.report_md);
+  const nlohmann::ordered_json j = {{"segmenter", o.segmenter}, {"detector", o.detector}, {"min_confidence", o.min_confidence},
+                                    {"ground_reset", o.ground_reset}, {"frames", frames}};
+  io::atomicWriteText(out / "kitti_labelprop.json", j.dump(2) + "\n");
   return r;
 }
 

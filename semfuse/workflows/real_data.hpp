@@ -2,7 +2,8 @@
 /// Real networks on real data (docs/perception.md): the image networks on a KITTI object
 /// frame, fused into its Velodyne scan with the KITTI calibration (camera-only, or fused with
 /// a LiDAR network) and scored per ground-truth box and class (`semfuse kitti-frame`); AGC
-/// and the person detector on thermal images (`semfuse thermal-detect`).
+/// and the person detector on thermal images (`semfuse thermal-detect`); label propagation on
+/// real data, camera-only pseudo-labels of KITTI frames' scans (`semfuse kitti-labelprop`).
 
 #include <filesystem>
 #include <map>
@@ -11,6 +12,7 @@
 
 #include "semfuse/core/label_space.hpp"
 #include "semfuse/fusion/cloud_fusion.hpp"
+#include "semfuse/labelprop/pseudo_labels.hpp"
 #include "semfuse/perception/image_models.hpp"
 #include "semfuse/workflows/feedback.hpp"
 
@@ -56,6 +58,42 @@ struct KittiFrameResult {
 /// Runs and scores one frame; writes OUT/{FRAME_fused*, FRAME_overlay.png,
 /// FRAME_cloud_fused.ply, FRAME_cloud_labels.png, metrics.json, report.md}.
 KittiFrameResult runKittiFrame(const KittiFrameOptions& options, const core::LabelSpace& space, const Feedback& feedback = {});
+
+/// Label propagation on real data (paper Sec. 3.5 with one frame in place of a flight's map):
+/// the image networks on each KITTI frame's colour image, fused camera-only into its scan;
+/// a point's argmax becomes its pseudo-label where its fused probability is at least
+/// min_confidence (the paper's 80 %), the ground reset clears object labels on the ground
+/// plane, and the rest (the points outside the camera among them) stays unlabelled.
+struct KittiPseudoLabelOptions {
+  /// "FOLDER/FRAME" each: a KITTI object folder (image_2, velodyne, calib) and a frame name,
+  /// e.g. ../shared/data/kitti_object_more/000001. Written in this order as scans 0, 1, ...
+  std::vector<std::string> frames;
+  std::string segmenter = "config/models/espnetv2_s1.0.yaml", detector = "config/models/fastestdet_tiled.yaml";
+  double min_confidence = 0.8;
+  bool ground_reset = true;
+  labelprop::GroundResetConfig ground;
+  double tolerance_scale = 6.0;  ///< as KittiFrameOptions
+  std::string out;               ///< a SemanticKITTI-layout dataset: OUT/sequences/00/...
+  std::string sequence_id = "00";
+  /// Throws std::invalid_argument naming the field.
+  void validate() const;
+};
+
+struct KittiPseudoLabelFrame {
+  std::string frame;  ///< as given
+  std::size_t points = 0, in_camera = 0;
+  labelprop::PseudoLabelStats labels;  ///< over the camera's points
+  labelprop::GroundResetStats ground;
+  std::vector<std::size_t> class_points;  ///< pseudo-labelled points per class, after the ground reset
+};
+
+struct KittiPseudoLabelResult {
+  std::vector<KittiPseudoLabelFrame> frames;
+  std::string report_md;  ///< OUT/kitti_labelprop.md (also kitti_labelprop.json and OUT/pictures/)
+};
+
+KittiPseudoLabelResult pseudoLabelKittiFrames(const KittiPseudoLabelOptions& options, const core::LabelSpace& space,
+                                              const Feedback& feedback = {});
 
 struct ThermalDetections {
   std::string image;

@@ -123,6 +123,11 @@ TEST(Report, TablesJsonAndChartNameTheIouKind) {
   EXPECT_EQ(j[0]["iou_kind"], "point-vs-map");
   EXPECT_NEAR(j[0]["miou"].get<double>(), 0.75, 1e-12);  // road only: car is absent from its ground truth
   EXPECT_EQ(j[1]["ground_truth_counts"]["car"], 2);
+  // The confusion: row ground truth, column prediction.
+  ASSERT_EQ(j[0]["confusion"].size(), space.size());
+  EXPECT_EQ(j[0]["confusion"][space.id("road")][space.id("car")], 1);
+  EXPECT_EQ(j[0]["confusion"][space.id("road")][space.id("road")], 3);
+  EXPECT_EQ(j[0]["confusion"][space.id("car")][space.id("road")], 0);
   test::TempDir dir;
   writeIouBarChart(dir / "chart.png", results, space, "test");
   const cv::Mat chart = cv::imread((dir / "chart.png").string());

@@ -2,6 +2,7 @@
 // augmentation, label images, and training configurations, on good and bad input.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -103,6 +104,22 @@ TEST(Datasets, AMixTakesTheStatedNumberOfEvenlySpacedScansFromEachSource) {
   const ScanDataset every2 = ScanDataset::load(mix, space);
   ASSERT_EQ(every2.size(), 10u);
   EXPECT_NE(every2[9].name.find("000080.bin"), std::string::npos);  // item 40 of the 45: scan 80
+  // A repeated source: its scans drawn `repeat` times an epoch, and weighed so in the class
+  // shares the class weights come from; the scans are held once.
+  mix = {source(dir / "source"), source(dir / "pseudo")};
+  mix[0].scans = 6;
+  mix[1].repeat = 4;
+  const ScanDataset weighted = ScanDataset::load(mix, space);
+  ASSERT_EQ(weighted.size(), 12u);
+  const std::vector<std::size_t> draws = weighted.draws();
+  ASSERT_EQ(draws.size(), 6u + 4u * 6u);
+  EXPECT_EQ(std::count(draws.begin(), draws.end(), 0u), 1);
+  EXPECT_EQ(std::count(draws.begin(), draws.end(), 11u), 4);
+  const auto shares = weighted.classFrequencies();
+  EXPECT_DOUBLE_EQ(shares[0], 0.2);   // road: 6 of 30 draws
+  EXPECT_DOUBLE_EQ(shares[11], 0.8);  // car: 24 of 30
+  mix[1].repeat = 0;
+  SEMFUSE_EXPECT_THROW_WITH(ScanDataset::load(mix, space), "repeat must be positive");
   EXPECT_EQ(evenlySpaced(5, 0), (std::vector<std::size_t>{0, 1, 2, 3, 4}));
   EXPECT_EQ(evenlySpaced(10, 4), (std::vector<std::size_t>{0, 2, 5, 7}));
 }
@@ -168,7 +185,30 @@ TEST(Augmentation, KeepsFieldsAlignedAndPreservesGeometry) {
     EXPECT_NEAR(t.intensity[i], gain * c.intensity[i], 1e-4f * (1 + c.intensity[i]));
   }
   EXPECT_GT(max_dz, 1e-3);
+  // A missing field drops from whole scans, at about its probability; the geometry stays.
+  for (std::size_t i = 0; i < c.size(); ++i) c.ring.at(i) = static_cast<std::uint16_t>(i % 64);
+  AugmentConfig missing = AugmentConfig::none();
+  missing.missing_intensity_probability = 0.5;
+  missing.missing_rings_probability = 0.25;
+  std::size_t no_intensity = 0, no_rings = 0;
+  for (int k = 0; k < 200; ++k) {
+    const core::PointCloud m = augment(c, missing, rng);
+    ASSERT_EQ(m.size(), c.size());
+    EXPECT_EQ(m.positions[5], c.positions[5]);
+    const bool zero = std::all_of(m.intensity.begin(), m.intensity.end(), [](float v) { return v == 0.0f; });
+    EXPECT_TRUE(zero || m.intensity == c.intensity);
+    no_intensity += zero;
+    no_rings += !m.hasRings();
+    EXPECT_TRUE(!m.hasRings() || m.ring == c.ring);
+  }
+  EXPECT_GT(no_intensity, 70u);
+  EXPECT_LT(no_intensity, 130u);
+  EXPECT_GT(no_rings, 25u);
+  EXPECT_LT(no_rings, 75u);
   AugmentConfig bad;
+  bad.missing_rings_probability = 1.5;
+  SEMFUSE_EXPECT_THROW_WITH(bad.validate(), "AugmentConfig.missing_rings_probability");
+  bad = AugmentConfig();
   bad.scale = 1.5;
   SEMFUSE_EXPECT_THROW_WITH(bad.validate(), "AugmentConfig.scale");
   bad = AugmentConfig();
@@ -204,7 +244,7 @@ model: {width: 0.5, channels: [range, x, y, z]}
 input:
   projection: {width: 512, height: 64, fov_up_deg: 2.0, fov_down_deg: 24.9}
   norm: auto
-train: [{root: data/source, sequences: ["00"], every: 2}]
+train: [{root: data/source, sequences: ["00"], every: 2}, {root: data/pseudo, repeat: 25}]
 epochs: 3
 augment: {rotation_deg: 90}
 )");
@@ -214,13 +254,17 @@ augment: {rotation_deg: 90}
   EXPECT_EQ(s.train.model.net.classes, 15);
   EXPECT_NEAR(s.train.model.input.projection.fov_down_rad, 24.9 * M_PI / 180, 1e-12);
   EXPECT_TRUE(s.norm_from_training_set);
-  ASSERT_EQ(s.train_data.size(), 1u);
+  ASSERT_EQ(s.train_data.size(), 2u);
   EXPECT_EQ(s.train_data[0].every, 2u);
+  EXPECT_EQ(s.train_data[0].repeat, 1u);
+  EXPECT_EQ(s.train_data[1].repeat, 25u);
   EXPECT_EQ(s.train.epochs, 3);
   EXPECT_EQ(s.train.augment.rotation_deg, 90);
 
   test::writeBytes(dir / "typo.yaml", "train: [{root: x}]\naugment: {rotaton_deg: 90}\n");
   SEMFUSE_EXPECT_THROW_WITH(loadTrainSetup(dir / "typo.yaml", space), "'augment.rotaton_deg': not a setting here");
+  test::writeBytes(dir / "norepeat.yaml", "train: [{root: x, repeat: 0}]\n");
+  SEMFUSE_EXPECT_THROW_WITH(loadTrainSetup(dir / "norepeat.yaml", space), "'train[0].repeat': must be positive");
   test::writeBytes(dir / "notrain.yaml", "epochs: 3\n");
   SEMFUSE_EXPECT_THROW_WITH(loadTrainSetup(dir / "notrain.yaml", space), "'train': required");
   test::writeBytes(dir / "badval.yaml", "train: [{root: x}]\nbatch_size: 32\naccumulate: 4\n");

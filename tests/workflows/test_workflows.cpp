@@ -2,6 +2,8 @@
 // running the pipeline with its evaluation, whose results are read by name.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <nlohmann/json.hpp>
 
 #include "semfuse/eval/map_eval.hpp"
@@ -373,6 +375,60 @@ TEST(KittiFrame, RealNetworksFusedIntoTheScanAreScoredPerBox) {
   // A frame that is not there is an error naming the file.
   o.frame = "999999";
   SEMFUSE_EXPECT_THROW_WITH(runKittiFrame(o, space), "999999.png");
+}
+
+TEST(KittiLabelprop, RealFramesArePseudoLabelledInTheCameraOnly) {
+  SEMFUSE_REQUIRE_SHARED_DATA(data);
+  // Label propagation on real data: frame 000008 (its scan is cropped to the camera) and
+  // 000003 (a whole turn), camera-only pseudo-labels at the paper's 80 % and at 95 %.
+  test::TempDir dir;
+  KittiPseudoLabelOptions o;
+  o.frames = {(data / "kitti_object_000008" / "000008").string(), (data / "kitti_object_more" / "000003").string()};
+  o.segmenter = rebasedModelConfig(data, "espnetv2_s1.0.yaml", dir.path());
+  o.detector = rebasedModelConfig(data, "fastestdet_tiled.yaml", dir.path());
+  o.out = (dir.path() / "c0.8").string();
+  const core::LabelSpace space = core::LabelSpace::semfuse15();
+  const KittiPseudoLabelResult r = pseudoLabelKittiFrames(o, space);
+  ASSERT_EQ(r.frames.size(), 2u);
+  EXPECT_EQ(r.frames[0].points, 17238u);
+  const std::filesystem::path seq = dir.path() / "c0.8" / "sequences" / "00";
+  for (std::size_t k = 0; k < 2; ++k) {
+    const KittiPseudoLabelFrame& f = r.frames[k];
+    // Every point is written, labelled only inside the camera's view, most of it labelled.
+    const std::string name = k == 0 ? "000000" : "000001";
+    const core::PointCloud scan = io::readKittiBin(seq / "velodyne" / (name + ".bin"));
+    ASSERT_EQ(scan.size(), f.points);
+    const auto labels = io::readKittiLabels(seq / "labels" / (name + ".label"), f.points);
+    const std::size_t labelled = static_cast<std::size_t>(std::count_if(labels.begin(), labels.end(), [](const io::KittiLabel& l) { return l.semantic != 0; }));
+    EXPECT_EQ(labelled, f.labels.labelled - f.ground.reset);
+    EXPECT_LE(labelled, f.in_camera);
+    EXPECT_GE(static_cast<double>(labelled) / f.in_camera, 0.5) << f.frame;
+    EXPECT_LT(f.in_camera, f.points * (k == 0 ? 1.01 : 0.4)) << f.frame;  // a whole turn: the camera sees a quarter
+    EXPECT_GT(f.class_points[space.id("road")], 1000u) << f.frame;
+    EXPECT_GT(f.class_points[space.id("car")], 100u) << f.frame;
+    // A whole turn's rings survive the round trip (a KITTI file's point order), as training
+    // needs; 000008's crop does not give its 64 beams by its order and goes by elevation.
+    if (k == 1) {
+      EXPECT_TRUE(scan.hasRings()) << f.frame;
+    }
+  }
+  EXPECT_TRUE(std::filesystem::exists(dir.path() / "c0.8" / "pictures" / "1_pseudo_labels.png"));
+  const auto j = nlohmann::json::parse(io::readTextFile(dir.path() / "c0.8" / "kitti_labelprop.json"));
+  EXPECT_EQ(j.at("frames").at(1).at("labelled").get<std::size_t>(), r.frames[1].labels.labelled);
+  // A stricter threshold labels fewer points, never more.
+  o.min_confidence = 0.95;
+  o.frames.resize(1);
+  o.out = (dir.path() / "c0.95").string();
+  const KittiPseudoLabelResult strict = pseudoLabelKittiFrames(o, space);
+  EXPECT_LT(strict.frames[0].labels.labelled, r.frames[0].labels.labelled);
+  // Bad input: a frame that is not there names its file; a frame without a folder, a bad threshold.
+  o.frames = {(data / "kitti_object_more" / "999999").string()};
+  SEMFUSE_EXPECT_THROW_WITH(pseudoLabelKittiFrames(o, space), "999999.png");
+  o.frames = {"000001"};
+  SEMFUSE_EXPECT_THROW_WITH(pseudoLabelKittiFrames(o, space), "is not FOLDER/FRAME");
+  o.frames = {(data / "kitti_object_more" / "000001").string()};
+  o.min_confidence = 1.5;
+  SEMFUSE_EXPECT_THROW_WITH(pseudoLabelKittiFrames(o, space), "min_confidence must be in (0, 1]");
 }
 
 }  // namespace
