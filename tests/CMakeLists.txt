@@ -266,7 +266,7 @@ set_tests_properties(cli.labelprop_bad_source PROPERTIES FIXTURES_REQUIRED cli_s
 # Real networks on real data (skipped where ../shared is absent).
 add_test(NAME cli.real_data COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/real_data.sh $<TARGET_FILE:semfuse> ${CMAKE_CURRENT_BINARY_DIR}/cli-real ${SEMFUSE_SHARED_DIR}
          WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
-set_tests_properties(cli.real_data PROPERTIES SKIP_RETURN_CODE 77 PASS_REGULAR_EXPRESSION "kitti-frame, thermal-detect and segment ok")
+set_tests_properties(cli.real_data PROPERTIES SKIP_RETURN_CODE 77 PASS_REGULAR_EXPRESSION "kitti-frame, thermal-detect, segment and kitti-labelprop ok")
 add_test(NAME cli.kitti_frame_missing COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> kitti-frame --kitti ${CMAKE_CURRENT_BINARY_DIR}/no-such-kitti --out ${CMAKE_CURRENT_BINARY_DIR}/cli-kitti-missing)
 set_tests_properties(cli.kitti_frame_missing PROPERTIES PASS_REGULAR_EXPRESSION "no-such-kitti/image_2/000008.png: no such image")
 # The label-propagation ablation (Tables 4-6) end to end on tiny data, and its resume.

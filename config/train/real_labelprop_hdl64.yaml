@@ -1,16 +1,20 @@
 # Label propagation on real data (paper Sec. 3.5; docs/lidar.md, "Label propagation from real
 # camera images"): the network for real scans (source_hdl64_real) fine-tuned on camera-only
-# pseudo-labels of the real KITTI object frames in ../shared/data, with simulated drives in the
-# mix so that the few real scans do not pull it off everything else. Each real scan is drawn
-# 25 times an epoch (augmented anew each time): 4 real scans weigh 100 draws against 300
-# simulated ones. No validation set: no real labels may choose the checkpoint, and the
-# simulated drive would choose the epoch that forgot the real ones; the last epoch is kept.
-#   scripts/real-labelprop.sh            (pseudo-labels, every arm's training, evaluation)
-# or by hand:
+# pseudo-labels of the four real KITTI object frames in ../shared/data. The committed
+# models/lidar/real_labelprop_hdl64, `semfuse segment`'s default for a real scan file.
+# - Only the real scans: each drawn 100 times an epoch, augmented anew each time (`repeat`).
+#   Simulated drives in the mix held the network back (scripts/real-labelprop.sh, arm
+#   frames-4 against frames-4-real-only).
+# - 20 % of the draws without their intensity and 20 % without their beams: a real file may
+#   lack either (SemanticKITTI 01's sample has remission 0 and no beam order).
+# - The paper's confidence threshold, 0.8.
+# - No validation set: no real label may choose the checkpoint; the last epoch is kept.
+# This recipe was chosen among the script's arms by holding real frames out and scoring the
+# agreement with their own pseudo-labels, never by the labelled SemanticKITTI scans.
 #   semfuse kitti-labelprop --frames ../shared/data/kitti_object_000008/000008 \
 #       ../shared/data/kitti_object_more/{000001,000003,000005} --out data/kitti-pseudo/c0.8
 #   semfuse train --config config/train/real_labelprop_hdl64.yaml \
-#       --init models/lidar/source_hdl64_real/best.pt --out models/lidar/real_labelprop_hdl64
+#       --init models/lidar/source_hdl64_real/best.pt --out models/lidar/real_labelprop_hdl64   (3 min)
 model:
   width: 0.25
   dropout: 0.2
@@ -26,8 +30,7 @@ input:
   intensity: rank
   norm: auto
 train:
-  - {root: data/lidar-real/source, sequences: ["00", "01", "02", "03", "04"], scans: 300}
-  - {root: data/kitti-pseudo/c0.8, repeat: 25}
+  - {root: data/kitti-pseudo/c0.8, repeat: 100}
 epochs: 5
 batch_size: 8
 optimizer: adam
@@ -36,5 +39,4 @@ warmup_epochs: 0.5
 weight_decay: 0.0001
 seed: 1
 threads: 2
-augment: {rotation_deg: 180, flip_probability: 0.5, translate_xy_m: 0.5, translate_z_m: 0.1, scale: 0.05, dropout_max: 0.1,
-          tilt_deg: 3}
+augment: {rotation_deg: 180, flip_probability: 0.5, translate_xy_m: 0.5, translate_z_m: 0.1, scale: 0.05, dropout_max: 0.1, tilt_deg: 3, missing_intensity_probability: 0.2, missing_rings_probability: 0.2}

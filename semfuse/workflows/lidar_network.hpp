@@ -77,8 +77,8 @@ struct SegmentOptions {
   std::string out;
 };
 /// The network for real scan files (a KITTI .bin, an Ouster pcap): `semfuse segment`'s
-/// default (docs/lidar.md, "Real scans").
-constexpr const char* kRealScanModel = "models/lidar/source_hdl64_real/best.pt";
+/// default (docs/lidar.md, "Label propagation from real camera images").
+constexpr const char* kRealScanModel = "models/lidar/real_labelprop_hdl64/best.pt";
 
 struct SegmentResult {
   std::size_t points = 0, without_pixel = 0;

@@ -345,6 +345,16 @@ std::string kittiPseudoLabelReport(const KittiPseudoLabelOptions& o, const Kitti
 
 KittiPseudoLabelResult pseudoLabelKittiFrames(const KittiPseudoLabelOptions& o, const core::LabelSpace& space, const Feedback& feedback) {
   o.validate();
+  // Every frame's files before anything is written: a missing one names itself and leaves no
+  // half dataset behind (a file that fails to parse later still can; kitti_labelprop.json,
+  // written last, marks a complete one).
+  for (const auto& f : o.frames) {
+    const fs::path spec(f), root = spec.parent_path();
+    const std::string name = spec.filename().string();
+    for (const fs::path& file : {root / "image_2" / (name + ".png"), root / "velodyne" / (name + ".bin"), root / "calib" / (name + ".txt")}) {
+      if (!fs::is_regular_file(file)) throw core::FileError(file, "no such file (frame " + f + ")");
+    }
+  }
   const fs::path out(o.out);
   const perception::ImageSegmenter segmenter(perception::loadImageModelConfig(o.segmenter), space);
   const perception::ObjectDetector detector(perception::loadImageModelConfig(o.detector), space);

@@ -80,8 +80,18 @@ grep -E "people_lab.jpg: 240x240, [1-9][0-9]* person detections" "$out.thermal.l
 # IoU table against the scan's labels; the same with a simulated sequence is an error.
 k=$shared/data/semantickitti_seq04
 "$semfuse" segment --input "$k/velodyne/000000.bin" --labels "$k/labels/000000.label" --out "$out/segment" > "$out.segment.log" 2>&1 || { cat "$out.segment.log"; exit 1; }
-grep -F "model: models/lidar/source_hdl64_real/best.pt (the default for real scans)" "$out.segment.log"
+grep -F "model: models/lidar/real_labelprop_hdl64/best.pt (the default for real scans)" "$out.segment.log"
 grep -F "rows from beams, intensity ranked in the scan" "$out.segment.log"
 grep -E "^\| \*\*mean\*\* \| \*\*[0-9.]+\*\* \|" "$out.segment.log"
 [ -f "$out/segment/000000_pred.png" ] && [ -f "$out/segment/000000_pred.ply" ]
-echo "real data: kitti-frame, thermal-detect and segment ok"
+# Label propagation on real data: one frame's camera pseudo-labels as a training set; a frame
+# that is not there is an error naming its file, and nothing is left half-written.
+"$semfuse" kitti-labelprop --frames "$shared/data/kitti_object_more/000003" --out "$out/pseudo" > "$out.pseudo.log" 2>&1 || { cat "$out.pseudo.log"; exit 1; }
+grep -E "^\| 0 \| .*000003\` \| 113110 \|" "$out.pseudo.log"
+[ -f "$out/pseudo/sequences/00/velodyne/000000.bin" ] && [ -f "$out/pseudo/sequences/00/labels/000000.label" ] && [ -f "$out/pseudo/kitti_labelprop.json" ]
+if "$semfuse" kitti-labelprop --frames "$shared/data/kitti_object_more/999999" --out "$out/pseudo-bad" > "$out.pseudo-bad.log" 2>&1; then
+  echo "kitti-labelprop accepted a missing frame"; exit 1
+fi
+grep -F "999999.png" "$out.pseudo-bad.log"
+[ ! -e "$out/pseudo-bad" ] || { echo "kitti-labelprop left $out/pseudo-bad behind"; exit 1; }
+echo "real data: kitti-frame, thermal-detect, segment and kitti-labelprop ok"

@@ -4,7 +4,8 @@
 // HDL-64E, the sensor the simulated source domain imitates) and the Ouster frames.
 // Behaviour is asserted (every point gets a distribution, the projected ones from the
 // network); the source model's accuracy is printed and recorded, the real-scan model's has
-// floors a little under what docs/lidar.md measures. Neither model has seen a real label.
+// floors a little under what docs/lidar.md measures, as has the network fine-tuned on the
+// real KITTI frames' camera pseudo-labels. No model has seen a real LiDAR label.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -25,6 +26,10 @@ const std::filesystem::path kModel = std::filesystem::path(SEMFUSE_MODELS_DIR) /
 // Measured 7.4 % (seq 04, 6 scans) and 9.9 % (seq 01, 1 scan): docs/lidar.md.
 constexpr double kSeq04Floor = 0.06, kSeq01Floor = 0.08;
 const std::filesystem::path kRealModel = std::filesystem::path(SEMFUSE_MODELS_DIR) / "lidar" / "source_hdl64_real" / "best.pt";
+// The same fine-tuned on camera-only pseudo-labels of the four real KITTI object frames
+// (label propagation on real data, segment's default): measured 13.9 % and 14.9 %.
+const std::filesystem::path kLabelpropModel = std::filesystem::path(SEMFUSE_MODELS_DIR) / "lidar" / "real_labelprop_hdl64" / "best.pt";
+constexpr double kLabelpropSeq04Floor = 0.12, kLabelpropSeq01Floor = 0.12;
 
 void expectDistributions(const core::PointCloud& c) {
   ASSERT_EQ(c.numClasses(), 15u);
@@ -70,25 +75,29 @@ TEST(RealScans, SourceModelOnSemanticKittiAndOuster) {
   expectDistributions(os0);
 }
 
-TEST(RealScans, RealScanModelOnSemanticKittiAboveItsFloors) {
+TEST(RealScans, RealScanModelsOnSemanticKittiAboveTheirFloors) {
   SEMFUSE_REQUIRE_SHARED_DATA(data);
-  ASSERT_TRUE(std::filesystem::exists(kRealModel)) << kRealModel << " is committed with the repository";
   const core::LabelSpace space = core::LabelSpace::semfuse15();
-  const auto seg = LidarSegmenter::load(kRealModel);
-  ASSERT_TRUE(seg.config().input.rows_from_rings);
-  ASSERT_TRUE(seg.config().input.intensity_rank);
   struct Case {
+    std::filesystem::path model;
     const char* folder;
     double floor;
   };
-  for (const Case& c : {Case{"semantickitti_seq04", kSeq04Floor}, Case{"semantickitti_seq01", kSeq01Floor}}) {
+  for (const Case& c : {Case{kRealModel, "semantickitti_seq04", kSeq04Floor}, Case{kRealModel, "semantickitti_seq01", kSeq01Floor},
+                        Case{kLabelpropModel, "semantickitti_seq04", kLabelpropSeq04Floor},
+                        Case{kLabelpropModel, "semantickitti_seq01", kLabelpropSeq01Floor}}) {
+    ASSERT_TRUE(std::filesystem::exists(c.model)) << c.model << " is committed with the repository";
+    const auto seg = LidarSegmenter::load(c.model);
+    ASSERT_TRUE(seg.config().input.rows_from_rings);
+    ASSERT_TRUE(seg.config().input.intensity_rank);
     learning::DatasetSource src;
     src.root = data / c.folder;
     src.encoding = learning::LabelEncoding::kSemanticKitti;
     const learning::ScanDataset set = learning::ScanDataset::load({src}, space);
     const eval::ConfusionMatrix cm = learning::evaluateSegmenter(seg, set);
-    std::printf("%s (%zu scans): point-wise mIoU %.1f %% (floor %.1f %%)\n", c.folder, set.size(), 100 * cm.meanIou(), 100 * c.floor);
-    EXPECT_GE(cm.meanIou(), c.floor) << c.folder;
+    std::printf("%s on %s (%zu scans): point-wise mIoU %.1f %% (floor %.1f %%)\n", c.model.parent_path().filename().c_str(), c.folder,
+                set.size(), 100 * cm.meanIou(), 100 * c.floor);
+    EXPECT_GE(cm.meanIou(), c.floor) << c.model << " on " << c.folder;
   }
   // Sequence 04's file gives its beams; sequence 01's does not (rows by elevation).
   EXPECT_TRUE(io::readKittiBin(data / "semantickitti_seq04" / "velodyne" / "000000.bin").hasRings());
@@ -97,7 +106,7 @@ TEST(RealScans, RealScanModelOnSemanticKittiAboveItsFloors) {
   for (const auto& [dir, name] : {std::pair{"ouster_os0_128", "OS-0-128-U1_v2.3.0_1024x10"}, std::pair{"ouster_more", "OS-2-128-U1_v2.3.0_1024x10"}}) {
     const auto meta = io::OusterMetadata::read(data / dir / (std::string(name) + ".json"));
     core::PointCloud cloud = io::ousterToCloud(io::readOusterPcap(data / dir / (std::string(name) + ".pcap"), meta).at(0), meta);
-    LidarSegmenter s = LidarSegmenter::load(kRealModel);
+    LidarSegmenter s = LidarSegmenter::load(kLabelpropModel);
     s.setInput(s.config().input.forSensor(meta.projectionConfig()));
     EXPECT_EQ(s.pipeline().height(), 64) << name;
     const LidarSegmentStats st = s.segment(cloud);
