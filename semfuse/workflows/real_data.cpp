@@ -191,9 +191,16 @@ nlohmann::ordered_json kittiMetrics(const KittiFrameOptions& o, const KittiFrame
                                              {"detection", {det_t.preprocess_ms, det_t.network_ms, det_t.postprocess_ms}}}}};
 }
 
-}  // namespace
-
-namespace {
+/// A frame's image, scan and calibration are there (before the networks load, and before
+/// anything is written); else core::FileError naming the missing file.
+void requireKittiFrameFiles(const fs::path& root, const std::string& frame) {
+  const std::pair<fs::path, const char*> files[] = {{root / "image_2" / (frame + ".png"), "no such image"},
+                                                    {root / "velodyne" / (frame + ".bin"), "no such scan"},
+                                                    {root / "calib" / (frame + ".txt"), "no such calibration"}};
+  for (const auto& [file, what] : files) {
+    if (!fs::is_regular_file(file)) throw core::FileError(file, what);
+  }
+}
 
 /// One KITTI object frame with the image networks' output fused into its scan (camera-only,
 /// or fused with a LiDAR network): what kitti-frame scores and the pseudo-labeller labels.
@@ -255,6 +262,7 @@ FusedKittiFrame fuseKittiFrame(const fs::path& root, const std::string& frame, c
 
 KittiFrameResult runKittiFrame(const KittiFrameOptions& o, const core::LabelSpace& space, const Feedback& feedback) {
   const fs::path root(o.kitti), out(o.out);
+  requireKittiFrameFiles(root, o.frame);
   const perception::ImageSegmenter segmenter(perception::loadImageModelConfig(o.segmenter), space);
   const perception::ObjectDetector detector(perception::loadImageModelConfig(o.detector), space);
   std::optional<perception::LidarSegmenter> lidar;
@@ -348,13 +356,7 @@ KittiPseudoLabelResult pseudoLabelKittiFrames(const KittiPseudoLabelOptions& o, 
   // Every frame's files before anything is written: a missing one names itself and leaves no
   // half dataset behind (a file that fails to parse later still can; kitti_labelprop.json,
   // written last, marks a complete one).
-  for (const auto& f : o.frames) {
-    const fs::path spec(f), root = spec.parent_path();
-    const std::string name = spec.filename().string();
-    for (const fs::path& file : {root / "image_2" / (name + ".png"), root / "velodyne" / (name + ".bin"), root / "calib" / (name + ".txt")}) {
-      if (!fs::is_regular_file(file)) throw core::FileError(file, "no such file (frame " + f + ")");
-    }
-  }
+  for (const auto& f : o.frames) requireKittiFrameFiles(fs::path(f).parent_path(), fs::path(f).filename().string());
   const fs::path out(o.out);
   const perception::ImageSegmenter segmenter(perception::loadImageModelConfig(o.segmenter), space);
   const perception::ObjectDetector detector(perception::loadImageModelConfig(o.detector), space);
