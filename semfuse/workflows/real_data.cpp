@@ -393,8 +393,9 @@ KittiPseudoLabelResult pseudoLabelKittiFrames(const KittiPseudoLabelOptions& o, 
     for (core::ClassId c = 0; c < space.size(); ++c) {
       if (pf.class_points[c]) classes[space.info(c).name] = pf.class_points[c];
     }
-    frames.push_back({{"frame", pf.frame}, {"points", pf.points}, {"in_camera", pf.in_camera}, {"labelled", pf.labels.labelled},
-                      {"low_confidence", pf.labels.low_confidence}, {"ground_reset", pf.ground.reset}, {"classes", classes}});
+    frames.push_back({{"frame", pf.frame}, {"points", pf.points}, {"in_camera", pf.in_camera}, {"confident", pf.labels.labelled},
+                      {"low_confidence", pf.labels.low_confidence}, {"ground_reset", pf.ground.reset},
+                      {"labelled", pf.labels.labelled - pf.ground.reset}, {"classes", classes}});
     r.frames.push_back(std::move(pf));
   }
   writer.finish();

@@ -82,8 +82,8 @@ struct KittiPseudoLabelOptions {
 struct KittiPseudoLabelFrame {
   std::string frame;  ///< as given
   std::size_t points = 0, in_camera = 0;
-  labelprop::PseudoLabelStats labels;  ///< over the camera's points
-  labelprop::GroundResetStats ground;
+  labelprop::PseudoLabelStats labels;  ///< over the camera's points; labels.labelled: confident, before the ground reset
+  labelprop::GroundResetStats ground;  ///< ground.reset: confident labels cleared (labelled = labels.labelled - ground.reset)
   std::vector<std::size_t> class_points;  ///< pseudo-labelled points per class, after the ground reset
 };
 

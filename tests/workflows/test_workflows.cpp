@@ -414,7 +414,8 @@ TEST(KittiLabelprop, RealFramesArePseudoLabelledInTheCameraOnly) {
   }
   EXPECT_TRUE(std::filesystem::exists(dir.path() / "c0.8" / "pictures" / "1_pseudo_labels.png"));
   const auto j = nlohmann::json::parse(io::readTextFile(dir.path() / "c0.8" / "kitti_labelprop.json"));
-  EXPECT_EQ(j.at("frames").at(1).at("labelled").get<std::size_t>(), r.frames[1].labels.labelled);
+  EXPECT_EQ(j.at("frames").at(1).at("confident").get<std::size_t>(), r.frames[1].labels.labelled);
+  EXPECT_EQ(j.at("frames").at(1).at("labelled").get<std::size_t>(), r.frames[1].labels.labelled - r.frames[1].ground.reset);
   // A stricter threshold labels fewer points, never more.
   o.min_confidence = 0.95;
   o.frames.resize(1);
