@@ -274,9 +274,9 @@ add_test(NAME cli.experiment_labelprop_quick
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/experiment_quick.sh $<TARGET_FILE:semfuse>
                  ${PROJECT_SOURCE_DIR}/models/lidar/source_hdl64/best.pt ${CMAKE_CURRENT_BINARY_DIR}/cli-experiment
                  ${SEMFUSE_CONFIG_DIR}/experiments/labelprop.yaml)
-# COST: ctest -j starts the longest test first (a clean clone has no timings yet, and by its
-# number it would start last and run alone for two minutes at the end).
-set_tests_properties(cli.experiment_labelprop_quick PROPERTIES PASS_REGULAR_EXPRESSION "resumed run identical" TIMEOUT 900 COST 1000)
+# No COST to start it first: it trains on two threads, and beside the other tests it took 256 s
+# instead of 127 and the whole ctest 323 s instead of 297 (docs/testing.md).
+set_tests_properties(cli.experiment_labelprop_quick PROPERTIES PASS_REGULAR_EXPRESSION "resumed run identical" TIMEOUT 900)
 add_test(NAME cli.experiment_bad_arm COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> experiment labelprop --quick --arms camera-map,no-such-arm
                                                 --config ${SEMFUSE_CONFIG_DIR}/experiments/labelprop.yaml
                                                 --out ${CMAKE_CURRENT_BINARY_DIR}/cli-experiment-bad)
