@@ -41,30 +41,54 @@ Tensor emptyNhwc(std::int64_t c, std::int64_t h, std::int64_t w) {
   return torch::empty({1, c, h, w}, torch::TensorOptions().dtype(torch::kFloat32).memory_format(torch::MemoryFormat::ChannelsLast));
 }
 
+/// Scratch memory for the kernels on this thread, kept between calls (not zeroed: every
+/// kernel writes what it reads); valid until the next call.
+float* scratch(std::int64_t floats) {
+  thread_local std::unique_ptr<float[]> buffer;
+  thread_local std::int64_t size = 0;
+  if (floats > size) {
+    buffer.reset(new float[static_cast<std::size_t>(floats)]);
+    size = floats;
+  }
+  return buffer.get();
+}
+
 /// EspNetV2Options::reference_ops for the forward pass running on this thread: every layer
 /// through LibTorch's own operators instead of the NHWC kernels, as the reference computes it.
 thread_local bool t_reference_ops = false;
 
 /// A depth-wise 3x3 layer: weights C x 1 x 3 x 3 as taps channel-innermost.
-struct Depthwise {
+class Depthwise {
+ public:
   Tensor weight;  // C x 1 x 3 x 3, for the reference path
   Tensor taps;    // 9 x C
   int dil = 1, stride = 1;
   Depthwise() = default;
   Depthwise(const Tensor& w, int d, int s) : weight(w.contiguous()), taps(w.reshape({w.size(0), 9}).t().contiguous()), dil(d), stride(s) {}
-  /// The convolution of x, or (into) that plus `into` when given (same shape as the result).
-  Tensor operator()(const Tensor& x_in, Tensor into = {}) const {
+  /// init + conv(x), init undefined (zero) or of the result's shape.
+  Tensor operator()(const Tensor& x_in, const Tensor& init = {}) const {
     if (t_reference_ops) {
       const Tensor y = torch::conv2d(x_in, weight, {}, stride, dil, dil, weight.size(0));
-      return into.defined() ? into + y : y;
+      return init.defined() ? init + y : y;
     }
     const Tensor x = x_in.contiguous(torch::MemoryFormat::ChannelsLast);
-    const std::int64_t ho = (x.size(2) - 1) / stride + 1, wo = (x.size(3) - 1) / stride + 1;
-    const bool acc = into.defined();
-    if (!acc) into = emptyNhwc(x.size(1), ho, wo);
-    std::vector<float> tiled(stride == 1 ? static_cast<std::size_t>(9 * wo * x.size(1)) : 0);
-    nhwc::depthwise(view(x), taps.data_ptr<float>(), dil, stride, acc, tiled.data(), view(into));
-    return into;
+    Tensor y = emptyNhwc(x.size(1), (x.size(2) - 1) / stride + 1, (x.size(3) - 1) / stride + 1);
+    run(x, init.defined() ? init.contiguous(torch::MemoryFormat::ChannelsLast) : init, y);
+    return y;
+  }
+  /// into += conv(x).
+  void accumulate(const Tensor& x_in, Tensor& into) const {
+    if (t_reference_ops) {
+      into = into + torch::conv2d(x_in, weight, {}, stride, dil, dil, weight.size(0));
+      return;
+    }
+    run(x_in.contiguous(torch::MemoryFormat::ChannelsLast), into, into);
+  }
+
+ private:
+  void run(const Tensor& x, const Tensor& init, const Tensor& y) const {
+    float* tiled = stride == 1 ? scratch(9 * y.size(3) * x.size(1)) : nullptr;
+    nhwc::depthwise(view(x), taps.data_ptr<float>(), dil, stride, init.defined() ? init.data_ptr<float>() : nullptr, tiled, view(y));
   }
 };
 
@@ -72,8 +96,7 @@ Tensor resizeAligned(const Tensor& x_in, std::int64_t h, std::int64_t w) {
   if (t_reference_ops) return torch::upsample_bilinear2d(x_in, {h, w}, /*align_corners=*/true);
   const Tensor x = x_in.contiguous(torch::MemoryFormat::ChannelsLast);
   Tensor y = emptyNhwc(x.size(1), h, w);
-  std::vector<float> tmp(static_cast<std::size_t>(x.size(3) * x.size(1)));
-  nhwc::resize(view(x), tmp.data(), view(y));
+  nhwc::resize(view(x), scratch(x.size(3) * x.size(1)), view(y));
   return y;
 }
 
@@ -81,8 +104,7 @@ Tensor averagePool(const Tensor& x_in, std::int64_t h, std::int64_t w) {
   if (t_reference_ops) return torch::adaptive_avg_pool2d(x_in, {h, w});
   const Tensor x = x_in.contiguous(torch::MemoryFormat::ChannelsLast);
   Tensor y = emptyNhwc(x.size(1), h, w);
-  std::vector<float> tmp(static_cast<std::size_t>(x.size(3) * x.size(1)));
-  nhwc::adaptivePool(view(x), tmp.data(), view(y));
+  nhwc::adaptivePool(view(x), scratch(x.size(3) * x.size(1)), view(y));
   return y;
 }
 
@@ -90,33 +112,47 @@ Tensor avgPool3s2(const Tensor& x_in) {
   if (t_reference_ops) return torch::avg_pool2d(x_in, 3, 2, 1);
   const Tensor x = x_in.contiguous(torch::MemoryFormat::ChannelsLast);
   Tensor y = emptyNhwc(x.size(1), (x.size(2) - 1) / 2 + 1, (x.size(3) - 1) / 2 + 1);
-  std::vector<float> tmp(static_cast<std::size_t>(x.size(3) * x.size(1)));
-  nhwc::avgPool3s2(view(x), tmp.data(), view(y));
+  nhwc::avgPool3s2(view(x), scratch(x.size(3) * x.size(1)), view(y));
   return y;
 }
 
-/// y = PReLU((x [+ add]) * scale + shift) per channel, in one pass over channels-last
-/// memory. LibTorch's own prelu makes its input contiguous NCHW and returns NCHW, which sent
+/// y = PReLU((concat(parts) [+ add]) * scale + shift) per channel, in one pass over
+/// channels-last memory: the concatenation along C is written by this pass, never on its
+/// own. LibTorch's own prelu makes its input contiguous NCHW and returns NCHW, which sent
 /// every following grouped convolution down a slow path (30-50 ms a call on the decoder at
 /// 848x480). Any of add, scale, shift and alpha may be undefined (identity).
-Tensor affinePrelu(const Tensor& x_in, const Tensor& add_in, const Tensor& scale, const Tensor& shift, const Tensor& alpha) {
+Tensor affinePrelu(const std::vector<Tensor>& parts_in, const Tensor& add_in, const Tensor& scale, const Tensor& shift, const Tensor& alpha) {
   if (t_reference_ops) {
-    Tensor v = add_in.defined() ? x_in + add_in : x_in;
-    const std::int64_t C = x_in.size(1);
+    Tensor v = parts_in.size() == 1 ? parts_in[0] : torch::cat(parts_in, 1);
+    if (add_in.defined()) v = v + add_in;
+    const std::int64_t C = v.size(1);
     if (scale.defined()) v = v * scale.view({1, C, 1, 1});
     if (shift.defined()) v = v + shift.view({1, C, 1, 1});
     return alpha.defined() ? torch::prelu(v, alpha) : v;
   }
-  const Tensor x = x_in.contiguous(torch::MemoryFormat::ChannelsLast);
+  if (parts_in.empty() || parts_in.size() > static_cast<std::size_t>(nhwc::Parts::kMax)) throw std::logic_error("affinePrelu: parts");
+  std::vector<Tensor> parts;
+  nhwc::Parts p;
+  std::int64_t C = 0;
+  for (const Tensor& t : parts_in) {
+    parts.push_back(t.contiguous(torch::MemoryFormat::ChannelsLast));
+    if (t.size(0) != 1 || t.size(2) != parts_in[0].size(2) || t.size(3) != parts_in[0].size(3)) throw std::logic_error("affinePrelu: sizes differ");
+    p.p[p.n] = parts.back().data_ptr<float>();
+    p.channels[p.n++] = t.size(1);
+    C += t.size(1);
+  }
+  Tensor y = emptyNhwc(C, parts_in[0].size(2), parts_in[0].size(3));
   const Tensor add = add_in.defined() ? add_in.contiguous(torch::MemoryFormat::ChannelsLast) : add_in;
-  if (add.defined() && add.sizes() != x.sizes()) throw std::logic_error("affinePrelu: sizes differ");
-  Tensor y = emptyNhwc(x.size(1), x.size(2), x.size(3));
-  const std::int64_t C = x.size(1);
+  if (add.defined() && add.sizes() != y.sizes()) throw std::logic_error("affinePrelu: sizes differ");
   std::vector<float> one(static_cast<std::size_t>(C), 1.0f), zero(static_cast<std::size_t>(C), 0.0f);
-  nhwc::affinePrelu(x.data_ptr<float>(), add.defined() ? add.data_ptr<float>() : nullptr,
-                   scale.defined() ? scale.data_ptr<float>() : one.data(), shift.defined() ? shift.data_ptr<float>() : zero.data(),
-                   alpha.defined() ? alpha.data_ptr<float>() : one.data(), x.numel() / C, C, y.data_ptr<float>());
+  nhwc::affinePrelu(p, add.defined() ? add.data_ptr<float>() : nullptr, scale.defined() ? scale.data_ptr<float>() : one.data(),
+                   shift.defined() ? shift.data_ptr<float>() : zero.data(), alpha.defined() ? alpha.data_ptr<float>() : one.data(),
+                   y.size(2) * y.size(3), y.data_ptr<float>());
   return y;
+}
+
+Tensor affinePrelu(const Tensor& x, const Tensor& add, const Tensor& scale, const Tensor& shift, const Tensor& alpha) {
+  return affinePrelu(std::vector<Tensor>{x}, add, scale, shift, alpha);
 }
 
 /// Takes tensors from a state dict by name with their shapes checked, and remembers which
@@ -235,6 +271,8 @@ struct Br {
   Tensor alpha;
   /// BR(x [+ add]).
   Tensor operator()(const Tensor& x, const Tensor& add = {}) const { return affinePrelu(x, add, bn.scale, bn.shift, alpha); }
+  /// BR(concat(parts)).
+  Tensor operator()(const std::vector<Tensor>& parts) const { return affinePrelu(parts, {}, bn.scale, bn.shift, alpha); }
 };
 
 Br loadBr(Loader& l, const std::string& bn, const std::string& act, std::int64_t c) { return {loadBn(l, bn, c), loadPrelu(l, act, c)}; }
@@ -272,8 +310,8 @@ struct Eesp {
   Tensor operator()(const Tensor& x, bool last_act = true) const {
     const Tensor reduced = proj(x);
     std::vector<Tensor> out{branches[0](reduced)};
-    for (std::size_t k = 1; k < branches.size(); ++k) out.push_back(branches[k](reduced) + out.back());  // HFF
-    Tensor y = expand(after_cat(torch::cat(out, 1)));
+    for (std::size_t k = 1; k < branches.size(); ++k) out.push_back(branches[k](reduced, out.back()));  // HFF: + the branch before
+    Tensor y = expand(after_cat(out));  // BR over the concatenation
     if (!last_act) return y;
     return affinePrelu(y, y.sizes() == x.sizes() ? x : Tensor(), {}, {}, act);  // residual, PReLU
   }
@@ -293,8 +331,7 @@ struct DownSampler {
   }
   /// `image`: the input image average-pooled to this unit's output size.
   Tensor operator()(const Tensor& x, const Tensor& image) const {
-    const Tensor y = torch::cat({avgPool3s2(x), (*eesp)(x, false)}, 1);
-    return affinePrelu(y, reinf_b(reinf_a(image)), {}, {}, act);
+    return affinePrelu({avgPool3s2(x), (*eesp)(x, false)}, reinf_b(reinf_a(image)), {}, {}, act);
   }
 };
 
@@ -346,15 +383,21 @@ struct PyramidPool {
       Tensor stage;
       if (s < 1.0) {
         stage = resizeAligned(stages[i](averagePool(x, hs, ws)), h, w);
-      } else if (s > 1.0) {
+      } else if (s > 1.0 && t_reference_ops) {
         stage = averagePool(stages[i](resizeAligned(x, hs, ws)), h, w);
+      } else if (s > 1.0) {
+        stage = emptyNhwc(x.size(1), h, w);
+        const nhwc::View in = view(x);
+        nhwc::resizeDwPool(in, hs, ws, stages[i].taps.data_ptr<float>(), scratch(nhwc::resizeDwPoolScratch(in, ws)), view(stage));
       } else {
         stage = stages[i](x);
       }
       if (t_reference_ops) {
         stages_out.push_back(stage);
+      } else if (acc.defined()) {
+        merge[i].accumulate(stage_br[i](stage), acc);
       } else {
-        acc = merge[i](stage_br[i](stage), acc);
+        acc = merge[i](stage_br[i](stage));
       }
     }
     if (t_reference_ops) {

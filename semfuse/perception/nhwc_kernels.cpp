@@ -20,56 +20,83 @@ inline __attribute__((always_inline)) void rowMulAdd(const float* __restrict in,
   for (std::int64_t i = 0; i < n; ++i) out[i] += wrow[i] * in[i];
 }
 
-/// Depth-wise 3x3 convolution, dilation d, stride s, padding d (the reference's CDilated),
-/// added to `out` when `accumulate`. taps9c: the 9 taps channel-innermost ([ky * 3 + kx][c]).
-/// Stride 1 runs over rows: tap (ky, kx) adds a shifted input row times the tap's weights
-/// tiled along the row (`tiled`: 9 rows of out.w * C floats).
-inline __attribute__((always_inline)) void depthwiseBody(const View& in, const float* __restrict taps9c, int d, int s, bool accumulate,
-                                                         float* __restrict tiled, const View& out) {
-  const std::int64_t C = in.c, row = out.w * C;
-  if (s == 1) {
-    for (int t = 0; t < 9; ++t) {
-      float* dst = tiled + t * row;
-      std::copy(taps9c + t * C, taps9c + (t + 1) * C, dst);
-      for (std::int64_t n = C; n < row; n *= 2) std::copy(dst, dst + std::min(n, row - n), dst + n);  // doubling
+/// The 9 taps of a depth-wise 3x3 tiled along a row of w pixels (`tiled`: 9 rows of w * C
+/// floats), so that a stride-1 convolution runs over whole rows, not C-long pixel vectors.
+inline __attribute__((always_inline)) void tileTaps(const float* __restrict taps9c, std::int64_t C, std::int64_t w, float* __restrict tiled) {
+  const std::int64_t row = w * C;
+  for (int t = 0; t < 9; ++t) {
+    float* dst = tiled + t * row;
+    std::copy(taps9c + t * C, taps9c + (t + 1) * C, dst);
+    for (std::int64_t n = C; n < row; n *= 2) std::copy(dst, dst + std::min(n, row - n), dst + n);  // doubling
+  }
+}
+
+/// One output row of a stride-1 depth-wise 3x3 of dilation d, added to `orow`: rows[ky] is
+/// input row oy + (ky - 1) d, or null outside the input (zero padding). The columns where
+/// all three horizontal taps fall inside the row take the three in one pass over it (a third
+/// of the read-modify-writes of the output); the d border columns on each side go tap by tap.
+inline __attribute__((always_inline)) void depthwiseRow(const float* const* rows, std::int64_t w, std::int64_t C, int d,
+                                                        const float* __restrict tiled, float* __restrict orow) {
+  const std::int64_t row = w * C;
+  const std::int64_t in0 = std::min<std::int64_t>(d, w), in1 = std::max<std::int64_t>(in0, w - d);
+  for (int ky = 0; ky < 3; ++ky) {
+    const float* __restrict irow = rows[ky];
+    if (!irow) continue;
+    if (in1 > in0) {
+      const float* __restrict ip = irow + in0 * C;
+      const float* __restrict w0 = tiled + (ky * 3) * row + in0 * C;
+      const float* __restrict w1 = w0 + row;
+      const float* __restrict w2 = w1 + row;
+      float* __restrict op = orow + in0 * C;
+      const std::int64_t n = (in1 - in0) * C, dc = d * C;
+      for (std::int64_t i = 0; i < n; ++i) op[i] += w0[i] * ip[i - dc] + w1[i] * ip[i] + w2[i] * ip[i + dc];
+    }
+    for (int kx = 0; kx < 3; ++kx) {
+      const std::int64_t off = (kx - 1) * d;  // ix = ox + off
+      const std::int64_t ox0 = std::max<std::int64_t>(0, -off), ox1 = std::min<std::int64_t>(w, w - off);
+      const float* t = tiled + (ky * 3 + kx) * row;
+      const auto span = [&](std::int64_t a, std::int64_t b) { rowMulAdd(irow + (a + off) * C, t + a * C, (b - a) * C, orow + a * C); };
+      if (in1 > in0) {
+        if (ox0 < in0) span(ox0, std::min(in0, ox1));
+        if (ox1 > in1) span(std::max(in1, ox0), ox1);
+      } else if (ox1 > ox0) {
+        span(ox0, ox1);
+      }
     }
   }
-  // Stride 1: the columns where all three horizontal taps fall inside the input take the
-  // three in one pass over the row (a third of the read-modify-writes of the output).
-  const std::int64_t in0 = std::min<std::int64_t>(d, out.w), in1 = std::max<std::int64_t>(in0, std::min<std::int64_t>(out.w, in.w - d));
+}
+
+/// Depth-wise 3x3 convolution, dilation d, stride s, padding d (the reference's CDilated):
+/// out = init + conv(in), init null (zero), another tensor, or out itself (accumulate).
+/// taps9c: the 9 taps channel-innermost ([ky * 3 + kx][c]).
+inline __attribute__((always_inline)) void depthwiseBody(const View& in, const float* __restrict taps9c, int d, int s, const float* init,
+                                                         float* __restrict tiled, const View& out) {
+  const std::int64_t C = in.c, row = out.w * C;
+  if (s == 1) tileTaps(taps9c, C, out.w, tiled);
   for (std::int64_t oy = 0; oy < out.h; ++oy) {
     float* __restrict orow = out.at(oy, 0);
-    if (!accumulate) std::fill(orow, orow + row, 0.0f);
+    if (!init) {
+      std::fill(orow, orow + row, 0.0f);
+    } else if (init != out.p) {
+      std::copy(init + oy * row, init + (oy + 1) * row, orow);
+    }
+    if (s == 1) {
+      const float* rows[3];
+      for (int ky = 0; ky < 3; ++ky) {
+        const std::int64_t iy = oy + (ky - 1) * d;
+        rows[ky] = iy >= 0 && iy < in.h ? in.at(iy, 0) : nullptr;
+      }
+      depthwiseRow(rows, out.w, C, d, tiled, orow);
+      continue;
+    }
     for (int ky = 0; ky < 3; ++ky) {
       const std::int64_t iy = oy * s + (ky - 1) * d;
       if (iy < 0 || iy >= in.h) continue;
-      if (s == 1 && in1 > in0) {
-        const float* __restrict ip = in.at(iy, in0);
-        const float* __restrict w0 = tiled + (ky * 3) * row + in0 * C;
-        const float* __restrict w1 = w0 + row;
-        const float* __restrict w2 = w1 + row;
-        float* __restrict op = orow + in0 * C;
-        const std::int64_t n = (in1 - in0) * C, dc = d * C;
-        for (std::int64_t i = 0; i < n; ++i) op[i] += w0[i] * ip[i - dc] + w1[i] * ip[i] + w2[i] * ip[i + dc];
-      }
       for (int kx = 0; kx < 3; ++kx) {
         const float* __restrict wt = taps9c + (ky * 3 + kx) * C;
         const std::int64_t off = (kx - 1) * d;  // ix = ox * s + off
         const std::int64_t ox0 = off < 0 ? (-off + s - 1) / s : 0;
         const std::int64_t ox1 = std::min<std::int64_t>(out.w, (in.w - 1 - off) / s + 1);
-        if (ox1 <= ox0) continue;
-        if (s == 1) {
-          // The border columns the fused pass above left out.
-          const float* t = tiled + (ky * 3 + kx) * row;
-          if (in1 > in0) {
-            if (ox0 < in0) rowMulAdd(in.at(iy, ox0 + off), t + ox0 * C, (std::min(in0, ox1) - ox0) * C, orow + ox0 * C);
-            if (ox1 > in1) rowMulAdd(in.at(iy, std::max(in1, ox0) + off), t + std::max(in1, ox0) * C, (ox1 - std::max(in1, ox0)) * C,
-                                     orow + std::max(in1, ox0) * C);
-          } else {
-            rowMulAdd(in.at(iy, ox0 + off), t + ox0 * C, (ox1 - ox0) * C, orow + ox0 * C);
-          }
-          continue;
-        }
         for (std::int64_t ox = ox0; ox < ox1; ++ox) {
           const float* __restrict ip = in.at(iy, ox * s + off);
           float* __restrict op = orow + ox * C;
@@ -80,38 +107,108 @@ inline __attribute__((always_inline)) void depthwiseBody(const View& in, const f
   }
 }
 
-/// Bilinear resizing with align_corners = true (source = target * (n_in - 1) / (n_out - 1)):
-/// the vertical blend of two input rows over whole rows into `tmp` (in.w * C floats), then
-/// the horizontal one per pixel.
-/// kC: the channel count at compile time (0: in.c), so that the per-pixel loops of the
-/// decoder's 10 channels (and the input image's 3) unroll instead of running a vector and a
-/// scalar remainder per pixel.
+/// Align-corners bilinear taps: output i of n_out samples input i * (n_in - 1) / (n_out - 1),
+/// between i0 and i1 at fraction f.
+inline void alignedTap(std::int64_t n_in, std::int64_t n_out, std::int64_t i, std::int64_t& i0, std::int64_t& i1, float& f) {
+  const float scale = n_out > 1 ? static_cast<float>(n_in - 1) / static_cast<float>(n_out - 1) : 0.0f;
+  const float src = scale * static_cast<float>(i);
+  i0 = std::min<std::int64_t>(static_cast<std::int64_t>(src), n_in - 1);
+  i1 = std::min<std::int64_t>(i0 + 1, n_in - 1);
+  f = src - static_cast<float>(i0);
+}
+
+/// The horizontal taps of resizing rows of `in_w` pixels to `out_w`.
+struct RowTaps {
+  std::vector<std::int64_t> x0, x1;
+  std::vector<float> fx;
+  RowTaps(std::int64_t in_w, std::int64_t out_w) : x0(out_w), x1(out_w), fx(out_w) {
+    for (std::int64_t x = 0; x < out_w; ++x) alignedTap(in_w, out_w, x, x0[x], x1[x], fx[x]);
+  }
+};
+
+/// Output row y of the align-corners resizing of `in` to out_h rows and taps.x0.size()
+/// columns: the vertical blend of two input rows over the whole row into `tmp` (in.w * C
+/// floats), then the horizontal one per pixel. kC: the channel count at compile time (0:
+/// in.c), so that the per-pixel loops of the decoder's 10 channels (and the input image's 3)
+/// unroll instead of running a vector and a scalar remainder per pixel.
+template <int kC>
+inline __attribute__((always_inline)) void resizeRow(const View& in, std::int64_t out_h, std::int64_t y, const RowTaps& taps,
+                                                     float* __restrict tmp, float* __restrict orow) {
+  const std::int64_t C = kC ? kC : in.c, row = in.w * C, out_w = static_cast<std::int64_t>(taps.fx.size());
+  std::int64_t y0, y1;
+  float fy;
+  alignedTap(in.h, out_h, y, y0, y1, fy);
+  const float* __restrict r0 = in.at(y0, 0);
+  const float* __restrict r1 = in.at(y1, 0);
+  for (std::int64_t i = 0; i < row; ++i) tmp[i] = r0[i] + fy * (r1[i] - r0[i]);
+  for (std::int64_t x = 0; x < out_w; ++x) {
+    const float* __restrict a = tmp + taps.x0[x] * C;
+    const float* __restrict b = tmp + taps.x1[x] * C;
+    const float f = taps.fx[x];
+    float* __restrict o = orow + x * C;
+    for (std::int64_t c = 0; c < C; ++c) o[c] = a[c] + f * (b[c] - a[c]);
+  }
+}
+
+/// Bilinear resizing with align_corners = true (source = target * (n_in - 1) / (n_out - 1)).
 template <int kC>
 inline __attribute__((always_inline)) void resizeBody(const View& in, float* __restrict tmp, const View& out) {
-  const std::int64_t C = kC ? kC : in.c, row = in.w * C;
-  const auto taps = [](std::int64_t n_in, std::int64_t n_out, std::int64_t i, std::int64_t& i0, std::int64_t& i1, float& f) {
-    const float scale = n_out > 1 ? static_cast<float>(n_in - 1) / static_cast<float>(n_out - 1) : 0.0f;
-    const float src = scale * static_cast<float>(i);
-    i0 = std::min<std::int64_t>(static_cast<std::int64_t>(src), n_in - 1);
-    i1 = std::min<std::int64_t>(i0 + 1, n_in - 1);
-    f = src - static_cast<float>(i0);
+  const RowTaps taps(in.w, out.w);
+  for (std::int64_t y = 0; y < out.h; ++y) resizeRow<kC>(in, out.h, y, taps, tmp, out.at(y, 0));
+}
+
+/// Adaptive average pooling's bins: output cell i of m averages input [floor(i n / m), ceil((i + 1) n / m)).
+inline std::pair<std::int64_t, std::int64_t> adaptiveBin(std::int64_t n, std::int64_t m, std::int64_t i) {
+  return {i * n / m, ((i + 1) * n + m - 1) / m};
+}
+
+/// adaptivePool(depthwise(resize(in, hs, ws)), out.h, out.w) for hs >= out.h (the pyramid's
+/// scales above 1) without the hs x ws tensors, which at the decoder's last level are 4x the
+/// level's size and went through memory three times: the resized rows stream through a ring
+/// of three, each depth-wise row is added into the sum of its pooling bin's rows, and each
+/// finished sum is pooled along the row. Every row is computed once, except a depth-wise row
+/// shared by two overlapping bins (adaptive bins overlap by one row where hs / out.h is not
+/// whole), which is computed twice. scratch: resizeDwPoolScratch floats.
+template <int kC>
+inline __attribute__((always_inline)) void resizeDwPoolBody(const View& in, std::int64_t hs, std::int64_t ws, const float* __restrict taps9c,
+                                                            float* __restrict scratch, const View& out) {
+  const std::int64_t C = kC ? kC : in.c, row = ws * C;
+  float* tiled = scratch;            // 9 rows
+  float* ring = tiled + 9 * row;     // 3 resized rows
+  float* dw = ring + 3 * row;        // one depth-wise row
+  float* sum = dw + row;             // a bin's rows summed
+  float* vtmp = sum + row;           // in.w * C: the resizing's vertical blend
+  tileTaps(taps9c, C, ws, tiled);
+  const RowTaps taps(in.w, ws);
+  std::int64_t held[3] = {-1, -1, -1};  // the resized row each ring slot holds
+  const auto resized = [&](std::int64_t r) -> const float* {
+    if (r < 0 || r >= hs) return nullptr;
+    float* slot = ring + (r % 3) * row;
+    if (held[r % 3] != r) {
+      resizeRow<kC>(in, hs, r, taps, vtmp, slot);
+      held[r % 3] = r;
+    }
+    return slot;
   };
-  std::vector<std::int64_t> x0(out.w), x1(out.w);
-  std::vector<float> fx(out.w);
-  for (std::int64_t x = 0; x < out.w; ++x) taps(in.w, out.w, x, x0[x], x1[x], fx[x]);
   for (std::int64_t y = 0; y < out.h; ++y) {
-    std::int64_t y0, y1;
-    float fy;
-    taps(in.h, out.h, y, y0, y1, fy);
-    const float* __restrict r0 = in.at(y0, 0);
-    const float* __restrict r1 = in.at(y1, 0);
-    for (std::int64_t i = 0; i < row; ++i) tmp[i] = r0[i] + fy * (r1[i] - r0[i]);
+    const auto [ys, ye] = adaptiveBin(hs, out.h, y);
+    std::fill(sum, sum + row, 0.0f);
+    for (std::int64_t r = ys; r < ye; ++r) {
+      const float* rows[3] = {resized(r - 1), resized(r), resized(r + 1)};  // r + 1 evicts r - 2 only
+      std::fill(dw, dw + row, 0.0f);
+      depthwiseRow(rows, ws, C, 1, tiled, dw);
+      for (std::int64_t i = 0; i < row; ++i) sum[i] += dw[i];
+    }
     for (std::int64_t x = 0; x < out.w; ++x) {
-      const float* __restrict a = tmp + x0[x] * C;
-      const float* __restrict b = tmp + x1[x] * C;
-      const float f = fx[x];
+      const auto [xs, xe] = adaptiveBin(ws, out.w, x);
+      const float inv = 1.0f / static_cast<float>((ye - ys) * (xe - xs));
       float* __restrict o = out.at(y, x);
-      for (std::int64_t c = 0; c < C; ++c) o[c] = a[c] + f * (b[c] - a[c]);
+      for (std::int64_t c = 0; c < C; ++c) o[c] = 0.0f;
+      for (std::int64_t ix = xs; ix < xe; ++ix) {
+        const float* __restrict t = sum + ix * C;
+        for (std::int64_t c = 0; c < C; ++c) o[c] += t[c];
+      }
+      for (std::int64_t c = 0; c < C; ++c) o[c] *= inv;
     }
   }
 }
@@ -147,9 +244,7 @@ inline __attribute__((always_inline)) void poolBody(const View& in, Bins rows, B
 /// Adaptive average pooling: output cell i averages input [floor(i n / m), ceil((i + 1) n / m)).
 template <int kC>
 inline __attribute__((always_inline)) void adaptivePoolBody(const View& in, float* tmp, const View& out) {
-  const auto bins = [](std::int64_t n, std::int64_t m) {
-    return [n, m](std::int64_t i) { return std::make_pair(i * n / m, ((i + 1) * n + m - 1) / m); };
-  };
+  const auto bins = [](std::int64_t n, std::int64_t m) { return [n, m](std::int64_t i) { return adaptiveBin(n, m, i); }; };
   const auto rows = bins(in.h, out.h), cols = bins(in.w, out.w);
   poolBody<kC>(in, rows, cols, [&](std::int64_t y, std::int64_t x) {
     const auto [ys, ye] = rows(y);
@@ -172,46 +267,98 @@ inline __attribute__((always_inline)) void avgPool3s2Body(const View& in, float*
   }, tmp, out);
 }
 
-/// y = PReLU((x [+ add]) * scale + shift) per channel (see affinePrelu). Branch-free
-/// (max + alpha min): a PReLU's sign is a coin toss per element, and the mispredicted branch
-/// of `v > 0 ? v : alpha v` cost 20x (37 ms instead of 1.7 on the decoder's 5 M values).
-inline __attribute__((always_inline)) void affinePreluBody(const float* __restrict x, const float* __restrict add,
-                                                           const float* __restrict sc, const float* __restrict sh,
-                                                           const float* __restrict al, std::int64_t pixels, std::int64_t C,
+constexpr std::int64_t kFlatChannels = 48, kFlatPixels = 16;
+
+/// y = PReLU((concat(parts) [+ add]) * scale + shift) per channel (see affinePrelu).
+/// Branch-free (max + alpha min): a PReLU's sign is a coin toss per element, and the
+/// mispredicted branch of `v > 0 ? v : alpha v` cost 20x (37 ms instead of 1.7 on the
+/// decoder's 5 M values).
+inline __attribute__((always_inline)) void affinePreluBody(const Parts& x, const float* __restrict add, const float* __restrict sc,
+                                                           const float* __restrict sh, const float* __restrict al, std::int64_t pixels,
                                                            float* __restrict y) {
+  std::int64_t C = 0;
+  for (int k = 0; k < x.n; ++k) C += x.channels[k];
+  if (x.n == 1 && C < kFlatChannels) {
+    // Few channels (the decoder's 10, 16, 32): a per-pixel loop of C would be a vector and a
+    // remainder per pixel. The parameters tiled over kFlatPixels pixels let the loop run
+    // flat over blocks of that many pixels instead.
+    float ts[kFlatPixels * kFlatChannels], tt[kFlatPixels * kFlatChannels], ta[kFlatPixels * kFlatChannels];
+    for (std::int64_t i = 0; i < kFlatPixels * C; ++i) {
+      ts[i] = sc[i % C];
+      tt[i] = sh[i % C];
+      ta[i] = al[i % C];
+    }
+    for (std::int64_t p0 = 0; p0 < pixels; p0 += kFlatPixels) {
+      const std::int64_t n = std::min<std::int64_t>(kFlatPixels, pixels - p0) * C;
+      const float* __restrict xi = x.p[0] + p0 * C;
+      float* __restrict yi = y + p0 * C;
+      if (add) {
+        const float* __restrict ai = add + p0 * C;
+        for (std::int64_t i = 0; i < n; ++i) {
+          const float v = (xi[i] + ai[i]) * ts[i] + tt[i];
+          yi[i] = std::max(v, 0.0f) + ta[i] * std::min(v, 0.0f);
+        }
+      } else {
+        for (std::int64_t i = 0; i < n; ++i) {
+          const float v = xi[i] * ts[i] + tt[i];
+          yi[i] = std::max(v, 0.0f) + ta[i] * std::min(v, 0.0f);
+        }
+      }
+    }
+    return;
+  }
   for (std::int64_t p = 0; p < pixels; ++p) {
-    const float* __restrict xi = x + p * C;
-    float* __restrict yi = y + p * C;
-    if (add) {
-      const float* __restrict ai = add + p * C;
-      for (std::int64_t c = 0; c < C; ++c) {
-        const float v = (xi[c] + ai[c]) * sc[c] + sh[c];
-        yi[c] = std::max(v, 0.0f) + al[c] * std::min(v, 0.0f);
+    float* __restrict yp = y + p * C;
+    std::int64_t c0 = 0;
+    for (int k = 0; k < x.n; ++k) {
+      const std::int64_t n = x.channels[k];
+      const float* __restrict xi = x.p[k] + p * n;
+      float* __restrict yi = yp + c0;
+      const float* __restrict s = sc + c0;
+      const float* __restrict t = sh + c0;
+      const float* __restrict a = al + c0;
+      if (add) {
+        const float* __restrict ai = add + p * C + c0;
+        for (std::int64_t c = 0; c < n; ++c) {
+          const float v = (xi[c] + ai[c]) * s[c] + t[c];
+          yi[c] = std::max(v, 0.0f) + a[c] * std::min(v, 0.0f);
+        }
+      } else {
+        for (std::int64_t c = 0; c < n; ++c) {
+          const float v = xi[c] * s[c] + t[c];
+          yi[c] = std::max(v, 0.0f) + a[c] * std::min(v, 0.0f);
+        }
       }
-    } else {
-      for (std::int64_t c = 0; c < C; ++c) {
-        const float v = xi[c] * sc[c] + sh[c];
-        yi[c] = std::max(v, 0.0f) + al[c] * std::min(v, 0.0f);
-      }
+      c0 += n;
     }
   }
 }
 
-void depthwiseBase(const View& i, const float* t, int d, int s, bool acc, float* tiled, const View& o) { depthwiseBody(i, t, d, s, acc, tiled, o); }
+std::int64_t rdpScratch(const View& in, std::int64_t ws) { return 14 * ws * in.c + in.w * in.c; }
+
+void depthwiseBase(const View& i, const float* t, int d, int s, const float* init, float* tiled, const View& o) {
+  depthwiseBody(i, t, d, s, init, tiled, o);
+}
 void resizeBase(const View& i, float* tmp, const View& o) { i.c == 10 ? resizeBody<10>(i, tmp, o) : resizeBody<0>(i, tmp, o); }
+void resizeDwPoolBase(const View& i, std::int64_t hs, std::int64_t ws, const float* t, float* sc, const View& o) {
+  i.c == 10 ? resizeDwPoolBody<10>(i, hs, ws, t, sc, o) : resizeDwPoolBody<0>(i, hs, ws, t, sc, o);
+}
 void adaptivePoolBase(const View& i, float* tmp, const View& o) {
   i.c == 10 ? adaptivePoolBody<10>(i, tmp, o) : adaptivePoolBody<0>(i, tmp, o);
 }
 void avgPool3s2Base(const View& i, float* tmp, const View& o) { i.c == 3 ? avgPool3s2Body<3>(i, tmp, o) : avgPool3s2Body<0>(i, tmp, o); }
-void affinePreluBase(const float* x, const float* a, const float* sc, const float* sh, const float* al, std::int64_t n, std::int64_t c, float* y) {
-  affinePreluBody(x, a, sc, sh, al, n, c, y);
+void affinePreluBase(const Parts& x, const float* a, const float* sc, const float* sh, const float* al, std::int64_t n, float* y) {
+  affinePreluBody(x, a, sc, sh, al, n, y);
 }
 #if SEMFUSE_HAVE_AVX2_KERNELS
-SEMFUSE_TARGET_AVX2 void depthwiseAvx2(const View& i, const float* t, int d, int s, bool acc, float* tiled, const View& o) {
-  depthwiseBody(i, t, d, s, acc, tiled, o);
+SEMFUSE_TARGET_AVX2 void depthwiseAvx2(const View& i, const float* t, int d, int s, const float* init, float* tiled, const View& o) {
+  depthwiseBody(i, t, d, s, init, tiled, o);
 }
 SEMFUSE_TARGET_AVX2 void resizeAvx2(const View& i, float* tmp, const View& o) {
   i.c == 10 ? resizeBody<10>(i, tmp, o) : resizeBody<0>(i, tmp, o);
+}
+SEMFUSE_TARGET_AVX2 void resizeDwPoolAvx2(const View& i, std::int64_t hs, std::int64_t ws, const float* t, float* sc, const View& o) {
+  i.c == 10 ? resizeDwPoolBody<10>(i, hs, ws, t, sc, o) : resizeDwPoolBody<0>(i, hs, ws, t, sc, o);
 }
 SEMFUSE_TARGET_AVX2 void adaptivePoolAvx2(const View& i, float* tmp, const View& o) {
   i.c == 10 ? adaptivePoolBody<10>(i, tmp, o) : adaptivePoolBody<0>(i, tmp, o);
@@ -219,9 +366,9 @@ SEMFUSE_TARGET_AVX2 void adaptivePoolAvx2(const View& i, float* tmp, const View&
 SEMFUSE_TARGET_AVX2 void avgPool3s2Avx2(const View& i, float* tmp, const View& o) {
   i.c == 3 ? avgPool3s2Body<3>(i, tmp, o) : avgPool3s2Body<0>(i, tmp, o);  // 3: the input image's pyramid
 }
-SEMFUSE_TARGET_AVX2 void affinePreluAvx2(const float* x, const float* a, const float* sc, const float* sh, const float* al, std::int64_t n,
-                                         std::int64_t c, float* y) {
-  affinePreluBody(x, a, sc, sh, al, n, c, y);
+SEMFUSE_TARGET_AVX2 void affinePreluAvx2(const Parts& x, const float* a, const float* sc, const float* sh, const float* al, std::int64_t n,
+                                         float* y) {
+  affinePreluBody(x, a, sc, sh, al, n, y);
 }
 #endif
 
@@ -241,15 +388,19 @@ bool avx2() {
 #define SEMFUSE_PICK(name, ...) name##Base(__VA_ARGS__)
 #endif
 
-void depthwise(const View& in, const float* taps9c, int d, int s, bool accumulate, float* tiled, const View& out) {
-  SEMFUSE_PICK(depthwise, in, taps9c, d, s, accumulate, tiled, out);
+void depthwise(const View& in, const float* taps9c, int d, int s, const float* init, float* tiled, const View& out) {
+  SEMFUSE_PICK(depthwise, in, taps9c, d, s, init, tiled, out);
 }
 void resize(const View& in, float* tmp, const View& out) { SEMFUSE_PICK(resize, in, tmp, out); }
+std::int64_t resizeDwPoolScratch(const View& in, std::int64_t ws) { return rdpScratch(in, ws); }
+void resizeDwPool(const View& in, std::int64_t hs, std::int64_t ws, const float* taps9c, float* scratch, const View& out) {
+  SEMFUSE_PICK(resizeDwPool, in, hs, ws, taps9c, scratch, out);
+}
 void adaptivePool(const View& in, float* tmp, const View& out) { SEMFUSE_PICK(adaptivePool, in, tmp, out); }
 void avgPool3s2(const View& in, float* tmp, const View& out) { SEMFUSE_PICK(avgPool3s2, in, tmp, out); }
-void affinePrelu(const float* x, const float* add, const float* scale, const float* shift, const float* alpha, std::int64_t pixels,
-                 std::int64_t channels, float* y) {
-  SEMFUSE_PICK(affinePrelu, x, add, scale, shift, alpha, pixels, channels, y);
+void affinePrelu(const Parts& x, const float* add, const float* scale, const float* shift, const float* alpha, std::int64_t pixels,
+                 float* y) {
+  SEMFUSE_PICK(affinePrelu, x, add, scale, shift, alpha, pixels, y);
 }
 
 }  // namespace semfuse::perception::nhwc

@@ -19,20 +19,35 @@ struct View {
   float* at(std::int64_t y, std::int64_t x) const { return p + (y * w + x) * c; }
 };
 
-/// Depth-wise 3x3 convolution, dilation d, stride s, padding d (zero outside), written to
-/// `out` or, with `accumulate`, added to it. taps9c: the 9 taps channel-innermost
-/// ([ky * 3 + kx][c]); tiled: scratch of 9 * out.w * c floats (stride 1 only).
-void depthwise(const View& in, const float* taps9c, int d, int s, bool accumulate, float* tiled, const View& out);
+/// Channel-wise parts of an NHWC tensor, each contiguous (pixels x channels[k] floats):
+/// what a concatenation along C takes.
+struct Parts {
+  static constexpr int kMax = 4;
+  const float* p[kMax];
+  std::int64_t channels[kMax];
+  int n = 0;
+};
+
+/// Depth-wise 3x3 convolution, dilation d, stride s, padding d (zero outside): out = init +
+/// conv(in), where init is null (zero), another tensor of out's shape, or out.p (added to
+/// out). taps9c: the 9 taps channel-innermost ([ky * 3 + kx][c]); tiled: scratch of 9 *
+/// out.w * c floats (stride 1 only).
+void depthwise(const View& in, const float* taps9c, int d, int s, const float* init, float* tiled, const View& out);
 /// Bilinear resizing with align_corners = true; tmp: scratch of in.w * c floats.
 void resize(const View& in, float* tmp, const View& out);
+/// adaptivePool(depthwise(resize(in to hs x ws)), out's size), a stride-1 undilated
+/// depth-wise 3x3, for hs >= out.h, streamed through rows without the hs x ws tensors;
+/// scratch: resizeDwPoolScratch(in, ws) floats.
+void resizeDwPool(const View& in, std::int64_t hs, std::int64_t ws, const float* taps9c, float* scratch, const View& out);
+std::int64_t resizeDwPoolScratch(const View& in, std::int64_t ws);
 /// Adaptive average pooling to out's size (PyTorch's bins); tmp: in.w * c floats.
 void adaptivePool(const View& in, float* tmp, const View& out);
 /// Average pooling 3x3, stride 2, padding 1, counting the padding (PyTorch's default); tmp:
 /// in.w * c floats.
 void avgPool3s2(const View& in, float* tmp, const View& out);
-/// y = PReLU((x [+ add]) * scale + shift) per channel over `pixels` pixels of `channels`
-/// floats each; add may be null, scale, shift and alpha are per channel.
-void affinePrelu(const float* x, const float* add, const float* scale, const float* shift, const float* alpha, std::int64_t pixels,
-                 std::int64_t channels, float* y);
+/// y = PReLU((concat(x) [+ add]) * scale + shift) per channel over `pixels` pixels, y and add
+/// of the parts' summed channels; add may be null, scale, shift and alpha are per channel.
+void affinePrelu(const Parts& x, const float* add, const float* scale, const float* shift, const float* alpha, std::int64_t pixels,
+                 float* y);
 
 }  // namespace semfuse::perception::nhwc
