@@ -87,7 +87,7 @@ class Depthwise {
 
  private:
   void run(const Tensor& x, const Tensor& init, const Tensor& y) const {
-    float* tiled = stride == 1 ? scratch(9 * y.size(3) * x.size(1)) : nullptr;
+    float* tiled = stride == 1 ? scratch(nhwc::depthwiseScratch(x.size(1), y.size(3))) : nullptr;
     nhwc::depthwise(view(x), taps.data_ptr<float>(), dil, stride, init.defined() ? init.data_ptr<float>() : nullptr, tiled, view(y));
   }
 };
@@ -219,7 +219,24 @@ Tensor loadPrelu(Loader& l, const std::string& name, std::int64_t c) { return l.
 struct Conv {
   Tensor w, b;  // b undefined for none
   int stride = 1, pad = 0, dil = 1, groups = 1;
-  Tensor operator()(const Tensor& x) const { return torch::conv2d(x, w, b, stride, pad, dil, groups); }
+  /// A grouped 1x1 of few input channels as a dense one with zeros off the diagonal blocks
+  /// (fast path only; undefined otherwise). LibTorch's grouped 1x1 on channels-last memory
+  /// is slow where the groups are narrow: the first down-sampler's 32 -> 8 in 4 groups at
+  /// 424 x 240 took 3.3 ms, the same as a dense 32 -> 8 0.9 ms (measured with 32 -> 32 in 4
+  /// groups even, and 128 channels in 4 groups 1.4-3x faster grouped than dense).
+  Tensor w_dense;
+  Tensor operator()(const Tensor& x) const {
+    if (w_dense.defined() && !t_reference_ops) return torch::conv2d(x, w_dense, b, stride, pad, dil, 1);
+    return torch::conv2d(x, w, b, stride, pad, dil, groups);
+  }
+  /// Sets w_dense where the rule above says so: a 1x1 of at most 32 input channels.
+  void densify() {
+    constexpr std::int64_t kDenseInputs = 32;
+    if (groups == 1 || w.size(2) != 1 || w.size(3) != 1 || w.size(1) * groups > kDenseInputs) return;
+    const std::int64_t out = w.size(0), in_g = w.size(1), out_g = out / groups;
+    w_dense = torch::zeros({out, in_g * groups, 1, 1});
+    for (int g = 0; g < groups; ++g) w_dense.narrow(0, g * out_g, out_g).narrow(1, g * in_g, in_g).copy_(w.narrow(0, g * out_g, out_g));
+  }
 };
 
 struct ConvSpec {
@@ -242,6 +259,7 @@ Conv loadConv(Loader& l, const std::string& name, const ConvSpec& s, bool bias) 
 Conv foldBn(Conv c, const Affine& bn) {
   c.w = c.w * bn.scale.view({-1, 1, 1, 1});
   c.b = c.b.defined() ? c.b * bn.scale + bn.shift : bn.shift.clone();
+  c.densify();
   return c;
 }
 

@@ -13,49 +13,75 @@
 namespace semfuse::perception::nhwc {
 namespace {
 
-/// out[i] (+)= w[i % C] * in[i] over a row of n floats: the weight pattern is pre-tiled to
-/// the row's length (wrow), so that the loop runs over whole rows, not C-long pixel vectors.
-inline __attribute__((always_inline)) void rowMulAdd(const float* __restrict in, const float* __restrict wrow, std::int64_t n,
-                                                     float* __restrict out) {
-  for (std::int64_t i = 0; i < n; ++i) out[i] += wrow[i] * in[i];
+/// The length over which a depth-wise layer's weights repeat along a row of C-channel pixels:
+/// a multiple of C and of 8 lanes, at least 64 floats.
+inline std::int64_t tapPeriod(std::int64_t C) {
+  std::int64_t p = C;
+  while (p % 8) p += C;
+  while (p < 64) p *= 2;
+  return p;
 }
 
-/// The 9 taps of a depth-wise 3x3 tiled along a row of w pixels (`tiled`: 9 rows of w * C
-/// floats), so that a stride-1 convolution runs over whole rows, not C-long pixel vectors.
+/// The scratch of a stride-1 depth-wise row: the 9 taps tiled over one period each, then a
+/// row of zeros (the padding rows above and below the input).
+inline std::int64_t depthwiseRowScratch(std::int64_t C, std::int64_t w) { return 9 * tapPeriod(C) + w * C; }
+
+/// Fills that scratch for rows of w pixels.
 inline __attribute__((always_inline)) void tileTaps(const float* __restrict taps9c, std::int64_t C, std::int64_t w, float* __restrict tiled) {
-  const std::int64_t row = w * C;
+  const std::int64_t P = tapPeriod(C);
   for (int t = 0; t < 9; ++t) {
-    float* dst = tiled + t * row;
-    std::copy(taps9c + t * C, taps9c + (t + 1) * C, dst);
-    for (std::int64_t n = C; n < row; n *= 2) std::copy(dst, dst + std::min(n, row - n), dst + n);  // doubling
+    for (std::int64_t i = 0; i < P; ++i) tiled[t * P + i] = taps9c[t * C + i % C];
   }
+  std::fill(tiled + 9 * P, tiled + 9 * P + w * C, 0.0f);
 }
 
 /// One output row of a stride-1 depth-wise 3x3 of dilation d, added to `orow`: rows[ky] is
 /// input row oy + (ky - 1) d, or null outside the input (zero padding). The columns where
-/// all three horizontal taps fall inside the row take the three in one pass over it (a third
-/// of the read-modify-writes of the output); the d border columns on each side go tap by tap.
-inline __attribute__((always_inline)) void depthwiseRow(const float* const* rows, std::int64_t w, std::int64_t C, int d,
-                                                        const float* __restrict tiled, float* __restrict orow) {
-  const std::int64_t row = w * C;
+/// all three horizontal taps fall inside the row take all nine taps in one pass over the row,
+/// in blocks of the taps' period so that the weights stay in L1 (a whole row of tiled
+/// weights per tap streamed through L2 before); the d border columns on each side go pixel
+/// by pixel.
+/// kP: the period at compile time (0: at run time), so that the nine taps' offsets are
+/// immediates on one base register instead of nine pointers spilled to the stack.
+template <std::int64_t kP>
+inline __attribute__((always_inline)) void depthwiseRowP(const float* const* rows, std::int64_t w, std::int64_t C, int d,
+                                                         const float* __restrict taps9c, const float* __restrict tiled,
+                                                         float* __restrict orow) {
+  const std::int64_t P = kP ? kP : tapPeriod(C);
+  const float* zero = tiled + 9 * P;
   const std::int64_t in0 = std::min<std::int64_t>(d, w), in1 = std::max<std::int64_t>(in0, w - d);
+  if (in1 > in0) {
+    const std::int64_t n = (in1 - in0) * C, dc = d * C;
+    const float* __restrict a = (rows[0] ? rows[0] : zero) + in0 * C;
+    const float* __restrict b = (rows[1] ? rows[1] : zero) + in0 * C;
+    const float* __restrict c = (rows[2] ? rows[2] : zero) + in0 * C;
+    float* __restrict op = orow + in0 * C;
+    for (std::int64_t i0 = 0; i0 < n; i0 += P) {
+      const std::int64_t m = std::min(P, n - i0);
+      const float* __restrict t = tiled;
+      const float* __restrict ai = a + i0;
+      const float* __restrict bi = b + i0;
+      const float* __restrict ci = c + i0;
+      float* __restrict oi = op + i0;
+      for (std::int64_t j = 0; j < m; ++j) {
+        oi[j] += t[j] * ai[j - dc] + t[P + j] * ai[j] + t[2 * P + j] * ai[j + dc] +                 //
+                 t[3 * P + j] * bi[j - dc] + t[4 * P + j] * bi[j] + t[5 * P + j] * bi[j + dc] +  //
+                 t[6 * P + j] * ci[j - dc] + t[7 * P + j] * ci[j] + t[8 * P + j] * ci[j + dc];
+      }
+    }
+  }
   for (int ky = 0; ky < 3; ++ky) {
     const float* __restrict irow = rows[ky];
     if (!irow) continue;
-    if (in1 > in0) {
-      const float* __restrict ip = irow + in0 * C;
-      const float* __restrict w0 = tiled + (ky * 3) * row + in0 * C;
-      const float* __restrict w1 = w0 + row;
-      const float* __restrict w2 = w1 + row;
-      float* __restrict op = orow + in0 * C;
-      const std::int64_t n = (in1 - in0) * C, dc = d * C;
-      for (std::int64_t i = 0; i < n; ++i) op[i] += w0[i] * ip[i - dc] + w1[i] * ip[i] + w2[i] * ip[i + dc];
-    }
     for (int kx = 0; kx < 3; ++kx) {
       const std::int64_t off = (kx - 1) * d;  // ix = ox + off
       const std::int64_t ox0 = std::max<std::int64_t>(0, -off), ox1 = std::min<std::int64_t>(w, w - off);
-      const float* t = tiled + (ky * 3 + kx) * row;
-      const auto span = [&](std::int64_t a, std::int64_t b) { rowMulAdd(irow + (a + off) * C, t + a * C, (b - a) * C, orow + a * C); };
+      const float* __restrict wt = taps9c + (ky * 3 + kx) * C;
+      const auto span = [&](std::int64_t from, std::int64_t to) {
+        for (std::int64_t ox = from; ox < to; ++ox) {
+          for (std::int64_t ch = 0; ch < C; ++ch) orow[ox * C + ch] += wt[ch] * irow[(ox + off) * C + ch];
+        }
+      };
       if (in1 > in0) {
         if (ox0 < in0) span(ox0, std::min(in0, ox1));
         if (ox1 > in1) span(std::max(in1, ox0), ox1);
@@ -63,6 +89,17 @@ inline __attribute__((always_inline)) void depthwiseRow(const float* const* rows
         span(ox0, ox1);
       }
     }
+  }
+}
+
+inline __attribute__((always_inline)) void depthwiseRow(const float* const* rows, std::int64_t w, std::int64_t C, int d,
+                                                        const float* __restrict taps9c, const float* __restrict tiled,
+                                                        float* __restrict orow) {
+  switch (tapPeriod(C)) {
+    case 64: return depthwiseRowP<64>(rows, w, C, d, taps9c, tiled, orow);    // 8, 16, 32, 64 channels
+    case 80: return depthwiseRowP<80>(rows, w, C, d, taps9c, tiled, orow);    // the decoder's 10
+    case 128: return depthwiseRowP<128>(rows, w, C, d, taps9c, tiled, orow);  // 128
+    default: return depthwiseRowP<0>(rows, w, C, d, taps9c, tiled, orow);
   }
 }
 
@@ -86,7 +123,7 @@ inline __attribute__((always_inline)) void depthwiseBody(const View& in, const f
         const std::int64_t iy = oy + (ky - 1) * d;
         rows[ky] = iy >= 0 && iy < in.h ? in.at(iy, 0) : nullptr;
       }
-      depthwiseRow(rows, out.w, C, d, tiled, orow);
+      depthwiseRow(rows, out.w, C, d, taps9c, tiled, orow);
       continue;
     }
     for (int ky = 0; ky < 3; ++ky) {
@@ -173,8 +210,8 @@ template <int kC>
 inline __attribute__((always_inline)) void resizeDwPoolBody(const View& in, std::int64_t hs, std::int64_t ws, const float* __restrict taps9c,
                                                             float* __restrict scratch, const View& out) {
   const std::int64_t C = kC ? kC : in.c, row = ws * C;
-  float* tiled = scratch;            // 9 rows
-  float* ring = tiled + 9 * row;     // 3 resized rows
+  float* tiled = scratch;                                  // depthwiseRowScratch
+  float* ring = tiled + depthwiseRowScratch(C, ws);     // 3 resized rows
   float* dw = ring + 3 * row;        // one depth-wise row
   float* sum = dw + row;             // a bin's rows summed
   float* vtmp = sum + row;           // in.w * C: the resizing's vertical blend
@@ -196,7 +233,7 @@ inline __attribute__((always_inline)) void resizeDwPoolBody(const View& in, std:
     for (std::int64_t r = ys; r < ye; ++r) {
       const float* rows[3] = {resized(r - 1), resized(r), resized(r + 1)};  // r + 1 evicts r - 2 only
       std::fill(dw, dw + row, 0.0f);
-      depthwiseRow(rows, ws, C, 1, tiled, dw);
+      depthwiseRow(rows, ws, C, 1, taps9c, tiled, dw);
       for (std::int64_t i = 0; i < row; ++i) sum[i] += dw[i];
     }
     for (std::int64_t x = 0; x < out.w; ++x) {
@@ -334,7 +371,7 @@ inline __attribute__((always_inline)) void affinePreluBody(const Parts& x, const
   }
 }
 
-std::int64_t rdpScratch(const View& in, std::int64_t ws) { return 14 * ws * in.c + in.w * in.c; }
+std::int64_t rdpScratch(const View& in, std::int64_t ws) { return depthwiseRowScratch(in.c, ws) + 5 * ws * in.c + in.w * in.c; }
 
 void depthwiseBase(const View& i, const float* t, int d, int s, const float* init, float* tiled, const View& o) {
   depthwiseBody(i, t, d, s, init, tiled, o);
@@ -393,6 +430,7 @@ void depthwise(const View& in, const float* taps9c, int d, int s, const float* i
 }
 void resize(const View& in, float* tmp, const View& out) { SEMFUSE_PICK(resize, in, tmp, out); }
 std::int64_t resizeDwPoolScratch(const View& in, std::int64_t ws) { return rdpScratch(in, ws); }
+std::int64_t depthwiseScratch(std::int64_t channels, std::int64_t out_w) { return depthwiseRowScratch(channels, out_w); }
 void resizeDwPool(const View& in, std::int64_t hs, std::int64_t ws, const float* taps9c, float* scratch, const View& out) {
   SEMFUSE_PICK(resizeDwPool, in, hs, ws, taps9c, scratch, out);
 }

@@ -30,9 +30,10 @@ struct Parts {
 
 /// Depth-wise 3x3 convolution, dilation d, stride s, padding d (zero outside): out = init +
 /// conv(in), where init is null (zero), another tensor of out's shape, or out.p (added to
-/// out). taps9c: the 9 taps channel-innermost ([ky * 3 + kx][c]); tiled: scratch of 9 *
-/// out.w * c floats (stride 1 only).
+/// out). taps9c: the 9 taps channel-innermost ([ky * 3 + kx][c]); tiled: scratch of
+/// depthwiseScratch(c, out.w) floats (stride 1 only).
 void depthwise(const View& in, const float* taps9c, int d, int s, const float* init, float* tiled, const View& out);
+std::int64_t depthwiseScratch(std::int64_t channels, std::int64_t out_w);
 /// Bilinear resizing with align_corners = true; tmp: scratch of in.w * c floats.
 void resize(const View& in, float* tmp, const View& out);
 /// adaptivePool(depthwise(resize(in to hs x ws)), out's size), a stride-1 undilated
