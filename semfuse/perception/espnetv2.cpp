@@ -434,13 +434,17 @@ struct PyramidPool {
 struct GatedProjection {
   Tensor gate;  // out x in x 1 x 1
   Cbr expand;
+  std::optional<Depthwise> depthwise;  // the expansion where it is depth-wise (in = out), on semfuse's kernel
   GatedProjection(Loader& l, const std::string& p, std::int64_t in, std::int64_t out) {
     gate = l.take(p + ".wt_layer.1.weight", {out, in, 1, 1});
     expand = loadCbr(l, p + ".expansion_layer", {in, out, 3, 1, static_cast<int>(std::gcd(in, out))}, kDecoderNames);
+    if (in == out) depthwise.emplace(expand.conv.w, 1, 1);
   }
   Tensor operator()(const Tensor& x) const {
     const Tensor g = torch::sigmoid(torch::conv2d(x.mean({2, 3}, true), gate)).reshape({-1}).contiguous();
-    // The gate g > 0 commutes with the PReLU: PReLU(v) * g = PReLU(v * g), one pass.
+    // The gate g > 0 commutes with the PReLU: PReLU(v) * g = PReLU(v * g), one pass; with
+    // the convolution's bias b outside it, PReLU((v + b) g) = PReLU(v g + b g).
+    if (depthwise && !t_reference_ops) return affinePrelu((*depthwise)(x), {}, g, (expand.conv.b * g).contiguous(), expand.alpha);
     return affinePrelu(expand.conv(x), {}, g, {}, expand.alpha);
   }
 };
@@ -466,6 +470,22 @@ std::optional<double> espNetV2WidthOf(const io::StateDict& sd) {
   }
   return std::nullopt;
 }
+
+namespace {
+
+/// BR(up-sampled 2x (y) + add), the decoder's step up a level, in one pass on the fast path.
+Tensor upBr(const Br& br, const Tensor& y_in, const Tensor& add_in) {
+  const std::int64_t h = 2 * y_in.size(2), w = 2 * y_in.size(3);
+  if (t_reference_ops) return br(resizeAligned(y_in, h, w), add_in);
+  const Tensor y = y_in.contiguous(torch::MemoryFormat::ChannelsLast), add = add_in.contiguous(torch::MemoryFormat::ChannelsLast);
+  Tensor out = emptyNhwc(y.size(1), h, w);
+  if (add.sizes() != out.sizes()) throw std::logic_error("upBr: sizes differ");
+  nhwc::resizeAffinePrelu(view(y), add.data_ptr<float>(), br.bn.scale.data_ptr<float>(), br.bn.shift.data_ptr<float>(),
+                          br.alpha.data_ptr<float>(), scratch(y.size(3) * y.size(1)), view(out));
+  return out;
+}
+
+}  // namespace
 
 struct EspNetV2::Impl {
   double width;
@@ -517,11 +537,10 @@ struct EspNetV2::Impl {
     Tensor l4 = (*level4_0)(l3, image[4]);
     for (const auto& u : level4) l4 = u(l4);
     // Bottom-up decoding: up 2x, add the gated encoder level, BR, pyramid pooling.
-    const auto up = [](const Tensor& t) { return resizeAligned(t, 2 * t.size(2), 2 * t.size(3)); };
     Tensor y = (*dec1)(l4);
-    y = (*dec2)(br2(up(y), (*merge2)(l3)));
-    y = (*dec3)(br3(up(y), (*merge3)(l2)));
-    return (*dec4)(br4(up(y), (*merge4)(l1)));
+    y = (*dec2)(upBr(br2, y, (*merge2)(l3)));
+    y = (*dec3)(upBr(br3, y, (*merge3)(l2)));
+    return (*dec4)(upBr(br4, y, (*merge4)(l1)));
   }
 };
 

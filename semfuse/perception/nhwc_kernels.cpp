@@ -371,6 +371,29 @@ inline __attribute__((always_inline)) void affinePreluBody(const Parts& x, const
   }
 }
 
+/// out = PReLU((resize(in) + add) * scale + shift): each resized row is finished while it is
+/// in cache instead of written out whole and read back.
+template <int kC>
+inline __attribute__((always_inline)) void resizeAffinePreluBody(const View& in, const float* __restrict add, const float* __restrict sc,
+                                                                 const float* __restrict sh, const float* __restrict al,
+                                                                 float* __restrict tmp, const View& out) {
+  const std::int64_t C = kC ? kC : in.c, row = out.w * C;
+  const RowTaps taps(in.w, out.w);
+  for (std::int64_t y = 0; y < out.h; ++y) {
+    float* __restrict orow = out.at(y, 0);
+    resizeRow<kC>(in, out.h, y, taps, tmp, orow);
+    const float* __restrict arow = add + y * row;
+    for (std::int64_t x = 0; x < out.w; ++x) {
+      float* __restrict o = orow + x * C;
+      const float* __restrict a = arow + x * C;
+      for (std::int64_t c = 0; c < C; ++c) {
+        const float v = (o[c] + a[c]) * sc[c] + sh[c];
+        o[c] = std::max(v, 0.0f) + al[c] * std::min(v, 0.0f);
+      }
+    }
+  }
+}
+
 std::int64_t rdpScratch(const View& in, std::int64_t ws) { return depthwiseRowScratch(in.c, ws) + 5 * ws * in.c + in.w * in.c; }
 
 void depthwiseBase(const View& i, const float* t, int d, int s, const float* init, float* tiled, const View& o) {
@@ -379,6 +402,9 @@ void depthwiseBase(const View& i, const float* t, int d, int s, const float* ini
 void resizeBase(const View& i, float* tmp, const View& o) { i.c == 10 ? resizeBody<10>(i, tmp, o) : resizeBody<0>(i, tmp, o); }
 void resizeDwPoolBase(const View& i, std::int64_t hs, std::int64_t ws, const float* t, float* sc, const View& o) {
   i.c == 10 ? resizeDwPoolBody<10>(i, hs, ws, t, sc, o) : resizeDwPoolBody<0>(i, hs, ws, t, sc, o);
+}
+void resizeAffinePreluBase(const View& i, const float* a, const float* sc, const float* sh, const float* al, float* tmp, const View& o) {
+  resizeAffinePreluBody<0>(i, a, sc, sh, al, tmp, o);
 }
 void adaptivePoolBase(const View& i, float* tmp, const View& o) {
   i.c == 10 ? adaptivePoolBody<10>(i, tmp, o) : adaptivePoolBody<0>(i, tmp, o);
@@ -396,6 +422,10 @@ SEMFUSE_TARGET_AVX2 void resizeAvx2(const View& i, float* tmp, const View& o) {
 }
 SEMFUSE_TARGET_AVX2 void resizeDwPoolAvx2(const View& i, std::int64_t hs, std::int64_t ws, const float* t, float* sc, const View& o) {
   i.c == 10 ? resizeDwPoolBody<10>(i, hs, ws, t, sc, o) : resizeDwPoolBody<0>(i, hs, ws, t, sc, o);
+}
+SEMFUSE_TARGET_AVX2 void resizeAffinePreluAvx2(const View& i, const float* a, const float* sc, const float* sh, const float* al, float* tmp,
+                                               const View& o) {
+  resizeAffinePreluBody<0>(i, a, sc, sh, al, tmp, o);
 }
 SEMFUSE_TARGET_AVX2 void adaptivePoolAvx2(const View& i, float* tmp, const View& o) {
   i.c == 10 ? adaptivePoolBody<10>(i, tmp, o) : adaptivePoolBody<0>(i, tmp, o);
@@ -433,6 +463,10 @@ std::int64_t resizeDwPoolScratch(const View& in, std::int64_t ws) { return rdpSc
 std::int64_t depthwiseScratch(std::int64_t channels, std::int64_t out_w) { return depthwiseRowScratch(channels, out_w); }
 void resizeDwPool(const View& in, std::int64_t hs, std::int64_t ws, const float* taps9c, float* scratch, const View& out) {
   SEMFUSE_PICK(resizeDwPool, in, hs, ws, taps9c, scratch, out);
+}
+void resizeAffinePrelu(const View& in, const float* add, const float* scale, const float* shift, const float* alpha, float* tmp,
+                       const View& out) {
+  SEMFUSE_PICK(resizeAffinePrelu, in, add, scale, shift, alpha, tmp, out);
 }
 void adaptivePool(const View& in, float* tmp, const View& out) { SEMFUSE_PICK(adaptivePool, in, tmp, out); }
 void avgPool3s2(const View& in, float* tmp, const View& out) { SEMFUSE_PICK(avgPool3s2, in, tmp, out); }

@@ -41,6 +41,10 @@ void resize(const View& in, float* tmp, const View& out);
 /// scratch: resizeDwPoolScratch(in, ws) floats.
 void resizeDwPool(const View& in, std::int64_t hs, std::int64_t ws, const float* taps9c, float* scratch, const View& out);
 std::int64_t resizeDwPoolScratch(const View& in, std::int64_t ws);
+/// out = PReLU((resize(in) + add) * scale + shift) per channel, the resizing with
+/// align_corners = true, add of out's shape; tmp: in.w * c floats.
+void resizeAffinePrelu(const View& in, const float* add, const float* scale, const float* shift, const float* alpha, float* tmp,
+                       const View& out);
 /// Adaptive average pooling to out's size (PyTorch's bins); tmp: in.w * c floats.
 void adaptivePool(const View& in, float* tmp, const View& out);
 /// Average pooling 3x3, stride 2, padding 1, counting the padding (PyTorch's default); tmp:
