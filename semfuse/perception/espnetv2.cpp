@@ -72,6 +72,13 @@ class Depthwise {
       return init.defined() ? init + y : y;
     }
     const Tensor x = x_in.contiguous(torch::MemoryFormat::ChannelsLast);
+    if (!init.defined() && x.size(1) % 8 == 0) {
+      // LibTorch's own channels-last depth-wise kernel is the faster where the channels fill
+      // whole vectors (measured 0.9 against 1.8 ms at 32 channels, 424 x 240; 0.08 against
+      // 0.22 ms for a stride-2 branch); semfuse's is where they do not (the decoder's 10:
+      // 2.2 against 4.0 ms at 848 x 480) and where it adds into another tensor.
+      return torch::conv2d(x, weight, {}, stride, dil, dil, weight.size(0));
+    }
     Tensor y = emptyNhwc(x.size(1), (x.size(2) - 1) / stride + 1, (x.size(3) - 1) / stride + 1);
     run(x, init.defined() ? init.contiguous(torch::MemoryFormat::ChannelsLast) : init, y);
     return y;
@@ -121,9 +128,13 @@ Tensor avgPool3s2(const Tensor& x_in) {
 /// own. LibTorch's own prelu makes its input contiguous NCHW and returns NCHW, which sent
 /// every following grouped convolution down a slow path (30-50 ms a call on the decoder at
 /// 848x480). Any of add, scale, shift and alpha may be undefined (identity).
-Tensor affinePrelu(const std::vector<Tensor>& parts_in, const Tensor& add_in, const Tensor& scale, const Tensor& shift, const Tensor& alpha) {
+/// `cumulative`: part k stands for the sum of parts 0..k (nhwc::Parts::cumulative).
+Tensor affinePrelu(const std::vector<Tensor>& parts_in, const Tensor& add_in, const Tensor& scale, const Tensor& shift, const Tensor& alpha,
+                   bool cumulative = false) {
   if (t_reference_ops) {
-    Tensor v = parts_in.size() == 1 ? parts_in[0] : torch::cat(parts_in, 1);
+    std::vector<Tensor> sums = parts_in;
+    for (std::size_t k = 1; cumulative && k < sums.size(); ++k) sums[k] = sums[k] + sums[k - 1];
+    Tensor v = sums.size() == 1 ? sums[0] : torch::cat(sums, 1);
     if (add_in.defined()) v = v + add_in;
     const std::int64_t C = v.size(1);
     if (scale.defined()) v = v * scale.view({1, C, 1, 1});
@@ -133,12 +144,14 @@ Tensor affinePrelu(const std::vector<Tensor>& parts_in, const Tensor& add_in, co
   if (parts_in.empty() || parts_in.size() > static_cast<std::size_t>(nhwc::Parts::kMax)) throw std::logic_error("affinePrelu: parts");
   std::vector<Tensor> parts;
   nhwc::Parts p;
+  p.cumulative = cumulative;
   std::int64_t C = 0;
   for (const Tensor& t : parts_in) {
     parts.push_back(t.contiguous(torch::MemoryFormat::ChannelsLast));
     if (t.size(0) != 1 || t.size(2) != parts_in[0].size(2) || t.size(3) != parts_in[0].size(3)) throw std::logic_error("affinePrelu: sizes differ");
     p.p[p.n] = parts.back().data_ptr<float>();
     p.channels[p.n++] = t.size(1);
+    if (cumulative && t.size(1) != parts_in[0].size(1)) throw std::logic_error("affinePrelu: cumulative parts of different widths");
     C += t.size(1);
   }
   Tensor y = emptyNhwc(C, parts_in[0].size(2), parts_in[0].size(3));
@@ -289,8 +302,10 @@ struct Br {
   Tensor alpha;
   /// BR(x [+ add]).
   Tensor operator()(const Tensor& x, const Tensor& add = {}) const { return affinePrelu(x, add, bn.scale, bn.shift, alpha); }
-  /// BR(concat(parts)).
-  Tensor operator()(const std::vector<Tensor>& parts) const { return affinePrelu(parts, {}, bn.scale, bn.shift, alpha); }
+  /// BR(concat(parts)), part k summed over parts 0..k where `cumulative`.
+  Tensor operator()(const std::vector<Tensor>& parts, bool cumulative = false) const {
+    return affinePrelu(parts, {}, bn.scale, bn.shift, alpha, cumulative);
+  }
 };
 
 Br loadBr(Loader& l, const std::string& bn, const std::string& act, std::int64_t c) { return {loadBn(l, bn, c), loadPrelu(l, act, c)}; }
@@ -327,9 +342,10 @@ struct Eesp {
   /// `last_act`: the stride-1 unit's residual and PReLU (a down-sampler adds its own).
   Tensor operator()(const Tensor& x, bool last_act = true) const {
     const Tensor reduced = proj(x);
-    std::vector<Tensor> out{branches[0](reduced)};
-    for (std::size_t k = 1; k < branches.size(); ++k) out.push_back(branches[k](reduced, out.back()));  // HFF: + the branch before
-    Tensor y = expand(after_cat(out));  // BR over the concatenation
+    std::vector<Tensor> out;
+    for (const Depthwise& b : branches) out.push_back(b(reduced));
+    // HFF (branch k plus the sum of the branches before it), concatenation and BR in one pass.
+    Tensor y = expand(after_cat(out, /*cumulative=*/true));
     if (!last_act) return y;
     return affinePrelu(y, y.sizes() == x.sizes() ? x : Tensor(), {}, {}, act);  // residual, PReLU
   }

@@ -5,6 +5,7 @@
 #include "semfuse/perception/nhwc_kernels.hpp"
 
 #include <algorithm>
+#include <stdexcept>
 #include <utility>
 #include <vector>
 
@@ -18,7 +19,6 @@ namespace {
 inline std::int64_t tapPeriod(std::int64_t C) {
   std::int64_t p = C;
   while (p % 8) p += C;
-  while (p < 64) p *= 2;
   return p;
 }
 
@@ -35,40 +35,45 @@ inline __attribute__((always_inline)) void tileTaps(const float* __restrict taps
   std::fill(tiled + 9 * P, tiled + 9 * P + w * C, 0.0f);
 }
 
-/// One output row of a stride-1 depth-wise 3x3 of dilation d, added to `orow`: rows[ky] is
-/// input row oy + (ky - 1) d, or null outside the input (zero padding). The columns where
-/// all three horizontal taps fall inside the row take all nine taps in one pass over the row,
-/// in blocks of the taps' period so that the weights stay in L1 (a whole row of tiled
-/// weights per tap streamed through L2 before); the d border columns on each side go pixel
-/// by pixel.
+/// Columns [xa, xb) of one output row of a stride-1 depth-wise 3x3 of dilation d over rows
+/// of w pixels, added to `orow`: rows[ky] is input row oy + (ky - 1) d, or null outside the
+/// input (zero padding). The columns where all three horizontal taps fall inside the row take
+/// all nine taps in one pass, in blocks of the taps' period so that the weights stay in L1;
+/// the d border columns on each side go pixel by pixel.
 /// kP: the period at compile time (0: at run time), so that the nine taps' offsets are
 /// immediates on one base register instead of nine pointers spilled to the stack.
 template <std::int64_t kP>
 inline __attribute__((always_inline)) void depthwiseRowP(const float* const* rows, std::int64_t w, std::int64_t C, int d,
                                                          const float* __restrict taps9c, const float* __restrict tiled,
-                                                         float* __restrict orow) {
+                                                         float* __restrict orow, std::int64_t xa, std::int64_t xb) {
   const std::int64_t P = kP ? kP : tapPeriod(C);
   const float* zero = tiled + 9 * P;
   const std::int64_t in0 = std::min<std::int64_t>(d, w), in1 = std::max<std::int64_t>(in0, w - d);
-  if (in1 > in0) {
-    const std::int64_t n = (in1 - in0) * C, dc = d * C;
-    const float* __restrict a = (rows[0] ? rows[0] : zero) + in0 * C;
-    const float* __restrict b = (rows[1] ? rows[1] : zero) + in0 * C;
-    const float* __restrict c = (rows[2] ? rows[2] : zero) + in0 * C;
-    float* __restrict op = orow + in0 * C;
-    for (std::int64_t i0 = 0; i0 < n; i0 += P) {
-      const std::int64_t m = std::min(P, n - i0);
+  const std::int64_t ia = std::max(xa, in0), ib = std::min(xb, in1);  // the interior part of [xa, xb)
+  if (ib > ia) {
+    const std::int64_t n = (ib - ia) * C, dc = d * C;
+    const float* __restrict a = (rows[0] ? rows[0] : zero) + ia * C;
+    const float* __restrict b = (rows[1] ? rows[1] : zero) + ia * C;
+    const float* __restrict c = (rows[2] ? rows[2] : zero) + ia * C;
+    float* __restrict op = orow + ia * C;
+    const auto block = [&](std::int64_t i0, std::int64_t m) __attribute__((always_inline)) {
       const float* __restrict t = tiled;
       const float* __restrict ai = a + i0;
       const float* __restrict bi = b + i0;
       const float* __restrict ci = c + i0;
       float* __restrict oi = op + i0;
       for (std::int64_t j = 0; j < m; ++j) {
-        oi[j] += t[j] * ai[j - dc] + t[P + j] * ai[j] + t[2 * P + j] * ai[j + dc] +                 //
-                 t[3 * P + j] * bi[j - dc] + t[4 * P + j] * bi[j] + t[5 * P + j] * bi[j + dc] +  //
-                 t[6 * P + j] * ci[j - dc] + t[7 * P + j] * ci[j] + t[8 * P + j] * ci[j + dc];
+        const float s0 = t[j] * ai[j - dc] + t[P + j] * ai[j] + t[2 * P + j] * ai[j + dc];
+        const float s1 = t[3 * P + j] * bi[j - dc] + t[4 * P + j] * bi[j] + t[5 * P + j] * bi[j + dc];
+        const float s2 = t[6 * P + j] * ci[j - dc] + t[7 * P + j] * ci[j] + t[8 * P + j] * ci[j + dc];
+        oi[j] += s0 + (s1 + s2);
       }
-    }
+    };
+    std::int64_t i0 = 0;
+    // Whole periods with the trip count known at compile time (fully unrolled, no
+    // remainder handling per block), then the rest.
+    for (; i0 + P <= n; i0 += P) block(i0, kP ? kP : P);
+    if (i0 < n) block(i0, n - i0);
   }
   for (int ky = 0; ky < 3; ++ky) {
     const float* __restrict irow = rows[ky];
@@ -78,15 +83,15 @@ inline __attribute__((always_inline)) void depthwiseRowP(const float* const* row
       const std::int64_t ox0 = std::max<std::int64_t>(0, -off), ox1 = std::min<std::int64_t>(w, w - off);
       const float* __restrict wt = taps9c + (ky * 3 + kx) * C;
       const auto span = [&](std::int64_t from, std::int64_t to) {
-        for (std::int64_t ox = from; ox < to; ++ox) {
+        for (std::int64_t ox = std::max(from, ox0); ox < std::min(to, ox1); ++ox) {
           for (std::int64_t ch = 0; ch < C; ++ch) orow[ox * C + ch] += wt[ch] * irow[(ox + off) * C + ch];
         }
       };
-      if (in1 > in0) {
-        if (ox0 < in0) span(ox0, std::min(in0, ox1));
-        if (ox1 > in1) span(std::max(in1, ox0), ox1);
-      } else if (ox1 > ox0) {
-        span(ox0, ox1);
+      if (ib > ia) {
+        span(xa, ia);
+        span(ib, xb);
+      } else {
+        span(xa, xb);
       }
     }
   }
@@ -94,37 +99,55 @@ inline __attribute__((always_inline)) void depthwiseRowP(const float* const* row
 
 inline __attribute__((always_inline)) void depthwiseRow(const float* const* rows, std::int64_t w, std::int64_t C, int d,
                                                         const float* __restrict taps9c, const float* __restrict tiled,
-                                                        float* __restrict orow) {
+                                                        float* __restrict orow, std::int64_t xa, std::int64_t xb) {
   switch (tapPeriod(C)) {
-    case 64: return depthwiseRowP<64>(rows, w, C, d, taps9c, tiled, orow);    // 8, 16, 32, 64 channels
-    case 80: return depthwiseRowP<80>(rows, w, C, d, taps9c, tiled, orow);    // the decoder's 10
-    case 128: return depthwiseRowP<128>(rows, w, C, d, taps9c, tiled, orow);  // 128
-    default: return depthwiseRowP<0>(rows, w, C, d, taps9c, tiled, orow);
+    case 8: return depthwiseRowP<8>(rows, w, C, d, taps9c, tiled, orow, xa, xb);
+    case 16: return depthwiseRowP<16>(rows, w, C, d, taps9c, tiled, orow, xa, xb);
+    case 32: return depthwiseRowP<32>(rows, w, C, d, taps9c, tiled, orow, xa, xb);
+    case 40: return depthwiseRowP<40>(rows, w, C, d, taps9c, tiled, orow, xa, xb);  // the decoder's 10
+    case 64: return depthwiseRowP<64>(rows, w, C, d, taps9c, tiled, orow, xa, xb);
+    default: return depthwiseRowP<0>(rows, w, C, d, taps9c, tiled, orow, xa, xb);
   }
 }
 
-/// Depth-wise 3x3 convolution, dilation d, stride s, padding d (the reference's CDilated):
-/// out = init + conv(in), init null (zero), another tensor, or out itself (accumulate).
-/// taps9c: the 9 taps channel-innermost ([ky * 3 + kx][c]).
-inline __attribute__((always_inline)) void depthwiseBody(const View& in, const float* __restrict taps9c, int d, int s, const float* init,
-                                                         float* __restrict tiled, const View& out) {
+/// A stride-2 depth-wise 3x3 (the down-samplers' branches), one output pixel at a time, its
+/// kC channels summed in a local array (which the compiler knows aliases nothing, so that
+/// it keeps them in vector registers: through the output pointer it went scalar).
+template <int kC>
+inline __attribute__((always_inline)) void depthwiseStride2(const View& in, const float* __restrict taps9c, int d, const float* init,
+                                                            const View& out) {
+  for (std::int64_t oy = 0; oy < out.h; ++oy) {
+    for (std::int64_t ox = 0; ox < out.w; ++ox) {
+      float acc[kC];
+      const float* i0 = init ? (init == out.p ? out.at(oy, ox) : init + (oy * out.w + ox) * kC) : nullptr;
+      for (int c = 0; c < kC; ++c) acc[c] = i0 ? i0[c] : 0.0f;
+      for (int ky = 0; ky < 3; ++ky) {
+        const std::int64_t iy = 2 * oy + (ky - 1) * d;
+        if (iy < 0 || iy >= in.h) continue;
+        for (int kx = 0; kx < 3; ++kx) {
+          const std::int64_t ix = 2 * ox + (kx - 1) * d;
+          if (ix < 0 || ix >= in.w) continue;
+          const float* ip = in.at(iy, ix);
+          const float* wt = taps9c + (ky * 3 + kx) * kC;
+          for (int c = 0; c < kC; ++c) acc[c] += wt[c] * ip[c];
+        }
+      }
+      float* o = out.at(oy, ox);
+      for (int c = 0; c < kC; ++c) o[c] = acc[c];
+    }
+  }
+}
+
+/// The same for any channel count, tap by tap over the output row.
+inline __attribute__((always_inline)) void depthwiseStrided(const View& in, const float* __restrict taps9c, int d, int s, const float* init,
+                                                            const View& out) {
   const std::int64_t C = in.c, row = out.w * C;
-  if (s == 1) tileTaps(taps9c, C, out.w, tiled);
   for (std::int64_t oy = 0; oy < out.h; ++oy) {
     float* __restrict orow = out.at(oy, 0);
     if (!init) {
       std::fill(orow, orow + row, 0.0f);
     } else if (init != out.p) {
       std::copy(init + oy * row, init + (oy + 1) * row, orow);
-    }
-    if (s == 1) {
-      const float* rows[3];
-      for (int ky = 0; ky < 3; ++ky) {
-        const std::int64_t iy = oy + (ky - 1) * d;
-        rows[ky] = iy >= 0 && iy < in.h ? in.at(iy, 0) : nullptr;
-      }
-      depthwiseRow(rows, out.w, C, d, taps9c, tiled, orow);
-      continue;
     }
     for (int ky = 0; ky < 3; ++ky) {
       const std::int64_t iy = oy * s + (ky - 1) * d;
@@ -140,6 +163,47 @@ inline __attribute__((always_inline)) void depthwiseBody(const View& in, const f
           for (std::int64_t c = 0; c < C; ++c) op[c] += wt[c] * ip[c];
         }
       }
+    }
+  }
+}
+
+/// Depth-wise 3x3 convolution, dilation d, stride s (1 or 2), padding d (the reference's
+/// CDilated): out = init + conv(in), init null (zero), another tensor, or out itself
+/// (accumulate). taps9c: the 9 taps channel-innermost ([ky * 3 + kx][c]).
+/// Stride 1 runs in strips of columns, each strip top to bottom: the three input rows an
+/// output row reads stay in L1 for the next output row (whole rows of 32 channels at 424
+/// pixels did not, and every input was read three times from L2: 2x LibTorch's time).
+inline __attribute__((always_inline)) void depthwiseBody(const View& in, const float* __restrict taps9c, int d, int s, const float* init,
+                                                         float* __restrict tiled, const View& out) {
+  const std::int64_t C = in.c, row = out.w * C;
+  if (s != 1) {
+    switch (s == 2 ? C : 0) {  // the down-samplers' widths 8-32 (s = 0.5-2.0)
+      case 4: return depthwiseStride2<4>(in, taps9c, d, init, out);
+      case 8: return depthwiseStride2<8>(in, taps9c, d, init, out);
+      case 16: return depthwiseStride2<16>(in, taps9c, d, init, out);
+      case 24: return depthwiseStride2<24>(in, taps9c, d, init, out);
+      case 32: return depthwiseStride2<32>(in, taps9c, d, init, out);
+      default: return depthwiseStrided(in, taps9c, d, s, init, out);
+    }
+  }
+  tileTaps(taps9c, C, out.w, tiled);
+  constexpr std::int64_t kStripFloats = 1024;
+  const std::int64_t strip = std::max<std::int64_t>(1, kStripFloats / C);
+  for (std::int64_t xa = 0; xa < out.w; xa += strip) {
+    const std::int64_t xb = std::min(out.w, xa + strip);
+    for (std::int64_t oy = 0; oy < out.h; ++oy) {
+      float* __restrict orow = out.at(oy, 0);
+      if (!init) {
+        std::fill(orow + xa * C, orow + xb * C, 0.0f);
+      } else if (init != out.p) {
+        std::copy(init + oy * row + xa * C, init + oy * row + xb * C, orow + xa * C);
+      }
+      const float* rows[3];
+      for (int ky = 0; ky < 3; ++ky) {
+        const std::int64_t iy = oy + (ky - 1) * d;
+        rows[ky] = iy >= 0 && iy < in.h ? in.at(iy, 0) : nullptr;
+      }
+      depthwiseRow(rows, out.w, C, d, taps9c, tiled, orow, xa, xb);
     }
   }
 }
@@ -233,7 +297,7 @@ inline __attribute__((always_inline)) void resizeDwPoolBody(const View& in, std:
     for (std::int64_t r = ys; r < ye; ++r) {
       const float* rows[3] = {resized(r - 1), resized(r), resized(r + 1)};  // r + 1 evicts r - 2 only
       std::fill(dw, dw + row, 0.0f);
-      depthwiseRow(rows, ws, C, 1, taps9c, tiled, dw);
+      depthwiseRow(rows, ws, C, 1, taps9c, tiled, dw, 0, ws);
       for (std::int64_t i = 0; i < row; ++i) sum[i] += dw[i];
     }
     for (std::int64_t x = 0; x < out.w; ++x) {
@@ -339,6 +403,26 @@ inline __attribute__((always_inline)) void affinePreluBody(const Parts& x, const
         for (std::int64_t i = 0; i < n; ++i) {
           const float v = xi[i] * ts[i] + tt[i];
           yi[i] = std::max(v, 0.0f) + ta[i] * std::min(v, 0.0f);
+        }
+      }
+    }
+    return;
+  }
+  if (x.cumulative) {
+    const std::int64_t n = x.channels[0];
+    constexpr std::int64_t kMaxRun = 512;
+    float run[kMaxRun];
+    if (n > kMaxRun) throw std::logic_error("affinePrelu: cumulative parts over 512 channels");
+    for (std::int64_t p = 0; p < pixels; ++p) {
+      float* __restrict yp = y + p * C;
+      const float* __restrict ap = add ? add + p * C : nullptr;
+      for (int k = 0; k < x.n; ++k) {
+        const float* __restrict xi = x.p[k] + p * n;
+        const std::int64_t c0 = k * n;
+        for (std::int64_t c = 0; c < n; ++c) {
+          run[c] = k ? run[c] + xi[c] : xi[c];
+          const float v = (run[c] + (ap ? ap[c0 + c] : 0.0f)) * sc[c0 + c] + sh[c0 + c];
+          yp[c0 + c] = std::max(v, 0.0f) + al[c0 + c] * std::min(v, 0.0f);
         }
       }
     }

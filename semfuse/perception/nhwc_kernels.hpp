@@ -26,6 +26,9 @@ struct Parts {
   const float* p[kMax];
   std::int64_t channels[kMax];
   int n = 0;
+  /// Part k stands for the sum of parts 0..k (all of one channel count): the EESP unit's
+  /// hierarchical feature fusion, summed by the pass that concatenates.
+  bool cumulative = false;
 };
 
 /// Depth-wise 3x3 convolution, dilation d, stride s, padding d (zero outside): out = init +
