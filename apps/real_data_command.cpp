@@ -30,6 +30,9 @@ void addRealDataCommands(CLI::App& app, const GlobalOptions& global) {
     cmd->add_option("--kitti", o->kitti, "KITTI object folder (image_2, velodyne, calib, label_2)")->required();
     cmd->add_option("--frame", o->frame, "frame name")->capture_default_str();
     cmd->add_option("--segmenter", o->segmenter, "segmentation model YAML")->capture_default_str();
+    cmd->add_option("--image-scale", o->image_scale,
+                    "the segmenter's input scale: auto (objects as large as in its training images: 1131 px / the camera's focal length), config (the model YAML's) or a number")
+        ->capture_default_str();
     cmd->add_option("--detector", o->detector, "detection model YAML")->capture_default_str();
     cmd->add_option("--out", o->out, "output folder")->required();
     cmd->add_option("--tolerance-scale", o->tolerance_scale, "s of Eq. (5), the box clustering's tolerance")->capture_default_str();

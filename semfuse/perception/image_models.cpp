@@ -393,6 +393,11 @@ ImageSegmenter::ImageSegmenter(ImageModelConfig config, const core::LabelSpace& 
   if (config_.task != ImageModelConfig::Task::kSegmentation) throw std::invalid_argument(config_.model.string() + ": not a segmentation model");
 }
 
+double trainingMatchedImageScale(double focal_px) {
+  if (!(focal_px > 0) || !std::isfinite(focal_px)) throw std::invalid_argument("trainingMatchedImageScale: focal length " + std::to_string(focal_px) + " px");
+  return std::min(8.0, kCityscapesTrainingFocalPx / focal_px);
+}
+
 core::ProbImage ImageSegmenter::segment(const cv::Mat& image, ImageTiming* timing, std::optional<double> image_scale) const {
   ImageInputConfig input = config_.input;
   if (image_scale) {

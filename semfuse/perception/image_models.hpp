@@ -38,6 +38,16 @@ enum class ResizeMode {
                ///< `stride` on the right and bottom; the padding is cropped off the outputs
 };
 
+/// The focal length of the images the Cityscapes networks were trained on: Cityscapes'
+/// camera (2262.5 px at 2048 x 1024) with the frames halved to 1024 x 512.
+constexpr double kCityscapesTrainingFocalPx = 1131.0;
+
+/// The image scale (ImageInputConfig::image_scale) at which a camera of focal length
+/// `focal_px` shows an object as large as the training images showed it at the same
+/// distance: kCityscapesTrainingFocalPx / focal_px, clamped to (0, 8]. Throws
+/// std::invalid_argument for a focal length that is not positive.
+double trainingMatchedImageScale(double focal_px);
+
 struct ImageInputConfig {
   int width = 0, height = 0;  ///< the network's input size (kStretch, kLetterbox; kScale: unused)
   ResizeMode resize = ResizeMode::kStretch;

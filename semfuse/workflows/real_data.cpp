@@ -146,7 +146,8 @@ std::string kittiReport(const KittiFrameOptions& o, const KittiFrameResult& r, c
   std::ostringstream md;
   md << std::fixed << std::setprecision(1);
   md << "# KITTI frame " << o.frame << ": real networks fused into the scan\n\n"
-     << "- segmentation: `" << o.segmenter << "`, " << segmenter << "; " << timingLine(r.segmentation) << "\n"
+     << "- segmentation: `" << o.segmenter << "`, " << segmenter << ", image scale " << std::setprecision(3) << r.image_scale
+     << std::setprecision(1) << " (" << o.image_scale << "); " << timingLine(r.segmentation) << "\n"
      << "- detection: `" << o.detector << "`, " << detections << " boxes; " << timingLine(r.detection) << "\n"
      << "- cloud fusion, " << (lidar ? "fused with the LiDAR network `" + o.lidar_model + "`" : std::string("camera-only (no LiDAR network given)"))
      << ", box clustering " << fusion::boxClusteringName(o.clustering) << " with s = " << o.tolerance_scale << ": " << fst.in_any_camera << " of " << fst.points
@@ -178,6 +179,7 @@ nlohmann::ordered_json kittiMetrics(const KittiFrameOptions& o, const KittiFrame
   }
   return {{"frame", o.frame},
                               {"segmenter", o.segmenter},
+                              {"image_scale", r.image_scale},
                               {"detector", o.detector},
                               {"detections", detections},
                               {"points", r.fusion.points},
@@ -212,28 +214,50 @@ struct FusedKittiFrame {
   Eigen::Matrix4d T_R_V;                 ///< Velodyne to the rectified camera-0 frame
   geometry::SE3 T_C_V;                   ///< Velodyne to the left colour camera
   std::optional<geometry::PinholeCamera> camera;
+  double image_scale = 1;  ///< the segmenter's input scale used
   core::ProbImage scores;
   std::vector<core::Detection2D> dets;
   perception::ImageTiming segmentation, detection;
   fusion::CloudFusionStats fusion;
 };
 
+/// The segmenter's input scale for KittiFrameOptions::image_scale ("auto", "config" or a
+/// number) and the colour camera's focal length; std::nullopt: the config's.
+std::optional<double> chooseImageScale(const std::string& choice, double focal_px) {
+  if (choice == "config") return std::nullopt;
+  if (choice == "auto") return perception::trainingMatchedImageScale(focal_px);
+  std::size_t used = 0;
+  double v = 0;
+  try {
+    v = std::stod(choice, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used != choice.size() || !(v > 0 && v <= 8)) {
+    throw std::invalid_argument("kitti-frame: image_scale '" + choice + "' is not auto, config or a number in (0, 8]");
+  }
+  return v;
+}
+
 FusedKittiFrame fuseKittiFrame(const fs::path& root, const std::string& frame, const perception::ImageSegmenter& segmenter,
                                const perception::ObjectDetector& detector, const perception::LidarSegmenter* lidar,
-                               double tolerance_scale, fusion::BoxClustering clustering, std::size_t classes) {
+                               double tolerance_scale, fusion::BoxClustering clustering, std::size_t classes,
+                               const std::string& image_scale = "config") {
   FusedKittiFrame f;
   f.image = readImageOrThrow(root / "image_2" / (frame + ".png"), cv::IMREAD_COLOR);
   f.cloud = io::readKittiBin(root / "velodyne" / (frame + ".bin"));
   const io::KittiCalib calib = io::KittiCalib::read(root / "calib" / (frame + ".txt"));
   const fs::path label_file = root / "label_2" / (frame + ".txt");
   if (fs::exists(label_file)) f.objects = io::readKittiObjects(label_file);
-
-  f.scores = segmenter.segment(f.image, &f.segmentation);
-  f.dets = detector.detect(f.image, &f.detection);
-
   // The left colour camera: P2 = K [I | t] in the rectified frame of camera 0, so
   // T_C2_V = [I | t] * R0_rect * Tr_velo_to_cam. The base frame is the Velodyne's.
   const Eigen::Matrix<double, 3, 4> P2 = calib.matrix3x4("P2");
+
+  const std::optional<double> scale = chooseImageScale(image_scale, P2(0, 0));
+  f.image_scale = scale ? *scale : segmenter.config().input.image_scale;
+  f.scores = segmenter.segment(f.image, &f.segmentation, scale);
+  f.dets = detector.detect(f.image, &f.detection);
+
   geometry::PinholeIntrinsics k;
   k.width = f.image.cols;
   k.height = f.image.rows;
@@ -263,11 +287,13 @@ FusedKittiFrame fuseKittiFrame(const fs::path& root, const std::string& frame, c
 KittiFrameResult runKittiFrame(const KittiFrameOptions& o, const core::LabelSpace& space, const Feedback& feedback) {
   const fs::path root(o.kitti), out(o.out);
   requireKittiFrameFiles(root, o.frame);
+  chooseImageScale(o.image_scale, perception::kCityscapesTrainingFocalPx);  // a bad value fails before the networks load
   const perception::ImageSegmenter segmenter(perception::loadImageModelConfig(o.segmenter), space);
   const perception::ObjectDetector detector(perception::loadImageModelConfig(o.detector), space);
   std::optional<perception::LidarSegmenter> lidar;
   if (!o.lidar_model.empty()) lidar.emplace(perception::LidarSegmenter::load(o.lidar_model));
-  FusedKittiFrame f = fuseKittiFrame(root, o.frame, segmenter, detector, lidar ? &*lidar : nullptr, o.tolerance_scale, o.clustering, space.size());
+  FusedKittiFrame f =
+      fuseKittiFrame(root, o.frame, segmenter, detector, lidar ? &*lidar : nullptr, o.tolerance_scale, o.clustering, space.size(), o.image_scale);
   fs::create_directories(out);
   feedback.line("segmentation: " + segmenter.backend().describe() + " (" + timingLine(f.segmentation) + ")");
   feedback.line("detection: " + std::to_string(f.dets.size()) + " boxes (" + timingLine(f.detection) + ")");
@@ -291,6 +317,7 @@ KittiFrameResult runKittiFrame(const KittiFrameOptions& o, const core::LabelSpac
   io::writePly(written.back(), cloud, &space, {true, true});
 
   KittiFrameResult r;
+  r.image_scale = f.image_scale;
   r.segmentation = f.segmentation, r.detection = f.detection, r.fusion = f.fusion;
   r.scores = scoreBoxes(cloud, f.in_camera, f.T_R_V, camera, f.T_C_V, f.objects, dets, space);
   written.push_back(out / (o.frame + "_cloud_labels.png"));

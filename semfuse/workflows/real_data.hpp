@@ -21,9 +21,15 @@ namespace semfuse::workflows {
 struct KittiFrameOptions {
   std::string kitti;  ///< a KITTI object folder: image_2, velodyne, calib, label_2 (optional)
   std::string frame = "000008";
-  std::string segmenter = "config/models/espnetv2_s1.0.yaml", detector = "config/models/fastestdet_tiled.yaml";
+  /// Offline, no frame rate to keep: the widest segmenter, at the scale that makes objects
+  /// as large as in its training images (image_scale below).
+  std::string segmenter = "config/models/espnetv2_s2.0.yaml", detector = "config/models/fastestdet_tiled.yaml";
   std::string out;
   std::string lidar_model;  ///< a LiDAR network for the scan: fusion mode "fused" instead of camera-only
+  /// The segmenter's input scale: "auto", perception::trainingMatchedImageScale of the colour
+  /// camera's focal length in the calibration (KITTI's 721.5 px: 1.57); "config", the model
+  /// YAML's; or a number in (0, 8].
+  std::string image_scale = "auto";
   /// s of Eq. (5). The paper's 1.5 is for the OS0-128's 0.7 degree line spacing; KITTI's
   /// HDL-64E has 0.42 degrees, and a car's points break up at its windows and along the
   /// sparser lower lines by more than 1.5 spacings (docs/perception.md: the sweep).
@@ -48,6 +54,7 @@ struct BoxScores {
 };
 
 struct KittiFrameResult {
+  double image_scale = 1;  ///< the segmenter's input scale used
   BoxScores scores;
   fusion::CloudFusionStats fusion;
   perception::ImageTiming segmentation, detection;

@@ -1,11 +1,12 @@
 #!/bin/bash
 # The real networks on the real data of the shared folder: the four KITTI frames fused into
-# their scans (ESPNetv2 s = 1.0 and FastestDet), scored per ground-truth box, and persons in
+# their scans (kitti-frame's defaults: ESPNetv2 s = 2.0 at the focal-length rule's scale,
+# 1131 / 721.5 = 1.57, and the tiled FastestDet), scored per ground-truth box, and persons in
 # the thermal lab image. Floors a little under what docs/perception.md measures: car boxes'
-# points labelled car pooled >= 88 % (measured 92.8 %) and >= 85 % as the mean over car
-# boxes (95.2 %), pedestrians labelled person >= 75 % (90.0 %); camera points outside every
-# box labelled car, pooled, <= 5 % (4.3 %; the issue's 3 % is not reached, see the doc);
-# the tiled detector's recall over the 11 scored boxes >= 80 % (10 of 11).
+# points labelled car pooled >= 88 % (measured 91.1 %) and >= 90 % as the mean over car
+# boxes (95.0 %), pedestrians labelled person >= 85 % (90.0 %); camera points outside every
+# box labelled car, pooled, <= 2.5 % (1.5 %; the issue's target is 3 %); the tiled
+# detector's recall over the 11 scored boxes >= 80 % (10 of 11).
 # Exit 77 (skipped) where the shared folder is absent, 1 (failed) when SEMFUSE_REQUIRE_SHARED=1
 # (CI). The data come from the configured folder (ctest passes SEMFUSE_SHARED_DIR); the built-in
 # model configs name their weights as ../shared/models, relative to the repository, which is
@@ -43,9 +44,9 @@ def pooled(cls):
     return sum(b["labelled"] for b in boxes if b["class"] == cls) / n if n else float("nan")
 cars = [b["labelled"] / b["points"] for b in boxes if b["class"] == "car" and b["points"] > 0]
 checks = [("car boxes' points labelled car, pooled", pooled("car"), ">=", 0.88),
-          ("car boxes' share labelled car, mean over boxes", sum(cars) / len(cars), ">=", 0.85),
-          ("pedestrian boxes' points labelled person", pooled("person"), ">=", 0.75),
-          ("camera points outside every box labelled car", outside_car / outside, "<=", 0.05)]
+          ("car boxes' share labelled car, mean over boxes", sum(cars) / len(cars), ">=", 0.90),
+          ("pedestrian boxes' points labelled person", pooled("person"), ">=", 0.85),
+          ("camera points outside every box labelled car", outside_car / outside, "<=", 0.025)]
 ok = True
 for name, v, op, bound in checks:
     good = v >= bound if op == ">=" else v <= bound
@@ -62,6 +63,14 @@ ok &= good
 print(f"detection recall over all boxes: {100 * recall:.0f} % (>= 80 %){'' if good else '  FAILED'}")
 sys.exit(0 if ok else 1)
 PY
+# The segmenter's scale by the focal-length rule, said in the report; a bad --image-scale is an
+# error naming the value before any network loads.
+grep -F "image scale 1.567 (auto)" "$out/kitti-000008/report.md"
+/usr/bin/python3 -c "import json, sys; s = json.load(open(sys.argv[1]))['image_scale']; sys.exit(0 if abs(s - 1131 / 721.5377) < 1e-3 else 1)" "$out/kitti-000008/metrics.json"
+if "$semfuse" kitti-frame --kitti "$shared/data/kitti_object_000008" --image-scale 1.5x --out "$out/bad-scale" > "$out.bad-scale.log" 2>&1; then
+  echo "kitti-frame accepted --image-scale 1.5x"; exit 1
+fi
+grep -F "image_scale '1.5x' is not auto, config or a number in (0, 8]" "$out.bad-scale.log"
 # semfuse info on a weights file: its tensors and the width its encoder fits.
 "$semfuse" info "$shared/models/espnetv2_cityscapes/espnetv2_s_1.5_city_1024x512.pth" > "$out.info.log" 2>&1 || { cat "$out.info.log"; exit 1; }
 grep -E "legacy torch.save state dict, 526 tensors" "$out.info.log"

@@ -367,5 +367,16 @@ TEST(RealImageModels, YoloFastestFindsPeopleInAThermalImage) {
   for (const auto& d : dets) EXPECT_EQ(d.class_id, space.id("person"));
 }
 
+TEST(ImageModels, TrainingMatchedScaleIsTheCityscapesFocalLengthOverTheCameras) {
+  // Cityscapes' 2262.5 px halved with its frames: 1131 px. KITTI's colour camera (P2, 721.5 px)
+  // must be enlarged 1.57x; the UAV's RGB-D cameras (447 px) 2.53x; a long lens shrunk.
+  EXPECT_NEAR(trainingMatchedImageScale(721.5377), 1.5675, 1e-4);
+  EXPECT_NEAR(trainingMatchedImageScale(447.0), 2.5302, 1e-4);
+  EXPECT_NEAR(trainingMatchedImageScale(2262.0), 0.5, 1e-3);
+  EXPECT_EQ(trainingMatchedImageScale(10.0), 8.0);  // the segmenter's limit
+  SEMFUSE_EXPECT_THROW_WITH(trainingMatchedImageScale(0.0), "focal length");
+  SEMFUSE_EXPECT_THROW_WITH(trainingMatchedImageScale(std::nan("")), "focal length");
+}
+
 }  // namespace
 }  // namespace semfuse::perception

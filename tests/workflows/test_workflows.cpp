@@ -339,18 +339,21 @@ std::string rebasedModelConfig(const std::filesystem::path& shared_data, const s
 
 TEST(KittiFrame, RealNetworksFusedIntoTheScanAreScoredPerBox) {
   SEMFUSE_REQUIRE_SHARED_DATA(data);
-  // KITTI object frame 000008 with ESPNetv2 s = 1.0 and the tiled FastestDet (the command's
-  // defaults), camera-only fusion. docs/perception.md measures 93.3 % of the car boxes'
-  // points labelled car, every box at 89 % or more, all six boxes detected, and 6.4 % of the
-  // other camera points labelled car; the floors sit a little under.
+  // KITTI object frame 000008 with ESPNetv2 s = 1.0 at its config's scale 1.0 and the tiled
+  // FastestDet, camera-only fusion (tests/cli/real_data.sh runs the command's defaults, s =
+  // 2.0 at the focal-length rule's scale, on all four frames). docs/perception.md measures
+  // 93.3 % of the car boxes' points labelled car, every box at 89 % or more, all six boxes
+  // detected, and 6.4 % of the other camera points labelled car; the floors sit a little under.
   test::TempDir dir;
   KittiFrameOptions o;
   o.kitti = (data / "kitti_object_000008").string();
   o.segmenter = rebasedModelConfig(data, "espnetv2_s1.0.yaml", dir.path());
   o.detector = rebasedModelConfig(data, "fastestdet_tiled.yaml", dir.path());
   o.out = (dir.path() / "out").string();
+  o.image_scale = "config";
   const core::LabelSpace space = core::LabelSpace::semfuse15();
   const KittiFrameResult r = runKittiFrame(o, space);
+  EXPECT_EQ(r.image_scale, 1.0);
   const BoxScores& bs = r.scores;
   ASSERT_EQ(bs.boxes.size(), 6u);  // six cars; the DontCare regions are not scored
   std::size_t detected = 0;
@@ -371,6 +374,7 @@ TEST(KittiFrame, RealNetworksFusedIntoTheScanAreScoredPerBox) {
   EXPECT_EQ(m.at("classes").at("car").at("labelled").get<std::size_t>(), car_labelled);
   EXPECT_EQ(m.at("boxes").size(), bs.boxes.size());
   EXPECT_DOUBLE_EQ(m.at("outside_labelled_car").get<double>(), bs.outsideShare());
+  EXPECT_EQ(m.at("image_scale").get<double>(), 1.0);
   EXPECT_TRUE(std::filesystem::exists(dir.path() / "out" / "000008_cloud_labels.png"));
   // A frame that is not there is an error naming the file.
   o.frame = "999999";
