@@ -31,12 +31,20 @@ test: build
 # long under the sanitizers) under AddressSanitizer + UndefinedBehaviorSanitizer. -O1 -g1: what
 # ASan recommends, and it compiles in about half the time of -O2 -g.
 ASAN_FLAGS ?= -O1 -g1 -DNDEBUG
+# The pipeline suite runs whole, in one process, beside ctest's run of the others: its
+# fixtures simulate each flight once per process, and ctest's process per test simulated it
+# for every test (267 s of the suite's tests under ASan, 101 s whole).
 test-asan: deps
 	cmake -S . -B $(ASAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$(ASAN_FLAGS)" \
 	  -DSEMFUSE_SANITIZE=ON -DSEMFUSE_BUILD_BENCH=OFF $(CMAKE_ARGS)
 	cmake --build $(ASAN_BUILD) -j$(JOBS) --target test_core test_geometry test_io test_fusion test_mapping test_labelprop test_perception test_learning test_pipeline
-	cd $(ASAN_BUILD) && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
-	  ctest --output-on-failure -j$(JOBS) -L '^(core|geometry|io|fusion|mapping|labelprop|perception|learning|pipeline)$$'
+	rm -f $(ASAN_BUILD)/test_pipeline.rc; export ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1; \
+	  { $(ASAN_BUILD)/tests/test_pipeline > $(ASAN_BUILD)/test_pipeline.log 2>&1; echo $$? > $(ASAN_BUILD)/test_pipeline.rc; } & \
+	  ctest --test-dir $(ASAN_BUILD) --output-on-failure -j$(JOBS) -L '^(core|geometry|io|fusion|mapping|labelprop|perception|learning)$$'; \
+	  ctest_rc=$$?; wait; pipeline_rc=$$(cat $(ASAN_BUILD)/test_pipeline.rc); \
+	  if [ "$$pipeline_rc" = 0 ]; then tail -n 2 $(ASAN_BUILD)/test_pipeline.log; else cat $(ASAN_BUILD)/test_pipeline.log; fi; \
+	  echo "test-asan: ctest exit $$ctest_rc, test_pipeline exit $$pipeline_rc"; \
+	  test "$$ctest_rc" = 0 && test "$$pipeline_rc" = 0
 
 # The pipeline's threads (stages, queues, frame buffers, shared frames, the run's control)
 # and the fusion under ThreadSanitizer, TBB on one thread (tests/test_utils/tsan_tbb.cpp:

@@ -83,14 +83,6 @@ class Depthwise {
     run(x, init.defined() ? init.contiguous(torch::MemoryFormat::ChannelsLast) : init, y);
     return y;
   }
-  /// into += conv(x).
-  void accumulate(const Tensor& x_in, Tensor& into) const {
-    if (t_reference_ops) {
-      into = into + torch::conv2d(x_in, weight, {}, stride, dil, dil, weight.size(0));
-      return;
-    }
-    run(x_in.contiguous(torch::MemoryFormat::ChannelsLast), into, into);
-  }
 
  private:
   void run(const Tensor& x, const Tensor& init, const Tensor& y) const {
@@ -426,15 +418,20 @@ struct PyramidPool {
       } else {
         stage = stages[i](x);
       }
-      if (t_reference_ops) {
-        stages_out.push_back(stage);
-      } else if (acc.defined()) {
-        merge[i].accumulate(stage_br[i](stage), acc);
-      } else {
-        acc = merge[i](stage_br[i](stage));
-      }
+      stages_out.push_back(t_reference_ops ? stage : stage_br[i](stage));
     }
-    if (t_reference_ops) {
+    if (!t_reference_ops) {
+      // The grouped 3x3 over the shuffled concatenation: the five scales' depth-wise 3x3s
+      // summed in one pass over the output.
+      nhwc::View ins[5];
+      const float* taps[5];
+      for (int i = 0; i < 5; ++i) {
+        ins[i] = view(stages_out[i]);
+        taps[i] = merge[i].taps.data_ptr<float>();
+      }
+      acc = emptyNhwc(x.size(1), h, w);
+      nhwc::depthwiseSum(ins, taps, 5, scratch(5 * nhwc::depthwiseScratch(x.size(1), w)), view(acc));
+    } else {
       // BR over the concatenation, Shuffle(groups = 5), the grouped CBR.
       const Tensor cat = cat_br(torch::cat(stages_out, 1));
       const Tensor shuffled = cat.view({1, 5, -1, h, w}).transpose(1, 2).contiguous().view({1, -1, h, w});
@@ -570,6 +567,12 @@ int EspNetV2::classes() const { return impl_->classes; }
 int EspNetV2::tensorsLoaded() const { return impl_->loaded; }
 
 std::vector<float> EspNetV2::forward(const float* input, int height, int width) const {
+  std::vector<float> out(static_cast<std::size_t>(impl_->classes) * (height / 2) * (width / 2));
+  forward(input, height, width, out.data());
+  return out;
+}
+
+void EspNetV2::forward(const float* input, int height, int width, float* out) const {
   if (height <= 0 || width <= 0 || height % kEspNetV2Stride || width % kEspNetV2Stride) {
     throw std::invalid_argument("ESPNetv2: input " + std::to_string(width) + "x" + std::to_string(height) + " is not a multiple of " +
                                 std::to_string(kEspNetV2Stride) + " on both sides");
@@ -580,8 +583,9 @@ std::vector<float> EspNetV2::forward(const float* input, int height, int width) 
   struct Reset { ~Reset() { t_reference_ops = false; } } reset;
   Tensor x = torch::from_blob(const_cast<float*>(input), {1, 3, height, width}, torch::kFloat32);
   if (!impl_->options.reference_ops) x = x.contiguous(torch::MemoryFormat::ChannelsLast);
-  const Tensor y = impl_->run(x).contiguous();
-  return std::vector<float>(y.data_ptr<float>(), y.data_ptr<float>() + y.numel());
+  const Tensor y = impl_->run(x);
+  // Straight into the caller's memory in NCHW order: one copy, not a contiguous tensor first.
+  torch::from_blob(out, {1, impl_->classes, height / 2, width / 2}, torch::kFloat32).copy_(y);
 }
 
 std::vector<float> runEespUnit(const io::StateDict& weights, const std::string& prefix, int channels, int r_lim,
@@ -607,10 +611,9 @@ class EspNetV2Backend : public InferenceBackend {
       throw std::invalid_argument(file_.string() + ": the input must be a 1 x 3 x H x W float blob");
     }
     const int h = blob.size[2], w = blob.size[3];
-    const std::vector<float> y = net_.forward(blob.ptr<float>(), h, w);
     const int sizes[4] = {1, net_.classes(), h / 2, w / 2};
     cv::Mat out(4, sizes, CV_32F);
-    std::memcpy(out.ptr<float>(), y.data(), y.size() * sizeof(float));
+    net_.forward(blob.ptr<float>(), h, w, out.ptr<float>());
     return {out};
   }
   std::string describe() const override {

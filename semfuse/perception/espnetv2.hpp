@@ -66,6 +66,8 @@ class EspNetV2 {
   /// Class scores (logits), 1 x classes x H/2 x W/2, row-major floats, for a 1 x 3 x H x W
   /// normalised RGB input (H, W multiples of kEspNetV2Stride; std::invalid_argument otherwise).
   std::vector<float> forward(const float* input, int height, int width) const;
+  /// The same into `out` (classes * H/2 * W/2 floats).
+  void forward(const float* input, int height, int width, float* out) const;
   double width() const;
   int classes() const;
   /// Tensors read from the state dict (526 for every width of the Cityscapes files).

@@ -13,6 +13,7 @@
 #include "semfuse/core/error.hpp"
 #include "semfuse/io/yaml_reader.hpp"
 #include "semfuse/perception/espnetv2.hpp"
+#include "semfuse/perception/nhwc_kernels.hpp"
 
 namespace semfuse::perception {
 namespace {
@@ -337,35 +338,9 @@ core::ProbImage scoresToLabelSpace(const cv::Mat& scores, const core::LabelMappi
     if (!t) throw std::invalid_argument("scoresToLabelSpace: mapping '" + mapping.name() + "' lacks class " + std::to_string(k));
     target[k] = *t == core::kUnknownClass || *t >= classes ? -1 : static_cast<int>(*t);
   }
-  // Soft-max over the network's classes (the CNN output of Eq. 2), then each class's mass to
-  // its label-space class; what has no counterpart drops out. Plane by plane with OpenCV's
-  // vectorised arithmetic: a pixel's K scores lie a plane apart, per-pixel loops would miss
-  // the cache on every one.
-  float* s = const_cast<float*>(scores.ptr<float>());
-  const auto in = [&](int k) { return cv::Mat(h, w, CV_32F, s + static_cast<std::size_t>(k) * plane); };
-  cv::Mat mx = in(0).clone();
-  for (int k = 1; k < K; ++k) cv::max(mx, in(k), mx);
-  std::vector<cv::Mat> planes(classes);
-  for (auto& p : planes) p = cv::Mat::zeros(h, w, CV_32F);
-  cv::Mat kept = cv::Mat::zeros(h, w, CV_32F), e;
-  for (int k = 0; k < K; ++k) {
-    if (target[k] < 0) continue;
-    cv::subtract(in(k), mx, e);
-    cv::max(e, -80.0, e);  // exp below -87 is denormal, and denormal arithmetic is 100x slower
-    cv::exp(e, e);
-    planes[target[k]] += e;
-    kept += e;
-  }
-  // A pixel whose mass all dropped out (or underflowed) is uniform.
-  const cv::Mat none = kept <= 0;
-  kept.setTo(1.0f, none);
-  for (auto& p : planes) {
-    cv::divide(p, kept, p);
-    p.setTo(1.0f / static_cast<float>(classes), none);
-  }
-  // The letterbox or padding undone: the image's part of the network input, interleaved into
-  // pixel-major order at the scores' resolution and resized to the image in one pass straight
-  // into the result (only the label space's classes are up-sampled, never the network's).
+  // The letterbox or padding undone: the image's part of the scores (their roi) resized to
+  // the image, bilinearly with pixel centres at half-pixel offsets (as cv::resize), the taps
+  // clamped to the roi.
   const InputTransform t = inputTransform(image_width, image_height, input);
   const cv::Size net = networkInputSize(image_width, image_height, input);
   const double fx = static_cast<double>(w) / net.width, fy = static_cast<double>(h) / net.height;
@@ -373,16 +348,42 @@ core::ProbImage scoresToLabelSpace(const cv::Mat& scores, const core::LabelMappi
                static_cast<int>(std::lround(t.scale_x * image_width * fx)), static_cast<int>(std::lround(t.scale_y * image_height * fy)));
   roi &= cv::Rect(0, 0, w, h);
   if (roi.area() == 0) throw std::invalid_argument("scoresToLabelSpace: the image covers no score pixel");
-  std::vector<cv::Mat> cropped(classes);
-  for (std::size_t c = 0; c < classes; ++c) cropped[c] = planes[c](roi);
-  cv::Mat merged;
-  cv::merge(cropped, merged);
+  const auto tap = [](int out, int n_out, int start, int n, std::int64_t& i0, std::int64_t& i1, float& f) {
+    const double src = std::clamp(start + (out + 0.5) * n / n_out - 0.5, static_cast<double>(start), static_cast<double>(start + n - 1));
+    i0 = static_cast<std::int64_t>(src);
+    i1 = std::min<std::int64_t>(i0 + 1, start + n - 1);
+    f = static_cast<float>(src - static_cast<double>(i0));
+  };
+  std::vector<std::int64_t> x0(image_width), x1(image_width);
+  std::vector<float> xf(image_width);
+  for (int x = 0; x < image_width; ++x) tap(x, image_width, roi.x, roi.width, x0[x], x1[x], xf[x]);
+  // Soft-max over the network's classes (the CNN output of Eq. 2), each class's mass to its
+  // label-space class (what has no counterpart drops out), one score row at a time at the
+  // scores' resolution, pixel-major, each row computed once as the image rows need it; only
+  // the label space's classes are resized, never the network's.
+  const std::size_t C = classes;
+  const float* s = scores.ptr<float>();
+  std::vector<const float*> planes(K);
+  std::vector<float> scratch((C + 2) * w), soft(2 * C * w), tmp(C * w);
+  int held[2] = {-1, -1};
+  const auto softRow = [&](std::int64_t y) -> const float* {
+    float* row = soft.data() + (y % 2) * C * w;
+    if (held[y % 2] != y) {
+      for (int k = 0; k < K; ++k) planes[k] = s + static_cast<std::size_t>(k) * plane + static_cast<std::size_t>(y) * w;
+      nhwc::softmaxRow(planes.data(), target.data(), K, static_cast<int>(C), w, scratch.data(), row);
+      held[y % 2] = static_cast<int>(y);
+    }
+    return row;
+  };
   core::ProbImage out(image_width, image_height, static_cast<int>(classes), core::ScoreKind::kProbabilities);
-  cv::Mat dst(image_height, image_width, CV_32FC(static_cast<int>(classes)), out.data().data());
-  if (merged.size() == dst.size()) {
-    merged.copyTo(dst);
-  } else {
-    cv::resize(merged, dst, dst.size(), 0, 0, cv::INTER_LINEAR);
+  for (int y = 0; y < image_height; ++y) {
+    std::int64_t y0, y1;
+    float f;
+    tap(y, image_height, roi.y, roi.height, y0, y1, f);
+    const float* r0 = softRow(y0);
+    const float* r1 = softRow(y1);  // y1 is y0 or y0 + 1: the other slot
+    nhwc::blendResample(r0, r1, f, static_cast<std::int64_t>(C), x0.data(), x1.data(), xf.data(), image_width, tmp.data(),
+                        out.data().data() + static_cast<std::size_t>(y) * image_width * C);
   }
   return out;
 }

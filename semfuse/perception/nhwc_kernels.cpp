@@ -5,6 +5,7 @@
 #include "semfuse/perception/nhwc_kernels.hpp"
 
 #include <algorithm>
+#include <cstring>
 #include <stdexcept>
 #include <utility>
 #include <vector>
@@ -208,6 +209,23 @@ inline __attribute__((always_inline)) void depthwiseBody(const View& in, const f
   }
 }
 
+/// out = sum over g of the stride-1 undilated depth-wise 3x3 of ins[g] with taps[g]: each
+/// output row stays in L1 while every input adds into it (one pass over the output instead
+/// of one per input). scratch: n * depthwiseRowScratch(C, out.w) floats.
+inline __attribute__((always_inline)) void depthwiseSumBody(const View* ins, const float* const* taps, int n, float* scratch, const View& out) {
+  const std::int64_t C = out.c, row = out.w * C, per = depthwiseRowScratch(C, out.w);
+  for (int g = 0; g < n; ++g) tileTaps(taps[g], C, out.w, scratch + g * per);
+  for (std::int64_t oy = 0; oy < out.h; ++oy) {
+    float* __restrict orow = out.at(oy, 0);
+    std::fill(orow, orow + row, 0.0f);
+    for (int g = 0; g < n; ++g) {
+      const View& in = ins[g];
+      const float* rows[3] = {oy > 0 ? in.at(oy - 1, 0) : nullptr, in.at(oy, 0), oy + 1 < in.h ? in.at(oy + 1, 0) : nullptr};
+      depthwiseRow(rows, out.w, C, 1, taps[g], scratch + g * per, orow, 0, out.w);
+    }
+  }
+}
+
 /// Align-corners bilinear taps: output i of n_out samples input i * (n_in - 1) / (n_out - 1),
 /// between i0 and i1 at fraction f.
 inline void alignedTap(std::int64_t n_in, std::int64_t n_out, std::int64_t i, std::int64_t& i0, std::int64_t& i1, float& f) {
@@ -227,6 +245,78 @@ struct RowTaps {
   }
 };
 
+/// Columns [xa, xb) of the row r0 + fy (r1 - r0) resampled horizontally by the taps (x0,
+/// x1, fx per output column): the
+/// vertical blend over the input columns those need into `tmp` (at their places), then the
+/// horizontal one per pixel. kC: the channel count at compile time (0: C).
+template <int kC>
+inline __attribute__((always_inline)) void blendResampleRow(const float* __restrict r0, const float* __restrict r1, float fy, std::int64_t C_,
+                                                            const std::int64_t* x0, const std::int64_t* x1, const float* fx,
+                                                            float* __restrict tmp, float* __restrict orow, std::int64_t xa, std::int64_t xb) {
+  const std::int64_t C = kC ? kC : C_;
+  // The taps are monotonic: columns x0[xa] .. x1[xb - 1] are all that is read.
+  for (std::int64_t i = x0[xa] * C; i < (x1[xb - 1] + 1) * C; ++i) tmp[i] = r0[i] + fy * (r1[i] - r0[i]);
+  for (std::int64_t x = xa; x < xb; ++x) {
+    const float* __restrict a = tmp + x0[x] * C;
+    const float* __restrict b = tmp + x1[x] * C;
+    const float f = fx[x];
+    float* __restrict o = orow + x * C;
+    for (std::int64_t c = 0; c < C; ++c) o[c] = a[c] + f * (b[c] - a[c]);
+  }
+}
+
+/// e^x for x in [-87, 0], vectorisable: x = n ln 2 + r with n rounded to the nearest (the
+/// truncation of x log2(e) - 1/2 rounds to nearest for x <= 0), e^r by Cephes' degree-5
+/// polynomial on |r| <= ln(2)/2, 2^n built in the exponent bits. Relative error about 2e-7.
+inline __attribute__((always_inline)) float expNonPositive(float x) {
+  const std::int32_t n = static_cast<std::int32_t>(x * 1.44269504088896341f - 0.5f);
+  const float fn = static_cast<float>(n);
+  const float r = (x - fn * 0.693359375f) + fn * 2.12194440e-4f;  // ln 2 in two parts, for the rounding
+  float p = 1.9875691500e-4f;
+  p = p * r + 1.3981999507e-3f;
+  p = p * r + 8.3334519073e-3f;
+  p = p * r + 4.1665795894e-2f;
+  p = p * r + 1.6666665459e-1f;
+  p = p * r + 5.0000001201e-1f;
+  const float er = p * r * r + r + 1.0f;
+  const std::int32_t bits = (n + 127) << 23;
+  float scale;
+  std::memcpy(&scale, &bits, sizeof scale);
+  return er * scale;
+}
+
+/// See softmaxRow. scratch: (classes + 2) * w floats.
+inline __attribute__((always_inline)) void softmaxRowBody(const float* const* planes, const int* target, int K, int classes, std::int64_t w,
+                                                          float* __restrict scratch, float* __restrict out) {
+  float* __restrict mx = scratch;
+  float* __restrict kept = mx + w;
+  float* __restrict acc = kept + w;  // classes rows of w
+  std::copy(planes[0], planes[0] + w, mx);
+  for (int k = 1; k < K; ++k) {
+    const float* __restrict s = planes[k];
+    for (std::int64_t x = 0; x < w; ++x) mx[x] = std::max(mx[x], s[x]);
+  }
+  std::fill(kept, kept + w, 0.0f);
+  std::fill(acc, acc + classes * w, 0.0f);
+  for (int k = 0; k < K; ++k) {
+    if (target[k] < 0) continue;
+    const float* __restrict s = planes[k];
+    float* __restrict a = acc + target[k] * w;
+    for (std::int64_t x = 0; x < w; ++x) {
+      // Clamped at -80: below -87 e^x is denormal, and denormal arithmetic is 100x slower.
+      const float e = expNonPositive(std::max(s[x] - mx[x], -80.0f));
+      a[x] += e;
+      kept[x] += e;
+    }
+  }
+  const float uniform = 1.0f / static_cast<float>(classes);
+  for (std::int64_t x = 0; x < w; ++x) kept[x] = kept[x] > 0 ? 1.0f / kept[x] : 0.0f;
+  for (int c = 0; c < classes; ++c) {
+    const float* __restrict a = acc + c * w;
+    for (std::int64_t x = 0; x < w; ++x) out[x * classes + c] = kept[x] > 0 ? a[x] * kept[x] : uniform;
+  }
+}
+
 /// Output row y of the align-corners resizing of `in` to out_h rows and taps.x0.size()
 /// columns: the vertical blend of two input rows over the whole row into `tmp` (in.w * C
 /// floats), then the horizontal one per pixel. kC: the channel count at compile time (0:
@@ -234,28 +324,18 @@ struct RowTaps {
 /// unroll instead of running a vector and a scalar remainder per pixel.
 template <int kC>
 inline __attribute__((always_inline)) void resizeRow(const View& in, std::int64_t out_h, std::int64_t y, const RowTaps& taps,
-                                                     float* __restrict tmp, float* __restrict orow) {
-  const std::int64_t C = kC ? kC : in.c, row = in.w * C, out_w = static_cast<std::int64_t>(taps.fx.size());
+                                                     float* __restrict tmp, float* __restrict orow, std::int64_t xa, std::int64_t xb) {
   std::int64_t y0, y1;
   float fy;
   alignedTap(in.h, out_h, y, y0, y1, fy);
-  const float* __restrict r0 = in.at(y0, 0);
-  const float* __restrict r1 = in.at(y1, 0);
-  for (std::int64_t i = 0; i < row; ++i) tmp[i] = r0[i] + fy * (r1[i] - r0[i]);
-  for (std::int64_t x = 0; x < out_w; ++x) {
-    const float* __restrict a = tmp + taps.x0[x] * C;
-    const float* __restrict b = tmp + taps.x1[x] * C;
-    const float f = taps.fx[x];
-    float* __restrict o = orow + x * C;
-    for (std::int64_t c = 0; c < C; ++c) o[c] = a[c] + f * (b[c] - a[c]);
-  }
+  blendResampleRow<kC>(in.at(y0, 0), in.at(y1, 0), fy, in.c, taps.x0.data(), taps.x1.data(), taps.fx.data(), tmp, orow, xa, xb);
 }
 
 /// Bilinear resizing with align_corners = true (source = target * (n_in - 1) / (n_out - 1)).
 template <int kC>
 inline __attribute__((always_inline)) void resizeBody(const View& in, float* __restrict tmp, const View& out) {
   const RowTaps taps(in.w, out.w);
-  for (std::int64_t y = 0; y < out.h; ++y) resizeRow<kC>(in, out.h, y, taps, tmp, out.at(y, 0));
+  for (std::int64_t y = 0; y < out.h; ++y) resizeRow<kC>(in, out.h, y, taps, tmp, out.at(y, 0), 0, out.w);
 }
 
 /// Adaptive average pooling's bins: output cell i of m averages input [floor(i n / m), ceil((i + 1) n / m)).
@@ -286,7 +366,7 @@ inline __attribute__((always_inline)) void resizeDwPoolBody(const View& in, std:
     if (r < 0 || r >= hs) return nullptr;
     float* slot = ring + (r % 3) * row;
     if (held[r % 3] != r) {
-      resizeRow<kC>(in, hs, r, taps, vtmp, slot);
+      resizeRow<kC>(in, hs, r, taps, vtmp, slot, 0, ws);
       held[r % 3] = r;
     }
     return slot;
@@ -465,7 +545,7 @@ inline __attribute__((always_inline)) void resizeAffinePreluBody(const View& in,
   const RowTaps taps(in.w, out.w);
   for (std::int64_t y = 0; y < out.h; ++y) {
     float* __restrict orow = out.at(y, 0);
-    resizeRow<kC>(in, out.h, y, taps, tmp, orow);
+    resizeRow<kC>(in, out.h, y, taps, tmp, orow, 0, out.w);
     const float* __restrict arow = add + y * row;
     for (std::int64_t x = 0; x < out.w; ++x) {
       float* __restrict o = orow + x * C;
@@ -483,12 +563,21 @@ std::int64_t rdpScratch(const View& in, std::int64_t ws) { return depthwiseRowSc
 void depthwiseBase(const View& i, const float* t, int d, int s, const float* init, float* tiled, const View& o) {
   depthwiseBody(i, t, d, s, init, tiled, o);
 }
+void depthwiseSumBase(const View* i, const float* const* t, int n, float* sc, const View& o) { depthwiseSumBody(i, t, n, sc, o); }
 void resizeBase(const View& i, float* tmp, const View& o) { i.c == 10 ? resizeBody<10>(i, tmp, o) : resizeBody<0>(i, tmp, o); }
 void resizeDwPoolBase(const View& i, std::int64_t hs, std::int64_t ws, const float* t, float* sc, const View& o) {
   i.c == 10 ? resizeDwPoolBody<10>(i, hs, ws, t, sc, o) : resizeDwPoolBody<0>(i, hs, ws, t, sc, o);
 }
 void resizeAffinePreluBase(const View& i, const float* a, const float* sc, const float* sh, const float* al, float* tmp, const View& o) {
   resizeAffinePreluBody<0>(i, a, sc, sh, al, tmp, o);
+}
+void softmaxRowBase(const float* const* p, const int* t, int K, int n, std::int64_t w, float* sc, float* out) {
+  softmaxRowBody(p, t, K, n, w, sc, out);
+}
+void blendResampleBase(const float* r0, const float* r1, float fy, std::int64_t C, const std::int64_t* x0, const std::int64_t* x1, const float* fx,
+                       std::int64_t n, float* tmp, float* out) {
+  C == 15 ? blendResampleRow<15>(r0, r1, fy, C, x0, x1, fx, tmp, out, 0, n)  // semfuse15
+          : blendResampleRow<0>(r0, r1, fy, C, x0, x1, fx, tmp, out, 0, n);
 }
 void adaptivePoolBase(const View& i, float* tmp, const View& o) {
   i.c == 10 ? adaptivePoolBody<10>(i, tmp, o) : adaptivePoolBody<0>(i, tmp, o);
@@ -501,6 +590,9 @@ void affinePreluBase(const Parts& x, const float* a, const float* sc, const floa
 SEMFUSE_TARGET_AVX2 void depthwiseAvx2(const View& i, const float* t, int d, int s, const float* init, float* tiled, const View& o) {
   depthwiseBody(i, t, d, s, init, tiled, o);
 }
+SEMFUSE_TARGET_AVX2 void depthwiseSumAvx2(const View* i, const float* const* t, int n, float* sc, const View& o) {
+  depthwiseSumBody(i, t, n, sc, o);
+}
 SEMFUSE_TARGET_AVX2 void resizeAvx2(const View& i, float* tmp, const View& o) {
   i.c == 10 ? resizeBody<10>(i, tmp, o) : resizeBody<0>(i, tmp, o);
 }
@@ -510,6 +602,14 @@ SEMFUSE_TARGET_AVX2 void resizeDwPoolAvx2(const View& i, std::int64_t hs, std::i
 SEMFUSE_TARGET_AVX2 void resizeAffinePreluAvx2(const View& i, const float* a, const float* sc, const float* sh, const float* al, float* tmp,
                                                const View& o) {
   resizeAffinePreluBody<0>(i, a, sc, sh, al, tmp, o);
+}
+SEMFUSE_TARGET_AVX2 void softmaxRowAvx2(const float* const* p, const int* t, int K, int n, std::int64_t w, float* sc, float* out) {
+  softmaxRowBody(p, t, K, n, w, sc, out);
+}
+SEMFUSE_TARGET_AVX2 void blendResampleAvx2(const float* r0, const float* r1, float fy, std::int64_t C, const std::int64_t* x0, const std::int64_t* x1,
+                                           const float* fx, std::int64_t n, float* tmp, float* out) {
+  C == 15 ? blendResampleRow<15>(r0, r1, fy, C, x0, x1, fx, tmp, out, 0, n)  // semfuse15
+          : blendResampleRow<0>(r0, r1, fy, C, x0, x1, fx, tmp, out, 0, n);
 }
 SEMFUSE_TARGET_AVX2 void adaptivePoolAvx2(const View& i, float* tmp, const View& o) {
   i.c == 10 ? adaptivePoolBody<10>(i, tmp, o) : adaptivePoolBody<0>(i, tmp, o);
@@ -542,6 +642,9 @@ bool avx2() {
 void depthwise(const View& in, const float* taps9c, int d, int s, const float* init, float* tiled, const View& out) {
   SEMFUSE_PICK(depthwise, in, taps9c, d, s, init, tiled, out);
 }
+void depthwiseSum(const View* ins, const float* const* taps, int n, float* scratch, const View& out) {
+  SEMFUSE_PICK(depthwiseSum, ins, taps, n, scratch, out);
+}
 void resize(const View& in, float* tmp, const View& out) { SEMFUSE_PICK(resize, in, tmp, out); }
 std::int64_t resizeDwPoolScratch(const View& in, std::int64_t ws) { return rdpScratch(in, ws); }
 std::int64_t depthwiseScratch(std::int64_t channels, std::int64_t out_w) { return depthwiseRowScratch(channels, out_w); }
@@ -551,6 +654,13 @@ void resizeDwPool(const View& in, std::int64_t hs, std::int64_t ws, const float*
 void resizeAffinePrelu(const View& in, const float* add, const float* scale, const float* shift, const float* alpha, float* tmp,
                        const View& out) {
   SEMFUSE_PICK(resizeAffinePrelu, in, add, scale, shift, alpha, tmp, out);
+}
+void softmaxRow(const float* const* planes, const int* target, int K, int classes, std::int64_t w, float* scratch, float* out) {
+  SEMFUSE_PICK(softmaxRow, planes, target, K, classes, w, scratch, out);
+}
+void blendResample(const float* r0, const float* r1, float fy, std::int64_t channels, const std::int64_t* x0, const std::int64_t* x1,
+                   const float* fx, std::int64_t out_w, float* tmp, float* out) {
+  SEMFUSE_PICK(blendResample, r0, r1, fy, channels, x0, x1, fx, out_w, tmp, out);
 }
 void adaptivePool(const View& in, float* tmp, const View& out) { SEMFUSE_PICK(adaptivePool, in, tmp, out); }
 void avgPool3s2(const View& in, float* tmp, const View& out) { SEMFUSE_PICK(avgPool3s2, in, tmp, out); }

@@ -37,6 +37,9 @@ struct Parts {
 /// depthwiseScratch(c, out.w) floats (stride 1 only).
 void depthwise(const View& in, const float* taps9c, int d, int s, const float* init, float* tiled, const View& out);
 std::int64_t depthwiseScratch(std::int64_t channels, std::int64_t out_w);
+/// out = the sum over g < n of the stride-1, undilated depth-wise 3x3 of ins[g] (each of
+/// out's shape) with taps[g]; scratch: n * depthwiseScratch(c, out.w) floats.
+void depthwiseSum(const View* ins, const float* const* taps, int n, float* scratch, const View& out);
 /// Bilinear resizing with align_corners = true; tmp: scratch of in.w * c floats.
 void resize(const View& in, float* tmp, const View& out);
 /// adaptivePool(depthwise(resize(in to hs x ws)), out's size), a stride-1 undilated
@@ -48,6 +51,16 @@ std::int64_t resizeDwPoolScratch(const View& in, std::int64_t ws);
 /// align_corners = true, add of out's shape; tmp: in.w * c floats.
 void resizeAffinePrelu(const View& in, const float* add, const float* scale, const float* shift, const float* alpha, float* tmp,
                        const View& out);
+/// Row y of the segmentation's post-processing: the soft-max over K score planes (planes[k]:
+/// plane k's row, w floats), each class's probability added into its label-space class
+/// target[k] (-1: none, the rest renormalised; a pixel with nothing left is uniform),
+/// written pixel-major: out[x * classes + c]. scratch: (classes + 2) * w floats.
+void softmaxRow(const float* const* planes, const int* target, int K, int classes, std::int64_t w, float* scratch, float* out);
+/// out_w pixels of `channels` floats: the rows r0 + fy (r1 - r0) sampled at columns x0[i],
+/// x1[i] blended by fx[i] (bilinear resizing of pixel-major rows with any taps); tmp: a row
+/// of the input's width.
+void blendResample(const float* r0, const float* r1, float fy, std::int64_t channels, const std::int64_t* x0, const std::int64_t* x1,
+                   const float* fx, std::int64_t out_w, float* tmp, float* out);
 /// Adaptive average pooling to out's size (PyTorch's bins); tmp: in.w * c floats.
 void adaptivePool(const View& in, float* tmp, const View& out);
 /// Average pooling 3x3, stride 2, padding 1, counting the padding (PyTorch's default); tmp:

@@ -4,12 +4,15 @@
 
 #include <cmath>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "semfuse/core/log_prob.hpp"
+#include "semfuse/core/simd.hpp"
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/io/kitti.hpp"
 #include "semfuse/perception/image_models.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
+#include "semfuse/perception/nhwc_kernels.hpp"
 #include "semfuse/perception/thermal_agc.hpp"
 #include "kitti_boxes.hpp"
 #include "test_utils/test_utils.hpp"
@@ -114,6 +117,72 @@ TEST(ImageModels, ScoresMapIntoTheLabelSpaceWithTheLetterboxUndone) {
   EXPECT_NEAR(u.at(1, 1)[3], 0.25f, 1e-6);
   const core::LabelMapping short_map("short", {{0, "a", 0}});
   SEMFUSE_EXPECT_THROW_WITH(scoresToLabelSpace(tensor({1, 3, 4, 4}, v), short_map, 3, 8, 4, in), "mapping 'short' lacks class 1");
+}
+
+TEST(ImageModels, SoftmaxRowIsTheSoftMaxMappedIntoTheLabelSpaceAtBothKernelLevels) {
+  // 20 network classes into 5 (every fourth dropped), scores spanning 0 to -120 below the
+  // maximum (e^x underflows there and is clamped), against the soft-max in double precision.
+  const int K = 20, classes = 5, w = 37;
+  std::vector<int> target(K);
+  for (int k = 0; k < K; ++k) target[k] = k % 4 == 3 ? -1 : k % classes;
+  std::vector<float> scores(static_cast<std::size_t>(K) * w);
+  for (int k = 0; k < K; ++k) {
+    for (int x = 0; x < w; ++x) scores[k * w + x] = 12.0f * std::sin(0.7f * k + 0.31f * x) - (x % 5 == 0 ? 6.0f * k : 0.0f);
+  }
+  std::vector<const float*> planes(K);
+  for (int k = 0; k < K; ++k) planes[k] = scores.data() + k * w;
+  const core::SimdLevel initial = core::simdLevel();
+  for (const core::SimdLevel level : {core::SimdLevel::kBaseline, core::bestSimdLevel()}) {
+    core::setSimdLevel(level);
+    std::vector<float> scratch((classes + 2) * w), out(static_cast<std::size_t>(classes) * w);
+    nhwc::softmaxRow(planes.data(), target.data(), K, classes, w, scratch.data(), out.data());
+    for (int x = 0; x < w; ++x) {
+      double mx = -1e30, kept = 0;
+      std::vector<double> want(classes, 0.0);
+      for (int k = 0; k < K; ++k) mx = std::max<double>(mx, scores[k * w + x]);
+      for (int k = 0; k < K; ++k) {
+        if (target[k] < 0) continue;
+        const double e = std::exp(std::max(scores[k * w + x] - mx, -80.0));
+        want[target[k]] += e;
+        kept += e;
+      }
+      for (int c = 0; c < classes; ++c) {
+        EXPECT_NEAR(out[x * classes + c], want[c] / kept, 2e-6 * (want[c] / kept) + 1e-30) << core::simdLevelName(level) << " x " << x << " c " << c;
+      }
+    }
+  }
+  core::setSimdLevel(initial);
+}
+
+TEST(ImageModels, ScoresAreResizedToTheImageAsCvResizeDoes) {
+  // A scale-mode input (an image of 30 x 20 scaled by 0.5, padded to 16 x 16, scores at
+  // half that): the soft-max of every score pixel inside the image's part, resized to the
+  // image bilinearly, must equal OpenCV's INTER_LINEAR resize of the same probabilities.
+  const core::LabelMapping mapping("three", {{0, "a", 0}, {1, "b", 1}, {2, "c", 2}});
+  ImageInputConfig in;
+  in.resize = ResizeMode::kScale;
+  in.image_scale = 0.5;
+  in.stride = 16;
+  const int K = 3, h = 8, w = 8, iw = 30, ih = 20;
+  std::vector<float> v(K * h * w);
+  for (std::size_t i = 0; i < v.size(); ++i) v[i] = 3.0f * std::sin(0.37f * static_cast<float>(i));
+  const core::ProbImage p = scoresToLabelSpace(tensor({1, K, h, w}, v), mapping, 3, iw, ih, in);
+  // The image covers 15 x 10 network pixels: 7.5 x 5 score pixels, rounded to 8 x 5.
+  cv::Mat prob(5, 8, CV_32FC3);
+  for (int y = 0; y < 5; ++y) {
+    for (int x = 0; x < 8; ++x) {
+      float e[3], sum = 0;
+      for (int k = 0; k < K; ++k) sum += e[k] = std::exp(v[(k * h + y) * w + x]);
+      for (int k = 0; k < K; ++k) prob.at<cv::Vec3f>(y, x)[k] = e[k] / sum;
+    }
+  }
+  cv::Mat want;
+  cv::resize(prob, want, cv::Size(iw, ih), 0, 0, cv::INTER_LINEAR);
+  for (int y = 0; y < ih; ++y) {
+    for (int x = 0; x < iw; ++x) {
+      for (int k = 0; k < K; ++k) EXPECT_NEAR(p.at(x, y)[k], want.at<cv::Vec3f>(y, x)[k], 1e-5) << x << "," << y << "," << k;
+    }
+  }
 }
 
 TEST(ImageModels, InputBlobScalesNormalisesAndOrdersChannels) {
