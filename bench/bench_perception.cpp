@@ -1,7 +1,9 @@
 // The real image networks (paper Sec. 3.2) on 2 OpenCV threads, with pre-processing (resize,
 // normalisation, blob), the network, and post-processing (soft-max and label mapping
-// resized to the image / decoding and NMS) timed apart: ENet at 1024x512 and 848x480 on the
-// KITTI frame, FastestDet at 352x352, Yolo-Fastest at 320x320 on a thermal image (AGC).
+// resized to the image / decoding and NMS) timed apart: ESPNetv2 at every width on one
+// LibTorch thread at 512x288, 848x480 and the KITTI frame's own 1242x375, ENet at 1024x512 and
+// 848x480 on the KITTI frame, FastestDet at 352x352, Yolo-Fastest at 320x320 on a thermal
+// image (AGC).
 // Needs ../shared (models and data); each benchmark says so and skips without it.
 //   bench_perception --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
@@ -102,11 +104,14 @@ void BM_EspNetV2(benchmark::State& state) {
   static std::map<std::pair<int, int>, std::optional<Case>> cases;
   const auto key = std::make_pair(static_cast<int>(state.range(1)), static_cast<int>(state.range(2)));
   if (!cases.count(key)) {
-    cases[key] = load(kYaml[key.first], kKitti, 0, 0, false, key.second == 848 ? cv::Size(848, 480) : cv::Size());
+    // 848: the RGB-D cameras' frames; 512: the pipeline's input at scale 0.6 of theirs
+    // (config/pipeline/real-image-models.yaml); 1242: the KITTI frame itself.
+    const cv::Size size = key.second == 848 ? cv::Size(848, 480) : key.second == 512 ? cv::Size(512, 288) : cv::Size();
+    cases[key] = load(kYaml[key.first], kKitti, 0, 0, false, size);
   }
   runPhase(state, cases[key], 1);
 }
-BENCHMARK(BM_EspNetV2)->ArgsProduct({{kPre, kNet, kPost}, {0, 1, 2, 3}, {848, 1242}})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_EspNetV2)->ArgsProduct({{kPre, kNet, kPost}, {0, 1, 2, 3}, {512, 848, 1242}})->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_FastestDet(benchmark::State& state) {
   static const auto k = load("fastestdet.yaml", kKitti, 352, 352, false);
