@@ -72,24 +72,30 @@ std::vector<std::string> splitWhitespace(const std::string& line) {
   return out;
 }
 
-double parseDouble(const std::string& token, const std::filesystem::path& path,
-                   std::size_t line_no, std::size_t column) {
+std::optional<double> parseWholeDouble(const std::string& token) {
   std::size_t used = 0;
   double value = 0.0;
   try {
     value = std::stod(token, &used);
   } catch (const std::exception&) {
-    used = 0;
+    return std::nullopt;
   }
-  if (used != token.size() || token.empty()) {
+  if (used != token.size() || token.empty()) return std::nullopt;
+  return value;
+}
+
+double parseDouble(const std::string& token, const std::filesystem::path& path,
+                   std::size_t line_no, std::size_t column) {
+  const std::optional<double> value = parseWholeDouble(token);
+  if (!value) {
     throw FileError(path, "line " + std::to_string(line_no) + ", value " +
                               std::to_string(column + 1) + ": '" + token + "' is not a number");
   }
-  if (!std::isfinite(value)) {
+  if (!std::isfinite(*value)) {
     throw FileError(path, "line " + std::to_string(line_no) + ", value " +
                               std::to_string(column + 1) + ": '" + token + "' is not finite");
   }
-  return value;
+  return *value;
 }
 
 float narrowToFloat(double value, const std::filesystem::path& path, const std::string& what) {

@@ -4,6 +4,7 @@
 /// a crash or a full disk never leaves a truncated result behind.
 
 #include <filesystem>
+#include <optional>
 #include <functional>
 #include <ostream>
 #include <string>
@@ -26,6 +27,9 @@ void atomicWriteText(const std::filesystem::path& path, const std::string& text)
 
 /// Splits a line on white space.
 std::vector<std::string> splitWhitespace(const std::string& line);
+/// The whole of `token` as a double (inf and nan included); std::nullopt where it is not
+/// one (empty, garbage, trailing characters, out of range).
+std::optional<double> parseWholeDouble(const std::string& token);
 /// Parses a whole token as a finite double; core::FileError naming path, line and column
 /// for anything else (garbage, trailing characters, nan, inf).
 double parseDouble(const std::string& token, const std::filesystem::path& path,

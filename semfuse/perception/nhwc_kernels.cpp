@@ -450,6 +450,23 @@ inline __attribute__((always_inline)) void avgPool3s2Body(const View& in, float*
 
 constexpr std::int64_t kFlatChannels = 48, kFlatPixels = 16;
 
+/// y[i] = PReLU((x[i] [+ add[i]]) * s[i] + t[i]) with slope a[i], over n floats.
+inline __attribute__((always_inline)) void affinePreluSpan(const float* __restrict x, const float* __restrict add, const float* __restrict s,
+                                                           const float* __restrict t, const float* __restrict a, std::int64_t n,
+                                                           float* __restrict y) {
+  if (add) {
+    for (std::int64_t i = 0; i < n; ++i) {
+      const float v = (x[i] + add[i]) * s[i] + t[i];
+      y[i] = std::max(v, 0.0f) + a[i] * std::min(v, 0.0f);
+    }
+  } else {
+    for (std::int64_t i = 0; i < n; ++i) {
+      const float v = x[i] * s[i] + t[i];
+      y[i] = std::max(v, 0.0f) + a[i] * std::min(v, 0.0f);
+    }
+  }
+}
+
 /// y = PReLU((concat(parts) [+ add]) * scale + shift) per channel (see affinePrelu).
 /// Branch-free (max + alpha min): a PReLU's sign is a coin toss per element, and the
 /// mispredicted branch of `v > 0 ? v : alpha v` cost 20x (37 ms instead of 1.7 on the
@@ -471,20 +488,7 @@ inline __attribute__((always_inline)) void affinePreluBody(const Parts& x, const
     }
     for (std::int64_t p0 = 0; p0 < pixels; p0 += kFlatPixels) {
       const std::int64_t n = std::min<std::int64_t>(kFlatPixels, pixels - p0) * C;
-      const float* __restrict xi = x.p[0] + p0 * C;
-      float* __restrict yi = y + p0 * C;
-      if (add) {
-        const float* __restrict ai = add + p0 * C;
-        for (std::int64_t i = 0; i < n; ++i) {
-          const float v = (xi[i] + ai[i]) * ts[i] + tt[i];
-          yi[i] = std::max(v, 0.0f) + ta[i] * std::min(v, 0.0f);
-        }
-      } else {
-        for (std::int64_t i = 0; i < n; ++i) {
-          const float v = xi[i] * ts[i] + tt[i];
-          yi[i] = std::max(v, 0.0f) + ta[i] * std::min(v, 0.0f);
-        }
-      }
+      affinePreluSpan(x.p[0] + p0 * C, add ? add + p0 * C : nullptr, ts, tt, ta, n, y + p0 * C);
     }
     return;
   }
@@ -513,23 +517,7 @@ inline __attribute__((always_inline)) void affinePreluBody(const Parts& x, const
     std::int64_t c0 = 0;
     for (int k = 0; k < x.n; ++k) {
       const std::int64_t n = x.channels[k];
-      const float* __restrict xi = x.p[k] + p * n;
-      float* __restrict yi = yp + c0;
-      const float* __restrict s = sc + c0;
-      const float* __restrict t = sh + c0;
-      const float* __restrict a = al + c0;
-      if (add) {
-        const float* __restrict ai = add + p * C + c0;
-        for (std::int64_t c = 0; c < n; ++c) {
-          const float v = (xi[c] + ai[c]) * s[c] + t[c];
-          yi[c] = std::max(v, 0.0f) + a[c] * std::min(v, 0.0f);
-        }
-      } else {
-        for (std::int64_t c = 0; c < n; ++c) {
-          const float v = xi[c] * s[c] + t[c];
-          yi[c] = std::max(v, 0.0f) + a[c] * std::min(v, 0.0f);
-        }
-      }
+      affinePreluSpan(x.p[k] + p * n, add ? add + p * C + c0 : nullptr, sc + c0, sh + c0, al + c0, n, yp + c0);
       c0 += n;
     }
   }

@@ -226,17 +226,9 @@ struct FusedKittiFrame {
 std::optional<double> chooseImageScale(const std::string& choice, double focal_px) {
   if (choice == "config") return std::nullopt;
   if (choice == "auto") return perception::trainingMatchedImageScale(focal_px);
-  std::size_t used = 0;
-  double v = 0;
-  try {
-    v = std::stod(choice, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used != choice.size() || !(v > 0 && v <= 8)) {
-    throw std::invalid_argument("kitti-frame: image_scale '" + choice + "' is not auto, config or a number in (0, 8]");
-  }
-  return v;
+  const std::optional<double> v = io::parseWholeDouble(choice);
+  if (!v || !(*v > 0 && *v <= 8)) throw std::invalid_argument("kitti-frame: image_scale '" + choice + "' is not auto, config or a number in (0, 8]");
+  return *v;
 }
 
 FusedKittiFrame fuseKittiFrame(const fs::path& root, const std::string& frame, const perception::ImageSegmenter& segmenter,
