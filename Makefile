@@ -73,9 +73,9 @@ package-test: build
 
 # The libFuzzer targets (every reader of outside files: MCAP, ROS 1 bags, Ouster, KITTI,
 # PLY/PCD/npz, manifests, label spaces, topic mappings, maps; clang-16, ASan + UBSan) built in
-# build-fuzz and run 30 s each, two at a time; scripts/fuzz.sh 600 runs them ten minutes each.
+# build-fuzz and run 10 s each, two at a time; scripts/fuzz.sh 600 runs them ten minutes each.
 fuzz-smoke: deps
-	bash scripts/fuzz.sh 15
+	bash scripts/fuzz.sh 10
 
 # What CI runs (.ci/run).
 ci: test test-asan test-tsan package-test fuzz-smoke

@@ -8,7 +8,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
 #include <map>
 #include <numeric>
 #include <set>
@@ -58,36 +57,26 @@ float* scratch(std::int64_t floats) {
 thread_local bool t_reference_ops = false;
 
 /// A depth-wise 3x3 layer: weights C x 1 x 3 x 3 as taps channel-innermost.
-class Depthwise {
- public:
+struct Depthwise {
   Tensor weight;  // C x 1 x 3 x 3, for the reference path
   Tensor taps;    // 9 x C
   int dil = 1, stride = 1;
   Depthwise() = default;
   Depthwise(const Tensor& w, int d, int s) : weight(w.contiguous()), taps(w.reshape({w.size(0), 9}).t().contiguous()), dil(d), stride(s) {}
-  /// init + conv(x), init undefined (zero) or of the result's shape.
-  Tensor operator()(const Tensor& x_in, const Tensor& init = {}) const {
-    if (t_reference_ops) {
-      const Tensor y = torch::conv2d(x_in, weight, {}, stride, dil, dil, weight.size(0));
-      return init.defined() ? init + y : y;
-    }
+  Tensor operator()(const Tensor& x_in) const {
+    if (t_reference_ops) return torch::conv2d(x_in, weight, {}, stride, dil, dil, weight.size(0));
     const Tensor x = x_in.contiguous(torch::MemoryFormat::ChannelsLast);
-    if (!init.defined() && x.size(1) % 8 == 0) {
+    if (x.size(1) % 8 == 0) {
       // LibTorch's own channels-last depth-wise kernel is the faster where the channels fill
       // whole vectors (measured 0.9 against 1.8 ms at 32 channels, 424 x 240; 0.08 against
       // 0.22 ms for a stride-2 branch); semfuse's is where they do not (the decoder's 10:
-      // 2.2 against 4.0 ms at 848 x 480) and where it adds into another tensor.
+      // 2.2 against 4.0 ms at 848 x 480).
       return torch::conv2d(x, weight, {}, stride, dil, dil, weight.size(0));
     }
     Tensor y = emptyNhwc(x.size(1), (x.size(2) - 1) / stride + 1, (x.size(3) - 1) / stride + 1);
-    run(x, init.defined() ? init.contiguous(torch::MemoryFormat::ChannelsLast) : init, y);
-    return y;
-  }
-
- private:
-  void run(const Tensor& x, const Tensor& init, const Tensor& y) const {
     float* tiled = stride == 1 ? scratch(nhwc::depthwiseScratch(x.size(1), y.size(3))) : nullptr;
-    nhwc::depthwise(view(x), taps.data_ptr<float>(), dil, stride, init.defined() ? init.data_ptr<float>() : nullptr, tiled, view(y));
+    nhwc::depthwise(view(x), taps.data_ptr<float>(), dil, stride, nullptr, tiled, view(y));
+    return y;
   }
 };
 
@@ -227,8 +216,8 @@ struct Conv {
   /// A grouped 1x1 of few input channels as a dense one with zeros off the diagonal blocks
   /// (fast path only; undefined otherwise). LibTorch's grouped 1x1 on channels-last memory
   /// is slow where the groups are narrow: the first down-sampler's 32 -> 8 in 4 groups at
-  /// 424 x 240 took 3.3 ms, the same as a dense 32 -> 8 0.9 ms (measured with 32 -> 32 in 4
-  /// groups even, and 128 channels in 4 groups 1.4-3x faster grouped than dense).
+  /// 424 x 240 took 3.3 ms, the same as a dense 32 -> 8 0.9 ms. 32 -> 32 in 4 groups: even;
+  /// 128 channels and more in 4 groups: 1.4-3x faster grouped than dense.
   Tensor w_dense;
   Tensor operator()(const Tensor& x) const {
     if (w_dense.defined() && !t_reference_ops) return torch::conv2d(x, w_dense, b, stride, pad, dil, 1);
@@ -447,7 +436,7 @@ struct PyramidPool {
 struct GatedProjection {
   Tensor gate;  // out x in x 1 x 1
   Cbr expand;
-  std::optional<Depthwise> depthwise;  // the expansion where it is depth-wise (in = out), on semfuse's kernel
+  std::optional<Depthwise> depthwise;  // the expansion where it is depth-wise (in = out), its bias moved into the PReLU pass
   GatedProjection(Loader& l, const std::string& p, std::int64_t in, std::int64_t out) {
     gate = l.take(p + ".wt_layer.1.weight", {out, in, 1, 1});
     expand = loadCbr(l, p + ".expansion_layer", {in, out, 3, 1, static_cast<int>(std::gcd(in, out))}, kDecoderNames);

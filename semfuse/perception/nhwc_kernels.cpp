@@ -101,14 +101,11 @@ inline __attribute__((always_inline)) void depthwiseRowP(const float* const* row
 inline __attribute__((always_inline)) void depthwiseRow(const float* const* rows, std::int64_t w, std::int64_t C, int d,
                                                         const float* __restrict taps9c, const float* __restrict tiled,
                                                         float* __restrict orow, std::int64_t xa, std::int64_t xb) {
-  switch (tapPeriod(C)) {
-    case 8: return depthwiseRowP<8>(rows, w, C, d, taps9c, tiled, orow, xa, xb);
-    case 16: return depthwiseRowP<16>(rows, w, C, d, taps9c, tiled, orow, xa, xb);
-    case 32: return depthwiseRowP<32>(rows, w, C, d, taps9c, tiled, orow, xa, xb);
-    case 40: return depthwiseRowP<40>(rows, w, C, d, taps9c, tiled, orow, xa, xb);  // the decoder's 10
-    case 64: return depthwiseRowP<64>(rows, w, C, d, taps9c, tiled, orow, xa, xb);
-    default: return depthwiseRowP<0>(rows, w, C, d, taps9c, tiled, orow, xa, xb);
-  }
+  // ESPNetv2 sends only its decoder's 10 channels here (LibTorch's kernel takes the widths
+  // that fill vectors, espnetv2.cpp): one period at compile time, the rest at run time (each
+  // specialisation is inlined at every call site, for both instruction sets).
+  if (tapPeriod(C) == 40) return depthwiseRowP<40>(rows, w, C, d, taps9c, tiled, orow, xa, xb);
+  depthwiseRowP<0>(rows, w, C, d, taps9c, tiled, orow, xa, xb);
 }
 
 /// A stride-2 depth-wise 3x3 (the down-samplers' branches), one output pixel at a time, its
@@ -178,14 +175,10 @@ inline __attribute__((always_inline)) void depthwiseBody(const View& in, const f
                                                          float* __restrict tiled, const View& out) {
   const std::int64_t C = in.c, row = out.w * C;
   if (s != 1) {
-    switch (s == 2 ? C : 0) {  // the down-samplers' widths 8-32 (s = 0.5-2.0)
-      case 4: return depthwiseStride2<4>(in, taps9c, d, init, out);
-      case 8: return depthwiseStride2<8>(in, taps9c, d, init, out);
-      case 16: return depthwiseStride2<16>(in, taps9c, d, init, out);
-      case 24: return depthwiseStride2<24>(in, taps9c, d, init, out);
-      case 32: return depthwiseStride2<32>(in, taps9c, d, init, out);
-      default: return depthwiseStrided(in, taps9c, d, s, init, out);
-    }
+    // The first down-sampler's branches at s = 0.5 (4 channels; the wider ones run on
+    // LibTorch's kernel), the rest tap by tap.
+    if (s == 2 && C == 4) return depthwiseStride2<4>(in, taps9c, d, init, out);
+    return depthwiseStrided(in, taps9c, d, s, init, out);
   }
   tileTaps(taps9c, C, out.w, tiled);
   constexpr std::int64_t kStripFloats = 1024;

@@ -222,10 +222,15 @@ struct FusedKittiFrame {
 };
 
 /// The segmenter's input scale for KittiFrameOptions::image_scale ("auto", "config" or a
-/// number) and the colour camera's focal length; std::nullopt: the config's.
-std::optional<double> chooseImageScale(const std::string& choice, double focal_px) {
+/// number) and the colour camera's focal length; std::nullopt: the config's. "auto" applies
+/// to a segmenter that scales its input (resize: scale) and leaves one that stretches or
+/// letterboxes to a fixed size (ENet) as its config says.
+std::optional<double> chooseImageScale(const std::string& choice, double focal_px, const perception::ImageInputConfig& input) {
   if (choice == "config") return std::nullopt;
-  if (choice == "auto") return perception::trainingMatchedImageScale(focal_px);
+  if (choice == "auto") {
+    if (input.resize != perception::ResizeMode::kScale) return std::nullopt;
+    return perception::trainingMatchedImageScale(focal_px);
+  }
   const std::optional<double> v = io::parseWholeDouble(choice);
   if (!v || !(*v > 0 && *v <= 8)) throw std::invalid_argument("kitti-frame: image_scale '" + choice + "' is not auto, config or a number in (0, 8]");
   return *v;
@@ -245,7 +250,7 @@ FusedKittiFrame fuseKittiFrame(const fs::path& root, const std::string& frame, c
   // T_C2_V = [I | t] * R0_rect * Tr_velo_to_cam. The base frame is the Velodyne's.
   const Eigen::Matrix<double, 3, 4> P2 = calib.matrix3x4("P2");
 
-  const std::optional<double> scale = chooseImageScale(image_scale, P2(0, 0));
+  const std::optional<double> scale = chooseImageScale(image_scale, P2(0, 0), segmenter.config().input);
   f.image_scale = scale ? *scale : segmenter.config().input.image_scale;
   f.scores = segmenter.segment(f.image, &f.segmentation, scale);
   f.dets = detector.detect(f.image, &f.detection);
@@ -279,7 +284,7 @@ FusedKittiFrame fuseKittiFrame(const fs::path& root, const std::string& frame, c
 KittiFrameResult runKittiFrame(const KittiFrameOptions& o, const core::LabelSpace& space, const Feedback& feedback) {
   const fs::path root(o.kitti), out(o.out);
   requireKittiFrameFiles(root, o.frame);
-  chooseImageScale(o.image_scale, perception::kCityscapesTrainingFocalPx);  // a bad value fails before the networks load
+  chooseImageScale(o.image_scale, perception::kCityscapesTrainingFocalPx, {});  // a bad value fails before the networks load
   const perception::ImageSegmenter segmenter(perception::loadImageModelConfig(o.segmenter), space);
   const perception::ObjectDetector detector(perception::loadImageModelConfig(o.detector), space);
   std::optional<perception::LidarSegmenter> lidar;

@@ -27,8 +27,9 @@ struct KittiFrameOptions {
   std::string out;
   std::string lidar_model;  ///< a LiDAR network for the scan: fusion mode "fused" instead of camera-only
   /// The segmenter's input scale: "auto", perception::trainingMatchedImageScale of the colour
-  /// camera's focal length in the calibration (KITTI's 721.5 px: 1.57); "config", the model
-  /// YAML's; or a number in (0, 8].
+  /// camera's focal length in the calibration (KITTI's 721.5 px: 1.57) for a segmenter that
+  /// scales its input (resize: scale; one that stretches or letterboxes keeps its config);
+  /// "config", the model YAML's; or a number in (0, 8].
   std::string image_scale = "auto";
   /// s of Eq. (5). The paper's 1.5 is for the OS0-128's 0.7 degree line spacing; KITTI's
   /// HDL-64E has 0.42 degrees, and a car's points break up at its windows and along the

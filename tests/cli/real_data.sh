@@ -51,7 +51,7 @@ ok = True
 for name, v, op, bound in checks:
     good = v >= bound if op == ">=" else v <= bound
     ok &= good
-    print(f"{name}: {100 * v:.1f} % ({op} {100 * bound:.0f} %){'' if good else '  FAILED'}")
+    print(f"{name}: {100 * v:.1f} % ({op} {100 * bound:g} %){'' if good else '  FAILED'}")
 for cls in ["truck", "bicycle"]:
     print(f"{cls} boxes' points labelled right (reported): {100 * pooled(cls):.1f} %")
 for lo, hi in [(0, 20), (20, 40), (40, 1000)]:
@@ -71,6 +71,9 @@ if "$semfuse" kitti-frame --kitti "$shared/data/kitti_object_000008" --image-sca
   echo "kitti-frame accepted --image-scale 1.5x"; exit 1
 fi
 grep -F "image_scale '1.5x' is not auto, config or a number in (0, 8]" "$out.bad-scale.log"
+# A segmenter that stretches its input to a fixed size (ENet) keeps its config under "auto".
+"$semfuse" kitti-frame --kitti "$shared/data/kitti_object_000008" --segmenter config/models/enet_cityscapes.yaml --out "$out/enet" > "$out.enet.log" 2>&1 || { cat "$out.enet.log"; exit 1; }
+grep -F "image scale 1.000 (auto)" "$out/enet/report.md"
 # semfuse info on a weights file: its tensors and the width its encoder fits.
 "$semfuse" info "$shared/models/espnetv2_cityscapes/espnetv2_s_1.5_city_1024x512.pth" > "$out.info.log" 2>&1 || { cat "$out.info.log"; exit 1; }
 grep -E "legacy torch.save state dict, 526 tensors" "$out.info.log"
