@@ -16,7 +16,7 @@ namespace semfuse::perception::nhwc {
 namespace {
 
 /// The length over which a depth-wise layer's weights repeat along a row of C-channel pixels:
-/// a multiple of C and of 8 lanes, at least 64 floats.
+/// the smallest multiple of C that is a multiple of 8 lanes.
 inline std::int64_t tapPeriod(std::int64_t C) {
   std::int64_t p = C;
   while (p % 8) p += C;
@@ -36,8 +36,8 @@ inline __attribute__((always_inline)) void tileTaps(const float* __restrict taps
   std::fill(tiled + 9 * P, tiled + 9 * P + w * C, 0.0f);
 }
 
-/// Columns [xa, xb) of one output row of a stride-1 depth-wise 3x3 of dilation d over rows
-/// of w pixels, added to `orow`: rows[ky] is input row oy + (ky - 1) d, or null outside the
+/// One output row of a stride-1 depth-wise 3x3 of dilation d over rows of w pixels, added to
+/// `orow`: rows[ky] is input row oy + (ky - 1) d, or null outside the
 /// input (zero padding). The columns where all three horizontal taps fall inside the row take
 /// all nine taps in one pass, in blocks of the taps' period so that the weights stay in L1;
 /// the d border columns on each side go pixel by pixel.
@@ -46,11 +46,11 @@ inline __attribute__((always_inline)) void tileTaps(const float* __restrict taps
 template <std::int64_t kP>
 inline __attribute__((always_inline)) void depthwiseRowP(const float* const* rows, std::int64_t w, std::int64_t C, int d,
                                                          const float* __restrict taps9c, const float* __restrict tiled,
-                                                         float* __restrict orow, std::int64_t xa, std::int64_t xb) {
+                                                         float* __restrict orow) {
   const std::int64_t P = kP ? kP : tapPeriod(C);
   const float* zero = tiled + 9 * P;
-  const std::int64_t in0 = std::min<std::int64_t>(d, w), in1 = std::max<std::int64_t>(in0, w - d);
-  const std::int64_t ia = std::max(xa, in0), ib = std::min(xb, in1);  // the interior part of [xa, xb)
+  // [ia, ib): the columns whose three horizontal taps all fall inside the row.
+  const std::int64_t ia = std::min<std::int64_t>(d, w), ib = std::max<std::int64_t>(ia, w - d);
   if (ib > ia) {
     const std::int64_t n = (ib - ia) * C, dc = d * C;
     const float* __restrict a = (rows[0] ? rows[0] : zero) + ia * C;
@@ -89,10 +89,10 @@ inline __attribute__((always_inline)) void depthwiseRowP(const float* const* row
         }
       };
       if (ib > ia) {
-        span(xa, ia);
-        span(ib, xb);
+        span(0, ia);
+        span(ib, w);
       } else {
-        span(xa, xb);
+        span(0, w);
       }
     }
   }
@@ -100,12 +100,12 @@ inline __attribute__((always_inline)) void depthwiseRowP(const float* const* row
 
 inline __attribute__((always_inline)) void depthwiseRow(const float* const* rows, std::int64_t w, std::int64_t C, int d,
                                                         const float* __restrict taps9c, const float* __restrict tiled,
-                                                        float* __restrict orow, std::int64_t xa, std::int64_t xb) {
+                                                        float* __restrict orow) {
   // ESPNetv2 sends only its decoder's 10 channels here (LibTorch's kernel takes the widths
   // that fill vectors, espnetv2.cpp): one period at compile time, the rest at run time (each
   // specialisation is inlined at every call site, for both instruction sets).
-  if (tapPeriod(C) == 40) return depthwiseRowP<40>(rows, w, C, d, taps9c, tiled, orow, xa, xb);
-  depthwiseRowP<0>(rows, w, C, d, taps9c, tiled, orow, xa, xb);
+  if (tapPeriod(C) == 40) return depthwiseRowP<40>(rows, w, C, d, taps9c, tiled, orow);
+  depthwiseRowP<0>(rows, w, C, d, taps9c, tiled, orow);
 }
 
 /// A stride-2 depth-wise 3x3 (the down-samplers' branches), one output pixel at a time, its
@@ -168,9 +168,7 @@ inline __attribute__((always_inline)) void depthwiseStrided(const View& in, cons
 /// Depth-wise 3x3 convolution, dilation d, stride s (1 or 2), padding d (the reference's
 /// CDilated): out = init + conv(in), init null (zero), another tensor, or out itself
 /// (accumulate). taps9c: the 9 taps channel-innermost ([ky * 3 + kx][c]).
-/// Stride 1 runs in strips of columns, each strip top to bottom: the three input rows an
-/// output row reads stay in L1 for the next output row (whole rows of 32 channels at 424
-/// pixels did not, and every input was read three times from L2: 2x LibTorch's time).
+/// Stride 1 runs row by row (depthwiseRow).
 inline __attribute__((always_inline)) void depthwiseBody(const View& in, const float* __restrict taps9c, int d, int s, const float* init,
                                                          float* __restrict tiled, const View& out) {
   const std::int64_t C = in.c, row = out.w * C;
@@ -181,24 +179,19 @@ inline __attribute__((always_inline)) void depthwiseBody(const View& in, const f
     return depthwiseStrided(in, taps9c, d, s, init, out);
   }
   tileTaps(taps9c, C, out.w, tiled);
-  constexpr std::int64_t kStripFloats = 1024;
-  const std::int64_t strip = std::max<std::int64_t>(1, kStripFloats / C);
-  for (std::int64_t xa = 0; xa < out.w; xa += strip) {
-    const std::int64_t xb = std::min(out.w, xa + strip);
-    for (std::int64_t oy = 0; oy < out.h; ++oy) {
-      float* __restrict orow = out.at(oy, 0);
-      if (!init) {
-        std::fill(orow + xa * C, orow + xb * C, 0.0f);
-      } else if (init != out.p) {
-        std::copy(init + oy * row + xa * C, init + oy * row + xb * C, orow + xa * C);
-      }
-      const float* rows[3];
-      for (int ky = 0; ky < 3; ++ky) {
-        const std::int64_t iy = oy + (ky - 1) * d;
-        rows[ky] = iy >= 0 && iy < in.h ? in.at(iy, 0) : nullptr;
-      }
-      depthwiseRow(rows, out.w, C, d, taps9c, tiled, orow, xa, xb);
+  for (std::int64_t oy = 0; oy < out.h; ++oy) {
+    float* __restrict orow = out.at(oy, 0);
+    if (!init) {
+      std::fill(orow, orow + row, 0.0f);
+    } else if (init != out.p) {
+      std::copy(init + oy * row, init + (oy + 1) * row, orow);
     }
+    const float* rows[3];
+    for (int ky = 0; ky < 3; ++ky) {
+      const std::int64_t iy = oy + (ky - 1) * d;
+      rows[ky] = iy >= 0 && iy < in.h ? in.at(iy, 0) : nullptr;
+    }
+    depthwiseRow(rows, out.w, C, d, taps9c, tiled, orow);
   }
 }
 
@@ -214,7 +207,7 @@ inline __attribute__((always_inline)) void depthwiseSumBody(const View* ins, con
     for (int g = 0; g < n; ++g) {
       const View& in = ins[g];
       const float* rows[3] = {oy > 0 ? in.at(oy - 1, 0) : nullptr, in.at(oy, 0), oy + 1 < in.h ? in.at(oy + 1, 0) : nullptr};
-      depthwiseRow(rows, out.w, C, 1, taps[g], scratch + g * per, orow, 0, out.w);
+      depthwiseRow(rows, out.w, C, 1, taps[g], scratch + g * per, orow);
     }
   }
 }
@@ -311,24 +304,24 @@ inline __attribute__((always_inline)) void softmaxRowBody(const float* const* pl
 }
 
 /// Output row y of the align-corners resizing of `in` to out_h rows and taps.x0.size()
-/// columns: the vertical blend of two input rows over the whole row into `tmp` (in.w * C
-/// floats), then the horizontal one per pixel. kC: the channel count at compile time (0:
+/// columns (blendResampleRow of the two input rows it falls between; tmp: in.w * C floats). kC: the channel count at compile time (0:
 /// in.c), so that the per-pixel loops of the decoder's 10 channels (and the input image's 3)
 /// unroll instead of running a vector and a scalar remainder per pixel.
 template <int kC>
 inline __attribute__((always_inline)) void resizeRow(const View& in, std::int64_t out_h, std::int64_t y, const RowTaps& taps,
-                                                     float* __restrict tmp, float* __restrict orow, std::int64_t xa, std::int64_t xb) {
+                                                     float* __restrict tmp, float* __restrict orow) {
   std::int64_t y0, y1;
   float fy;
   alignedTap(in.h, out_h, y, y0, y1, fy);
-  blendResampleRow<kC>(in.at(y0, 0), in.at(y1, 0), fy, in.c, taps.x0.data(), taps.x1.data(), taps.fx.data(), tmp, orow, xa, xb);
+  blendResampleRow<kC>(in.at(y0, 0), in.at(y1, 0), fy, in.c, taps.x0.data(), taps.x1.data(), taps.fx.data(), tmp, orow, 0,
+                       static_cast<std::int64_t>(taps.fx.size()));
 }
 
 /// Bilinear resizing with align_corners = true (source = target * (n_in - 1) / (n_out - 1)).
 template <int kC>
 inline __attribute__((always_inline)) void resizeBody(const View& in, float* __restrict tmp, const View& out) {
   const RowTaps taps(in.w, out.w);
-  for (std::int64_t y = 0; y < out.h; ++y) resizeRow<kC>(in, out.h, y, taps, tmp, out.at(y, 0), 0, out.w);
+  for (std::int64_t y = 0; y < out.h; ++y) resizeRow<kC>(in, out.h, y, taps, tmp, out.at(y, 0));
 }
 
 /// Adaptive average pooling's bins: output cell i of m averages input [floor(i n / m), ceil((i + 1) n / m)).
@@ -359,7 +352,7 @@ inline __attribute__((always_inline)) void resizeDwPoolBody(const View& in, std:
     if (r < 0 || r >= hs) return nullptr;
     float* slot = ring + (r % 3) * row;
     if (held[r % 3] != r) {
-      resizeRow<kC>(in, hs, r, taps, vtmp, slot, 0, ws);
+      resizeRow<kC>(in, hs, r, taps, vtmp, slot);
       held[r % 3] = r;
     }
     return slot;
@@ -370,7 +363,7 @@ inline __attribute__((always_inline)) void resizeDwPoolBody(const View& in, std:
     for (std::int64_t r = ys; r < ye; ++r) {
       const float* rows[3] = {resized(r - 1), resized(r), resized(r + 1)};  // r + 1 evicts r - 2 only
       std::fill(dw, dw + row, 0.0f);
-      depthwiseRow(rows, ws, C, 1, taps9c, tiled, dw, 0, ws);
+      depthwiseRow(rows, ws, C, 1, taps9c, tiled, dw);
       for (std::int64_t i = 0; i < row; ++i) sum[i] += dw[i];
     }
     for (std::int64_t x = 0; x < out.w; ++x) {
@@ -526,7 +519,7 @@ inline __attribute__((always_inline)) void resizeAffinePreluBody(const View& in,
   const RowTaps taps(in.w, out.w);
   for (std::int64_t y = 0; y < out.h; ++y) {
     float* __restrict orow = out.at(y, 0);
-    resizeRow<kC>(in, out.h, y, taps, tmp, orow, 0, out.w);
+    resizeRow<kC>(in, out.h, y, taps, tmp, orow);
     const float* __restrict arow = add + y * row;
     for (std::int64_t x = 0; x < out.w; ++x) {
       float* __restrict o = orow + x * C;
