@@ -136,17 +136,23 @@ inline __attribute__((always_inline)) void depthwiseStride2(const View& in, cons
   }
 }
 
+/// Output row oy (of `row` floats) before a convolution adds into it: zero without `init`,
+/// init's row with another tensor, untouched when init is the output itself.
+inline void startRow(const float* init, const float* out, std::int64_t oy, std::int64_t row, float* orow) {
+  if (!init) {
+    std::fill(orow, orow + row, 0.0f);
+  } else if (init != out) {
+    std::copy(init + oy * row, init + (oy + 1) * row, orow);
+  }
+}
+
 /// The same for any channel count, tap by tap over the output row.
 inline __attribute__((always_inline)) void depthwiseStrided(const View& in, const float* __restrict taps9c, int d, int s, const float* init,
                                                             const View& out) {
   const std::int64_t C = in.c, row = out.w * C;
   for (std::int64_t oy = 0; oy < out.h; ++oy) {
     float* __restrict orow = out.at(oy, 0);
-    if (!init) {
-      std::fill(orow, orow + row, 0.0f);
-    } else if (init != out.p) {
-      std::copy(init + oy * row, init + (oy + 1) * row, orow);
-    }
+    startRow(init, out.p, oy, row, orow);
     for (int ky = 0; ky < 3; ++ky) {
       const std::int64_t iy = oy * s + (ky - 1) * d;
       if (iy < 0 || iy >= in.h) continue;
@@ -181,11 +187,7 @@ inline __attribute__((always_inline)) void depthwiseBody(const View& in, const f
   tileTaps(taps9c, C, out.w, tiled);
   for (std::int64_t oy = 0; oy < out.h; ++oy) {
     float* __restrict orow = out.at(oy, 0);
-    if (!init) {
-      std::fill(orow, orow + row, 0.0f);
-    } else if (init != out.p) {
-      std::copy(init + oy * row, init + (oy + 1) * row, orow);
-    }
+    startRow(init, out.p, oy, row, orow);
     const float* rows[3];
     for (int ky = 0; ky < 3; ++ky) {
       const std::int64_t iy = oy + (ky - 1) * d;
