@@ -53,6 +53,7 @@ void addRealDataCommands(CLI::App& app, const GlobalOptions& global) {
     cmd->add_option("--frames", o->frames, "KITTI object frames, FOLDER/FRAME each (e.g. ../shared/data/kitti_object_more/000001)")->required();
     cmd->add_option("--out", o->out, "output dataset folder")->required();
     cmd->add_option("--segmenter", o->segmenter, "segmentation model YAML")->capture_default_str();
+    cmd->add_option("--image-scale", o->image_scale, "the segmenter's input scale: auto, config or a number (as kitti-frame)")->capture_default_str();
     cmd->add_option("--detector", o->detector, "detection model YAML")->capture_default_str();
     cmd->add_option("--min-confidence", o->min_confidence, "label a point where its fused probability reaches this (the paper: 0.8)")->capture_default_str();
     cmd->add_flag("--no-ground-reset", *no_reset, "keep object labels on the ground plane");

@@ -9,6 +9,8 @@
 # GRASS_CLASS=terrain labels the worlds' lawns terrain, as Cityscapes and SemanticKITTI do
 # (the presets label them vegetation), GROUND_RELIEF=true gives the ground curbs and uneven
 # grass and terrain (the presets' is flat): with both, the data of the network for real scans.
+# LIDAR_REALISM=true adds WorldConfig::lidar_realism (foliage, glass, paint, mixed pixels,
+# remission steps).
 # Deterministic: the same command writes the same data. full: ~9 GB, a few minutes.
 set -euo pipefail
 out=${1:-data/lidar}
@@ -22,11 +24,11 @@ esac
 [ -x "$semfuse" ] || { echo "make-lidar-data: $semfuse not built (run make build)" >&2; exit 2; }
 mkdir -p "$out/sim"
 
-grass=${GRASS_CLASS:-vegetation} relief=${GROUND_RELIEF:-false}
-world() {  # preset seed: the preset's name, or a world file with the grass class and relief
-  if [ "$grass" = vegetation ] && [ "$relief" = false ]; then echo "$1"; return; fi
+grass=${GRASS_CLASS:-vegetation} relief=${GROUND_RELIEF:-false} realism=${LIDAR_REALISM:-false}
+world() {  # preset seed: the preset's name, or a world file with the grass class, relief and realism
+  if [ "$grass" = vegetation ] && [ "$relief" = false ] && [ "$realism" = false ]; then echo "$1"; return; fi
   mkdir -p "$out/worlds"
-  printf 'preset: %s\nseed: %s\ngrass_class: %s\nground_relief: %s\n' "$1" "$2" "$grass" "$relief" > "$out/worlds/$1-$2.yaml"
+  printf 'preset: %s\nseed: %s\ngrass_class: %s\nground_relief: %s\nlidar_realism: %s\n' "$1" "$2" "$grass" "$relief" "$realism" > "$out/worlds/$1-$2.yaml"
   echo "$out/worlds/$1-$2.yaml"
 }
 drive() {  # world seed duration id

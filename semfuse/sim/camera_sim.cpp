@@ -84,16 +84,8 @@ namespace {
 /// Albedo variation of a material at a surface point: value-noise texture, or a facade of
 /// windows on walls.
 float textureAt(const Material& m, const Eigen::Vector3f& p, const Eigen::Vector3f& n, std::uint64_t seed, bool* window) {
-  *window = false;
-  if (m.pattern == Material::Pattern::kFacade && std::abs(n.z()) < 0.3f) {
-    const Eigen::Vector2f tangent(-n.y(), n.x());
-    const float along = p.head<2>().dot(tangent.normalized());
-    const float fz = p.z() / 3.2f - std::floor(p.z() / 3.2f), fh = along / 3.0f - std::floor(along / 3.0f);
-    if (p.z() > 0.8f && fz > 0.3f && fz < 0.8f && fh > 0.25f && fh < 0.75f) {
-      *window = true;
-      return 0.0f;
-    }
-  }
+  *window = facadeWindowAt(m, p, n);
+  if (*window) return 0.0f;
   // Two octaves of 2D value noise on the plane the surface faces most (a cheap tri-planar
   // mapping: half the hashing of 3D noise, and no stretching on walls or roofs).
   const Eigen::Vector3f a = n.cwiseAbs();

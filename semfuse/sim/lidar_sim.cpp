@@ -35,6 +35,16 @@ void LidarModel::validate() const {
   if (!(min_range_m >= 0 && max_range_m > min_range_m)) bad("min_range_m/max_range_m", "need 0 <= min < max");
   if (!(range_noise_m >= 0)) bad("range_noise_m", "must be >= 0");
   if (columns_per_block < 1 || columns % columns_per_block != 0) bad("columns_per_block", "must divide columns");
+  if (!(remission_step >= 0 && remission_step < 1)) bad("remission_step", "must be in [0, 1)");
+  if (!(mixed_pixel_probability >= 0 && mixed_pixel_probability <= 1)) bad("mixed_pixel_probability", "must be in [0, 1]");
+  if (!(mixed_pixel_jump_m > 0)) bad("mixed_pixel_jump_m", "must be > 0");
+}
+
+LidarModel LidarModel::withRealism() const {
+  LidarModel m = *this;
+  m.mixed_pixel_probability = 0.5;
+  if (m.response == IntensityResponse::kVelodyneRemission) m.remission_step = 0.01;
+  return m;
 }
 
 geometry::SphericalProjectionConfig LidarModel::projection() const {
@@ -83,6 +93,37 @@ LidarModel LidarModel::hdl64e() {
   m.columns_per_block = 64;
   return m;
 }
+
+namespace {
+
+/// LidarModel::mixed_pixel_probability: at each depth edge between neighbouring columns of a
+/// row, the farther return moves to a range between the two surfaces. Decided on the ranges
+/// as cast (a copy), so that one mixed pixel does not make the next edge.
+void mixPixelsAtEdges(const LidarModel& m, std::uint64_t seed, io::RangeScan& scan) {
+  const std::vector<float> cast = scan.range_m;
+  const std::vector<core::ClassId> cast_label = scan.label;
+  const std::vector<std::uint32_t> cast_instance = scan.instance;
+  const std::vector<std::uint16_t> cast_intensity = scan.intensity;
+  const int W = scan.width, H = scan.height;
+  const std::uint64_t mix_seed = seed ^ 0x165667b19e3779f9ull;
+  for (int v = 0; v < H; ++v) {
+    for (int c = 0; c < W; ++c) {
+      const std::size_t a = static_cast<std::size_t>(v) * W + c, b = static_cast<std::size_t>(v) * W + (c + 1) % W;
+      if (cast[a] <= 0 || cast[b] <= 0 || std::abs(cast[a] - cast[b]) <= m.mixed_pixel_jump_m) continue;
+      if (hashUniform(mix_seed, 2 * a) >= m.mixed_pixel_probability) continue;
+      const std::size_t far = cast[a] > cast[b] ? a : b, near = far == a ? b : a;
+      const double u = hashUniform(mix_seed, 2 * a + 1);
+      scan.range_m[far] = static_cast<float>(cast[near] + u * (cast[far] - cast[near]));
+      if (u < 0.5) {
+        scan.label[far] = cast_label[near];
+        scan.instance[far] = cast_instance[near];
+        scan.intensity[far] = cast_intensity[near];
+      }
+    }
+  }
+}
+
+}  // namespace
 
 LidarSimulator::LidarSimulator(LidarModel model) : model_(std::move(model)) {
   model_.validate();
@@ -151,7 +192,16 @@ io::RangeScan LidarSimulator::scan(RayCaster& caster, const geometry::Trajectory
       const double reach = m.detection_range_m * std::sqrt(std::max(rho * (0.35 + 0.65 * cos_i), 1e-4) / 0.8);
       const double p_return = 1.0 / (1.0 + std::exp((h.distance - reach) / m.detection_softness_m));
       if (hashUniform(seed, 3 * key) > p_return * (1.0 - m.random_dropout)) continue;
-      const double range = h.distance + m.range_noise_m * hashNormal(seed, 3 * key + 1);
+      const Material& mat = obj->material;
+      // Glass: most of the beam passes a window and what it meets inside is not in the world.
+      if (mat.window_transmission > 0 &&
+          facadeWindowAt(mat, rays[ri].origin_W + h.distance * rays[ri].direction_W, h.normal_W) &&
+          hashUniform(seed ^ 0x9e3779b97f4a7c15ull, key) < mat.window_transmission) {
+        continue;
+      }
+      double range = h.distance + m.range_noise_m * hashNormal(seed, 3 * key + 1);
+      // Foliage: the return comes from inside the crown, an exponential depth behind its hull.
+      if (mat.penetration_m > 0) range -= mat.penetration_m * std::log(1.0 - hashUniform(seed ^ 0xc2b2ae3d27d4eb4full, key));
       if (range < m.min_range_m) continue;
       double intensity;
       const double noise = hashNormal(seed, 3 * key + 2);
@@ -160,7 +210,8 @@ io::RangeScan LidarSimulator::scan(RayCaster& caster, const geometry::Trajectory
         intensity = std::clamp(std::round(intensity), 1.0, 255.0);
       } else {
         const double rem = std::pow(rho, 0.7) * cos_i * (1.0 - 0.3 * std::min(range / 60.0, 1.0)) + 0.03 * noise;
-        intensity = std::round(std::clamp(rem, 0.0, 1.0) / m.intensity_scale);
+        const double stepped = m.remission_step > 0 ? m.remission_step * std::round(rem / m.remission_step) : rem;
+        intensity = std::round(std::clamp(stepped, 0.0, 1.0) / m.intensity_scale);
       }
       scan.range_m[k] = static_cast<float>(range);
       scan.intensity[k] = static_cast<std::uint16_t>(intensity);
@@ -168,6 +219,7 @@ io::RangeScan LidarSimulator::scan(RayCaster& caster, const geometry::Trajectory
       scan.instance[k] = h.instance_id;
     }
   });
+  if (m.mixed_pixel_probability > 0) mixPixelsAtEdges(m, seed, scan);
   return scan;
 }
 

@@ -40,8 +40,20 @@ struct LidarModel {
   IntensityResponse response = IntensityResponse::kOusterReflectivity;
   double intensity_scale = 1.0;   ///< physical intensity = stored value * scale
   int columns_per_block = 32;     ///< dynamic objects move once per block (time quantum)
+  /// Steps of the stored remission (kVelodyneRemission): KITTI's HDL-64E files hold
+  /// multiples of 0.01. 0: none beyond the storage's intensity_scale.
+  double remission_step = 0.0;
+  /// Mixed pixels: where a beam's footprint straddles a depth edge (returns of neighbouring
+  /// columns more than mixed_pixel_jump_m apart), the farther one comes back from a random
+  /// range between the two surfaces with this probability (a single-return sensor averages
+  /// the two echoes), labelled as the surface it lands nearer to. 0: off.
+  double mixed_pixel_probability = 0.0;
+  double mixed_pixel_jump_m = 0.5;
 
   void validate() const;
+  /// The model with the sensor effects of a realistic simulation (WorldConfig::lidar_realism):
+  /// mixed pixels at half the depth edges, and for a remission sensor KITTI's 0.01 steps.
+  LidarModel withRealism() const;
   geometry::SphericalProjectionConfig projection() const;
   io::LidarStream stream(const geometry::SE3& T_B_S) const;
   /// Ouster OS0-128: 128 beams evenly over +-45 deg, 512/1024/2048 columns, 10 Hz.

@@ -168,6 +168,10 @@ io::SequenceManifest manifestHead(const SimulationConfig& cfg, const core::Label
 }
 
 double scanPeriod(const SimulationConfig& cfg) { return 1.0 / cfg.rig.lidar.rate_hz; }
+/// The rig's LiDAR as the world's options have it simulated.
+LidarModel simulatedLidar(const SimulationConfig& cfg) {
+  return cfg.world.lidar_realism ? cfg.rig.lidar.withRealism() : cfg.rig.lidar;
+}
 std::size_t scanCount(const SimulationConfig& cfg) {
   return static_cast<std::size_t>(std::floor(cfg.duration_s / scanPeriod(cfg) + 1e-9));
 }
@@ -221,7 +225,7 @@ SimulationStats runSimulation(const SimulationConfig& cfg, const core::LabelSpac
   const double period = scanPeriod(cfg);
   const std::size_t n_scans = scanCount(cfg);
   std::vector<std::size_t> next_frame(cams.size(), 0);
-  const LidarSimulator lidar_sim(cfg.rig.lidar);
+  const LidarSimulator lidar_sim(simulatedLidar(cfg));
   AsyncWriter async(8);
   for (std::size_t k = 0; k < n_scans; ++k) {
     const double t0 = k * period;
@@ -281,7 +285,7 @@ class LiveStore final : public io::SequenceStore {
   LiveStore(const SimulationConfig& cfg, World world, geometry::Trajectory T_W_B, const core::LabelSpace& space,
             LiveSimulationOptions options)
       : cfg_(cfg), world_(std::make_unique<World>(std::move(world))), T_W_B_(std::move(T_W_B)), options_(std::move(options)) {
-    lidar_.emplace_back(std::make_unique<LidarSlot>(*world_, cfg.rig.lidar));
+    lidar_.emplace_back(std::make_unique<LidarSlot>(*world_, simulatedLidar(cfg)));
     const core::ClassId sky = space.id("sky");
     const std::vector<core::ClassId> box_classes = {space.id("person"), space.id("bicycle"), space.id("car"), space.id("truck")};
     for (const auto& c : cfg.rig.cameras) cameras_.emplace_back(std::make_unique<CameraSlot>(*world_, CameraRenderer(c.model, c.T_B_C, sky, box_classes)));

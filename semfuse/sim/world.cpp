@@ -7,6 +7,14 @@
 
 namespace semfuse::sim {
 
+bool facadeWindowAt(const Material& m, const Eigen::Vector3f& p, const Eigen::Vector3f& n) {
+  if (m.pattern != Material::Pattern::kFacade || std::abs(n.z()) >= 0.3f) return false;
+  const Eigen::Vector2f tangent(-n.y(), n.x());
+  const float along = p.head<2>().dot(tangent.normalized());
+  const float fz = p.z() / 3.2f - std::floor(p.z() / 3.2f), fh = along / 3.0f - std::floor(along / 3.0f);
+  return p.z() > 0.8f && fz > 0.3f && fz < 0.8f && fh > 0.25f && fh < 0.75f;
+}
+
 float valueNoise(float x, float y, float z, std::uint64_t seed) {
   const float fx = std::floor(x), fy = std::floor(y), fz = std::floor(z);
   const auto ix = static_cast<std::int64_t>(fx), iy = static_cast<std::int64_t>(fy),

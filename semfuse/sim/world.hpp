@@ -22,9 +22,20 @@ struct Material {
   float texture_amplitude = 0.15f;  ///< relative brightness variation
   float texture_scale_m = 0.5f;     ///< feature size of the procedural texture
   float reflectivity = 0.3f;        ///< LiDAR reflectivity at its wavelength, 0..1
+  /// Mean depth (exponential) at which a LiDAR return lands behind the surface: foliage,
+  /// whose crown the beam enters before enough of it is scattered back. 0: a solid surface.
+  float penetration_m = 0.0f;
+  /// Share of the LiDAR rays that pass through a facade's windows (glass) and come back
+  /// from nowhere the scan can see: lost returns. 0: windows return as the wall.
+  float window_transmission = 0.0f;
   float temperature_K = 293.0f;     ///< surface temperature in shade
   float sun_heating_K = 0.0f;       ///< extra temperature when facing the sun
 };
+
+/// Whether a surface point of a kFacade material lies in one of its windows (one per 3 m
+/// along the wall and 3.2 m storey, above the ground floor's first 0.8 m); walls only.
+/// The camera draws them as glass, the LiDAR loses returns there (window_transmission).
+bool facadeWindowAt(const Material& m, const Eigen::Vector3f& p, const Eigen::Vector3f& n);
 
 /// A closed walking / driving route: the object moves along the polyline at constant speed,
 /// facing its direction of travel.

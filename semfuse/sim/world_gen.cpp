@@ -83,6 +83,8 @@ WorldConfig worldConfigFromYaml(const std::string& text, const std::string& sour
         c.grass_class = kv.second.as<std::string>();
       } else if (key == "ground_relief") {
         c.ground_relief = kv.second.as<bool>();
+      } else if (key == "lidar_realism") {
+        c.lidar_realism = kv.second.as<bool>();
       } else if (auto r = reals.find(key); r != reals.end()) {
         *r->second = kv.second.as<double>();
       } else if (auto i = ints.find(key); i != ints.end()) {
@@ -133,6 +135,7 @@ class Builder {
     o.class_id = space.id(cls);
     o.kind = kind;
     o.material = mat ? *mat : material(cls);
+    if (cfg.lidar_realism && kind != "ground") lidarRealism(cls, o.material);
     o.mesh = std::move(mesh);
     world.objects.push_back(std::move(o));
     return world.objects.back();
@@ -185,6 +188,21 @@ class Builder {
     else if (cls == "water") set({42, 72, 92}, 0.05f, 1.0f, 0.02f, 286, 1);
     else if (cls == "other-object") set(pick({{140, 100, 60}, {90, 90, 100}, {200, 180, 60}, {60, 60, 60}}), 0.15f, 0.3f, 0.3f, 294, 6);
     return m;
+  }
+
+  /// WorldConfig::lidar_realism: what a LiDAR meets on a surface beyond one reflectivity per
+  /// class. Draws no random numbers: the world is the same with and without.
+  static void lidarRealism(const std::string& cls, Material& m) {
+    if (cls == "vegetation") {
+      m.penetration_m = 0.3f;  // crowns and hedges: returns from a few decimetres inside
+    } else if (cls == "building") {
+      m.window_transmission = 0.8f;
+    } else if (cls == "car" || cls == "truck") {
+      // Paint at the LiDAR's near infrared roughly as bright as in the visible: a black car
+      // about 0.1, a white one about 0.75.
+      const float luma = (0.299f * m.color[0] + 0.587f * m.color[1] + 0.114f * m.color[2]) / 255.0f;
+      m.reflectivity = 0.05f + 0.75f * luma;
+    }
   }
 
   /// Builds one ground object per class from a class map sampled on a grid: flat, merging

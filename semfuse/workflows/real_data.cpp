@@ -232,7 +232,7 @@ std::optional<double> chooseImageScale(const std::string& choice, double focal_p
     return perception::trainingMatchedImageScale(focal_px);
   }
   const std::optional<double> v = io::parseWholeDouble(choice);
-  if (!v || !(*v > 0 && *v <= 8)) throw std::invalid_argument("kitti-frame: image_scale '" + choice + "' is not auto, config or a number in (0, 8]");
+  if (!v || !(*v > 0 && *v <= 8)) throw std::invalid_argument("image_scale '" + choice + "' is not auto, config or a number in (0, 8]");
   return *v;
 }
 
@@ -338,6 +338,7 @@ void KittiPseudoLabelOptions::validate() const {
   }
   if (!(min_confidence > 0 && min_confidence <= 1)) throw std::invalid_argument("kitti-labelprop: min_confidence must be in (0, 1]");
   if (out.empty()) throw std::invalid_argument("kitti-labelprop: out: required");
+  chooseImageScale(image_scale, perception::kCityscapesTrainingFocalPx, {});  // a bad value fails before the networks load
   ground.validate();
 }
 
@@ -391,7 +392,7 @@ KittiPseudoLabelResult pseudoLabelKittiFrames(const KittiPseudoLabelOptions& o, 
   for (std::size_t k = 0; k < o.frames.size(); ++k) {
     const fs::path spec(o.frames[k]);
     FusedKittiFrame f = fuseKittiFrame(spec.parent_path(), spec.filename().string(), segmenter, detector, nullptr, o.tolerance_scale,
-                                       fusion::BoxClustering::kEuclidean, space.size());
+                                       fusion::BoxClustering::kEuclidean, space.size(), o.image_scale);
     KittiPseudoLabelFrame pf;
     pf.frame = o.frames[k];
     pf.points = f.cloud.size();
@@ -425,7 +426,7 @@ KittiPseudoLabelResult pseudoLabelKittiFrames(const KittiPseudoLabelOptions& o, 
   writer.finish();
   r.report_md = kittiPseudoLabelReport(o, r, space);
   io::atomicWriteText(out / "kitti_labelprop.md", r.report_md);
-  const nlohmann::ordered_json j = {{"segmenter", o.segmenter}, {"detector", o.detector}, {"min_confidence", o.min_confidence},
+  const nlohmann::ordered_json j = {{"segmenter", o.segmenter}, {"image_scale", o.image_scale}, {"detector", o.detector}, {"min_confidence", o.min_confidence},
                                     {"ground_reset", o.ground_reset}, {"frames", frames}};
   io::atomicWriteText(out / "kitti_labelprop.json", j.dump(2) + "\n");
   return r;

@@ -76,7 +76,11 @@ struct KittiPseudoLabelOptions {
   /// "FOLDER/FRAME" each: a KITTI object folder (image_2, velodyne, calib) and a frame name,
   /// e.g. ../shared/data/kitti_object_more/000001. Written in this order as scans 0, 1, ...
   std::vector<std::string> frames;
+  /// ESPNetv2 s = 1.0 at its config's scale: what the committed real_labelprop_hdl64 was
+  /// made with. kitti-frame's s = 2.0 at the training-matched scale gave no better network
+  /// (docs/lidar.md).
   std::string segmenter = "config/models/espnetv2_s1.0.yaml", detector = "config/models/fastestdet_tiled.yaml";
+  std::string image_scale = "config";  ///< as KittiFrameOptions::image_scale
   double min_confidence = 0.8;
   bool ground_reset = true;
   labelprop::GroundResetConfig ground;

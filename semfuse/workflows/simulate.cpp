@@ -60,7 +60,7 @@ void simulate(const SimulateOptions& o, const core::LabelSpace& space, const Fee
   nlohmann::json m;
   m["sequence"] = cfg.name;
   m["world"] = {{"preset", cfg.world.preset}, {"seed", cfg.world.seed}, {"grass_class", cfg.world.grass_class},
-                {"ground_relief", cfg.world.ground_relief}, {"objects", st.objects},
+                {"ground_relief", cfg.world.ground_relief}, {"lidar_realism", cfg.world.lidar_realism}, {"objects", st.objects},
                 {"dynamic_objects", st.dynamic_objects}, {"triangles", st.triangles}};
   m["scans"] = st.scans;
   m["camera_frames"] = st.camera_frames;

@@ -106,4 +106,9 @@ if "$semfuse" kitti-labelprop --frames "$shared/data/kitti_object_more/999999" -
 fi
 grep -F "999999.png" "$out.pseudo-bad.log"
 [ ! -e "$out/pseudo-bad" ] || { echo "kitti-labelprop left $out/pseudo-bad behind"; exit 1; }
+if "$semfuse" kitti-labelprop --frames "$shared/data/kitti_object_more/000003" --image-scale big --out "$out/pseudo-scale" > "$out.pseudo-scale.log" 2>&1; then
+  echo "kitti-labelprop accepted --image-scale big"; exit 1
+fi
+grep -F "image_scale 'big' is not auto, config or a number in (0, 8]" "$out.pseudo-scale.log"
+[ ! -e "$out/pseudo-scale" ] || { echo "kitti-labelprop left $out/pseudo-scale behind"; exit 1; }
 echo "real data: kitti-frame, thermal-detect, segment and kitti-labelprop ok"

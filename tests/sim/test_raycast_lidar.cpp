@@ -5,6 +5,7 @@
 #include "semfuse/io/sequence.hpp"
 #include "semfuse/sim/raycaster.hpp"
 #include "semfuse/sim/sensors.hpp"
+#include "semfuse/sim/world_gen.hpp"
 #include "test_utils/test_utils.hpp"
 
 namespace semfuse::sim {
@@ -137,6 +138,224 @@ TEST(LidarSim, ScansAreRollingAndMotionDistorted) {
   EXPECT_GT(worst_static, 0.2);
 }
 
+const core::LabelSpace& labelSpace() {
+  static const core::LabelSpace s = core::LabelSpace::semfuse15();
+  return s;
+}
+
+/// A wall (class 3) across the x axis at x = `x`, 40 m wide and 12 m high, of `m`.
+WorldObject wallAt(std::uint32_t id, float x, const Material& m) {
+  WorldObject o;
+  o.instance_id = id;
+  o.class_id = 3;
+  o.material = m;
+  o.mesh = makeBox({0.2, 40, 12});
+  o.mesh.transform(placeAt(x + 0.1, 0, 0));
+  return o;
+}
+
+/// The HDL-64E without random effects, or its realism only where asked.
+LidarModel quietHdl64() {
+  LidarModel m = LidarModel::hdl64e();
+  m.range_noise_m = 0.0;
+  m.random_dropout = 0.0;
+  return m;
+}
+
+/// The share of returns among the rays that hit instance `id` in a scan made without drop-out.
+double returnShare(const World& w, std::uint32_t id, LidarModel m, double z) {
+  RayCaster rc(w);
+  const io::RangeScan scan = LidarSimulator(m).scan(rc, hover(z), geometry::SE3(), 0.0, 7);
+  m.detection_range_m = 1e4;  // every ray that hits comes back
+  const io::RangeScan all = LidarSimulator(m).scan(rc, hover(z), geometry::SE3(), 0.0, 7);
+  std::size_t hit = 0, returned = 0;
+  for (std::size_t k = 0; k < all.instance.size(); ++k) {
+    if (all.instance[k] != id) continue;
+    ++hit;
+    returned += scan.instance[k] == id;
+  }
+  EXPECT_GT(hit, 500u);
+  return hit ? static_cast<double>(returned) / hit : 0.0;
+}
+
+TEST(LidarRealism, ABlackCarDropsMoreReturnsThanAWhiteWallAtTheSameRange) {
+  // lidar_realism gives car paint a reflectivity by its colour; the generated world is
+  // otherwise the same (no random numbers drawn for it).
+  WorldConfig cfg = presetWorldConfig("campus", 4);
+  cfg.size_m = 120;
+  const World plain = generateWorld(cfg, labelSpace());
+  cfg.lidar_realism = true;
+  const World real = generateWorld(cfg, labelSpace());
+  ASSERT_EQ(plain.objects.size(), real.objects.size());
+  float black = -1, white = -1;
+  for (std::size_t i = 0; i < real.objects.size(); ++i) {
+    const Material &a = plain.objects[i].material, &b = real.objects[i].material;
+    EXPECT_EQ(a.color, b.color);
+    EXPECT_EQ(plain.objects[i].mesh.vertices.size(), real.objects[i].mesh.vertices.size());
+    if (real.objects[i].kind == "ground") {
+      EXPECT_EQ(b.penetration_m, 0.0f);  // lawns stay solid
+    }
+    if (real.objects[i].class_id != labelSpace().id("car")) continue;
+    if (b.color == core::Rgb{22, 22, 22}) black = b.reflectivity;
+    if (b.color == core::Rgb{222, 222, 222}) white = b.reflectivity;
+  }
+  EXPECT_TRUE(worldConfigFromYaml("lidar_realism: true\n", "w.yaml").lidar_realism);
+  SEMFUSE_EXPECT_THROW_WITH(worldConfigFromYaml("lidar_realism: maybe\n", "w.yaml"), "field 'lidar_realism'");
+  ASSERT_GT(black, 0) << "no black car in the world";
+  ASSERT_GT(white, 0) << "no white car in the world";
+  EXPECT_LT(black, 0.15f);
+  EXPECT_GT(white, 0.65f);
+  // At 60 m, the reach of Eq. "rho / r^2": a black surface loses most returns, a white one few.
+  Material black_paint, white_wall;
+  black_paint.reflectivity = black;
+  white_wall.reflectivity = 0.8f;
+  World w;
+  w.objects = {wallAt(1, 60, black_paint)};
+  const double black_share = returnShare(w, 1, quietHdl64(), 2.0);
+  w.objects = {wallAt(1, 60, white_wall)};
+  const double white_share = returnShare(w, 1, quietHdl64(), 2.0);
+  EXPECT_LT(black_share, 0.5);
+  EXPECT_GT(white_share, 0.9);
+}
+
+TEST(LidarRealism, WindowsLoseReturnsWallsKeepThem) {
+  Material facade;
+  facade.reflectivity = 0.6f;
+  facade.pattern = Material::Pattern::kFacade;
+  facade.window_transmission = 0.8f;
+  World w;
+  w.objects = {wallAt(1, 12, facade)};
+  RayCaster rc(w);
+  const LidarModel m = quietHdl64();
+  const io::RangeScan scan = LidarSimulator(m).scan(rc, hover(1.7), geometry::SE3(), 0.0, 3);
+  Material solid = facade;
+  solid.window_transmission = 0;
+  w.objects = {wallAt(1, 12, solid)};
+  RayCaster rc_solid(w);
+  const io::RangeScan all = LidarSimulator(m).scan(rc_solid, hover(1.7), geometry::SE3(), 0.0, 3);
+  const geometry::SphericalProjection projection(m.projection());
+  std::size_t window = 0, window_kept = 0, wall = 0, wall_kept = 0;
+  const Eigen::Vector3f normal(-1, 0, 0);  // the face the sensor sees
+  for (int v = 0; v < all.height; ++v) for (int u = 0; u < all.width; ++u) {
+    const std::size_t k = static_cast<std::size_t>(v) * all.width + u;
+    if (all.range_m[k] <= 0) continue;
+    const Eigen::Vector3f p_W = projection.unproject(u, v, all.range_m[k]) + Eigen::Vector3f(0, 0, 1.7f);
+    const bool kept = scan.range_m[k] > 0;
+    if (facadeWindowAt(facade, p_W, normal)) {
+      ++window, window_kept += kept;
+    } else {
+      ++wall, wall_kept += kept;
+    }
+  }
+  ASSERT_GT(window, 300u);
+  ASSERT_GT(wall, 300u);
+  EXPECT_NEAR(static_cast<double>(window_kept) / window, 0.2, 0.05);
+  EXPECT_EQ(wall_kept, wall);
+}
+
+TEST(LidarRealism, FoliageReturnsFromInsideTheCrown) {
+  Material leaves;
+  leaves.reflectivity = 0.55f;
+  leaves.penetration_m = 0.3f;
+  World w;
+  w.objects = {wallAt(1, 10, leaves)};
+  RayCaster rc(w);
+  const LidarModel m = quietHdl64();
+  const io::RangeScan scan = LidarSimulator(m).scan(rc, hover(1.7), geometry::SE3(), 0.0, 5);
+  const core::PointCloud cloud = io::rangeScanToCloud(scan, m.stream(geometry::SE3()));
+  double depth_sum = 0;
+  std::size_t n = 0, in_front = 0;
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    if (cloud.labels[i] != 3) continue;
+    const Eigen::Vector3f& p = cloud.positions[i];
+    // The depth behind the face x = 10, along the ray.
+    const double depth = (p.x() - 10.0) * p.norm() / p.x();
+    in_front += depth < -0.005;  // the 4 mm range quantum
+    depth_sum += depth;
+    ++n;
+  }
+  ASSERT_GT(n, 2000u);
+  EXPECT_EQ(in_front, 0u);
+  EXPECT_NEAR(depth_sum / n, 0.3, 0.03);  // the exponential's mean
+}
+
+TEST(LidarRealism, MixedPixelsAppearOnlyAtDepthEdges) {
+  // A pole-like box 8 m away in front of a wall at 20 m: every return between the two
+  // surfaces lies next to the box's silhouette in its row.
+  Material m0;
+  m0.reflectivity = 0.8f;
+  World w;
+  w.objects = {wallAt(1, 20, m0)};
+  WorldObject post;
+  post.instance_id = 2;
+  post.class_id = 5;
+  post.material = m0;
+  post.mesh = makeBox({0.5, 2, 6});
+  post.mesh.transform(placeAt(8.25, 0, 0));
+  w.objects.push_back(post);
+  RayCaster rc(w);
+  const LidarModel base = quietHdl64();
+  LidarModel mixed = base.withRealism();
+  mixed.mixed_pixel_probability = 1.0;
+  const io::RangeScan plain = LidarSimulator(base).scan(rc, hover(1.7), geometry::SE3(), 0.0, 9);
+  const io::RangeScan scan = LidarSimulator(mixed).scan(rc, hover(1.7), geometry::SE3(), 0.0, 9);
+  const int W = scan.width;
+  std::size_t between = 0, at_edge = 0, moved = 0;
+  for (int v = 0; v < scan.height; ++v) {
+    for (int c = 0; c < W; ++c) {
+      const std::size_t k = static_cast<std::size_t>(v) * W + c;
+      if (scan.range_m[k] != plain.range_m[k]) ++moved;
+      auto jump = [&](int dc) {
+        const std::size_t j = static_cast<std::size_t>(v) * W + (c + dc + W) % W;
+        return plain.range_m[j] > 0 && plain.range_m[k] > 0 && std::abs(plain.range_m[j] - plain.range_m[k]) > 0.5f;
+      };
+      const bool edge = jump(-1) || jump(1);
+      // Neither on the post (x 8..8.5, ranges of 8-9 m here) nor on the wall (20 m and beyond).
+      const float r = scan.range_m[k];
+      const bool mid = r > 9.5f && r < 19.5f && plain.range_m[k] > 19.5f;
+      between += mid;
+      at_edge += mid && edge;
+      if (scan.range_m[k] != plain.range_m[k]) {
+        EXPECT_TRUE(edge) << "row " << v << " column " << c;
+      }
+    }
+  }
+  EXPECT_GT(between, 20u);
+  EXPECT_EQ(at_edge, between);
+  EXPECT_GT(moved, between);
+  // Off, the scan is the plain one; and the remission comes in KITTI's 0.01 steps (10 of the
+  // stored thousandths).
+  for (std::size_t k = 0; k < scan.intensity.size(); ++k) EXPECT_EQ(scan.intensity[k] % 10, 0) << k;
+  EXPECT_EQ(base.mixed_pixel_probability, 0.0);
+}
+
+TEST(LidarSim, RemissionFallsWithIncidenceAsModelled) {
+  // The remission response: rho^0.7 cos(i) (1 - 0.3 min(r / 60, 1)). On the flat ground seen
+  // from 2 m, a point's incidence cosine is its height over its range.
+  Material ground;
+  ground.reflectivity = 0.5f;
+  World w;
+  WorldObject o;
+  o.instance_id = 1;
+  o.class_id = 0;
+  o.material = ground;
+  o.mesh = makeQuad({-100, -100}, {100, 100}, 0.0f);
+  w.objects = {o};
+  RayCaster rc(w);
+  LidarModel m = quietHdl64();
+  const io::RangeScan scan = LidarSimulator(m).scan(rc, hover(2.0), geometry::SE3(), 0.0, 11);
+  const core::PointCloud cloud = io::rangeScanToCloud(scan, m.stream(geometry::SE3()));
+  ASSERT_GT(cloud.size(), 10000u);
+  double worst = 0;
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    const double r = cloud.positions[i].norm(), cos_i = 2.0 / r;
+    const double expected = std::pow(0.5, 0.7) * cos_i * (1 - 0.3 * std::min(r / 60, 1.0));
+    // The noise is 0.03 (1 sigma; Irwin-Hall tails end at 3.5 sigma).
+    worst = std::max(worst, std::abs(cloud.intensity[i] - expected));
+  }
+  EXPECT_LT(worst, 0.03 * 3.5 + 0.001);
+}
+
 TEST(LidarModel, ValidateNamesTheField) {
   LidarModel m = LidarModel::os0_128();
   m.columns_per_block = 30;
@@ -146,6 +365,11 @@ TEST(LidarModel, ValidateNamesTheField) {
   EXPECT_EQ(m.beam_elevations_deg.size(), 64u);
   EXPECT_DOUBLE_EQ(m.beam_elevations_deg.front(), 2.0);
   EXPECT_DOUBLE_EQ(m.beam_elevations_deg.back(), -24.9);
+  m.mixed_pixel_probability = 1.5;
+  SEMFUSE_EXPECT_THROW_WITH(m.validate(), "mixed_pixel_probability");
+  m = LidarModel::hdl64e();
+  m.remission_step = -0.01;
+  SEMFUSE_EXPECT_THROW_WITH(m.validate(), "remission_step");
 }
 
 }  // namespace
