@@ -16,16 +16,18 @@ using Scene = bench::CampusScene;
 /// Ten fixed instants along the default flight: every run measures the same views.
 const std::vector<double> kTimes = {1.0, 3.7, 6.4, 9.1, 11.8, 14.5, 17.2, 19.9, 22.6, 25.3};
 
-Scene& scene() {
-  static Scene s;
-  return s;
+Scene& scene(bool lidar_realism = false) {
+  static Scene plain(false), realism(true);
+  return lidar_realism ? realism : plain;
 }
 
+/// Args: columns, threads, and 1 for the world and sensor with lidar_realism.
 void BM_LidarScan(benchmark::State& state) {
   tbb::global_control threads(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(1)));
-  Scene& s = scene();
+  const bool realism = state.range(2) != 0;
+  Scene& s = scene(realism);
   const sim::SensorRig rig = sim::SensorRig::uav(static_cast<int>(state.range(0)));
-  const sim::LidarSimulator lidar(rig.lidar);
+  const sim::LidarSimulator lidar(realism ? rig.lidar.withRealism() : rig.lidar);
   for (auto _ : state) {
     for (double t : kTimes) {
       auto scan = lidar.scan(s.caster, s.flight, rig.T_B_L, t, 1);
@@ -37,7 +39,7 @@ void BM_LidarScan(benchmark::State& state) {
   state.counters["rays/s"] = benchmark::Counter(static_cast<double>(state.iterations()) * kTimes.size() * rig.lidar.columns * 128,
                                                 benchmark::Counter::kIsRate);
 }
-BENCHMARK(BM_LidarScan)->Args({1024, 1})->Args({1024, 2})->Args({2048, 2})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_LidarScan)->Args({1024, 1, 0})->Args({1024, 2, 0})->Args({2048, 2, 0})->Args({1024, 2, 1})->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_CameraFrame(benchmark::State& state) {
   tbb::global_control threads(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));

@@ -38,12 +38,16 @@ void LidarModel::validate() const {
   if (!(remission_step >= 0 && remission_step < 1)) bad("remission_step", "must be in [0, 1)");
   if (!(mixed_pixel_probability >= 0 && mixed_pixel_probability <= 1)) bad("mixed_pixel_probability", "must be in [0, 1]");
   if (!(mixed_pixel_jump_m > 0)) bad("mixed_pixel_jump_m", "must be > 0");
+  if (!(remission_incidence_weight >= 0 && remission_incidence_weight <= 1)) bad("remission_incidence_weight", "must be in [0, 1]");
 }
 
 LidarModel LidarModel::withRealism() const {
   LidarModel m = *this;
   m.mixed_pixel_probability = 0.5;
-  if (m.response == IntensityResponse::kVelodyneRemission) m.remission_step = 0.01;
+  if (m.response == IntensityResponse::kVelodyneRemission) {
+    m.remission_step = 0.01;
+    m.remission_incidence_weight = 0.2;
+  }
   return m;
 }
 
@@ -209,7 +213,10 @@ io::RangeScan LidarSimulator::scan(RayCaster& caster, const geometry::Trajectory
         intensity = 255.0 * rho * (0.6 + 0.4 * cos_i) * (1.0 + 0.05 * noise);
         intensity = std::clamp(std::round(intensity), 1.0, 255.0);
       } else {
-        const double rem = std::pow(rho, 0.7) * cos_i * (1.0 - 0.3 * std::min(range / 60.0, 1.0)) + 0.03 * noise;
+        const double r0 = mat.remission >= 0 ? mat.remission : std::pow(rho, 0.7);
+        const double w = m.remission_incidence_weight;
+        double rem = r0 * ((1.0 - w) + w * cos_i) * (1.0 - 0.3 * std::min(range / 60.0, 1.0)) + 0.03 * noise;
+        if (mat.remission_zero_share > 0 && hashUniform(seed ^ 0x27d4eb2f165667c5ull, key) < mat.remission_zero_share) rem = 0;
         const double stepped = m.remission_step > 0 ? m.remission_step * std::round(rem / m.remission_step) : rem;
         intensity = std::round(std::clamp(stepped, 0.0, 1.0) / m.intensity_scale);
       }

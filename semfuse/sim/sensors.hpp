@@ -19,7 +19,8 @@ enum class IntensityResponse {
   /// Ouster "reflectivity": calibrated, nearly range independent, weak incidence
   /// dependence, 8-bit: I = 255 rho (0.6 + 0.4 cos) (1 + 5 % noise).
   kOusterReflectivity,
-  /// Velodyne / KITTI remission in [0, 1]: I = rho^0.7 cos (1 - 0.3 min(r / 60, 1)) + noise,
+  /// Velodyne / KITTI remission in [0, 1]: I = r0 ((1 - w) + w cos) (1 - 0.3 min(r / 60, 1)) + noise,
+  /// r0 = rho^0.7 or the material's remission, w = LidarModel::remission_incidence_weight,
   /// stored in thousandths: a different wavelength, gain curve and range falloff.
   kVelodyneRemission,
 };
@@ -43,6 +44,10 @@ struct LidarModel {
   /// Steps of the stored remission (kVelodyneRemission): KITTI's HDL-64E files hold
   /// multiples of 0.01. 0: none beyond the storage's intensity_scale.
   double remission_step = 0.0;
+  /// How much the remission follows the incidence cosine: r0 ((1 - w) + w cos). 1: Lambert
+  /// (the presets); KITTI's remission varies far less (road at grazing incidence reads 0.25,
+  /// walls 0.36: docs/lidar.md).
+  double remission_incidence_weight = 1.0;
   /// Mixed pixels: where a beam's footprint straddles a depth edge (returns of neighbouring
   /// columns more than mixed_pixel_jump_m apart), the farther one comes back from a random
   /// range between the two surfaces with this probability (a single-return sensor averages
@@ -52,7 +57,8 @@ struct LidarModel {
 
   void validate() const;
   /// The model with the sensor effects of a realistic simulation (WorldConfig::lidar_realism):
-  /// mixed pixels at half the depth edges, and for a remission sensor KITTI's 0.01 steps.
+  /// mixed pixels at half the depth edges, and for a remission sensor KITTI's 0.01 steps and
+  /// an incidence weight of 0.2.
   LidarModel withRealism() const;
   geometry::SphericalProjectionConfig projection() const;
   io::LidarStream stream(const geometry::SE3& T_B_S) const;

@@ -28,6 +28,12 @@ struct Material {
   /// Share of the LiDAR rays that pass through a facade's windows (glass) and come back
   /// from nowhere the scan can see: lost returns. 0: windows return as the wall.
   float window_transmission = 0.0f;
+  /// What a remission sensor (an HDL-64E) reads on the surface at normal incidence and near
+  /// range; < 0: rho^0.7 of its reflectivity (the presets).
+  float remission = -1.0f;
+  /// Share of its returns whose remission reads 0: car paint mirrors most of the beam away
+  /// and the weak diffuse echo falls below the sensor's remission floor.
+  float remission_zero_share = 0.0f;
   float temperature_K = 293.0f;     ///< surface temperature in shade
   float sun_heating_K = 0.0f;       ///< extra temperature when facing the sun
 };

@@ -12,6 +12,7 @@
 #include "semfuse/core/error.hpp"
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/sim/random.hpp"
+#include "semfuse/sim/sensors.hpp"
 
 namespace semfuse::sim {
 
@@ -135,7 +136,7 @@ class Builder {
     o.class_id = space.id(cls);
     o.kind = kind;
     o.material = mat ? *mat : material(cls);
-    if (cfg.lidar_realism && kind != "ground") lidarRealism(cls, o.material);
+    if (cfg.lidar_realism) lidarRealism(cls, kind, o.instance_id, o.material);
     o.mesh = std::move(mesh);
     world.objects.push_back(std::move(o));
     return world.objects.back();
@@ -191,17 +192,35 @@ class Builder {
   }
 
   /// WorldConfig::lidar_realism: what a LiDAR meets on a surface beyond one reflectivity per
-  /// class. Draws no random numbers: the world is the same with and without.
-  static void lidarRealism(const std::string& cls, Material& m) {
-    if (cls == "vegetation") {
+  /// class. Draws nothing from the world's generator: the world is the same with and without.
+  void lidarRealism(const std::string& cls, const std::string& kind, std::uint32_t instance_id, Material& m) const {
+    if (cls == "vegetation" && kind != "ground") {
       m.penetration_m = 0.3f;  // crowns and hedges: returns from a few decimetres inside
     } else if (cls == "building") {
       m.window_transmission = 0.8f;
     } else if (cls == "car" || cls == "truck") {
       // Paint at the LiDAR's near infrared roughly as bright as in the visible: a black car
-      // about 0.1, a white one about 0.75.
+      // about 0.1, a white one about 0.7 (what the returns' detection follows).
       const float luma = (0.299f * m.color[0] + 0.587f * m.color[1] + 0.114f * m.color[2]) / 255.0f;
       m.reflectivity = 0.05f + 0.75f * luma;
+    }
+    // The remission an HDL-64E reads, calibrated on the real KITTI object frames' scans with
+    // their camera pseudo-labels (never SemanticKITTI's labels; docs/lidar.md): the non-zero
+    // readings' median is 0.25-0.36 for every class, divided here by the model's incidence
+    // and range factors at the class's typical geometry; what differs by class is the share
+    // read as exactly 0 (car paint half its points). Each object varies by +-15 %.
+    struct Remission {
+      const char* cls;
+      float r0, zero_share;
+    };
+    static constexpr Remission kRemission[] = {{"road", 0.32f, 0.08f},     {"sidewalk", 0.34f, 0.01f}, {"building", 0.42f, 0.09f},
+                                               {"barrier", 0.35f, 0.19f},  {"pole", 0.37f, 0.12f},     {"vegetation", 0.40f, 0.14f},
+                                               {"terrain", 0.42f, 0.02f},  {"car", 0.36f, 0.50f},      {"truck", 0.35f, 0.11f}};
+    for (const Remission& r : kRemission) {
+      if (cls != r.cls) continue;
+      const double jitter = 0.85 + 0.3 * hashUniform(deriveSeed(cfg.seed, 17, instance_id), 0);
+      m.remission = static_cast<float>(r.r0 * jitter);
+      m.remission_zero_share = r.zero_share;
     }
   }
 

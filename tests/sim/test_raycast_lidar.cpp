@@ -195,6 +195,11 @@ TEST(LidarRealism, ABlackCarDropsMoreReturnsThanAWhiteWallAtTheSameRange) {
     if (real.objects[i].kind == "ground") {
       EXPECT_EQ(b.penetration_m, 0.0f);  // lawns stay solid
     }
+    EXPECT_LT(a.remission, 0.0f);  // the presets: rho^0.7
+    if (real.objects[i].class_id == labelSpace().id("road")) {
+      EXPECT_NEAR(b.remission, 0.32f, 0.32f * 0.15f + 1e-6f);
+      EXPECT_EQ(b.remission_zero_share, 0.08f);
+    }
     if (real.objects[i].class_id != labelSpace().id("car")) continue;
     if (b.color == core::Rgb{22, 22, 22}) black = b.reflectivity;
     if (b.color == core::Rgb{222, 222, 222}) white = b.reflectivity;
@@ -354,6 +359,29 @@ TEST(LidarSim, RemissionFallsWithIncidenceAsModelled) {
     worst = std::max(worst, std::abs(cloud.intensity[i] - expected));
   }
   EXPECT_LT(worst, 0.03 * 3.5 + 0.001);
+  // With realism: a weak incidence dependence, r0 (0.8 + 0.2 cos), a material's own r0, a
+  // share read as 0 and the 0.01 steps.
+  o.material.remission = 0.4f;
+  o.material.remission_zero_share = 0.5f;
+  w.objects = {o};
+  RayCaster rc_real(w);
+  const LidarModel real = m.withRealism();
+  const io::RangeScan real_scan = LidarSimulator(real).scan(rc_real, hover(2.0), geometry::SE3(), 0.0, 11);
+  const core::PointCloud real_cloud = io::rangeScanToCloud(real_scan, real.stream(geometry::SE3()));
+  ASSERT_GT(real_cloud.size(), 10000u);
+  std::size_t zeros = 0;
+  worst = 0;
+  for (std::size_t i = 0; i < real_cloud.size(); ++i) {
+    if (real_cloud.intensity[i] == 0) {
+      ++zeros;
+      continue;
+    }
+    const double r = real_cloud.positions[i].norm(), cos_i = 2.0 / r;
+    const double expected = 0.4 * (0.8 + 0.2 * cos_i) * (1 - 0.3 * std::min(r / 60, 1.0));
+    worst = std::max(worst, std::abs(real_cloud.intensity[i] - expected));
+  }
+  EXPECT_LT(worst, 0.03 * 3.5 + 0.005 + 0.001);
+  EXPECT_NEAR(static_cast<double>(zeros) / real_cloud.size(), 0.5, 0.03);
 }
 
 TEST(LidarModel, ValidateNamesTheField) {
