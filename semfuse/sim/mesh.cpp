@@ -94,6 +94,29 @@ TriangleMesh makeGableRoof(const Eigen::Vector2f& s, float h) {
   return m;
 }
 
+TriangleMesh makeExtrudedProfile(const std::vector<Eigen::Vector2f>& xz, float width) {
+  TriangleMesh m;
+  const int n = static_cast<int>(xz.size());
+  const float y = 0.5f * width;
+  Eigen::Vector2f centre = Eigen::Vector2f::Zero();
+  for (const auto& p : xz) {
+    m.vertices.emplace_back(p.x(), -y, p.y());  // 2 i: the side at -y
+    m.vertices.emplace_back(p.x(), y, p.y());   // 2 i + 1: the side at +y
+    centre += p / static_cast<float>(n);
+  }
+  const int front = 2 * n, back = 2 * n + 1;
+  m.vertices.emplace_back(centre.x(), -y, centre.y());
+  m.vertices.emplace_back(centre.x(), y, centre.y());
+  for (int i = 0; i < n; ++i) {
+    const int j = (i + 1) % n;
+    m.triangles.emplace_back(2 * i, 2 * j + 1, 2 * j);      // the band between the sides
+    m.triangles.emplace_back(2 * i, 2 * i + 1, 2 * j + 1);
+    m.triangles.emplace_back(front, 2 * i, 2 * j);           // the sides, as fans
+    m.triangles.emplace_back(back, 2 * j + 1, 2 * i + 1);
+  }
+  return m;
+}
+
 TriangleMesh makeQuad(const Eigen::Vector2f& lo, const Eigen::Vector2f& hi, float z) {
   TriangleMesh m;
   m.vertices = {{lo.x(), lo.y(), z}, {hi.x(), lo.y(), z}, {hi.x(), hi.y(), z}, {lo.x(), hi.y(), z}};

@@ -32,6 +32,9 @@ TriangleMesh makeEllipsoid(const Eigen::Vector3f& radii, int subdivisions = 2);
 /// eaves at z = 0 and the ridge at z = height.
 TriangleMesh makeGableRoof(const Eigen::Vector2f& size, float height);
 /// A horizontal rectangle at height z with normal +z.
+/// A side profile in the x-z plane (counter-clockwise seen from -y, star-shaped about its
+/// vertices' mean) extruded over y in [-width / 2, width / 2]; outward normals.
+TriangleMesh makeExtrudedProfile(const std::vector<Eigen::Vector2f>& xz, float width);
 TriangleMesh makeQuad(const Eigen::Vector2f& min, const Eigen::Vector2f& max, float z);
 
 /// A pose on the ground: translation (x, y, z) and yaw about z.

@@ -335,13 +335,23 @@ TriangleMesh wheel(float x, float y, float r, float w) {
   return m;
 }
 
-TriangleMesh carMesh(Rng& rng) {
+/// A car: two boxes (the presets), or with WorldConfig::lidar_realism a car's side profile
+/// (bumpers, a hood sloping to the windshield, a 1.45 m roof, the rear window and trunk)
+/// extruded across its width. The same random draws either way.
+TriangleMesh carMesh(Rng& rng, bool shaped) {
   const float l = static_cast<float>(rng.uniform(3.9, 4.8)), w = static_cast<float>(rng.uniform(1.7, 1.9));
-  TriangleMesh m = makeBox({l, w, 0.75f});
-  m.transform(SE3::fromYawPitchRoll(0, 0, 0, {0, 0, 0.3}));
-  TriangleMesh cabin = makeBox({0.55f * l, w - 0.15f, 0.55f});
-  cabin.transform(SE3::fromYawPitchRoll(0, 0, 0, {-0.08 * l, 0, 1.05}));
-  m.append(cabin);
+  TriangleMesh m;
+  if (shaped) {
+    m = makeExtrudedProfile({{-0.5f * l, 0.3f}, {0.5f * l, 0.3f}, {0.5f * l, 0.68f}, {0.46f * l, 0.82f}, {0.2f * l, 0.95f},
+                             {-0.05f * l, 1.45f}, {-0.3f * l, 1.45f}, {-0.43f * l, 1.02f}, {-0.5f * l, 0.95f}},
+                            w);
+  } else {
+    m = makeBox({l, w, 0.75f});
+    m.transform(SE3::fromYawPitchRoll(0, 0, 0, {0, 0, 0.3}));
+    TriangleMesh cabin = makeBox({0.55f * l, w - 0.15f, 0.55f});
+    cabin.transform(SE3::fromYawPitchRoll(0, 0, 0, {-0.08 * l, 0, 1.05}));
+    m.append(cabin);
+  }
   for (float sx : {-1.0f, 1.0f})
     for (float sy : {-1.0f, 1.0f}) m.append(wheel(sx * 0.33f * l, sy * 0.5f * w - (sy > 0 ? 0.2f : 0.0f), 0.32f, 0.2f));
   return m;
@@ -595,7 +605,7 @@ void campusStreets(Builder& b, const CampusLayout& L) {
       const double y = side < 2 ? blk.cy + along : blk.cy + (side == 2 ? -off : off);
       const double yaw = side < 2 ? M_PI / 2 : 0.0;
       if (rng.chance(0.15)) b.add("truck", "parked-truck", b.placed(truckMesh(rng), placeAt(x, y, 0, yaw)));
-      else b.add("car", "parked-car", b.placed(carMesh(rng), placeAt(x, y, 0, yaw)));
+      else b.add("car", "parked-car", b.placed(carMesh(rng, c.lidar_realism), placeAt(x, y, 0, yaw)));
     }
   }
 }
@@ -614,7 +624,7 @@ void campusTraffic(Builder& b, const CampusLayout& L) {
     const bool truck = n >= c.moving_cars;
     MotionPath p = rectRoute(blk.cx, blk.cy, h, h, true, truck ? rng.uniform(3, 6) : rng.uniform(4, 8), rng.uniform());
     if (truck) b.addMoving("truck", "moving-truck", truckMesh(rng), std::move(p));
-    else b.addMoving("car", "moving-car", carMesh(rng), std::move(p));
+    else b.addMoving("car", "moving-car", carMesh(rng, c.lidar_realism), std::move(p));
   }
   for (int n = 0; n < c.persons; ++n) {
     const Block& blk = randomBlock();
@@ -712,7 +722,7 @@ void disaster(Builder& b) {
   b.add("truck", "parked-truck", b.placed(truckMesh(rng), placeAt(-half * 0.5, road_h + 6, 0, 0.1)));
   for (int k = 0; k < 6; ++k) {
     const double x = rng.uniform(-half + 10, half - 10), y = (k % 2 ? 1 : -1) * rng.uniform(road_h + 5, half - 10);
-    TriangleMesh car = carMesh(rng);
+    TriangleMesh car = carMesh(rng, c.lidar_realism);
     const bool overturned = rng.chance(0.3);
     car.transform(SE3::fromYawPitchRoll(rng.uniform(0, 6.3), 0, overturned ? M_PI : 0.0, {x, y, overturned ? 1.7 : 0.0}));
     b.add("car", overturned ? "overturned-car" : "parked-car", std::move(car));
@@ -739,7 +749,7 @@ void disaster(Builder& b) {
     p.waypoints = {{-run, -lane}, {run, -lane}, {run, lane}, {-run, lane}};
     p.speed_mps = k < c.moving_cars ? rng.uniform(4, 7) : rng.uniform(2, 4);
     p.start_offset_m = rng.uniform() * p.length();
-    if (k < c.moving_cars) b.addMoving("car", "moving-car", carMesh(rng), p);
+    if (k < c.moving_cars) b.addMoving("car", "moving-car", carMesh(rng, c.lidar_realism), p);
     else b.addMoving("truck", "moving-truck", truckMesh(rng), p);
   }
   for (int k = 0; k < c.persons; ++k) {

@@ -34,11 +34,12 @@ struct WorldConfig {
   /// little down (Builder::reliefAt). Flat, only the surface's class and intensity tell a
   /// road from a lawn; on a real street its height and roughness do too.
   bool ground_relief = false;
-  /// A LiDAR's view of the world with realism (off in the presets): foliage the beam enters
+  /// The world and sensor as a LiDAR network meets them on a real street (off in the
+  /// presets; docs/simulator.md): cars shaped as cars, foliage the beam enters
   /// (Material::penetration_m), windows it passes (window_transmission), car paint whose
-  /// reflectivity follows its colour (black cars drop returns), and on the sensor mixed
-  /// pixels at depth edges and the remission's steps (LidarModel::withRealism). The camera
-  /// sees the same world.
+  /// reflectivity follows its colour, the remission calibrated on real KITTI scans
+  /// (Material::remission, remission_zero_share), and on the sensor mixed pixels at depth
+  /// edges and the remission's steps (LidarModel::withRealism).
   bool lidar_realism = false;
   /// Throws std::invalid_argument naming the field.
   void validate() const;

@@ -178,6 +178,31 @@ double returnShare(const World& w, std::uint32_t id, LidarModel m, double z) {
   return hit ? static_cast<double>(returned) / hit : 0.0;
 }
 
+TEST(Mesh, ExtrudedProfileIsClosedWithOutwardNormals) {
+  // An L-shaped (star-shaped) profile: its volume by the divergence theorem is the profile's
+  // area times the width, positive only if every normal points out.
+  const std::vector<Eigen::Vector2f> profile = {{0, 0}, {2, 0}, {2, 1}, {1, 1}, {1, 2}, {0, 2}};
+  const TriangleMesh m = makeExtrudedProfile(profile, 0.5f);
+  double volume = 0;
+  for (const auto& t : m.triangles) {
+    volume += m.vertices[t[0]].cast<double>().dot(m.vertices[t[1]].cast<double>().cross(m.vertices[t[2]].cast<double>())) / 6.0;
+  }
+  EXPECT_NEAR(volume, 3.0 * 0.5, 1e-6);
+  EXPECT_NEAR(m.area(), 2 * 3.0 + 8.0 * 0.5, 1e-5);  // two sides and the band (perimeter 8)
+  // With realism, a car is shaped as one: a roof at 1.45 m, a hood lower than it.
+  WorldConfig cfg = presetWorldConfig("campus", 4);
+  cfg.size_m = 120;
+  cfg.lidar_realism = true;
+  const World w = generateWorld(cfg, labelSpace());
+  std::size_t cars = 0;
+  for (const auto& o : w.objects) {
+    if (o.kind != "moving-car") continue;
+    ++cars;
+    EXPECT_NEAR(o.mesh.bounds().second.z(), 1.45f, 1e-4f);
+  }
+  EXPECT_GT(cars, 0u);
+}
+
 TEST(LidarRealism, ABlackCarDropsMoreReturnsThanAWhiteWallAtTheSameRange) {
   // lidar_realism gives car paint a reflectivity by its colour; the generated world is
   // otherwise the same (no random numbers drawn for it).
@@ -191,7 +216,9 @@ TEST(LidarRealism, ABlackCarDropsMoreReturnsThanAWhiteWallAtTheSameRange) {
   for (std::size_t i = 0; i < real.objects.size(); ++i) {
     const Material &a = plain.objects[i].material, &b = real.objects[i].material;
     EXPECT_EQ(a.color, b.color);
-    EXPECT_EQ(plain.objects[i].mesh.vertices.size(), real.objects[i].mesh.vertices.size());
+    if (real.objects[i].class_id != labelSpace().id("car")) {  // cars are shaped (above)
+      EXPECT_EQ(plain.objects[i].mesh.vertices, real.objects[i].mesh.vertices);
+    }
     if (real.objects[i].kind == "ground") {
       EXPECT_EQ(b.penetration_m, 0.0f);  // lawns stay solid
     }
