@@ -162,12 +162,25 @@ LidarModel quietHdl64() {
   return m;
 }
 
+/// One scan of world `w` from a sensor hovering at height z.
+io::RangeScan scanOf(const World& w, const LidarModel& m, double z, std::uint64_t seed) {
+  RayCaster rc(w);
+  return LidarSimulator(m).scan(rc, hover(z), geometry::SE3(), 0.0, seed);
+}
+
+/// The 120 m campus of seed 4, with or without lidar_realism.
+World smallCampus(bool lidar_realism) {
+  WorldConfig cfg = presetWorldConfig("campus", 4);
+  cfg.size_m = 120;
+  cfg.lidar_realism = lidar_realism;
+  return generateWorld(cfg, labelSpace());
+}
+
 /// The share of returns among the rays that hit instance `id` in a scan made without drop-out.
 double returnShare(const World& w, std::uint32_t id, LidarModel m, double z) {
-  RayCaster rc(w);
-  const io::RangeScan scan = LidarSimulator(m).scan(rc, hover(z), geometry::SE3(), 0.0, 7);
+  const io::RangeScan scan = scanOf(w, m, z, 7);
   m.detection_range_m = 1e4;  // every ray that hits comes back
-  const io::RangeScan all = LidarSimulator(m).scan(rc, hover(z), geometry::SE3(), 0.0, 7);
+  const io::RangeScan all = scanOf(w, m, z, 7);
   std::size_t hit = 0, returned = 0;
   for (std::size_t k = 0; k < all.instance.size(); ++k) {
     if (all.instance[k] != id) continue;
@@ -190,10 +203,7 @@ TEST(Mesh, ExtrudedProfileIsClosedWithOutwardNormals) {
   EXPECT_NEAR(volume, 3.0 * 0.5, 1e-6);
   EXPECT_NEAR(m.area(), 2 * 3.0 + 8.0 * 0.5, 1e-5);  // two sides and the band (perimeter 8)
   // With realism, a car is shaped as one: a roof at 1.45 m, a hood lower than it.
-  WorldConfig cfg = presetWorldConfig("campus", 4);
-  cfg.size_m = 120;
-  cfg.lidar_realism = true;
-  const World w = generateWorld(cfg, labelSpace());
+  const World w = smallCampus(true);
   std::size_t cars = 0;
   for (const auto& o : w.objects) {
     if (o.kind != "moving-car") continue;
@@ -206,11 +216,7 @@ TEST(Mesh, ExtrudedProfileIsClosedWithOutwardNormals) {
 TEST(LidarRealism, ABlackCarDropsMoreReturnsThanAWhiteWallAtTheSameRange) {
   // lidar_realism gives car paint a reflectivity by its colour; the generated world is
   // otherwise the same (no random numbers drawn for it).
-  WorldConfig cfg = presetWorldConfig("campus", 4);
-  cfg.size_m = 120;
-  const World plain = generateWorld(cfg, labelSpace());
-  cfg.lidar_realism = true;
-  const World real = generateWorld(cfg, labelSpace());
+  const World plain = smallCampus(false), real = smallCampus(true);
   ASSERT_EQ(plain.objects.size(), real.objects.size());
   float black = -1, white = -1;
   for (std::size_t i = 0; i < real.objects.size(); ++i) {
@@ -257,14 +263,12 @@ TEST(LidarRealism, WindowsLoseReturnsWallsKeepThem) {
   facade.window_transmission = 0.8f;
   World w;
   w.objects = {wallAt(1, 12, facade)};
-  RayCaster rc(w);
   const LidarModel m = quietHdl64();
-  const io::RangeScan scan = LidarSimulator(m).scan(rc, hover(1.7), geometry::SE3(), 0.0, 3);
+  const io::RangeScan scan = scanOf(w, m, 1.7, 3);
   Material solid = facade;
   solid.window_transmission = 0;
   w.objects = {wallAt(1, 12, solid)};
-  RayCaster rc_solid(w);
-  const io::RangeScan all = LidarSimulator(m).scan(rc_solid, hover(1.7), geometry::SE3(), 0.0, 3);
+  const io::RangeScan all = scanOf(w, m, 1.7, 3);
   const geometry::SphericalProjection projection(m.projection());
   std::size_t window = 0, window_kept = 0, wall = 0, wall_kept = 0;
   const Eigen::Vector3f normal(-1, 0, 0);  // the face the sensor sees
@@ -291,9 +295,8 @@ TEST(LidarRealism, FoliageReturnsFromInsideTheCrown) {
   leaves.penetration_m = 0.3f;
   World w;
   w.objects = {wallAt(1, 10, leaves)};
-  RayCaster rc(w);
   const LidarModel m = quietHdl64();
-  const io::RangeScan scan = LidarSimulator(m).scan(rc, hover(1.7), geometry::SE3(), 0.0, 5);
+  const io::RangeScan scan = scanOf(w, m, 1.7, 5);
   const core::PointCloud cloud = io::rangeScanToCloud(scan, m.stream(geometry::SE3()));
   double depth_sum = 0;
   std::size_t n = 0, in_front = 0;
@@ -325,12 +328,10 @@ TEST(LidarRealism, MixedPixelsAppearOnlyAtDepthEdges) {
   post.mesh = makeBox({0.5, 2, 6});
   post.mesh.transform(placeAt(8.25, 0, 0));
   w.objects.push_back(post);
-  RayCaster rc(w);
   const LidarModel base = quietHdl64();
   LidarModel mixed = base.withRealism();
   mixed.mixed_pixel_probability = 1.0;
-  const io::RangeScan plain = LidarSimulator(base).scan(rc, hover(1.7), geometry::SE3(), 0.0, 9);
-  const io::RangeScan scan = LidarSimulator(mixed).scan(rc, hover(1.7), geometry::SE3(), 0.0, 9);
+  const io::RangeScan plain = scanOf(w, base, 1.7, 9), scan = scanOf(w, mixed, 1.7, 9);
   const int W = scan.width;
   std::size_t between = 0, at_edge = 0, moved = 0;
   for (int v = 0; v < scan.height; ++v) {
@@ -373,9 +374,8 @@ TEST(LidarSim, RemissionFallsWithIncidenceAsModelled) {
   o.material = ground;
   o.mesh = makeQuad({-100, -100}, {100, 100}, 0.0f);
   w.objects = {o};
-  RayCaster rc(w);
   LidarModel m = quietHdl64();
-  const io::RangeScan scan = LidarSimulator(m).scan(rc, hover(2.0), geometry::SE3(), 0.0, 11);
+  const io::RangeScan scan = scanOf(w, m, 2.0, 11);
   const core::PointCloud cloud = io::rangeScanToCloud(scan, m.stream(geometry::SE3()));
   ASSERT_GT(cloud.size(), 10000u);
   double worst = 0;
@@ -391,9 +391,8 @@ TEST(LidarSim, RemissionFallsWithIncidenceAsModelled) {
   o.material.remission = 0.4f;
   o.material.remission_zero_share = 0.5f;
   w.objects = {o};
-  RayCaster rc_real(w);
   const LidarModel real = m.withRealism();
-  const io::RangeScan real_scan = LidarSimulator(real).scan(rc_real, hover(2.0), geometry::SE3(), 0.0, 11);
+  const io::RangeScan real_scan = scanOf(w, real, 2.0, 11);
   const core::PointCloud real_cloud = io::rangeScanToCloud(real_scan, real.stream(geometry::SE3()));
   ASSERT_GT(real_cloud.size(), 10000u);
   std::size_t zeros = 0;
