@@ -23,17 +23,20 @@
 # the agreement with that frame's own pseudo-labels (at 0.8), as a user without labels could.
 # Usage: scripts/real-labelprop.sh [OUT]   (default out/real-labelprop; needs data/lidar-real
 #   from `GRASS_CLASS=terrain GROUND_RELIEF=true scripts/make-lidar-data.sh data/lidar-real`)
+# INIT: the network fine-tuned (default the committed source_hdl64_real); SIM_DATA: the
+# simulated drives of the mix arms (default data/lidar-real/source).
 # About 4 minutes an arm and a fold on 2 cores. Writes OUT/summary.md (and OUT/loo.md).
 set -euo pipefail
 out=${1:-out/real-labelprop}
 semfuse=${SEMFUSE:-build/apps/semfuse}
 shared=${SHARED:-../shared}
 init=${INIT:-models/lidar/source_hdl64_real/best.pt}
+sim_data=${SIM_DATA:-data/lidar-real/source}  # the simulated drives of the "mix" arms
 config=config/train/real_labelprop_hdl64.yaml
 arms=${ARMS:-sim-only frame-000008 frames-2 frames-4 frames-4-c0.5 frames-4-c0.95 frames-4-real-only real-only-c0.5 frames-4-missing frames-4-long real-only-missing}
 loo_arms=${LOO_ARMS-frames-4 frames-4-real-only real-only-c0.5 real-only-missing}
 [ -x "$semfuse" ] || { echo "real-labelprop: $semfuse not built (run make build)" >&2; exit 2; }
-[ -d data/lidar-real/source ] || { echo "real-labelprop: data/lidar-real missing (see the usage line)" >&2; exit 2; }
+[ -d "$sim_data" ] || { echo "real-labelprop: $sim_data missing (see the usage line)" >&2; exit 2; }
 [ -d "$shared/data/kitti_object_more" ] || { echo "real-labelprop: $shared/data not found" >&2; exit 2; }
 k=$shared/data
 frame=("$k/kitti_object_000008/000008" "$k/kitti_object_more/000001" "$k/kitti_object_more/000003" "$k/kitti_object_more/000005")
@@ -74,7 +77,7 @@ arm_config() {  # dir recipe-frames confidence mix epochs extra [held]
     frames=$(echo ",$frames," | sed "s/,$held,/,/; s/^,//; s/,$//")
     val="val:\n  - {root: $(pseudo "$held" 0.8)}"
   fi
-  [ "$mix" = mix ] && sim='  - {root: data/lidar-real/source, sequences: ["00", "01", "02", "03", "04"], scans: 300}'
+  [ "$mix" = mix ] && sim="  - {root: $sim_data, sequences: [\"00\", \"01\", \"02\", \"03\", \"04\"], scans: 300}"
   if [ "$frames" != - ]; then
     local n; n=$(echo "$frames" | tr ',' '\n' | wc -l)
     local repeat=100
