@@ -1,7 +1,8 @@
 // `semfuse range-image`: the LiDAR network's input for a real scan, as pictures. A KITTI
 // .bin (HDL-64E, with its SemanticKITTI .label when given) or an Ouster pcap with its
 // metadata JSON goes through the range-image pipeline (Eq. 18, optional 2x subsampling);
-// writes the range image and, with labels, the class image as PNG.
+// writes the range image and, with labels, the class image as PNG, and where the scan's
+// beams are known its beam table as measured (CSV).
 #include <iostream>
 
 #include "commands.hpp"
@@ -28,7 +29,9 @@ void addRangeImageCommand(CLI::App& app, const GlobalOptions& global) {
     const workflows::ScanFile scan = workflows::loadScanFile(in, *metadata, *labels, space);
     const workflows::RangeImagePictures p = workflows::writeRangeImages(scan, *subsample, *out, in.stem().string(), space);
     std::cout << in.stem().string() << ": " << scan.cloud.size() << " points, " << p.width << "x" << p.height << " pixels, " << p.projected
-              << " projected, " << p.occluded << " lost the z-buffer\n";
+              << " projected, " << p.occluded << " lost the z-buffer";
+    if (p.beams) std::cout << "; " << p.beams << " beams measured";
+    std::cout << "\n";
     for (const auto& f : p.written) std::cout << f.string() << "\n";
   });
 }

@@ -39,6 +39,34 @@ core::PointCloud readKittiBin(const std::filesystem::path& path) {
   return cloud;
 }
 
+namespace {
+
+std::vector<BeamElevation> beamElevationsOf(const core::PointCloud& cloud, const std::vector<std::uint16_t>& ring, int beams) {
+  std::vector<std::vector<float>> elevation(static_cast<std::size_t>(beams));
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    const Eigen::Vector3f& p = cloud.positions[i];
+    const float r = p.norm();
+    if (r > 0) elevation[ring[i]].push_back(std::asin(p.z() / r));
+  }
+  std::vector<BeamElevation> table(elevation.size());
+  for (std::size_t b = 0; b < elevation.size(); ++b) {
+    std::vector<float>& e = elevation[b];
+    table[b].points = e.size();
+    if (e.empty()) continue;
+    auto quantile = [&e](double q) {
+      const auto k = std::min(static_cast<std::ptrdiff_t>(q * static_cast<double>(e.size())), static_cast<std::ptrdiff_t>(e.size()) - 1);
+      std::nth_element(e.begin(), e.begin() + k, e.end());
+      return static_cast<double>(e[static_cast<std::size_t>(k)]);
+    };
+    table[b].median_rad = quantile(0.5);
+    table[b].p10_rad = quantile(0.1);
+    table[b].p90_rad = quantile(0.9);
+  }
+  return table;
+}
+
+}  // namespace
+
 bool recoverRingsFromOrder(core::PointCloud& cloud, int beams) {
   const std::size_t n = cloud.size();
   if (beams < 2 || n < 8 * static_cast<std::size_t>(beams)) return false;
@@ -70,22 +98,19 @@ bool recoverRingsFromOrder(core::PointCloud& cloud, int beams) {
   }
   if (beam + 1 != beams) return false;
   // Each beam's median elevation must lie below the one before.
-  std::vector<std::vector<float>> elevation(static_cast<std::size_t>(beams));
-  for (std::size_t i = 0; i < n; ++i) {
-    const Eigen::Vector3f& p = cloud.positions[i];
-    const float r = p.norm();
-    if (r > 0) elevation[ring[i]].push_back(std::asin(p.z() / r));
-  }
-  float above = std::numeric_limits<float>::infinity();
-  for (auto& e : elevation) {
-    if (e.empty()) return false;
-    std::nth_element(e.begin(), e.begin() + static_cast<std::ptrdiff_t>(e.size() / 2), e.end());
-    const float median = e[e.size() / 2];
-    if (!(median < above)) return false;
-    above = median;
+  double above = std::numeric_limits<double>::infinity();
+  for (const BeamElevation& e : beamElevationsOf(cloud, ring, beams)) {
+    if (e.points == 0 || !(e.median_rad < above)) return false;
+    above = e.median_rad;
   }
   cloud.ring = std::move(ring);
   return true;
+}
+
+std::vector<BeamElevation> beamElevations(const core::PointCloud& cloud) {
+  if (!cloud.hasRings()) return {};
+  const int beams = *std::max_element(cloud.ring.begin(), cloud.ring.end()) + 1;
+  return beamElevationsOf(cloud, cloud.ring, beams);
 }
 
 void writeKittiBin(const std::filesystem::path& path, const core::PointCloud& cloud) {

@@ -40,6 +40,16 @@ core::PointCloud readKittiBin(const std::filesystem::path& path);
 /// counted from the scan's first point). Kept only when consistent: `beams` beams, their median elevations falling
 /// from the first beam to the last. Returns whether cloud.ring was set (else it is left).
 bool recoverRingsFromOrder(core::PointCloud& cloud, int beams);
+
+/// Elevation of one beam's points: a sensor's beam table, measured.
+struct BeamElevation {
+  std::size_t points = 0;
+  double median_rad = 0, p10_rad = 0, p90_rad = 0;  ///< median, 10th and 90th percentile
+};
+/// Per beam, 0 to the largest ring, of a cloud whose rings are set (a beam without points
+/// has points = 0). On a real HDL-64E one laser's elevations spread over about 0.5 degrees:
+/// its mounting offsets and the car's tilt (docs/lidar.md).
+std::vector<BeamElevation> beamElevations(const core::PointCloud& cloud);
 void writeKittiBin(const std::filesystem::path& path, const core::PointCloud& cloud);
 
 /// One SemanticKITTI label entry.

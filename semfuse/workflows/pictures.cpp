@@ -2,8 +2,14 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include <cmath>
+#include <iomanip>
+#include <sstream>
+
 #include "semfuse/eval/pictures.hpp"
+#include "semfuse/io/file_util.hpp"
 #include "semfuse/io/image_io.hpp"
+#include "semfuse/io/kitti.hpp"
 #include "semfuse/perception/range_image_input.hpp"
 #include "semfuse/perception/thermal_agc.hpp"
 
@@ -60,7 +66,7 @@ RangeImagePictures writeRangeImages(const ScanFile& scan, int subsample, const f
   const perception::RangeImagePipeline pipeline(cfg);
   const perception::RangeInput ri = pipeline.prepare(cloud);
   const fs::path dir(out);
-  RangeImagePictures r{ri.width, ri.height, ri.image.num_projected, ri.image.num_occluded, {}};
+  RangeImagePictures r{ri.width, ri.height, ri.image.num_projected, ri.image.num_occluded, 0, {}};
   // Wide, flat images: rows are stretched so that the picture is readable.
   const int scale = std::max(1, 256 / ri.height);
   auto save = [&](const std::string& name, const cv::Mat& img) {
@@ -79,6 +85,20 @@ RangeImagePictures writeRangeImages(const ScanFile& scan, int subsample, const f
       }
     }
     save(stem + "_labels.png", eval::colorizeLabels(lab, space));
+  }
+  // The beam table as measured: what a simulated sensor's beam_elevations_deg can be set to.
+  const std::vector<io::BeamElevation> beams = io::beamElevations(cloud);
+  if (!beams.empty()) {
+    std::ostringstream csv;
+    csv << "beam,points,median_deg,p10_deg,p90_deg\n" << std::fixed << std::setprecision(4);
+    constexpr double kDeg = 180.0 / M_PI;
+    for (std::size_t b = 0; b < beams.size(); ++b) {
+      csv << b << "," << beams[b].points << "," << beams[b].median_rad * kDeg << "," << beams[b].p10_rad * kDeg << ","
+          << beams[b].p90_rad * kDeg << "\n";
+    }
+    io::atomicWriteText(dir / (stem + "_beams.csv"), csv.str());
+    r.written.push_back(dir / (stem + "_beams.csv"));
+    r.beams = beams.size();
   }
   return r;
 }

@@ -20,7 +20,10 @@ std::vector<std::filesystem::path> writePreview(const io::Sequence& sequence, st
 struct RangeImagePictures {
   int width = 0, height = 0;
   std::size_t projected = 0, occluded = 0;  ///< points with a pixel, and those that lost the z-buffer
-  std::vector<std::filesystem::path> written;  ///< OUT/STEM_range.png, and STEM_labels.png with labels
+  std::size_t beams = 0;  ///< beams measured (the scan's rings known), 0 where not
+  /// OUT/STEM_range.png, STEM_labels.png with labels, and with the rings known
+  /// STEM_beams.csv: each beam's points and elevation (median, 10th and 90th percentile).
+  std::vector<std::filesystem::path> written;
 };
 /// The scan through the LiDAR network's range-image projection (Eq. 18; the file's sensor
 /// projection, or the HDL-64E's as RangeNet++ projects SemanticKITTI), as pictures.

@@ -96,6 +96,12 @@ grep -F "model: models/lidar/real_labelprop_hdl64/best.pt (the default for real 
 grep -F "rows from beams, intensity ranked in the scan" "$out.segment.log"
 grep -E "^\| \*\*mean\*\* \| \*\*[0-9.]+\*\* \|" "$out.segment.log"
 [ -f "$out/segment/000000_pred.png" ] && [ -f "$out/segment/000000_pred.ply" ]
+# The range image of a real KITTI scan, and its 64 beams' elevations as measured.
+"$semfuse" range-image --input "$shared/data/kitti_object_more/velodyne/000003.bin" --out "$out/range" > "$out.range.log" 2>&1 || { cat "$out.range.log"; exit 1; }
+grep -F "000003: 113110 points, 2048x64 pixels" "$out.range.log"
+grep -F "; 64 beams measured" "$out.range.log"
+[ -f "$out/range/000003_range.png" ] && [ "$(wc -l < "$out/range/000003_beams.csv")" = 65 ]
+/usr/bin/python3 -c "import csv, sys; r = list(csv.DictReader(open(sys.argv[1]))); m = [float(x['median_deg']) for x in r]; sys.exit(0 if all(a > b for a, b in zip(m, m[1:])) and 1 < m[0] < 4 and -26 < m[-1] < -22 else 1)" "$out/range/000003_beams.csv"
 # Label propagation on real data: one frame's camera pseudo-labels as a training set; a frame
 # that is not there is an error naming its file, and nothing is left half-written.
 "$semfuse" kitti-labelprop --frames "$shared/data/kitti_object_more/000003" --out "$out/pseudo" > "$out.pseudo.log" 2>&1 || { cat "$out.pseudo.log"; exit 1; }

@@ -84,6 +84,29 @@ TEST(KittiRings, RecoveredFromTheBeamOrderOfWholeTurnsAndCrops) {
   EXPECT_FALSE(recoverRingsFromOrder(up, 64));
 }
 
+TEST(KittiRings, BeamElevationsMeasureTheBeamTable) {
+  // Beam 0: elevations 1, 2, ..., 10 degrees; beam 2: -3 degrees; beam 1: no points.
+  core::PointCloud c;
+  auto at = [](double el_deg, double az) {
+    const double el = el_deg * M_PI / 180;
+    return Eigen::Vector3f(static_cast<float>(10 * std::cos(el) * std::cos(az)), static_cast<float>(10 * std::cos(el) * std::sin(az)),
+                           static_cast<float>(10 * std::sin(el)));
+  };
+  for (int k = 10; k >= 1; --k) c.push_back(at(k, 0.1 * k), 0.0f, 0.0f, 0);
+  for (int k = 0; k < 3; ++k) c.push_back(at(-3, 0.2 * k), 0.0f, 0.0f, 2);
+  EXPECT_TRUE(beamElevations(core::PointCloud()).empty());  // no rings: no table
+  const std::vector<BeamElevation> t = beamElevations(c);
+  ASSERT_EQ(t.size(), 3u);
+  constexpr double kDeg = M_PI / 180;
+  EXPECT_EQ(t[0].points, 10u);
+  EXPECT_NEAR(t[0].p10_rad, 2 * kDeg, 1e-6);  // the sample at floor(q n)
+  EXPECT_NEAR(t[0].median_rad, 6 * kDeg, 1e-6);
+  EXPECT_NEAR(t[0].p90_rad, 10 * kDeg, 1e-6);
+  EXPECT_EQ(t[1].points, 0u);
+  EXPECT_EQ(t[2].points, 3u);
+  EXPECT_NEAR(t[2].median_rad, -3 * kDeg, 1e-6);
+}
+
 TEST(KittiRings, RealSemanticKittiScanHasItsSixtyFourBeams) {
   SEMFUSE_REQUIRE_SHARED_DATA(data);
   // Sequence 04 is stored in the sensor's order: every laser's turn in turn.
