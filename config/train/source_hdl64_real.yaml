@@ -32,7 +32,7 @@ train:
   - {root: data/lidar-real/source, sequences: ["00", "01", "02", "03", "04"], every: 3}
 val:
   - {root: data/lidar-real/source, sequences: ["05"], every: 10}
-epochs: 12
+epochs: 5
 batch_size: 8
 optimizer: adam
 learning_rate: 0.003
