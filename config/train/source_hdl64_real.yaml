@@ -12,8 +12,12 @@
 # - the intensity as its rank within the scan (intensity: rank): the real sensor's remission
 #   calibration is not the simulator's (median 0.28 against 0.09);
 # - roll and pitch randomised by up to 3 degrees (a real car rides tilted, real roads slope).
+# - 5 epochs (12 before): fine-tuned by config/train/real_labelprop_hdl64.yaml, the 5-epoch
+#   network agrees better with held-out real frames' own pseudo-labels (17.3 against 16.1 %
+#   mIoU; no real label chose it): trained longer, it fits the simulator, which does not
+#   transfer (docs/lidar.md, "Inputs that transfer").
 # Data: GRASS_CLASS=terrain GROUND_RELIEF=true scripts/make-lidar-data.sh data/lidar-real
-#   semfuse train --config config/train/source_hdl64_real.yaml --out models/lidar/source_hdl64_real
+#   semfuse train --config config/train/source_hdl64_real.yaml --out models/lidar/source_hdl64_real   (10 min)
 model:
   width: 0.25
   dropout: 0.2

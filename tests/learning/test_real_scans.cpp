@@ -23,13 +23,13 @@ namespace semfuse::perception {
 namespace {
 
 const std::filesystem::path kModel = std::filesystem::path(SEMFUSE_MODELS_DIR) / "lidar" / "source_hdl64" / "best.pt";
-// Measured 7.4 % (seq 04, 6 scans) and 9.9 % (seq 01, 1 scan): docs/lidar.md.
-constexpr double kSeq04Floor = 0.06, kSeq01Floor = 0.08;
+// Measured 9.6 % (seq 04, 6 scans) and 10.0 % (seq 01, 1 scan): docs/lidar.md.
+constexpr double kSeq04Floor = 0.08, kSeq01Floor = 0.085;
 const std::filesystem::path kRealModel = std::filesystem::path(SEMFUSE_MODELS_DIR) / "lidar" / "source_hdl64_real" / "best.pt";
 // The same fine-tuned on camera-only pseudo-labels of the four real KITTI object frames
-// (label propagation on real data, segment's default): measured 13.9 % and 14.9 %.
+// (label propagation on real data, segment's default): measured 15.7 % and 16.2 %.
 const std::filesystem::path kLabelpropModel = std::filesystem::path(SEMFUSE_MODELS_DIR) / "lidar" / "real_labelprop_hdl64" / "best.pt";
-constexpr double kLabelpropSeq04Floor = 0.12, kLabelpropSeq01Floor = 0.12;
+constexpr double kLabelpropSeq04Floor = 0.14, kLabelpropSeq01Floor = 0.14;
 
 void expectDistributions(const core::PointCloud& c) {
   ASSERT_EQ(c.numClasses(), 15u);
