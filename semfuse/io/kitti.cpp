@@ -41,7 +41,10 @@ core::PointCloud readKittiBin(const std::filesystem::path& path) {
 
 namespace {
 
-std::vector<BeamElevation> beamElevationsOf(const core::PointCloud& cloud, const std::vector<std::uint16_t>& ring, int beams) {
+/// `spread`: the 10th and 90th percentiles too (left 0 otherwise: reading a KITTI file needs
+/// only the medians, and the two more selections a beam cost as much again).
+std::vector<BeamElevation> beamElevationsOf(const core::PointCloud& cloud, const std::vector<std::uint16_t>& ring, int beams,
+                                            bool spread) {
   std::vector<std::vector<float>> elevation(static_cast<std::size_t>(beams));
   for (std::size_t i = 0; i < cloud.size(); ++i) {
     const Eigen::Vector3f& p = cloud.positions[i];
@@ -59,6 +62,7 @@ std::vector<BeamElevation> beamElevationsOf(const core::PointCloud& cloud, const
       return static_cast<double>(e[static_cast<std::size_t>(k)]);
     };
     table[b].median_rad = quantile(0.5);
+    if (!spread) continue;
     table[b].p10_rad = quantile(0.1);
     table[b].p90_rad = quantile(0.9);
   }
@@ -99,7 +103,7 @@ bool recoverRingsFromOrder(core::PointCloud& cloud, int beams) {
   if (beam + 1 != beams) return false;
   // Each beam's median elevation must lie below the one before.
   double above = std::numeric_limits<double>::infinity();
-  for (const BeamElevation& e : beamElevationsOf(cloud, ring, beams)) {
+  for (const BeamElevation& e : beamElevationsOf(cloud, ring, beams, false)) {
     if (e.points == 0 || !(e.median_rad < above)) return false;
     above = e.median_rad;
   }
@@ -110,7 +114,7 @@ bool recoverRingsFromOrder(core::PointCloud& cloud, int beams) {
 std::vector<BeamElevation> beamElevations(const core::PointCloud& cloud) {
   if (!cloud.hasRings()) return {};
   const int beams = *std::max_element(cloud.ring.begin(), cloud.ring.end()) + 1;
-  return beamElevationsOf(cloud, cloud.ring, beams);
+  return beamElevationsOf(cloud, cloud.ring, beams, true);
 }
 
 void writeKittiBin(const std::filesystem::path& path, const core::PointCloud& cloud) {
