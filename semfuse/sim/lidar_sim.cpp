@@ -10,18 +10,6 @@
 
 namespace semfuse::sim {
 
-double hashUniform(std::uint64_t seed, std::uint64_t index) {
-  return static_cast<double>(mix64(seed ^ mix64(index)) >> 11) * 0x1.0p-53;
-}
-
-double hashNormal(std::uint64_t seed, std::uint64_t index) {
-  // Irwin-Hall: the sum of four 16-bit uniforms of one hash, scaled to unit variance. Close
-  // to normal (tails end at 3.5 sigma) and a fifth of the cost of Box-Muller per pixel.
-  const std::uint64_t h = mix64(seed ^ mix64(index ^ 0x632be59bd9b4e019ull));
-  const double sum = static_cast<double>((h & 0xffff) + ((h >> 16) & 0xffff) + ((h >> 32) & 0xffff) + (h >> 48));
-  return (sum / 65535.0 - 2.0) * 1.7320508075688772;
-}
-
 void LidarModel::validate() const {
   auto bad = [this](const std::string& f, const std::string& why) {
     throw std::invalid_argument("LidarModel '" + name + "'." + f + ": " + why);

@@ -154,8 +154,5 @@ class CameraRenderer {
   mutable std::vector<RayHit> hits_;
 };
 
-/// Deterministic per-index noise: the same (seed, index) gives the same value in any thread.
-double hashUniform(std::uint64_t seed, std::uint64_t index);
-double hashNormal(std::uint64_t seed, std::uint64_t index);
 
 }  // namespace semfuse::sim
