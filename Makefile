@@ -27,6 +27,14 @@ build: configure
 test: build
 	cd $(BUILD) && ctest --output-on-failure -j$(JOBS)
 
+# The sanitizer builds use Ninja: they build a list of test programs, and CMake's Makefiles
+# build a list of targets one after the other, each waiting for its last file (Ninja builds
+# them as one graph: ASan's build took 326 s instead of 394 on 2 cores; the whole-project
+# release build is as fast either way, 392 s). A build folder made by another generator loses
+# its cache first (CMake refuses to switch generators in place) and is built anew.
+NINJA_BUILD = grep -qs '^CMAKE_GENERATOR:INTERNAL=Ninja$$' $(1)/CMakeCache.txt || rm -rf $(1)/CMakeCache.txt $(1)/CMakeFiles; \
+	cmake -G Ninja -S . -B $(1)
+
 # The library and pipeline tests (all but the simulator's, eval's and the workflows', which are
 # long under the sanitizers) under AddressSanitizer + UndefinedBehaviorSanitizer. -O1 -g1: what
 # ASan recommends, and it compiles in about half the time of -O2 -g.
@@ -35,7 +43,7 @@ ASAN_FLAGS ?= -O1 -g1 -DNDEBUG
 # fixtures simulate each flight once per process, and ctest's process per test simulated it
 # for every test (267 s of the suite's tests under ASan, 101 s whole).
 test-asan: deps
-	cmake -S . -B $(ASAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$(ASAN_FLAGS)" \
+	$(call NINJA_BUILD,$(ASAN_BUILD)) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$(ASAN_FLAGS)" \
 	  -DSEMFUSE_SANITIZE=ON -DSEMFUSE_BUILD_BENCH=OFF $(CMAKE_ARGS)
 	cmake --build $(ASAN_BUILD) -j$(JOBS) --target test_core test_geometry test_io test_fusion test_mapping test_labelprop test_perception test_learning test_pipeline
 	rm -f $(ASAN_BUILD)/test_pipeline.rc; export ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1; \
@@ -54,7 +62,7 @@ test-asan: deps
 # (ctest's process per test would simulate it for each, three times the time under TSan).
 TSAN_OPTIONS_ALL = halt_on_error=1 second_deadlock_stack=1 suppressions=$(CURDIR)/tests/tsan.supp
 test-tsan: deps
-	cmake -S . -B $(TSAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$(ASAN_FLAGS)" \
+	$(call NINJA_BUILD,$(TSAN_BUILD)) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$(ASAN_FLAGS)" \
 	  -DSEMFUSE_TSAN=ON -DSEMFUSE_BUILD_BENCH=OFF $(CMAKE_ARGS)
 	cmake --build $(TSAN_BUILD) -j$(JOBS) --target test_fusion test_pipeline
 	TSAN_OPTIONS="$(TSAN_OPTIONS_ALL)" $(TSAN_BUILD)/tests/test_fusion

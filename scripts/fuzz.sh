@@ -17,8 +17,11 @@ targets=("$@")
 build=${FUZZ_BUILD:-build-fuzz}
 jobs=$(nproc)
 
+# Ninja: one graph for the six targets (CMake's Makefiles build them one after the other). A
+# folder made by another generator loses its cache and is built anew (seeds and crashes stay).
+grep -qs '^CMAKE_GENERATOR:INTERNAL=Ninja$' "$build/CMakeCache.txt" || rm -rf "$build/CMakeCache.txt" "$build/CMakeFiles"
 if [ ! -f "$build/CMakeCache.txt" ]; then
-  cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" \
+  cmake -G Ninja -S . -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" \
     -DCMAKE_CXX_COMPILER=clang++-16 -DSEMFUSE_FUZZ=ON -DSEMFUSE_BUILD_TESTS=OFF -DSEMFUSE_BUILD_BENCH=OFF >/dev/null
 fi
 cmake --build "$build" -j"$jobs" --target "${targets[@]}"

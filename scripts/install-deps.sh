@@ -6,6 +6,7 @@ set -euo pipefail
 
 packages=(
   build-essential cmake pkg-config git
+  ninja-build             # the sanitizer and fuzz builds (make test-asan, test-tsan, fuzz-smoke)
   libeigen3-dev           # geometry, linear algebra
   libopencv-dev           # images (imgcodecs, imgproc), DNN (the image networks)
   libyaml-cpp-dev         # configs, label spaces, sequence manifests
