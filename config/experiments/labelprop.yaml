@@ -56,9 +56,9 @@ modes:
     stats_every: 1
     epochs: 1
     repeats: 2
-    source_scans: 8
-    virtual_scans: 8
-    pseudo_scans: 8
+    source_scans: 4
+    virtual_scans: 4
+    pseudo_scans: 4
 
 # The drive whose scans are re-projected into the target sensor (the Paris-CARLA-3D step),
 # with its LiDAR rolled about the driving direction.

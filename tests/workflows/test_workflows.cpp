@@ -253,7 +253,7 @@ TEST(LabelpropExperiment, TheCommittedConfigHoldsTheTable5ArmsAndBothModes) {
   EXPECT_EQ(full.epochs, 5);
   EXPECT_EQ(full.repeats, 3);  // issue 23: at least 3 seeds for the main arms
   EXPECT_EQ(quick.repeats, 2);
-  EXPECT_EQ(quick.source_scans, 8u);
+  EXPECT_EQ(quick.source_scans, 4u);
   std::vector<std::string> repeated;
   for (const ExperimentArm& a : c.arms) {
     if (a.repeated) repeated.push_back(a.id);
