@@ -14,6 +14,8 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "semfuse/io/torch_pickle.hpp"
+#include "semfuse/perception/espnetv2.hpp"
 #include "semfuse/perception/image_models.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
 #include "semfuse/perception/thermal_agc.hpp"
@@ -112,6 +114,29 @@ void BM_EspNetV2(benchmark::State& state) {
   runPhase(state, cases[key], 1);
 }
 BENCHMARK(BM_EspNetV2)->ArgsProduct({{kPre, kNet, kPost}, {0, 1, 2, 3}, {512, 848, 1242}})->Unit(benchmark::kMillisecond)->UseRealTime();
+
+/// The ESPNetv2 network alone at 848x480 on one thread with its dense and grouped
+/// convolutions through XNNPACK (EspNetV2Options::xnnpack, the default) or LibTorch's conv2d,
+/// for the A/B of docs/perception.md. Args: width index (s = 0.5, 1.0, 1.5, 2.0), XNNPACK.
+void BM_EspNetV2Convolutions(benchmark::State& state) {
+  static const char* kWidth[4] = {"0.5", "1.0", "1.5", "2.0"};
+  const std::string s = kWidth[state.range(0)];
+  const fs::path file = kShared / "models" / "espnetv2_cityscapes" / ("espnetv2_s_" + s + "_city_1024x512.pth");
+  if (!fs::exists(file)) {
+    state.SkipWithError("../shared models absent");
+    return;
+  }
+  perception::configureTorchRuntime(1);
+  perception::EspNetV2Options options;
+  options.xnnpack = state.range(1) != 0;
+  const perception::EspNetV2 net(io::readLegacyTorchStateDict(file), std::stod(s), 20, options);
+  const int h = 480, w = 848 + (perception::kEspNetV2Stride - 848 % perception::kEspNetV2Stride) % perception::kEspNetV2Stride;
+  std::vector<float> x(3 * h * w), out(static_cast<std::size_t>(20 * (h / 2) * (w / 2)));
+  for (std::size_t i = 0; i < x.size(); ++i) x[i] = static_cast<float>(i % 255) / 127.0f - 1.0f;
+  for (auto _ : state) net.forward(x.data(), h, w, out.data());
+  state.SetLabel(options.xnnpack ? "XNNPACK" : "LibTorch conv2d");
+}
+BENCHMARK(BM_EspNetV2Convolutions)->ArgsProduct({{0, 1, 2, 3}, {1, 0}})->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_FastestDet(benchmark::State& state) {
   static const auto k = load("fastestdet.yaml", kKitti, 352, 352, false);

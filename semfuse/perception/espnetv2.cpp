@@ -3,6 +3,9 @@
 // translation unit of perception that compiles LibTorch.
 #include "semfuse/perception/espnetv2.hpp"
 
+#include <ATen/EmptyTensor.h>
+#include <ATen/core/dispatch/Dispatcher.h>
+#include <c10/core/CPUAllocator.h>
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -37,7 +40,11 @@ nhwc::View view(const Tensor& t) {
 }
 
 Tensor emptyNhwc(std::int64_t c, std::int64_t h, std::int64_t w) {
-  return torch::empty({1, c, h, w}, torch::TensorOptions().dtype(torch::kFloat32).memory_format(torch::MemoryFormat::ChannelsLast));
+  // XNNPACK's convolution copies an input that is not from LibTorch's mobile allocator (which
+  // pads every block so that its vector loads may read past the end): the kernels' outputs,
+  // the convolutions' inputs, come from it.
+  return at::detail::empty_generic({1, c, h, w}, c10::GetDefaultMobileCPUAllocator(), c10::DispatchKeySet(c10::DispatchKey::CPU),
+                                   at::kFloat, at::MemoryFormat::ChannelsLast);
 }
 
 /// Scratch memory for the kernels on this thread, kept between calls (not zeroed: every
@@ -55,6 +62,38 @@ float* scratch(std::int64_t floats) {
 /// EspNetV2Options::reference_ops for the forward pass running on this thread: every layer
 /// through LibTorch's own operators instead of the NHWC kernels, as the reference computes it.
 thread_local bool t_reference_ops = false;
+
+/// XNNPACK's convolution through LibTorch's prepacked operators (registered where LibTorch is
+/// built with XNNPACK, as Debian's is; it has no FBGEMM, so no int8 path on x86): channels-last
+/// in and out, grouped convolutions native.
+const c10::OperatorHandle& xnnPrepack() {
+  static const c10::OperatorHandle op = c10::Dispatcher::singleton().findSchemaOrThrow("prepacked::conv2d_clamp_prepack", "");
+  return op;
+}
+const c10::OperatorHandle& xnnRun() {
+  static const c10::OperatorHandle op = c10::Dispatcher::singleton().findSchemaOrThrow("prepacked::conv2d_clamp_run", "");
+  return op;
+}
+
+/// XNNPACK's packed weights for a convolution (None where XNNPACK does not run on this CPU:
+/// the convolution stays LibTorch's).
+c10::IValue xnnPack(const Tensor& w, const Tensor& b, int stride, int pad, int dil, std::int64_t groups) {
+  std::vector<c10::IValue> stack{w, b.defined() ? c10::IValue(b) : c10::IValue(), std::vector<std::int64_t>{stride, stride},
+                                 std::vector<std::int64_t>{pad, pad}, std::vector<std::int64_t>{dil, dil}, groups, c10::IValue(),
+                                 c10::IValue()};
+  try {
+    xnnPrepack().callBoxed(&stack);
+    return stack[0];
+  } catch (const c10::Error&) {
+    return {};
+  }
+}
+
+Tensor xnnConv(const Tensor& x, const c10::IValue& packed) {
+  std::vector<c10::IValue> stack{x, packed};
+  xnnRun().callBoxed(&stack);
+  return stack[0].toTensor();
+}
 
 /// A depth-wise 3x3 layer: weights C x 1 x 3 x 3 as taps channel-innermost.
 struct Depthwise {
@@ -153,7 +192,9 @@ Tensor affinePrelu(const Tensor& x, const Tensor& add, const Tensor& scale, cons
 /// were taken so that a tensor the network does not use is an error too.
 class Loader {
  public:
-  Loader(const io::StateDict& sd, double width) : sd_(sd), width_(width) {}
+  Loader(const io::StateDict& sd, double width, bool pack_xnnpack = true) : xnnpack(pack_xnnpack), sd_(sd), width_(width) {}
+  /// EspNetV2Options::xnnpack: the convolutions are packed for XNNPACK as they are loaded.
+  const bool xnnpack;
 
   Tensor take(const std::string& name, const std::vector<std::int64_t>& shape) {
     const io::StoredTensor* t = sd_.find(name);
@@ -210,8 +251,10 @@ Affine loadBn(Loader& l, const std::string& p, std::int64_t c) {
 
 Tensor loadPrelu(Loader& l, const std::string& name, std::int64_t c) { return l.take(name, {c}); }
 
+
 struct Conv {
   Tensor w, b;  // b undefined for none
+  c10::IValue xnn;  // XNNPACK's packed weights (fast path; None where not packed)
   int stride = 1, pad = 0, dil = 1, groups = 1;
   /// A grouped 1x1 of few input channels as a dense one with zeros off the diagonal blocks
   /// (fast path only; undefined otherwise). LibTorch's grouped 1x1 on channels-last memory
@@ -220,6 +263,7 @@ struct Conv {
   /// 128 channels and more in 4 groups: 1.4-3x faster grouped than dense.
   Tensor w_dense;
   Tensor operator()(const Tensor& x) const {
+    if (!t_reference_ops && !xnn.isNone()) return xnnConv(x, xnn);
     if (w_dense.defined() && !t_reference_ops) return torch::conv2d(x, w_dense, b, stride, pad, dil, 1);
     return torch::conv2d(x, w, b, stride, pad, dil, groups);
   }
@@ -230,6 +274,14 @@ struct Conv {
     const std::int64_t out = w.size(0), in_g = w.size(1), out_g = out / groups;
     w_dense = torch::zeros({out, in_g * groups, 1, 1});
     for (int g = 0; g < groups; ++g) w_dense.narrow(0, g * out_g, out_g).narrow(1, g * in_g, in_g).copy_(w.narrow(0, g * out_g, out_g));
+  }
+  /// Packs the weights for XNNPACK (where it runs on this CPU; LibTorch's convolution otherwise).
+  /// Only the 1x1s: XNNPACK's 3x3s measured slower than LibTorch's here, the decoder's grouped
+  /// 3x3 (16 -> 32 in 16 groups at 424 x 240) 2.3x and the first layer's stride-2 1.6x; its
+  /// 1x1s faster, grouped 2-2.5x (s = 0.5 at 848 x 480, each layer timed both ways).
+  void pack() {
+    if (w.size(2) != 1 || w.size(3) != 1) return;
+    xnn = w_dense.defined() ? xnnPack(w_dense, b, stride, pad, dil, 1) : xnnPack(w, b, stride, pad, dil, groups);
   }
 };
 
@@ -246,14 +298,16 @@ Conv loadConv(Loader& l, const std::string& name, const ConvSpec& s, bool bias) 
   c.pad = static_cast<int>((s.k - 1) / 2) * s.dil;
   c.dil = s.dil;
   c.groups = s.groups;
+  if (l.xnnpack) c.pack();
   return c;
 }
 
-/// A convolution with the batch normalisation after it folded in.
+/// A convolution with the batch normalisation after it folded in (packed again where it was).
 Conv foldBn(Conv c, const Affine& bn) {
   c.w = c.w * bn.scale.view({-1, 1, 1, 1});
   c.b = c.b.defined() ? c.b * bn.scale + bn.shift : bn.shift.clone();
   c.densify();
+  if (!c.xnn.isNone()) c.pack();
   return c;
 }
 
@@ -504,7 +558,7 @@ struct EspNetV2::Impl {
   Impl(const io::StateDict& sd, double s, int k, EspNetV2Options o) : width(s), classes(k), options(o) {
     const std::vector<int> ch64 = espNetV2Channels(s);
     const std::vector<std::int64_t> ch(ch64.begin(), ch64.end());
-    Loader l(sd, s);
+    Loader l(sd, s, o.xnnpack);
     // Encoder: receptive-field limits 13, 11, 9, 7 and 3 / 7 repeated units at 1/8 and 1/16.
     level1 = loadCbr(l, "base_net.level1", {3, ch[0], 3, 2});
     level2_0 = std::make_unique<DownSampler>(l, "base_net.level2_0", ch[0], ch[1], 13);

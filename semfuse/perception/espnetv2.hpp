@@ -43,9 +43,15 @@ struct EspNetV2Options {
   /// Every layer through LibTorch's own operators on NCHW tensors, as the reference
   /// implementation computes it (about 2x slower): the yardstick the fast path is tested
   /// against. The fast path runs channels-last (NHWC) with semfuse's kernels for the
-  /// depth-wise convolutions, resizing, pooling and the fused BN/PReLU, and LibTorch for the
-  /// dense and grouped convolutions.
+  /// depth-wise convolutions, resizing, pooling and the fused BN/PReLU, and XNNPACK (below)
+  /// for the dense and grouped convolutions.
   bool reference_ops = false;
+  /// The fast path's dense and grouped convolutions through XNNPACK (LibTorch's prepacked
+  /// operators; Debian's LibTorch has XNNPACK but no FBGEMM) instead of LibTorch's conv2d
+  /// (oneDNN, OpenBLAS): s = 2.0 at 848 x 480 0.85x the time. XNNPACK runs on LibTorch's
+  /// pthreadpool, one for the process, sized by its thread count (the pipeline's 1, so each
+  /// camera thread computes its own calls). Where XNNPACK does not run on the CPU, LibTorch's.
+  bool xnnpack = true;
   /// LibTorch intra-op threads in forward(); <= 0 leaves the calling thread's setting alone.
   /// The backend uses 1: the pipeline runs one network call per camera thread, and more
   /// threads per call oversubscribe the cores the LiDAR network needs.

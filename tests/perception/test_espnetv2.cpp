@@ -134,6 +134,9 @@ TEST(EspNetV2, IsDeterministicAndItsFastPathIsLibTorchsOwnOperators) {
   if (!f) SEMFUSE_SKIP_WITHOUT_SHARED("../shared/models/espnetv2_cityscapes");
   const io::StateDict sd = io::readLegacyTorchStateDict(*f);
   const EspNetV2 fast(sd, 0.5, 20);
+  EspNetV2Options torch_conv;
+  torch_conv.xnnpack = false;  // the fast path's convolutions by LibTorch's conv2d instead
+  const EspNetV2 fast_torch_conv(sd, 0.5, 20, torch_conv);
   EspNetV2Options ref_options;
   ref_options.reference_ops = true;
   const EspNetV2 ref(sd, 0.5, 20, ref_options);
@@ -142,19 +145,23 @@ TEST(EspNetV2, IsDeterministicAndItsFastPathIsLibTorchsOwnOperators) {
   for (std::size_t i = 0; i < x.size(); ++i) x[i] = 2.0f * std::sin(0.013f * static_cast<float>(i)) * std::cos(0.0007f * static_cast<float>(i));
   const std::vector<float> r = ref.forward(x.data(), h, w);
   const core::SimdLevel initial = core::simdLevel();
-  // Both kernel levels (the SSE2 baseline and, where the CPU has it, AVX2) against the reference.
+  // Both kernel levels (the SSE2 baseline and, where the CPU has it, AVX2) and both
+  // convolution paths against the reference.
   for (const core::SimdLevel level : {core::SimdLevel::kBaseline, core::bestSimdLevel()}) {
     core::setSimdLevel(level);
-    const std::vector<float> a = fast.forward(x.data(), h, w), b = fast.forward(x.data(), h, w);
-    ASSERT_EQ(a.size(), static_cast<std::size_t>(20 * (h / 2) * (w / 2)));
-    EXPECT_EQ(a, b) << core::simdLevelName(level);  // bit for bit
-    float max_diff = 0, max_abs = 0;
-    for (std::size_t i = 0; i < a.size(); ++i) {
-      max_diff = std::max(max_diff, std::abs(a[i] - r[i]));
-      max_abs = std::max(max_abs, std::abs(r[i]));
+    for (const EspNetV2* net : {&fast, &fast_torch_conv}) {
+      const std::string what = std::string(core::simdLevelName(level)) + (net == &fast ? ", XNNPACK" : ", LibTorch's conv2d");
+      const std::vector<float> a = net->forward(x.data(), h, w), b = net->forward(x.data(), h, w);
+      ASSERT_EQ(a.size(), static_cast<std::size_t>(20 * (h / 2) * (w / 2)));
+      EXPECT_EQ(a, b) << what;  // bit for bit
+      float max_diff = 0, max_abs = 0;
+      for (std::size_t i = 0; i < a.size(); ++i) {
+        max_diff = std::max(max_diff, std::abs(a[i] - r[i]));
+        max_abs = std::max(max_abs, std::abs(r[i]));
+      }
+      EXPECT_GT(max_abs, 1.0f);
+      EXPECT_LT(max_diff, 1e-3f * max_abs) << what;
     }
-    EXPECT_GT(max_abs, 1.0f);
-    EXPECT_LT(max_diff, 1e-3f * max_abs) << core::simdLevelName(level);
   }
   core::setSimdLevel(initial);
   SEMFUSE_EXPECT_THROW_WITH(fast.forward(x.data(), 90, 160), "not a multiple of 16");
