@@ -20,6 +20,17 @@
 #include "semfuse/perception/lidar_segmenter.hpp"
 #include "semfuse/perception/nhwc_kernels.hpp"
 
+// LibTorch's guard against its process-wide pthreadpool (caffe2/utils/threadpool/
+// pthreadpool-cpp.h; libtorch_cpu exports it, Debian's libtorch-dev does not install the
+// header): while enabled on a thread, the XNNPACK operators called there run on that thread.
+namespace caffe2 {
+class _NoPThreadPoolGuard {
+ public:
+  static bool is_enabled();
+  static void set_enabled(bool enabled);
+};
+}  // namespace caffe2
+
 namespace semfuse::perception {
 namespace {
 
@@ -89,7 +100,16 @@ c10::IValue xnnPack(const Tensor& w, const Tensor& b, int stride, int pad, int d
   }
 }
 
+/// The packed convolution on the calling thread. Not on LibTorch's pthreadpool: that pool is
+/// one for the process, at::set_num_threads (which every camera thread's forward calls)
+/// re-creates it under a call running on another thread, and two cameras' calls on it would
+/// wait for each other.
 Tensor xnnConv(const Tensor& x, const c10::IValue& packed) {
+  struct OnThisThread {
+    const bool was = caffe2::_NoPThreadPoolGuard::is_enabled();
+    OnThisThread() { caffe2::_NoPThreadPoolGuard::set_enabled(true); }
+    ~OnThisThread() { caffe2::_NoPThreadPoolGuard::set_enabled(was); }
+  } on_this_thread;
   std::vector<c10::IValue> stack{x, packed};
   xnnRun().callBoxed(&stack);
   return stack[0].toTensor();

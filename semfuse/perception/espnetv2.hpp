@@ -48,9 +48,10 @@ struct EspNetV2Options {
   bool reference_ops = false;
   /// The fast path's dense and grouped convolutions through XNNPACK (LibTorch's prepacked
   /// operators; Debian's LibTorch has XNNPACK but no FBGEMM) instead of LibTorch's conv2d
-  /// (oneDNN, OpenBLAS): s = 2.0 at 848 x 480 0.85x the time. XNNPACK runs on LibTorch's
-  /// pthreadpool, one for the process, sized by its thread count (the pipeline's 1, so each
-  /// camera thread computes its own calls). Where XNNPACK does not run on the CPU, LibTorch's.
+  /// (oneDNN, OpenBLAS), the 1x1s only (XNNPACK's 3x3s are the slower here): s = 2.0 at
+  /// 848 x 480 0.77-0.79x the time, s = 1.0 0.87-0.90x, s = 0.5 0.95x. Each call runs on the
+  /// calling thread (not on LibTorch's process-wide pthreadpool). Where XNNPACK does not run
+  /// on the CPU, LibTorch's.
   bool xnnpack = true;
   /// LibTorch intra-op threads in forward(); <= 0 leaves the calling thread's setting alone.
   /// The backend uses 1: the pipeline runs one network call per camera thread, and more

@@ -5,11 +5,14 @@
 
 #include <cmath>
 #include <cstring>
+#include <atomic>
+#include <thread>
 #include <opencv2/imgcodecs.hpp>
 
 #include "semfuse/core/error.hpp"
 #include "semfuse/core/simd.hpp"
 #include "semfuse/perception/espnetv2.hpp"
+#include "semfuse/perception/lidar_segmenter.hpp"
 #include "kitti_boxes.hpp"
 #include "test_utils/test_utils.hpp"
 
@@ -165,6 +168,43 @@ TEST(EspNetV2, IsDeterministicAndItsFastPathIsLibTorchsOwnOperators) {
   }
   core::setSimdLevel(initial);
   SEMFUSE_EXPECT_THROW_WITH(fast.forward(x.data(), 90, 160), "not a multiple of 16");
+}
+
+// Two cameras' networks run at once while another thread changes LibTorch's thread count (the
+// LiDAR stage and every forward set it): each call's XNNPACK convolutions run on its own
+// thread, never on the process's pthreadpool being re-created under them (ASan in CI), and
+// every output is the one of a call alone, bit for bit.
+TEST(EspNetV2, ConcurrentCallsWhileTheThreadCountChangesGiveTheOutputOfOneCall) {
+  const auto f = weights("0.5");
+  if (!f) SEMFUSE_SKIP_WITHOUT_SHARED("../shared/models/espnetv2_cityscapes");
+  const io::StateDict sd = io::readLegacyTorchStateDict(*f);
+  EspNetV2Options one_thread;
+  one_thread.threads = 1;
+  const EspNetV2 a(sd, 0.5, 20, one_thread), b(sd, 0.5, 20, one_thread);
+  const int h = 64, w = 96;
+  std::vector<float> x(3 * h * w);
+  for (std::size_t i = 0; i < x.size(); ++i) x[i] = std::sin(0.021f * static_cast<float>(i));
+  const std::vector<float> alone = a.forward(x.data(), h, w);
+  std::atomic<bool> done{false};
+  std::thread changer([&] {
+    for (int n = 0; !done; n = 1 - n) configureTorchRuntime(1 + n);
+  });
+  std::vector<float> out_a[6], out_b[6];
+  std::thread ta([&] {
+    for (auto& o : out_a) o = a.forward(x.data(), h, w);
+  });
+  std::thread tb([&] {
+    for (auto& o : out_b) o = b.forward(x.data(), h, w);
+  });
+  ta.join();
+  tb.join();
+  done = true;
+  changer.join();
+  configureTorchRuntime(1);
+  for (int i = 0; i < 6; ++i) {
+    EXPECT_EQ(out_a[i], alone) << i;
+    EXPECT_EQ(out_b[i], alone) << i;
+  }
 }
 
 TEST(EspNetV2, SegmentsTheRealKittiFrameAtItsOwnAspect) {
