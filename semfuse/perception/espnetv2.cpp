@@ -271,7 +271,6 @@ Affine loadBn(Loader& l, const std::string& p, std::int64_t c) {
 
 Tensor loadPrelu(Loader& l, const std::string& name, std::int64_t c) { return l.take(name, {c}); }
 
-
 struct Conv {
   Tensor w, b;  // b undefined for none
   c10::IValue xnn;  // XNNPACK's packed weights (fast path; None where not packed)
