@@ -12,11 +12,13 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <mutex>
 #include <numeric>
 #include <set>
 #include <stdexcept>
 
 #include "semfuse/core/error.hpp"
+#include "semfuse/core/logging.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
 #include "semfuse/perception/nhwc_kernels.hpp"
 
@@ -95,7 +97,9 @@ c10::IValue xnnPack(const Tensor& w, const Tensor& b, int stride, int pad, int d
   try {
     xnnPrepack().callBoxed(&stack);
     return stack[0];
-  } catch (const c10::Error&) {
+  } catch (const c10::Error& e) {
+    static std::once_flag once;
+    std::call_once(once, [&] { core::logWarn(std::string("ESPNetv2: XNNPACK unavailable, LibTorch's convolutions instead: ") + e.what_without_backtrace()); });
     return {};
   }
 }
