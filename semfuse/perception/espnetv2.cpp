@@ -106,7 +106,7 @@ c10::IValue xnnPack(const Tensor& w, const Tensor& b, int stride, int pad, int d
 
 /// The packed convolution on the calling thread. Not on LibTorch's pthreadpool: that pool is
 /// one for the process, at::set_num_threads (which every camera thread's forward calls)
-/// re-creates it under a call running on another thread, and two cameras' calls on it would
+/// can re-create it under a call running on another thread, and two cameras' calls on it would
 /// wait for each other.
 Tensor xnnConv(const Tensor& x, const c10::IValue& packed) {
   struct OnThisThread {
