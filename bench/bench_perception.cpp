@@ -115,8 +115,8 @@ void BM_EspNetV2(benchmark::State& state) {
 }
 BENCHMARK(BM_EspNetV2)->ArgsProduct({{kPre, kNet, kPost}, {0, 1, 2, 3}, {512, 848, 1242}})->Unit(benchmark::kMillisecond)->UseRealTime();
 
-/// The ESPNetv2 network alone at 848x480 on one thread with its dense and grouped
-/// convolutions through XNNPACK (EspNetV2Options::xnnpack, the default) or LibTorch's conv2d,
+/// The ESPNetv2 network alone at 848x480 on one thread with its 1x1 convolutions through
+/// XNNPACK (EspNetV2Options::xnnpack, the default) or LibTorch's conv2d,
 /// for the A/B of docs/perception.md. Args: width index (s = 0.5, 1.0, 1.5, 2.0), XNNPACK.
 void BM_EspNetV2Convolutions(benchmark::State& state) {
   static const char* kWidth[4] = {"0.5", "1.0", "1.5", "2.0"};
@@ -130,7 +130,8 @@ void BM_EspNetV2Convolutions(benchmark::State& state) {
   perception::EspNetV2Options options;
   options.xnnpack = state.range(1) != 0;
   const perception::EspNetV2 net(io::readLegacyTorchStateDict(file), std::stod(s), 20, options);
-  const int h = 480, w = 848 + (perception::kEspNetV2Stride - 848 % perception::kEspNetV2Stride) % perception::kEspNetV2Stride;
+  constexpr int h = 480, w = 848;
+  static_assert(h % perception::kEspNetV2Stride == 0 && w % perception::kEspNetV2Stride == 0);
   std::vector<float> x(3 * h * w), out(static_cast<std::size_t>(20 * (h / 2) * (w / 2)));
   for (std::size_t i = 0; i < x.size(); ++i) x[i] = static_cast<float>(i % 255) / 127.0f - 1.0f;
   for (auto _ : state) net.forward(x.data(), h, w, out.data());

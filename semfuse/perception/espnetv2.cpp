@@ -217,7 +217,7 @@ Tensor affinePrelu(const Tensor& x, const Tensor& add, const Tensor& scale, cons
 class Loader {
  public:
   Loader(const io::StateDict& sd, double width, bool pack_xnnpack = true) : xnnpack(pack_xnnpack), sd_(sd), width_(width) {}
-  /// EspNetV2Options::xnnpack: the convolutions are packed for XNNPACK as they are loaded.
+  /// EspNetV2Options::xnnpack: the 1x1 convolutions loaded here are packed for XNNPACK.
   const bool xnnpack;
 
   Tensor take(const std::string& name, const std::vector<std::int64_t>& shape) {
@@ -277,7 +277,8 @@ Tensor loadPrelu(Loader& l, const std::string& name, std::int64_t c) { return l.
 
 struct Conv {
   Tensor w, b;  // b undefined for none
-  c10::IValue xnn;  // XNNPACK's packed weights (fast path; None where not packed)
+  c10::IValue xnn;     // XNNPACK's packed weights (fast path; None where not packed)
+  bool xnnpack = false;  // pack() packs (EspNetV2Options::xnnpack)
   int stride = 1, pad = 0, dil = 1, groups = 1;
   /// A grouped 1x1 of few input channels as a dense one with zeros off the diagonal blocks
   /// (fast path only; undefined otherwise). LibTorch's grouped 1x1 on channels-last memory
@@ -302,8 +303,9 @@ struct Conv {
   /// Only the 1x1s: XNNPACK's 3x3s measured slower than LibTorch's here, the decoder's grouped
   /// 3x3 (16 -> 32 in 16 groups at 424 x 240) 2.3x and the first layer's stride-2 1.6x; its
   /// 1x1s faster, grouped 2-2.5x (s = 0.5 at 848 x 480, each layer timed both ways).
+  /// Called once a convolution's weights are final (after the folding).
   void pack() {
-    if (w.size(2) != 1 || w.size(3) != 1) return;
+    if (!xnnpack || w.size(2) != 1 || w.size(3) != 1) return;
     xnn = w_dense.defined() ? xnnPack(w_dense, b, stride, pad, dil, 1) : xnnPack(w, b, stride, pad, dil, groups);
   }
 };
@@ -321,16 +323,16 @@ Conv loadConv(Loader& l, const std::string& name, const ConvSpec& s, bool bias) 
   c.pad = static_cast<int>((s.k - 1) / 2) * s.dil;
   c.dil = s.dil;
   c.groups = s.groups;
-  if (l.xnnpack) c.pack();
+  c.xnnpack = l.xnnpack;  // packed by the caller: after foldBn where a BN follows
   return c;
 }
 
-/// A convolution with the batch normalisation after it folded in (packed again where it was).
+/// A convolution with the batch normalisation after it folded in, packed.
 Conv foldBn(Conv c, const Affine& bn) {
   c.w = c.w * bn.scale.view({-1, 1, 1, 1});
   c.b = c.b.defined() ? c.b * bn.scale + bn.shift : bn.shift.clone();
   c.densify();
-  if (!c.xnn.isNone()) c.pack();
+  c.pack();
   return c;
 }
 
@@ -460,6 +462,7 @@ struct PyramidPool {
     merge_bias = grouped.conv.b;
     merge_alpha = grouped.alpha;
     out_conv = loadConv(l, p + ".merge_layer.3", {proj, out, 1}, !last_br);
+    out_conv.pack();
     if (last_br) out_br = loadBr(l, p + ".br.br.0", p + ".br.br.1.weight", out);
   }
 

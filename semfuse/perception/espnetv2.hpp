@@ -44,11 +44,11 @@ struct EspNetV2Options {
   /// implementation computes it (about 2x slower): the yardstick the fast path is tested
   /// against. The fast path runs channels-last (NHWC) with semfuse's kernels for the
   /// depth-wise convolutions, resizing, pooling and the fused BN/PReLU, and XNNPACK (below)
-  /// for the dense and grouped convolutions.
+  /// for the 1x1 convolutions.
   bool reference_ops = false;
-  /// The fast path's dense and grouped convolutions through XNNPACK (LibTorch's prepacked
+  /// The fast path's dense and grouped 1x1 convolutions through XNNPACK (LibTorch's prepacked
   /// operators; Debian's LibTorch has XNNPACK but no FBGEMM) instead of LibTorch's conv2d
-  /// (oneDNN, OpenBLAS), the 1x1s only (XNNPACK's 3x3s are the slower here): s = 2.0 at
+  /// (oneDNN, OpenBLAS; its 3x3s stay LibTorch's, XNNPACK's are the slower here): s = 2.0 at
   /// 848 x 480 0.77-0.79x the time, s = 1.0 0.87-0.90x, s = 0.5 0.95x. Each call runs on the
   /// calling thread (not on LibTorch's process-wide pthreadpool). Where XNNPACK does not run
   /// on the CPU, LibTorch's.

@@ -154,5 +154,4 @@ class CameraRenderer {
   mutable std::vector<RayHit> hits_;
 };
 
-
 }  // namespace semfuse::sim

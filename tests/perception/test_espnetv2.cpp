@@ -3,9 +3,9 @@
 // the real weights, and the real network on the real KITTI frame (skipped without ../shared).
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cmath>
 #include <cstring>
-#include <atomic>
 #include <thread>
 #include <opencv2/imgcodecs.hpp>
 
