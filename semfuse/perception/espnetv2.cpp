@@ -483,7 +483,7 @@ struct PyramidPool {
       } else if (s > 1.0) {
         stage = emptyNhwc(x.size(1), h, w);
         const nhwc::View in = view(x);
-        nhwc::resizeDwPool(in, hs, ws, stages[i].taps.data_ptr<float>(), scratch(nhwc::resizeDwPoolScratch(in, ws)), view(stage));
+        nhwc::resizeDwPool(in, hs, ws, stages[i].taps.data_ptr<float>(), scratch(nhwc::resizeDwPoolScratch(in)), view(stage));
       } else {
         stage = stages[i](x);
       }

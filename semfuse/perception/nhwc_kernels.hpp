@@ -43,10 +43,11 @@ void depthwiseSum(const View* ins, const float* const* taps, int n, float* scrat
 /// Bilinear resizing with align_corners = true; tmp: scratch of in.w * c floats.
 void resize(const View& in, float* tmp, const View& out);
 /// adaptivePool(depthwise(resize(in to hs x ws)), out's size), a stride-1 undilated
-/// depth-wise 3x3, for hs >= out.h, streamed through rows without the hs x ws tensors;
-/// scratch: resizeDwPoolScratch(in, ws) floats.
+/// depth-wise 3x3, for hs >= in.h and ws >= in.w (the pyramid's up-scaled stages), computed
+/// at the source's resolution without the hs x ws tensors; scratch: resizeDwPoolScratch(in)
+/// floats.
 void resizeDwPool(const View& in, std::int64_t hs, std::int64_t ws, const float* taps9c, float* scratch, const View& out);
-std::int64_t resizeDwPoolScratch(const View& in, std::int64_t ws);
+std::int64_t resizeDwPoolScratch(const View& in);
 /// out = PReLU((resize(in) + add) * scale + shift) per channel, the resizing with
 /// align_corners = true, add of out's shape; tmp: in.w * c floats.
 void resizeAffinePrelu(const View& in, const float* add, const float* scale, const float* shift, const float* alpha, float* tmp,

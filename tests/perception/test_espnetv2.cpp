@@ -3,6 +3,7 @@
 // the real weights, and the real network on the real KITTI frame (skipped without ../shared).
 #include <gtest/gtest.h>
 
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <cstring>
@@ -13,6 +14,7 @@
 #include "semfuse/core/simd.hpp"
 #include "semfuse/perception/espnetv2.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
+#include "semfuse/perception/nhwc_kernels.hpp"
 #include "kitti_boxes.hpp"
 #include "test_utils/test_utils.hpp"
 
@@ -103,6 +105,93 @@ TEST(EspNetV2, AMissingExtraOrMisshapenTensorIsAnErrorNamingIt) {
   integer.tensors[0].dtype = io::TorchDType::kInt64;
   integer.tensors[0].bytes.resize(integer.tensors[0].bytes.size() * 2);
   SEMFUSE_EXPECT_THROW_WITH(runEespUnit(integer, "u", 16, 9, x, 4, 4), "tensor 'u.proj_1x1.conv.weight' is int64, not floating point");
+}
+
+/// A deterministic NHWC tensor of h x w x c floats.
+std::vector<float> pattern(std::int64_t h, std::int64_t w, std::int64_t c, float f) {
+  std::vector<float> v(static_cast<std::size_t>(h * w * c));
+  for (std::size_t i = 0; i < v.size(); ++i) v[i] = std::sin(f * static_cast<float>(i)) + 0.3f * std::cos(0.37f * static_cast<float>(i));
+  return v;
+}
+
+float maxAbsDiff(const std::vector<float>& a, const std::vector<float>& b) {
+  float d = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) d = std::max(d, std::abs(a[i] - b[i]));
+  return d;
+}
+
+// The depth-wise kernels against the convolution's definition, summed in double, for the
+// decoder's 10 channels and others, dilations 1 and 2, rows whose length is not a multiple of
+// the taps' period, and one output fed by several inputs (depthwiseSum).
+TEST(NhwcKernels, DepthwiseConvolutionsAreTheirDefinitionAtBothKernelLevels) {
+  const core::SimdLevel initial = core::simdLevel();
+  for (const core::SimdLevel level : {core::SimdLevel::kBaseline, core::bestSimdLevel()}) {
+    core::setSimdLevel(level);
+    for (const auto [h, w, c] : {std::array<std::int64_t, 3>{7, 13, 10}, {5, 9, 3}, {4, 31, 12}, {3, 3, 10}}) {
+      for (const int d : {1, 2}) {
+        const std::vector<float> x = pattern(h, w, c, 0.11f), taps = pattern(9, 1, c, 0.7f);
+        std::vector<float> got(x.size()), want(x.size());
+        nhwc::View in{const_cast<float*>(x.data()), h, w, c}, out{got.data(), h, w, c};
+        std::vector<float> tiled(static_cast<std::size_t>(nhwc::depthwiseScratch(c, w)));
+        nhwc::depthwise(in, taps.data(), d, 1, nullptr, tiled.data(), out);
+        for (std::int64_t y = 0; y < h; ++y) {
+          for (std::int64_t u = 0; u < w; ++u) {
+            for (std::int64_t ch = 0; ch < c; ++ch) {
+              double sum = 0;
+              for (int ky = 0; ky < 3; ++ky) {
+                for (int kx = 0; kx < 3; ++kx) {
+                  const std::int64_t iy = y + (ky - 1) * d, ix = u + (kx - 1) * d;
+                  if (iy >= 0 && iy < h && ix >= 0 && ix < w) sum += double(taps[(ky * 3 + kx) * c + ch]) * x[(iy * w + ix) * c + ch];
+                }
+              }
+              want[(y * w + u) * c + ch] = static_cast<float>(sum);
+            }
+          }
+        }
+        EXPECT_LT(maxAbsDiff(got, want), 1e-5f) << core::simdLevelName(level) << " " << h << "x" << w << "x" << c << " d " << d;
+        if (d != 1) continue;
+        // Two inputs into one output: the sum of the two convolutions.
+        const std::vector<float> x2 = pattern(h, w, c, 0.05f), taps2 = pattern(9, 1, c, 0.3f);
+        std::vector<float> second(x.size()), sum(x.size());
+        nhwc::depthwise({const_cast<float*>(x2.data()), h, w, c}, taps2.data(), 1, 1, nullptr, tiled.data(), {second.data(), h, w, c});
+        const nhwc::View ins[2] = {in, {const_cast<float*>(x2.data()), h, w, c}};
+        const float* tp[2] = {taps.data(), taps2.data()};
+        std::vector<float> scratch(static_cast<std::size_t>(2 * nhwc::depthwiseScratch(c, w)));
+        nhwc::depthwiseSum(ins, tp, 2, scratch.data(), {sum.data(), h, w, c});
+        for (std::size_t i = 0; i < want.size(); ++i) want[i] += second[i];
+        EXPECT_LT(maxAbsDiff(sum, want), 1e-5f) << core::simdLevelName(level) << " sum " << h << "x" << w << "x" << c;
+      }
+    }
+  }
+  core::setSimdLevel(initial);
+}
+
+// The pyramid's up-scaled stage, computed at the source's resolution, against resizing to
+// hs x ws, convolving there and pooling back with the kernels that do each step (those are
+// held to LibTorch's operators by the network's test): scales 2 and 1.5, odd sizes, the
+// 5-sample floor, the decoder's 10 channels and others.
+TEST(NhwcKernels, UpscaledStageIsResizeConvolvePoolAtBothKernelLevels) {
+  const core::SimdLevel initial = core::simdLevel();
+  for (const core::SimdLevel level : {core::SimdLevel::kBaseline, core::bestSimdLevel()}) {
+    core::setSimdLevel(level);
+    for (const auto [h, w, c] : {std::array<std::int64_t, 3>{15, 26, 10}, {7, 9, 3}, {4, 5, 16}, {30, 53, 10}, {12, 20, 8}}) {
+      for (const double s : {2.0, 1.5}) {
+        const std::int64_t hs = std::max<std::int64_t>(5, static_cast<std::int64_t>(std::ceil(h * s)));
+        const std::int64_t ws = std::max<std::int64_t>(5, static_cast<std::int64_t>(std::ceil(w * s)));
+        const std::vector<float> x = pattern(h, w, c, 0.09f), taps = pattern(9, 1, c, 0.5f);
+        const nhwc::View in{const_cast<float*>(x.data()), h, w, c};
+        std::vector<float> up(static_cast<std::size_t>(hs * ws * c)), conv(up.size()), want(x.size()), got(x.size());
+        std::vector<float> tmp(static_cast<std::size_t>(std::max(ws, w) * c + nhwc::depthwiseScratch(c, ws)));
+        nhwc::resize(in, tmp.data(), {up.data(), hs, ws, c});
+        nhwc::depthwise({up.data(), hs, ws, c}, taps.data(), 1, 1, nullptr, tmp.data(), {conv.data(), hs, ws, c});
+        nhwc::adaptivePool({conv.data(), hs, ws, c}, tmp.data(), {want.data(), h, w, c});
+        std::vector<float> scratch(static_cast<std::size_t>(nhwc::resizeDwPoolScratch(in)), std::nanf(""));
+        nhwc::resizeDwPool(in, hs, ws, taps.data(), scratch.data(), {got.data(), h, w, c});
+        EXPECT_LT(maxAbsDiff(got, want), 2e-5f) << core::simdLevelName(level) << " " << h << "x" << w << "x" << c << " scale " << s;
+      }
+    }
+  }
+  core::setSimdLevel(initial);
 }
 
 std::optional<fs::path> weights(const std::string& s) {
