@@ -526,8 +526,17 @@ struct GatedProjection {
     const Tensor g = torch::sigmoid(torch::conv2d(x.mean({2, 3}, true), gate)).reshape({-1}).contiguous();
     // The gate g > 0 commutes with the PReLU: PReLU(v) * g = PReLU(v * g), one pass; with
     // the convolution's bias b outside it, PReLU((v + b) g) = PReLU(v g + b g).
-    if (depthwise && !t_reference_ops) return affinePrelu((*depthwise)(x), {}, g, (expand.conv.b * g).contiguous(), expand.alpha);
-    return affinePrelu(expand.conv(x), {}, g, {}, expand.alpha);
+    if (t_reference_ops) return affinePrelu(expand.conv(x), {}, g, {}, expand.alpha);
+    const Tensor shift = (expand.conv.b * g).contiguous();
+    if (depthwise) return affinePrelu((*depthwise)(x), {}, g, shift, expand.alpha);
+    // LibTorch's grouped 3x3 on channels-last memory ran at 5-15 GMAC/s here (mg2 at s = 2.0:
+    // 256 -> 64 in 64 groups, 3.1 ms at 848 x 480; XNNPACK's slower still).
+    const Tensor xc = x.contiguous(torch::MemoryFormat::ChannelsLast);
+    Tensor y = emptyNhwc(expand.conv.w.size(0), x.size(2), x.size(3));
+    const nhwc::View in = view(xc), out = view(y);
+    nhwc::groupedConv3x3(in, expand.conv.w.data_ptr<float>(), expand.conv.groups, g.data_ptr<float>(), shift.data_ptr<float>(),
+                         expand.alpha.data_ptr<float>(), scratch(nhwc::groupedConv3x3Scratch(in, out.c)), out);
+    return y;
   }
 };
 

@@ -22,6 +22,27 @@ typedef float V8Unaligned __attribute__((vector_size(32), aligned(4), may_alias)
 inline __attribute__((always_inline)) V8 loadV8(const float* p) { return *reinterpret_cast<const V8Unaligned*>(p); }
 inline __attribute__((always_inline)) void storeV8(float* p, V8 v) { *reinterpret_cast<V8Unaligned*>(p) = v; }
 
+/// r[i][k] -> r[k][i]: an 8 x 8 transpose in three rounds of shuffles (pairs of floats,
+/// pairs of pairs, then halves).
+inline __attribute__((always_inline)) void transpose8(V8* r) {
+  typedef std::int32_t M __attribute__((vector_size(32)));
+  V8 t[8], u[8];
+  for (int i = 0; i < 4; ++i) {
+    t[2 * i] = __builtin_shuffle(r[2 * i], r[2 * i + 1], M{0, 8, 1, 9, 4, 12, 5, 13});
+    t[2 * i + 1] = __builtin_shuffle(r[2 * i], r[2 * i + 1], M{2, 10, 3, 11, 6, 14, 7, 15});
+  }
+  for (int i = 0; i < 2; ++i) {
+    for (int h = 0; h < 2; ++h) {
+      u[4 * i + 2 * h] = __builtin_shuffle(t[4 * i + h], t[4 * i + h + 2], M{0, 1, 8, 9, 4, 5, 12, 13});
+      u[4 * i + 2 * h + 1] = __builtin_shuffle(t[4 * i + h], t[4 * i + h + 2], M{2, 3, 10, 11, 6, 7, 14, 15});
+    }
+  }
+  for (int k = 0; k < 4; ++k) {
+    r[k] = __builtin_shuffle(u[k], u[k + 4], M{0, 1, 2, 3, 8, 9, 10, 11});
+    r[k + 4] = __builtin_shuffle(u[k], u[k + 4], M{4, 5, 6, 7, 12, 13, 14, 15});
+  }
+}
+
 /// The length over which a depth-wise layer's weights repeat along a row of C-channel pixels:
 /// the smallest multiple of C that is a multiple of 8 lanes.
 inline std::int64_t tapPeriod(std::int64_t C) {
@@ -551,6 +572,127 @@ inline __attribute__((always_inline)) void avgPool3s2Body(const View& in, float*
   }, tmp, out);
 }
 
+/// outputs [o0, o0 + kOut) of group g of a grouped 3x3 on planar rows (rows[ky]: input row
+/// y + ky - 1 as cin planes of Wp floats, pixel x at 1 + x, zeros around; null: outside),
+/// into planar result rows res[o * W16 + x], 16 pixels at a time: each input vector loaded is
+/// used by kOut outputs, each weight broadcast by two vectors.
+template <int kOut>
+inline __attribute__((always_inline)) void groupedConvBlock(const float* const* rows, const float* __restrict wt, std::int64_t in_g,
+                                                            std::int64_t g, std::int64_t o0, std::int64_t W16, std::int64_t Wp,
+                                                            float* __restrict res) {
+  for (std::int64_t x0 = 0; x0 < W16; x0 += 16) {
+    V8 acc[kOut][2] = {};
+    for (std::int64_t j = 0; j < in_g; ++j) {
+      const std::int64_t c = g * in_g + j;
+      for (int ky = 0; ky < 3; ++ky) {
+        if (!rows[ky]) continue;
+        const float* __restrict rp = rows[ky] + c * Wp + x0;
+        for (int kx = 0; kx < 3; ++kx) {
+          const V8 v0 = loadV8(rp + kx), v1 = loadV8(rp + kx + 8);
+          for (int r = 0; r < kOut; ++r) {
+            const float wv = wt[((o0 + r) * in_g + j) * 9 + ky * 3 + kx];
+            acc[r][0] += wv * v0;
+            acc[r][1] += wv * v1;
+          }
+        }
+      }
+    }
+    for (int r = 0; r < kOut; ++r) {
+      storeV8(res + (o0 + r) * W16 + x0, acc[r][0]);
+      storeV8(res + (o0 + r) * W16 + x0 + 8, acc[r][1]);
+    }
+  }
+}
+
+/// See groupedConv3x3. The input rows go planar (channel-major) through a ring of three, so
+/// that the convolution runs along pixels with whole vectors whatever the groups' widths; the
+/// results are written back channels-last with the affine and PReLU applied.
+inline __attribute__((always_inline)) void groupedConv3x3Body(const View& in, const float* __restrict wt, std::int64_t groups,
+                                                              const float* __restrict sc, const float* __restrict sh,
+                                                              const float* __restrict al, float* __restrict scratch, const View& out) {
+  const std::int64_t cin = in.c, cout = out.c, in_g = cin / groups, out_g = cout / groups, w = in.w;
+  const std::int64_t W16 = (w + 15) / 16 * 16, Wp = W16 + 8;
+  float* ring = scratch;             // 3 x cin x Wp
+  float* res = ring + 3 * cin * Wp;  // cout x W16
+  std::int64_t held[3] = {-1, -1, -1};
+  const auto planar = [&](std::int64_t r) -> const float* {
+    if (r < 0 || r >= in.h) return nullptr;
+    float* slot = ring + (r % 3) * cin * Wp;
+    if (held[r % 3] != r) {
+      for (std::int64_t c = 0; c < cin; ++c) {
+        float* __restrict t = slot + c * Wp;
+        t[0] = 0.0f;
+        std::fill(t + 1 + w, t + Wp, 0.0f);
+      }
+      const float* __restrict src = in.at(r, 0);
+      std::int64_t x = 0;
+      if (cin % 8 == 0) {
+        for (; x + 8 <= w; x += 8) {
+          for (std::int64_t c = 0; c < cin; c += 8) {
+            V8 b[8];
+            for (int i = 0; i < 8; ++i) b[i] = loadV8(src + (x + i) * cin + c);
+            transpose8(b);
+            for (int k = 0; k < 8; ++k) storeV8(slot + (c + k) * Wp + 1 + x, b[k]);
+          }
+        }
+      }
+      for (; x < w; ++x) {
+        for (std::int64_t c = 0; c < cin; ++c) slot[c * Wp + 1 + x] = src[x * cin + c];
+      }
+      held[r % 3] = r;
+    }
+    return slot;
+  };
+  for (std::int64_t y = 0; y < out.h; ++y) {
+    const float* rows[3] = {planar(y - 1), planar(y), planar(y + 1)};
+    for (std::int64_t g = 0; g < groups; ++g) {
+      std::int64_t o = g * out_g;
+      for (; o + 3 <= (g + 1) * out_g; o += 3) groupedConvBlock<3>(rows, wt, in_g, g, o, W16, Wp, res);
+      for (; o < (g + 1) * out_g; ++o) groupedConvBlock<1>(rows, wt, in_g, g, o, W16, Wp, res);
+    }
+    float* __restrict orow = out.at(y, 0);
+    std::int64_t x = 0;
+    if (cout % 8 == 0) {
+      // Back to channels-last eight pixels by eight channels (the results' rows are W16 long).
+      for (; x + 8 <= w; x += 8) {
+        for (std::int64_t c = 0; c < cout; c += 8) {
+          V8 b[8];
+          for (int k = 0; k < 8; ++k) b[k] = loadV8(res + (c + k) * W16 + x);
+          transpose8(b);
+          const V8 s8 = loadV8(sc + c), h8 = loadV8(sh + c), a8 = loadV8(al + c), zero = {};
+          for (int i = 0; i < 8; ++i) {
+            const V8 v = b[i] * s8 + h8;
+            storeV8(orow + (x + i) * cout + c, (v > zero ? v : zero) + a8 * (v < zero ? v : zero));
+          }
+        }
+      }
+    }
+    for (; x < w; ++x) {
+      for (std::int64_t c = 0; c < cout; ++c) {
+        const float v = res[c * W16 + x] * sc[c] + sh[c];
+        orow[x * cout + c] = std::max(v, 0.0f) + al[c] * std::min(v, 0.0f);
+      }
+    }
+  }
+}
+
+/// The mean over all pixels per channel: each row summed across its pixels in float (a
+/// vector add over whole rows' worth of channels at a time), the rows' sums added in double.
+inline __attribute__((always_inline)) void channelMeanBody(const View& in, float* __restrict tmp, float* __restrict mean) {
+  const std::int64_t C = in.c;
+  std::vector<double> total(static_cast<std::size_t>(C), 0.0);
+  for (std::int64_t y = 0; y < in.h; ++y) {
+    const float* __restrict r = in.at(y, 0);
+    std::copy(r, r + C, tmp);
+    for (std::int64_t x = 1; x < in.w; ++x) {
+      const float* __restrict p = r + x * C;
+      for (std::int64_t c = 0; c < C; ++c) tmp[c] += p[c];
+    }
+    for (std::int64_t c = 0; c < C; ++c) total[c] += tmp[c];
+  }
+  for (std::int64_t c = 0; c < C; ++c) mean[c] = static_cast<float>(total[c] / static_cast<double>(in.h * in.w));
+}
+
 constexpr std::int64_t kFlatChannels = 48, kFlatPixels = 16;
 
 /// y[i] = PReLU((x[i] [+ add[i]]) * s[i] + t[i]) with slope a[i], over n floats.
@@ -674,6 +816,10 @@ void adaptivePoolBase(const View& i, float* tmp, const View& o) {
   i.c == 10 ? adaptivePoolBody<10>(i, tmp, o) : adaptivePoolBody<0>(i, tmp, o);
 }
 void avgPool3s2Base(const View& i, float* tmp, const View& o) { i.c == 3 ? avgPool3s2Body<3>(i, tmp, o) : avgPool3s2Body<0>(i, tmp, o); }
+void channelMeanBase(const View& i, float* tmp, float* m) { channelMeanBody(i, tmp, m); }
+void groupedConv3x3Base(const View& i, const float* wt, std::int64_t g, const float* sc, const float* sh, const float* al, float* s, const View& o) {
+  groupedConv3x3Body(i, wt, g, sc, sh, al, s, o);
+}
 void affinePreluBase(const Parts& x, const float* a, const float* sc, const float* sh, const float* al, std::int64_t n, float* y) {
   affinePreluBody(x, a, sc, sh, al, n, y);
 }
@@ -707,6 +853,11 @@ SEMFUSE_TARGET_AVX2 void adaptivePoolAvx2(const View& i, float* tmp, const View&
 }
 SEMFUSE_TARGET_AVX2 void avgPool3s2Avx2(const View& i, float* tmp, const View& o) {
   i.c == 3 ? avgPool3s2Body<3>(i, tmp, o) : avgPool3s2Body<0>(i, tmp, o);  // 3: the input image's pyramid
+}
+SEMFUSE_TARGET_AVX2 void channelMeanAvx2(const View& i, float* tmp, float* m) { channelMeanBody(i, tmp, m); }
+SEMFUSE_TARGET_AVX2 void groupedConv3x3Avx2(const View& i, const float* wt, std::int64_t g, const float* sc, const float* sh, const float* al,
+                                            float* s, const View& o) {
+  groupedConv3x3Body(i, wt, g, sc, sh, al, s, o);
 }
 SEMFUSE_TARGET_AVX2 void affinePreluAvx2(const Parts& x, const float* a, const float* sc, const float* sh, const float* al, std::int64_t n,
                                          float* y) {
@@ -755,6 +906,16 @@ void blendResample(const float* r0, const float* r1, float fy, std::int64_t chan
 }
 void adaptivePool(const View& in, float* tmp, const View& out) { SEMFUSE_PICK(adaptivePool, in, tmp, out); }
 void avgPool3s2(const View& in, float* tmp, const View& out) { SEMFUSE_PICK(avgPool3s2, in, tmp, out); }
+void channelMean(const View& in, float* tmp, float* mean) { SEMFUSE_PICK(channelMean, in, tmp, mean); }
+std::int64_t groupedConv3x3Scratch(const View& in, std::int64_t out_c) {
+  const std::int64_t W16 = (in.w + 15) / 16 * 16;
+  return 3 * in.c * (W16 + 8) + out_c * W16;
+}
+void groupedConv3x3(const View& in, const float* weights, std::int64_t groups, const float* scale, const float* shift, const float* alpha,
+                    float* scratch, const View& out) {
+  if (in.c % groups || out.c % groups || out.h != in.h || out.w != in.w) throw std::logic_error("groupedConv3x3: shapes");
+  SEMFUSE_PICK(groupedConv3x3, in, weights, groups, scale, shift, alpha, scratch, out);
+}
 void affinePrelu(const Parts& x, const float* add, const float* scale, const float* shift, const float* alpha, std::int64_t pixels,
                  float* y) {
   SEMFUSE_PICK(affinePrelu, x, add, scale, shift, alpha, pixels, y);

@@ -67,6 +67,14 @@ void adaptivePool(const View& in, float* tmp, const View& out);
 /// Average pooling 3x3, stride 2, padding 1, counting the padding (PyTorch's default); tmp:
 /// in.w * c floats.
 void avgPool3s2(const View& in, float* tmp, const View& out);
+/// out = PReLU(conv(in) * scale + shift) per output channel, conv a grouped 3x3 (stride 1,
+/// padding 1, `groups` groups) with weights out.c x (in.c / groups) x 3 x 3 (PyTorch's
+/// layout); scratch: groupedConv3x3Scratch(in, out.c) floats.
+void groupedConv3x3(const View& in, const float* weights, std::int64_t groups, const float* scale, const float* shift, const float* alpha,
+                    float* scratch, const View& out);
+std::int64_t groupedConv3x3Scratch(const View& in, std::int64_t out_c);
+/// mean[c]: channel c's mean over all pixels; tmp: c floats.
+void channelMean(const View& in, float* tmp, float* mean);
 /// y = PReLU((concat(x) [+ add]) * scale + shift) per channel over `pixels` pixels, y and add
 /// of the parts' summed channels; add may be null, scale, shift and alpha are per channel.
 void affinePrelu(const Parts& x, const float* add, const float* scale, const float* shift, const float* alpha, std::int64_t pixels,

@@ -166,6 +166,54 @@ TEST(NhwcKernels, DepthwiseConvolutionsAreTheirDefinitionAtBothKernelLevels) {
   core::setSimdLevel(initial);
 }
 
+// The grouped 3x3 with its affine and PReLU against the definition, summed in double: the
+// gated projections' shapes (4 -> 3, 2 -> 1, 8 -> 3 channels per group), widths that fill
+// neither the transposes' eight pixels nor the convolution's sixteen, channel counts that
+// are not multiples of 8, and a mean of channel means.
+TEST(NhwcKernels, GroupedConvolutionAndChannelMeanAreTheirDefinitionAtBothKernelLevels) {
+  const core::SimdLevel initial = core::simdLevel();
+  for (const core::SimdLevel level : {core::SimdLevel::kBaseline, core::bestSimdLevel()}) {
+    core::setSimdLevel(level);
+    for (const auto [h, w, cin, cout, groups] : {std::array<std::int64_t, 5>{6, 21, 64, 48, 16}, {5, 16, 16, 8, 8},
+                                                 {4, 9, 32, 12, 4}, {3, 35, 12, 6, 3}, {1, 3, 8, 8, 1}}) {
+      const std::vector<float> x = pattern(h, w, cin, 0.13f), wt = pattern(cout * (cin / groups), 9, 1, 0.21f);
+      const std::vector<float> sc = pattern(1, 1, cout, 0.8f), sh = pattern(1, 1, cout, 0.4f), al = pattern(1, 1, cout, 0.6f);
+      std::vector<float> got(static_cast<std::size_t>(h * w * cout)), want(got.size());
+      const nhwc::View in{const_cast<float*>(x.data()), h, w, cin};
+      std::vector<float> scratch(static_cast<std::size_t>(nhwc::groupedConv3x3Scratch(in, cout)), std::nanf(""));
+      nhwc::groupedConv3x3(in, wt.data(), groups, sc.data(), sh.data(), al.data(), scratch.data(), {got.data(), h, w, cout});
+      const std::int64_t in_g = cin / groups, out_g = cout / groups;
+      for (std::int64_t y = 0; y < h; ++y) {
+        for (std::int64_t u = 0; u < w; ++u) {
+          for (std::int64_t o = 0; o < cout; ++o) {
+            double sum = 0;
+            for (std::int64_t j = 0; j < in_g; ++j) {
+              for (int ky = 0; ky < 3; ++ky) {
+                for (int kx = 0; kx < 3; ++kx) {
+                  const std::int64_t iy = y + ky - 1, ix = u + kx - 1;
+                  if (iy < 0 || iy >= h || ix < 0 || ix >= w) continue;
+                  sum += double(wt[(o * in_g + j) * 9 + ky * 3 + kx]) * x[(iy * w + ix) * cin + (o / out_g) * in_g + j];
+                }
+              }
+            }
+            const double v = sum * sc[o] + sh[o];
+            want[(y * w + u) * cout + o] = static_cast<float>(v > 0 ? v : al[o] * v);
+          }
+        }
+      }
+      EXPECT_LT(maxAbsDiff(got, want), 1e-4f) << core::simdLevelName(level) << " " << h << "x" << w << " " << cin << "->" << cout << "/" << groups;
+      std::vector<float> mean(static_cast<std::size_t>(cin)), tmp(static_cast<std::size_t>(cin));
+      nhwc::channelMean(in, tmp.data(), mean.data());
+      for (std::int64_t c = 0; c < cin; ++c) {
+        double m = 0;
+        for (std::int64_t i = 0; i < h * w; ++i) m += x[i * cin + c];
+        EXPECT_NEAR(mean[c], m / static_cast<double>(h * w), 1e-6) << c;
+      }
+    }
+  }
+  core::setSimdLevel(initial);
+}
+
 // The pyramid's up-scaled stage, computed at the source's resolution, against resizing to
 // hs x ws, convolving there and pooling back with the kernels that do each step (those are
 // held to LibTorch's operators by the network's test): scales 2 and 1.5, odd sizes, the
