@@ -167,6 +167,17 @@ Tensor avgPool3s2(const Tensor& x_in) {
   return y;
 }
 
+/// The mean over H and W, 1 x C x 1 x 1. LibTorch's mean over a channels-last tensor took
+/// 0.57 ms at 64 channels and 212 x 120, this 0.18 (at 32 channels and 424 x 240 both take
+/// 0.5 ms, the time to read the tensor from memory).
+Tensor channelMean(const Tensor& x_in) {
+  if (t_reference_ops) return x_in.mean({2, 3}, true);
+  const Tensor x = x_in.contiguous(torch::MemoryFormat::ChannelsLast);
+  Tensor m = torch::empty({1, x.size(1), 1, 1});
+  nhwc::channelMean(view(x), scratch(x.size(1)), m.data_ptr<float>());
+  return m;
+}
+
 /// y = PReLU((concat(parts) [+ add]) * scale + shift) per channel, in one pass over
 /// channels-last memory: the concatenation along C is written by this pass, never on its
 /// own. LibTorch's own prelu makes its input contiguous NCHW and returns NCHW, which sent
@@ -523,14 +534,15 @@ struct GatedProjection {
     if (in == out) depthwise.emplace(expand.conv.w, 1, 1);
   }
   Tensor operator()(const Tensor& x) const {
-    const Tensor g = torch::sigmoid(torch::conv2d(x.mean({2, 3}, true), gate)).reshape({-1}).contiguous();
+    const Tensor g = torch::sigmoid(torch::conv2d(channelMean(x), gate)).reshape({-1}).contiguous();
     // The gate g > 0 commutes with the PReLU: PReLU(v) * g = PReLU(v * g), one pass; with
     // the convolution's bias b outside it, PReLU((v + b) g) = PReLU(v g + b g).
     if (t_reference_ops) return affinePrelu(expand.conv(x), {}, g, {}, expand.alpha);
     const Tensor shift = (expand.conv.b * g).contiguous();
     if (depthwise) return affinePrelu((*depthwise)(x), {}, g, shift, expand.alpha);
-    // LibTorch's grouped 3x3 on channels-last memory ran at 5-15 GMAC/s here (mg2 at s = 2.0:
-    // 256 -> 64 in 64 groups, 3.1 ms at 848 x 480; XNNPACK's slower still).
+    // LibTorch's grouped 3x3 on channels-last memory ran at 5-15 GMAC/s here, XNNPACK's
+    // slower still; semfuse's (planar rows, whole vectors along the pixels) took the network
+    // at 848 x 480 from 46 to 43.4 ms for s = 1.0 and from 75-76 to 72-73 ms for s = 2.0.
     const Tensor xc = x.contiguous(torch::MemoryFormat::ChannelsLast);
     Tensor y = emptyNhwc(expand.conv.w.size(0), x.size(2), x.size(3));
     const nhwc::View in = view(xc), out = view(y);
