@@ -126,28 +126,36 @@ struct Depthwise {
   int dil = 1, stride = 1;
   Depthwise() = default;
   Depthwise(const Tensor& w, int d, int s) : weight(w.contiguous()), taps(w.reshape({w.size(0), 9}).t().contiguous()), dil(d), stride(s) {}
-  Tensor operator()(const Tensor& x_in) const {
-    if (t_reference_ops) return torch::conv2d(x_in, weight, {}, stride, dil, dil, weight.size(0));
+  /// `after`: applied to the output (fast path only).
+  Tensor operator()(const Tensor& x_in, const nhwc::Affine* after = nullptr) const {
+    if (t_reference_ops) {
+      if (after) throw std::logic_error("ESPNetv2: an affine after a depth-wise layer on the reference path");
+      return torch::conv2d(x_in, weight, {}, stride, dil, dil, weight.size(0));
+    }
     const Tensor x = x_in.contiguous(torch::MemoryFormat::ChannelsLast);
-    if (x.size(1) % 8 == 0) {
+    if (x.size(1) % 8 == 0 && !after) {
       // LibTorch's own channels-last depth-wise kernel is the faster where the channels fill
       // whole vectors (measured 0.9 against 1.8 ms at 32 channels, 424 x 240; 0.08 against
       // 0.22 ms for a stride-2 branch); semfuse's is where they do not (the decoder's 10:
-      // 2.2 against 4.0 ms at 848 x 480).
+      // 2.2 against 4.0 ms at 848 x 480) and where an affine follows.
       return torch::conv2d(x, weight, {}, stride, dil, dil, weight.size(0));
     }
     Tensor y = emptyNhwc(x.size(1), (x.size(2) - 1) / stride + 1, (x.size(3) - 1) / stride + 1);
     float* tiled = stride == 1 ? scratch(nhwc::depthwiseScratch(x.size(1), y.size(3))) : nullptr;
-    nhwc::depthwise(view(x), taps.data_ptr<float>(), dil, stride, nullptr, tiled, view(y));
+    nhwc::depthwise(view(x), taps.data_ptr<float>(), dil, stride, nullptr, tiled, view(y), after);
     return y;
   }
 };
 
-Tensor resizeAligned(const Tensor& x_in, std::int64_t h, std::int64_t w) {
-  if (t_reference_ops) return torch::upsample_bilinear2d(x_in, {h, w}, /*align_corners=*/true);
+/// `after`: applied to the output (fast path only).
+Tensor resizeAligned(const Tensor& x_in, std::int64_t h, std::int64_t w, const nhwc::Affine* after = nullptr) {
+  if (t_reference_ops) {
+    if (after) throw std::logic_error("ESPNetv2: an affine after resizing on the reference path");
+    return torch::upsample_bilinear2d(x_in, {h, w}, /*align_corners=*/true);
+  }
   const Tensor x = x_in.contiguous(torch::MemoryFormat::ChannelsLast);
   Tensor y = emptyNhwc(x.size(1), h, w);
-  nhwc::resize(view(x), scratch(x.size(3) * x.size(1)), view(y));
+  nhwc::resize(view(x), scratch(x.size(3) * x.size(1)), view(y), after);
   return y;
 }
 
@@ -454,7 +462,7 @@ struct PyramidPool {
   std::vector<Br> stage_br;              // the concatenation's BR, scale g's P channels
   Br cat_br;                             // the same BR whole, and the grouped 3x3: the reference path
   Cbr grouped;
-  Tensor merge_bias, merge_alpha;
+  Tensor merge_bias, merge_alpha, merge_one;  // the grouped CBR's bias and PReLU (scale one: the BN is folded)
   Conv out_conv;
   std::optional<Br> out_br;
 
@@ -472,6 +480,7 @@ struct PyramidPool {
     }
     merge_bias = grouped.conv.b;
     merge_alpha = grouped.alpha;
+    merge_one = torch::ones_like(merge_bias);
     out_conv = loadConv(l, p + ".merge_layer.3", {proj, out, 1}, !last_br);
     out_conv.pack();
     if (last_br) out_br = loadBr(l, p + ".br.br.0", p + ".br.br.1.weight", out);
@@ -486,19 +495,25 @@ struct PyramidPool {
       const double s = kScales[i];
       const std::int64_t hs = std::max<std::int64_t>(5, static_cast<std::int64_t>(std::ceil(h * s)));
       const std::int64_t ws = std::max<std::int64_t>(5, static_cast<std::int64_t>(std::ceil(w * s)));
-      Tensor stage;
-      if (s < 1.0) {
-        stage = resizeAligned(stages[i](averagePool(x, hs, ws)), h, w);
-      } else if (s > 1.0 && t_reference_ops) {
-        stage = averagePool(stages[i](resizeAligned(x, hs, ws)), h, w);
-      } else if (s > 1.0) {
-        stage = emptyNhwc(x.size(1), h, w);
-        const nhwc::View in = view(x);
-        nhwc::resizeDwPool(in, hs, ws, stages[i].taps.data_ptr<float>(), scratch(nhwc::resizeDwPoolScratch(in)), view(stage));
-      } else {
-        stage = stages[i](x);
+      if (t_reference_ops) {
+        stages_out.push_back(s < 1.0   ? resizeAligned(stages[i](averagePool(x, hs, ws)), h, w)
+                             : s > 1.0 ? averagePool(stages[i](resizeAligned(x, hs, ws)), h, w)
+                                       : stages[i](x));
+        continue;
       }
-      stages_out.push_back(t_reference_ops ? stage : stage_br[i](stage));
+      // The concatenation's BR, scale i's part of it, applied by the stage's last kernel.
+      const Br& br = stage_br[i];
+      const nhwc::Affine after{br.bn.scale.data_ptr<float>(), br.bn.shift.data_ptr<float>(), br.alpha.data_ptr<float>()};
+      if (s < 1.0) {
+        stages_out.push_back(resizeAligned(stages[i](averagePool(x, hs, ws)), h, w, &after));
+      } else if (s > 1.0) {
+        Tensor stage = emptyNhwc(x.size(1), h, w);
+        const nhwc::View in = view(x);
+        nhwc::resizeDwPool(in, hs, ws, stages[i].taps.data_ptr<float>(), scratch(nhwc::resizeDwPoolScratch(in)), view(stage), &after);
+        stages_out.push_back(stage);
+      } else {
+        stages_out.push_back(stages[i](x, &after));
+      }
     }
     if (!t_reference_ops) {
       // The grouped 3x3 over the shuffled concatenation: the five scales' depth-wise 3x3s
@@ -510,14 +525,16 @@ struct PyramidPool {
         taps[i] = merge[i].taps.data_ptr<float>();
       }
       acc = emptyNhwc(x.size(1), h, w);
-      nhwc::depthwiseSum(ins, taps, 5, scratch(5 * nhwc::depthwiseScratch(x.size(1), w)), view(acc));
+      const nhwc::View out = view(acc);
+      const nhwc::Affine after{merge_one.data_ptr<float>(), merge_bias.data_ptr<float>(), merge_alpha.data_ptr<float>()};
+      nhwc::depthwiseSum(ins, taps, 5, scratch(5 * nhwc::depthwiseScratch(x.size(1), w)), out, &after);
     } else {
       // BR over the concatenation, Shuffle(groups = 5), the grouped CBR.
       const Tensor cat = cat_br(torch::cat(stages_out, 1));
       const Tensor shuffled = cat.view({1, 5, -1, h, w}).transpose(1, 2).contiguous().view({1, -1, h, w});
       acc = torch::conv2d(shuffled, grouped.conv.w, {}, 1, 1, 1, grouped.conv.groups);
     }
-    Tensor y = out_conv(affinePrelu(acc, {}, {}, merge_bias, merge_alpha));
+    Tensor y = out_conv(t_reference_ops ? affinePrelu(acc, {}, {}, merge_bias, merge_alpha) : acc);
     return out_br ? (*out_br)(y) : y;
   }
 };

@@ -64,6 +64,40 @@ inline __attribute__((always_inline)) void tileTaps(const float* __restrict taps
   std::fill(tiled + 9 * P, tiled + 9 * P + w * C, 0.0f);
 }
 
+/// An Affine's parameters tiled over one period of C-channel pixels (scale, shift, alpha:
+/// P floats each), so that it applies to flat rows with whole vectors.
+struct TiledAffine {
+  std::int64_t P = 0;
+  std::vector<float> p;
+  TiledAffine(const Affine* a, std::int64_t C) {
+    if (!a) return;
+    P = tapPeriod(C);
+    p.resize(static_cast<std::size_t>(3 * P));
+    for (std::int64_t i = 0; i < P; ++i) {
+      p[i] = a->scale[i % C];
+      p[P + i] = a->shift[i % C];
+      p[2 * P + i] = a->alpha[i % C];
+    }
+  }
+  explicit operator bool() const { return P > 0; }
+};
+
+/// PReLU(v * scale + shift) in place over the n floats of a row (n a multiple of C).
+inline __attribute__((always_inline)) void applyAffine(const TiledAffine& a, std::int64_t n, float* __restrict row) {
+  const std::int64_t P = a.P;
+  const float* __restrict sc = a.p.data();
+  const float* __restrict sh = sc + P;
+  const float* __restrict al = sh + P;
+  for (std::int64_t i0 = 0; i0 < n; i0 += P) {
+    const std::int64_t m = std::min(P, n - i0);
+    float* __restrict r = row + i0;
+    for (std::int64_t j = 0; j < m; ++j) {
+      const float v = r[j] * sc[j] + sh[j];
+      r[j] = std::max(v, 0.0f) + al[j] * std::min(v, 0.0f);
+    }
+  }
+}
+
 /// One output row of a stride-1 depth-wise 3x3 of dilation d over rows of w pixels, added to
 /// `orow`: rows[ky] is input row oy + (ky - 1) d, or null outside the
 /// input (zero padding). The columns where all three horizontal taps fall inside the row take
@@ -209,11 +243,13 @@ inline __attribute__((always_inline)) void depthwiseStrided(const View& in, cons
 /// (accumulate). taps9c: the 9 taps channel-innermost ([ky * 3 + kx][c]).
 /// Stride 1 runs row by row (depthwiseRow).
 inline __attribute__((always_inline)) void depthwiseBody(const View& in, const float* __restrict taps9c, int d, int s, const float* init,
-                                                         float* __restrict tiled, const View& out) {
+                                                         float* __restrict tiled, const Affine* ep, const View& out) {
   const std::int64_t C = in.c, row = out.w * C;
+  const TiledAffine after(ep, C);
   if (s != 1) {
     // The first down-sampler's branches at s = 0.5 (4 channels; the wider ones run on
     // LibTorch's kernel), the rest tap by tap.
+    if (ep) throw std::logic_error("nhwc::depthwise: an affine after a strided convolution");
     if (s == 2 && C == 4) return depthwiseStride2<4>(in, taps9c, d, init, out);
     return depthwiseStrided(in, taps9c, d, s, init, out);
   }
@@ -227,14 +263,17 @@ inline __attribute__((always_inline)) void depthwiseBody(const View& in, const f
       rows[ky] = iy >= 0 && iy < in.h ? in.at(iy, 0) : nullptr;
     }
     depthwiseRow(rows, out.w, C, d, taps9c, tiled, orow);
+    if (after) applyAffine(after, row, orow);
   }
 }
 
 /// out = sum over g of the stride-1 undilated depth-wise 3x3 of ins[g] with taps[g]: each
 /// output row stays in L1 while every input adds into it (one pass over the output instead
 /// of one per input). scratch: n * depthwiseRowScratch(C, out.w) floats.
-inline __attribute__((always_inline)) void depthwiseSumBody(const View* ins, const float* const* taps, int n, float* scratch, const View& out) {
+inline __attribute__((always_inline)) void depthwiseSumBody(const View* ins, const float* const* taps, int n, float* scratch, const Affine* ep,
+                                                            const View& out) {
   const std::int64_t C = out.c, row = out.w * C, per = depthwiseRowScratch(C, out.w);
+  const TiledAffine after(ep, C);
   for (int g = 0; g < n; ++g) tileTaps(taps[g], C, out.w, scratch + g * per);
   for (std::int64_t oy = 0; oy < out.h; ++oy) {
     float* __restrict orow = out.at(oy, 0);
@@ -244,6 +283,7 @@ inline __attribute__((always_inline)) void depthwiseSumBody(const View* ins, con
       const float* rows[3] = {oy > 0 ? in.at(oy - 1, 0) : nullptr, in.at(oy, 0), oy + 1 < in.h ? in.at(oy + 1, 0) : nullptr};
       depthwiseRow(rows, out.w, C, 1, taps[g], scratch + g * per, orow);
     }
+    if (after) applyAffine(after, row, orow);
   }
 }
 
@@ -354,9 +394,13 @@ inline __attribute__((always_inline)) void resizeRow(const View& in, std::int64_
 
 /// Bilinear resizing with align_corners = true (source = target * (n_in - 1) / (n_out - 1)).
 template <int kC>
-inline __attribute__((always_inline)) void resizeBody(const View& in, float* __restrict tmp, const View& out) {
+inline __attribute__((always_inline)) void resizeBody(const View& in, float* __restrict tmp, const Affine* ep, const View& out) {
   const RowTaps taps(in.w, out.w);
-  for (std::int64_t y = 0; y < out.h; ++y) resizeRow<kC>(in, out.h, y, taps, tmp, out.at(y, 0));
+  const TiledAffine after(ep, in.c);
+  for (std::int64_t y = 0; y < out.h; ++y) {
+    resizeRow<kC>(in, out.h, y, taps, tmp, out.at(y, 0));
+    if (after) applyAffine(after, out.w * in.c, out.at(y, 0));
+  }
 }
 
 /// Adaptive average pooling's bins: output cell i of m averages input [floor(i n / m), ceil((i + 1) n / m)).
@@ -424,7 +468,8 @@ struct UpscaledAxis {
 /// the up-sampled resolution before). scratch: resizeDwPoolScratch(in) floats.
 template <int kC>
 inline __attribute__((always_inline)) void resizeDwPoolBody(const View& in, std::int64_t hs, std::int64_t ws, const float* __restrict taps9c,
-                                                            float* __restrict scratch, const View& out) {
+                                                            float* __restrict scratch, const Affine* ep, const View& out) {
+  const TiledAffine after(ep, in.c);
   constexpr std::int64_t kV = (kC + 7) / 8 * 8;  // kC rounded up to whole 8-lane vectors
   const std::int64_t C = kC ? kC : in.c, row = in.w * C, P = tapPeriod(C);
   const UpscaledAxis rows(in.h, hs, out.h), cols(in.w, ws, out.w);
@@ -515,6 +560,7 @@ inline __attribute__((always_inline)) void resizeDwPoolBody(const View& in, std:
         }
       }
     }
+    if (after) applyAffine(after, out.w * C, out.at(y, 0));
   }
 }
 
@@ -793,13 +839,17 @@ inline __attribute__((always_inline)) void resizeAffinePreluBody(const View& in,
 
 std::int64_t rdpScratch(const View& in) { return 3 * in.w * in.c + 16 + 3 * in.h * tapPeriod(in.c); }
 
-void depthwiseBase(const View& i, const float* t, int d, int s, const float* init, float* tiled, const View& o) {
-  depthwiseBody(i, t, d, s, init, tiled, o);
+void depthwiseBase(const View& i, const float* t, int d, int s, const float* init, float* tiled, const Affine* ep, const View& o) {
+  depthwiseBody(i, t, d, s, init, tiled, ep, o);
 }
-void depthwiseSumBase(const View* i, const float* const* t, int n, float* sc, const View& o) { depthwiseSumBody(i, t, n, sc, o); }
-void resizeBase(const View& i, float* tmp, const View& o) { i.c == 10 ? resizeBody<10>(i, tmp, o) : resizeBody<0>(i, tmp, o); }
-void resizeDwPoolBase(const View& i, std::int64_t hs, std::int64_t ws, const float* t, float* sc, const View& o) {
-  i.c == 10 ? resizeDwPoolBody<10>(i, hs, ws, t, sc, o) : resizeDwPoolBody<0>(i, hs, ws, t, sc, o);
+void depthwiseSumBase(const View* i, const float* const* t, int n, float* sc, const Affine* ep, const View& o) {
+  depthwiseSumBody(i, t, n, sc, ep, o);
+}
+void resizeBase(const View& i, float* tmp, const Affine* ep, const View& o) {
+  i.c == 10 ? resizeBody<10>(i, tmp, ep, o) : resizeBody<0>(i, tmp, ep, o);
+}
+void resizeDwPoolBase(const View& i, std::int64_t hs, std::int64_t ws, const float* t, float* sc, const Affine* ep, const View& o) {
+  i.c == 10 ? resizeDwPoolBody<10>(i, hs, ws, t, sc, ep, o) : resizeDwPoolBody<0>(i, hs, ws, t, sc, ep, o);
 }
 void resizeAffinePreluBase(const View& i, const float* a, const float* sc, const float* sh, const float* al, float* tmp, const View& o) {
   resizeAffinePreluBody<0>(i, a, sc, sh, al, tmp, o);
@@ -824,17 +874,19 @@ void affinePreluBase(const Parts& x, const float* a, const float* sc, const floa
   affinePreluBody(x, a, sc, sh, al, n, y);
 }
 #if SEMFUSE_HAVE_AVX2_KERNELS
-SEMFUSE_TARGET_AVX2 void depthwiseAvx2(const View& i, const float* t, int d, int s, const float* init, float* tiled, const View& o) {
-  depthwiseBody(i, t, d, s, init, tiled, o);
+SEMFUSE_TARGET_AVX2 void depthwiseAvx2(const View& i, const float* t, int d, int s, const float* init, float* tiled, const Affine* ep,
+                                       const View& o) {
+  depthwiseBody(i, t, d, s, init, tiled, ep, o);
 }
-SEMFUSE_TARGET_AVX2 void depthwiseSumAvx2(const View* i, const float* const* t, int n, float* sc, const View& o) {
-  depthwiseSumBody(i, t, n, sc, o);
+SEMFUSE_TARGET_AVX2 void depthwiseSumAvx2(const View* i, const float* const* t, int n, float* sc, const Affine* ep, const View& o) {
+  depthwiseSumBody(i, t, n, sc, ep, o);
 }
-SEMFUSE_TARGET_AVX2 void resizeAvx2(const View& i, float* tmp, const View& o) {
-  i.c == 10 ? resizeBody<10>(i, tmp, o) : resizeBody<0>(i, tmp, o);
+SEMFUSE_TARGET_AVX2 void resizeAvx2(const View& i, float* tmp, const Affine* ep, const View& o) {
+  i.c == 10 ? resizeBody<10>(i, tmp, ep, o) : resizeBody<0>(i, tmp, ep, o);
 }
-SEMFUSE_TARGET_AVX2 void resizeDwPoolAvx2(const View& i, std::int64_t hs, std::int64_t ws, const float* t, float* sc, const View& o) {
-  i.c == 10 ? resizeDwPoolBody<10>(i, hs, ws, t, sc, o) : resizeDwPoolBody<0>(i, hs, ws, t, sc, o);
+SEMFUSE_TARGET_AVX2 void resizeDwPoolAvx2(const View& i, std::int64_t hs, std::int64_t ws, const float* t, float* sc, const Affine* ep,
+                                          const View& o) {
+  i.c == 10 ? resizeDwPoolBody<10>(i, hs, ws, t, sc, ep, o) : resizeDwPoolBody<0>(i, hs, ws, t, sc, ep, o);
 }
 SEMFUSE_TARGET_AVX2 void resizeAffinePreluAvx2(const View& i, const float* a, const float* sc, const float* sh, const float* al, float* tmp,
                                                const View& o) {
@@ -881,17 +933,17 @@ bool avx2() {
 #define SEMFUSE_PICK(name, ...) name##Base(__VA_ARGS__)
 #endif
 
-void depthwise(const View& in, const float* taps9c, int d, int s, const float* init, float* tiled, const View& out) {
-  SEMFUSE_PICK(depthwise, in, taps9c, d, s, init, tiled, out);
+void depthwise(const View& in, const float* taps9c, int d, int s, const float* init, float* tiled, const View& out, const Affine* after) {
+  SEMFUSE_PICK(depthwise, in, taps9c, d, s, init, tiled, after, out);
 }
-void depthwiseSum(const View* ins, const float* const* taps, int n, float* scratch, const View& out) {
-  SEMFUSE_PICK(depthwiseSum, ins, taps, n, scratch, out);
+void depthwiseSum(const View* ins, const float* const* taps, int n, float* scratch, const View& out, const Affine* after) {
+  SEMFUSE_PICK(depthwiseSum, ins, taps, n, scratch, after, out);
 }
-void resize(const View& in, float* tmp, const View& out) { SEMFUSE_PICK(resize, in, tmp, out); }
+void resize(const View& in, float* tmp, const View& out, const Affine* after) { SEMFUSE_PICK(resize, in, tmp, after, out); }
 std::int64_t resizeDwPoolScratch(const View& in) { return rdpScratch(in); }
 std::int64_t depthwiseScratch(std::int64_t channels, std::int64_t out_w) { return depthwiseRowScratch(channels, out_w); }
-void resizeDwPool(const View& in, std::int64_t hs, std::int64_t ws, const float* taps9c, float* scratch, const View& out) {
-  SEMFUSE_PICK(resizeDwPool, in, hs, ws, taps9c, scratch, out);
+void resizeDwPool(const View& in, std::int64_t hs, std::int64_t ws, const float* taps9c, float* scratch, const View& out, const Affine* after) {
+  SEMFUSE_PICK(resizeDwPool, in, hs, ws, taps9c, scratch, after, out);
 }
 void resizeAffinePrelu(const View& in, const float* add, const float* scale, const float* shift, const float* alpha, float* tmp,
                        const View& out) {

@@ -19,6 +19,15 @@ struct View {
   float* at(std::int64_t y, std::int64_t x) const { return p + (y * w + x) * c; }
 };
 
+/// A per-channel affine and PReLU, y = PReLU(x * scale + shift) with slopes alpha (each C
+/// floats): a batch normalisation and activation that a kernel applies to each output row
+/// while it is in cache ("after"; null: none).
+struct Affine {
+  const float* scale;
+  const float* shift;
+  const float* alpha;
+};
+
 /// Channel-wise parts of an NHWC tensor, each contiguous (pixels x channels[k] floats):
 /// what a concatenation along C takes.
 struct Parts {
@@ -34,19 +43,21 @@ struct Parts {
 /// Depth-wise 3x3 convolution, dilation d, stride s, padding d (zero outside): out = init +
 /// conv(in), where init is null (zero), another tensor of out's shape, or out.p (added to
 /// out). taps9c: the 9 taps channel-innermost ([ky * 3 + kx][c]); tiled: scratch of
-/// depthwiseScratch(c, out.w) floats (stride 1 only).
-void depthwise(const View& in, const float* taps9c, int d, int s, const float* init, float* tiled, const View& out);
+/// depthwiseScratch(c, out.w) floats (stride 1 only); after: stride 1 only.
+void depthwise(const View& in, const float* taps9c, int d, int s, const float* init, float* tiled, const View& out,
+               const Affine* after = nullptr);
 std::int64_t depthwiseScratch(std::int64_t channels, std::int64_t out_w);
 /// out = the sum over g < n of the stride-1, undilated depth-wise 3x3 of ins[g] (each of
 /// out's shape) with taps[g]; scratch: n * depthwiseScratch(c, out.w) floats.
-void depthwiseSum(const View* ins, const float* const* taps, int n, float* scratch, const View& out);
+void depthwiseSum(const View* ins, const float* const* taps, int n, float* scratch, const View& out, const Affine* after = nullptr);
 /// Bilinear resizing with align_corners = true; tmp: scratch of in.w * c floats.
-void resize(const View& in, float* tmp, const View& out);
+void resize(const View& in, float* tmp, const View& out, const Affine* after = nullptr);
 /// adaptivePool(depthwise(resize(in to hs x ws)), out's size), a stride-1 undilated
 /// depth-wise 3x3, for hs >= in.h and ws >= in.w (the pyramid's up-scaled stages), computed
 /// at the source's resolution without the hs x ws tensors; scratch: resizeDwPoolScratch(in)
 /// floats.
-void resizeDwPool(const View& in, std::int64_t hs, std::int64_t ws, const float* taps9c, float* scratch, const View& out);
+void resizeDwPool(const View& in, std::int64_t hs, std::int64_t ws, const float* taps9c, float* scratch, const View& out,
+                  const Affine* after = nullptr);
 std::int64_t resizeDwPoolScratch(const View& in);
 /// out = PReLU((resize(in) + add) * scale + shift) per channel, the resizing with
 /// align_corners = true, add of out's shape; tmp: in.w * c floats.

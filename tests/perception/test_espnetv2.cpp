@@ -114,6 +114,17 @@ std::vector<float> pattern(std::int64_t h, std::int64_t w, std::int64_t c, float
   return v;
 }
 
+/// PReLU(x * scale + shift) per channel of C, as nhwc::Affine defines it.
+std::vector<float> affine(std::vector<float> x, std::int64_t C, const std::vector<float>& sc, const std::vector<float>& sh,
+                          const std::vector<float>& al) {
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    const std::size_t c = i % static_cast<std::size_t>(C);
+    const float v = x[i] * sc[c] + sh[c];
+    x[i] = v > 0 ? v : al[c] * v;
+  }
+  return x;
+}
+
 float maxAbsDiff(const std::vector<float>& a, const std::vector<float>& b) {
   float d = 0;
   for (std::size_t i = 0; i < a.size(); ++i) d = std::max(d, std::abs(a[i] - b[i]));
@@ -149,6 +160,11 @@ TEST(NhwcKernels, DepthwiseConvolutionsAreTheirDefinitionAtBothKernelLevels) {
           }
         }
         EXPECT_LT(maxAbsDiff(got, want), 1e-5f) << core::simdLevelName(level) << " " << h << "x" << w << "x" << c << " d " << d;
+        // With an affine and PReLU after it, applied by the kernel.
+        const std::vector<float> sc = pattern(1, 1, c, 0.8f), sh = pattern(1, 1, c, 0.4f), al = pattern(1, 1, c, 0.6f);
+        const nhwc::Affine after{sc.data(), sh.data(), al.data()};
+        nhwc::depthwise(in, taps.data(), d, 1, nullptr, tiled.data(), out, &after);
+        EXPECT_LT(maxAbsDiff(got, affine(want, c, sc, sh, al)), 1e-5f) << core::simdLevelName(level) << " affine d " << d;
         if (d != 1) continue;
         // Two inputs into one output: the sum of the two convolutions.
         const std::vector<float> x2 = pattern(h, w, c, 0.05f), taps2 = pattern(9, 1, c, 0.3f);
@@ -160,6 +176,8 @@ TEST(NhwcKernels, DepthwiseConvolutionsAreTheirDefinitionAtBothKernelLevels) {
         nhwc::depthwiseSum(ins, tp, 2, scratch.data(), {sum.data(), h, w, c});
         for (std::size_t i = 0; i < want.size(); ++i) want[i] += second[i];
         EXPECT_LT(maxAbsDiff(sum, want), 1e-5f) << core::simdLevelName(level) << " sum " << h << "x" << w << "x" << c;
+        nhwc::depthwiseSum(ins, tp, 2, scratch.data(), {sum.data(), h, w, c}, &after);
+        EXPECT_LT(maxAbsDiff(sum, affine(want, c, sc, sh, al)), 1e-5f) << core::simdLevelName(level) << " sum, affine";
       }
     }
   }
@@ -236,6 +254,14 @@ TEST(NhwcKernels, UpscaledStageIsResizeConvolvePoolAtBothKernelLevels) {
         std::vector<float> scratch(static_cast<std::size_t>(nhwc::resizeDwPoolScratch(in)), std::nanf(""));
         nhwc::resizeDwPool(in, hs, ws, taps.data(), scratch.data(), {got.data(), h, w, c});
         EXPECT_LT(maxAbsDiff(got, want), 2e-5f) << core::simdLevelName(level) << " " << h << "x" << w << "x" << c << " scale " << s;
+        // The same, and the resizing alone, with an affine and PReLU applied by the kernel.
+        const std::vector<float> sc = pattern(1, 1, c, 0.8f), sh = pattern(1, 1, c, 0.4f), al = pattern(1, 1, c, 0.6f);
+        const nhwc::Affine after{sc.data(), sh.data(), al.data()};
+        nhwc::resizeDwPool(in, hs, ws, taps.data(), scratch.data(), {got.data(), h, w, c}, &after);
+        EXPECT_LT(maxAbsDiff(got, affine(want, c, sc, sh, al)), 2e-5f) << core::simdLevelName(level) << " affine, scale " << s;
+        std::vector<float> up_after(up.size());
+        nhwc::resize(in, tmp.data(), {up_after.data(), hs, ws, c}, &after);
+        EXPECT_LT(maxAbsDiff(up_after, affine(up, c, sc, sh, al)), 1e-5f) << core::simdLevelName(level) << " resize, affine";
       }
     }
   }
