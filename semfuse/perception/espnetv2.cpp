@@ -550,8 +550,10 @@ struct GatedProjection {
     expand = loadCbr(l, p + ".expansion_layer", {in, out, 3, 1, static_cast<int>(std::gcd(in, out))}, kDecoderNames);
     if (in == out) depthwise.emplace(expand.conv.w, 1, 1);
   }
+  /// The gate, sigmoid(1x1(global average)), one value per output channel.
+  Tensor gateOf(const Tensor& x) const { return torch::sigmoid(torch::conv2d(channelMean(x), gate)).reshape({-1}).contiguous(); }
   Tensor operator()(const Tensor& x) const {
-    const Tensor g = torch::sigmoid(torch::conv2d(channelMean(x), gate)).reshape({-1}).contiguous();
+    const Tensor g = gateOf(x);
     // The gate g > 0 commutes with the PReLU: PReLU(v) * g = PReLU(v * g), one pass; with
     // the convolution's bias b outside it, PReLU((v + b) g) = PReLU(v g + b g).
     if (t_reference_ops) return affinePrelu(expand.conv(x), {}, g, {}, expand.alpha);
@@ -594,6 +596,11 @@ std::optional<double> espNetV2WidthOf(const io::StateDict& sd) {
 namespace {
 
 /// BR(up-sampled 2x (y) + add), the decoder's step up a level, in one pass on the fast path.
+/// BR(up-sampled 2x (y) + merge(x)): where the merge is depth-wise (the last level's), its
+/// convolution and gate run row by row inside the up-sampling's pass (3.8 -> 2.5 ms at s = 1.0,
+/// 848 x 480: the merge's tensor is never written, nor its PReLU pass made).
+Tensor upBr(const Br& br, const Tensor& y_in, const GatedProjection& merge, const Tensor& x_in);
+
 Tensor upBr(const Br& br, const Tensor& y_in, const Tensor& add_in) {
   const std::int64_t h = 2 * y_in.size(2), w = 2 * y_in.size(3);
   if (t_reference_ops) return br(resizeAligned(y_in, h, w), add_in);
@@ -602,6 +609,19 @@ Tensor upBr(const Br& br, const Tensor& y_in, const Tensor& add_in) {
   if (add.sizes() != out.sizes()) throw std::logic_error("upBr: sizes differ");
   nhwc::resizeAffinePrelu(view(y), add.data_ptr<float>(), br.bn.scale.data_ptr<float>(), br.bn.shift.data_ptr<float>(),
                           br.alpha.data_ptr<float>(), scratch(y.size(3) * y.size(1)), view(out));
+  return out;
+}
+
+Tensor upBr(const Br& br, const Tensor& y_in, const GatedProjection& merge, const Tensor& x_in) {
+  if (t_reference_ops || !merge.depthwise) return upBr(br, y_in, merge(x_in));
+  const Tensor y = y_in.contiguous(torch::MemoryFormat::ChannelsLast), x = x_in.contiguous(torch::MemoryFormat::ChannelsLast);
+  const Tensor g = merge.gateOf(x), shift = (merge.expand.conv.b * g).contiguous();
+  Tensor out = emptyNhwc(y.size(1), 2 * y.size(2), 2 * y.size(3));
+  const nhwc::View in = view(y), xv = view(x);
+  const nhwc::Affine gate{g.data_ptr<float>(), shift.data_ptr<float>(), merge.expand.alpha.data_ptr<float>()};
+  nhwc::resizeDepthwiseAffinePrelu(in, xv, merge.depthwise->taps.data_ptr<float>(), gate, br.bn.scale.data_ptr<float>(),
+                                   br.bn.shift.data_ptr<float>(), br.alpha.data_ptr<float>(),
+                                   scratch(nhwc::resizeDepthwiseAffinePreluScratch(in, xv)), view(out));
   return out;
 }
 
@@ -658,9 +678,9 @@ struct EspNetV2::Impl {
     for (const auto& u : level4) l4 = u(l4);
     // Bottom-up decoding: up 2x, add the gated encoder level, BR, pyramid pooling.
     Tensor y = (*dec1)(l4);
-    y = (*dec2)(upBr(br2, y, (*merge2)(l3)));
-    y = (*dec3)(upBr(br3, y, (*merge3)(l2)));
-    return (*dec4)(upBr(br4, y, (*merge4)(l1)));
+    y = (*dec2)(upBr(br2, y, *merge2, l3));
+    y = (*dec3)(upBr(br3, y, *merge3, l2));
+    return (*dec4)(upBr(br4, y, *merge4, l1));
   }
 };
 

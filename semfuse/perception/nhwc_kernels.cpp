@@ -150,7 +150,7 @@ inline __attribute__((always_inline)) void depthwiseRowP(const float* const* row
       const std::int64_t off = (kx - 1) * d;  // ix = ox + off
       const std::int64_t ox0 = std::max<std::int64_t>(0, -off), ox1 = std::min<std::int64_t>(w, w - off);
       const float* __restrict wt = taps9c + (ky * 3 + kx) * C;
-      const auto span = [&](std::int64_t from, std::int64_t to) {
+      const auto span = [&](std::int64_t from, std::int64_t to) __attribute__((always_inline)) {
         for (std::int64_t ox = std::max(from, ox0); ox < std::min(to, ox1); ++ox) {
           for (std::int64_t ch = 0; ch < C; ++ch) orow[ox * C + ch] += wt[ch] * irow[(ox + off) * C + ch];
         }
@@ -595,9 +595,11 @@ inline __attribute__((always_inline)) void poolBody(const View& in, Bins rows, B
 /// Adaptive average pooling: output cell i averages input [floor(i n / m), ceil((i + 1) n / m)).
 template <int kC>
 inline __attribute__((always_inline)) void adaptivePoolBody(const View& in, float* tmp, const View& out) {
-  const auto bins = [](std::int64_t n, std::int64_t m) { return [n, m](std::int64_t i) { return adaptiveBin(n, m, i); }; };
+  const auto bins = [](std::int64_t n, std::int64_t m) {
+    return [n, m](std::int64_t i) __attribute__((always_inline)) { return adaptiveBin(n, m, i); };
+  };
   const auto rows = bins(in.h, out.h), cols = bins(in.w, out.w);
-  poolBody<kC>(in, rows, cols, [&](std::int64_t y, std::int64_t x) {
+  poolBody<kC>(in, rows, cols, [&](std::int64_t y, std::int64_t x) __attribute__((always_inline)) {
     const auto [ys, ye] = rows(y);
     const auto [xs, xe] = cols(x);
     return static_cast<float>((ye - ys) * (xe - xs));
@@ -609,10 +611,12 @@ inline __attribute__((always_inline)) void adaptivePoolBody(const View& in, floa
 template <int kC>
 inline __attribute__((always_inline)) void avgPool3s2Body(const View& in, float* tmp, const View& out) {
   const auto clipped = [](std::int64_t n) {
-    return [n](std::int64_t i) { return std::make_pair(std::max<std::int64_t>(2 * i - 1, 0), std::min<std::int64_t>(2 * i + 2, n)); };
+    return [n](std::int64_t i) __attribute__((always_inline)) {
+      return std::make_pair(std::max<std::int64_t>(2 * i - 1, 0), std::min<std::int64_t>(2 * i + 2, n));
+    };
   };
   const std::int64_t h = in.h, w = in.w;
-  poolBody<kC>(in, clipped(h), clipped(w), [h, w](std::int64_t y, std::int64_t x) {
+  poolBody<kC>(in, clipped(h), clipped(w), [h, w](std::int64_t y, std::int64_t x) __attribute__((always_inline)) {
     const std::int64_t ys = 2 * y - 1, xs = 2 * x - 1;
     return static_cast<float>((std::min(ys + 3, h + 1) - ys) * (std::min(xs + 3, w + 1) - xs));
   }, tmp, out);
@@ -661,7 +665,7 @@ inline __attribute__((always_inline)) void groupedConv3x3Body(const View& in, co
   float* ring = scratch;             // 3 x cin x Wp
   float* res = ring + 3 * cin * Wp;  // cout x W16
   std::int64_t held[3] = {-1, -1, -1};
-  const auto planar = [&](std::int64_t r) -> const float* {
+  const auto planar = [&](std::int64_t r) __attribute__((always_inline)) -> const float* {
     if (r < 0 || r >= in.h) return nullptr;
     float* slot = ring + (r % 3) * cin * Wp;
     if (held[r % 3] != r) {
@@ -815,17 +819,17 @@ inline __attribute__((always_inline)) void affinePreluBody(const Parts& x, const
 }
 
 /// out = PReLU((resize(in) + add) * scale + shift): each resized row is finished while it is
-/// in cache instead of written out whole and read back.
-template <int kC>
-inline __attribute__((always_inline)) void resizeAffinePreluBody(const View& in, const float* __restrict add, const float* __restrict sc,
-                                                                 const float* __restrict sh, const float* __restrict al,
-                                                                 float* __restrict tmp, const View& out) {
-  const std::int64_t C = kC ? kC : in.c, row = out.w * C;
+/// in cache instead of written out whole and read back. addRow(y): output row y's addend.
+template <int kC, class AddRow>
+inline __attribute__((always_inline)) void resizeAddPreluRows(const View& in, const AddRow& addRow, const float* __restrict sc,
+                                                              const float* __restrict sh, const float* __restrict al, float* __restrict tmp,
+                                                              const View& out) {
+  const std::int64_t C = kC ? kC : in.c;
   const RowTaps taps(in.w, out.w);
   for (std::int64_t y = 0; y < out.h; ++y) {
     float* __restrict orow = out.at(y, 0);
     resizeRow<kC>(in, out.h, y, taps, tmp, orow);
-    const float* __restrict arow = add + y * row;
+    const float* __restrict arow = addRow(y);
     for (std::int64_t x = 0; x < out.w; ++x) {
       float* __restrict o = orow + x * C;
       const float* __restrict a = arow + x * C;
@@ -835,6 +839,37 @@ inline __attribute__((always_inline)) void resizeAffinePreluBody(const View& in,
       }
     }
   }
+}
+
+inline __attribute__((always_inline)) void resizeAffinePreluBody(const View& in, const float* __restrict add, const float* __restrict sc,
+                                                                 const float* __restrict sh, const float* __restrict al,
+                                                                 float* __restrict tmp, const View& out) {
+  const std::int64_t row = out.w * in.c;
+  resizeAddPreluRows<0>(in, [&](std::int64_t y) __attribute__((always_inline)) { return add + y * row; }, sc, sh, al, tmp, out);
+}
+
+/// The same with the addend gate(depthwise(x)) made row by row in the pass (the decoder's
+/// last merge: its 32-channel tensor at half the image's resolution never goes to memory).
+inline __attribute__((always_inline)) void resizeDepthwiseAffinePreluBody(const View& in, const View& x, const float* __restrict taps9c,
+                                                                          const Affine& gate, const float* __restrict sc,
+                                                                          const float* __restrict sh, const float* __restrict al,
+                                                                          float* __restrict scratch, const View& out) {
+  const std::int64_t C = x.c, row = x.w * C;
+  float* tiled = scratch;                                   // depthwiseRowScratch(C, x.w)
+  float* dw = tiled + depthwiseRowScratch(C, x.w);          // a depth-wise row
+  float* tmp = dw + row;                                    // in.w * in.c: the resizing's blend
+  tileTaps(taps9c, C, x.w, tiled);
+  const TiledAffine g(&gate, C);
+  // always_inline: a lambda is a function of its own, compiled for the baseline unless
+  // inlined into the AVX2 kernel.
+  const auto addRow = [&](std::int64_t y) __attribute__((always_inline)) -> const float* {
+    const float* rows[3] = {y > 0 ? x.at(y - 1, 0) : nullptr, x.at(y, 0), y + 1 < x.h ? x.at(y + 1, 0) : nullptr};
+    std::fill(dw, dw + row, 0.0f);
+    depthwiseRow(rows, x.w, C, 1, taps9c, tiled, dw);
+    applyAffine(g, row, dw);
+    return dw;
+  };
+  resizeAddPreluRows<0>(in, addRow, sc, sh, al, tmp, out);
 }
 
 std::int64_t rdpScratch(const View& in) { return 3 * in.w * in.c + 16 + 3 * in.h * tapPeriod(in.c); }
@@ -852,7 +887,11 @@ void resizeDwPoolBase(const View& i, std::int64_t hs, std::int64_t ws, const flo
   i.c == 10 ? resizeDwPoolBody<10>(i, hs, ws, t, sc, ep, o) : resizeDwPoolBody<0>(i, hs, ws, t, sc, ep, o);
 }
 void resizeAffinePreluBase(const View& i, const float* a, const float* sc, const float* sh, const float* al, float* tmp, const View& o) {
-  resizeAffinePreluBody<0>(i, a, sc, sh, al, tmp, o);
+  resizeAffinePreluBody(i, a, sc, sh, al, tmp, o);
+}
+void resizeDepthwiseAffinePreluBase(const View& i, const View& x, const float* t, const Affine& g, const float* sc, const float* sh,
+                                    const float* al, float* s, const View& o) {
+  resizeDepthwiseAffinePreluBody(i, x, t, g, sc, sh, al, s, o);
 }
 void softmaxRowBase(const float* const* p, const int* t, int K, int n, std::int64_t w, float* sc, float* out) {
   softmaxRowBody(p, t, K, n, w, sc, out);
@@ -890,7 +929,11 @@ SEMFUSE_TARGET_AVX2 void resizeDwPoolAvx2(const View& i, std::int64_t hs, std::i
 }
 SEMFUSE_TARGET_AVX2 void resizeAffinePreluAvx2(const View& i, const float* a, const float* sc, const float* sh, const float* al, float* tmp,
                                                const View& o) {
-  resizeAffinePreluBody<0>(i, a, sc, sh, al, tmp, o);
+  resizeAffinePreluBody(i, a, sc, sh, al, tmp, o);
+}
+SEMFUSE_TARGET_AVX2 void resizeDepthwiseAffinePreluAvx2(const View& i, const View& x, const float* t, const Affine& g, const float* sc,
+                                                        const float* sh, const float* al, float* s, const View& o) {
+  resizeDepthwiseAffinePreluBody(i, x, t, g, sc, sh, al, s, o);
 }
 SEMFUSE_TARGET_AVX2 void softmaxRowAvx2(const float* const* p, const int* t, int K, int n, std::int64_t w, float* sc, float* out) {
   softmaxRowBody(p, t, K, n, w, sc, out);
@@ -948,6 +991,14 @@ void resizeDwPool(const View& in, std::int64_t hs, std::int64_t ws, const float*
 void resizeAffinePrelu(const View& in, const float* add, const float* scale, const float* shift, const float* alpha, float* tmp,
                        const View& out) {
   SEMFUSE_PICK(resizeAffinePrelu, in, add, scale, shift, alpha, tmp, out);
+}
+std::int64_t resizeDepthwiseAffinePreluScratch(const View& in, const View& x) {
+  return depthwiseRowScratch(x.c, x.w) + x.w * x.c + in.w * in.c;
+}
+void resizeDepthwiseAffinePrelu(const View& in, const View& x, const float* taps9c, const Affine& gate, const float* scale, const float* shift,
+                                const float* alpha, float* scratch, const View& out) {
+  if (x.h != out.h || x.w != out.w || x.c != out.c || in.c != out.c) throw std::logic_error("resizeDepthwiseAffinePrelu: shapes");
+  SEMFUSE_PICK(resizeDepthwiseAffinePrelu, in, x, taps9c, gate, scale, shift, alpha, scratch, out);
 }
 void softmaxRow(const float* const* planes, const int* target, int K, int classes, std::int64_t w, float* scratch, float* out) {
   SEMFUSE_PICK(softmaxRow, planes, target, K, classes, w, scratch, out);

@@ -63,6 +63,12 @@ std::int64_t resizeDwPoolScratch(const View& in);
 /// align_corners = true, add of out's shape; tmp: in.w * c floats.
 void resizeAffinePrelu(const View& in, const float* add, const float* scale, const float* shift, const float* alpha, float* tmp,
                        const View& out);
+/// The same with add = gate(depthwise(x)) (a stride-1 undilated depth-wise 3x3 of x, of
+/// out's shape, then the affine and PReLU `gate`), made row by row within the pass; scratch:
+/// resizeDepthwiseAffinePreluScratch(in, x) floats.
+void resizeDepthwiseAffinePrelu(const View& in, const View& x, const float* taps9c, const Affine& gate, const float* scale, const float* shift,
+                                const float* alpha, float* scratch, const View& out);
+std::int64_t resizeDepthwiseAffinePreluScratch(const View& in, const View& x);
 /// Row y of the segmentation's post-processing: the soft-max over K score planes (planes[k]:
 /// plane k's row, w floats), each class's probability added into its label-space class
 /// target[k] (-1: none, the rest renormalised; a pixel with nothing left is uniform),
