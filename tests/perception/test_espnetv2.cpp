@@ -232,6 +232,31 @@ TEST(NhwcKernels, GroupedConvolutionAndChannelMeanAreTheirDefinitionAtBothKernel
   core::setSimdLevel(initial);
 }
 
+// The decoder's step up a level with a depth-wise merge made inside the pass, against the
+// merge's tensor made first (depth-wise convolution, then its gate) and the step after.
+TEST(NhwcKernels, UpSamplingWithTheMergeMadeInThePassIsTheTwoStepsAtBothKernelLevels) {
+  const core::SimdLevel initial = core::simdLevel();
+  for (const core::SimdLevel level : {core::SimdLevel::kBaseline, core::bestSimdLevel()}) {
+    core::setSimdLevel(level);
+    for (const auto [h, w, c] : {std::array<std::int64_t, 3>{6, 11, 32}, {4, 5, 10}, {1, 2, 8}}) {
+      const std::vector<float> low = pattern(h, w, c, 0.07f), x = pattern(2 * h, 2 * w, c, 0.19f), taps = pattern(9, 1, c, 0.45f);
+      const std::vector<float> gs = pattern(1, 1, c, 0.3f), gt = pattern(1, 1, c, 0.9f), ga = pattern(1, 1, c, 0.2f);
+      const std::vector<float> sc = pattern(1, 1, c, 0.8f), sh = pattern(1, 1, c, 0.4f), al = pattern(1, 1, c, 0.6f);
+      const nhwc::Affine gate{gs.data(), gt.data(), ga.data()};
+      const nhwc::View in{const_cast<float*>(low.data()), h, w, c}, xv{const_cast<float*>(x.data()), 2 * h, 2 * w, c};
+      std::vector<float> merged(x.size()), want(x.size()), got(x.size());
+      std::vector<float> tiled(static_cast<std::size_t>(nhwc::depthwiseScratch(c, 2 * w) + 2 * w * c));
+      nhwc::depthwise(xv, taps.data(), 1, 1, nullptr, tiled.data(), {merged.data(), 2 * h, 2 * w, c}, &gate);
+      nhwc::resizeAffinePrelu(in, merged.data(), sc.data(), sh.data(), al.data(), tiled.data(), {want.data(), 2 * h, 2 * w, c});
+      std::vector<float> scratch(static_cast<std::size_t>(nhwc::resizeDepthwiseAffinePreluScratch(in, xv)), std::nanf(""));
+      nhwc::resizeDepthwiseAffinePrelu(in, xv, taps.data(), gate, sc.data(), sh.data(), al.data(), scratch.data(), {got.data(), 2 * h, 2 * w, c});
+      EXPECT_LT(maxAbsDiff(got, want), 1e-5f) << core::simdLevelName(level) << " " << h << "x" << w << "x" << c;
+      EXPECT_GT(maxAbsDiff(want, std::vector<float>(want.size(), 0.0f)), 0.5f);
+    }
+  }
+  core::setSimdLevel(initial);
+}
+
 // The pyramid's up-scaled stage, computed at the source's resolution, against resizing to
 // hs x ws, convolving there and pooling back with the kernels that do each step (those are
 // held to LibTorch's operators by the network's test): scales 2 and 1.5, odd sizes, the
