@@ -711,8 +711,15 @@ void EspNetV2::forward(const float* input, int height, int width, float* out) co
   Tensor x = torch::from_blob(const_cast<float*>(input), {1, 3, height, width}, torch::kFloat32);
   if (!impl_->options.reference_ops) x = x.contiguous(torch::MemoryFormat::ChannelsLast);
   const Tensor y = impl_->run(x);
-  // Straight into the caller's memory in NCHW order: one copy, not a contiguous tensor first.
-  torch::from_blob(out, {1, impl_->classes, height / 2, width / 2}, torch::kFloat32).copy_(y);
+  // Straight into the caller's memory in NCHW order: one copy, not a contiguous tensor first;
+  // on the fast path semfuse's transpose (LibTorch's copy from channels-last took 1.5-1.7 ms
+  // of s = 1.0's 42 at 848 x 480).
+  const Tensor planar = torch::from_blob(out, {1, impl_->classes, height / 2, width / 2}, torch::kFloat32);
+  if (y.is_contiguous(torch::MemoryFormat::ChannelsLast) && !y.is_contiguous()) {
+    nhwc::toPlanar(view(y), out);
+  } else {
+    planar.copy_(y);
+  }
 }
 
 std::vector<float> runEespUnit(const io::StateDict& weights, const std::string& prefix, int channels, int r_lim,

@@ -726,6 +726,27 @@ inline __attribute__((always_inline)) void groupedConv3x3Body(const View& in, co
   }
 }
 
+/// out[c][p] = in[p][c] over all pixels p: eight pixels by eight channels at a time where both
+/// fill vectors, the rest one by one.
+inline __attribute__((always_inline)) void toPlanarBody(const View& in, float* __restrict out) {
+  const std::int64_t C = in.c, n = in.h * in.w, n8 = n / 8 * 8, c8 = C / 8 * 8;
+  const float* __restrict src = in.p;
+  for (std::int64_t p = 0; p < n8; p += 8) {
+    for (std::int64_t c = 0; c < c8; c += 8) {
+      V8 b[8];
+      for (int i = 0; i < 8; ++i) b[i] = loadV8(src + (p + i) * C + c);
+      transpose8(b);
+      for (int k = 0; k < 8; ++k) storeV8(out + (c + k) * n + p, b[k]);
+    }
+    for (std::int64_t c = c8; c < C; ++c) {
+      for (int i = 0; i < 8; ++i) out[c * n + p + i] = src[(p + i) * C + c];
+    }
+  }
+  for (std::int64_t p = n8; p < n; ++p) {
+    for (std::int64_t c = 0; c < C; ++c) out[c * n + p] = src[p * C + c];
+  }
+}
+
 /// The mean over all pixels per channel: each row summed across its pixels in float (a
 /// vector add over whole rows' worth of channels at a time), the rows' sums added in double.
 inline __attribute__((always_inline)) void channelMeanBody(const View& in, float* __restrict tmp, float* __restrict mean) {
@@ -906,6 +927,7 @@ void adaptivePoolBase(const View& i, float* tmp, const View& o) {
 }
 void avgPool3s2Base(const View& i, float* tmp, const View& o) { i.c == 3 ? avgPool3s2Body<3>(i, tmp, o) : avgPool3s2Body<0>(i, tmp, o); }
 void channelMeanBase(const View& i, float* tmp, float* m) { channelMeanBody(i, tmp, m); }
+void toPlanarBase(const View& i, float* o) { toPlanarBody(i, o); }
 void groupedConv3x3Base(const View& i, const float* wt, std::int64_t g, const float* sc, const float* sh, const float* al, float* s, const View& o) {
   groupedConv3x3Body(i, wt, g, sc, sh, al, s, o);
 }
@@ -950,6 +972,7 @@ SEMFUSE_TARGET_AVX2 void avgPool3s2Avx2(const View& i, float* tmp, const View& o
   i.c == 3 ? avgPool3s2Body<3>(i, tmp, o) : avgPool3s2Body<0>(i, tmp, o);  // 3: the input image's pyramid
 }
 SEMFUSE_TARGET_AVX2 void channelMeanAvx2(const View& i, float* tmp, float* m) { channelMeanBody(i, tmp, m); }
+SEMFUSE_TARGET_AVX2 void toPlanarAvx2(const View& i, float* o) { toPlanarBody(i, o); }
 SEMFUSE_TARGET_AVX2 void groupedConv3x3Avx2(const View& i, const float* wt, std::int64_t g, const float* sc, const float* sh, const float* al,
                                             float* s, const View& o) {
   groupedConv3x3Body(i, wt, g, sc, sh, al, s, o);
@@ -1010,6 +1033,7 @@ void blendResample(const float* r0, const float* r1, float fy, std::int64_t chan
 void adaptivePool(const View& in, float* tmp, const View& out) { SEMFUSE_PICK(adaptivePool, in, tmp, out); }
 void avgPool3s2(const View& in, float* tmp, const View& out) { SEMFUSE_PICK(avgPool3s2, in, tmp, out); }
 void channelMean(const View& in, float* tmp, float* mean) { SEMFUSE_PICK(channelMean, in, tmp, mean); }
+void toPlanar(const View& in, float* out) { SEMFUSE_PICK(toPlanar, in, out); }
 std::int64_t groupedConv3x3Scratch(const View& in, std::int64_t out_c) {
   const std::int64_t W16 = (in.w + 15) / 16 * 16;
   return 3 * in.c * (W16 + 8) + out_c * W16;

@@ -90,6 +90,8 @@ void avgPool3s2(const View& in, float* tmp, const View& out);
 void groupedConv3x3(const View& in, const float* weights, std::int64_t groups, const float* scale, const float* shift, const float* alpha,
                     float* scratch, const View& out);
 std::int64_t groupedConv3x3Scratch(const View& in, std::int64_t out_c);
+/// The tensor planar (NCHW): out[c * h * w + pixel] = channel c of the pixel.
+void toPlanar(const View& in, float* out);
 /// mean[c]: channel c's mean over all pixels; tmp: c floats.
 void channelMean(const View& in, float* tmp, float* mean);
 /// y = PReLU((concat(x) [+ add]) * scale + shift) per channel over `pixels` pixels, y and add

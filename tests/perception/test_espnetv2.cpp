@@ -187,13 +187,13 @@ TEST(NhwcKernels, DepthwiseConvolutionsAreTheirDefinitionAtBothKernelLevels) {
 // The grouped 3x3 with its affine and PReLU against the definition, summed in double: the
 // gated projections' shapes (4 -> 3, 2 -> 1, 8 -> 3 channels per group), widths that fill
 // neither the transposes' eight pixels nor the convolution's sixteen, channel counts that
-// are not multiples of 8, and a mean of channel means.
-TEST(NhwcKernels, GroupedConvolutionAndChannelMeanAreTheirDefinitionAtBothKernelLevels) {
+// are not multiples of 8; the channel means and the planar copy of the same inputs.
+TEST(NhwcKernels, GroupedConvolutionChannelMeanAndPlanarCopyAreTheirDefinitionAtBothKernelLevels) {
   const core::SimdLevel initial = core::simdLevel();
   for (const core::SimdLevel level : {core::SimdLevel::kBaseline, core::bestSimdLevel()}) {
     core::setSimdLevel(level);
     for (const auto [h, w, cin, cout, groups] : {std::array<std::int64_t, 5>{6, 21, 64, 48, 16}, {5, 16, 16, 8, 8},
-                                                 {4, 9, 32, 12, 4}, {3, 35, 12, 6, 3}, {1, 3, 8, 8, 1}}) {
+                                                 {4, 9, 32, 12, 4}, {3, 35, 12, 6, 3}, {1, 3, 8, 8, 1}, {3, 7, 20, 20, 20}}) {
       const std::vector<float> x = pattern(h, w, cin, 0.13f), wt = pattern(cout * (cin / groups), 9, 1, 0.21f);
       const std::vector<float> sc = pattern(1, 1, cout, 0.8f), sh = pattern(1, 1, cout, 0.4f), al = pattern(1, 1, cout, 0.6f);
       std::vector<float> got(static_cast<std::size_t>(h * w * cout)), want(got.size());
@@ -220,6 +220,11 @@ TEST(NhwcKernels, GroupedConvolutionAndChannelMeanAreTheirDefinitionAtBothKernel
         }
       }
       EXPECT_LT(maxAbsDiff(got, want), 1e-4f) << core::simdLevelName(level) << " " << h << "x" << w << " " << cin << "->" << cout << "/" << groups;
+      std::vector<float> planar(x.size());
+      nhwc::toPlanar(in, planar.data());
+      for (std::int64_t p = 0; p < h * w; ++p) {
+        for (std::int64_t c = 0; c < cin; ++c) ASSERT_EQ(planar[c * h * w + p], x[p * cin + c]) << p << " " << c;
+      }
       std::vector<float> mean(static_cast<std::size_t>(cin)), tmp(static_cast<std::size_t>(cin));
       nhwc::channelMean(in, tmp.data(), mean.data());
       for (std::int64_t c = 0; c < cin; ++c) {
