@@ -486,7 +486,9 @@ struct PyramidPool {
     if (last_br) out_br = loadBr(l, p + ".br.br.0", p + ".br.br.1.weight", out);
   }
 
-  Tensor operator()(const Tensor& x_in) const {
+  /// The output, or with `planar` (the last level, no BR after it) written there as NCHW
+  /// floats instead, an undefined tensor returned.
+  Tensor operator()(const Tensor& x_in, float* planar = nullptr) const {
     const Tensor x = project(x_in);
     const std::int64_t h = x.size(2), w = x.size(3);
     Tensor acc;
@@ -534,8 +536,24 @@ struct PyramidPool {
       const Tensor shuffled = cat.view({1, 5, -1, h, w}).transpose(1, 2).contiguous().view({1, -1, h, w});
       acc = torch::conv2d(shuffled, grouped.conv.w, {}, 1, 1, 1, grouped.conv.groups);
     }
+    if (planar && !out_br && !t_reference_ops) {
+      // The classifier's 1x1 written planar: no channels-last scores and no copy of them
+      // (XNNPACK's 10 -> 20 and the transpose after it took 1.8 ms at s = 1.0, 848 x 480).
+      const nhwc::View in = view(acc);
+      nhwc::pointwisePlanar(in, out_conv.w.data_ptr<float>(), out_conv.b.data_ptr<float>(), out_conv.w.size(0),
+                            scratch(nhwc::pointwisePlanarScratch(in)), planar);
+      return {};
+    }
     Tensor y = out_conv(t_reference_ops ? affinePrelu(acc, {}, {}, merge_bias, merge_alpha) : acc);
-    return out_br ? (*out_br)(y) : y;
+    y = out_br ? (*out_br)(y) : y;
+    if (!planar) return y;
+    const Tensor to = torch::from_blob(planar, y.sizes(), torch::kFloat32);
+    if (y.is_contiguous(torch::MemoryFormat::ChannelsLast) && !y.is_contiguous()) {
+      nhwc::toPlanar(view(y), planar);  // LibTorch's copy from channels-last: 1.5-1.7 ms of the 20 x 424 x 240 scores
+    } else {
+      to.copy_(y);
+    }
+    return {};
   }
 };
 
@@ -666,7 +684,8 @@ struct EspNetV2::Impl {
     loaded = l.used();
   }
 
-  Tensor run(const Tensor& x) const {
+  /// The class scores into `out`, K x H/2 x W/2 floats.
+  void run(const Tensor& x, float* out) const {
     // The input image pooled to 1/2 ... 1/16 for the down-samplers' reinforcement.
     std::vector<Tensor> image{x};
     for (int i = 0; i < 4; ++i) image.push_back(avgPool3s2(image.back()));
@@ -680,7 +699,7 @@ struct EspNetV2::Impl {
     Tensor y = (*dec1)(l4);
     y = (*dec2)(upBr(br2, y, *merge2, l3));
     y = (*dec3)(upBr(br3, y, *merge3, l2));
-    return (*dec4)(upBr(br4, y, *merge4, l1));
+    (*dec4)(upBr(br4, y, *merge4, l1), out);
   }
 };
 
@@ -710,16 +729,7 @@ void EspNetV2::forward(const float* input, int height, int width, float* out) co
   struct Reset { ~Reset() { t_reference_ops = false; } } reset;
   Tensor x = torch::from_blob(const_cast<float*>(input), {1, 3, height, width}, torch::kFloat32);
   if (!impl_->options.reference_ops) x = x.contiguous(torch::MemoryFormat::ChannelsLast);
-  const Tensor y = impl_->run(x);
-  // Straight into the caller's memory in NCHW order: one copy, not a contiguous tensor first;
-  // on the fast path semfuse's transpose (LibTorch's copy from channels-last took 1.5-1.7 ms
-  // of s = 1.0's 42 at 848 x 480).
-  const Tensor planar = torch::from_blob(out, {1, impl_->classes, height / 2, width / 2}, torch::kFloat32);
-  if (y.is_contiguous(torch::MemoryFormat::ChannelsLast) && !y.is_contiguous()) {
-    nhwc::toPlanar(view(y), out);
-  } else {
-    planar.copy_(y);
-  }
+  impl_->run(x, out);  // straight into the caller's memory in NCHW order
 }
 
 std::vector<float> runEespUnit(const io::StateDict& weights, const std::string& prefix, int channels, int r_lim,

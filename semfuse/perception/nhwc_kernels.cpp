@@ -747,6 +747,49 @@ inline __attribute__((always_inline)) void toPlanarBody(const View& in, float* _
   }
 }
 
+/// See pointwisePlanar: 64 pixels at a time go planar (8 x 8 transposes for whole blocks of
+/// eight channels, the rest one by one) into `tmp`, then each output plane's 64 values are
+/// summed in eight registers over the channels.
+inline __attribute__((always_inline)) void pointwisePlanarBody(const View& in, const float* __restrict wt, const float* __restrict bias,
+                                                               std::int64_t K, float* __restrict tmp, float* __restrict out) {
+  constexpr std::int64_t kBlock = 64;
+  const std::int64_t C = in.c, n = in.h * in.w, c8 = C / 8 * 8;
+  const float* __restrict src = in.p;
+  for (std::int64_t p0 = 0; p0 < n; p0 += kBlock) {
+    const std::int64_t m = std::min(kBlock, n - p0);
+    if (m == kBlock) {
+      for (std::int64_t q = 0; q < kBlock; q += 8) {
+        for (std::int64_t c = 0; c < c8; c += 8) {
+          V8 b[8];
+          for (int i = 0; i < 8; ++i) b[i] = loadV8(src + (p0 + q + i) * C + c);
+          transpose8(b);
+          for (int k = 0; k < 8; ++k) storeV8(tmp + (c + k) * kBlock + q, b[k]);
+        }
+      }
+      for (std::int64_t c = c8; c < C; ++c) {
+        for (std::int64_t i = 0; i < kBlock; ++i) tmp[c * kBlock + i] = src[(p0 + i) * C + c];
+      }
+      for (std::int64_t k = 0; k < K; ++k) {
+        V8 acc[kBlock / 8];
+        for (auto& a : acc) a = V8{} + bias[k];
+        for (std::int64_t c = 0; c < C; ++c) {
+          const float w = wt[k * C + c];
+          for (std::int64_t v = 0; v < kBlock / 8; ++v) acc[v] += w * loadV8(tmp + c * kBlock + 8 * v);
+        }
+        for (std::int64_t v = 0; v < kBlock / 8; ++v) storeV8(out + k * n + p0 + 8 * v, acc[v]);
+      }
+      continue;
+    }
+    for (std::int64_t i = 0; i < m; ++i) {
+      for (std::int64_t k = 0; k < K; ++k) {
+        float a = bias[k];
+        for (std::int64_t c = 0; c < C; ++c) a += wt[k * C + c] * src[(p0 + i) * C + c];
+        out[k * n + p0 + i] = a;
+      }
+    }
+  }
+}
+
 /// The mean over all pixels per channel: each row summed across its pixels in float (a
 /// vector add over whole rows' worth of channels at a time), the rows' sums added in double.
 inline __attribute__((always_inline)) void channelMeanBody(const View& in, float* __restrict tmp, float* __restrict mean) {
@@ -928,6 +971,7 @@ void adaptivePoolBase(const View& i, float* tmp, const View& o) {
 void avgPool3s2Base(const View& i, float* tmp, const View& o) { i.c == 3 ? avgPool3s2Body<3>(i, tmp, o) : avgPool3s2Body<0>(i, tmp, o); }
 void channelMeanBase(const View& i, float* tmp, float* m) { channelMeanBody(i, tmp, m); }
 void toPlanarBase(const View& i, float* o) { toPlanarBody(i, o); }
+void pointwisePlanarBase(const View& i, const float* w, const float* b, std::int64_t K, float* t, float* o) { pointwisePlanarBody(i, w, b, K, t, o); }
 void groupedConv3x3Base(const View& i, const float* wt, std::int64_t g, const float* sc, const float* sh, const float* al, float* s, const View& o) {
   groupedConv3x3Body(i, wt, g, sc, sh, al, s, o);
 }
@@ -973,6 +1017,9 @@ SEMFUSE_TARGET_AVX2 void avgPool3s2Avx2(const View& i, float* tmp, const View& o
 }
 SEMFUSE_TARGET_AVX2 void channelMeanAvx2(const View& i, float* tmp, float* m) { channelMeanBody(i, tmp, m); }
 SEMFUSE_TARGET_AVX2 void toPlanarAvx2(const View& i, float* o) { toPlanarBody(i, o); }
+SEMFUSE_TARGET_AVX2 void pointwisePlanarAvx2(const View& i, const float* w, const float* b, std::int64_t K, float* t, float* o) {
+  pointwisePlanarBody(i, w, b, K, t, o);
+}
 SEMFUSE_TARGET_AVX2 void groupedConv3x3Avx2(const View& i, const float* wt, std::int64_t g, const float* sc, const float* sh, const float* al,
                                             float* s, const View& o) {
   groupedConv3x3Body(i, wt, g, sc, sh, al, s, o);
@@ -1034,6 +1081,10 @@ void adaptivePool(const View& in, float* tmp, const View& out) { SEMFUSE_PICK(ad
 void avgPool3s2(const View& in, float* tmp, const View& out) { SEMFUSE_PICK(avgPool3s2, in, tmp, out); }
 void channelMean(const View& in, float* tmp, float* mean) { SEMFUSE_PICK(channelMean, in, tmp, mean); }
 void toPlanar(const View& in, float* out) { SEMFUSE_PICK(toPlanar, in, out); }
+std::int64_t pointwisePlanarScratch(const View& in) { return 64 * in.c; }
+void pointwisePlanar(const View& in, const float* weights, const float* bias, std::int64_t out_c, float* scratch, float* out) {
+  SEMFUSE_PICK(pointwisePlanar, in, weights, bias, out_c, scratch, out);
+}
 std::int64_t groupedConv3x3Scratch(const View& in, std::int64_t out_c) {
   const std::int64_t W16 = (in.w + 15) / 16 * 16;
   return 3 * in.c * (W16 + 8) + out_c * W16;

@@ -90,6 +90,11 @@ void avgPool3s2(const View& in, float* tmp, const View& out);
 void groupedConv3x3(const View& in, const float* weights, std::int64_t groups, const float* scale, const float* shift, const float* alpha,
                     float* scratch, const View& out);
 std::int64_t groupedConv3x3Scratch(const View& in, std::int64_t out_c);
+/// A 1x1 convolution written planar (NCHW): out[k * h * w + pixel] = bias[k] + sum over c of
+/// weights[k * in.c + c] * in(pixel, c), for k < out_c; scratch: pointwisePlanarScratch(in)
+/// floats.
+void pointwisePlanar(const View& in, const float* weights, const float* bias, std::int64_t out_c, float* scratch, float* out);
+std::int64_t pointwisePlanarScratch(const View& in);
 /// The tensor planar (NCHW): out[c * h * w + pixel] = channel c of the pixel.
 void toPlanar(const View& in, float* out);
 /// mean[c]: channel c's mean over all pixels; tmp: c floats.

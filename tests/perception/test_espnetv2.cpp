@@ -187,13 +187,14 @@ TEST(NhwcKernels, DepthwiseConvolutionsAreTheirDefinitionAtBothKernelLevels) {
 // The grouped 3x3 with its affine and PReLU against the definition, summed in double: the
 // gated projections' shapes (4 -> 3, 2 -> 1, 8 -> 3 channels per group), widths that fill
 // neither the transposes' eight pixels nor the convolution's sixteen, channel counts that
-// are not multiples of 8; the channel means and the planar copy of the same inputs.
-TEST(NhwcKernels, GroupedConvolutionChannelMeanAndPlanarCopyAreTheirDefinitionAtBothKernelLevels) {
+// are not multiples of 8; the channel means, the planar copy and a planar 1x1 of the same
+// inputs.
+TEST(NhwcKernels, GroupedConvolutionChannelMeanAndPlanarOutputsAreTheirDefinitionAtBothKernelLevels) {
   const core::SimdLevel initial = core::simdLevel();
   for (const core::SimdLevel level : {core::SimdLevel::kBaseline, core::bestSimdLevel()}) {
     core::setSimdLevel(level);
     for (const auto [h, w, cin, cout, groups] : {std::array<std::int64_t, 5>{6, 21, 64, 48, 16}, {5, 16, 16, 8, 8},
-                                                 {4, 9, 32, 12, 4}, {3, 35, 12, 6, 3}, {1, 3, 8, 8, 1}, {3, 7, 20, 20, 20}}) {
+                                                 {4, 9, 32, 12, 4}, {3, 35, 12, 6, 3}, {1, 3, 8, 8, 1}, {3, 7, 20, 20, 20}, {10, 15, 10, 20, 10}}) {
       const std::vector<float> x = pattern(h, w, cin, 0.13f), wt = pattern(cout * (cin / groups), 9, 1, 0.21f);
       const std::vector<float> sc = pattern(1, 1, cout, 0.8f), sh = pattern(1, 1, cout, 0.4f), al = pattern(1, 1, cout, 0.6f);
       std::vector<float> got(static_cast<std::size_t>(h * w * cout)), want(got.size());
@@ -225,6 +226,19 @@ TEST(NhwcKernels, GroupedConvolutionChannelMeanAndPlanarCopyAreTheirDefinitionAt
       for (std::int64_t p = 0; p < h * w; ++p) {
         for (std::int64_t c = 0; c < cin; ++c) ASSERT_EQ(planar[c * h * w + p], x[p * cin + c]) << p << " " << c;
       }
+      // A 1x1 written planar (the classifier's), cout outputs from these inputs.
+      const std::vector<float> pw_wt = pattern(cout, cin, 1, 0.17f);
+      std::vector<float> pw(static_cast<std::size_t>(cout * h * w)), pw_scratch(static_cast<std::size_t>(nhwc::pointwisePlanarScratch(in)));
+      nhwc::pointwisePlanar(in, pw_wt.data(), sh.data(), cout, pw_scratch.data(), pw.data());
+      float pw_diff = 0;
+      for (std::int64_t p = 0; p < h * w; ++p) {
+        for (std::int64_t k = 0; k < cout; ++k) {
+          double a = sh[k];
+          for (std::int64_t c = 0; c < cin; ++c) a += double(pw_wt[k * cin + c]) * x[p * cin + c];
+          pw_diff = std::max(pw_diff, std::abs(pw[k * h * w + p] - static_cast<float>(a)));
+        }
+      }
+      EXPECT_LT(pw_diff, 1e-4f) << "pointwise " << h << "x" << w << " " << cin << "->" << cout;
       std::vector<float> mean(static_cast<std::size_t>(cin)), tmp(static_cast<std::size_t>(cin));
       nhwc::channelMean(in, tmp.data(), mean.data());
       for (std::int64_t c = 0; c < cin; ++c) {
