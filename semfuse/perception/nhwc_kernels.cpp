@@ -747,6 +747,60 @@ inline __attribute__((always_inline)) void toPlanarBody(const View& in, float* _
   }
 }
 
+/// See eespBranches. The activated input rows go through a ring of 2 dmax + 1 (each row once).
+inline __attribute__((always_inline)) void eespBranchesBody(const View& r, const Affine& act, const float* const* taps, const int* dil,
+                                                            const Affine& br, float* __restrict scratch, const View& out) {
+  const std::int64_t n = r.c, w = r.w, row = w * n, per = depthwiseRowScratch(n, w);
+  int dmax = 1;
+  for (int k = 0; k < 4; ++k) dmax = std::max(dmax, dil[k]);
+  const std::int64_t R = 2 * dmax + 1;
+  float* ring = scratch;           // R activated rows
+  float* tiled = ring + R * row;   // 4 x per
+  float* part = tiled + 4 * per;   // 4 rows: the branches, summed cumulatively
+  for (int k = 0; k < 4; ++k) tileTaps(taps[k], n, w, tiled + k * per);
+  const TiledAffine a(&act, n);
+  std::vector<std::int64_t> held(static_cast<std::size_t>(R), -1);
+  const auto activated = [&](std::int64_t y) __attribute__((always_inline)) -> const float* {
+    if (y < 0 || y >= r.h) return nullptr;
+    float* slot = ring + (y % R) * row;
+    if (held[y % R] != y) {
+      std::copy(r.at(y, 0), r.at(y, 0) + row, slot);
+      applyAffine(a, row, slot);
+      held[y % R] = y;
+    }
+    return slot;
+  };
+  const float* __restrict sc = br.scale;
+  const float* __restrict sh = br.shift;
+  const float* __restrict al = br.alpha;
+  for (std::int64_t y = 0; y < out.h; ++y) {
+    for (int k = 0; k < 4; ++k) {
+      const int d = dil[k];
+      const float* rows[3] = {activated(y - d), activated(y), activated(y + d)};
+      float* __restrict pk = part + k * row;
+      if (k == 0) {
+        std::fill(pk, pk + row, 0.0f);
+      } else {
+        std::copy(pk - row, pk, pk);  // HFF: branch k adds onto the sum of the branches before it
+      }
+      depthwiseRow(rows, w, n, d, taps[k], tiled + k * per, pk);
+    }
+    // The concatenation with its BR, written once.
+    float* __restrict orow = out.at(y, 0);
+    for (std::int64_t x = 0; x < w; ++x) {
+      for (int k = 0; k < 4; ++k) {
+        const float* __restrict v = part + k * row + x * n;
+        float* __restrict o = orow + x * 4 * n + k * n;
+        const std::int64_t c0 = k * n;
+        for (std::int64_t c = 0; c < n; ++c) {
+          const float u = v[c] * sc[c0 + c] + sh[c0 + c];
+          o[c] = std::max(u, 0.0f) + al[c0 + c] * std::min(u, 0.0f);
+        }
+      }
+    }
+  }
+}
+
 /// See pointwisePlanar: 64 pixels at a time go planar (8 x 8 transposes for whole blocks of
 /// eight channels, the rest one by one) into `tmp`, then each output plane's 64 values are
 /// summed in eight registers over the channels.
@@ -971,6 +1025,9 @@ void adaptivePoolBase(const View& i, float* tmp, const View& o) {
 void avgPool3s2Base(const View& i, float* tmp, const View& o) { i.c == 3 ? avgPool3s2Body<3>(i, tmp, o) : avgPool3s2Body<0>(i, tmp, o); }
 void channelMeanBase(const View& i, float* tmp, float* m) { channelMeanBody(i, tmp, m); }
 void toPlanarBase(const View& i, float* o) { toPlanarBody(i, o); }
+void eespBranchesBase(const View& r, const Affine& a, const float* const* t, const int* d, const Affine& b, float* s, const View& o) {
+  eespBranchesBody(r, a, t, d, b, s, o);
+}
 void pointwisePlanarBase(const View& i, const float* w, const float* b, std::int64_t K, float* t, float* o) { pointwisePlanarBody(i, w, b, K, t, o); }
 void groupedConv3x3Base(const View& i, const float* wt, std::int64_t g, const float* sc, const float* sh, const float* al, float* s, const View& o) {
   groupedConv3x3Body(i, wt, g, sc, sh, al, s, o);
@@ -1017,6 +1074,10 @@ SEMFUSE_TARGET_AVX2 void avgPool3s2Avx2(const View& i, float* tmp, const View& o
 }
 SEMFUSE_TARGET_AVX2 void channelMeanAvx2(const View& i, float* tmp, float* m) { channelMeanBody(i, tmp, m); }
 SEMFUSE_TARGET_AVX2 void toPlanarAvx2(const View& i, float* o) { toPlanarBody(i, o); }
+SEMFUSE_TARGET_AVX2 void eespBranchesAvx2(const View& r, const Affine& a, const float* const* t, const int* d, const Affine& b, float* s,
+                                          const View& o) {
+  eespBranchesBody(r, a, t, d, b, s, o);
+}
 SEMFUSE_TARGET_AVX2 void pointwisePlanarAvx2(const View& i, const float* w, const float* b, std::int64_t K, float* t, float* o) {
   pointwisePlanarBody(i, w, b, K, t, o);
 }
@@ -1081,6 +1142,15 @@ void adaptivePool(const View& in, float* tmp, const View& out) { SEMFUSE_PICK(ad
 void avgPool3s2(const View& in, float* tmp, const View& out) { SEMFUSE_PICK(avgPool3s2, in, tmp, out); }
 void channelMean(const View& in, float* tmp, float* mean) { SEMFUSE_PICK(channelMean, in, tmp, mean); }
 void toPlanar(const View& in, float* out) { SEMFUSE_PICK(toPlanar, in, out); }
+std::int64_t eespBranchesScratch(const View& reduced, int max_dilation) {
+  const std::int64_t row = reduced.w * reduced.c;
+  return (2 * max_dilation + 1) * row + 4 * depthwiseRowScratch(reduced.c, reduced.w) + 4 * row;
+}
+void eespBranches(const View& reduced, const Affine& act, const float* const* taps, const int* dilations, const Affine& br, float* scratch,
+                  const View& out) {
+  if (out.c != 4 * reduced.c || out.h != reduced.h || out.w != reduced.w) throw std::logic_error("eespBranches: shapes");
+  SEMFUSE_PICK(eespBranches, reduced, act, taps, dilations, br, scratch, out);
+}
 std::int64_t pointwisePlanarScratch(const View& in) { return 64 * in.c; }
 void pointwisePlanar(const View& in, const float* weights, const float* bias, std::int64_t out_c, float* scratch, float* out) {
   SEMFUSE_PICK(pointwisePlanar, in, weights, bias, out_c, scratch, out);

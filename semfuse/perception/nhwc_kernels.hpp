@@ -95,6 +95,13 @@ std::int64_t groupedConv3x3Scratch(const View& in, std::int64_t out_c);
 /// floats.
 void pointwisePlanar(const View& in, const float* weights, const float* bias, std::int64_t out_c, float* scratch, float* out);
 std::int64_t pointwisePlanarScratch(const View& in);
+/// The EESP unit's stride-1 middle: a = act(reduced); branch k = the depth-wise 3x3 of a with
+/// taps[k] and dilation dilations[k] (k < 4); out = br(concat over k of the sum of branches
+/// 0..k), 4 x reduced.c channels. Row by row: neither the activated input nor a branch goes to
+/// memory. scratch: eespBranchesScratch(reduced, the largest dilation) floats.
+void eespBranches(const View& reduced, const Affine& act, const float* const* taps, const int* dilations, const Affine& br, float* scratch,
+                  const View& out);
+std::int64_t eespBranchesScratch(const View& reduced, int max_dilation);
 /// The tensor planar (NCHW): out[c * h * w + pixel] = channel c of the pixel.
 void toPlanar(const View& in, float* out);
 /// mean[c]: channel c's mean over all pixels; tmp: c floats.

@@ -3,6 +3,7 @@
 // the real weights, and the real network on the real KITTI frame (skipped without ../shared).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <atomic>
 #include <cmath>
@@ -271,6 +272,45 @@ TEST(NhwcKernels, UpSamplingWithTheMergeMadeInThePassIsTheTwoStepsAtBothKernelLe
       nhwc::resizeDepthwiseAffinePrelu(in, xv, taps.data(), gate, sc.data(), sh.data(), al.data(), scratch.data(), {got.data(), 2 * h, 2 * w, c});
       EXPECT_LT(maxAbsDiff(got, want), 1e-5f) << core::simdLevelName(level) << " " << h << "x" << w << "x" << c;
       EXPECT_GT(maxAbsDiff(want, std::vector<float>(want.size(), 0.0f)), 0.5f);
+    }
+  }
+  core::setSimdLevel(initial);
+}
+
+// The EESP unit's middle in one pass against its steps one by one: the activation, four
+// dilated depth-wise convolutions, their cumulative sums, the concatenation's BR; dilations
+// up to 4 on inputs shorter than the ring of rows they need.
+TEST(NhwcKernels, EespBranchesInOnePassAreTheStepsOneByOneAtBothKernelLevels) {
+  const core::SimdLevel initial = core::simdLevel();
+  for (const core::SimdLevel level : {core::SimdLevel::kBaseline, core::bestSimdLevel()}) {
+    core::setSimdLevel(level);
+    for (const auto [h, w, n] : {std::array<std::int64_t, 3>{9, 13, 8}, {3, 5, 4}, {12, 7, 16}}) {
+      for (const std::array<int, 4> dil : {std::array<int, 4>{1, 2, 3, 4}, {1, 1, 2, 3}}) {
+        const std::vector<float> r = pattern(h, w, n, 0.23f), one(n, 1.0f), zero(n, 0.0f), slope = pattern(1, 1, n, 0.5f);
+        const std::vector<float> sc = pattern(1, 1, 4 * n, 0.8f), sh = pattern(1, 1, 4 * n, 0.4f), al = pattern(1, 1, 4 * n, 0.6f);
+        std::vector<std::vector<float>> taps;
+        for (int k = 0; k < 4; ++k) taps.push_back(pattern(9, 1, n, 0.3f + 0.1f * k));
+        // One by one.
+        const std::vector<float> a = affine(r, n, one, zero, slope);
+        std::vector<float> want(static_cast<std::size_t>(4 * n * h * w)), sum(r.size(), 0.0f), branch(r.size());
+        std::vector<float> tiled(static_cast<std::size_t>(nhwc::depthwiseScratch(n, w)));
+        for (int k = 0; k < 4; ++k) {
+          nhwc::depthwise({const_cast<float*>(a.data()), h, w, n}, taps[k].data(), dil[k], 1, nullptr, tiled.data(), {branch.data(), h, w, n});
+          for (std::size_t i = 0; i < sum.size(); ++i) sum[i] += branch[i];
+          for (std::int64_t p = 0; p < h * w; ++p) {
+            for (std::int64_t c = 0; c < n; ++c) want[(p * 4 + k) * n + c] = sum[p * n + c];
+          }
+        }
+        want = affine(want, 4 * n, sc, sh, al);
+        // In one pass.
+        const nhwc::View in{const_cast<float*>(r.data()), h, w, n};
+        const nhwc::Affine act{one.data(), zero.data(), slope.data()}, br{sc.data(), sh.data(), al.data()};
+        const float* tp[4] = {taps[0].data(), taps[1].data(), taps[2].data(), taps[3].data()};
+        std::vector<float> scratch(static_cast<std::size_t>(nhwc::eespBranchesScratch(in, *std::max_element(dil.begin(), dil.end()))), std::nanf(""));
+        std::vector<float> got(want.size());
+        nhwc::eespBranches(in, act, tp, dil.data(), br, scratch.data(), {got.data(), h, w, 4 * n});
+        EXPECT_LT(maxAbsDiff(got, want), 1e-5f) << core::simdLevelName(level) << " " << h << "x" << w << "x" << n << " dilations from " << dil[0];
+      }
     }
   }
   core::setSimdLevel(initial);
