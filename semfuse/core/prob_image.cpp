@@ -18,6 +18,17 @@ ProbImage::ProbImage(int width, int height, int channels, ScoreKind kind, float 
   data_.assign(static_cast<std::size_t>(width) * height * channels, fill);
 }
 
+ProbImage ProbImage::unset(int width, int height, int channels, ScoreKind kind) {
+  ProbImage p;
+  if (width <= 0 || height <= 0 || channels <= 0) return ProbImage(width, height, channels, kind);  // its error
+  p.width_ = width;
+  p.height_ = height;
+  p.channels_ = channels;
+  p.kind_ = kind;
+  p.data_.resize(static_cast<std::size_t>(width) * height * channels);  // default-initialised: not written
+  return p;
+}
+
 std::vector<ClassId> ProbImage::argmaxLabels() const {
   std::vector<ClassId> out(static_cast<std::size_t>(width_) * height_);
   for (std::size_t i = 0; i < out.size(); ++i) {

@@ -3,7 +3,9 @@
 /// 2D detections, as produced by image segmentation and object detection.
 
 #include <cstdint>
+#include <memory>
 #include <optional>
+#include <utility>
 #include <vector>
 
 #include "semfuse/core/label_space.hpp"
@@ -13,11 +15,36 @@ namespace semfuse::core {
 /// What the numbers in a score image are; the consumer converts (softmax, Eq. (2)) as needed.
 enum class ScoreKind { kLogits, kProbabilities, kLogProbabilities };
 
+/// std::allocator whose value construction without arguments leaves a float as it is: a
+/// score image that a producer writes whole is not zero-filled first (0.45 ms of 24 MB for a
+/// camera's 848 x 480 x 15 probabilities).
+template <class T>
+struct DefaultInitAllocator : std::allocator<T> {
+  template <class U>
+  struct rebind {
+    using other = DefaultInitAllocator<U>;
+  };
+  using std::allocator<T>::allocator;
+  template <class U>
+  void construct(U* p) noexcept {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <class U, class... Args>
+  void construct(U* p, Args&&... args) {
+    ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+  }
+};
+
+/// The scores of a ProbImage.
+using ScoreBuffer = std::vector<float, DefaultInitAllocator<float>>;
+
 class ProbImage {
  public:
   ProbImage() = default;
   /// An image of width x height pixels with C channels, all set to `fill`.
   ProbImage(int width, int height, int channels, ScoreKind kind, float fill = 0.0f);
+  /// The same with the scores left unset, for a producer that writes every one of them.
+  static ProbImage unset(int width, int height, int channels, ScoreKind kind);
 
   int width() const { return width_; }
   int height() const { return height_; }
@@ -28,8 +55,8 @@ class ProbImage {
   /// Scores of pixel (u, v): column u, row v. No bounds check in release builds.
   float* at(int u, int v) { return data_.data() + index(u, v); }
   const float* at(int u, int v) const { return data_.data() + index(u, v); }
-  std::vector<float>& data() { return data_; }
-  const std::vector<float>& data() const { return data_; }
+  ScoreBuffer& data() { return data_; }
+  const ScoreBuffer& data() const { return data_; }
 
   /// The argmax class per pixel, row-major (H x W).
   std::vector<ClassId> argmaxLabels() const;
@@ -40,7 +67,7 @@ class ProbImage {
   }
   int width_ = 0, height_ = 0, channels_ = 0;
   ScoreKind kind_ = ScoreKind::kLogits;
-  std::vector<float> data_;
+  ScoreBuffer data_;
 };
 
 /// An axis-aligned image box in pixels; x to the right, y down, max exclusive.

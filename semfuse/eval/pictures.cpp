@@ -100,7 +100,7 @@ std::vector<std::filesystem::path> writeSemanticImage(const std::filesystem::pat
   if (!rgb.empty() && (rgb.cols != w || rgb.rows != h || rgb.type() != CV_8UC3)) {
     throw std::invalid_argument("writeSemanticImage: the RGB image must be 8UC3 of the scores' size");
   }
-  std::vector<float> p(probs.data());
+  std::vector<float> p(probs.data().begin(), probs.data().end());
   if (probs.kind() != core::ScoreKind::kProbabilities) {  // logits or log-probabilities
     for (std::size_t k = 0; k < p.size(); k += C) {
       core::logSoftmax(p.data() + k, p.data() + k, C);

@@ -375,7 +375,8 @@ core::ProbImage scoresToLabelSpace(const cv::Mat& scores, const core::LabelMappi
     }
     return row;
   };
-  core::ProbImage out(image_width, image_height, static_cast<int>(classes), core::ScoreKind::kProbabilities);
+  // Every score is written below: no fill first.
+  core::ProbImage out = core::ProbImage::unset(image_width, image_height, static_cast<int>(classes), core::ScoreKind::kProbabilities);
   for (int y = 0; y < image_height; ++y) {
     std::int64_t y0, y1;
     float f;

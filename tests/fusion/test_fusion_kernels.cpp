@@ -48,7 +48,8 @@ core::ProbImage randomLogits(int w, int h, int C, std::mt19937& rng) {
   return img;
 }
 
-double maxAbsDiff(const std::vector<float>& a, const std::vector<float>& b) {
+template <class A, class B>
+double maxAbsDiff(const A& a, const B& b) {
   double d = 0;
   for (std::size_t i = 0; i < a.size(); ++i) d = std::max(d, std::abs(static_cast<double>(a[i]) - b[i]));
   return d;
@@ -69,7 +70,7 @@ TEST(FusionKernels, ImageFusionIsEq2And7ByHandAndTheSameAtEveryLevel) {
     box.score = 0.7f;
     const geometry::SE3 T0, T1 = geometry::SE3::fromYawPitchRoll(0.02, 0, 0, {0.03, 0, 0});
     const ThermalView thermal{&cam, geometry::SE3::fromYawPitchRoll(0, 0, 0, {0.05, 0, 0}), {box}};
-    std::vector<std::vector<float>> first, second;
+    std::vector<core::ScoreBuffer> first, second;
     std::vector<ImageFusionStats> stats;
     for (const core::SimdLevel level : test::simdLevels()) {
       const test::ScopedSimdLevel scoped(level);
