@@ -364,10 +364,11 @@ core::ProbImage scoresToLabelSpace(const cv::Mat& scores, const core::LabelMappi
   const std::size_t C = classes;
   const float* s = scores.ptr<float>();
   std::vector<const float*> planes(K);
-  std::vector<float> scratch((C + 2) * w), soft(2 * C * w), tmp(C * w);
+  const std::size_t slot = C * w + 16;  // 16: softmaxRow's room after a row
+  std::vector<float> scratch((C + 2) * w), soft(2 * slot), tmp(C * w);
   int held[2] = {-1, -1};
   const auto softRow = [&](std::int64_t y) -> const float* {
-    float* row = soft.data() + (y % 2) * C * w;
+    float* row = soft.data() + (y % 2) * slot;
     if (held[y % 2] != y) {
       for (int k = 0; k < K; ++k) planes[k] = s + static_cast<std::size_t>(k) * plane + static_cast<std::size_t>(y) * w;
       nhwc::softmaxRow(planes.data(), target.data(), K, static_cast<int>(C), w, scratch.data(), row);

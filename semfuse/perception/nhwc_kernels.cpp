@@ -372,9 +372,33 @@ inline __attribute__((always_inline)) void softmaxRowBody(const float* const* pl
   }
   const float uniform = 1.0f / static_cast<float>(classes);
   for (std::int64_t x = 0; x < w; ++x) kept[x] = kept[x] > 0 ? 1.0f / kept[x] : 0.0f;
+  std::int64_t x0 = 0;
+  if (classes <= 16) {
+    // Pixel-major eight pixels at a time: each block of eight classes transposed, then stored
+    // pixel by pixel with whole vectors. A pixel's high block runs past its classes into the
+    // next pixel's (and past the row's end: out has 16 floats of room), which the next
+    // pixel's low block, stored after it, overwrites. 0.5 ms of the 848 x 480 frame's scalar
+    // stores before.
+    const V8 zero = {}, uni = zero + uniform;
+    for (; x0 + 8 <= w; x0 += 8) {
+      const V8 k = loadV8(kept + x0);
+      V8 blk[2][8];
+      for (int b = 0; b * 8 < classes; ++b) {
+        for (int i = 0; i < 8; ++i) {
+          const int c = b * 8 + i;
+          const V8 v = c < classes ? loadV8(acc + c * w + x0) * k : zero;
+          blk[b][i] = k > zero ? v : uni;
+        }
+        transpose8(blk[b]);
+      }
+      for (int i = 0; i < 8; ++i) {
+        for (int b = 0; b * 8 < classes; ++b) storeV8(out + (x0 + i) * classes + 8 * b, blk[b][i]);
+      }
+    }
+  }
   for (int c = 0; c < classes; ++c) {
     const float* __restrict a = acc + c * w;
-    for (std::int64_t x = 0; x < w; ++x) out[x * classes + c] = kept[x] > 0 ? a[x] * kept[x] : uniform;
+    for (std::int64_t x = x0; x < w; ++x) out[x * classes + c] = kept[x] > 0 ? a[x] * kept[x] : uniform;
   }
 }
 

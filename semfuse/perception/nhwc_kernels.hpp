@@ -72,7 +72,8 @@ std::int64_t resizeDepthwiseAffinePreluScratch(const View& in, const View& x);
 /// Row y of the segmentation's post-processing: the soft-max over K score planes (planes[k]:
 /// plane k's row, w floats), each class's probability added into its label-space class
 /// target[k] (-1: none, the rest renormalised; a pixel with nothing left is uniform),
-/// written pixel-major: out[x * classes + c]. scratch: (classes + 2) * w floats.
+/// written pixel-major: out[x * classes + c], with 16 floats of room after the row.
+/// scratch: (classes + 2) * w floats.
 void softmaxRow(const float* const* planes, const int* target, int K, int classes, std::int64_t w, float* scratch, float* out);
 /// out_w pixels of `channels` floats: the rows r0 + fy (r1 - r0) sampled at columns x0[i],
 /// x1[i] blended by fx[i] (bilinear resizing of pixel-major rows with any taps); tmp: a row

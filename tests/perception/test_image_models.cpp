@@ -120,38 +120,44 @@ TEST(ImageModels, ScoresMapIntoTheLabelSpaceWithTheLetterboxUndone) {
 }
 
 TEST(ImageModels, SoftmaxRowIsTheSoftMaxMappedIntoTheLabelSpaceAtBothKernelLevels) {
-  // 20 network classes into 5 (every fourth dropped), scores spanning 0 to -120 below the
-  // maximum (e^x underflows there and is clamped), against the soft-max in double precision.
-  const int K = 20, classes = 5, w = 37;
-  std::vector<int> target(K);
-  for (int k = 0; k < K; ++k) target[k] = k % 4 == 3 ? -1 : k % classes;
-  std::vector<float> scores(static_cast<std::size_t>(K) * w);
-  for (int k = 0; k < K; ++k) {
-    for (int x = 0; x < w; ++x) scores[k * w + x] = 12.0f * std::sin(0.7f * k + 0.31f * x) - (x % 5 == 0 ? 6.0f * k : 0.0f);
-  }
-  std::vector<const float*> planes(K);
-  for (int k = 0; k < K; ++k) planes[k] = scores.data() + k * w;
-  const core::SimdLevel initial = core::simdLevel();
-  for (const core::SimdLevel level : {core::SimdLevel::kBaseline, core::bestSimdLevel()}) {
-    core::setSimdLevel(level);
-    std::vector<float> scratch((classes + 2) * w), out(static_cast<std::size_t>(classes) * w);
-    nhwc::softmaxRow(planes.data(), target.data(), K, classes, w, scratch.data(), out.data());
-    for (int x = 0; x < w; ++x) {
-      double mx = -1e30, kept = 0;
-      std::vector<double> want(classes, 0.0);
-      for (int k = 0; k < K; ++k) mx = std::max<double>(mx, scores[k * w + x]);
-      for (int k = 0; k < K; ++k) {
-        if (target[k] < 0) continue;
-        const double e = std::exp(std::max(scores[k * w + x] - mx, -80.0));
-        want[target[k]] += e;
-        kept += e;
-      }
-      for (int c = 0; c < classes; ++c) {
-        EXPECT_NEAR(out[x * classes + c], want[c] / kept, 2e-6 * (want[c] / kept) + 1e-30) << core::simdLevelName(level) << " x " << x << " c " << c;
-      }
+  // 20 network classes into 5 or 15 (every fourth dropped), scores spanning 0 to -120 below
+  // the maximum (e^x underflows there and is clamped), against the soft-max in double
+  // precision; a row whose width is not a multiple of the eight pixels stored at a time, and
+  // the 16 floats of room after it untouched beyond the row's first pixel of the next.
+  const int K = 20, w = 37;
+  for (const int classes : {5, 15}) {
+    std::vector<int> target(K);
+    for (int k = 0; k < K; ++k) target[k] = k % 4 == 3 ? -1 : k % classes;
+    std::vector<float> scores(static_cast<std::size_t>(K) * w);
+    for (int k = 0; k < K; ++k) {
+      for (int x = 0; x < w; ++x) scores[k * w + x] = 12.0f * std::sin(0.7f * k + 0.31f * x) - (x % 5 == 0 ? 6.0f * k : 0.0f);
     }
+    std::vector<const float*> planes(K);
+    for (int k = 0; k < K; ++k) planes[k] = scores.data() + k * w;
+    const core::SimdLevel initial = core::simdLevel();
+    for (const core::SimdLevel level : {core::SimdLevel::kBaseline, core::bestSimdLevel()}) {
+      core::setSimdLevel(level);
+      std::vector<float> scratch((classes + 2) * w), out(static_cast<std::size_t>(classes) * w + 16, -7.0f);
+      nhwc::softmaxRow(planes.data(), target.data(), K, classes, w, scratch.data(), out.data());
+      for (int x = 0; x < w; ++x) {
+        double mx = -1e30, kept = 0;
+        std::vector<double> want(classes, 0.0);
+        for (int k = 0; k < K; ++k) mx = std::max<double>(mx, scores[k * w + x]);
+        for (int k = 0; k < K; ++k) {
+          if (target[k] < 0) continue;
+          const double e = std::exp(std::max(scores[k * w + x] - mx, -80.0));
+          want[target[k]] += e;
+          kept += e;
+        }
+        for (int c = 0; c < classes; ++c) {
+          EXPECT_NEAR(out[x * classes + c], want[c] / kept, 2e-6 * (want[c] / kept) + 1e-30)
+              << core::simdLevelName(level) << " classes " << classes << " x " << x << " c " << c;
+        }
+      }
+      EXPECT_EQ(out.back(), -7.0f);
+    }
+    core::setSimdLevel(initial);
   }
-  core::setSimdLevel(initial);
 }
 
 TEST(ImageModels, ScoresAreResizedToTheImageAsCvResizeDoes) {
