@@ -287,6 +287,28 @@ inline __attribute__((always_inline)) void depthwiseSumBody(const View* ins, con
   }
 }
 
+/// dst[c * stride + p] = src[p * C + c] for p < n pixels and c < C channels (pixel-major to
+/// planar): 8 x 8 transposes where eight pixels and eight channels fill vectors, the rest one
+/// by one.
+inline __attribute__((always_inline)) void planarFrom(const float* __restrict src, std::int64_t n, std::int64_t C, std::int64_t stride,
+                                                      float* __restrict dst) {
+  const std::int64_t n8 = n / 8 * 8, c8 = C / 8 * 8;
+  for (std::int64_t p = 0; p < n8; p += 8) {
+    for (std::int64_t c = 0; c < c8; c += 8) {
+      V8 b[8];
+      for (int i = 0; i < 8; ++i) b[i] = loadV8(src + (p + i) * C + c);
+      transpose8(b);
+      for (int k = 0; k < 8; ++k) storeV8(dst + (c + k) * stride + p, b[k]);
+    }
+    for (std::int64_t c = c8; c < C; ++c) {
+      for (int i = 0; i < 8; ++i) dst[c * stride + p + i] = src[(p + i) * C + c];
+    }
+  }
+  for (std::int64_t p = n8; p < n; ++p) {
+    for (std::int64_t c = 0; c < C; ++c) dst[c * stride + p] = src[p * C + c];
+  }
+}
+
 /// Align-corners bilinear taps: output i of n_out samples input i * (n_in - 1) / (n_out - 1),
 /// between i0 and i1 at fraction f.
 inline void alignedTap(std::int64_t n_in, std::int64_t n_out, std::int64_t i, std::int64_t& i0, std::int64_t& i1, float& f) {
@@ -698,21 +720,7 @@ inline __attribute__((always_inline)) void groupedConv3x3Body(const View& in, co
         t[0] = 0.0f;
         std::fill(t + 1 + w, t + Wp, 0.0f);
       }
-      const float* __restrict src = in.at(r, 0);
-      std::int64_t x = 0;
-      if (cin % 8 == 0) {
-        for (; x + 8 <= w; x += 8) {
-          for (std::int64_t c = 0; c < cin; c += 8) {
-            V8 b[8];
-            for (int i = 0; i < 8; ++i) b[i] = loadV8(src + (x + i) * cin + c);
-            transpose8(b);
-            for (int k = 0; k < 8; ++k) storeV8(slot + (c + k) * Wp + 1 + x, b[k]);
-          }
-        }
-      }
-      for (; x < w; ++x) {
-        for (std::int64_t c = 0; c < cin; ++c) slot[c * Wp + 1 + x] = src[x * cin + c];
-      }
+      planarFrom(in.at(r, 0), w, cin, Wp, slot + 1);
       held[r % 3] = r;
     }
     return slot;
@@ -750,25 +758,8 @@ inline __attribute__((always_inline)) void groupedConv3x3Body(const View& in, co
   }
 }
 
-/// out[c][p] = in[p][c] over all pixels p: eight pixels by eight channels at a time where both
-/// fill vectors, the rest one by one.
 inline __attribute__((always_inline)) void toPlanarBody(const View& in, float* __restrict out) {
-  const std::int64_t C = in.c, n = in.h * in.w, n8 = n / 8 * 8, c8 = C / 8 * 8;
-  const float* __restrict src = in.p;
-  for (std::int64_t p = 0; p < n8; p += 8) {
-    for (std::int64_t c = 0; c < c8; c += 8) {
-      V8 b[8];
-      for (int i = 0; i < 8; ++i) b[i] = loadV8(src + (p + i) * C + c);
-      transpose8(b);
-      for (int k = 0; k < 8; ++k) storeV8(out + (c + k) * n + p, b[k]);
-    }
-    for (std::int64_t c = c8; c < C; ++c) {
-      for (int i = 0; i < 8; ++i) out[c * n + p + i] = src[(p + i) * C + c];
-    }
-  }
-  for (std::int64_t p = n8; p < n; ++p) {
-    for (std::int64_t c = 0; c < C; ++c) out[c * n + p] = src[p * C + c];
-  }
+  planarFrom(in.p, in.h * in.w, in.c, in.h * in.w, out);
 }
 
 /// See eespBranches. The activated input rows go through a ring of 2 dmax + 1 (each row once).
@@ -825,28 +816,17 @@ inline __attribute__((always_inline)) void eespBranchesBody(const View& r, const
   }
 }
 
-/// See pointwisePlanar: 64 pixels at a time go planar (8 x 8 transposes for whole blocks of
-/// eight channels, the rest one by one) into `tmp`, then each output plane's 64 values are
-/// summed in eight registers over the channels.
+/// See pointwisePlanar: 64 pixels at a time go planar (planarFrom) into `tmp`, then each
+/// output plane's 64 values are summed in eight registers over the channels.
 inline __attribute__((always_inline)) void pointwisePlanarBody(const View& in, const float* __restrict wt, const float* __restrict bias,
                                                                std::int64_t K, float* __restrict tmp, float* __restrict out) {
   constexpr std::int64_t kBlock = 64;
-  const std::int64_t C = in.c, n = in.h * in.w, c8 = C / 8 * 8;
+  const std::int64_t C = in.c, n = in.h * in.w;
   const float* __restrict src = in.p;
   for (std::int64_t p0 = 0; p0 < n; p0 += kBlock) {
     const std::int64_t m = std::min(kBlock, n - p0);
     if (m == kBlock) {
-      for (std::int64_t q = 0; q < kBlock; q += 8) {
-        for (std::int64_t c = 0; c < c8; c += 8) {
-          V8 b[8];
-          for (int i = 0; i < 8; ++i) b[i] = loadV8(src + (p0 + q + i) * C + c);
-          transpose8(b);
-          for (int k = 0; k < 8; ++k) storeV8(tmp + (c + k) * kBlock + q, b[k]);
-        }
-      }
-      for (std::int64_t c = c8; c < C; ++c) {
-        for (std::int64_t i = 0; i < kBlock; ++i) tmp[c * kBlock + i] = src[(p0 + i) * C + c];
-      }
+      planarFrom(src + p0 * C, kBlock, C, kBlock, tmp);
       for (std::int64_t k = 0; k < K; ++k) {
         V8 acc[kBlock / 8];
         for (auto& a : acc) a = V8{} + bias[k];
