@@ -192,8 +192,9 @@ Tensor channelMean(const Tensor& x_in) {
 /// every following grouped convolution down a slow path (30-50 ms a call on the decoder at
 /// 848x480). Any of add, scale, shift and alpha may be undefined (identity).
 /// `cumulative`: part k stands for the sum of parts 0..k (nhwc::Parts::cumulative).
+/// `mean`: where given, set to y's mean over H and W (1 x C x 1 x 1), taken while y is written.
 Tensor affinePrelu(const std::vector<Tensor>& parts_in, const Tensor& add_in, const Tensor& scale, const Tensor& shift, const Tensor& alpha,
-                   bool cumulative = false) {
+                   bool cumulative = false, Tensor* mean = nullptr) {
   if (t_reference_ops) {
     std::vector<Tensor> sums = parts_in;
     for (std::size_t k = 1; cumulative && k < sums.size(); ++k) sums[k] = sums[k] + sums[k - 1];
@@ -202,7 +203,9 @@ Tensor affinePrelu(const std::vector<Tensor>& parts_in, const Tensor& add_in, co
     const std::int64_t C = v.size(1);
     if (scale.defined()) v = v * scale.view({1, C, 1, 1});
     if (shift.defined()) v = v + shift.view({1, C, 1, 1});
-    return alpha.defined() ? torch::prelu(v, alpha) : v;
+    v = alpha.defined() ? torch::prelu(v, alpha) : v;
+    if (mean) *mean = v.mean({2, 3}, true);
+    return v;
   }
   if (parts_in.empty() || parts_in.size() > static_cast<std::size_t>(nhwc::Parts::kMax)) throw std::logic_error("affinePrelu: parts");
   std::vector<Tensor> parts;
@@ -223,12 +226,13 @@ Tensor affinePrelu(const std::vector<Tensor>& parts_in, const Tensor& add_in, co
   std::vector<float> one(static_cast<std::size_t>(C), 1.0f), zero(static_cast<std::size_t>(C), 0.0f);
   nhwc::affinePrelu(p, add.defined() ? add.data_ptr<float>() : nullptr, scale.defined() ? scale.data_ptr<float>() : one.data(),
                    shift.defined() ? shift.data_ptr<float>() : zero.data(), alpha.defined() ? alpha.data_ptr<float>() : one.data(),
-                   y.size(2) * y.size(3), y.data_ptr<float>());
+                   y.size(2) * y.size(3), y.data_ptr<float>(), mean ? one.data() : nullptr);
+  if (mean) *mean = (torch::from_blob(one.data(), {1, C, 1, 1}, torch::kFloat32) / static_cast<double>(y.size(2) * y.size(3))).contiguous();
   return y;
 }
 
-Tensor affinePrelu(const Tensor& x, const Tensor& add, const Tensor& scale, const Tensor& shift, const Tensor& alpha) {
-  return affinePrelu(std::vector<Tensor>{x}, add, scale, shift, alpha);
+Tensor affinePrelu(const Tensor& x, const Tensor& add, const Tensor& scale, const Tensor& shift, const Tensor& alpha, Tensor* mean = nullptr) {
+  return affinePrelu(std::vector<Tensor>{x}, add, scale, shift, alpha, false, mean);
 }
 
 /// Takes tensors from a state dict by name with their shapes checked, and remembers which
@@ -276,8 +280,6 @@ class Loader {
   double width_;
   std::set<std::string> used_;
 };
-
-Tensor preluCl(const Tensor& x, const Tensor& alpha) { return affinePrelu(x, {}, {}, {}, alpha); }
 
 /// A batch normalisation as the per-channel affine y = x * scale + shift (eval mode).
 struct Affine {
@@ -360,7 +362,10 @@ Conv foldBn(Conv c, const Affine& bn) {
 struct Cbr {
   Conv conv;
   Tensor alpha;  // undefined: no activation (a "CB")
-  Tensor operator()(const Tensor& x) const { return alpha.defined() ? preluCl(conv(x), alpha) : conv(x); }
+  /// `mean`: where given (and there is an activation), set to the output's mean over H and W.
+  Tensor operator()(const Tensor& x, Tensor* mean = nullptr) const {
+    return alpha.defined() ? affinePrelu(conv(x), {}, {}, {}, alpha, mean) : conv(x);
+  }
 };
 
 struct Names { const char *conv, *bn, *act; };
@@ -423,7 +428,8 @@ struct Eesp {
   const Tensor& act_residual() const { return act; }
 
   /// `last_act`: the stride-1 unit's residual and PReLU (a down-sampler adds its own).
-  Tensor operator()(const Tensor& x, bool last_act = true) const {
+  /// `mean`: where given, set to the output's mean over H and W (the stride-1 unit's).
+  Tensor operator()(const Tensor& x, bool last_act = true, Tensor* mean = nullptr) const {
     if (stride == 1 && !t_reference_ops) {
       // REDUCE's PReLU, the branches, HFF, the concatenation and BR in one pass, which took
       // the network at s = 1.0 and 848 x 480 from 40.5-40.9 to 39.8-40.1 ms (same binary,
@@ -444,7 +450,7 @@ struct Eesp {
       nhwc::eespBranches(in, act, taps, dil, br, scratch(nhwc::eespBranchesScratch(in, dmax)), view(cat));
       Tensor y = expand(cat);
       if (!last_act) return y;
-      return affinePrelu(y, y.sizes() == x.sizes() ? x : Tensor(), {}, {}, act_residual());
+      return affinePrelu(y, y.sizes() == x.sizes() ? x : Tensor(), {}, {}, act_residual(), mean);
     }
     const Tensor reduced = proj(x);
     std::vector<Tensor> out;
@@ -452,7 +458,7 @@ struct Eesp {
     // HFF (branch k plus the sum of the branches before it), concatenation and BR in one pass.
     Tensor y = expand(after_cat(out, /*cumulative=*/true));
     if (!last_act) return y;
-    return affinePrelu(y, y.sizes() == x.sizes() ? x : Tensor(), {}, {}, act);  // residual, PReLU
+    return affinePrelu(y, y.sizes() == x.sizes() ? x : Tensor(), {}, {}, act, mean);  // residual, PReLU
   }
 };
 
@@ -469,8 +475,9 @@ struct DownSampler {
     act = loadPrelu(l, p + ".act.weight", out);
   }
   /// `image`: the input image average-pooled to this unit's output size.
-  Tensor operator()(const Tensor& x, const Tensor& image) const {
-    return affinePrelu({avgPool3s2(x), (*eesp)(x, false)}, reinf_b(reinf_a(image)), {}, {}, act);
+  /// `mean`: where given, set to the output's mean over H and W.
+  Tensor operator()(const Tensor& x, const Tensor& image, Tensor* mean = nullptr) const {
+    return affinePrelu({avgPool3s2(x), (*eesp)(x, false)}, reinf_b(reinf_a(image)), {}, {}, act, false, mean);
   }
 };
 
@@ -595,9 +602,12 @@ struct GatedProjection {
     if (in == out) depthwise.emplace(expand.conv.w, 1, 1);
   }
   /// The gate, sigmoid(1x1(global average)), one value per output channel.
-  Tensor gateOf(const Tensor& x) const { return torch::sigmoid(torch::conv2d(channelMean(x), gate)).reshape({-1}).contiguous(); }
-  Tensor operator()(const Tensor& x) const {
-    const Tensor g = gateOf(x);
+  /// `mean`: x's mean over H and W where its producer took it (undefined: taken here).
+  Tensor gateOf(const Tensor& x, const Tensor& mean = {}) const {
+    return torch::sigmoid(torch::conv2d(mean.defined() ? mean : channelMean(x), gate)).reshape({-1}).contiguous();
+  }
+  Tensor operator()(const Tensor& x, const Tensor& x_mean = {}) const {
+    const Tensor g = gateOf(x, x_mean);
     // The gate g > 0 commutes with the PReLU: PReLU(v) * g = PReLU(v * g), one pass; with
     // the convolution's bias b outside it, PReLU((v + b) g) = PReLU(v g + b g).
     if (t_reference_ops) return affinePrelu(expand.conv(x), {}, g, {}, expand.alpha);
@@ -643,7 +653,7 @@ namespace {
 /// BR(up-sampled 2x (y) + merge(x)): where the merge is depth-wise (the last level's), its
 /// convolution and gate run row by row inside the up-sampling's pass (3.8 -> 2.5 ms at s = 1.0,
 /// 848 x 480: the merge's tensor is never written, nor its PReLU pass made).
-Tensor upBr(const Br& br, const Tensor& y_in, const GatedProjection& merge, const Tensor& x_in);
+Tensor upBr(const Br& br, const Tensor& y_in, const GatedProjection& merge, const Tensor& x_in, const Tensor& x_mean);
 
 Tensor upBr(const Br& br, const Tensor& y_in, const Tensor& add_in) {
   const std::int64_t h = 2 * y_in.size(2), w = 2 * y_in.size(3);
@@ -656,10 +666,10 @@ Tensor upBr(const Br& br, const Tensor& y_in, const Tensor& add_in) {
   return out;
 }
 
-Tensor upBr(const Br& br, const Tensor& y_in, const GatedProjection& merge, const Tensor& x_in) {
-  if (t_reference_ops || !merge.depthwise) return upBr(br, y_in, merge(x_in));
+Tensor upBr(const Br& br, const Tensor& y_in, const GatedProjection& merge, const Tensor& x_in, const Tensor& x_mean) {
+  if (t_reference_ops || !merge.depthwise) return upBr(br, y_in, merge(x_in, x_mean));
   const Tensor y = y_in.contiguous(torch::MemoryFormat::ChannelsLast), x = x_in.contiguous(torch::MemoryFormat::ChannelsLast);
-  const Tensor g = merge.gateOf(x), shift = (merge.expand.conv.b * g).contiguous();
+  const Tensor g = merge.gateOf(x, x_mean), shift = (merge.expand.conv.b * g).contiguous();
   Tensor out = emptyNhwc(y.size(1), 2 * y.size(2), 2 * y.size(3));
   const nhwc::View in = view(y), xv = view(x);
   const nhwc::Affine gate{g.data_ptr<float>(), shift.data_ptr<float>(), merge.expand.alpha.data_ptr<float>()};
@@ -715,17 +725,20 @@ struct EspNetV2::Impl {
     // The input image pooled to 1/2 ... 1/16 for the down-samplers' reinforcement.
     std::vector<Tensor> image{x};
     for (int i = 0; i < 4; ++i) image.push_back(avgPool3s2(image.back()));
-    const Tensor l1 = level1(x);
-    const Tensor l2 = (*level2_0)(l1, image[2]);
+    // m1..m3: the levels' means over H and W for the gated projections, taken by the passes
+    // that write the levels (a pass of their own over the first level took 0.5 ms).
+    Tensor m1, m2, m3;
+    const Tensor l1 = level1(x, &m1);
+    const Tensor l2 = (*level2_0)(l1, image[2], &m2);
     Tensor l3 = (*level3_0)(l2, image[3]);
-    for (const auto& u : level3) l3 = u(l3);
+    for (std::size_t i = 0; i < level3.size(); ++i) l3 = level3[i](l3, true, i + 1 == level3.size() ? &m3 : nullptr);
     Tensor l4 = (*level4_0)(l3, image[4]);
     for (const auto& u : level4) l4 = u(l4);
     // Bottom-up decoding: up 2x, add the gated encoder level, BR, pyramid pooling.
     Tensor y = (*dec1)(l4);
-    y = (*dec2)(upBr(br2, y, *merge2, l3));
-    y = (*dec3)(upBr(br3, y, *merge3, l2));
-    (*dec4)(upBr(br4, y, *merge4, l1), out);
+    y = (*dec2)(upBr(br2, y, *merge2, l3, m3));
+    y = (*dec3)(upBr(br3, y, *merge3, l2, m2));
+    (*dec4)(upBr(br4, y, *merge4, l1, m1), out);
   }
 };
 

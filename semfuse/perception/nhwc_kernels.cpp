@@ -890,7 +890,7 @@ inline __attribute__((always_inline)) void affinePreluSpan(const float* __restri
 /// decoder's 5 M values).
 inline __attribute__((always_inline)) void affinePreluBody(const Parts& x, const float* __restrict add, const float* __restrict sc,
                                                            const float* __restrict sh, const float* __restrict al, std::int64_t pixels,
-                                                           float* __restrict y) {
+                                                           float* __restrict y, float* __restrict channel_sum) {
   std::int64_t C = 0;
   for (int k = 0; k < x.n; ++k) C += x.channels[k];
   if (x.n == 1 && C < kFlatChannels) {
@@ -903,12 +903,48 @@ inline __attribute__((always_inline)) void affinePreluBody(const Parts& x, const
       tt[i] = sh[i % C];
       ta[i] = al[i % C];
     }
-    for (std::int64_t p0 = 0; p0 < pixels; p0 += kFlatPixels) {
+    // The sums per channel, where asked for, over each block just written (in L1), in a
+    // tile of kFlatPixels pixels folded into double every 4096 blocks and at the end.
+    float tile[kFlatPixels * kFlatChannels] = {};
+    std::vector<double> total(channel_sum ? C : 0, 0.0);
+    const auto fold = [&]() __attribute__((always_inline)) {
+      for (std::int64_t i = 0; i < kFlatPixels * C; ++i) {
+        total[i % C] += tile[i];
+        tile[i] = 0.0f;
+      }
+    };
+    for (std::int64_t p0 = 0, blocks = 0; p0 < pixels; p0 += kFlatPixels) {
       const std::int64_t n = std::min<std::int64_t>(kFlatPixels, pixels - p0) * C;
       affinePreluSpan(x.p[0] + p0 * C, add ? add + p0 * C : nullptr, ts, tt, ta, n, y + p0 * C);
+      if (!channel_sum) continue;
+      const float* __restrict yb = y + p0 * C;
+      for (std::int64_t i = 0; i < n; ++i) tile[i] += yb[i];
+      if (++blocks % 4096 == 0) fold();
+    }
+    if (channel_sum) {
+      fold();
+      for (std::int64_t c = 0; c < C; ++c) channel_sum[c] = static_cast<float>(total[c]);
     }
     return;
   }
+  // Elsewhere the sums per channel, where asked for, in floats folded into double every
+  // 4096 pixels.
+  std::vector<float> part(channel_sum ? C : 0, 0.0f);
+  std::vector<double> total(channel_sum ? C : 0, 0.0);
+  const auto sumPixel = [&](std::int64_t p, const float* __restrict yp) __attribute__((always_inline)) {
+    if (!channel_sum) return;
+    float* __restrict s = part.data();
+    for (std::int64_t c = 0; c < C; ++c) s[c] += yp[c];
+    if ((p + 1) % 4096 == 0 || p + 1 == pixels) {
+      for (std::int64_t c = 0; c < C; ++c) {
+        total[c] += s[c];
+        s[c] = 0.0f;
+      }
+    }
+    if (p + 1 == pixels) {
+      for (std::int64_t c = 0; c < C; ++c) channel_sum[c] = static_cast<float>(total[c]);
+    }
+  };
   if (x.cumulative) {
     const std::int64_t n = x.channels[0];
     constexpr std::int64_t kMaxRun = 512;
@@ -926,6 +962,7 @@ inline __attribute__((always_inline)) void affinePreluBody(const Parts& x, const
           yp[c0 + c] = std::max(v, 0.0f) + al[c0 + c] * std::min(v, 0.0f);
         }
       }
+      sumPixel(p, yp);
     }
     return;
   }
@@ -937,6 +974,7 @@ inline __attribute__((always_inline)) void affinePreluBody(const Parts& x, const
       affinePreluSpan(x.p[k] + p * n, add ? add + p * C + c0 : nullptr, sc + c0, sh + c0, al + c0, n, yp + c0);
       c0 += n;
     }
+    sumPixel(p, yp);
   }
 }
 
@@ -1036,8 +1074,8 @@ void pointwisePlanarBase(const View& i, const float* w, const float* b, std::int
 void groupedConv3x3Base(const View& i, const float* wt, std::int64_t g, const float* sc, const float* sh, const float* al, float* s, const View& o) {
   groupedConv3x3Body(i, wt, g, sc, sh, al, s, o);
 }
-void affinePreluBase(const Parts& x, const float* a, const float* sc, const float* sh, const float* al, std::int64_t n, float* y) {
-  affinePreluBody(x, a, sc, sh, al, n, y);
+void affinePreluBase(const Parts& x, const float* a, const float* sc, const float* sh, const float* al, std::int64_t n, float* y, float* cs) {
+  affinePreluBody(x, a, sc, sh, al, n, y, cs);
 }
 #if SEMFUSE_HAVE_AVX2_KERNELS
 SEMFUSE_TARGET_AVX2 void depthwiseAvx2(const View& i, const float* t, int d, int s, const float* init, float* tiled, const Affine* ep,
@@ -1090,8 +1128,8 @@ SEMFUSE_TARGET_AVX2 void groupedConv3x3Avx2(const View& i, const float* wt, std:
   groupedConv3x3Body(i, wt, g, sc, sh, al, s, o);
 }
 SEMFUSE_TARGET_AVX2 void affinePreluAvx2(const Parts& x, const float* a, const float* sc, const float* sh, const float* al, std::int64_t n,
-                                         float* y) {
-  affinePreluBody(x, a, sc, sh, al, n, y);
+                                         float* y, float* cs) {
+  affinePreluBody(x, a, sc, sh, al, n, y, cs);
 }
 #endif
 
@@ -1169,8 +1207,8 @@ void groupedConv3x3(const View& in, const float* weights, std::int64_t groups, c
   SEMFUSE_PICK(groupedConv3x3, in, weights, groups, scale, shift, alpha, scratch, out);
 }
 void affinePrelu(const Parts& x, const float* add, const float* scale, const float* shift, const float* alpha, std::int64_t pixels,
-                 float* y) {
-  SEMFUSE_PICK(affinePrelu, x, add, scale, shift, alpha, pixels, y);
+                 float* y, float* channel_sum) {
+  SEMFUSE_PICK(affinePrelu, x, add, scale, shift, alpha, pixels, y, channel_sum);
 }
 
 }  // namespace semfuse::perception::nhwc

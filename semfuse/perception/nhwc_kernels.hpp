@@ -109,7 +109,8 @@ void toPlanar(const View& in, float* out);
 void channelMean(const View& in, float* tmp, float* mean);
 /// y = PReLU((concat(x) [+ add]) * scale + shift) per channel over `pixels` pixels, y and add
 /// of the parts' summed channels; add may be null, scale, shift and alpha are per channel.
+/// channel_sum (null: none): y's sum over the pixels per channel, taken while y is written.
 void affinePrelu(const Parts& x, const float* add, const float* scale, const float* shift, const float* alpha, std::int64_t pixels,
-                 float* y);
+                 float* y, float* channel_sum = nullptr);
 
 }  // namespace semfuse::perception::nhwc

@@ -316,6 +316,37 @@ TEST(NhwcKernels, EespBranchesInOnePassAreTheStepsOneByOneAtBothKernelLevels) {
   core::setSimdLevel(initial);
 }
 
+// The BN + PReLU pass's channel sums, taken while it writes, against summing what it wrote
+// (in double): few channels (the flat path), two parts, the EESP's cumulative parts; more
+// pixels than one fold of the float partial sums.
+TEST(NhwcKernels, AffinePreluChannelSumsAreTheSumsOfItsOutputAtBothKernelLevels) {
+  const core::SimdLevel initial = core::simdLevel();
+  for (const core::SimdLevel level : {core::SimdLevel::kBaseline, core::bestSimdLevel()}) {
+    core::setSimdLevel(level);
+    for (const auto [pixels, c, parts, cumulative] : {std::array<std::int64_t, 4>{70000, 10, 1, 0}, {9000, 32, 2, 0}, {5000, 16, 4, 1},
+                                                       {17, 24, 2, 0}}) {
+      std::vector<std::vector<float>> in;
+      nhwc::Parts p;
+      p.cumulative = cumulative != 0;
+      for (int k = 0; k < parts; ++k) {
+        in.push_back(pattern(pixels, 1, c, 0.01f * (k + 1)));
+        p.p[p.n] = in.back().data();
+        p.channels[p.n++] = c;
+      }
+      const std::int64_t C = c * parts;
+      const std::vector<float> sc = pattern(1, 1, C, 0.8f), sh = pattern(1, 1, C, 0.4f), al = pattern(1, 1, C, 0.6f);
+      std::vector<float> y(static_cast<std::size_t>(pixels * C)), sums(static_cast<std::size_t>(C), std::nanf(""));
+      nhwc::affinePrelu(p, nullptr, sc.data(), sh.data(), al.data(), pixels, y.data(), sums.data());
+      for (std::int64_t ch = 0; ch < C; ++ch) {
+        double want = 0;
+        for (std::int64_t i = 0; i < pixels; ++i) want += y[i * C + ch];
+        EXPECT_NEAR(sums[ch], want, 1e-5 * pixels) << core::simdLevelName(level) << " " << pixels << " x " << C << " channel " << ch;
+      }
+    }
+  }
+  core::setSimdLevel(initial);
+}
+
 // The pyramid's up-scaled stage, computed at the source's resolution, against resizing to
 // hs x ws, convolving there and pooling back with the kernels that do each step (those are
 // held to LibTorch's operators by the network's test): scales 2 and 1.5, odd sizes, the
