@@ -224,10 +224,11 @@ Tensor affinePrelu(const std::vector<Tensor>& parts_in, const Tensor& add_in, co
   const Tensor add = add_in.defined() ? add_in.contiguous(torch::MemoryFormat::ChannelsLast) : add_in;
   if (add.defined() && add.sizes() != y.sizes()) throw std::logic_error("affinePrelu: sizes differ");
   std::vector<float> one(static_cast<std::size_t>(C), 1.0f), zero(static_cast<std::size_t>(C), 0.0f);
+  Tensor sums = mean ? torch::empty({1, C, 1, 1}) : Tensor();
   nhwc::affinePrelu(p, add.defined() ? add.data_ptr<float>() : nullptr, scale.defined() ? scale.data_ptr<float>() : one.data(),
                    shift.defined() ? shift.data_ptr<float>() : zero.data(), alpha.defined() ? alpha.data_ptr<float>() : one.data(),
-                   y.size(2) * y.size(3), y.data_ptr<float>(), mean ? one.data() : nullptr);
-  if (mean) *mean = (torch::from_blob(one.data(), {1, C, 1, 1}, torch::kFloat32) / static_cast<double>(y.size(2) * y.size(3))).contiguous();
+                   y.size(2) * y.size(3), y.data_ptr<float>(), mean ? sums.data_ptr<float>() : nullptr);
+  if (mean) *mean = sums / static_cast<double>(y.size(2) * y.size(3));
   return y;
 }
 
@@ -425,7 +426,6 @@ struct Eesp {
     ones = torch::ones({n});
     zeros = torch::zeros({n});
   }
-  const Tensor& act_residual() const { return act; }
 
   /// `last_act`: the stride-1 unit's residual and PReLU (a down-sampler adds its own).
   /// `mean`: where given, set to the output's mean over H and W (the stride-1 unit's).
@@ -433,7 +433,9 @@ struct Eesp {
     if (stride == 1 && !t_reference_ops) {
       // REDUCE's PReLU, the branches, HFF, the concatenation and BR in one pass, which took
       // the network at s = 1.0 and 848 x 480 from 40.5-40.9 to 39.8-40.1 ms (same binary,
-      // interleaved; even at s = 2.0, whose 64 and 128 channels LibTorch's kernel handles well).
+      // interleaved; no change at s = 2.0, whose 64 and 128 channels LibTorch's depth-wise
+      // kernel handles well). The down-samplers' stride-2 units through the same pass measured
+      // no faster, and keep LibTorch's depth-wise kernel.
       const Tensor r = proj.conv(x).contiguous(torch::MemoryFormat::ChannelsLast);
       const std::int64_t n = r.size(1);
       Tensor cat = emptyNhwc(4 * n, r.size(2), r.size(3));
@@ -445,12 +447,12 @@ struct Eesp {
         dmax = std::max(dmax, dil[k]);
       }
       const nhwc::View in = view(r);
-      const nhwc::Affine act{ones.data_ptr<float>(), zeros.data_ptr<float>(), proj.alpha.data_ptr<float>()};
+      const nhwc::Affine reduce_act{ones.data_ptr<float>(), zeros.data_ptr<float>(), proj.alpha.data_ptr<float>()};
       const nhwc::Affine br{after_cat.bn.scale.data_ptr<float>(), after_cat.bn.shift.data_ptr<float>(), after_cat.alpha.data_ptr<float>()};
-      nhwc::eespBranches(in, act, taps, dil, br, scratch(nhwc::eespBranchesScratch(in, dmax)), view(cat));
+      nhwc::eespBranches(in, reduce_act, taps, dil, br, scratch(nhwc::eespBranchesScratch(in, dmax)), view(cat));
       Tensor y = expand(cat);
       if (!last_act) return y;
-      return affinePrelu(y, y.sizes() == x.sizes() ? x : Tensor(), {}, {}, act_residual(), mean);
+      return affinePrelu(y, y.sizes() == x.sizes() ? x : Tensor(), {}, {}, act, mean);  // residual, PReLU
     }
     const Tensor reduced = proj(x);
     std::vector<Tensor> out;
@@ -580,11 +582,10 @@ struct PyramidPool {
     Tensor y = out_conv(t_reference_ops ? affinePrelu(acc, {}, {}, merge_bias, merge_alpha) : acc);
     y = out_br ? (*out_br)(y) : y;
     if (!planar) return y;
-    const Tensor to = torch::from_blob(planar, y.sizes(), torch::kFloat32);
     if (y.is_contiguous(torch::MemoryFormat::ChannelsLast) && !y.is_contiguous()) {
       nhwc::toPlanar(view(y), planar);  // LibTorch's copy from channels-last: 1.5-1.7 ms of the 20 x 424 x 240 scores
     } else {
-      to.copy_(y);
+      torch::from_blob(planar, y.sizes(), torch::kFloat32).copy_(y);
     }
     return {};
   }
@@ -650,11 +651,6 @@ std::optional<double> espNetV2WidthOf(const io::StateDict& sd) {
 namespace {
 
 /// BR(up-sampled 2x (y) + add), the decoder's step up a level, in one pass on the fast path.
-/// BR(up-sampled 2x (y) + merge(x)): where the merge is depth-wise (the last level's), its
-/// convolution and gate run row by row inside the up-sampling's pass (3.8 -> 2.5 ms at s = 1.0,
-/// 848 x 480: the merge's tensor is never written, nor its PReLU pass made).
-Tensor upBr(const Br& br, const Tensor& y_in, const GatedProjection& merge, const Tensor& x_in, const Tensor& x_mean);
-
 Tensor upBr(const Br& br, const Tensor& y_in, const Tensor& add_in) {
   const std::int64_t h = 2 * y_in.size(2), w = 2 * y_in.size(3);
   if (t_reference_ops) return br(resizeAligned(y_in, h, w), add_in);
@@ -666,6 +662,10 @@ Tensor upBr(const Br& br, const Tensor& y_in, const Tensor& add_in) {
   return out;
 }
 
+/// BR(up-sampled 2x (y) + merge(x)), x_mean x's mean where its producer took it. Where the
+/// merge is depth-wise (the last level's), its convolution and gate run row by row inside the
+/// up-sampling's pass (3.8 -> 2.5 ms at s = 1.0, 848 x 480: the merge's tensor is never
+/// written, nor its PReLU pass made).
 Tensor upBr(const Br& br, const Tensor& y_in, const GatedProjection& merge, const Tensor& x_in, const Tensor& x_mean) {
   if (t_reference_ops || !merge.depthwise) return upBr(br, y_in, merge(x_in, x_mean));
   const Tensor y = y_in.contiguous(torch::MemoryFormat::ChannelsLast), x = x_in.contiguous(torch::MemoryFormat::ChannelsLast);

@@ -848,8 +848,8 @@ inline __attribute__((always_inline)) void pointwisePlanarBody(const View& in, c
   }
 }
 
-/// The mean over all pixels per channel: each row summed across its pixels in float (a
-/// vector add over whole rows' worth of channels at a time), the rows' sums added in double.
+/// The mean over all pixels per channel: each row's pixels summed in float (the C channels of
+/// a pixel added as vectors), the rows' sums added in double.
 inline __attribute__((always_inline)) void channelMeanBody(const View& in, float* __restrict tmp, float* __restrict mean) {
   const std::int64_t C = in.c;
   std::vector<double> total(static_cast<std::size_t>(C), 0.0);

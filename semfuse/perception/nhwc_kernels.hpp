@@ -1,12 +1,15 @@
 #pragma once
-/// Kernels for ESPNetv2's memory-bound layers on channels-last (NHWC) float memory, without
-/// LibTorch: depth-wise 3x3 convolutions, align-corners bilinear resizing, average pooling,
-/// and per-channel affine + PReLU with an optional addend. LibTorch 1.13's own versions are
-/// slow on NHWC with few channels (the decoder's 10): its 2x up-sampling at 1/2 resolution
-/// took 5 ms and a depth-wise 3x3 on NCHW 6 ms where these take a fraction; its prelu returns
-/// NCHW. Each kernel is compiled for the baseline and for AVX2 (core/simd.hpp) and picked at
-/// run time; both give the same results up to float rounding. perception/espnetv2.cpp holds
-/// them to LibTorch's operators in a test (EspNetV2Options::reference_ops).
+/// Kernels for ESPNetv2's layers on channels-last (NHWC) float memory, without LibTorch:
+/// depth-wise and grouped 3x3 convolutions, align-corners bilinear resizing, average pooling,
+/// per-channel affine + PReLU with an optional addend, and fused passes of several of these
+/// (the EESP unit's middle, the pyramid's up-scaled stages, the decoder's step up a level
+/// with its merge) that keep intermediate rows in cache instead of writing whole tensors.
+/// LibTorch 1.13's own versions are slow on NHWC with few channels (the decoder's 10): its 2x
+/// up-sampling at 1/2 resolution took 5 ms and a depth-wise 3x3 on NCHW 6 ms where these take
+/// a fraction; its prelu returns NCHW. Each kernel is compiled for the baseline and for AVX2
+/// (core/simd.hpp) and picked at run time; both give the same results up to float rounding.
+/// tests/perception/test_espnetv2.cpp holds each to its definition or to the steps it fuses,
+/// and the network to LibTorch's operators (EspNetV2Options::reference_ops).
 
 #include <cstdint>
 
