@@ -136,9 +136,8 @@ float maxAbsDiff(const std::vector<float>& a, const std::vector<float>& b) {
 // decoder's 10 channels and others, dilations 1 and 2, rows whose length is not a multiple of
 // the taps' period, and one output fed by several inputs (depthwiseSum).
 TEST(NhwcKernels, DepthwiseConvolutionsAreTheirDefinitionAtBothKernelLevels) {
-  const core::SimdLevel initial = core::simdLevel();
-  for (const core::SimdLevel level : {core::SimdLevel::kBaseline, core::bestSimdLevel()}) {
-    core::setSimdLevel(level);
+  for (const core::SimdLevel level : test::simdLevels()) {
+    const test::ScopedSimdLevel scoped(level);
     for (const auto [h, w, c] : {std::array<std::int64_t, 3>{7, 13, 10}, {5, 9, 3}, {4, 31, 12}, {3, 3, 10}}) {
       for (const int d : {1, 2}) {
         const std::vector<float> x = pattern(h, w, c, 0.11f), taps = pattern(9, 1, c, 0.7f);
@@ -182,7 +181,6 @@ TEST(NhwcKernels, DepthwiseConvolutionsAreTheirDefinitionAtBothKernelLevels) {
       }
     }
   }
-  core::setSimdLevel(initial);
 }
 
 // The grouped 3x3 with its affine and PReLU against the definition, summed in double: the
@@ -191,9 +189,8 @@ TEST(NhwcKernels, DepthwiseConvolutionsAreTheirDefinitionAtBothKernelLevels) {
 // are not multiples of 8; the channel means, the planar copy and a planar 1x1 of the same
 // inputs.
 TEST(NhwcKernels, GroupedConvolutionChannelMeanAndPlanarOutputsAreTheirDefinitionAtBothKernelLevels) {
-  const core::SimdLevel initial = core::simdLevel();
-  for (const core::SimdLevel level : {core::SimdLevel::kBaseline, core::bestSimdLevel()}) {
-    core::setSimdLevel(level);
+  for (const core::SimdLevel level : test::simdLevels()) {
+    const test::ScopedSimdLevel scoped(level);
     for (const auto [h, w, cin, cout, groups] : {std::array<std::int64_t, 5>{6, 21, 64, 48, 16}, {5, 16, 16, 8, 8},
                                                  {4, 9, 32, 12, 4}, {3, 35, 12, 6, 3}, {1, 3, 8, 8, 1}, {3, 7, 20, 20, 20}, {10, 15, 10, 20, 10}}) {
       const std::vector<float> x = pattern(h, w, cin, 0.13f), wt = pattern(cout * (cin / groups), 9, 1, 0.21f);
@@ -249,15 +246,13 @@ TEST(NhwcKernels, GroupedConvolutionChannelMeanAndPlanarOutputsAreTheirDefinitio
       }
     }
   }
-  core::setSimdLevel(initial);
 }
 
 // The decoder's step up a level with a depth-wise merge made inside the pass, against the
 // merge's tensor made first (depth-wise convolution, then its gate) and the step after.
 TEST(NhwcKernels, UpSamplingWithTheMergeMadeInThePassIsTheTwoStepsAtBothKernelLevels) {
-  const core::SimdLevel initial = core::simdLevel();
-  for (const core::SimdLevel level : {core::SimdLevel::kBaseline, core::bestSimdLevel()}) {
-    core::setSimdLevel(level);
+  for (const core::SimdLevel level : test::simdLevels()) {
+    const test::ScopedSimdLevel scoped(level);
     for (const auto [h, w, c] : {std::array<std::int64_t, 3>{6, 11, 32}, {4, 5, 10}, {1, 2, 8}}) {
       const std::vector<float> low = pattern(h, w, c, 0.07f), x = pattern(2 * h, 2 * w, c, 0.19f), taps = pattern(9, 1, c, 0.45f);
       const std::vector<float> gs = pattern(1, 1, c, 0.3f), gt = pattern(1, 1, c, 0.9f), ga = pattern(1, 1, c, 0.2f);
@@ -274,16 +269,14 @@ TEST(NhwcKernels, UpSamplingWithTheMergeMadeInThePassIsTheTwoStepsAtBothKernelLe
       EXPECT_GT(maxAbsDiff(want, std::vector<float>(want.size(), 0.0f)), 0.5f);
     }
   }
-  core::setSimdLevel(initial);
 }
 
 // The EESP unit's middle in one pass against its steps one by one: the activation, four
 // dilated depth-wise convolutions, their cumulative sums, the concatenation's BR; dilations
 // up to 4 on inputs shorter than the ring of rows they need.
 TEST(NhwcKernels, EespBranchesInOnePassAreTheStepsOneByOneAtBothKernelLevels) {
-  const core::SimdLevel initial = core::simdLevel();
-  for (const core::SimdLevel level : {core::SimdLevel::kBaseline, core::bestSimdLevel()}) {
-    core::setSimdLevel(level);
+  for (const core::SimdLevel level : test::simdLevels()) {
+    const test::ScopedSimdLevel scoped(level);
     for (const auto [h, w, n] : {std::array<std::int64_t, 3>{9, 13, 8}, {3, 5, 4}, {12, 7, 16}}) {
       for (const std::array<int, 4> dil : {std::array<int, 4>{1, 2, 3, 4}, {1, 1, 2, 3}}) {
         const std::vector<float> r = pattern(h, w, n, 0.23f), one(n, 1.0f), zero(n, 0.0f), slope = pattern(1, 1, n, 0.5f);
@@ -313,16 +306,14 @@ TEST(NhwcKernels, EespBranchesInOnePassAreTheStepsOneByOneAtBothKernelLevels) {
       }
     }
   }
-  core::setSimdLevel(initial);
 }
 
 // The BN + PReLU pass's channel sums, taken while it writes, against summing what it wrote
 // (in double): few channels (the flat path), two parts, the EESP's cumulative parts; more
 // pixels than one fold of the float partial sums.
 TEST(NhwcKernels, AffinePreluChannelSumsAreTheSumsOfItsOutputAtBothKernelLevels) {
-  const core::SimdLevel initial = core::simdLevel();
-  for (const core::SimdLevel level : {core::SimdLevel::kBaseline, core::bestSimdLevel()}) {
-    core::setSimdLevel(level);
+  for (const core::SimdLevel level : test::simdLevels()) {
+    const test::ScopedSimdLevel scoped(level);
     for (const auto [pixels, c, parts, cumulative] : {std::array<std::int64_t, 4>{70000, 10, 1, 0}, {9000, 32, 2, 0}, {5000, 16, 4, 1},
                                                        {17, 24, 2, 0}}) {
       std::vector<std::vector<float>> in;
@@ -344,7 +335,6 @@ TEST(NhwcKernels, AffinePreluChannelSumsAreTheSumsOfItsOutputAtBothKernelLevels)
       }
     }
   }
-  core::setSimdLevel(initial);
 }
 
 // The pyramid's up-scaled stage, computed at the source's resolution, against resizing to
@@ -352,9 +342,8 @@ TEST(NhwcKernels, AffinePreluChannelSumsAreTheSumsOfItsOutputAtBothKernelLevels)
 // held to LibTorch's operators by the network's test): scales 2 and 1.5, odd sizes, the
 // 5-sample floor, the decoder's 10 channels and others.
 TEST(NhwcKernels, UpscaledStageIsResizeConvolvePoolAtBothKernelLevels) {
-  const core::SimdLevel initial = core::simdLevel();
-  for (const core::SimdLevel level : {core::SimdLevel::kBaseline, core::bestSimdLevel()}) {
-    core::setSimdLevel(level);
+  for (const core::SimdLevel level : test::simdLevels()) {
+    const test::ScopedSimdLevel scoped(level);
     for (const auto [h, w, c] : {std::array<std::int64_t, 3>{15, 26, 10}, {7, 9, 3}, {4, 5, 16}, {30, 53, 10}, {12, 20, 8}}) {
       for (const double s : {2.0, 1.5}) {
         const std::int64_t hs = std::max<std::int64_t>(5, static_cast<std::int64_t>(std::ceil(h * s)));
@@ -380,7 +369,6 @@ TEST(NhwcKernels, UpscaledStageIsResizeConvolvePoolAtBothKernelLevels) {
       }
     }
   }
-  core::setSimdLevel(initial);
 }
 
 std::optional<fs::path> weights(const std::string& s) {
@@ -425,11 +413,10 @@ TEST(EspNetV2, IsDeterministicAndItsFastPathIsLibTorchsOwnOperators) {
   std::vector<float> x(3 * h * w);
   for (std::size_t i = 0; i < x.size(); ++i) x[i] = 2.0f * std::sin(0.013f * static_cast<float>(i)) * std::cos(0.0007f * static_cast<float>(i));
   const std::vector<float> r = ref.forward(x.data(), h, w);
-  const core::SimdLevel initial = core::simdLevel();
   // Both kernel levels (the SSE2 baseline and, where the CPU has it, AVX2) and both
   // convolution paths against the reference.
-  for (const core::SimdLevel level : {core::SimdLevel::kBaseline, core::bestSimdLevel()}) {
-    core::setSimdLevel(level);
+  for (const core::SimdLevel level : test::simdLevels()) {
+    const test::ScopedSimdLevel scoped(level);
     for (const EspNetV2* net : {&fast, &fast_torch_conv}) {
       const std::string what = std::string(core::simdLevelName(level)) + (net == &fast ? ", XNNPACK" : ", LibTorch's conv2d");
       const std::vector<float> a = net->forward(x.data(), h, w), b = net->forward(x.data(), h, w);
@@ -444,7 +431,6 @@ TEST(EspNetV2, IsDeterministicAndItsFastPathIsLibTorchsOwnOperators) {
       EXPECT_LT(max_diff, 1e-3f * max_abs) << what;
     }
   }
-  core::setSimdLevel(initial);
   SEMFUSE_EXPECT_THROW_WITH(fast.forward(x.data(), 90, 160), "not a multiple of 16");
 }
 
