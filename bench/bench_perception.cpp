@@ -14,6 +14,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "semfuse/core/simd.hpp"
 #include "semfuse/io/torch_pickle.hpp"
 #include "semfuse/perception/espnetv2.hpp"
 #include "semfuse/perception/image_models.hpp"
@@ -115,10 +116,10 @@ void BM_EspNetV2(benchmark::State& state) {
 }
 BENCHMARK(BM_EspNetV2)->ArgsProduct({{kPre, kNet, kPost}, {0, 1, 2, 3}, {512, 848, 1242}})->Unit(benchmark::kMillisecond)->UseRealTime();
 
-/// The ESPNetv2 network alone at 848x480 on one thread with its 1x1 convolutions through
-/// XNNPACK (EspNetV2Options::xnnpack, the default) or LibTorch's conv2d,
-/// for the A/B of docs/perception.md. Args: width index (s = 0.5, 1.0, 1.5, 2.0), XNNPACK.
-void BM_EspNetV2Convolutions(benchmark::State& state) {
+/// The ESPNetv2 network alone at 848x480 on one thread at the kernels' AVX2 or AVX-512 level
+/// (the 1x1s' 8- or 16-lane tiles), for the A/B of docs/perception.md. Args: width index
+/// (s = 0.5, 1.0, 1.5, 2.0), SIMD level (1 AVX2, 2 AVX-512; skipped where the CPU lacks it).
+void BM_EspNetV2SimdLevels(benchmark::State& state) {
   static const char* kWidth[4] = {"0.5", "1.0", "1.5", "2.0"};
   const std::string s = kWidth[state.range(0)];
   const fs::path file = kShared / "models" / "espnetv2_cityscapes" / ("espnetv2_s_" + s + "_city_1024x512.pth");
@@ -126,18 +127,24 @@ void BM_EspNetV2Convolutions(benchmark::State& state) {
     state.SkipWithError("../shared models absent");
     return;
   }
+  const core::SimdLevel level = state.range(1) == 2 ? core::SimdLevel::kAvx512 : core::SimdLevel::kAvx2;
+  if (level > core::bestSimdLevel()) {
+    state.SkipWithError("this CPU lacks the SIMD level");
+    return;
+  }
   perception::configureTorchRuntime(1);
-  perception::EspNetV2Options options;
-  options.xnnpack = state.range(1) != 0;
-  const perception::EspNetV2 net(io::readLegacyTorchStateDict(file), std::stod(s), 20, options);
+  const perception::EspNetV2 net(io::readLegacyTorchStateDict(file), std::stod(s), 20);
   constexpr int h = 480, w = 848;
   static_assert(h % perception::kEspNetV2Stride == 0 && w % perception::kEspNetV2Stride == 0);
   std::vector<float> x(3 * h * w), out(static_cast<std::size_t>(20 * (h / 2) * (w / 2)));
   for (std::size_t i = 0; i < x.size(); ++i) x[i] = static_cast<float>(i % 255) / 127.0f - 1.0f;
+  const core::SimdLevel before = core::simdLevel();
+  core::setSimdLevel(level);
   for (auto _ : state) net.forward(x.data(), h, w, out.data());
-  state.SetLabel(options.xnnpack ? "XNNPACK" : "LibTorch conv2d");
+  core::setSimdLevel(before);
+  state.SetLabel(core::simdLevelName(level));
 }
-BENCHMARK(BM_EspNetV2Convolutions)->ArgsProduct({{0, 1, 2, 3}, {1, 0}})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_EspNetV2SimdLevels)->ArgsProduct({{0, 1, 2, 3}, {2, 1}})->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_FastestDet(benchmark::State& state) {
   static const auto k = load("fastestdet.yaml", kKitti, 352, 352, false);

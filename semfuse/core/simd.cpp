@@ -34,6 +34,9 @@ std::atomic<SimdLevel>& level() {
 SimdLevel bestSimdLevel() {
 #if SEMFUSE_HAVE_AVX2_KERNELS
   static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  static const bool avx512 = avx2 && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
+                             __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq");
+  if (avx512) return SimdLevel::kAvx512;
   if (avx2) return SimdLevel::kAvx2;
 #endif
   return SimdLevel::kBaseline;
@@ -52,15 +55,16 @@ const char* simdLevelName(SimdLevel l) {
   switch (l) {
     case SimdLevel::kBaseline: return "baseline";
     case SimdLevel::kAvx2: return "avx2";
+    case SimdLevel::kAvx512: return "avx512";
   }
   return "?";
 }
 
 SimdLevel parseSimdLevel(const std::string& name) {
-  for (const SimdLevel l : {SimdLevel::kBaseline, SimdLevel::kAvx2}) {
+  for (const SimdLevel l : {SimdLevel::kBaseline, SimdLevel::kAvx2, SimdLevel::kAvx512}) {
     if (name == simdLevelName(l)) return l;
   }
-  throw std::invalid_argument("SIMD level '" + name + "' is not one of baseline, avx2");
+  throw std::invalid_argument("SIMD level '" + name + "' is not one of baseline, avx2, avx512");
 }
 
 }  // namespace semfuse::core

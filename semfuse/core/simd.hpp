@@ -13,6 +13,7 @@
 #if (defined(__x86_64__) || defined(__i386__)) && defined(__GNUC__)
 #define SEMFUSE_HAVE_AVX2_KERNELS 1
 #define SEMFUSE_TARGET_AVX2 __attribute__((target("avx2,fma")))
+#define SEMFUSE_TARGET_AVX512 __attribute__((target("avx512f,avx512vl,avx512bw,avx512dq,avx2,fma")))
 #else
 #define SEMFUSE_HAVE_AVX2_KERNELS 0
 #endif
@@ -22,6 +23,7 @@ namespace semfuse::core {
 enum class SimdLevel {
   kBaseline,  ///< 4-lane vectors: SSE2 on x86-64, NEON on aarch64
   kAvx2,      ///< 8-lane vectors: AVX2 and FMA (x86-64 only)
+  kAvx512,    ///< AVX-512 (F, VL, BW, DQ): 16-lane vectors where a kernel has them (ESPNetv2's 1x1s), AVX2's elsewhere
 };
 
 /// The level the kernels run at now.
@@ -31,7 +33,7 @@ SimdLevel bestSimdLevel();
 /// Sets the level for the whole process; throws std::invalid_argument when the CPU (or
 /// this build) lacks it.
 void setSimdLevel(SimdLevel level);
-/// "baseline", "avx2"; parseSimdLevel throws std::invalid_argument listing the choices.
+/// "baseline", "avx2", "avx512"; parseSimdLevel throws std::invalid_argument listing the choices.
 const char* simdLevelName(SimdLevel level);
 SimdLevel parseSimdLevel(const std::string& name);
 
@@ -42,7 +44,7 @@ SimdLevel parseSimdLevel(const std::string& name);
 template <class Maker>
 typename Maker::Kernels pickChunkKernels(int classes) {
 #if SEMFUSE_HAVE_AVX2_KERNELS
-  if (simdLevel() == SimdLevel::kAvx2 && classes >= 8) {
+  if (simdLevel() >= SimdLevel::kAvx2 && classes >= 8) {
     switch ((classes + 7) / 8) {
       case 1: return Maker::template avx2<8, 1>();
       case 2: return Maker::template avx2<8, 2>();

@@ -121,7 +121,7 @@ std::size_t PinholeCamera::projectVisible(const Eigen::Matrix<float, 3, 4>& T_C_
                                           float* v) const {
   const ProjectionKernel k(*this, T_C_X, min_depth_m);
 #if SEMFUSE_HAVE_AVX2_KERNELS
-  if (core::simdLevel() == core::SimdLevel::kAvx2) return projectVisibleAvx2(k, x, y, z, n, index, u, v);
+  if (core::simdLevel() >= core::SimdLevel::kAvx2) return projectVisibleAvx2(k, x, y, z, n, index, u, v);
 #endif
   return projectVisibleBaseline(k, x, y, z, n, index, u, v);
 }

@@ -22,17 +22,6 @@
 #include "semfuse/perception/lidar_segmenter.hpp"
 #include "semfuse/perception/nhwc_kernels.hpp"
 
-// LibTorch's guard against its process-wide pthreadpool (caffe2/utils/threadpool/
-// pthreadpool-cpp.h; libtorch_cpu exports it, Debian's libtorch-dev does not install the
-// header): while enabled on a thread, the XNNPACK operators called there run on that thread.
-namespace caffe2 {
-class _NoPThreadPoolGuard {
- public:
-  static bool is_enabled();
-  static void set_enabled(bool enabled);
-};
-}  // namespace caffe2
-
 namespace semfuse::perception {
 namespace {
 
@@ -53,11 +42,7 @@ nhwc::View view(const Tensor& t) {
 }
 
 Tensor emptyNhwc(std::int64_t c, std::int64_t h, std::int64_t w) {
-  // XNNPACK's convolution copies an input that is not from LibTorch's mobile allocator (which
-  // pads every block so that its vector loads may read past the end): the kernels' outputs,
-  // the convolutions' inputs, come from it.
-  return at::detail::empty_generic({1, c, h, w}, c10::GetDefaultMobileCPUAllocator(), c10::DispatchKeySet(c10::DispatchKey::CPU),
-                                   at::kFloat, at::MemoryFormat::ChannelsLast);
+  return torch::empty({1, c, h, w}, torch::TensorOptions().memory_format(torch::MemoryFormat::ChannelsLast));
 }
 
 /// Scratch memory for the kernels on this thread, kept between calls (not zeroed: every
@@ -75,49 +60,6 @@ float* scratch(std::int64_t floats) {
 /// EspNetV2Options::reference_ops for the forward pass running on this thread: every layer
 /// through LibTorch's own operators instead of the NHWC kernels, as the reference computes it.
 thread_local bool t_reference_ops = false;
-
-/// XNNPACK's convolution through LibTorch's prepacked operators (registered where LibTorch is
-/// built with XNNPACK, as Debian's is; it has no FBGEMM, so no int8 path on x86): channels-last
-/// in and out, grouped convolutions native.
-const c10::OperatorHandle& xnnPrepack() {
-  static const c10::OperatorHandle op = c10::Dispatcher::singleton().findSchemaOrThrow("prepacked::conv2d_clamp_prepack", "");
-  return op;
-}
-const c10::OperatorHandle& xnnRun() {
-  static const c10::OperatorHandle op = c10::Dispatcher::singleton().findSchemaOrThrow("prepacked::conv2d_clamp_run", "");
-  return op;
-}
-
-/// XNNPACK's packed weights for a convolution (None where XNNPACK does not run on this CPU:
-/// the convolution stays LibTorch's).
-c10::IValue xnnPack(const Tensor& w, const Tensor& b, int stride, int pad, int dil, std::int64_t groups) {
-  std::vector<c10::IValue> stack{w, b.defined() ? c10::IValue(b) : c10::IValue(), std::vector<std::int64_t>{stride, stride},
-                                 std::vector<std::int64_t>{pad, pad}, std::vector<std::int64_t>{dil, dil}, groups, c10::IValue(),
-                                 c10::IValue()};
-  try {
-    xnnPrepack().callBoxed(&stack);
-    return stack[0];
-  } catch (const c10::Error& e) {
-    static std::once_flag once;
-    std::call_once(once, [&] { core::logWarn(std::string("ESPNetv2: XNNPACK unavailable, LibTorch's convolutions instead: ") + e.what_without_backtrace()); });
-    return {};
-  }
-}
-
-/// The packed convolution on the calling thread. Not on LibTorch's pthreadpool: that pool is
-/// one for the process, at::set_num_threads (which every camera thread's forward calls)
-/// can re-create it under a call running on another thread, and two cameras' calls on it would
-/// wait for each other.
-Tensor xnnConv(const Tensor& x, const c10::IValue& packed) {
-  struct OnThisThread {
-    const bool was = caffe2::_NoPThreadPoolGuard::is_enabled();
-    OnThisThread() { caffe2::_NoPThreadPoolGuard::set_enabled(true); }
-    ~OnThisThread() { caffe2::_NoPThreadPoolGuard::set_enabled(was); }
-  } on_this_thread;
-  std::vector<c10::IValue> stack{x, packed};
-  xnnRun().callBoxed(&stack);
-  return stack[0].toTensor();
-}
 
 /// A depth-wise 3x3 layer: weights C x 1 x 3 x 3 as taps channel-innermost.
 struct Depthwise {
@@ -240,9 +182,7 @@ Tensor affinePrelu(const Tensor& x, const Tensor& add, const Tensor& scale, cons
 /// were taken so that a tensor the network does not use is an error too.
 class Loader {
  public:
-  Loader(const io::StateDict& sd, double width, bool pack_xnnpack = true) : xnnpack(pack_xnnpack), sd_(sd), width_(width) {}
-  /// EspNetV2Options::xnnpack: the 1x1 convolutions loaded here are packed for XNNPACK.
-  const bool xnnpack;
+  Loader(const io::StateDict& sd, double width) : sd_(sd), width_(width) {}
 
   Tensor take(const std::string& name, const std::vector<std::int64_t>& shape) {
     const io::StoredTensor* t = sd_.find(name);
@@ -299,36 +239,52 @@ Tensor loadPrelu(Loader& l, const std::string& name, std::int64_t c) { return l.
 
 struct Conv {
   Tensor w, b;  // b undefined for none
-  c10::IValue xnn;     // XNNPACK's packed weights (fast path; None where not packed)
-  bool xnnpack = false;  // pack() packs (EspNetV2Options::xnnpack)
   int stride = 1, pad = 0, dil = 1, groups = 1;
-  /// A grouped 1x1 of few input channels as a dense one with zeros off the diagonal blocks
-  /// (fast path only; undefined otherwise). LibTorch's grouped 1x1 on channels-last memory
-  /// is slow where the groups are narrow: the first down-sampler's 32 -> 8 in 4 groups at
-  /// 424 x 240 took 3.3 ms, the same as a dense 32 -> 8 0.9 ms. 32 -> 32 in 4 groups: even;
-  /// 128 channels and more in 4 groups: 1.4-3x faster grouped than dense.
-  Tensor w_dense;
+  /// semfuse's packing (pack()) of a stride-1 1x1 or of a dense stride-2 3x3 (strided3x3),
+  /// with the PReLU after it where pack() got one; pw.in_c == 0: none (LibTorch's conv2d).
+  nhwc::Pointwise pw;
+  bool strided3x3 = false;
+  /// conv(x): on the fast path by semfuse's kernel where packed without a PReLU.
   Tensor operator()(const Tensor& x) const {
-    if (!t_reference_ops && !xnn.isNone()) return xnnConv(x, xnn);
-    if (w_dense.defined() && !t_reference_ops) return torch::conv2d(x, w_dense, b, stride, pad, dil, 1);
+    if (!t_reference_ops && pw.in_c && pw.alpha.empty()) return pointwise(x);
     return torch::conv2d(x, w, b, stride, pad, dil, groups);
   }
-  /// Sets w_dense where the rule above says so: a 1x1 of at most 32 input channels.
-  void densify() {
-    constexpr std::int64_t kDenseInputs = 32;
-    if (groups == 1 || w.size(2) != 1 || w.size(3) != 1 || w.size(1) * groups > kDenseInputs) return;
-    const std::int64_t out = w.size(0), in_g = w.size(1), out_g = out / groups;
-    w_dense = torch::zeros({out, in_g * groups, 1, 1});
-    for (int g = 0; g < groups; ++g) w_dense.narrow(0, g * out_g, out_g).narrow(1, g * in_g, in_g).copy_(w.narrow(0, g * out_g, out_g));
+  /// Packs the weights for semfuse's kernels, once they are final (after the folding): the
+  /// 1x1s (dense and grouped; stride 1 in ESPNetv2) and the first layer's stride-2 3x3.
+  /// `alpha`: the PReLU after the convolution, applied by the kernel (then only pointwise()
+  /// runs it on the fast path). The 1x1s ran on XNNPACK before (LibTorch's prepacked
+  /// operators), each followed by a pass for its PReLU or residual; semfuse's, with those in
+  /// the epilogue and 16-lane tiles at AVX-512, took the network at s = 1.0, 848 x 480 from
+  /// 40.9 to 36.2 ms (one binary, interleaved; docs/perception.md). The 3x3s stay LibTorch's:
+  /// depth-wise ones where their channels fill vectors, and reinforcement's 3 -> 3.
+  void pack(const Tensor& alpha = {}) {
+    const Tensor wc = w.contiguous();
+    const float* bp = b.defined() ? b.data_ptr<float>() : nullptr;
+    const float* ap = alpha.defined() ? alpha.data_ptr<float>() : nullptr;
+    if (w.size(2) == 3 && w.size(3) == 3 && stride == 2 && dil == 1 && groups == 1) {
+      // The first layer's: LibTorch's (oneDNN's) and the BN + PReLU pass after it took
+      // 36.2 -> 35.3 ms as one kernel.
+      pw = nhwc::packConv3x3(wc.data_ptr<float>(), bp, ap, w.size(1), w.size(0));
+      strided3x3 = true;
+    } else if (w.size(2) == 1 && w.size(3) == 1 && stride == 1) {
+      pw = nhwc::packPointwise(wc.data_ptr<float>(), bp, ap, w.size(1) * groups, w.size(0), groups);
+    }
   }
-  /// Packs the weights for XNNPACK (where it runs on this CPU; LibTorch's convolution otherwise).
-  /// Only the 1x1s: XNNPACK's 3x3s measured slower than LibTorch's here, the decoder's grouped
-  /// 3x3 (16 -> 32 in 16 groups at 424 x 240) 2.3x and the first layer's stride-2 1.6x; its
-  /// 1x1s faster, grouped 2-2.5x (s = 0.5 at 848 x 480, each layer timed both ways).
-  /// Called once a convolution's weights are final (after the folding).
-  void pack() {
-    if (!xnnpack || w.size(2) != 1 || w.size(3) != 1) return;
-    xnn = w_dense.defined() ? xnnPack(w_dense, b, stride, pad, dil, 1) : xnnPack(w, b, stride, pad, dil, groups);
+  /// The packed convolution by semfuse's kernels: PReLU(conv(x) + b [+ add]), the PReLU where packed
+  /// with one. `mean`: where given, set to the output's mean over H and W.
+  Tensor pointwise(const Tensor& x_in, const Tensor& add_in = {}, Tensor* mean = nullptr) const {
+    const Tensor x = x_in.contiguous(torch::MemoryFormat::ChannelsLast);
+    Tensor y = strided3x3 ? emptyNhwc(pw.out_c, (x.size(2) - 1) / 2 + 1, (x.size(3) - 1) / 2 + 1) : emptyNhwc(pw.out_c, x.size(2), x.size(3));
+    const Tensor add = add_in.defined() ? add_in.contiguous(torch::MemoryFormat::ChannelsLast) : add_in;
+    if (add.defined() && (add.sizes() != y.sizes() || strided3x3)) throw std::logic_error("ESPNetv2: a convolution's addend of another size");
+    Tensor sums = mean ? torch::empty({1, pw.out_c, 1, 1}) : Tensor();
+    if (strided3x3) {
+      nhwc::conv3x3s2(view(x), pw, view(y), mean ? sums.data_ptr<float>() : nullptr);
+    } else {
+      nhwc::pointwise(view(x), pw, add.defined() ? add.data_ptr<float>() : nullptr, view(y), mean ? sums.data_ptr<float>() : nullptr);
+    }
+    if (mean) *mean = sums / static_cast<double>(y.size(2) * y.size(3));
+    return y;
   }
 };
 
@@ -345,16 +301,14 @@ Conv loadConv(Loader& l, const std::string& name, const ConvSpec& s, bool bias) 
   c.pad = static_cast<int>((s.k - 1) / 2) * s.dil;
   c.dil = s.dil;
   c.groups = s.groups;
-  c.xnnpack = l.xnnpack;  // packed by the caller: after foldBn where a BN follows
   return c;
 }
 
-/// A convolution with the batch normalisation after it folded in, packed.
+/// A convolution with the batch normalisation after it folded in (not packed: the caller
+/// packs it with the PReLU that follows).
 Conv foldBn(Conv c, const Affine& bn) {
   c.w = c.w * bn.scale.view({-1, 1, 1, 1});
   c.b = c.b.defined() ? c.b * bn.scale + bn.shift : bn.shift.clone();
-  c.densify();
-  c.pack();
   return c;
 }
 
@@ -365,6 +319,7 @@ struct Cbr {
   Tensor alpha;  // undefined: no activation (a "CB")
   /// `mean`: where given (and there is an activation), set to the output's mean over H and W.
   Tensor operator()(const Tensor& x, Tensor* mean = nullptr) const {
+    if (!t_reference_ops && alpha.defined() && conv.pw.in_c) return conv.pointwise(x, {}, mean);
     return alpha.defined() ? affinePrelu(conv(x), {}, {}, {}, alpha, mean) : conv(x);
   }
 };
@@ -378,6 +333,7 @@ Cbr loadCbr(Loader& l, const std::string& p, const ConvSpec& s, const Names& n =
   const Conv conv = loadConv(l, p + "." + n.conv, s, false);  // the file's order: conv, bn, act
   c.conv = foldBn(conv, loadBn(l, p + "." + n.bn, s.out));
   if (act) c.alpha = loadPrelu(l, p + "." + n.act + ".weight", s.out);
+  c.conv.pack(c.alpha);
   return c;
 }
 
@@ -403,7 +359,7 @@ struct Eesp {
   Br after_cat;
   Conv expand;
   Tensor act;
-  Tensor ones, zeros;  // REDUCE's PReLU as an affine (scale one, shift zero: its BN is folded)
+  Tensor ones, zeros;  // the identity affine (eespBranches' `act`: REDUCE's PReLU is made by the 1x1)
   int stride = 1;
 
   Eesp(Loader& l, const std::string& p, std::int64_t in, std::int64_t out, int stride_, int r_lim) : stride(stride_) {
@@ -423,6 +379,7 @@ struct Eesp {
     expand = foldBn(merge, loadBn(l, p + ".conv_1x1_exp.bn", out));
     after_cat = loadBr(l, p + ".br_after_cat.bn", p + ".br_after_cat.act.weight", out);
     act = loadPrelu(l, p + ".module_act.weight", out);  // also in the stride-2 units, which do not use it
+    expand.pack(stride == 1 ? act : Tensor());  // the stride-1 unit's residual and PReLU by the kernel
     ones = torch::ones({n});
     zeros = torch::zeros({n});
   }
@@ -431,12 +388,13 @@ struct Eesp {
   /// `mean`: where given, set to the output's mean over H and W (the stride-1 unit's).
   Tensor operator()(const Tensor& x, bool last_act = true, Tensor* mean = nullptr) const {
     if (stride == 1 && !t_reference_ops) {
-      // REDUCE's PReLU, the branches, HFF, the concatenation and BR in one pass, which took
-      // the network at s = 1.0 and 848 x 480 from 40.5-40.9 to 39.8-40.1 ms (same binary,
-      // interleaved; no change at s = 2.0, whose 64 and 128 channels LibTorch's depth-wise
-      // kernel handles well). The down-samplers' stride-2 units through the same pass measured
-      // no faster, and keep LibTorch's depth-wise kernel.
-      const Tensor r = proj.conv(x).contiguous(torch::MemoryFormat::ChannelsLast);
+      // REDUCE with its PReLU by semfuse's 1x1; the branches, HFF, the concatenation and BR
+      // in one pass, which took the network at s = 1.0 and 848 x 480 from 40.5-40.9 to
+      // 39.8-40.1 ms (same binary, interleaved; no change at s = 2.0, whose 64 and 128
+      // channels LibTorch's depth-wise kernel handles well); MERGE with the residual and the
+      // PReLU by the 1x1 again. The down-samplers' stride-2 units through the same pass
+      // measured no faster, and keep LibTorch's depth-wise kernel.
+      const Tensor r = proj(x);
       const std::int64_t n = r.size(1);
       Tensor cat = emptyNhwc(4 * n, r.size(2), r.size(3));
       const float* taps[4];
@@ -447,12 +405,11 @@ struct Eesp {
         dmax = std::max(dmax, dil[k]);
       }
       const nhwc::View in = view(r);
-      const nhwc::Affine reduce_act{ones.data_ptr<float>(), zeros.data_ptr<float>(), proj.alpha.data_ptr<float>()};
+      const nhwc::Affine identity{ones.data_ptr<float>(), zeros.data_ptr<float>(), ones.data_ptr<float>()};  // REDUCE's PReLU is done
       const nhwc::Affine br{after_cat.bn.scale.data_ptr<float>(), after_cat.bn.shift.data_ptr<float>(), after_cat.alpha.data_ptr<float>()};
-      nhwc::eespBranches(in, reduce_act, taps, dil, br, scratch(nhwc::eespBranchesScratch(in, dmax)), view(cat));
-      Tensor y = expand(cat);
-      if (!last_act) return y;
-      return affinePrelu(y, y.sizes() == x.sizes() ? x : Tensor(), {}, {}, act, mean);  // residual, PReLU
+      nhwc::eespBranches(in, identity, taps, dil, br, scratch(nhwc::eespBranchesScratch(in, dmax)), view(cat));
+      if (!last_act) return expand(cat);  // (expand is packed with the PReLU: LibTorch's conv2d then)
+      return expand.pointwise(cat, cat.sizes() == x.sizes() ? x : Tensor(), mean);  // residual, PReLU
     }
     const Tensor reduced = proj(x);
     std::vector<Tensor> out;
@@ -523,8 +480,9 @@ struct PyramidPool {
 
   /// The output, or with `planar` (the last level, no BR after it) written there as NCHW
   /// floats instead, an undefined tensor returned.
-  Tensor operator()(const Tensor& x_in, float* planar = nullptr) const {
-    const Tensor x = project(x_in);
+  Tensor operator()(const Tensor& x_in, float* planar = nullptr) const { return fromProjected(project(x_in), planar); }
+  /// The same from project(input), which the pass before may make (upBr's `then`).
+  Tensor fromProjected(const Tensor& x, float* planar = nullptr) const {
     const std::int64_t h = x.size(2), w = x.size(3);
     Tensor acc;
     std::vector<Tensor> stages_out;
@@ -650,33 +608,44 @@ std::optional<double> espNetV2WidthOf(const io::StateDict& sd) {
 
 namespace {
 
-/// BR(up-sampled 2x (y) + add), the decoder's step up a level, in one pass on the fast path.
-Tensor upBr(const Br& br, const Tensor& y_in, const Tensor& add_in) {
-  const std::int64_t h = 2 * y_in.size(2), w = 2 * y_in.size(3);
-  if (t_reference_ops) return br(resizeAligned(y_in, h, w), add_in);
-  const Tensor y = y_in.contiguous(torch::MemoryFormat::ChannelsLast), add = add_in.contiguous(torch::MemoryFormat::ChannelsLast);
-  Tensor out = emptyNhwc(y.size(1), h, w);
-  if (add.sizes() != out.sizes()) throw std::logic_error("upBr: sizes differ");
-  nhwc::resizeAffinePrelu(view(y), add.data_ptr<float>(), br.bn.scale.data_ptr<float>(), br.bn.shift.data_ptr<float>(),
-                          br.alpha.data_ptr<float>(), scratch(y.size(3) * y.size(1)), view(out));
-  return out;
+/// The packed 1x1 (with its PReLU) of `then` that a pass may apply to each row it finishes
+/// (nhwc's `then`), or null where it is not packed so.
+const nhwc::Pointwise* fusedThen(const Cbr* then) {
+  return then && then->conv.pw.in_c && !then->conv.pw.alpha.empty() ? &then->conv.pw : nullptr;
 }
 
-/// BR(up-sampled 2x (y) + merge(x)), x_mean x's mean where its producer took it. Where the
-/// merge is depth-wise (the last level's), its convolution and gate run row by row inside the
-/// up-sampling's pass (3.8 -> 2.5 ms at s = 1.0, 848 x 480: the merge's tensor is never
+/// then(BR(up-sampled 2x (y) + add)), the decoder's step up a level in one pass on the fast
+/// path; `then` (null: none) the next level's projection, made row by row in the same pass
+/// (its input never goes to memory: 32 channels at half the image's resolution at the last
+/// level).
+Tensor upBr(const Br& br, const Tensor& y_in, const Tensor& add_in, const Cbr* then = nullptr) {
+  const std::int64_t h = 2 * y_in.size(2), w = 2 * y_in.size(3);
+  if (t_reference_ops) return then ? (*then)(br(resizeAligned(y_in, h, w), add_in)) : br(resizeAligned(y_in, h, w), add_in);
+  const Tensor y = y_in.contiguous(torch::MemoryFormat::ChannelsLast), add = add_in.contiguous(torch::MemoryFormat::ChannelsLast);
+  if (add.size(1) != y.size(1) || add.size(2) != h || add.size(3) != w) throw std::logic_error("upBr: sizes differ");
+  const nhwc::Pointwise* pw = fusedThen(then);
+  Tensor out = emptyNhwc(pw ? pw->out_c : y.size(1), h, w);
+  nhwc::resizeAffinePrelu(view(y), add.data_ptr<float>(), br.bn.scale.data_ptr<float>(), br.bn.shift.data_ptr<float>(),
+                          br.alpha.data_ptr<float>(), scratch(y.size(3) * y.size(1)), view(out), pw);
+  return then && !pw ? (*then)(out) : out;
+}
+
+/// then(BR(up-sampled 2x (y) + merge(x))), x_mean x's mean where its producer took it. Where
+/// the merge is depth-wise (the last level's), its convolution and gate run row by row inside
+/// the up-sampling's pass (3.8 -> 2.5 ms at s = 1.0, 848 x 480: the merge's tensor is never
 /// written, nor its PReLU pass made).
-Tensor upBr(const Br& br, const Tensor& y_in, const GatedProjection& merge, const Tensor& x_in, const Tensor& x_mean) {
-  if (t_reference_ops || !merge.depthwise) return upBr(br, y_in, merge(x_in, x_mean));
+Tensor upBr(const Br& br, const Tensor& y_in, const GatedProjection& merge, const Tensor& x_in, const Tensor& x_mean, const Cbr* then) {
+  if (t_reference_ops || !merge.depthwise) return upBr(br, y_in, merge(x_in, x_mean), then);
   const Tensor y = y_in.contiguous(torch::MemoryFormat::ChannelsLast), x = x_in.contiguous(torch::MemoryFormat::ChannelsLast);
   const Tensor g = merge.gateOf(x, x_mean), shift = (merge.expand.conv.b * g).contiguous();
-  Tensor out = emptyNhwc(y.size(1), 2 * y.size(2), 2 * y.size(3));
+  const nhwc::Pointwise* pw = fusedThen(then);
+  Tensor out = emptyNhwc(pw ? pw->out_c : y.size(1), 2 * y.size(2), 2 * y.size(3));
   const nhwc::View in = view(y), xv = view(x);
   const nhwc::Affine gate{g.data_ptr<float>(), shift.data_ptr<float>(), merge.expand.alpha.data_ptr<float>()};
   nhwc::resizeDepthwiseAffinePrelu(in, xv, merge.depthwise->taps.data_ptr<float>(), gate, br.bn.scale.data_ptr<float>(),
                                    br.bn.shift.data_ptr<float>(), br.alpha.data_ptr<float>(),
-                                   scratch(nhwc::resizeDepthwiseAffinePreluScratch(in, xv)), view(out));
-  return out;
+                                   scratch(nhwc::resizeDepthwiseAffinePreluScratch(in, xv)), view(out), pw);
+  return then && !pw ? (*then)(out) : out;
 }
 
 }  // namespace
@@ -696,7 +665,7 @@ struct EspNetV2::Impl {
   Impl(const io::StateDict& sd, double s, int k, EspNetV2Options o) : width(s), classes(k), options(o) {
     const std::vector<int> ch64 = espNetV2Channels(s);
     const std::vector<std::int64_t> ch(ch64.begin(), ch64.end());
-    Loader l(sd, s, o.xnnpack);
+    Loader l(sd, s);
     // Encoder: receptive-field limits 13, 11, 9, 7 and 3 / 7 repeated units at 1/8 and 1/16.
     level1 = loadCbr(l, "base_net.level1", {3, ch[0], 3, 2});
     level2_0 = std::make_unique<DownSampler>(l, "base_net.level2_0", ch[0], ch[1], 13);
@@ -736,9 +705,10 @@ struct EspNetV2::Impl {
     for (const auto& u : level4) l4 = u(l4);
     // Bottom-up decoding: up 2x, add the gated encoder level, BR, pyramid pooling.
     Tensor y = (*dec1)(l4);
-    y = (*dec2)(upBr(br2, y, *merge2, l3, m3));
-    y = (*dec3)(upBr(br3, y, *merge3, l2, m2));
-    (*dec4)(upBr(br4, y, *merge4, l1, m1), out);
+    // Each level's projection made by the pass that makes its input (upBr's `then`).
+    y = dec2->fromProjected(upBr(br2, y, *merge2, l3, m3, &dec2->project));
+    y = dec3->fromProjected(upBr(br3, y, *merge3, l2, m2, &dec3->project));
+    dec4->fromProjected(upBr(br4, y, *merge4, l1, m1, &dec4->project), out);
   }
 };
 

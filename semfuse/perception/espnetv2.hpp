@@ -42,17 +42,10 @@ constexpr int kEspNetV2Stride = 16;
 struct EspNetV2Options {
   /// Every layer through LibTorch's own operators on NCHW tensors, as the reference
   /// implementation computes it (about 2x slower): the yardstick the fast path is tested
-  /// against. The fast path runs channels-last (NHWC) with semfuse's kernels for the
-  /// depth-wise convolutions, resizing, pooling and the fused BN/PReLU, and XNNPACK (below)
-  /// for the 1x1 convolutions.
+  /// against. The fast path runs channels-last (NHWC) with semfuse's kernels
+  /// (perception/nhwc_kernels.hpp) for every layer but the depth-wise 3x3s whose channels
+  /// fill whole vectors and the reinforcement's 3 -> 3 (LibTorch's).
   bool reference_ops = false;
-  /// The fast path's dense and grouped 1x1 convolutions through XNNPACK (LibTorch's prepacked
-  /// operators; Debian's LibTorch has XNNPACK but no FBGEMM) instead of LibTorch's conv2d
-  /// (oneDNN, OpenBLAS; its 3x3s stay LibTorch's, XNNPACK's are the slower here): s = 2.0 at
-  /// 848 x 480 0.77-0.79x the time, s = 1.0 0.87-0.90x, s = 0.5 0.95x. Each call runs on the
-  /// calling thread (not on LibTorch's process-wide pthreadpool). Where XNNPACK does not run
-  /// on the CPU, LibTorch's.
-  bool xnnpack = true;
   /// LibTorch intra-op threads in forward(); <= 0 leaves the calling thread's setting alone.
   /// The backend uses 1: the pipeline runs one network call per camera thread, and more
   /// threads per call oversubscribe the cores the LiDAR network needs.

@@ -848,6 +848,179 @@ inline __attribute__((always_inline)) void pointwisePlanarBody(const View& in, c
   }
 }
 
+/// Sixteen floats: one AVX-512 register (nhwc::pointwise's tiles at that level).
+typedef float V16 __attribute__((vector_size(64)));
+typedef float V16Unaligned __attribute__((vector_size(64), aligned(4), may_alias));
+template <class V>
+inline __attribute__((always_inline)) V loadV(const float* p) {
+  typedef float U __attribute__((vector_size(sizeof(V)), aligned(4), may_alias));
+  return *reinterpret_cast<const U*>(p);
+}
+template <class V>
+inline __attribute__((always_inline)) void storeV(float* p, V v) {
+  typedef float U __attribute__((vector_size(sizeof(V)), aligned(4), may_alias));
+  *reinterpret_cast<U*>(p) = v;
+}
+
+/// One tile of a convolution as a matrix product (nhwc::pointwise, nhwc::conv3x3s2): MR
+/// pixels (x, xs floats apart) times NV vectors V of one group's output channels, summed in
+/// MR x NV registers over the inputs, then bias [+ add] [PReLU] and the store. A pixel's
+/// inputs are S segments of K floats, segment s at x + s * seg (the rows of a 3x3 window;
+/// one segment for a 1x1); w: S * K rows of ws floats. Pixels from `rows` on repeat the last
+/// one and are not stored (a block's last tile); lanes from `lanes` on are not stored (a
+/// group whose width is not a multiple of 8).
+template <class V, int MR, int NV, int S = 1>
+inline __attribute__((always_inline)) void pointwiseTile(const float* __restrict x, std::int64_t xs, std::int64_t rows, std::int64_t K,
+                                                         const float* __restrict w, std::int64_t ws, const float* __restrict bias,
+                                                         const float* __restrict alpha, const float* __restrict add, float* __restrict y,
+                                                         std::int64_t ys, std::int64_t lanes, double* __restrict channel_sum,
+                                                         std::int64_t seg = 0) {
+  constexpr int L = sizeof(V) / sizeof(float);
+  const float* xr[MR];
+  for (int r = 0; r < MR; ++r) xr[r] = x + std::min<std::int64_t>(r, rows - 1) * xs;
+  V acc[MR][NV];
+  for (int v = 0; v < NV; ++v) {
+    const V b = loadV<V>(bias + L * v);
+    for (int r = 0; r < MR; ++r) acc[r][v] = b;
+  }
+  for (int sg = 0; sg < S; ++sg) {
+    const float* __restrict ws0 = w + sg * K * ws;
+    for (std::int64_t k = 0; k < K; ++k) {
+      V wv[NV];
+      for (int v = 0; v < NV; ++v) wv[v] = loadV<V>(ws0 + k * ws + L * v);
+      for (int r = 0; r < MR; ++r) {
+        const float b = xr[r][sg * seg + k];
+        for (int v = 0; v < NV; ++v) acc[r][v] += b * wv[v];
+      }
+    }
+  }
+  // The epilogue unrolled, so that the accumulators stay in registers.
+  const V zero{};
+  V a[NV], sum[NV];
+  for (int v = 0; v < NV; ++v) {
+    a[v] = alpha ? loadV<V>(alpha + L * v) : zero;
+    sum[v] = zero;
+  }
+#pragma GCC unroll 16
+  for (int r = 0; r < MR; ++r) {
+    if (r >= rows) break;
+#pragma GCC unroll 4
+    for (int v = 0; v < NV; ++v) {
+      const std::int64_t c = L * v, n = std::min<std::int64_t>(L, lanes - c);
+      float* yp = y + r * ys + c;
+      V o = acc[r][v];
+      if (n == L) {
+        if (add) o += loadV<V>(add + r * ys + c);
+        if (alpha) o = (o > zero ? o : zero) + a[v] * (o < zero ? o : zero);
+        storeV<V>(yp, o);
+      } else {
+        float part[L] = {};
+        if (add) std::copy(add + r * ys + c, add + r * ys + c + n, part);
+        o += loadV<V>(part);
+        if (alpha) o = (o > zero ? o : zero) + a[v] * (o < zero ? o : zero);
+        storeV<V>(part, o);
+        std::copy(part, part + n, yp);
+      }
+      if (channel_sum) sum[v] += o;
+    }
+  }
+  if (channel_sum) {
+    for (int v = 0; v < NV; ++v) {
+      for (std::int64_t l = 0; l < std::min<std::int64_t>(L, lanes - L * v); ++l) channel_sum[L * v + l] += sum[v][l];
+    }
+  }
+}
+
+/// A pointwiseTile's shape: kRows pixels times kVectors vectors V.
+template <class Vec, int R, int N>
+struct TileShape {
+  using V = Vec;
+  static constexpr int kRows = R, kVectors = N;
+};
+
+/// Calls f(j, width, shape) for the panels of a group's og output channels: of 32, 16 or 8
+/// channels with AVX-512 (kWide: 16-float vectors), of 16 or 8 otherwise, each the widest
+/// that the channels left fill more than half of; shape the TileShape for that width.
+template <bool kWide, class F>
+inline __attribute__((always_inline)) void eachPanel(std::int64_t og, const F& f) {
+  for (std::int64_t j = 0; j < og;) {
+    const std::int64_t rest = og - j, width = kWide ? (rest > 16 ? 32 : rest > 8 ? 16 : 8) : (rest > 8 ? 16 : 8);
+    if (kWide && width == 32) {
+      f(j, width, TileShape<V16, 6, 2>{});
+    } else if (kWide && width == 16) {
+      f(j, width, TileShape<V16, 8, 1>{});
+    } else if (width == 16) {
+      f(j, width, TileShape<V8, 6, 2>{});
+    } else {
+      f(j, width, TileShape<V8, 8, 1>{});
+    }
+    j += width;
+  }
+}
+
+/// See pointwise. Blocks of pixels whose inputs stay in L2; in each, group by group and a
+/// panel of output channels at a time (eachPanel), whose weights stay in L1, tiles of pixels.
+template <bool kWide>
+inline __attribute__((always_inline)) void pointwiseBody(const View& in, const Pointwise& pw, const float* __restrict add, const View& out,
+                                                         float* __restrict channel_sum) {
+  const std::int64_t n = in.h * in.w, C = in.c, Co = out.c;
+  constexpr std::int64_t kBlockBytes = 128 * 1024;
+  const std::int64_t block = std::max<std::int64_t>(24, kBlockBytes / (C * 4) / 24 * 24);
+  std::vector<double> total(channel_sum ? Co : 0, 0.0);
+  const float* alpha = pw.alpha.empty() ? nullptr : pw.alpha.data();
+  for (std::int64_t p0 = 0; p0 < n; p0 += block) {
+    const std::int64_t m = std::min(block, n - p0);
+    for (std::int64_t g = 0; g < pw.groups; ++g) {
+      const float* wg = pw.w.data() + g * pw.ig * pw.ogp;
+      eachPanel<kWide>(pw.og, [&](std::int64_t j, std::int64_t width, auto shape) __attribute__((always_inline)) {
+        using T = decltype(shape);
+        const std::int64_t lanes = std::min(width, pw.og - j), co = g * pw.og + j, cp = g * pw.ogp + j;
+        for (std::int64_t r = 0; r < m; r += T::kRows) {
+          const std::int64_t p = p0 + r;
+          pointwiseTile<typename T::V, T::kRows, T::kVectors>(in.p + p * C + g * pw.ig, C, std::min<std::int64_t>(T::kRows, m - r), pw.ig,
+                                                              wg + j, pw.ogp, pw.bias.data() + cp, alpha ? alpha + cp : nullptr,
+                                                              add ? add + p * Co + co : nullptr, out.p + p * Co + co, Co, lanes,
+                                                              channel_sum ? total.data() + co : nullptr);
+        }
+      });
+    }
+  }
+  for (std::int64_t c = 0; c < (channel_sum ? Co : 0); ++c) channel_sum[c] = static_cast<float>(total[c]);
+}
+
+/// See conv3x3s2: output row by output row, its three input rows copied with a pixel of
+/// zeros on either side, so that each output pixel's window is three runs of 3C floats
+/// (pointwiseTile's segments) and no tile looks outside the image.
+template <bool kWide>
+inline __attribute__((always_inline)) void conv3x3s2Body(const View& in, const Pointwise& pw, const View& out, float* __restrict channel_sum) {
+  const std::int64_t C = in.c, Co = out.c, padded = (in.w + 2) * C;
+  std::vector<float> rows(static_cast<std::size_t>(3 * padded), 0.0f);
+  std::vector<double> total(channel_sum ? Co : 0, 0.0);
+  const float* alpha = pw.alpha.empty() ? nullptr : pw.alpha.data();
+  for (std::int64_t y = 0; y < out.h; ++y) {
+    for (std::int64_t ky = 0; ky < 3; ++ky) {
+      const std::int64_t iy = 2 * y - 1 + ky;
+      float* r = rows.data() + ky * padded;
+      if (iy < 0 || iy >= in.h) {
+        std::fill(r, r + padded, 0.0f);
+      } else {
+        std::copy(in.at(iy, 0), in.at(iy, 0) + in.w * C, r + C);  // the padding columns stay zero
+      }
+    }
+    eachPanel<kWide>(pw.og, [&](std::int64_t j, std::int64_t width, auto shape) __attribute__((always_inline)) {
+      using T = decltype(shape);
+      const std::int64_t lanes = std::min(width, pw.og - j);
+      for (std::int64_t x = 0; x < out.w; x += T::kRows) {
+        pointwiseTile<typename T::V, T::kRows, T::kVectors, 3>(rows.data() + 2 * x * C, 2 * C, std::min<std::int64_t>(T::kRows, out.w - x),
+                                                               3 * C, pw.w.data() + j, pw.ogp, pw.bias.data() + j,
+                                                               alpha ? alpha + j : nullptr, nullptr, out.at(y, x) + j, Co, lanes,
+                                                               channel_sum ? total.data() + j : nullptr, padded);
+      }
+    });
+  }
+  for (std::int64_t c = 0; c < (channel_sum ? Co : 0); ++c) channel_sum[c] = static_cast<float>(total[c]);
+}
+
 /// The mean over all pixels per channel: each row's pixels summed in float (the C channels of
 /// a pixel added as vectors), the rows' sums added in double.
 inline __attribute__((always_inline)) void channelMeanBody(const View& in, float* __restrict tmp, float* __restrict mean) {
@@ -980,14 +1153,17 @@ inline __attribute__((always_inline)) void affinePreluBody(const Parts& x, const
 
 /// out = PReLU((resize(in) + add) * scale + shift): each resized row is finished while it is
 /// in cache instead of written out whole and read back. addRow(y): output row y's addend.
-template <int kC, class AddRow>
+/// `then` (null: none): out = then(that), a packed 1x1 applied to each finished row while it
+/// is in cache (out.c = then->out_c), which is the only use of the finished tensor.
+template <int kC, bool kWide, class AddRow>
 inline __attribute__((always_inline)) void resizeAddPreluRows(const View& in, const AddRow& addRow, const float* __restrict sc,
                                                               const float* __restrict sh, const float* __restrict al, float* __restrict tmp,
-                                                              const View& out) {
+                                                              const View& out, const Pointwise* then) {
   const std::int64_t C = kC ? kC : in.c;
   const RowTaps taps(in.w, out.w);
+  std::vector<float> finished(then ? out.w * C : 0);
   for (std::int64_t y = 0; y < out.h; ++y) {
-    float* __restrict orow = out.at(y, 0);
+    float* __restrict orow = then ? finished.data() : out.at(y, 0);
     resizeRow<kC>(in, out.h, y, taps, tmp, orow);
     const float* __restrict arow = addRow(y);
     for (std::int64_t x = 0; x < out.w; ++x) {
@@ -998,22 +1174,26 @@ inline __attribute__((always_inline)) void resizeAddPreluRows(const View& in, co
         o[c] = std::max(v, 0.0f) + al[c] * std::min(v, 0.0f);
       }
     }
+    if (then) pointwiseBody<kWide>(View{orow, 1, out.w, C}, *then, nullptr, View{out.at(y, 0), 1, out.w, out.c}, nullptr);
   }
 }
 
+template <bool kWide>
 inline __attribute__((always_inline)) void resizeAffinePreluBody(const View& in, const float* __restrict add, const float* __restrict sc,
                                                                  const float* __restrict sh, const float* __restrict al,
-                                                                 float* __restrict tmp, const View& out) {
+                                                                 float* __restrict tmp, const View& out, const Pointwise* then) {
   const std::int64_t row = out.w * in.c;
-  resizeAddPreluRows<0>(in, [&](std::int64_t y) __attribute__((always_inline)) { return add + y * row; }, sc, sh, al, tmp, out);
+  resizeAddPreluRows<0, kWide>(in, [&](std::int64_t y) __attribute__((always_inline)) { return add + y * row; }, sc, sh, al, tmp, out,
+                               then);
 }
 
 /// The same with the addend gate(depthwise(x)) made row by row in the pass (the decoder's
 /// last merge: its 32-channel tensor at half the image's resolution never goes to memory).
+template <bool kWide>
 inline __attribute__((always_inline)) void resizeDepthwiseAffinePreluBody(const View& in, const View& x, const float* __restrict taps9c,
                                                                           const Affine& gate, const float* __restrict sc,
                                                                           const float* __restrict sh, const float* __restrict al,
-                                                                          float* __restrict scratch, const View& out) {
+                                                                          float* __restrict scratch, const View& out, const Pointwise* then) {
   const std::int64_t C = x.c, row = x.w * C;
   float* tiled = scratch;                                   // depthwiseRowScratch(C, x.w)
   float* dw = tiled + depthwiseRowScratch(C, x.w);          // a depth-wise row
@@ -1029,7 +1209,7 @@ inline __attribute__((always_inline)) void resizeDepthwiseAffinePreluBody(const 
     applyAffine(g, row, dw);
     return dw;
   };
-  resizeAddPreluRows<0>(in, addRow, sc, sh, al, tmp, out);
+  resizeAddPreluRows<0, kWide>(in, addRow, sc, sh, al, tmp, out, then);
 }
 
 std::int64_t rdpScratch(const View& in) { return 3 * in.w * in.c + 16 + 3 * in.h * tapPeriod(in.c); }
@@ -1046,12 +1226,13 @@ void resizeBase(const View& i, float* tmp, const Affine* ep, const View& o) {
 void resizeDwPoolBase(const View& i, std::int64_t hs, std::int64_t ws, const float* t, float* sc, const Affine* ep, const View& o) {
   i.c == 10 ? resizeDwPoolBody<10>(i, hs, ws, t, sc, ep, o) : resizeDwPoolBody<0>(i, hs, ws, t, sc, ep, o);
 }
-void resizeAffinePreluBase(const View& i, const float* a, const float* sc, const float* sh, const float* al, float* tmp, const View& o) {
-  resizeAffinePreluBody(i, a, sc, sh, al, tmp, o);
+void resizeAffinePreluBase(const View& i, const float* a, const float* sc, const float* sh, const float* al, float* tmp, const View& o,
+                           const Pointwise* pw) {
+  resizeAffinePreluBody<false>(i, a, sc, sh, al, tmp, o, pw);
 }
 void resizeDepthwiseAffinePreluBase(const View& i, const View& x, const float* t, const Affine& g, const float* sc, const float* sh,
-                                    const float* al, float* s, const View& o) {
-  resizeDepthwiseAffinePreluBody(i, x, t, g, sc, sh, al, s, o);
+                                    const float* al, float* s, const View& o, const Pointwise* pw) {
+  resizeDepthwiseAffinePreluBody<false>(i, x, t, g, sc, sh, al, s, o, pw);
 }
 void softmaxRowBase(const float* const* p, const int* t, int K, int n, std::int64_t w, float* sc, float* out) {
   softmaxRowBody(p, t, K, n, w, sc, out);
@@ -1071,6 +1252,8 @@ void eespBranchesBase(const View& r, const Affine& a, const float* const* t, con
   eespBranchesBody(r, a, t, d, b, s, o);
 }
 void pointwisePlanarBase(const View& i, const float* w, const float* b, std::int64_t K, float* t, float* o) { pointwisePlanarBody(i, w, b, K, t, o); }
+void pointwiseBase(const View& i, const Pointwise& pw, const float* a, const View& o, float* cs) { pointwiseBody<false>(i, pw, a, o, cs); }
+void conv3x3s2Base(const View& i, const Pointwise& pw, const View& o, float* cs) { conv3x3s2Body<false>(i, pw, o, cs); }
 void groupedConv3x3Base(const View& i, const float* wt, std::int64_t g, const float* sc, const float* sh, const float* al, float* s, const View& o) {
   groupedConv3x3Body(i, wt, g, sc, sh, al, s, o);
 }
@@ -1093,12 +1276,21 @@ SEMFUSE_TARGET_AVX2 void resizeDwPoolAvx2(const View& i, std::int64_t hs, std::i
   i.c == 10 ? resizeDwPoolBody<10>(i, hs, ws, t, sc, ep, o) : resizeDwPoolBody<0>(i, hs, ws, t, sc, ep, o);
 }
 SEMFUSE_TARGET_AVX2 void resizeAffinePreluAvx2(const View& i, const float* a, const float* sc, const float* sh, const float* al, float* tmp,
-                                               const View& o) {
-  resizeAffinePreluBody(i, a, sc, sh, al, tmp, o);
+                                               const View& o, const Pointwise* pw) {
+  resizeAffinePreluBody<false>(i, a, sc, sh, al, tmp, o, pw);
 }
 SEMFUSE_TARGET_AVX2 void resizeDepthwiseAffinePreluAvx2(const View& i, const View& x, const float* t, const Affine& g, const float* sc,
-                                                        const float* sh, const float* al, float* s, const View& o) {
-  resizeDepthwiseAffinePreluBody(i, x, t, g, sc, sh, al, s, o);
+                                                        const float* sh, const float* al, float* s, const View& o, const Pointwise* pw) {
+  resizeDepthwiseAffinePreluBody<false>(i, x, t, g, sc, sh, al, s, o, pw);
+}
+// The passes that end in a 1x1 at AVX-512 too, for that 1x1's 16-lane tiles.
+SEMFUSE_TARGET_AVX512 void resizeAffinePreluAvx512(const View& i, const float* a, const float* sc, const float* sh, const float* al, float* tmp,
+                                                   const View& o, const Pointwise* pw) {
+  resizeAffinePreluBody<true>(i, a, sc, sh, al, tmp, o, pw);
+}
+SEMFUSE_TARGET_AVX512 void resizeDepthwiseAffinePreluAvx512(const View& i, const View& x, const float* t, const Affine& g, const float* sc,
+                                                            const float* sh, const float* al, float* s, const View& o, const Pointwise* pw) {
+  resizeDepthwiseAffinePreluBody<true>(i, x, t, g, sc, sh, al, s, o, pw);
 }
 SEMFUSE_TARGET_AVX2 void softmaxRowAvx2(const float* const* p, const int* t, int K, int n, std::int64_t w, float* sc, float* out) {
   softmaxRowBody(p, t, K, n, w, sc, out);
@@ -1123,6 +1315,14 @@ SEMFUSE_TARGET_AVX2 void eespBranchesAvx2(const View& r, const Affine& a, const 
 SEMFUSE_TARGET_AVX2 void pointwisePlanarAvx2(const View& i, const float* w, const float* b, std::int64_t K, float* t, float* o) {
   pointwisePlanarBody(i, w, b, K, t, o);
 }
+SEMFUSE_TARGET_AVX2 void pointwiseAvx2(const View& i, const Pointwise& pw, const float* a, const View& o, float* cs) {
+  pointwiseBody<false>(i, pw, a, o, cs);
+}
+SEMFUSE_TARGET_AVX512 void pointwiseAvx512(const View& i, const Pointwise& pw, const float* a, const View& o, float* cs) {
+  pointwiseBody<true>(i, pw, a, o, cs);
+}
+SEMFUSE_TARGET_AVX2 void conv3x3s2Avx2(const View& i, const Pointwise& pw, const View& o, float* cs) { conv3x3s2Body<false>(i, pw, o, cs); }
+SEMFUSE_TARGET_AVX512 void conv3x3s2Avx512(const View& i, const Pointwise& pw, const View& o, float* cs) { conv3x3s2Body<true>(i, pw, o, cs); }
 SEMFUSE_TARGET_AVX2 void groupedConv3x3Avx2(const View& i, const float* wt, std::int64_t g, const float* sc, const float* sh, const float* al,
                                             float* s, const View& o) {
   groupedConv3x3Body(i, wt, g, sc, sh, al, s, o);
@@ -1135,7 +1335,7 @@ SEMFUSE_TARGET_AVX2 void affinePreluAvx2(const Parts& x, const float* a, const f
 
 bool avx2() {
 #if SEMFUSE_HAVE_AVX2_KERNELS
-  return core::simdLevel() == core::SimdLevel::kAvx2;
+  return core::simdLevel() >= core::SimdLevel::kAvx2;
 #else
   return false;
 #endif
@@ -1162,16 +1362,27 @@ void resizeDwPool(const View& in, std::int64_t hs, std::int64_t ws, const float*
   SEMFUSE_PICK(resizeDwPool, in, hs, ws, taps9c, scratch, after, out);
 }
 void resizeAffinePrelu(const View& in, const float* add, const float* scale, const float* shift, const float* alpha, float* tmp,
-                       const View& out) {
-  SEMFUSE_PICK(resizeAffinePrelu, in, add, scale, shift, alpha, tmp, out);
+                       const View& out, const Pointwise* then) {
+  if (then && (then->in_c != in.c || then->out_c != out.c)) throw std::logic_error("resizeAffinePrelu: the 1x1's channels");
+#if SEMFUSE_HAVE_AVX2_KERNELS
+  if (then && core::simdLevel() == core::SimdLevel::kAvx512) return resizeAffinePreluAvx512(in, add, scale, shift, alpha, tmp, out, then);
+#endif
+  SEMFUSE_PICK(resizeAffinePrelu, in, add, scale, shift, alpha, tmp, out, then);
 }
 std::int64_t resizeDepthwiseAffinePreluScratch(const View& in, const View& x) {
   return depthwiseRowScratch(x.c, x.w) + x.w * x.c + in.w * in.c;
 }
 void resizeDepthwiseAffinePrelu(const View& in, const View& x, const float* taps9c, const Affine& gate, const float* scale, const float* shift,
-                                const float* alpha, float* scratch, const View& out) {
-  if (x.h != out.h || x.w != out.w || x.c != out.c || in.c != out.c) throw std::logic_error("resizeDepthwiseAffinePrelu: shapes");
-  SEMFUSE_PICK(resizeDepthwiseAffinePrelu, in, x, taps9c, gate, scale, shift, alpha, scratch, out);
+                                const float* alpha, float* scratch, const View& out, const Pointwise* then) {
+  if (x.h != out.h || x.w != out.w || in.c != x.c || out.c != (then ? then->out_c : x.c) || (then && then->in_c != x.c)) {
+    throw std::logic_error("resizeDepthwiseAffinePrelu: shapes");
+  }
+#if SEMFUSE_HAVE_AVX2_KERNELS
+  if (then && core::simdLevel() == core::SimdLevel::kAvx512) {
+    return resizeDepthwiseAffinePreluAvx512(in, x, taps9c, gate, scale, shift, alpha, scratch, out, then);
+  }
+#endif
+  SEMFUSE_PICK(resizeDepthwiseAffinePrelu, in, x, taps9c, gate, scale, shift, alpha, scratch, out, then);
 }
 void softmaxRow(const float* const* planes, const int* target, int K, int classes, std::int64_t w, float* scratch, float* out) {
   SEMFUSE_PICK(softmaxRow, planes, target, K, classes, w, scratch, out);
@@ -1196,6 +1407,61 @@ void eespBranches(const View& reduced, const Affine& act, const float* const* ta
 std::int64_t pointwisePlanarScratch(const View& in) { return 64 * in.c; }
 void pointwisePlanar(const View& in, const float* weights, const float* bias, std::int64_t out_c, float* scratch, float* out) {
   SEMFUSE_PICK(pointwisePlanar, in, weights, bias, out_c, scratch, out);
+}
+Pointwise packPointwise(const float* weights, const float* bias, const float* alpha, std::int64_t in_c, std::int64_t out_c,
+                         std::int64_t groups) {
+  if (groups < 1 || in_c % groups || out_c % groups) throw std::logic_error("packPointwise: channels not divisible by the groups");
+  const std::int64_t ig = in_c / groups, og = out_c / groups;
+  // Groups narrower than a vector are merged with their neighbours, zeros off the diagonal
+  // blocks, until they fill whole vectors (where the group count allows): the EESP's 64 -> 16
+  // in 4 groups as 2 groups of 32 -> 8.
+  std::int64_t f = 1;
+  while ((og * f) % 8 && groups % (2 * f) == 0) f *= 2;
+  Pointwise pw;
+  pw.in_c = in_c;
+  pw.out_c = out_c;
+  pw.groups = groups / f;
+  pw.ig = ig * f;
+  pw.og = og * f;
+  pw.ogp = (pw.og + 15) / 16 * 16;
+  pw.w.assign(static_cast<std::size_t>(pw.groups * pw.ig * pw.ogp), 0.0f);
+  pw.bias.assign(static_cast<std::size_t>(pw.groups * pw.ogp), 0.0f);
+  if (alpha) pw.alpha.assign(pw.bias.size(), 0.0f);
+  for (std::int64_t o = 0; o < out_c; ++o) {
+    const std::int64_t g = o / og, G = o / pw.og, j = o % pw.og;  // original group, merged group, column in it
+    for (std::int64_t k = 0; k < ig; ++k) pw.w[(G * pw.ig + (g % f) * ig + k) * pw.ogp + j] = weights[o * ig + k];
+    pw.bias[G * pw.ogp + j] = bias ? bias[o] : 0.0f;
+    if (alpha) pw.alpha[G * pw.ogp + j] = alpha[o];
+  }
+  return pw;
+}
+void pointwise(const View& in, const Pointwise& pw, const float* add, const View& out, float* channel_sum) {
+  if (in.c != pw.in_c || out.c != pw.out_c || out.h != in.h || out.w != in.w) throw std::logic_error("pointwise: shapes");
+#if SEMFUSE_HAVE_AVX2_KERNELS
+  if (core::simdLevel() == core::SimdLevel::kAvx512) return pointwiseAvx512(in, pw, add, out, channel_sum);
+#endif
+  SEMFUSE_PICK(pointwise, in, pw, add, out, channel_sum);
+}
+Pointwise packConv3x3(const float* weights, const float* bias, const float* alpha, std::int64_t in_c, std::int64_t out_c) {
+  // As a 1x1 of 9 in_c inputs, ordered as conv3x3s2 reads a window: row, column, channel.
+  std::vector<float> w(static_cast<std::size_t>(out_c * 9 * in_c));
+  for (std::int64_t o = 0; o < out_c; ++o) {
+    for (std::int64_t c = 0; c < in_c; ++c) {
+      for (std::int64_t t = 0; t < 9; ++t) w[(o * 9 + t) * in_c + c] = weights[(o * in_c + c) * 9 + t];
+    }
+  }
+  Pointwise pw = packPointwise(w.data(), bias, alpha, 9 * in_c, out_c, 1);
+  pw.in_c = in_c;
+  return pw;
+}
+void conv3x3s2(const View& in, const Pointwise& pw, const View& out, float* channel_sum) {
+  if (in.c != pw.in_c || pw.ig != 9 * in.c || out.c != pw.out_c || out.h != (in.h - 1) / 2 + 1 || out.w != (in.w - 1) / 2 + 1) {
+    throw std::logic_error("conv3x3s2: shapes");
+  }
+#if SEMFUSE_HAVE_AVX2_KERNELS
+  if (core::simdLevel() == core::SimdLevel::kAvx512) return conv3x3s2Avx512(in, pw, out, channel_sum);
+#endif
+  SEMFUSE_PICK(conv3x3s2, in, pw, out, channel_sum);
 }
 std::int64_t groupedConv3x3Scratch(const View& in, std::int64_t out_c) {
   const std::int64_t W16 = (in.w + 15) / 16 * 16;

@@ -12,6 +12,7 @@
 /// and the network to LibTorch's operators (EspNetV2Options::reference_ops).
 
 #include <cstdint>
+#include <vector>
 
 namespace semfuse::perception::nhwc {
 
@@ -43,6 +44,18 @@ struct Parts {
   bool cumulative = false;
 };
 
+/// A 1x1 convolution's weights as nhwc::pointwise reads them (packPointwise): per group, ig
+/// rows (its inputs) of ogp floats (its outputs, padded with zeros to whole 16-float panels);
+/// the bias and PReLU slopes padded alike (alpha empty: no PReLU).
+struct Pointwise {
+  std::int64_t in_c = 0, out_c = 0, groups = 1, ig = 0, og = 0, ogp = 0;
+  std::vector<float> w, bias, alpha;
+};
+/// Packs a 1x1 convolution of `groups` groups, weights out_c x (in_c / groups) (PyTorch's
+/// layout), bias and alpha out_c floats each or null (zero bias; no PReLU).
+Pointwise packPointwise(const float* weights, const float* bias, const float* alpha, std::int64_t in_c, std::int64_t out_c,
+                        std::int64_t groups);
+
 /// Depth-wise 3x3 convolution, dilation d, stride s, padding d (zero outside): out = init +
 /// conv(in), where init is null (zero), another tensor of out's shape, or out.p (added to
 /// out). taps9c: the 9 taps channel-innermost ([ky * 3 + kx][c]); tiled: scratch of
@@ -63,14 +76,16 @@ void resizeDwPool(const View& in, std::int64_t hs, std::int64_t ws, const float*
                   const Affine* after = nullptr);
 std::int64_t resizeDwPoolScratch(const View& in);
 /// out = PReLU((resize(in) + add) * scale + shift) per channel, the resizing with
-/// align_corners = true, add of out's shape; tmp: in.w * c floats.
+/// align_corners = true, add of out's shape; tmp: in.w * c floats. `then` (null: none): out
+/// = then(that) instead, the packed 1x1 applied to each row as it is finished, which saves
+/// writing and reading back the tensor where the 1x1 is its only use (out.c = then->out_c).
 void resizeAffinePrelu(const View& in, const float* add, const float* scale, const float* shift, const float* alpha, float* tmp,
-                       const View& out);
+                       const View& out, const Pointwise* then = nullptr);
 /// The same with add = gate(depthwise(x)) (a stride-1 undilated depth-wise 3x3 of x, of
 /// out's shape, then the affine and PReLU `gate`), made row by row within the pass; scratch:
-/// resizeDepthwiseAffinePreluScratch(in, x) floats.
+/// resizeDepthwiseAffinePreluScratch(in, x) floats; `then` as there.
 void resizeDepthwiseAffinePrelu(const View& in, const View& x, const float* taps9c, const Affine& gate, const float* scale, const float* shift,
-                                const float* alpha, float* scratch, const View& out);
+                                const float* alpha, float* scratch, const View& out, const Pointwise* then = nullptr);
 std::int64_t resizeDepthwiseAffinePreluScratch(const View& in, const View& x);
 /// Row y of the segmentation's post-processing: the soft-max over K score planes (planes[k]:
 /// plane k's row, w floats), each class's probability added into its label-space class
@@ -106,6 +121,17 @@ std::int64_t pointwisePlanarScratch(const View& in);
 void eespBranches(const View& reduced, const Affine& act, const float* const* taps, const int* dilations, const Affine& br, float* scratch,
                   const View& out);
 std::int64_t eespBranchesScratch(const View& reduced, int max_dilation);
+/// out = PReLU(conv(in) + bias [+ add]) per output channel, conv the packed 1x1 (the PReLU
+/// where packed with one), add of out's shape or null. channel_sum (null: none): out's sum
+/// over the pixels per channel, taken while out is written.
+void pointwise(const View& in, const Pointwise& pw, const float* add, const View& out, float* channel_sum = nullptr);
+/// A dense 3x3 convolution's weights (out_c x in_c x 3 x 3, PyTorch's layout) packed for
+/// conv3x3s2, bias and alpha as packPointwise's.
+Pointwise packConv3x3(const float* weights, const float* bias, const float* alpha, std::int64_t in_c, std::int64_t out_c);
+/// out = PReLU(conv(in) + bias) per output channel, conv the packed 3x3 with stride 2 and
+/// padding 1 (ESPNetv2's first layer), the PReLU where packed with one; channel_sum as
+/// pointwise's.
+void conv3x3s2(const View& in, const Pointwise& pw, const View& out, float* channel_sum = nullptr);
 /// The tensor planar (NCHW): out[c * h * w + pixel] = channel c of the pixel.
 void toPlanar(const View& in, float* out);
 /// mean[c]: channel c's mean over all pixels; tmp: c floats.

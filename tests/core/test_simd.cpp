@@ -15,11 +15,16 @@ namespace {
 TEST(Simd, LevelsAreNamedParsedAndRefusedWhereTheCpuLacksThem) {
   EXPECT_EQ(parseSimdLevel("baseline"), SimdLevel::kBaseline);
   EXPECT_EQ(parseSimdLevel("avx2"), SimdLevel::kAvx2);
+  EXPECT_EQ(parseSimdLevel("avx512"), SimdLevel::kAvx512);
   EXPECT_STREQ(simdLevelName(SimdLevel::kAvx2), "avx2");
-  SEMFUSE_EXPECT_THROW_WITH(parseSimdLevel("sse9"), "baseline, avx2");
+  EXPECT_STREQ(simdLevelName(SimdLevel::kAvx512), "avx512");
+  SEMFUSE_EXPECT_THROW_WITH(parseSimdLevel("sse9"), "baseline, avx2, avx512");
   EXPECT_LE(simdLevel(), bestSimdLevel());
   if (bestSimdLevel() == SimdLevel::kBaseline) {
     SEMFUSE_EXPECT_THROW_WITH(setSimdLevel(SimdLevel::kAvx2), "lacks avx2");
+  }
+  if (bestSimdLevel() < SimdLevel::kAvx512) {
+    SEMFUSE_EXPECT_THROW_WITH(setSimdLevel(SimdLevel::kAvx512), "lacks avx512");
   }
   const test::ScopedSimdLevel baseline(SimdLevel::kBaseline);
   EXPECT_EQ(simdLevel(), SimdLevel::kBaseline);
@@ -99,7 +104,7 @@ TEST(Simd, MinAndMaxAreTheirTernaryAtEveryWidth) {
   minMaxBothWays(r[0], r[1], r[2], r[3]);
   expectTernary(r[0], r[1], r[2], r[3]);
 #if SEMFUSE_HAVE_AVX2_KERNELS
-  if (bestSimdLevel() == SimdLevel::kAvx2) {  // else the 4-lane forms alone, as the kernels
+  if (bestSimdLevel() >= SimdLevel::kAvx2) {  // else the 4-lane forms alone, as the kernels
     Simd<8>::F r8[4];
     minMaxAvx2(reinterpret_cast<float*>(r8));
     expectTernary(r8[0], r8[1], r8[2], r8[3]);

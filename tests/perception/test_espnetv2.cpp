@@ -271,6 +271,121 @@ TEST(NhwcKernels, UpSamplingWithTheMergeMadeInThePassIsTheTwoStepsAtBothKernelLe
   }
 }
 
+/// PReLU(conv(x) + bias [+ add]) of a grouped 1x1 (weights cout x cin / groups), summed in
+/// double, as nhwc::pointwise defines it; alpha empty: no PReLU.
+std::vector<float> pointwiseByDefinition(const std::vector<float>& x, std::int64_t pixels, std::int64_t cin, const std::vector<float>& wt,
+                                         const std::vector<float>& bias, const std::vector<float>& alpha, std::int64_t cout,
+                                         std::int64_t groups, const std::vector<float>& add = {}) {
+  std::vector<float> y(static_cast<std::size_t>(pixels * cout));
+  const std::int64_t in_g = cin / groups, out_g = cout / groups;
+  for (std::int64_t p = 0; p < pixels; ++p) {
+    for (std::int64_t o = 0; o < cout; ++o) {
+      double v = bias[o] + (add.empty() ? 0.0 : add[p * cout + o]);
+      for (std::int64_t j = 0; j < in_g; ++j) v += double(wt[o * in_g + j]) * x[p * cin + (o / out_g) * in_g + j];
+      y[p * cout + o] = static_cast<float>(alpha.empty() || v > 0 ? v : alpha[o] * v);
+    }
+  }
+  return y;
+}
+
+// The 1x1 convolution against its definition: dense and grouped, groups narrower than a
+// vector (merged by the packing), widths that are no multiple of 8 (the decoder's 10, the
+// classifier's 20), pixel counts that leave a short last tile, with and without the PReLU,
+// the residual and the channel sums, at every kernel level; and the first layer's stride-2
+// 3x3 on odd and even sizes.
+TEST(NhwcKernels, PointwiseAndStridedConvolutionsAreTheirDefinitionAtEveryKernelLevel) {
+  for (const core::SimdLevel level : test::simdLevels()) {
+    const test::ScopedSimdLevel scoped(level);
+    for (const auto [pixels, cin, cout, groups] : {std::array<std::int64_t, 4>{101, 32, 8, 4}, {37, 64, 16, 4}, {50, 128, 128, 4},
+                                                   {23, 32, 10, 1}, {9, 3, 64, 1}, {300, 10, 20, 1}, {7, 48, 48, 1}, {1, 256, 40, 2}}) {
+      const std::vector<float> x = pattern(pixels, 1, cin, 0.11f), wt = pattern(cout, cin / groups, 1, 0.23f);
+      const std::vector<float> bias = pattern(1, 1, cout, 0.5f), alpha = pattern(1, 1, cout, 0.7f), add = pattern(pixels, 1, cout, 0.31f);
+      const nhwc::View in{const_cast<float*>(x.data()), 1, pixels, cin};
+      const std::string what = std::string(core::simdLevelName(level)) + " " + std::to_string(pixels) + " px " + std::to_string(cin) + "->" +
+                               std::to_string(cout) + "/" + std::to_string(groups);
+      for (const bool act : {false, true}) {
+        const nhwc::Pointwise pw = nhwc::packPointwise(wt.data(), bias.data(), act ? alpha.data() : nullptr, cin, cout, groups);
+        for (const bool residual : {false, true}) {
+          std::vector<float> got(static_cast<std::size_t>(pixels * cout) + 16, 1234.5f), sums(static_cast<std::size_t>(cout));
+          nhwc::pointwise(in, pw, residual ? add.data() : nullptr, {got.data(), 1, pixels, cout}, sums.data());
+          const std::vector<float> want = pointwiseByDefinition(x, pixels, cin, wt, bias, act ? alpha : std::vector<float>{}, cout, groups,
+                                                                residual ? add : std::vector<float>{});
+          for (std::size_t i = want.size(); i < got.size(); ++i) ASSERT_EQ(got[i], 1234.5f) << what << ": wrote past the output";
+          got.resize(want.size());
+          EXPECT_LT(maxAbsDiff(got, want), 1e-4f) << what << (act ? " PReLU" : "") << (residual ? " residual" : "");
+          for (std::int64_t o = 0; o < cout; ++o) {
+            double m = 0;
+            for (std::int64_t p = 0; p < pixels; ++p) m += got[p * cout + o];
+            EXPECT_NEAR(sums[o], m, 1e-3 * (1 + std::abs(m))) << what << " channel " << o;
+          }
+        }
+      }
+    }
+    for (const auto [h, w, cin, cout] : {std::array<std::int64_t, 4>{9, 13, 3, 32}, {8, 16, 3, 16}, {3, 1, 2, 24}}) {
+      const std::vector<float> x = pattern(h, w, cin, 0.09f), wt = pattern(cout * cin, 9, 1, 0.27f);
+      const std::vector<float> bias = pattern(1, 1, cout, 0.5f), alpha = pattern(1, 1, cout, 0.7f);
+      const std::int64_t oh = (h - 1) / 2 + 1, ow = (w - 1) / 2 + 1;
+      std::vector<float> got(static_cast<std::size_t>(oh * ow * cout)), want(got.size()), sums(static_cast<std::size_t>(cout));
+      const nhwc::Pointwise pw = nhwc::packConv3x3(wt.data(), bias.data(), alpha.data(), cin, cout);
+      nhwc::conv3x3s2({const_cast<float*>(x.data()), h, w, cin}, pw, {got.data(), oh, ow, cout}, sums.data());
+      for (std::int64_t y = 0; y < oh; ++y) {
+        for (std::int64_t u = 0; u < ow; ++u) {
+          for (std::int64_t o = 0; o < cout; ++o) {
+            double v = bias[o];
+            for (std::int64_t c = 0; c < cin; ++c) {
+              for (int ky = 0; ky < 3; ++ky) {
+                for (int kx = 0; kx < 3; ++kx) {
+                  const std::int64_t iy = 2 * y + ky - 1, ix = 2 * u + kx - 1;
+                  if (iy >= 0 && iy < h && ix >= 0 && ix < w) v += double(wt[(o * cin + c) * 9 + ky * 3 + kx]) * x[(iy * w + ix) * cin + c];
+                }
+              }
+            }
+            want[(y * ow + u) * cout + o] = static_cast<float>(v > 0 ? v : alpha[o] * v);
+          }
+        }
+      }
+      EXPECT_LT(maxAbsDiff(got, want), 1e-4f) << core::simdLevelName(level) << " 3x3/2 " << h << "x" << w << " " << cin << "->" << cout;
+      double m0 = 0;
+      for (std::int64_t p = 0; p < oh * ow; ++p) m0 += got[p * cout];
+      EXPECT_NEAR(sums[0], m0, 1e-3 * (1 + std::abs(m0)));
+    }
+  }
+  const std::vector<float> wt(24, 1.0f);
+  SEMFUSE_EXPECT_THROW_WITH(nhwc::packPointwise(wt.data(), nullptr, nullptr, 6, 4, 4), "not divisible by the groups");
+}
+
+// The decoder's step up a level with the next level's projection made on each finished row
+// (`then`), against the step and the projection one after the other.
+TEST(NhwcKernels, UpSamplingWithTheProjectionInThePassIsTheTwoStepsAtEveryKernelLevel) {
+  for (const core::SimdLevel level : test::simdLevels()) {
+    const test::ScopedSimdLevel scoped(level);
+    for (const auto [h, w, c, k] : {std::array<std::int64_t, 4>{6, 11, 32, 10}, {3, 5, 48, 10}, {2, 3, 16, 20}}) {
+      const std::vector<float> low = pattern(h, w, c, 0.07f), x = pattern(2 * h, 2 * w, c, 0.19f), taps = pattern(9, 1, c, 0.45f);
+      const std::vector<float> gs = pattern(1, 1, c, 0.3f), gt = pattern(1, 1, c, 0.9f), ga = pattern(1, 1, c, 0.2f);
+      const std::vector<float> sc = pattern(1, 1, c, 0.8f), sh = pattern(1, 1, c, 0.4f), al = pattern(1, 1, c, 0.6f);
+      const std::vector<float> wt = pattern(k, c, 1, 0.23f), bias = pattern(1, 1, k, 0.5f), alpha = pattern(1, 1, k, 0.7f);
+      const nhwc::Pointwise proj = nhwc::packPointwise(wt.data(), bias.data(), alpha.data(), c, k, 1);
+      const nhwc::Affine gate{gs.data(), gt.data(), ga.data()};
+      const nhwc::View in{const_cast<float*>(low.data()), h, w, c}, xv{const_cast<float*>(x.data()), 2 * h, 2 * w, c};
+      const std::int64_t pixels = 4 * h * w;
+      std::vector<float> tmp(static_cast<std::size_t>(w * c)), step(x.size()), got(static_cast<std::size_t>(pixels * k));
+      // Added x: resizeAffinePrelu.
+      nhwc::resizeAffinePrelu(in, x.data(), sc.data(), sh.data(), al.data(), tmp.data(), {step.data(), 2 * h, 2 * w, c});
+      std::vector<float> want = pointwiseByDefinition(step, pixels, c, wt, bias, alpha, k, 1);
+      nhwc::resizeAffinePrelu(in, x.data(), sc.data(), sh.data(), al.data(), tmp.data(), {got.data(), 2 * h, 2 * w, k}, &proj);
+      EXPECT_LT(maxAbsDiff(got, want), 1e-4f) << core::simdLevelName(level) << " " << h << "x" << w << "x" << c << " added";
+      // The depth-wise merge made in the pass: resizeDepthwiseAffinePrelu.
+      std::vector<float> scratch(static_cast<std::size_t>(nhwc::resizeDepthwiseAffinePreluScratch(in, xv)), std::nanf(""));
+      nhwc::resizeDepthwiseAffinePrelu(in, xv, taps.data(), gate, sc.data(), sh.data(), al.data(), scratch.data(), {step.data(), 2 * h, 2 * w, c});
+      want = pointwiseByDefinition(step, pixels, c, wt, bias, alpha, k, 1);
+      nhwc::resizeDepthwiseAffinePrelu(in, xv, taps.data(), gate, sc.data(), sh.data(), al.data(), scratch.data(), {got.data(), 2 * h, 2 * w, k},
+                                       &proj);
+      EXPECT_LT(maxAbsDiff(got, want), 1e-4f) << core::simdLevelName(level) << " " << h << "x" << w << "x" << c << " depth-wise merge";
+      EXPECT_GT(maxAbsDiff(want, std::vector<float>(want.size(), 0.0f)), 0.5f);
+    }
+  }
+}
+
 // The EESP unit's middle in one pass against its steps one by one: the activation, four
 // dilated depth-wise convolutions, their cumulative sums, the concatenation's BR; dilations
 // up to 4 on inputs shorter than the ring of rows they need.
@@ -403,9 +518,6 @@ TEST(EspNetV2, IsDeterministicAndItsFastPathIsLibTorchsOwnOperators) {
   if (!f) SEMFUSE_SKIP_WITHOUT_SHARED("../shared/models/espnetv2_cityscapes");
   const io::StateDict sd = io::readLegacyTorchStateDict(*f);
   const EspNetV2 fast(sd, 0.5, 20);
-  EspNetV2Options torch_conv;
-  torch_conv.xnnpack = false;  // the fast path's convolutions by LibTorch's conv2d instead
-  const EspNetV2 fast_torch_conv(sd, 0.5, 20, torch_conv);
   EspNetV2Options ref_options;
   ref_options.reference_ops = true;
   const EspNetV2 ref(sd, 0.5, 20, ref_options);
@@ -413,30 +525,27 @@ TEST(EspNetV2, IsDeterministicAndItsFastPathIsLibTorchsOwnOperators) {
   std::vector<float> x(3 * h * w);
   for (std::size_t i = 0; i < x.size(); ++i) x[i] = 2.0f * std::sin(0.013f * static_cast<float>(i)) * std::cos(0.0007f * static_cast<float>(i));
   const std::vector<float> r = ref.forward(x.data(), h, w);
-  // Both kernel levels (the SSE2 baseline and, where the CPU has it, AVX2) and both
-  // convolution paths against the reference.
+  // Every kernel level the CPU has (the SSE2 baseline, AVX2, AVX-512) against the reference.
   for (const core::SimdLevel level : test::simdLevels()) {
     const test::ScopedSimdLevel scoped(level);
-    for (const EspNetV2* net : {&fast, &fast_torch_conv}) {
-      const std::string what = std::string(core::simdLevelName(level)) + (net == &fast ? ", XNNPACK" : ", LibTorch's conv2d");
-      const std::vector<float> a = net->forward(x.data(), h, w), b = net->forward(x.data(), h, w);
-      ASSERT_EQ(a.size(), static_cast<std::size_t>(20 * (h / 2) * (w / 2)));
-      EXPECT_EQ(a, b) << what;  // bit for bit
-      float max_diff = 0, max_abs = 0;
-      for (std::size_t i = 0; i < a.size(); ++i) {
-        max_diff = std::max(max_diff, std::abs(a[i] - r[i]));
-        max_abs = std::max(max_abs, std::abs(r[i]));
-      }
-      EXPECT_GT(max_abs, 1.0f);
-      EXPECT_LT(max_diff, 1e-3f * max_abs) << what;
+    const std::string what = core::simdLevelName(level);
+    const std::vector<float> a = fast.forward(x.data(), h, w), b = fast.forward(x.data(), h, w);
+    ASSERT_EQ(a.size(), static_cast<std::size_t>(20 * (h / 2) * (w / 2)));
+    EXPECT_EQ(a, b) << what;  // bit for bit
+    float max_diff = 0, max_abs = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      max_diff = std::max(max_diff, std::abs(a[i] - r[i]));
+      max_abs = std::max(max_abs, std::abs(r[i]));
     }
+    EXPECT_GT(max_abs, 1.0f);
+    EXPECT_LT(max_diff, 1e-3f * max_abs) << what;
   }
   SEMFUSE_EXPECT_THROW_WITH(fast.forward(x.data(), 90, 160), "not a multiple of 16");
 }
 
 // Two cameras' networks run at once while another thread changes LibTorch's thread count (the
-// LiDAR stage and every forward set it): each call's XNNPACK convolutions run on its own
-// thread, never on the process's pthreadpool being re-created under them (ASan in CI), and
+// LiDAR stage and every forward set it): LibTorch's operators that the fast path still calls
+// must not run on the process's pthreadpool being re-created under them (ASan in CI), and
 // every output is the one of a call alone, bit for bit.
 TEST(EspNetV2, ConcurrentCallsWhileTheThreadCountChangesGiveTheOutputOfOneCall) {
   const auto f = weights("0.5");

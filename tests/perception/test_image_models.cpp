@@ -135,7 +135,7 @@ TEST(ImageModels, SoftmaxRowIsTheSoftMaxMappedIntoTheLabelSpaceAtBothKernelLevel
     std::vector<const float*> planes(K);
     for (int k = 0; k < K; ++k) planes[k] = scores.data() + k * w;
     const core::SimdLevel initial = core::simdLevel();
-    for (const core::SimdLevel level : {core::SimdLevel::kBaseline, core::bestSimdLevel()}) {
+    for (const core::SimdLevel level : test::simdLevels()) {
       core::setSimdLevel(level);
       std::vector<float> scratch((classes + 2) * w), out(static_cast<std::size_t>(classes) * w + 16, -7.0f);
       nhwc::softmaxRow(planes.data(), target.data(), K, classes, w, scratch.data(), out.data());

@@ -25,10 +25,12 @@ class ScopedSimdLevel {
   core::SimdLevel before_;
 };
 
-/// The levels this CPU runs: baseline, and avx2 where it has it.
+/// The levels this CPU runs: baseline, then avx2 and avx512 where it has them.
 inline std::vector<core::SimdLevel> simdLevels() {
-  std::vector<core::SimdLevel> levels{core::SimdLevel::kBaseline};
-  if (core::bestSimdLevel() == core::SimdLevel::kAvx2) levels.push_back(core::SimdLevel::kAvx2);
+  std::vector<core::SimdLevel> levels;
+  for (const core::SimdLevel l : {core::SimdLevel::kBaseline, core::SimdLevel::kAvx2, core::SimdLevel::kAvx512}) {
+    if (l <= core::bestSimdLevel()) levels.push_back(l);
+  }
   return levels;
 }
 
