@@ -22,6 +22,20 @@ typedef float V8Unaligned __attribute__((vector_size(32), aligned(4), may_alias)
 inline __attribute__((always_inline)) V8 loadV8(const float* p) { return *reinterpret_cast<const V8Unaligned*>(p); }
 inline __attribute__((always_inline)) void storeV8(float* p, V8 v) { *reinterpret_cast<V8Unaligned*>(p) = v; }
 
+/// Sixteen floats: one AVX-512 register (the kernels' wide forms at that level); loadV and
+/// storeV for either width.
+typedef float V16 __attribute__((vector_size(64)));
+template <class V>
+inline __attribute__((always_inline)) V loadV(const float* p) {
+  typedef float U __attribute__((vector_size(sizeof(V)), aligned(4), may_alias));
+  return *reinterpret_cast<const U*>(p);
+}
+template <class V>
+inline __attribute__((always_inline)) void storeV(float* p, V v) {
+  typedef float U __attribute__((vector_size(sizeof(V)), aligned(4), may_alias));
+  *reinterpret_cast<U*>(p) = v;
+}
+
 /// r[i][k] -> r[k][i]: an 8 x 8 transpose in three rounds of shuffles (pairs of floats,
 /// pairs of pairs, then halves).
 inline __attribute__((always_inline)) void transpose8(V8* r) {
@@ -511,17 +525,25 @@ struct UpscaledAxis {
 /// from them: about 27 multiply-adds per output value instead of the 50-odd of resizing,
 /// convolving and pooling 2.25-4x as many values. At the decoder's last level (s = 1.0,
 /// 848 x 480): 4.1 -> 1.6 ms for scale 2, 3.2 -> 1.6 ms for 1.5 (the same rows streamed at
-/// the up-sampled resolution before). scratch: resizeDwPoolScratch(in) floats.
-template <int kC>
+/// the up-sampled resolution before). kWide (AVX-512): the passes 16 floats at a time.
+/// scratch: resizeDwPoolScratch(in) floats.
+template <int kC, bool kWide>
 inline __attribute__((always_inline)) void resizeDwPoolBody(const View& in, std::int64_t hs, std::int64_t ws, const float* __restrict taps9c,
                                                             float* __restrict scratch, const Affine* ep, const View& out) {
   const TiledAffine after(ep, in.c);
   constexpr std::int64_t kV = (kC + 7) / 8 * 8;  // kC rounded up to whole 8-lane vectors
   const std::int64_t C = kC ? kC : in.c, row = in.w * C, P = tapPeriod(C);
+  // k's rows: a period, then its first 16 floats again, so that a 16-float load from any
+  // phase of the period (a multiple of 8) reads the right weights.
+  const std::int64_t Pk = P + 16;
   const UpscaledAxis rows(in.h, hs, out.h), cols(in.w, ws, out.w);
   float* __restrict q = scratch;          // 3 rows of in.w pixels: Q_dx (and kV floats of padding)
-  float* __restrict k = q + 3 * row + kV; // [(a * 3 + dx) * P + j]: source row lo + a's weights on Q_dx
+  float* __restrict k = q + 3 * row + kV; // [(a * 3 + dx) * Pk + j]: source row lo + a's weights on Q_dx
+  float* __restrict tiled = k + 3 * in.h * Pk;  // [t * P + j]: tap t tiled over one period
   std::fill(q + 3 * row, q + 3 * row + kV, 0.0f);  // read, never used: zeros, not whatever was there (a denormal is slow)
+  for (int t = 0; t < 9; ++t) {
+    for (std::int64_t j = 0; j < P; ++j) tiled[t * P + j] = taps9c[t * C + j % C];
+  }
   for (std::int64_t y = 0; y < out.h; ++y) {
     std::int64_t lo = in.h, hi = 0;
     for (int e = 0; e < 3; ++e) {
@@ -532,41 +554,49 @@ inline __attribute__((always_inline)) void resizeDwPoolBody(const View& in, std:
     // (y, dy)'s weight on source row lo + a.
     for (std::int64_t a = 0; a < hi - lo; ++a) {
       for (int dx = 0; dx < 3; ++dx) {
-        float* __restrict kk = k + (a * 3 + dx) * P;
+        float* __restrict kk = k + (a * 3 + dx) * Pk;
         std::fill(kk, kk + P, 0.0f);
         for (int dy = 0; dy < 3; ++dy) {
           const std::int64_t e = y * 3 + dy, t = lo + a - rows.first[e];
           if (t < 0 || t >= rows.band) continue;
           const float wr = rows.weight[e * rows.band + t];
-          const float* __restrict tap = taps9c + (dy * 3 + dx) * C;
-          for (std::int64_t j = 0; j < P; ++j) kk[j] += wr * tap[j % C];
+          const float* __restrict tap = tiled + (dy * 3 + dx) * P;
+          for (std::int64_t j = 0; j < P; ++j) kk[j] += wr * tap[j];
         }
+        for (std::int64_t j = P; j < Pk; ++j) kk[j] = kk[j - P];
       }
     }
-    // Row pass: Q_dx = sum over a of k[a][dx] * source row lo + a, eight floats at a time
-    // summed in registers over the rows (P is a multiple of 8), each Q value stored once.
+    // Row pass: Q_dx = sum over a of k[a][dx] * source row lo + a, 16 (kWide) or 8 floats at
+    // a time summed in registers over the rows, each Q value stored once.
     const std::int64_t L = hi - lo, n8 = row / 8 * 8;
     const float* x0 = in.at(lo, 0);
-    for (std::int64_t i = 0; i < n8; i += 8) {
-      V8 s0 = {}, s1 = {}, s2 = {};
-      const float* kk = k + i % P;
-      for (std::int64_t a = 0; a < L; ++a, kk += 3 * P) {
-        const V8 v = loadV8(x0 + a * row + i);
-        s0 += loadV8(kk) * v;
-        s1 += loadV8(kk + P) * v;
-        s2 += loadV8(kk + 2 * P) * v;
+    const auto rowPass = [&](auto zero, std::int64_t from, std::int64_t to) __attribute__((always_inline)) {
+      using V = decltype(zero);
+      constexpr std::int64_t n = sizeof(V) / sizeof(float);
+      for (std::int64_t i = from; i + n <= to; i += n) {
+        V s0 = zero, s1 = zero, s2 = zero;
+        const float* kk = k + i % P;
+        for (std::int64_t a = 0; a < L; ++a, kk += 3 * Pk) {
+          const V v = loadV<V>(x0 + a * row + i);
+          s0 += loadV<V>(kk) * v;
+          s1 += loadV<V>(kk + Pk) * v;
+          s2 += loadV<V>(kk + 2 * Pk) * v;
+        }
+        storeV<V>(q + i, s0);
+        storeV<V>(q + row + i, s1);
+        storeV<V>(q + 2 * row + i, s2);
       }
-      storeV8(q + i, s0);
-      storeV8(q + row + i, s1);
-      storeV8(q + 2 * row + i, s2);
-    }
+    };
+    const std::int64_t n16 = kWide ? row / 16 * 16 : 0;
+    if constexpr (kWide) rowPass(V16{}, 0, n16);
+    rowPass(V8{}, n16, n8);
     for (std::int64_t i = n8; i < row; ++i) {
       float s0 = 0, s1 = 0, s2 = 0;
       for (std::int64_t a = 0; a < L; ++a) {
-        const float v = x0[a * row + i], *kk = k + a * 3 * P + i % P;
+        const float v = x0[a * row + i], *kk = k + a * 3 * Pk + i % P;
         s0 += kk[0] * v;
-        s1 += kk[P] * v;
-        s2 += kk[2 * P] * v;
+        s1 += kk[Pk] * v;
+        s2 += kk[2 * Pk] * v;
       }
       q[i] = s0;
       q[row + i] = s1;
@@ -579,6 +609,18 @@ inline __attribute__((always_inline)) void resizeDwPoolBody(const View& in, std:
     const float* __restrict cw = cols.weight.data();
     const std::int64_t B = cols.band;
     for (std::int64_t x = 0; x < out.w; ++x) {
+      if constexpr (kWide && kV == 16) {
+        V16 a0 = {};
+        for (int dx = 0; dx < 3; ++dx) {
+          const std::int64_t e = x * 3 + dx;
+          const float* __restrict wc = cw + e * B;
+          const float* __restrict qq = q + dx * row + cf[e] * C;
+          for (std::int64_t t = 0; t < B; ++t) a0 += wc[t] * loadV<V16>(qq + t * C);
+        }
+        float* __restrict o = out.at(y, x);
+        for (std::int64_t c = 0; c < C; ++c) o[c] = a0[c];
+        continue;
+      }
       if constexpr (kV == 8 || kV == 16) {
         V8 a0 = {}, a1 = {};
         for (int dx = 0; dx < 3; ++dx) {
@@ -846,20 +888,6 @@ inline __attribute__((always_inline)) void pointwisePlanarBody(const View& in, c
       }
     }
   }
-}
-
-/// Sixteen floats: one AVX-512 register (nhwc::pointwise's tiles at that level).
-typedef float V16 __attribute__((vector_size(64)));
-typedef float V16Unaligned __attribute__((vector_size(64), aligned(4), may_alias));
-template <class V>
-inline __attribute__((always_inline)) V loadV(const float* p) {
-  typedef float U __attribute__((vector_size(sizeof(V)), aligned(4), may_alias));
-  return *reinterpret_cast<const U*>(p);
-}
-template <class V>
-inline __attribute__((always_inline)) void storeV(float* p, V v) {
-  typedef float U __attribute__((vector_size(sizeof(V)), aligned(4), may_alias));
-  *reinterpret_cast<U*>(p) = v;
 }
 
 /// One tile of a convolution as a matrix product (nhwc::pointwise, nhwc::conv3x3s2): MR
@@ -1212,7 +1240,7 @@ inline __attribute__((always_inline)) void resizeDepthwiseAffinePreluBody(const 
   resizeAddPreluRows<0, kWide>(in, addRow, sc, sh, al, tmp, out, then);
 }
 
-std::int64_t rdpScratch(const View& in) { return 3 * in.w * in.c + 16 + 3 * in.h * tapPeriod(in.c); }
+std::int64_t rdpScratch(const View& in) { return 3 * in.w * in.c + 16 + 3 * in.h * (tapPeriod(in.c) + 16) + 9 * tapPeriod(in.c); }
 
 void depthwiseBase(const View& i, const float* t, int d, int s, const float* init, float* tiled, const Affine* ep, const View& o) {
   depthwiseBody(i, t, d, s, init, tiled, ep, o);
@@ -1224,7 +1252,7 @@ void resizeBase(const View& i, float* tmp, const Affine* ep, const View& o) {
   i.c == 10 ? resizeBody<10>(i, tmp, ep, o) : resizeBody<0>(i, tmp, ep, o);
 }
 void resizeDwPoolBase(const View& i, std::int64_t hs, std::int64_t ws, const float* t, float* sc, const Affine* ep, const View& o) {
-  i.c == 10 ? resizeDwPoolBody<10>(i, hs, ws, t, sc, ep, o) : resizeDwPoolBody<0>(i, hs, ws, t, sc, ep, o);
+  i.c == 10 ? resizeDwPoolBody<10, false>(i, hs, ws, t, sc, ep, o) : resizeDwPoolBody<0, false>(i, hs, ws, t, sc, ep, o);
 }
 void resizeAffinePreluBase(const View& i, const float* a, const float* sc, const float* sh, const float* al, float* tmp, const View& o,
                            const Pointwise* pw) {
@@ -1273,7 +1301,7 @@ SEMFUSE_TARGET_AVX2 void resizeAvx2(const View& i, float* tmp, const Affine* ep,
 }
 SEMFUSE_TARGET_AVX2 void resizeDwPoolAvx2(const View& i, std::int64_t hs, std::int64_t ws, const float* t, float* sc, const Affine* ep,
                                           const View& o) {
-  i.c == 10 ? resizeDwPoolBody<10>(i, hs, ws, t, sc, ep, o) : resizeDwPoolBody<0>(i, hs, ws, t, sc, ep, o);
+  i.c == 10 ? resizeDwPoolBody<10, false>(i, hs, ws, t, sc, ep, o) : resizeDwPoolBody<0, false>(i, hs, ws, t, sc, ep, o);
 }
 SEMFUSE_TARGET_AVX2 void resizeAffinePreluAvx2(const View& i, const float* a, const float* sc, const float* sh, const float* al, float* tmp,
                                                const View& o, const Pointwise* pw) {
@@ -1282,6 +1310,10 @@ SEMFUSE_TARGET_AVX2 void resizeAffinePreluAvx2(const View& i, const float* a, co
 SEMFUSE_TARGET_AVX2 void resizeDepthwiseAffinePreluAvx2(const View& i, const View& x, const float* t, const Affine& g, const float* sc,
                                                         const float* sh, const float* al, float* s, const View& o, const Pointwise* pw) {
   resizeDepthwiseAffinePreluBody<false>(i, x, t, g, sc, sh, al, s, o, pw);
+}
+SEMFUSE_TARGET_AVX512 void resizeDwPoolAvx512(const View& i, std::int64_t hs, std::int64_t ws, const float* t, float* sc, const Affine* ep,
+                                              const View& o) {
+  i.c == 10 ? resizeDwPoolBody<10, true>(i, hs, ws, t, sc, ep, o) : resizeDwPoolBody<0, true>(i, hs, ws, t, sc, ep, o);
 }
 // The passes that end in a 1x1 at AVX-512 too, for that 1x1's 16-lane tiles.
 SEMFUSE_TARGET_AVX512 void resizeAffinePreluAvx512(const View& i, const float* a, const float* sc, const float* sh, const float* al, float* tmp,
@@ -1359,6 +1391,9 @@ void resize(const View& in, float* tmp, const View& out, const Affine* after) { 
 std::int64_t resizeDwPoolScratch(const View& in) { return rdpScratch(in); }
 std::int64_t depthwiseScratch(std::int64_t channels, std::int64_t out_w) { return depthwiseRowScratch(channels, out_w); }
 void resizeDwPool(const View& in, std::int64_t hs, std::int64_t ws, const float* taps9c, float* scratch, const View& out, const Affine* after) {
+#if SEMFUSE_HAVE_AVX2_KERNELS
+  if (core::simdLevel() == core::SimdLevel::kAvx512) return resizeDwPoolAvx512(in, hs, ws, taps9c, scratch, after, out);
+#endif
   SEMFUSE_PICK(resizeDwPool, in, hs, ws, taps9c, scratch, after, out);
 }
 void resizeAffinePrelu(const View& in, const float* add, const float* scale, const float* shift, const float* alpha, float* tmp,
