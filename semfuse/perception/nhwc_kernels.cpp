@@ -1,6 +1,6 @@
 // The NHWC kernels of perception/nhwc_kernels.hpp: each body is written once, inlined into a
-// baseline (SSE2) and an AVX2 wrapper (core/simd.hpp), and the public function picks one at
-// run time. Loops run over channels innermost (or over whole rows), with __restrict pointers
+// baseline (SSE2) and an AVX2 wrapper (core/simd.hpp), some also into an AVX-512 one (kWide:
+// 16-float vectors), and the public function picks one at run time. Loops run over channels innermost (or over whole rows), with __restrict pointers
 // and branch-free arithmetic so that GCC vectorises them.
 #include "semfuse/perception/nhwc_kernels.hpp"
 

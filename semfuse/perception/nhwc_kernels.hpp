@@ -1,13 +1,16 @@
 #pragma once
 /// Kernels for ESPNetv2's layers on channels-last (NHWC) float memory, without LibTorch:
-/// depth-wise and grouped 3x3 convolutions, align-corners bilinear resizing, average pooling,
-/// per-channel affine + PReLU with an optional addend, and fused passes of several of these
-/// (the EESP unit's middle, the pyramid's up-scaled stages, the decoder's step up a level
-/// with its merge) that keep intermediate rows in cache instead of writing whole tensors.
+/// 1x1 convolutions and the first layer's stride-2 3x3 as matrix products with their PReLU,
+/// residual and channel sums in the epilogue, depth-wise and grouped 3x3 convolutions,
+/// align-corners bilinear resizing, average pooling, per-channel affine + PReLU with an
+/// optional addend, and fused passes of several of these (the EESP unit's middle, the
+/// pyramid's up-scaled stages, the decoder's step up a level with its merge and the next
+/// level's projection) that keep intermediate rows in cache instead of writing whole tensors.
 /// LibTorch 1.13's own versions are slow on NHWC with few channels (the decoder's 10): its 2x
 /// up-sampling at 1/2 resolution took 5 ms and a depth-wise 3x3 on NCHW 6 ms where these take
-/// a fraction; its prelu returns NCHW. Each kernel is compiled for the baseline and for AVX2
-/// (core/simd.hpp) and picked at run time; both give the same results up to float rounding.
+/// a fraction; its prelu returns NCHW. Each kernel is compiled for the baseline and for AVX2,
+/// the convolutions' tiles and the up-scaled stages also for AVX-512 (core/simd.hpp), and
+/// picked at run time; all give the same results up to float rounding.
 /// tests/perception/test_espnetv2.cpp holds each to its definition or to the steps it fuses,
 /// and the network to LibTorch's operators (EspNetV2Options::reference_ops).
 

@@ -135,7 +135,7 @@ float maxAbsDiff(const std::vector<float>& a, const std::vector<float>& b) {
 // The depth-wise kernels against the convolution's definition, summed in double, for the
 // decoder's 10 channels and others, dilations 1 and 2, rows whose length is not a multiple of
 // the taps' period, and one output fed by several inputs (depthwiseSum).
-TEST(NhwcKernels, DepthwiseConvolutionsAreTheirDefinitionAtBothKernelLevels) {
+TEST(NhwcKernels, DepthwiseConvolutionsAreTheirDefinitionAtEveryKernelLevel) {
   for (const core::SimdLevel level : test::simdLevels()) {
     const test::ScopedSimdLevel scoped(level);
     for (const auto [h, w, c] : {std::array<std::int64_t, 3>{7, 13, 10}, {5, 9, 3}, {4, 31, 12}, {3, 3, 10}}) {
@@ -188,7 +188,7 @@ TEST(NhwcKernels, DepthwiseConvolutionsAreTheirDefinitionAtBothKernelLevels) {
 // neither the transposes' eight pixels nor the convolution's sixteen, channel counts that
 // are not multiples of 8; the channel means, the planar copy and a planar 1x1 of the same
 // inputs.
-TEST(NhwcKernels, GroupedConvolutionChannelMeanAndPlanarOutputsAreTheirDefinitionAtBothKernelLevels) {
+TEST(NhwcKernels, GroupedConvolutionChannelMeanAndPlanarOutputsAreTheirDefinitionAtEveryKernelLevel) {
   for (const core::SimdLevel level : test::simdLevels()) {
     const test::ScopedSimdLevel scoped(level);
     for (const auto [h, w, cin, cout, groups] : {std::array<std::int64_t, 5>{6, 21, 64, 48, 16}, {5, 16, 16, 8, 8},
@@ -250,7 +250,7 @@ TEST(NhwcKernels, GroupedConvolutionChannelMeanAndPlanarOutputsAreTheirDefinitio
 
 // The decoder's step up a level with a depth-wise merge made inside the pass, against the
 // merge's tensor made first (depth-wise convolution, then its gate) and the step after.
-TEST(NhwcKernels, UpSamplingWithTheMergeMadeInThePassIsTheTwoStepsAtBothKernelLevels) {
+TEST(NhwcKernels, UpSamplingWithTheMergeMadeInThePassIsTheTwoStepsAtEveryKernelLevel) {
   for (const core::SimdLevel level : test::simdLevels()) {
     const test::ScopedSimdLevel scoped(level);
     for (const auto [h, w, c] : {std::array<std::int64_t, 3>{6, 11, 32}, {4, 5, 10}, {1, 2, 8}}) {
@@ -389,7 +389,7 @@ TEST(NhwcKernels, UpSamplingWithTheProjectionInThePassIsTheTwoStepsAtEveryKernel
 // The EESP unit's middle in one pass against its steps one by one: the activation, four
 // dilated depth-wise convolutions, their cumulative sums, the concatenation's BR; dilations
 // up to 4 on inputs shorter than the ring of rows they need.
-TEST(NhwcKernels, EespBranchesInOnePassAreTheStepsOneByOneAtBothKernelLevels) {
+TEST(NhwcKernels, EespBranchesInOnePassAreTheStepsOneByOneAtEveryKernelLevel) {
   for (const core::SimdLevel level : test::simdLevels()) {
     const test::ScopedSimdLevel scoped(level);
     for (const auto [h, w, n] : {std::array<std::int64_t, 3>{9, 13, 8}, {3, 5, 4}, {12, 7, 16}}) {
@@ -426,7 +426,7 @@ TEST(NhwcKernels, EespBranchesInOnePassAreTheStepsOneByOneAtBothKernelLevels) {
 // The BN + PReLU pass's channel sums, taken while it writes, against summing what it wrote
 // (in double): few channels (the flat path), two parts, the EESP's cumulative parts; more
 // pixels than one fold of the float partial sums.
-TEST(NhwcKernels, AffinePreluChannelSumsAreTheSumsOfItsOutputAtBothKernelLevels) {
+TEST(NhwcKernels, AffinePreluChannelSumsAreTheSumsOfItsOutputAtEveryKernelLevel) {
   for (const core::SimdLevel level : test::simdLevels()) {
     const test::ScopedSimdLevel scoped(level);
     for (const auto [pixels, c, parts, cumulative] : {std::array<std::int64_t, 4>{70000, 10, 1, 0}, {9000, 32, 2, 0}, {5000, 16, 4, 1},
@@ -456,7 +456,7 @@ TEST(NhwcKernels, AffinePreluChannelSumsAreTheSumsOfItsOutputAtBothKernelLevels)
 // hs x ws, convolving there and pooling back with the kernels that do each step (those are
 // held to LibTorch's operators by the network's test): scales 2 and 1.5, odd sizes, the
 // 5-sample floor, the decoder's 10 channels and others.
-TEST(NhwcKernels, UpscaledStageIsResizeConvolvePoolAtBothKernelLevels) {
+TEST(NhwcKernels, UpscaledStageIsResizeConvolvePoolAtEveryKernelLevel) {
   for (const core::SimdLevel level : test::simdLevels()) {
     const test::ScopedSimdLevel scoped(level);
     for (const auto [h, w, c] : {std::array<std::int64_t, 3>{15, 26, 10}, {7, 9, 3}, {4, 5, 16}, {30, 53, 10}, {12, 20, 8}}) {

@@ -119,7 +119,7 @@ TEST(ImageModels, ScoresMapIntoTheLabelSpaceWithTheLetterboxUndone) {
   SEMFUSE_EXPECT_THROW_WITH(scoresToLabelSpace(tensor({1, 3, 4, 4}, v), short_map, 3, 8, 4, in), "mapping 'short' lacks class 1");
 }
 
-TEST(ImageModels, SoftmaxRowIsTheSoftMaxMappedIntoTheLabelSpaceAtBothKernelLevels) {
+TEST(ImageModels, SoftmaxRowIsTheSoftMaxMappedIntoTheLabelSpaceAtEveryKernelLevel) {
   // 20 network classes into 5 or 15 (every fourth dropped), scores spanning 0 to -120 below
   // the maximum (e^x underflows there and is clamped), against the soft-max in double
   // precision; a row whose width is not a multiple of the eight pixels stored at a time, and
