@@ -255,8 +255,9 @@ struct Conv {
   /// runs it on the fast path). The 1x1s ran on XNNPACK before (LibTorch's prepacked
   /// operators), each followed by a pass for its PReLU or residual; semfuse's, with those in
   /// the epilogue and 16-lane tiles at AVX-512, took the network at s = 1.0, 848 x 480 from
-  /// 40.9 to 36.2 ms (one binary, interleaved; docs/perception.md). The 3x3s stay LibTorch's:
-  /// depth-wise ones where their channels fill vectors, and reinforcement's 3 -> 3.
+  /// 40.9 to 36.2 ms (one binary, interleaved; docs/perception.md). The other 3x3s have
+  /// kernels of their own (Depthwise, GatedProjection) or stay LibTorch's (the
+  /// reinforcement's 3 -> 3).
   void pack(const Tensor& alpha = {}) {
     const Tensor wc = w.contiguous();
     const float* bp = b.defined() ? b.data_ptr<float>() : nullptr;
@@ -270,8 +271,8 @@ struct Conv {
       pw = nhwc::packPointwise(wc.data_ptr<float>(), bp, ap, w.size(1) * groups, w.size(0), groups);
     }
   }
-  /// The packed convolution by semfuse's kernels: PReLU(conv(x) + b [+ add]), the PReLU where packed
-  /// with one. `mean`: where given, set to the output's mean over H and W.
+  /// The packed convolution by semfuse's kernels: PReLU(conv(x) + b [+ add]), the PReLU where
+  /// packed with one. `mean`: where given, set to the output's mean over H and W.
   Tensor pointwise(const Tensor& x_in, const Tensor& add_in = {}, Tensor* mean = nullptr) const {
     const Tensor x = x_in.contiguous(torch::MemoryFormat::ChannelsLast);
     Tensor y = strided3x3 ? emptyNhwc(pw.out_c, (x.size(2) - 1) / 2 + 1, (x.size(3) - 1) / 2 + 1) : emptyNhwc(pw.out_c, x.size(2), x.size(3));

@@ -973,15 +973,13 @@ template <bool kWide, class F>
 inline __attribute__((always_inline)) void eachPanel(std::int64_t og, const F& f) {
   for (std::int64_t j = 0; j < og;) {
     const std::int64_t rest = og - j, width = kWide ? (rest > 16 ? 32 : rest > 8 ? 16 : 8) : (rest > 8 ? 16 : 8);
-    if (kWide && width == 32) {
-      f(j, width, TileShape<V16, 6, 2>{});
-    } else if (kWide && width == 16) {
-      f(j, width, TileShape<V16, 8, 1>{});
-    } else if (width == 16) {
-      f(j, width, TileShape<V8, 6, 2>{});
+    if constexpr (kWide) {  // (16-float tiles instantiated only in the AVX-512 kernels)
+      if (width == 32) f(j, width, TileShape<V16, 6, 2>{});
+      if (width == 16) f(j, width, TileShape<V16, 8, 1>{});
     } else {
-      f(j, width, TileShape<V8, 8, 1>{});
+      if (width == 16) f(j, width, TileShape<V8, 6, 2>{});
     }
+    if (width == 8) f(j, width, TileShape<V8, 8, 1>{});
     j += width;
   }
 }
