@@ -3,10 +3,12 @@
 /// A Debian package is built for the portable x86-64 baseline (SSE2), but the robot's CPU
 /// usually has AVX2 (the paper's i7-8559U does): the kernels are compiled twice, for the
 /// baseline with 4-lane vectors and with SEMFUSE_TARGET_AVX2 with 8-lane ones, and the
-/// dispatcher picks the best the CPU has. Both give the same results up to float rounding.
+/// dispatcher picks the best the CPU has. ESPNetv2's convolution tiles and up-scaled pyramid
+/// stages are compiled a third time with SEMFUSE_TARGET_AVX512 (16-lane vectors); at that
+/// level every other kernel runs its AVX2 form. All give the same results up to float rounding.
 ///
-/// SEMFUSE_SIMD=baseline (or avx2) in the environment overrides the choice, as does
-/// setSimdLevel(): benchmarks compare the two in one run, tests check they agree.
+/// SEMFUSE_SIMD=baseline (or avx2, avx512) in the environment overrides the choice, as does
+/// setSimdLevel(): benchmarks compare the levels in one run, tests check they agree.
 
 #include <string>
 
@@ -23,7 +25,7 @@ namespace semfuse::core {
 enum class SimdLevel {
   kBaseline,  ///< 4-lane vectors: SSE2 on x86-64, NEON on aarch64
   kAvx2,      ///< 8-lane vectors: AVX2 and FMA (x86-64 only)
-  kAvx512,    ///< AVX-512 (F, VL, BW, DQ): 16-lane vectors where a kernel has them (ESPNetv2's 1x1s), AVX2's elsewhere
+  kAvx512,    ///< AVX-512 (F, VL, BW, DQ): 16-lane vectors where a kernel has them (ESPNetv2's convolutions), AVX2's elsewhere
 };
 
 /// The level the kernels run at now.
