@@ -63,6 +63,7 @@ void addEvalLidar(CLI::App& app, const GlobalOptions& global) {
     std::vector<std::string> data, sequences;
     std::size_t every = 1, first = 0, last = 0;
     bool knn = false;
+    int views = 1;
   };
   auto o = std::make_shared<Opts>();
   cmd->add_option("--model", o->model, "checkpoint or TorchScript file")->required();
@@ -75,6 +76,9 @@ void addEvalLidar(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--norm", o->norm, "adapted statistics (semfuse lidar-stats YAML) for the --adapt channels");
   cmd->add_option("--adapt", o->adapt, "channels whose statistics --norm replaces")->capture_default_str();
   cmd->add_flag("--knn", o->knn, "RangeNet++ kNN refinement of the back-projection");
+  cmd->add_option("--views", o->views, "test-time augmentation: 1, 2 (and mirrored in y) or 4 (and in x, and both) views averaged")
+      ->check(CLI::IsMember({1, 2, 4}))
+      ->capture_default_str();
   cmd->add_option("--name", o->name, "column name in the report")->capture_default_str();
   cmd->add_option("--out", o->out, "write iou.md, iou.csv and metrics.json here");
   cmd->callback([o, &global] {
@@ -92,6 +96,7 @@ void addEvalLidar(CLI::App& app, const GlobalOptions& global) {
       e.data.push_back(s);
     }
     e.knn = o->knn;
+    e.views = o->views;
     e.name = o->name;
     e.out = o->out;
     ConsoleFeedback feedback;
@@ -107,6 +112,7 @@ void addSegment(CLI::App& app, const GlobalOptions& global) {
     std::string model, input, metadata, labels, sequence, out, norm, adapt = "z,intensity";
     std::size_t scan = 0;
     bool knn = false;
+    int views = 1;
   };
   auto o = std::make_shared<Opts>();
   cmd->add_option("--model", o->model, std::string("checkpoint or TorchScript file (default for --input: ") + workflows::kRealScanModel + ")");
@@ -118,6 +124,9 @@ void addSegment(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--norm", o->norm, "adapted statistics (semfuse lidar-stats YAML)");
   cmd->add_option("--adapt", o->adapt, "channels whose statistics --norm replaces")->capture_default_str();
   cmd->add_flag("--knn", o->knn, "RangeNet++ kNN refinement of the back-projection");
+  cmd->add_option("--views", o->views, "test-time augmentation: 1, 2 (and mirrored in y) or 4 (and in x, and both) views averaged")
+      ->check(CLI::IsMember({1, 2, 4}))
+      ->capture_default_str();
   cmd->add_option("--out", o->out, "output folder")->required();
   cmd->callback([o, &global] {
     const core::LabelSpace space = loadLabelSpace(global);
@@ -125,6 +134,7 @@ void addSegment(CLI::App& app, const GlobalOptions& global) {
     s.model = {o->model, o->norm, o->adapt};
     s.input = o->input, s.metadata = o->metadata, s.labels = o->labels, s.sequence = o->sequence, s.scan = o->scan;
     s.knn = o->knn;
+    s.views = o->views;
     s.out = o->out;
     ConsoleFeedback feedback;
     const workflows::SegmentResult r = workflows::segmentScan(s, space, feedback);

@@ -202,7 +202,7 @@ double lovaszSoftmax(const std::vector<float>& probs, const std::vector<std::int
 
 eval::ConfusionMatrix evaluateSegmenter(const perception::LidarSegmenter& seg, const ScanDataset& set,
                                         const perception::KnnConfig& knn,
-                                        const std::function<void(std::size_t, std::size_t)>& progress) {
+                                        const std::function<void(std::size_t, std::size_t)>& progress, int views) {
   const std::size_t classes = static_cast<std::size_t>(seg.config().net.classes);
   if (set.numClasses() != classes) {
     throw std::invalid_argument("evaluateSegmenter: the model has " + std::to_string(classes) + " classes, the set " +
@@ -211,12 +211,10 @@ eval::ConfusionMatrix evaluateSegmenter(const perception::LidarSegmenter& seg, c
   eval::ConfusionMatrix cm(classes);
   for (std::size_t s = 0; s < set.size(); ++s) {
     core::PointCloud cloud = set[s].cloud;
-    const perception::RangeInput input = seg.pipeline().prepare(cloud);
-    seg.pipeline().backProject(input, seg.forward(input), classes, cloud, knn);
+    std::vector<bool> with_pixel;
+    seg.segment(cloud, knn, views, &with_pixel);
     const auto pred = cloud.argmaxLabels();
-    for (std::size_t i = 0; i < cloud.size(); ++i) {
-      cm.add(cloud.labels[i], input.image.point_pixel[i].u < 0 ? core::kUnknownClass : pred[i]);
-    }
+    for (std::size_t i = 0; i < cloud.size(); ++i) cm.add(cloud.labels[i], with_pixel[i] ? pred[i] : core::kUnknownClass);
     if (progress) progress(s + 1, set.size());
   }
   return cm;

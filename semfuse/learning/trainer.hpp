@@ -80,9 +80,9 @@ double lovaszSoftmax(const std::vector<float>& probs, const std::vector<std::int
 
 /// Point-wise confusion of a segmenter on a labelled set: every point of every scan (also
 /// those that lost the z-buffer) against its label; points without a pixel (outside the
-/// network's FoV or range limits) count as misses.
+/// network's FoV or range limits) count as misses. views: LidarSegmenter::segment's.
 eval::ConfusionMatrix evaluateSegmenter(const perception::LidarSegmenter& segmenter, const ScanDataset& set,
                                         const perception::KnnConfig& knn = {},
-                                        const std::function<void(std::size_t, std::size_t)>& progress = {});
+                                        const std::function<void(std::size_t, std::size_t)>& progress = {}, int views = 1);
 
 }  // namespace semfuse::learning

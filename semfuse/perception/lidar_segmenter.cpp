@@ -567,19 +567,54 @@ std::vector<float> LidarSegmenter::forward(const RangeInput& input) const {
   return std::vector<float>(out.data_ptr<float>(), out.data_ptr<float>() + out.numel());
 }
 
-LidarSegmentStats LidarSegmenter::segment(core::PointCloud& cloud, const KnnConfig& knn) const {
+LidarSegmentStats LidarSegmenter::segment(core::PointCloud& cloud, const KnnConfig& knn, int views,
+                                          std::vector<bool>* with_pixel) const {
+  if (views != 1 && views != 2 && views != 4) {
+    throw std::invalid_argument("LidarSegmenter::segment: views must be 1, 2 or 4, not " + std::to_string(views));
+  }
   using Clock = std::chrono::steady_clock;
   const auto t0 = Clock::now();
-  const RangeInput input = impl_->pipeline.prepare(cloud);
-  const auto t1 = Clock::now();
-  const std::vector<float> logits = forward(input);
-  const auto t2 = Clock::now();
+  const std::size_t C = static_cast<std::size_t>(impl_->config.net.classes);
   LidarSegmentStats st;
   st.points = cloud.size();
-  st.without_pixel = impl_->pipeline.backProject(input, logits, static_cast<std::size_t>(impl_->config.net.classes), cloud, knn);
-  const auto t3 = Clock::now();
-  st.forward_ms = std::chrono::duration<double, std::milli>(t2 - t1).count();
-  st.total_ms = std::chrono::duration<double, std::milli>(t3 - t0).count();
+  std::vector<float> sum;  // the views' summed probabilities, per point and class
+  for (int v = 0; v < views; ++v) {
+    // View v mirrors y for bit 0 and x for bit 1: the flips of the training's augmentation
+    // (learning::augment), so each view is a scan the network has learnt to read.
+    const float sy = (v & 1) ? -1.0f : 1.0f, sx = (v & 2) ? -1.0f : 1.0f;
+    core::PointCloud mirrored;
+    if (v > 0) {
+      mirrored = cloud;
+      for (auto& p : mirrored.positions) p.x() *= sx, p.y() *= sy;
+    }
+    core::PointCloud& view = v > 0 ? mirrored : cloud;
+    const RangeInput input = impl_->pipeline.prepare(view);
+    const auto p1 = Clock::now();
+    const std::vector<float> logits = forward(input);
+    st.forward_ms += std::chrono::duration<double, std::milli>(Clock::now() - p1).count();
+    const std::size_t without = impl_->pipeline.backProject(input, logits, C, view, knn);
+    if (v == 0) {
+      st.without_pixel = without;
+      if (with_pixel) {
+        with_pixel->resize(cloud.size());
+        for (std::size_t i = 0; i < cloud.size(); ++i) (*with_pixel)[i] = input.image.point_pixel[i].u >= 0;
+      }
+    }
+    if (views == 1) break;
+    if (sum.empty()) sum.assign(cloud.size() * C, 0.0f);
+    for (std::size_t i = 0; i < cloud.size(); ++i) {
+      const float* lp = view.logProbs(i);
+      for (std::size_t c = 0; c < C; ++c) sum[i * C + c] += std::exp(lp[c]);
+    }
+  }
+  if (views > 1) {
+    const float inv = 1.0f / static_cast<float>(views);
+    for (std::size_t i = 0; i < cloud.size(); ++i) {
+      float* lp = cloud.logProbs(i);
+      for (std::size_t c = 0; c < C; ++c) lp[c] = std::log(sum[i * C + c] * inv);
+    }
+  }
+  st.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
   return st;
 }
 

@@ -102,7 +102,12 @@ class LidarSegmenter {
   std::vector<float> forward(const RangeInput& input) const;
   /// Segments a cloud in the sensor frame: every point gets the class log-probabilities of
   /// the network (initLogProbs + back-projection, optionally kNN-refined).
-  LidarSegmentStats segment(core::PointCloud& cloud_L, const KnnConfig& knn = {}) const;
+  /// views > 1: test-time augmentation. The cloud is segmented also as the training's flips
+  /// showed it (2: mirrored in y; 4: and in x, and in both, a half turn), and each point's
+  /// class probabilities are averaged over the views. Throws std::invalid_argument for a
+  /// views other than 1, 2 or 4. with_pixel (if given): per point, whether it had a pixel.
+  LidarSegmentStats segment(core::PointCloud& cloud_L, const KnnConfig& knn = {}, int views = 1,
+                            std::vector<bool>* with_pixel = nullptr) const;
 
   /// Writes the weights and configuration as a semfuse checkpoint (atomically).
   void save(const std::filesystem::path& path) const;

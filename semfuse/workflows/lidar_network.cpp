@@ -121,7 +121,7 @@ eval::IouResult evaluateLidarNetwork(const LidarEvalOptions& o, const core::Labe
   perception::KnnConfig knn;
   knn.enabled = o.knn;
   std::vector<eval::IouResult> res{
-      {o.name, "point-wise", learning::evaluateSegmenter(seg, set, knn, [&](std::size_t d, std::size_t n) { feedback.step(d, n, "segmenting"); })}};
+      {o.name, "point-wise", learning::evaluateSegmenter(seg, set, knn, [&](std::size_t d, std::size_t n) { feedback.step(d, n, "segmenting"); }, o.views)}};
   if (!o.out.empty()) {
     const fs::path out(o.out);
     io::atomicWriteText(out / "iou.md", eval::iouTableMarkdown(res, space));
@@ -162,12 +162,11 @@ SegmentResult segmentScan(const SegmentOptions& o, const core::LabelSpace& space
   const auto seg = perception::loadLidarNetwork(model, scan.projection ? &*scan.projection : nullptr, o.model.norm, o.model.adapt);
   perception::KnnConfig knn;
   knn.enabled = o.knn;
-  const perception::RangeInput ri = seg.pipeline().prepare(cloud);
-  const std::vector<float> logits = seg.forward(ri);
+  const perception::RangeInput ri = seg.pipeline().prepare(cloud);  // the class image's pixels
   const std::size_t C = static_cast<std::size_t>(seg.config().net.classes);
   SegmentResult r;
   r.points = cloud.size();
-  r.without_pixel = seg.pipeline().backProject(ri, logits, C, cloud, knn);
+  r.without_pixel = seg.segment(cloud, knn, o.views).without_pixel;
   const auto pred = cloud.argmaxLabels();
 
   const fs::path dir(o.out);

@@ -62,6 +62,7 @@ struct LidarEvalOptions {
   LidarModelChoice model;
   std::vector<learning::DatasetSource> data;
   bool knn = false;           ///< RangeNet++ kNN refinement of the back-projection
+  int views = 1;              ///< test-time augmentation: LidarSegmenter::segment's views
   std::string name = "model";  ///< the column in the report
   std::string out;            ///< iou.md, iou.csv and metrics.json here (empty: none)
 };
@@ -74,6 +75,7 @@ struct SegmentOptions {
   std::string sequence;                 ///< ... or a sequence's scan
   std::size_t scan = 0;
   bool knn = false;
+  int views = 1;  ///< as LidarEvalOptions
   std::string out;
 };
 /// The network for real scan files (a KITTI .bin, an Ouster pcap): `semfuse segment`'s

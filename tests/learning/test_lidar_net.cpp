@@ -156,6 +156,49 @@ TEST(SalsaNext, SaveLoadAndTorchScriptGiveTheSameOutputs) {
   EXPECT_LT(max_diff, 1e-4);
 }
 
+TEST(SalsaNext, TestTimeViewsAverageTheProbabilitiesOfTheMirroredScans) {
+  const auto seg = LidarSegmenter::create(smallModel(), 7);
+  const core::PointCloud scan = syntheticScan(3);
+  // Each view by itself: the scan mirrored in y (bit 0) and in x (bit 1), as training flips it.
+  std::vector<core::PointCloud> views;
+  for (int v = 0; v < 4; ++v) {
+    core::PointCloud c = scan;
+    for (auto& p : c.positions) p.x() *= (v & 2) ? -1.0f : 1.0f, p.y() *= (v & 1) ? -1.0f : 1.0f;
+    seg.segment(c);
+    views.push_back(std::move(c));
+  }
+  for (const int n : {2, 4}) {
+    core::PointCloud c = scan;
+    std::vector<bool> with_pixel;
+    const perception::LidarSegmentStats st = seg.segment(c, {}, n, &with_pixel);
+    ASSERT_EQ(with_pixel.size(), c.size());
+    const perception::RangeInput in = seg.pipeline().prepare(scan);
+    std::size_t without = 0;
+    for (std::size_t i = 0; i < c.size(); ++i) {
+      EXPECT_EQ(with_pixel[i], in.image.point_pixel[i].u >= 0) << "point " << i;
+      without += !with_pixel[i];
+    }
+    EXPECT_EQ(st.without_pixel, without);
+    double max_diff = 0, max_change = 0;
+    for (std::size_t i = 0; i < c.size(); ++i) {
+      double sum = 0;
+      for (std::size_t k = 0; k < static_cast<std::size_t>(kClasses); ++k) {
+        double mean = 0;
+        for (int v = 0; v < n; ++v) mean += std::exp(static_cast<double>(views[static_cast<std::size_t>(v)].logProbs(i)[k])) / n;
+        const double got = std::exp(static_cast<double>(c.logProbs(i)[k]));
+        max_diff = std::max(max_diff, std::abs(got - mean));
+        max_change = std::max(max_change, std::abs(got - std::exp(static_cast<double>(views[0].logProbs(i)[k]))));
+        sum += got;
+      }
+      ASSERT_NEAR(sum, 1.0, 1e-5) << "point " << i;
+    }
+    EXPECT_LT(max_diff, 1e-5) << n << " views";
+    EXPECT_GT(max_change, 1e-3) << n << " views: the mirrored views must change something";
+  }
+  core::PointCloud c = scan;
+  SEMFUSE_EXPECT_THROW_WITH(seg.segment(c, {}, 3), "views must be 1, 2 or 4, not 3");
+}
+
 TEST(SalsaNext, MalformedCheckpointsNameTheFile) {
   test::TempDir dir;
   SEMFUSE_EXPECT_THROW_WITH(LidarSegmenter::load(dir / "absent.pt"), "absent.pt: no such file");
