@@ -67,7 +67,7 @@ semfuse_add_test(test_pipeline
 semfuse_add_test(test_workflows
   SOURCES workflows/test_workflows.cpp workflows/test_view.cpp
   LIBS semfuse::workflows nlohmann_json::nlohmann_json)
-target_compile_definitions(test_workflows PRIVATE SEMFUSE_CONFIG_DIR="${SEMFUSE_CONFIG_DIR}")
+target_compile_definitions(test_workflows PRIVATE SEMFUSE_CONFIG_DIR="${SEMFUSE_CONFIG_DIR}" SEMFUSE_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
 semfuse_add_test(test_learning
   SOURCES learning/test_lidar_net.cpp learning/test_datasets.cpp learning/test_real_scans.cpp
   LIBS semfuse::learning semfuse::io)
@@ -149,7 +149,8 @@ set_tests_properties(cli.segment PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTU
 add_test(NAME cli.export_torchscript COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> export-torchscript --model run/best.pt --out run/model.ts)
 set_tests_properties(cli.export_torchscript PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_train
                      FIXTURES_SETUP cli_ts PASS_REGULAR_EXPRESSION "wrote run/model.ts")
-add_test(NAME cli.segment_torchscript COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> segment --model run/model.ts --sequence flights/campus-1 --scan 2 --out seg-ts)
+add_test(NAME cli.segment_torchscript COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> segment --model run/model.ts --sequence flights/campus-1 --scan 2
+         --views 4 --out seg-ts)
 set_tests_properties(cli.segment_torchscript PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_ts
                      PASS_REGULAR_EXPRESSION "predicted classes:")
 add_test(NAME cli.train_bad_key COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> train --config ${CMAKE_CURRENT_SOURCE_DIR}/data/train_bad_key.yaml --out bad)
@@ -158,6 +159,9 @@ set_tests_properties(cli.train_bad_key PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR}
 # ctest runs tests side by side: one LibTorch thread each keeps them from stalling each other.
 set_tests_properties(cli.train cli.train_resume cli.eval_lidar_adapted cli.segment cli.export_torchscript
                      cli.segment_torchscript PROPERTIES ENVIRONMENT SEMFUSE_TORCH_THREADS=1)
+add_test(NAME cli.segment_bad_views COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> segment --model run/best.pt --sequence flights/campus-1
+         --views 3 --out seg-bad)
+set_tests_properties(cli.segment_bad_views PROPERTIES PASS_REGULAR_EXPRESSION "--views: 3 not in \\{1,2,4\\}")
 add_test(NAME cli.segment_bad_model COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> segment --model ${CMAKE_CURRENT_SOURCE_DIR}/data/train_tiny.yaml
          --sequence flights/campus-1 --out seg-bad)
 set_tests_properties(cli.segment_bad_model PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_lidar_data
