@@ -56,6 +56,9 @@ void addRealDataCommands(CLI::App& app, const GlobalOptions& global) {
     cmd->add_option("--image-scale", o->image_scale, "the segmenter's input scale: auto, config or a number (as kitti-frame)")->capture_default_str();
     cmd->add_option("--detector", o->detector, "detection model YAML")->capture_default_str();
     cmd->add_option("--min-confidence", o->min_confidence, "label a point where its fused probability reaches this (the paper: 0.8)")->capture_default_str();
+    cmd->add_option("--lidar-model", o->lidar_model,
+                    "self-training: a LiDAR network (checkpoint or TorchScript) labels the points outside the camera where its probability "
+                    "reaches --min-confidence");
     cmd->add_flag("--no-ground-reset", *no_reset, "keep object labels on the ground plane");
     cmd->add_option("--tolerance-scale", o->tolerance_scale, "s of Eq. (5), the box clustering's tolerance")->capture_default_str();
     cmd->callback([o, no_reset, &global] {

@@ -344,18 +344,24 @@ void KittiPseudoLabelOptions::validate() const {
 
 namespace {
 
+std::size_t labelledPoints(const KittiPseudoLabelFrame& f) { return f.labels.labelled + f.outside.labelled - f.ground.reset; }
+
 std::string kittiPseudoLabelReport(const KittiPseudoLabelOptions& o, const KittiPseudoLabelResult& r, const core::LabelSpace& space) {
   std::ostringstream md;
   md << std::fixed << std::setprecision(1);
   md << "# Camera-only pseudo-labels of real KITTI scans (label propagation on real data)\n\n"
      << "- segmentation `" << o.segmenter << "`, detection `" << o.detector << "`, camera-only cloud fusion (s = " << o.tolerance_scale
-     << ")\n- a point is labelled where its fused probability is >= " << o.min_confidence << "; ground reset "
-     << (o.ground_reset ? "on" : "off") << "; points outside the camera stay unlabelled\n\n"
-     << "| scan | frame | points | in the camera | confident | below the threshold | reset on the ground | labelled |\n|---|---|---|---|---|---|---|---|\n";
+     << ")\n- a point is labelled where its fused probability is >= " << std::setprecision(2) << o.min_confidence << std::setprecision(1)
+     << "; ground reset " << (o.ground_reset ? "on" : "off") << "; "
+     << (o.lidar_model.empty() ? std::string("points outside the camera stay unlabelled")
+                               : "points outside the camera labelled by the LiDAR network `" + o.lidar_model +
+                                     "` where its own probability reaches the same threshold (self-training)")
+     << "\n\n| scan | frame | points | in the camera | confident | below the threshold | outside the camera, confident | reset on the ground | labelled |\n"
+     << "|---|---|---|---|---|---|---|---|---|\n";
   for (std::size_t k = 0; k < r.frames.size(); ++k) {
     const KittiPseudoLabelFrame& f = r.frames[k];
     md << "| " << k << " | `" << f.frame << "` | " << f.points << " | " << f.in_camera << " | " << f.labels.labelled << " | "
-       << f.labels.low_confidence << " | " << f.ground.reset << " | " << f.labels.labelled - f.ground.reset << " |\n";
+       << f.labels.low_confidence << " | " << f.outside.labelled << " | " << f.ground.reset << " | " << labelledPoints(f) << " |\n";
   }
   md << "\nPseudo-labelled points per class:\n\n| class |";
   for (std::size_t k = 0; k < r.frames.size(); ++k) md << " scan " << k << " |";
@@ -385,6 +391,15 @@ KittiPseudoLabelResult pseudoLabelKittiFrames(const KittiPseudoLabelOptions& o, 
   const fs::path out(o.out);
   const perception::ImageSegmenter segmenter(perception::loadImageModelConfig(o.segmenter), space);
   const perception::ObjectDetector detector(perception::loadImageModelConfig(o.detector), space);
+  std::optional<perception::LidarSegmenter> lidar;
+  if (!o.lidar_model.empty()) {
+    lidar.emplace(perception::LidarSegmenter::load(o.lidar_model));
+    if (lidar->config().class_names.size() != space.size()) {
+      throw std::invalid_argument("kitti-labelprop: lidar_model '" + o.lidar_model + "' has " +
+                                  std::to_string(lidar->config().class_names.size()) +
+                                  " classes; the label space has " + std::to_string(space.size()));
+    }
+  }
   fs::create_directories(out / "pictures");
   io::KittiSequenceWriter writer(out, o.sequence_id, space);
   KittiPseudoLabelResult r;
@@ -399,6 +414,18 @@ KittiPseudoLabelResult pseudoLabelKittiFrames(const KittiPseudoLabelOptions& o, 
     pf.in_camera = f.fusion.in_any_camera;
     // The single-scan pseudo-labels of Sec. 3.5: argmax where confident, the camera's points only.
     std::vector<core::ClassId> labels = labelprop::pseudoLabelsFromCloud(f.cloud, o.min_confidence, &f.in_camera, &pf.labels);
+    if (lidar) {
+      // Self-training: the network's own distribution where no camera sees the point. Its
+      // labels never overwrite the camera's: on real scans the camera is the better teacher.
+      core::PointCloud own = f.cloud;
+      lidar->segment(own);
+      std::vector<bool> outside(f.in_camera.size());
+      for (std::size_t i = 0; i < outside.size(); ++i) outside[i] = !f.in_camera[i];
+      const std::vector<core::ClassId> more = labelprop::pseudoLabelsFromCloud(own, o.min_confidence, &outside, &pf.outside);
+      for (std::size_t i = 0; i < labels.size(); ++i) {
+        if (outside[i]) labels[i] = more[i];
+      }
+    }
     // The Velodyne frame's z is up (the sensor rides level on the car), as the reset needs.
     if (o.ground_reset) pf.ground = labelprop::groundReset(f.cloud, labels, space, o.ground);
     pf.class_points.assign(space.size(), 0);
@@ -410,7 +437,9 @@ KittiPseudoLabelResult pseudoLabelKittiFrames(const KittiPseudoLabelOptions& o, 
     io::writeImage(out / "pictures" / (std::to_string(k) + "_pseudo_labels.png"),
                    drawCloudLabels(f.image, f.cloud, labels, f.in_camera, *f.camera, f.T_C_V, space));
     std::ostringstream line;
-    line << o.frames[k] << ": " << pf.labels.labelled << " of " << pf.in_camera << " camera points labelled, " << pf.ground.reset
+    line << o.frames[k] << ": " << pf.labels.labelled << " of " << pf.in_camera << " camera points labelled, ";
+    if (lidar) line << pf.outside.labelled << " of " << pf.points - pf.in_camera << " outside the camera by the LiDAR network, ";
+    line << pf.ground.reset
          << " reset on the ground (" << timingLine(f.segmentation) << ")";
     feedback.line(line.str());
     feedback.step(k + 1, o.frames.size(), "pseudo-labelling");
@@ -419,15 +448,15 @@ KittiPseudoLabelResult pseudoLabelKittiFrames(const KittiPseudoLabelOptions& o, 
       if (pf.class_points[c]) classes[space.info(c).name] = pf.class_points[c];
     }
     frames.push_back({{"frame", pf.frame}, {"points", pf.points}, {"in_camera", pf.in_camera}, {"confident", pf.labels.labelled},
-                      {"low_confidence", pf.labels.low_confidence}, {"ground_reset", pf.ground.reset},
-                      {"labelled", pf.labels.labelled - pf.ground.reset}, {"classes", classes}});
+                      {"low_confidence", pf.labels.low_confidence}, {"outside_confident", pf.outside.labelled},
+                      {"ground_reset", pf.ground.reset}, {"labelled", labelledPoints(pf)}, {"classes", classes}});
     r.frames.push_back(std::move(pf));
   }
   writer.finish();
   r.report_md = kittiPseudoLabelReport(o, r, space);
   io::atomicWriteText(out / "kitti_labelprop.md", r.report_md);
   const nlohmann::ordered_json j = {{"segmenter", o.segmenter}, {"image_scale", o.image_scale}, {"detector", o.detector}, {"min_confidence", o.min_confidence},
-                                    {"ground_reset", o.ground_reset}, {"frames", frames}};
+                                    {"lidar_model", o.lidar_model}, {"ground_reset", o.ground_reset}, {"frames", frames}};
   io::atomicWriteText(out / "kitti_labelprop.json", j.dump(2) + "\n");
   return r;
 }

@@ -82,6 +82,11 @@ struct KittiPseudoLabelOptions {
   std::string segmenter = "config/models/espnetv2_s1.0.yaml", detector = "config/models/fastestdet_tiled.yaml";
   std::string image_scale = "config";  ///< as KittiFrameOptions::image_scale
   double min_confidence = 0.8;
+  /// Self-training, a second round of Sec. 3.5 on the real frames: a LiDAR network (say the
+  /// one fine-tuned on the camera-only labels) labels the points outside the camera, where
+  /// its own probability reaches min_confidence; the camera's points keep their camera-only
+  /// labels. Empty: camera-only, the points outside the camera stay unlabelled.
+  std::string lidar_model;
   bool ground_reset = true;
   labelprop::GroundResetConfig ground;
   double tolerance_scale = 6.0;  ///< as KittiFrameOptions
@@ -95,7 +100,9 @@ struct KittiPseudoLabelFrame {
   std::string frame;  ///< as given
   std::size_t points = 0, in_camera = 0;
   labelprop::PseudoLabelStats labels;  ///< over the camera's points; labels.labelled: confident, before the ground reset
-  labelprop::GroundResetStats ground;  ///< ground.reset: confident labels cleared (labelled = labels.labelled - ground.reset)
+  labelprop::PseudoLabelStats outside;  ///< over the points outside the camera, by the LiDAR network (lidar_model only)
+  /// ground.reset: confident labels cleared (labelled = labels.labelled + outside.labelled - ground.reset)
+  labelprop::GroundResetStats ground;
   std::vector<std::size_t> class_points;  ///< pseudo-labelled points per class, after the ground reset
 };
 

@@ -436,5 +436,50 @@ TEST(KittiLabelprop, RealFramesArePseudoLabelledInTheCameraOnly) {
   SEMFUSE_EXPECT_THROW_WITH(pseudoLabelKittiFrames(o, space), "min_confidence must be in (0, 1]");
 }
 
+TEST(KittiLabelprop, SelfTrainingLabelsThePointsOutsideTheCameraByTheNetwork) {
+  SEMFUSE_REQUIRE_SHARED_DATA(data);
+  // A second round on 000003 (a whole turn): the committed network for real scans labels the
+  // points no camera sees; the camera's points keep the camera-only labels.
+  test::TempDir dir;
+  KittiPseudoLabelOptions o;
+  o.frames = {(data / "kitti_object_more" / "000003").string()};
+  o.segmenter = rebasedModelConfig(data, "espnetv2_s1.0.yaml", dir.path());
+  o.detector = rebasedModelConfig(data, "fastestdet_tiled.yaml", dir.path());
+  o.out = (dir.path() / "camera").string();
+  const core::LabelSpace space = core::LabelSpace::semfuse15();
+  const KittiPseudoLabelFrame camera = pseudoLabelKittiFrames(o, space).frames.at(0);
+  o.lidar_model = (std::filesystem::path(SEMFUSE_MODELS_DIR) / "lidar" / "real_labelprop_hdl64" / "best.pt").string();
+  o.out = (dir.path() / "self").string();
+  const KittiPseudoLabelFrame self = pseudoLabelKittiFrames(o, space).frames.at(0);
+  EXPECT_EQ(self.labels.labelled, camera.labels.labelled);
+  EXPECT_EQ(self.labels.low_confidence, camera.labels.low_confidence);
+  EXPECT_EQ(camera.outside.labelled, 0u);
+  const std::size_t outside = self.points - self.in_camera;
+  EXPECT_EQ(self.outside.labelled + self.outside.low_confidence, outside);
+  EXPECT_GT(self.outside.labelled, outside / 10) << "the network is confident on a part of the turn (20 % measured)";
+  EXPECT_LT(self.outside.labelled, outside);
+  const auto read = [&](const char* sub) {
+    return io::readKittiLabels(dir.path() / sub / "sequences" / "00" / "labels" / "000000.label", self.points);
+  };
+  const auto a = read("camera"), b = read("self");
+  std::size_t added = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    if (a[i].semantic != 0) {
+      ASSERT_EQ(b[i].semantic, a[i].semantic) << "point " << i << ": a camera label changed";
+    } else {
+      added += b[i].semantic != 0;
+    }
+  }
+  EXPECT_EQ(added + camera.labels.labelled - camera.ground.reset, self.labels.labelled + self.outside.labelled - self.ground.reset);
+  const auto j = nlohmann::json::parse(io::readTextFile(dir.path() / "self" / "kitti_labelprop.json"));
+  EXPECT_EQ(j.at("frames").at(0).at("outside_confident").get<std::size_t>(), self.outside.labelled);
+  EXPECT_EQ(j.at("lidar_model").get<std::string>(), o.lidar_model);
+  // A network that is not there names its file, before anything is written.
+  o.lidar_model = (dir.path() / "missing.pt").string();
+  o.out = (dir.path() / "bad").string();
+  SEMFUSE_EXPECT_THROW_WITH(pseudoLabelKittiFrames(o, space), "missing.pt");
+  EXPECT_FALSE(std::filesystem::exists(dir.path() / "bad"));
+}
+
 }  // namespace
 }  // namespace semfuse::workflows
