@@ -27,6 +27,8 @@ void LidarModel::validate() const {
   if (!(mixed_pixel_probability >= 0 && mixed_pixel_probability <= 1)) bad("mixed_pixel_probability", "must be in [0, 1]");
   if (!(mixed_pixel_jump_m > 0)) bad("mixed_pixel_jump_m", "must be > 0");
   if (!(remission_incidence_weight >= 0 && remission_incidence_weight <= 1)) bad("remission_incidence_weight", "must be in [0, 1]");
+  if (!(remission_zero_range_m >= 0)) bad("remission_zero_range_m", "must be >= 0 (0: off)");
+  if (!(remission_zero_softness_m > 0)) bad("remission_zero_softness_m", "must be > 0");
 }
 
 LidarModel LidarModel::withRealism() const {
@@ -35,6 +37,10 @@ LidarModel LidarModel::withRealism() const {
   if (m.response == IntensityResponse::kVelodyneRemission) {
     m.remission_step = 0.01;
     m.remission_incidence_weight = 0.2;
+    // Fitted to the real KITTI object frames' scans by range alone (no labels): 24.1 % of the
+    // returns at 30-40 m read 0, 65.3 % at 40-60 m (and 6.4 % at 20-30 m, 89.3 % beyond 60 m).
+    m.remission_zero_range_m = 44.5;
+    m.remission_zero_softness_m = 8.3;
   }
   return m;
 }
@@ -204,7 +210,12 @@ io::RangeScan LidarSimulator::scan(RayCaster& caster, const geometry::Trajectory
         const double r0 = mat.remission >= 0 ? mat.remission : std::pow(rho, 0.7);
         const double w = m.remission_incidence_weight;
         double rem = r0 * ((1.0 - w) + w * cos_i) * (1.0 - 0.3 * std::min(range / 60.0, 1.0)) + 0.03 * noise;
-        if (mat.remission_zero_share > 0 && hashUniform(seed ^ 0x27d4eb2f165667c5ull, key) < mat.remission_zero_share) rem = 0;
+        double zero_share = mat.remission_zero_share;
+        if (m.remission_zero_range_m > 0) {
+          const double far = 1.0 / (1.0 + std::exp(-(range - m.remission_zero_range_m) / m.remission_zero_softness_m));
+          zero_share = 1.0 - (1.0 - zero_share) * (1.0 - far);
+        }
+        if (zero_share > 0 && hashUniform(seed ^ 0x27d4eb2f165667c5ull, key) < zero_share) rem = 0;
         const double stepped = m.remission_step > 0 ? m.remission_step * std::round(rem / m.remission_step) : rem;
         intensity = std::round(std::clamp(stepped, 0.0, 1.0) / m.intensity_scale);
       }

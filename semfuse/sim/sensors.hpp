@@ -48,6 +48,13 @@ struct LidarModel {
   /// (the presets); KITTI's remission varies far less (road at grazing incidence reads 0.25,
   /// walls 0.36: docs/lidar.md).
   double remission_incidence_weight = 1.0;
+  /// Weak returns read 0 (kVelodyneRemission): the share of a surface's returns read as
+  /// exactly 0 grows with range as 1 / (1 + exp(-(r - remission_zero_range_m) / remission_zero_softness_m)),
+  /// on top of the material's own share (Material::remission_zero_share): 1 - (1 - p_material) (1 - p(r)).
+  /// A real HDL-64E reads 0 on 1 % of its returns at 15-20 m, 24 % at 30-40 m, 65 % at 40-60 m
+  /// (docs/lidar.md). 0: off.
+  double remission_zero_range_m = 0.0;
+  double remission_zero_softness_m = 8.3;
   /// Mixed pixels: where a beam's footprint straddles a depth edge (returns of neighbouring
   /// columns more than mixed_pixel_jump_m apart), the farther one comes back from a random
   /// range between the two surfaces with this probability (a single-return sensor averages
@@ -57,8 +64,8 @@ struct LidarModel {
 
   void validate() const;
   /// The model with the sensor effects of a realistic simulation (WorldConfig::lidar_realism):
-  /// mixed pixels at half the depth edges, and for a remission sensor KITTI's 0.01 steps and
-  /// an incidence weight of 0.2.
+  /// mixed pixels at half the depth edges, and for a remission sensor KITTI's 0.01 steps, an
+  /// incidence weight of 0.2 and half the returns read 0 at 44.5 m.
   LidarModel withRealism() const;
   geometry::SphericalProjectionConfig projection() const;
   io::LidarStream stream(const geometry::SE3& T_B_S) const;

@@ -208,14 +208,15 @@ class Builder {
     // their camera pseudo-labels (never SemanticKITTI's labels; docs/lidar.md): the non-zero
     // readings' median is 0.25-0.36 for every class, divided here by the model's incidence
     // and range factors at the class's typical geometry; what differs by class is the share
-    // read as exactly 0 (car paint half its points). Each object varies by +-15 %.
+    // read as exactly 0 within 25 m (car paint half its points; farther, the sensor's range
+    // term, LidarModel::remission_zero_range_m, adds its own). Each object varies by +-15 %.
     struct Remission {
       const char* cls;
       float r0, zero_share;
     };
-    static constexpr Remission kRemission[] = {{"road", 0.32f, 0.08f},     {"sidewalk", 0.34f, 0.01f}, {"building", 0.42f, 0.09f},
-                                               {"barrier", 0.35f, 0.19f},  {"pole", 0.37f, 0.12f},     {"vegetation", 0.40f, 0.14f},
-                                               {"terrain", 0.42f, 0.02f},  {"car", 0.36f, 0.50f},      {"truck", 0.35f, 0.11f}};
+    static constexpr Remission kRemission[] = {{"road", 0.32f, 0.034f},    {"sidewalk", 0.34f, 0.003f}, {"building", 0.42f, 0.044f},
+                                               {"barrier", 0.35f, 0.186f}, {"pole", 0.37f, 0.01f},      {"vegetation", 0.40f, 0.030f},
+                                               {"terrain", 0.42f, 0.001f}, {"car", 0.36f, 0.503f},      {"truck", 0.35f, 0.038f}};
     for (const Remission& r : kRemission) {
       if (cls != r.cls) continue;
       const double jitter = 0.85 + 0.3 * hashUniform(deriveSeed(cfg.seed, 17, instance_id), 0);

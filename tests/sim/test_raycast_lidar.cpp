@@ -231,7 +231,7 @@ TEST(LidarRealism, ABlackCarDropsMoreReturnsThanAWhiteWallAtTheSameRange) {
     EXPECT_LT(a.remission, 0.0f);  // the presets: rho^0.7
     if (real.objects[i].class_id == labelSpace().id("road")) {
       EXPECT_NEAR(b.remission, 0.32f, 0.32f * 0.15f + 1e-6f);
-      EXPECT_EQ(b.remission_zero_share, 0.08f);
+      EXPECT_EQ(b.remission_zero_share, 0.034f);
     }
     if (real.objects[i].class_id != labelSpace().id("car")) continue;
     if (b.color == core::Rgb{22, 22, 22}) black = b.reflectivity;
@@ -396,8 +396,11 @@ TEST(LidarSim, RemissionFallsWithIncidenceAsModelled) {
   const core::PointCloud real_cloud = io::rangeScanToCloud(real_scan, real.stream(geometry::SE3()));
   ASSERT_GT(real_cloud.size(), 10000u);
   std::size_t zeros = 0;
+  double expected_zeros = 0;  // the material's half, and the sensor's range term on top
   worst = 0;
   for (std::size_t i = 0; i < real_cloud.size(); ++i) {
+    const double far = 1.0 / (1.0 + std::exp(-(real_cloud.positions[i].norm() - real.remission_zero_range_m) / real.remission_zero_softness_m));
+    expected_zeros += 1.0 - 0.5 * (1.0 - far);
     if (real_cloud.intensity[i] == 0) {
       ++zeros;
       continue;
@@ -407,7 +410,50 @@ TEST(LidarSim, RemissionFallsWithIncidenceAsModelled) {
     worst = std::max(worst, std::abs(real_cloud.intensity[i] - expected));
   }
   EXPECT_LT(worst, 0.03 * 3.5 + 0.005 + 0.001);
-  EXPECT_NEAR(static_cast<double>(zeros) / real_cloud.size(), 0.5, 0.03);
+  EXPECT_NEAR(static_cast<double>(zeros) / real_cloud.size(), expected_zeros / real_cloud.size(), 0.03);
+}
+
+TEST(LidarRealism, FarReturnsReadZeroAsOftenAsFitted) {
+  // A real HDL-64E reads 0 on a quarter of its returns at 30-40 m and two thirds at 40-60 m,
+  // whatever the surface; lidar_realism's range term: 1 / (1 + exp(-(r - 44.5 m) / 8.3 m)).
+  Material wall;
+  wall.reflectivity = 0.8f;
+  wall.remission = 0.4f;
+  LidarModel m = quietHdl64().withRealism();
+  m.detection_range_m = 1e4;  // every ray that hits comes back: the zeros alone are measured
+  EXPECT_EQ(m.remission_zero_range_m, 44.5);
+  std::vector<double> shares;
+  for (const float x : {15.0f, 50.0f}) {
+    World w;
+    w.objects = {wallAt(1, x, wall)};
+    const io::RangeScan scan = scanOf(w, m, 2.0, 5);
+    std::size_t returns = 0, zeros = 0;
+    double expected = 0;
+    for (std::size_t k = 0; k < scan.instance.size(); ++k) {
+      if (scan.instance[k] != 1) continue;
+      ++returns;
+      zeros += scan.intensity[k] == 0;
+      expected += 1.0 / (1.0 + std::exp(-(scan.range_m[k] - 44.5) / 8.3));
+    }
+    ASSERT_GT(returns, 300u) << x << " m";
+    EXPECT_NEAR(static_cast<double>(zeros) / returns, expected / returns, 0.04) << x << " m";
+    shares.push_back(static_cast<double>(zeros) / returns);
+  }
+  EXPECT_LT(shares[0], 0.06);  // 15 m: 3 %
+  EXPECT_GT(shares[1], 0.55);  // 50 m: 66 %
+  // Without realism no return reads 0 on this surface; a negative range is refused.
+  World w;
+  w.objects = {wallAt(1, 50.0f, wall)};
+  LidarModel plain = quietHdl64();
+  plain.detection_range_m = 1e4;
+  const io::RangeScan scan = scanOf(w, plain, 2.0, 5);
+  for (std::size_t k = 0; k < scan.instance.size(); ++k) {
+    if (scan.instance[k] == 1) {
+      ASSERT_GT(scan.intensity[k], 0) << k;
+    }
+  }
+  m.remission_zero_range_m = -1;
+  SEMFUSE_EXPECT_THROW_WITH(m.validate(), "remission_zero_range_m");
 }
 
 TEST(LidarModel, ValidateNamesTheField) {
