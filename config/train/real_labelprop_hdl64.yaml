@@ -1,26 +1,29 @@
 # Label propagation on real data (paper Sec. 3.5; docs/lidar.md, "Label propagation from real
-# camera images"): the network for real scans (source_hdl64_real) fine-tuned on camera-only
-# pseudo-labels of the four real KITTI object frames in ../shared/data. The committed
+# camera images"): the source network for real scans trained on realistic drives
+# (source_hdl64_realism) fine-tuned on camera-only pseudo-labels of the four real KITTI object
+# frames in ../shared/data, beside its own simulated drives. The committed
 # models/lidar/real_labelprop_hdl64, `semfuse segment`'s default for a real scan file.
-# - Only the real scans: each drawn 100 times an epoch, augmented anew each time (`repeat`).
-#   Simulated drives in the mix held the network back (scripts/real-labelprop.sh, arm
-#   frames-4 against frames-4-real-only).
+# - The real scans, each drawn 25 times an epoch and augmented anew each time (`repeat`),
+#   beside 300 of the simulated drives' scans (the arm frames-4-missing of
+#   scripts/real-labelprop.sh).
 # - 20 % of the draws without their intensity and 20 % without their beams: a real file may
 #   lack either (SemanticKITTI 01's sample has remission 0 and no beam order).
 # - The paper's confidence threshold, 0.8.
 # - No validation set: no real label may choose the checkpoint; the last epoch is kept.
 # This recipe was chosen among the script's arms by holding real frames out and scoring the
-# agreement with their own pseudo-labels, never by the labelled SemanticKITTI scans.
+# agreement with their own pseudo-labels (29.4 % against 17.3 for the real scans alone, which
+# the drives without the realism's far zeros had held back), never by the labelled
+# SemanticKITTI scans (on which it measures 14.9 and 13.8 %, the real scans alone 15.9 and 15.2).
 #   semfuse kitti-labelprop --frames ../shared/data/kitti_object_000008/000008 \
 #       ../shared/data/kitti_object_more/{000001,000003,000005} --out data/kitti-pseudo/c0.8
 #   semfuse train --config config/train/real_labelprop_hdl64.yaml \
-#       --init models/lidar/source_hdl64_real/best.pt --out models/lidar/real_labelprop_hdl64   (3 min)
+#       --init models/lidar/source_hdl64_realism/best.pt --out models/lidar/real_labelprop_hdl64   (4 min)
 model:
   width: 0.25
   dropout: 0.2
   channels: [range, x, y, z, intensity]
 input:
-  # As source_hdl64_real: the simulated HDL-64E's 64 beams, 512 columns.
+  # As source_hdl64_realism: the simulated HDL-64E's 64 beams, 512 columns.
   projection:
     width: 512
     max_range_m: 120
@@ -30,7 +33,8 @@ input:
   intensity: rank
   norm: auto
 train:
-  - {root: data/kitti-pseudo/c0.8, repeat: 100}
+  - {root: data/lidar-realism/source, sequences: ["00", "01", "02", "03", "04"], scans: 300}
+  - {root: data/kitti-pseudo/c0.8, repeat: 25}
 epochs: 5
 batch_size: 8
 optimizer: adam
