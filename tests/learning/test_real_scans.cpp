@@ -3,7 +3,7 @@
 // drives made to transfer: docs/lidar.md, "Real scans"), on the SemanticKITTI scans (a real
 // HDL-64E, the sensor the simulated source domain imitates) and the Ouster frames.
 // Behaviour is asserted (every point gets a distribution, the projected ones from the
-// network); the source model's accuracy is printed and recorded, the real-scan model's has
+// network); the source model's accuracy is printed and recorded, the real-scan models' have
 // floors a little under what docs/lidar.md measures, as has the network fine-tuned on the
 // real KITTI frames' camera pseudo-labels. No model has seen a real LiDAR label.
 #include <gtest/gtest.h>
@@ -26,10 +26,13 @@ const std::filesystem::path kModel = std::filesystem::path(SEMFUSE_MODELS_DIR) /
 // Measured 9.6 % (seq 04, 6 scans) and 10.0 % (seq 01, 1 scan): docs/lidar.md.
 constexpr double kSeq04Floor = 0.08, kSeq01Floor = 0.085;
 const std::filesystem::path kRealModel = std::filesystem::path(SEMFUSE_MODELS_DIR) / "lidar" / "source_hdl64_real" / "best.pt";
-// The same fine-tuned on camera-only pseudo-labels of the four real KITTI object frames
-// (label propagation on real data, segment's default): measured 15.7 % and 16.2 %.
+// The same recipe on drives with the simulator's realism: measured 12.8 % and 13.8 %.
+const std::filesystem::path kRealismModel = std::filesystem::path(SEMFUSE_MODELS_DIR) / "lidar" / "source_hdl64_realism" / "best.pt";
+constexpr double kRealismSeq04Floor = 0.115, kRealismSeq01Floor = 0.125;
+// That one fine-tuned on camera-only pseudo-labels of the four real KITTI object frames beside
+// its drives (label propagation on real data, segment's default): measured 14.9 % and 13.8 %.
 const std::filesystem::path kLabelpropModel = std::filesystem::path(SEMFUSE_MODELS_DIR) / "lidar" / "real_labelprop_hdl64" / "best.pt";
-constexpr double kLabelpropSeq04Floor = 0.14, kLabelpropSeq01Floor = 0.14;
+constexpr double kLabelpropSeq04Floor = 0.135, kLabelpropSeq01Floor = 0.125;
 
 void expectDistributions(const core::PointCloud& c) {
   ASSERT_EQ(c.numClasses(), 15u);
@@ -84,6 +87,8 @@ TEST(RealScans, RealScanModelsOnSemanticKittiAboveTheirFloors) {
     double floor;
   };
   for (const Case& c : {Case{kRealModel, "semantickitti_seq04", kSeq04Floor}, Case{kRealModel, "semantickitti_seq01", kSeq01Floor},
+                        Case{kRealismModel, "semantickitti_seq04", kRealismSeq04Floor},
+                        Case{kRealismModel, "semantickitti_seq01", kRealismSeq01Floor},
                         Case{kLabelpropModel, "semantickitti_seq04", kLabelpropSeq04Floor},
                         Case{kLabelpropModel, "semantickitti_seq01", kLabelpropSeq01Floor}}) {
     ASSERT_TRUE(std::filesystem::exists(c.model)) << c.model << " is committed with the repository";
