@@ -183,7 +183,18 @@ SegmentResult segmentScan(const SegmentOptions& o, const core::LabelSpace& space
   cv::resize(img, img, cv::Size(ri.width, ri.height * scale), 0, 0, cv::INTER_NEAREST);
   r.written = {dir / (stem + "_pred.png"), dir / (stem + "_pred.ply"), dir / (stem + "_pred.json")};
   io::writeImage(r.written[0], img);
-  io::writePly(r.written[1], cloud, &space);
+  {
+    // The PLY holds the network's answer (class, colour, probabilities), never the scan's own
+    // labels; a point outside the network's field of view has no answer: 255, black.
+    core::PointCloud answer = cloud;
+    answer.labels = pred;
+    for (std::size_t i = 0; i < answer.size(); ++i) {
+      if (ri.image.point_pixel[i].u < 0) answer.labels[i] = core::kUnknownClass;
+    }
+    io::CloudColumnsOptions columns;
+    columns.probabilities = true;
+    io::writePly(r.written[1], answer, &space, columns);
+  }
 
   std::vector<std::size_t> hist(C, 0);
   for (std::size_t i = 0; i < cloud.size(); ++i) {

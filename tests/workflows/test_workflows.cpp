@@ -9,9 +9,11 @@
 #include "semfuse/eval/map_eval.hpp"
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/io/kitti.hpp"
+#include "semfuse/io/ply.hpp"
 #include "semfuse/workflows/bag_io.hpp"
 #include "semfuse/workflows/label_propagation.hpp"
 #include "semfuse/workflows/labelprop_experiment.hpp"
+#include "semfuse/workflows/lidar_network.hpp"
 #include "semfuse/workflows/real_data.hpp"
 #include "semfuse/workflows/run_and_evaluate.hpp"
 #include "test_utils/simulated_flight.hpp"
@@ -479,6 +481,50 @@ TEST(KittiLabelprop, SelfTrainingLabelsThePointsOutsideTheCameraByTheNetwork) {
   o.out = (dir.path() / "bad").string();
   SEMFUSE_EXPECT_THROW_WITH(pseudoLabelKittiFrames(o, space), "missing.pt");
   EXPECT_FALSE(std::filesystem::exists(dir.path() / "bad"));
+}
+
+TEST(Segment, ThePlyHoldsTheNetworksAnswerNotTheScansLabels) {
+  SEMFUSE_REQUIRE_SHARED_DATA(data);
+  // A labelled real scan through the default network: the PLY's classes are the network's
+  // argmax with its probabilities, and they disagree with the labels where the IoU says so.
+  test::TempDir dir;
+  SegmentOptions o;
+  o.model.model = (std::filesystem::path(SEMFUSE_MODELS_DIR) / "lidar" / "real_labelprop_hdl64" / "best.pt").string();
+  o.input = (data / "semantickitti_seq04" / "velodyne" / "000000.bin").string();
+  o.labels = (data / "semantickitti_seq04" / "labels" / "000000.label").string();
+  o.out = dir.path().string();
+  const core::LabelSpace space = core::LabelSpace::semfuse15();
+  const SegmentResult r = segmentScan(o, space);
+  ASSERT_TRUE(r.truth.has_value());
+  const auto cols = io::readPlyColumns(dir.path() / "000000_pred.ply");
+  const auto column = [&](const std::string& name) -> const std::vector<double>& {
+    for (const auto& c : cols) {
+      if (c.name == name) return c.values;
+    }
+    throw std::runtime_error("no PLY column " + name);
+  };
+  const auto& label = column("label");
+  std::vector<const std::vector<double>*> prob;
+  for (std::size_t k = 0; k < space.size(); ++k) prob.push_back(&column("prob_" + std::to_string(k)));
+  ASSERT_EQ(label.size(), r.points);
+  const auto truth = io::readKittiLabels(o.labels, r.points);
+  const auto& mapping = space.mapping("semantickitti");
+  eval::ConfusionMatrix cm(space.size());
+  std::size_t unknown = 0;
+  for (std::size_t i = 0; i < label.size(); ++i) {
+    const auto c = static_cast<core::ClassId>(label[i]);
+    if (c == core::kUnknownClass) {
+      ++unknown;
+    } else {
+      // The class is the most probable one.
+      for (std::size_t k = 0; k < space.size(); ++k) ASSERT_GE((*prob[c])[i], (*prob[k])[i]) << "point " << i;
+    }
+    cm.add(mapping.map(truth[i].semantic), c);
+  }
+  EXPECT_EQ(unknown, r.without_pixel);
+  // The same confusion as the one segment reports: the file holds what was scored.
+  EXPECT_NEAR(cm.meanIou(), r.truth->meanIou(), 1e-12);
+  EXPECT_LT(cm.accuracy(), 0.9) << "the labels, not the answer, were written";
 }
 
 }  // namespace
