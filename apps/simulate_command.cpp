@@ -15,6 +15,7 @@ void addSimulateCommand(CLI::App& app, const GlobalOptions& global) {
   cmd->add_flag("--drive", o->drive, "a car drive with the HDL-64E-like LiDAR (source domain) instead of a flight");
   cmd->add_option("--lidar-tilt", o->lidar_tilt_deg, "drives: roll the LiDAR by this many degrees (a tilted sensor, as Paris-CARLA-3D's)")
       ->capture_default_str()->check(CLI::Range(-90.0, 90.0));
+  cmd->add_option("--lane-offset", o->lane_offset_m, "drives: metres right of the road's centre line (default 2; within the world's half road width)");
   cmd->add_option("--duration", o->duration_s, "seconds")->capture_default_str()->check(CLI::Range(0.2, 3600.0));
   cmd->add_option("--lidar-columns", o->lidar_columns, "OS0 columns: 512, 1024 or 2048")->capture_default_str()->check(CLI::IsMember({512, 1024, 2048}));
   cmd->add_option("--out", o->out, "output folder")->required();

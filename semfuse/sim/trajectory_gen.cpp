@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
+#include <string>
 
 #include "semfuse/sim/random.hpp"
 
@@ -21,6 +23,7 @@ void DriveConfig::validate() const {
   if (!(duration_s > 0 && duration_s <= kMaxTrajectoryDurationS)) bad("duration_s", "must be in (0, 86400]");
   if (!(rate_hz >= 10 && rate_hz <= 1000)) bad("rate_hz", "must be in [10, 1000]");
   if (!(speed_mps > 0 && speed_mps <= 40)) bad("speed_mps", "must be in (0, 40]");
+  if (!std::isfinite(lane_offset_m)) bad("lane_offset_m", "must be finite");
 }
 
 namespace {
@@ -70,12 +73,27 @@ std::vector<Vector2d> streetRoute(const World& w, double length_m, double offset
       pts.emplace_back(c.x() + rx * std::cos(a), c.y() + ry * std::sin(a));
     }
   }
-  // Offset to the right of travel on each straight segment.
+  // Offset to the right of travel on each straight segment: a corner goes to where the two
+  // segments' offset lines meet (the miter), so that every straight keeps its lane; a U-turn
+  // at the grid's edge crosses to the other lane there.
+  const auto right = [&](std::size_t k) {  // normal of segment k -> k + 1
+    const Vector2d dir = (pts[k + 1] - pts[k]).normalized();
+    return Vector2d(dir.y(), -dir.x());
+  };
   std::vector<Vector2d> out;
-  for (std::size_t k = 0; k < pts.size(); ++k) {
-    const Vector2d dir = (k + 1 < pts.size() ? pts[k + 1] - pts[k] : pts[k] - pts[k - 1]).normalized();
-    out.push_back(pts[k] + offset_m * Vector2d(dir.y(), -dir.x()));
+  if (pts.size() < 2) return pts;
+  out.push_back(pts.front() + offset_m * right(0));
+  for (std::size_t k = 1; k + 1 < pts.size(); ++k) {
+    const Vector2d a = right(k - 1), b = right(k);
+    const double d = 1.0 + a.dot(b);
+    if (d > 1e-6) {
+      out.push_back(pts[k] + offset_m * (a + b) / d);
+    } else {
+      out.push_back(pts[k] + offset_m * a);
+      out.push_back(pts[k] + offset_m * b);
+    }
   }
+  out.push_back(pts.back() + offset_m * right(pts.size() - 2));
   return out;
 }
 
@@ -159,6 +177,13 @@ geometry::Trajectory generateFlight(const World& w, const FlightConfig& c) {
 
 geometry::Trajectory generateDrive(const World& w, const DriveConfig& c) {
   c.validate();
+  // The lane must lie on the road: a wider road (WorldConfig::road_width_m) gives room for
+  // the outer lanes a real car drives in, and with them road on both sides of the sensor.
+  if (!(std::abs(c.lane_offset_m) < 0.5 * w.road_width_m)) {
+    char why[128];
+    std::snprintf(why, sizeof why, "DriveConfig.lane_offset_m: %.2f m is off the %.1f m wide road", c.lane_offset_m, w.road_width_m);
+    throw std::invalid_argument(why);
+  }
   Rng rng(deriveSeed(c.seed, 13, w.seed));
   const Path path = makePath(w, c.speed_mps * c.duration_s, c.lane_offset_m, rng, 8.0);
   geometry::Trajectory traj;

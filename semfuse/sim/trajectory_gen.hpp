@@ -25,7 +25,7 @@ struct DriveConfig {
   double duration_s = 30.0;
   double rate_hz = 100.0;
   double speed_mps = 8.0;
-  double lane_offset_m = 2.0;  ///< right of the centre line
+  double lane_offset_m = 2.0;  ///< right of the centre line; within the road's half width
   std::uint64_t seed = 1;
   void validate() const;
 };

@@ -39,6 +39,10 @@ sim::SimulationConfig simulationConfig(const SimulateOptions& o) {
     // Rolled about the driving direction: one side's scan lines sweep the facades to the top.
     cfg.rig.T_B_L = cfg.rig.T_B_L * geometry::SE3::fromYawPitchRoll(0, 0, o.lidar_tilt_deg * M_PI / 180.0, Eigen::Vector3d::Zero());
   }
+  if (o.lane_offset_m) {
+    if (!o.drive) throw std::invalid_argument("--lane-offset is for drives (--drive)");
+    cfg.drive_config.lane_offset_m = *o.lane_offset_m;
+  }
   cfg.ground_truth_map = !o.no_gt_map;
   cfg.rgb_jpeg_quality = o.rgb_png ? 0 : o.rgb_jpeg_quality;
   cfg.noise_seed = sim::deriveSeed(cfg.world.seed, 7, traj_seed);

@@ -4,6 +4,7 @@
 /// stand in for the image CNNs measured against the ground truth.
 
 #include <cstdint>
+#include <optional>
 #include <string>
 
 #include "semfuse/core/label_space.hpp"
@@ -26,6 +27,7 @@ struct SimulateOptions {
   bool rgb_png = false;
   std::size_t eval_stride = 10;    ///< the error models are measured on every n-th camera frame
   double lidar_tilt_deg = 0;  ///< drives: the LiDAR rolled about the driving direction (Paris-CARLA-3D's tilted sensor)
+  std::optional<double> lane_offset_m;  ///< drives: right of the centre line (sim::DriveConfig's 2 m when unset)
 };
 
 /// The simulator's settings for these options (what `semfuse simulate` and `semfuse soak` fly).

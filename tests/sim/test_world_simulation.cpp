@@ -157,6 +157,32 @@ TEST(TrajectoryGen, FlightsStayInTheEnvelopeAndDrivesOnTheRoad) {
   }
 }
 
+TEST(TrajectoryGen, ADriveOnAWideRoadKeepsItsOuterLane) {
+  // A 16 m road and a lane 6 m right of the centre: the car keeps 6 m from the centre line
+  // on the straights; a lane off the road is named, with the road's width.
+  WorldConfig c = presetWorldConfig("campus", 2);
+  c.road_width_m = 16;
+  const World w = generateWorld(c, space());
+  DriveConfig d;
+  d.duration_s = 20;
+  d.lane_offset_m = 6;
+  std::vector<double> offsets;
+  const geometry::Trajectory drive = generateDrive(w, d);
+  for (const auto& s : drive.samples()) {
+    double dist = 1e9;
+    for (double x : w.street_x_m) dist = std::min(dist, std::abs(s.T_W_B.translation().x() - x));
+    for (double y : w.street_y_m) dist = std::min(dist, std::abs(s.T_W_B.translation().y() - y));
+    ASSERT_LT(dist, 0.5 * w.road_width_m);
+    offsets.push_back(dist);
+  }
+  std::nth_element(offsets.begin(), offsets.begin() + offsets.size() / 2, offsets.end());
+  EXPECT_NEAR(offsets[offsets.size() / 2], 6.0, 0.3);
+  d.lane_offset_m = 8.5;
+  SEMFUSE_EXPECT_THROW_WITH(generateDrive(w, d), "off the 16.0");
+  d.lane_offset_m = std::nan("");
+  SEMFUSE_EXPECT_THROW_WITH(generateDrive(w, d), "lane_offset_m: must be finite");
+}
+
 TEST(GroundTruth, VoxelMapLabelsTheStaticWorld) {
   World w;
   WorldObject ground;
