@@ -10,7 +10,11 @@
 # (the presets label them vegetation), GROUND_RELIEF=true gives the ground curbs and uneven
 # grass and terrain (the presets' is flat): with both, the data of the network for real scans.
 # LIDAR_REALISM=true adds WorldConfig::lidar_realism (foliage, glass, paint, mixed pixels,
-# remission steps).
+# remission steps). VARIED_ROADS=true gives each drive's world its own road and sidewalk widths
+# (roads 8 to 20 m: two lanes to a highway's four and shoulders; sidewalks 1 to 4 m) and the car
+# a lane on it (2 to 7 m right of the centre line), where the presets' roads are all 8 m with
+# 3 m sidewalks and the car 2 m right: a network that has only seen those calls the far lanes
+# of a wider real road sidewalk.
 # Deterministic: the same command writes the same data. full: ~9 GB, a few minutes.
 set -euo pipefail
 out=${1:-data/lidar}
@@ -24,25 +28,28 @@ esac
 [ -x "$semfuse" ] || { echo "make-lidar-data: $semfuse not built (run make build)" >&2; exit 2; }
 mkdir -p "$out/sim"
 
-grass=${GRASS_CLASS:-vegetation} relief=${GROUND_RELIEF:-false} realism=${LIDAR_REALISM:-false}
-world() {  # preset seed: the preset's name, or a world file with the grass class, relief and realism
-  if [ "$grass" = vegetation ] && [ "$relief" = false ] && [ "$realism" = false ]; then echo "$1"; return; fi
+grass=${GRASS_CLASS:-vegetation} relief=${GROUND_RELIEF:-false} realism=${LIDAR_REALISM:-false} roads=${VARIED_ROADS:-false}
+case "$roads" in true|false) ;; *) echo "make-lidar-data: VARIED_ROADS '$roads' is not true or false" >&2; exit 2 ;; esac
+world() {  # preset seed [road sidewalk]: the preset's name, or a world file with the grass class, relief, realism, widths
+  if [ "$grass" = vegetation ] && [ "$relief" = false ] && [ "$realism" = false ] && [ -z "${3:-}" ]; then echo "$1"; return; fi
   mkdir -p "$out/worlds"
   printf 'preset: %s\nseed: %s\ngrass_class: %s\nground_relief: %s\nlidar_realism: %s\n' "$1" "$2" "$grass" "$relief" "$realism" > "$out/worlds/$1-$2.yaml"
+  [ -z "${3:-}" ] || printf 'road_width_m: %s\nsidewalk_width_m: %s\n' "$3" "$4" >> "$out/worlds/$1-$2.yaml"
   echo "$out/worlds/$1-$2.yaml"
 }
-drive() {  # world seed duration id
-  local seq="$out/sim/drive-$1-$2"
-  [ -f "$seq/sequence.yaml" ] || "$semfuse" --log-level warn simulate --world "$(world "$1" "$2")" --seed "$2" --drive \
-      --duration "$3" --no-gt-map --out "$seq"
+drive() {  # world seed duration id road-width sidewalk-width lane-offset (the last three with VARIED_ROADS=true)
+  local seq="$out/sim/drive-$1-$2" widths=() lane=()
+  if [ "$roads" = true ]; then widths=("$5" "$6"); lane=(--lane-offset "$7"); fi
+  [ -f "$seq/sequence.yaml" ] || "$semfuse" --log-level warn simulate --world "$(world "$1" "$2" "${widths[@]}")" --seed "$2" --drive \
+      "${lane[@]}" --duration "$3" --no-gt-map --out "$seq"
   "$semfuse" --log-level warn export-kitti --sequence "$seq" --out "$out/source" --id "$4"
 }
-drive campus 2 "$drive_s" 00
-drive campus 3 "$drive_s" 01
-drive campus 4 "$drive_s" 02
-drive disaster 2 "$drive_s" 03
-drive disaster 3 "$drive_s" 04
-drive campus 5 "$val_s" 05
+drive campus 2 "$drive_s" 00 8 3 2
+drive campus 3 "$drive_s" 01 14 2 4.5
+drive campus 4 "$drive_s" 02 20 4 7
+drive disaster 2 "$drive_s" 03 12 1 3
+drive disaster 3 "$drive_s" 04 17 1.5 5.5
+drive campus 5 "$val_s" 05 11 2.5 3.5
 
 flight() {  # world seed
   local seq="$out/flights/$1-$2"

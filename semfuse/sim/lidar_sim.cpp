@@ -94,6 +94,29 @@ LidarModel LidarModel::hdl64e() {
 
 namespace {
 
+/// A smooth random field of unit variance over the world: standard normal values on the
+/// corners of a lattice of `cell_m`, interpolated trilinearly. A linear blend of two corners
+/// keeps E[(1-t)^2 + t^2] = 2/3 of the variance for t uniform, trilinear (2/3)^3, hence the
+/// factor (3/2)^(3/2).
+double smoothField(std::uint64_t seed, const Eigen::Vector3f& p, double cell_m) {
+  const Eigen::Vector3d q = p.cast<double>() / cell_m;
+  const Eigen::Vector3d f = q.array().floor();
+  const Eigen::Vector3d t = q - f;
+  const auto corner = [&](int dx, int dy, int dz) {
+    const auto idx = [](double v, int d) { return static_cast<std::uint64_t>(static_cast<std::int64_t>(v) + d + (1 << 20)) & 0x1fffff; };
+    return hashNormal(seed, (idx(f.x(), dx) << 42) | (idx(f.y(), dy) << 21) | idx(f.z(), dz));
+  };
+  double v = 0;
+  for (int dz = 0; dz < 2; ++dz) {
+    for (int dy = 0; dy < 2; ++dy) {
+      for (int dx = 0; dx < 2; ++dx) {
+        v += corner(dx, dy, dz) * (dx ? t.x() : 1 - t.x()) * (dy ? t.y() : 1 - t.y()) * (dz ? t.z() : 1 - t.z());
+      }
+    }
+  }
+  return v * std::pow(1.5, 1.5);
+}
+
 /// LidarModel::mixed_pixel_probability: at each depth edge between neighbouring columns of a
 /// row, the farther return moves to a range between the two surfaces. Decided on the ranges
 /// as cast (a copy), so that one mixed pixel does not make the next edge.
@@ -207,7 +230,15 @@ io::RangeScan LidarSimulator::scan(RayCaster& caster, const geometry::Trajectory
         intensity = 255.0 * rho * (0.6 + 0.4 * cos_i) * (1.0 + 0.05 * noise);
         intensity = std::clamp(std::round(intensity), 1.0, 255.0);
       } else {
-        const double r0 = mat.remission >= 0 ? mat.remission : std::pow(rho, 0.7);
+        double r0 = mat.remission >= 0 ? mat.remission : std::pow(rho, 0.7);
+        if (mat.remission_variation > 0) {
+          // Log-normal about the surface's value: half the variance a patch field fixed in
+          // the world (the same asphalt reads the same from every scan), half per return.
+          const Eigen::Vector3f hit_W = rays[ri].origin_W + h.distance * rays[ri].direction_W;
+          const double z = std::sqrt(0.5) * (smoothField(deriveSeed(world.seed, 23, 0), hit_W, kRemissionPatchM) +
+                                             hashNormal(seed ^ 0x632be59bd9b4e019ull, key));
+          r0 *= std::exp(mat.remission_variation * z);
+        }
         const double w = m.remission_incidence_weight;
         double rem = r0 * ((1.0 - w) + w * cos_i) * (1.0 - 0.3 * std::min(range / 60.0, 1.0)) + 0.03 * noise;
         double zero_share = mat.remission_zero_share;

@@ -34,9 +34,17 @@ struct Material {
   /// Share of its returns whose remission reads 0: car paint mirrors most of the beam away
   /// and the weak diffuse echo falls below the sensor's remission floor.
   float remission_zero_share = 0.0f;
+  /// Standard deviation of the log of the remission over the surface: worn wheel tracks,
+  /// patched asphalt, wet and dry, paint and glass on a car. Half of its variance in patches
+  /// (a smooth field of kRemissionPatchM cells, fixed in the world), half from return to
+  /// return; the median stays `remission`. 0: every return reads the surface's one value.
+  float remission_variation = 0.0f;
   float temperature_K = 293.0f;     ///< surface temperature in shade
   float sun_heating_K = 0.0f;       ///< extra temperature when facing the sun
 };
+
+/// Cell size of Material::remission_variation's patches.
+inline constexpr double kRemissionPatchM = 2.0;
 
 /// Whether a surface point of a kFacade material lies in one of its windows (one per 3 m
 /// along the wall and 3.2 m storey, above the ground floor's first 0.8 m); walls only.

@@ -210,18 +210,26 @@ class Builder {
     // and range factors at the class's typical geometry; what differs by class is the share
     // read as exactly 0 within 25 m (car paint half its points; farther, the sensor's range
     // term, LidarModel::remission_zero_range_m, adds its own). Each object varies by +-15 %.
+    // Over a surface the real readings spread far more than one value and the incidence and
+    // range terms give: the interquartile range of the non-zero readings at 5-20 m, over the
+    // median, is 0.46 on road, 0.37 sidewalk, 0.33 building, 0.50 vegetation, 0.26 terrain
+    // and 0.78 car on those frames, 0.17-0.24 in the simulator without more. `variation` is
+    // the log-normal spread that makes up the difference (IQR / median = 1.35 sigma); barrier,
+    // pole and truck, too few on the frames to measure, take 0.25.
     struct Remission {
       const char* cls;
-      float r0, zero_share;
+      float r0, zero_share, variation;
     };
-    static constexpr Remission kRemission[] = {{"road", 0.32f, 0.034f},    {"sidewalk", 0.34f, 0.003f}, {"building", 0.42f, 0.044f},
-                                               {"barrier", 0.35f, 0.186f}, {"pole", 0.37f, 0.01f},      {"vegetation", 0.40f, 0.030f},
-                                               {"terrain", 0.42f, 0.001f}, {"car", 0.36f, 0.503f},      {"truck", 0.35f, 0.038f}};
+    static constexpr Remission kRemission[] = {
+        {"road", 0.32f, 0.034f, 0.32f},    {"sidewalk", 0.34f, 0.003f, 0.24f},   {"building", 0.42f, 0.044f, 0.17f},
+        {"barrier", 0.35f, 0.186f, 0.25f}, {"pole", 0.37f, 0.01f, 0.25f},        {"vegetation", 0.40f, 0.030f, 0.34f},
+        {"terrain", 0.42f, 0.001f, 0.14f}, {"car", 0.36f, 0.503f, 0.56f},        {"truck", 0.35f, 0.038f, 0.25f}};
     for (const Remission& r : kRemission) {
       if (cls != r.cls) continue;
       const double jitter = 0.85 + 0.3 * hashUniform(deriveSeed(cfg.seed, 17, instance_id), 0);
       m.remission = static_cast<float>(r.r0 * jitter);
       m.remission_zero_share = r.zero_share;
+      m.remission_variation = r.variation;
     }
   }
 

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <array>
+
 #include <cmath>
 
 #include "semfuse/io/sequence.hpp"
@@ -454,6 +456,48 @@ TEST(LidarRealism, FarReturnsReadZeroAsOftenAsFitted) {
   }
   m.remission_zero_range_m = -1;
   SEMFUSE_EXPECT_THROW_WITH(m.validate(), "remission_zero_range_m");
+}
+
+TEST(LidarRealism, RemissionSpreadsOverASurfaceHalfInPatchesFixedInTheWorld) {
+  // Material::remission_variation 0.3: the log of the readings on a wall spreads by 0.3
+  // about the surface's value; half its variance is the world's patch field, which two scans
+  // with different noise share, half changes from return to return.
+  Material wall;
+  wall.reflectivity = 0.8f;
+  wall.remission = 0.4f;
+  LidarModel m = quietHdl64();
+  m.detection_range_m = 1e4;
+  const auto readings = [&](float variation, std::uint64_t seed) {
+    wall.remission_variation = variation;
+    World w;
+    w.seed = 7;
+    w.objects = {wallAt(1, 10, wall)};
+    const io::RangeScan scan = scanOf(w, m, 2.0, seed);
+    std::vector<double> logs(scan.instance.size(), std::nan(""));
+    for (std::size_t k = 0; k < scan.instance.size(); ++k) {
+      // Within 11 m of the sensor: the wall's face seen within 25 deg of its normal.
+      if (scan.instance[k] == 1 && scan.intensity[k] > 0 && scan.range_m[k] < 11) logs[k] = std::log(scan.intensity[k] * m.intensity_scale);
+    }
+    return logs;
+  };
+  const auto moments = [](const std::vector<double>& a, const std::vector<double>& b) {
+    double n = 0, sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
+    for (std::size_t k = 0; k < a.size(); ++k) {
+      if (std::isnan(a[k]) || std::isnan(b[k])) continue;
+      n += 1, sa += a[k], sb += b[k], saa += a[k] * a[k], sbb += b[k] * b[k], sab += a[k] * b[k];
+    }
+    const double va = saa / n - sa * sa / n / n, vb = sbb / n - sb * sb / n / n;
+    return std::array<double, 4>{n, std::sqrt(va), std::exp(sa / n), (sab / n - sa * sb / n / n) / std::sqrt(va * vb)};
+  };
+  const auto a = readings(0.3f, 1), b = readings(0.3f, 2);
+  const auto [n, sd, median, corr] = moments(a, b);
+  ASSERT_GT(n, 5000);
+  EXPECT_NEAR(sd, 0.3, 0.04);  // with the 0.03 reading noise: 0.31
+  EXPECT_NEAR(corr, 0.5, 0.1) << "the patch half is the same in both scans";
+  const auto plain = readings(0.0f, 1);
+  const auto [n0, sd0, median0, corr0] = moments(plain, plain);
+  EXPECT_LT(sd0, 0.12);
+  EXPECT_NEAR(median / median0, 1.0, 0.06) << "the surface's value stays the median";
 }
 
 TEST(LidarModel, ValidateNamesTheField) {
