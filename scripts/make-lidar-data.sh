@@ -10,7 +10,8 @@
 # (the presets label them vegetation), GROUND_RELIEF=true gives the ground curbs and uneven
 # grass and terrain (the presets' is flat): with both, the data of the network for real scans.
 # LIDAR_REALISM=true adds WorldConfig::lidar_realism (foliage, glass, paint, mixed pixels,
-# remission steps). VARIED_ROADS=true gives each drive's world its own road and sidewalk widths
+# remission steps); with it, REMISSION_VARIATION=true adds WorldConfig::remission_variation
+# (the remission spread over each surface as on the real frames). VARIED_ROADS=true gives each drive's world its own road and sidewalk widths
 # (roads 8 to 20 m: two lanes to a highway's four and shoulders; sidewalks 1 to 4 m) and the car
 # a lane on it (2 to 7 m right of the centre line), where the presets' roads are all 8 m with
 # 3 m sidewalks and the car 2 m right: a network that has only seen those calls the far lanes
@@ -29,11 +30,15 @@ esac
 mkdir -p "$out/sim"
 
 grass=${GRASS_CLASS:-vegetation} relief=${GROUND_RELIEF:-false} realism=${LIDAR_REALISM:-false} roads=${VARIED_ROADS:-false}
+variation=${REMISSION_VARIATION:-false}
 case "$roads" in true|false) ;; *) echo "make-lidar-data: VARIED_ROADS '$roads' is not true or false" >&2; exit 2 ;; esac
 world() {  # preset seed [road sidewalk]: the preset's name, or a world file with the grass class, relief, realism, widths
-  if [ "$grass" = vegetation ] && [ "$relief" = false ] && [ "$realism" = false ] && [ -z "${3:-}" ]; then echo "$1"; return; fi
+  if [ "$grass" = vegetation ] && [ "$relief" = false ] && [ "$realism" = false ] && [ "$variation" = false ] && [ -z "${3:-}" ]; then
+    echo "$1"; return
+  fi
   mkdir -p "$out/worlds"
   printf 'preset: %s\nseed: %s\ngrass_class: %s\nground_relief: %s\nlidar_realism: %s\n' "$1" "$2" "$grass" "$relief" "$realism" > "$out/worlds/$1-$2.yaml"
+  [ "$variation" = false ] || printf 'remission_variation: %s\n' "$variation" >> "$out/worlds/$1-$2.yaml"
   [ -z "${3:-}" ] || printf 'road_width_m: %s\nsidewalk_width_m: %s\n' "$3" "$4" >> "$out/worlds/$1-$2.yaml"
   echo "$out/worlds/$1-$2.yaml"
 }

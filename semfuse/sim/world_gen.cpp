@@ -25,6 +25,7 @@ void WorldConfig::validate() const {
   if (!(size_m >= 60 && size_m <= 2000)) bad("size_m", "must be in [60, 2000]");
   if (!(block_m >= 30 && block_m <= size_m)) bad("block_m", "must be in [30, size_m]");
   if (!(road_width_m >= 4 && road_width_m <= 20)) bad("road_width_m", "must be in [4, 20]");
+  if (remission_variation && !lidar_realism) bad("remission_variation", "needs lidar_realism");
   if (!(sidewalk_width_m >= 1 && sidewalk_width_m <= 6)) bad("sidewalk_width_m", "must be in [1, 6]");
   if (!(ground_cell_m >= 0.25 && ground_cell_m <= 4)) bad("ground_cell_m", "must be in [0.25, 4]");
   for (const auto& [name, v] : {std::pair<const char*, int>{"persons", persons}, {"moving_cars", moving_cars},
@@ -86,6 +87,8 @@ WorldConfig worldConfigFromYaml(const std::string& text, const std::string& sour
         c.ground_relief = kv.second.as<bool>();
       } else if (key == "lidar_realism") {
         c.lidar_realism = kv.second.as<bool>();
+      } else if (key == "remission_variation") {
+        c.remission_variation = kv.second.as<bool>();
       } else if (auto r = reals.find(key); r != reals.end()) {
         *r->second = kv.second.as<double>();
       } else if (auto i = ints.find(key); i != ints.end()) {
@@ -215,7 +218,8 @@ class Builder {
     // median, is 0.46 on road, 0.37 sidewalk, 0.33 building, 0.50 vegetation, 0.26 terrain
     // and 0.78 car on those frames, 0.17-0.24 in the simulator without more. `variation` is
     // the log-normal spread that makes up the difference (IQR / median = 1.35 sigma); barrier,
-    // pole and truck, too few on the frames to measure, take 0.25.
+    // pole and truck, too few on the frames to measure, take 0.25. Only with
+    // WorldConfig::remission_variation.
     struct Remission {
       const char* cls;
       float r0, zero_share, variation;
@@ -229,7 +233,7 @@ class Builder {
       const double jitter = 0.85 + 0.3 * hashUniform(deriveSeed(cfg.seed, 17, instance_id), 0);
       m.remission = static_cast<float>(r.r0 * jitter);
       m.remission_zero_share = r.zero_share;
-      m.remission_variation = r.variation;
+      if (cfg.remission_variation) m.remission_variation = r.variation;
     }
   }
 

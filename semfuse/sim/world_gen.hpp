@@ -41,6 +41,10 @@ struct WorldConfig {
   /// (Material::remission, remission_zero_share), and on the sensor mixed pixels at depth
   /// edges and the remission's steps (LidarModel::withRealism).
   bool lidar_realism = false;
+  /// With lidar_realism: the remission varies over each surface as on the real frames
+  /// (Material::remission_variation). Off by default: measured, it did not help the network
+  /// for real scans (docs/lidar.md).
+  bool remission_variation = false;
   /// Throws std::invalid_argument naming the field.
   void validate() const;
 };

@@ -116,6 +116,27 @@ TEST(WorldGen, GroundReliefRaisesCurbsAndRoughensTerrain) {
   EXPECT_TRUE(worldConfigFromYaml("ground_relief: true\n", "w.yaml").ground_relief);
 }
 
+TEST(WorldGen, RemissionVariationIsAnOptionOfTheRealism) {
+  // Off in lidar_realism unless asked; on, the road's readings spread by 0.32 (log) and a
+  // car's by 0.56; without lidar_realism it is refused.
+  WorldConfig cfg = presetWorldConfig("campus", 4);
+  cfg.size_m = 120;
+  cfg.lidar_realism = true;
+  const auto spread = [](const World& w, core::ClassId c) {
+    for (const auto& o : w.objects)
+      if (o.class_id == c) return o.material.remission_variation;
+    return -1.0f;
+  };
+  const World plain = generateWorld(cfg, space());
+  EXPECT_EQ(spread(plain, space().id("road")), 0.0f);
+  cfg.remission_variation = true;
+  const World varied = generateWorld(cfg, space());
+  EXPECT_FLOAT_EQ(spread(varied, space().id("road")), 0.32f);
+  EXPECT_FLOAT_EQ(spread(varied, space().id("car")), 0.56f);
+  EXPECT_TRUE(worldConfigFromYaml("lidar_realism: true\nremission_variation: true\n", "w.yaml").remission_variation);
+  SEMFUSE_EXPECT_THROW_WITH(worldConfigFromYaml("remission_variation: true\n", "w.yaml"), "remission_variation: needs lidar_realism");
+}
+
 TEST(WorldGen, BadWorldFilesNameTheField) {
   SEMFUSE_EXPECT_THROW_WITH(worldConfigFromYaml("preset: city\n", "w.yaml"), "preset");
   SEMFUSE_EXPECT_THROW_WITH(worldConfigFromYaml("preset: campus\nsize_m: 10\n", "w.yaml"), "size_m");
