@@ -6,6 +6,8 @@
 # "Simulator realism, measured"). On the real SemanticKITTI scans 12.8 % (04) and 13.8 % (01)
 # mIoU against source_hdl64_real's 9.6 and 10.0, without a real label.
 # Data: GRASS_CLASS=terrain GROUND_RELIEF=true LIDAR_REALISM=true scripts/make-lidar-data.sh data/lidar-realism
+# (the committed weights were trained on drives made before the lane fix of December 25; the
+# script now makes other drives, on which this recipe measured 12.5 / 10.6 %: docs/lidar.md)
 #   semfuse train --config config/train/source_hdl64_realism.yaml --out models/lidar/source_hdl64_realism   (9.5 min)
 model:
   width: 0.25
