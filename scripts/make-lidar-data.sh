@@ -11,11 +11,11 @@
 # grass and terrain (the presets' is flat): with both, the data of the network for real scans.
 # LIDAR_REALISM=true adds WorldConfig::lidar_realism (foliage, glass, paint, mixed pixels,
 # remission steps); with it, REMISSION_VARIATION=true adds WorldConfig::remission_variation
-# (the remission spread over each surface as on the real frames). VARIED_ROADS=true gives each drive's world its own road and sidewalk widths
-# (roads 8 to 20 m: two lanes to a highway's four and shoulders; sidewalks 1 to 4 m) and the car
-# a lane on it (2 to 7 m right of the centre line), where the presets' roads are all 8 m with
-# 3 m sidewalks and the car 2 m right: a network that has only seen those calls the far lanes
-# of a wider real road sidewalk.
+# (the remission spread over each surface as on the real frames).
+# VARIED_ROADS=true gives each drive's world its own road and sidewalk widths (roads 8 to
+# 20 m: two lanes to a highway's four and shoulders; sidewalks 1 to 4 m) and the car a lane on
+# it (2 to 7 m right of the centre line), where the presets' roads are all 8 m with 3 m
+# sidewalks and the car 2 m right. Both measured on the real scans and not kept (docs/lidar.md).
 # Deterministic: the same command writes the same data. full: ~9 GB, a few minutes.
 set -euo pipefail
 out=${1:-data/lidar}
@@ -27,11 +27,12 @@ case "$size" in
   *) echo "make-lidar-data: size '$size' is not full or tiny" >&2; exit 2 ;;
 esac
 [ -x "$semfuse" ] || { echo "make-lidar-data: $semfuse not built (run make build)" >&2; exit 2; }
-mkdir -p "$out/sim"
-
 grass=${GRASS_CLASS:-vegetation} relief=${GROUND_RELIEF:-false} realism=${LIDAR_REALISM:-false} roads=${VARIED_ROADS:-false}
 variation=${REMISSION_VARIATION:-false}
-case "$roads" in true|false) ;; *) echo "make-lidar-data: VARIED_ROADS '$roads' is not true or false" >&2; exit 2 ;; esac
+for flag in "VARIED_ROADS=$roads" "REMISSION_VARIATION=$variation"; do
+  case "${flag#*=}" in true|false) ;; *) echo "make-lidar-data: ${flag%%=*} '${flag#*=}' is not true or false" >&2; exit 2 ;; esac
+done
+mkdir -p "$out/sim"
 world() {  # preset seed [road sidewalk]: the preset's name, or a world file with the grass class, relief, realism, widths
   if [ "$grass" = vegetation ] && [ "$relief" = false ] && [ "$realism" = false ] && [ "$variation" = false ] && [ -z "${3:-}" ]; then
     echo "$1"; return
