@@ -114,7 +114,8 @@ double smoothField(std::uint64_t seed, const Eigen::Vector3f& p, double cell_m) 
       }
     }
   }
-  return v * std::pow(1.5, 1.5);
+  constexpr double kUnitVariance = 1.8371173070873836;  // (3/2)^(3/2)
+  return v * kUnitVariance;
 }
 
 /// LidarModel::mixed_pixel_probability: at each depth edge between neighbouring columns of a
@@ -197,6 +198,7 @@ io::RangeScan LidarSimulator::scan(RayCaster& caster, const geometry::Trajectory
     caster.intersect(rays.data() + first, hits.data() + first, static_cast<std::size_t>(block) * H);
   }
   const World& world = caster.world();
+  const std::uint64_t field_seed = deriveSeed(world.seed, 23, 0);  // Material::remission_variation's patches
   tbb::parallel_for(0, W, [&](int c) {
     for (int v = 0; v < H; ++v) {
       const std::size_t ri = static_cast<std::size_t>(c) * H + v;
@@ -235,7 +237,7 @@ io::RangeScan LidarSimulator::scan(RayCaster& caster, const geometry::Trajectory
           // Log-normal about the surface's value: half the variance a patch field fixed in
           // the world (the same asphalt reads the same from every scan), half per return.
           const Eigen::Vector3f hit_W = rays[ri].origin_W + h.distance * rays[ri].direction_W;
-          const double z = std::sqrt(0.5) * (smoothField(deriveSeed(world.seed, 23, 0), hit_W, kRemissionPatchM) +
+          const double z = std::sqrt(0.5) * (smoothField(field_seed, hit_W, kRemissionPatchM) +
                                              hashNormal(seed ^ 0x632be59bd9b4e019ull, key));
           r0 *= std::exp(mat.remission_variation * z);
         }

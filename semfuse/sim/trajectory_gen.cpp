@@ -76,12 +76,12 @@ std::vector<Vector2d> streetRoute(const World& w, double length_m, double offset
   // Offset to the right of travel on each straight segment: a corner goes to where the two
   // segments' offset lines meet (the miter), so that every straight keeps its lane; a U-turn
   // at the grid's edge crosses to the other lane there.
+  if (pts.size() < 2) return pts;
   const auto right = [&](std::size_t k) {  // normal of segment k -> k + 1
     const Vector2d dir = (pts[k + 1] - pts[k]).normalized();
     return Vector2d(dir.y(), -dir.x());
   };
   std::vector<Vector2d> out;
-  if (pts.size() < 2) return pts;
   out.push_back(pts.front() + offset_m * right(0));
   for (std::size_t k = 1; k + 1 < pts.size(); ++k) {
     const Vector2d a = right(k - 1), b = right(k);

@@ -167,7 +167,11 @@ SegmentResult segmentScan(const SegmentOptions& o, const core::LabelSpace& space
   SegmentResult r;
   r.points = cloud.size();
   r.without_pixel = seg.segment(cloud, knn, o.views).without_pixel;
-  const auto pred = cloud.argmaxLabels();
+  // The network's answer; a point outside its field of view has none (255).
+  std::vector<core::ClassId> pred = cloud.argmaxLabels();
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    if (ri.image.point_pixel[i].u < 0) pred[i] = core::kUnknownClass;
+  }
 
   const fs::path dir(o.out);
   fs::create_directories(dir);
@@ -184,21 +188,18 @@ SegmentResult segmentScan(const SegmentOptions& o, const core::LabelSpace& space
   r.written = {dir / (stem + "_pred.png"), dir / (stem + "_pred.ply"), dir / (stem + "_pred.json")};
   io::writeImage(r.written[0], img);
   {
-    // The PLY holds the network's answer (class, colour, probabilities), never the scan's own
-    // labels; a point outside the network's field of view has no answer: 255, black.
-    core::PointCloud answer = cloud;
-    answer.labels = pred;
-    for (std::size_t i = 0; i < answer.size(); ++i) {
-      if (ri.image.point_pixel[i].u < 0) answer.labels[i] = core::kUnknownClass;
-    }
+    // The PLY holds the answer (class, colour, probabilities), never the scan's own labels:
+    // they are swapped out for the write and back.
     io::CloudColumnsOptions columns;
     columns.probabilities = true;
-    io::writePly(r.written[1], answer, &space, columns);
+    std::swap(cloud.labels, pred);
+    io::writePly(r.written[1], cloud, &space, columns);
+    std::swap(cloud.labels, pred);
   }
 
   std::vector<std::size_t> hist(C, 0);
   for (std::size_t i = 0; i < cloud.size(); ++i) {
-    if (ri.image.point_pixel[i].u >= 0) ++hist[pred[i]];
+    if (pred[i] != core::kUnknownClass) ++hist[pred[i]];
   }
   nlohmann::json j = {{"model", model}, {"points", cloud.size()}, {"without_pixel", r.without_pixel},
                       {"input", describeLidarInput(seg.config().input)}};
@@ -218,7 +219,7 @@ SegmentResult segmentScan(const SegmentOptions& o, const core::LabelSpace& space
   feedback.line(line.str());
   if (!cloud.labels.empty()) {
     eval::ConfusionMatrix cm(C);
-    for (std::size_t i = 0; i < cloud.size(); ++i) cm.add(cloud.labels[i], ri.image.point_pixel[i].u < 0 ? core::kUnknownClass : pred[i]);
+    for (std::size_t i = 0; i < cloud.size(); ++i) cm.add(cloud.labels[i], pred[i]);
     j["miou"] = cm.meanIou();
     j["accuracy"] = cm.accuracy();
     r.truth = cm;

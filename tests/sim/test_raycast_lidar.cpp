@@ -1,7 +1,6 @@
 #include <gtest/gtest.h>
 
 #include <array>
-
 #include <cmath>
 
 #include "semfuse/io/sequence.hpp"
