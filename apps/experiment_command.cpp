@@ -24,12 +24,13 @@ void addExperimentCommand(CLI::App& app, const GlobalOptions& global) {
   cmd->add_option("--arms", o->arms, "rows of Table 5 to run (default: all; the source row always)")->delimiter(',');
   cmd->add_option("--epochs", o->epochs, "training epochs per arm (default: the mode's)");
   cmd->add_option("--repeats", o->repeats, "training seeds of each repeated arm (default: the mode's)")->check(CLI::Range(1, 100));
+  cmd->add_flag("--knn", o->knn, "RangeNet++ kNN vote in every network's back-projection on the held-out flights (results-knn.md; trainings shared)");
   cmd->add_option("--threads", o->threads, "LibTorch threads for training (0: all cores)")->capture_default_str();
   cmd->callback([o, &global] {
     ConsoleFeedback feedback;
     const workflows::ExperimentResults r = workflows::runLabelpropExperiment(*o, loadLabelSpace(global), feedback);
     feedback.finish();
-    std::cout << "\n" << r.results_md << "\n" << (std::filesystem::path(o->out) / "results.md").string() << "\n";
+    std::cout << "\n" << r.results_md << "\n" << (std::filesystem::path(o->out) / (o->knn ? "results-knn.md" : "results.md")).string() << "\n";
   });
 }
 

@@ -1,6 +1,7 @@
 // The LiDAR network's commands (paper Sec. 3.2; workflows/lidar_network.hpp):
 //   semfuse train              train SalsaNext from a YAML run description
 //   semfuse eval-lidar         point-wise IoU of a model on labelled scans
+//   semfuse adapt-bn           AdaBN: BatchNorm statistics from unlabelled target scans
 //   semfuse segment            one scan through the network: class image PNG, PLY, class histogram
 //   semfuse export-torchscript a checkpoint as TorchScript
 #include <iostream>
@@ -56,23 +57,48 @@ void addTrain(CLI::App& app, const GlobalOptions& global) {
   });
 }
 
+/// The scans a command reads: --data and the options that choose among them.
+struct ScanDataOptions {
+  std::vector<std::string> data, sequences;
+  std::string encoding = "semfuse";
+  std::size_t every = 1, first = 0, last = 0;
+
+  void add(CLI::App* cmd, const std::string& what) {
+    cmd->add_option("--data", data, what + ": semfuse sequence folders, SemanticKITTI dataset roots or KITTI folders with velodyne/")
+        ->required();
+    cmd->add_option("--sequences", sequences, "SemanticKITTI sequence ids (default: all)");
+    cmd->add_option("--encoding", encoding, "SemanticKITTI-layout labels: semfuse or semantickitti")->capture_default_str();
+    cmd->add_option("--every", every, "every n-th scan")->capture_default_str();
+    cmd->add_option("--first", first, "first scan of each sequence")->capture_default_str();
+    cmd->add_option("--last", last, "one past the last scan (0: to the end)")->capture_default_str();
+  }
+  std::vector<learning::DatasetSource> sources() const {
+    std::vector<learning::DatasetSource> out;
+    for (const auto& d : data) {
+      learning::DatasetSource s;
+      s.root = d;
+      s.sequences = sequences;
+      s.encoding = learning::parseLabelEncoding(encoding);
+      s.every = every;
+      s.first = first;
+      s.last = last;
+      out.push_back(s);
+    }
+    return out;
+  }
+};
+
 void addEvalLidar(CLI::App& app, const GlobalOptions& global) {
   auto* cmd = app.add_subcommand("eval-lidar", "Point-wise IoU of a LiDAR model on labelled scans (a sequence or a SemanticKITTI-layout folder)");
   struct Opts {
-    std::string model, norm, adapt = "z,intensity", out, encoding = "semfuse", name = "model";
-    std::vector<std::string> data, sequences;
-    std::size_t every = 1, first = 0, last = 0;
+    std::string model, norm, adapt = "z,intensity", out, name = "model";
+    ScanDataOptions data;
     bool knn = false;
     int views = 1;
   };
   auto o = std::make_shared<Opts>();
   cmd->add_option("--model", o->model, "checkpoint or TorchScript file")->required();
-  cmd->add_option("--data", o->data, "semfuse sequence folders or SemanticKITTI dataset roots")->required();
-  cmd->add_option("--sequences", o->sequences, "SemanticKITTI sequence ids (default: all)");
-  cmd->add_option("--encoding", o->encoding, "SemanticKITTI-layout labels: semfuse or semantickitti")->capture_default_str();
-  cmd->add_option("--every", o->every, "every n-th scan")->capture_default_str();
-  cmd->add_option("--first", o->first, "first scan of each sequence")->capture_default_str();
-  cmd->add_option("--last", o->last, "one past the last scan (0: to the end)")->capture_default_str();
+  o->data.add(cmd, "the labelled scans");
   cmd->add_option("--norm", o->norm, "adapted statistics (semfuse lidar-stats YAML) for the --adapt channels");
   cmd->add_option("--adapt", o->adapt, "channels whose statistics --norm replaces")->capture_default_str();
   cmd->add_flag("--knn", o->knn, "RangeNet++ kNN refinement of the back-projection");
@@ -85,16 +111,7 @@ void addEvalLidar(CLI::App& app, const GlobalOptions& global) {
     const core::LabelSpace space = loadLabelSpace(global);
     workflows::LidarEvalOptions e;
     e.model = {o->model, o->norm, o->adapt};
-    for (const auto& d : o->data) {
-      learning::DatasetSource s;
-      s.root = d;
-      s.sequences = o->sequences;
-      s.encoding = learning::parseLabelEncoding(o->encoding);
-      s.every = o->every;
-      s.first = o->first;
-      s.last = o->last;
-      e.data.push_back(s);
-    }
+    e.data = o->data.sources();
     e.knn = o->knn;
     e.views = o->views;
     e.name = o->name;
@@ -103,6 +120,27 @@ void addEvalLidar(CLI::App& app, const GlobalOptions& global) {
     const eval::IouResult r = workflows::evaluateLidarNetwork(e, space, feedback);
     feedback.finish();
     std::cout << eval::iouTableMarkdown({r}, space);
+  });
+}
+
+void addAdaptBn(CLI::App& app, const GlobalOptions& global) {
+  auto* cmd = app.add_subcommand("adapt-bn", "AdaBN: a LiDAR network's BatchNorm statistics recomputed on unlabelled scans of the target domain");
+  struct Opts {
+    workflows::BatchNormAdaptOptions adapt;
+    ScanDataOptions data;
+  };
+  auto o = std::make_shared<Opts>();
+  cmd->add_option("--model", o->adapt.model.model, "the network's checkpoint")->required();
+  cmd->add_option("--norm", o->adapt.model.norm, "adapted statistics (semfuse lidar-stats YAML) for the --adapt channels, kept in OUT");
+  cmd->add_option("--adapt", o->adapt.model.adapt, "channels whose statistics --norm replaces")->capture_default_str();
+  o->data.add(cmd, "the unlabelled scans (labels are not read)");
+  cmd->add_option("--out", o->adapt.out, "the adapted checkpoint")->required();
+  cmd->add_option("--threads", o->adapt.threads, "LibTorch threads (0: all cores)")->capture_default_str();
+  cmd->callback([o, &global] {
+    o->adapt.data = o->data.sources();
+    ConsoleFeedback feedback;
+    workflows::adaptLidarBatchNorm(o->adapt, loadLabelSpace(global), feedback);
+    feedback.finish();
   });
 }
 
@@ -161,6 +199,7 @@ void addExportTorchScript(CLI::App& app) {
 void addLidarNetCommands(CLI::App& app, const GlobalOptions& global) {
   addTrain(app, global);
   addEvalLidar(app, global);
+  addAdaptBn(app, global);
   addSegment(app, global);
   addExportTorchScript(app);
 }

@@ -143,6 +143,15 @@ add_test(NAME cli.eval_lidar_adapted COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semf
          --norm os0_norm.yaml --out eval-adapted)
 set_tests_properties(cli.eval_lidar_adapted PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_train
                      PASS_REGULAR_EXPRESSION "on 10 scans of os0-128, input 512x64 \\(beam table\\).*\\*\\*mean\\*\\*")
+# AdaBN on the target flight's scans (their labels unread), with the adapted input statistics.
+add_test(NAME cli.adapt_bn COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> adapt-bn --model run/best.pt --norm os0_norm.yaml
+         --data flights/campus-1 --every 2 --out run/adapted.pt)
+set_tests_properties(cli.adapt_bn PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_train
+                     PASS_REGULAR_EXPRESSION "from 5 unlabelled scans of os0-128.*42 BatchNorm layers adapted.*wrote run/adapted.pt")
+add_test(NAME cli.adapt_bn_onto_itself COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> adapt-bn --model run/best.pt
+         --data flights/campus-1 --out ./run/best.pt)
+set_tests_properties(cli.adapt_bn_onto_itself PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_train
+                     PASS_REGULAR_EXPRESSION "run/best.pt: is the model itself")
 add_test(NAME cli.segment COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> segment --model run/best.pt --sequence flights/disaster-1 --scan 3 --knn --out seg)
 set_tests_properties(cli.segment PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_train
                      PASS_REGULAR_EXPRESSION "os0-128-3: [0-9]+ points.*predicted classes:.*os0-128-3_pred.png")
@@ -157,7 +166,7 @@ add_test(NAME cli.train_bad_key COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse
 set_tests_properties(cli.train_bad_key PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_lidar_data
                      PASS_REGULAR_EXPRESSION "train_bad_key.yaml: 'optimiser': not a setting here")
 # ctest runs tests side by side: one LibTorch thread each keeps them from stalling each other.
-set_tests_properties(cli.train cli.train_resume cli.eval_lidar_adapted cli.segment cli.export_torchscript
+set_tests_properties(cli.train cli.train_resume cli.eval_lidar_adapted cli.adapt_bn cli.segment cli.export_torchscript
                      cli.segment_torchscript PROPERTIES ENVIRONMENT SEMFUSE_TORCH_THREADS=1)
 add_test(NAME cli.segment_bad_views COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> segment --model run/best.pt --sequence flights/campus-1
          --views 3 --out seg-bad)

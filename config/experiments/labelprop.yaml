@@ -9,9 +9,14 @@ arms:
   # once per training seed, 1..the mode's repeats, and reported as mean ± spread (the main
   # arms; the source arm is deterministic); subsample: of the target projection's columns and
   # rows (the recipe's when left out); min_confidence: of the pseudo-labels (0.8 when left
-  # out); paper_miou: the paper's Table 5 (Table 4 for 1024 columns) figure for the row the
+  # out); adabn: not trained, the source network's BatchNorm statistics from the target scans;
+# paper_miou: the paper's Table 5 (Table 4 for 1024 columns) figure for the row the
   # arm stands for.
   - {id: source,                           pseudo: none,        virtual: false, intensity: true,  trained: false, paper_miou: 27.8}
+  # Not in the paper: the source network without training, its BatchNorm statistics
+  # recomputed on the label-propagation flights' scans (AdaBN; no label), the paper's adapted
+  # input statistics carried to every layer.
+  - {id: source-adabn,                     pseudo: none,        virtual: false, intensity: true,  trained: false, adabn: true}
   - {id: source+virtual,                   pseudo: none,        virtual: true,  intensity: true,  trained: true,  repeated: true, paper_miou: 32.7}
   - {id: source+virtual-nointensity,       pseudo: none,        virtual: true,  intensity: false, trained: true,  paper_miou: 41.2}
   - {id: fused-map,                        pseudo: fused-map,   virtual: true,  intensity: true,  trained: true,  paper_miou: 37.5}

@@ -143,14 +143,18 @@ ScanDataset ScanDataset::load(const std::vector<DatasetSource>& sources, const c
       const io::LidarStream& lidar = seq.manifest().lidars.front();
       s.name = (it.src->root / "lidar" / lidar.name).string() + " scan " + std::to_string(it.scan);
       s.cloud = io::rangeScanToCloud(seq.readScan(lidar, it.scan), lidar);
+      if (!it.src->labelled) s.cloud.labels.clear();
     } else {
       s.name = it.bin.string();
       s.cloud = io::readKittiBin(it.bin);
-      if (!fs::is_regular_file(it.label)) throw core::FileError(it.label, "the scan " + s.name + " has no label file");
-      const auto labels = io::readKittiLabels(it.label, s.cloud.size());
-      s.cloud.labels.resize(labels.size());
-      for (std::size_t i = 0; i < labels.size(); ++i) {
-        s.cloud.labels[i] = decode(labels[i].semantic, it.src->encoding, kitti, space.size(), it.label, i);
+      s.cloud.labels.clear();
+      if (it.src->labelled) {
+        if (!fs::is_regular_file(it.label)) throw core::FileError(it.label, "the scan " + s.name + " has no label file");
+        const auto labels = io::readKittiLabels(it.label, s.cloud.size());
+        s.cloud.labels.resize(labels.size());
+        for (std::size_t i = 0; i < labels.size(); ++i) {
+          s.cloud.labels[i] = decode(labels[i].semantic, it.src->encoding, kitti, space.size(), it.label, i);
+        }
       }
     }
     s.repeat = it.src->repeat;

@@ -41,6 +41,9 @@ struct DatasetSource {
   /// precious scans, such as pseudo-labelled real ones among thousands of simulated ones,
   /// weigh more without being copied in memory.
   std::size_t repeat = 1;
+  /// false: the scans alone, their labels neither read nor needed (a real recording without
+  /// ground truth, for adaptBatchNorm); the scans come without labels.
+  bool labelled = true;
 };
 
 /// The `scans` limit: `count` evenly spaced indices into n items (all when count is 0 or >= n).

@@ -250,6 +250,63 @@ StepLosses trainStepProbe(const TrainConfig& cfg, const ScanDataset& set, int st
   return out;
 }
 
+BatchNormAdaptation adaptBatchNorm(const std::filesystem::path& model, const ScanDataset& scans, const std::filesystem::path& out,
+                                   const perception::RangeInputConfig* input, int threads,
+                                   const std::function<void(std::size_t, std::size_t)>& progress) {
+  if (scans.empty()) throw std::invalid_argument("adaptBatchNorm: no scans to adapt on");
+  perception::LidarModelConfig cfg = perception::readCheckpointConfig(model);
+  if (input) cfg.input = *input;
+  if (scans.numClasses() != static_cast<std::size_t>(cfg.net.classes)) {
+    throw std::invalid_argument("adaptBatchNorm: " + model.string() + " has " + std::to_string(cfg.net.classes) +
+                                " classes, the scans' label space " + std::to_string(scans.numClasses()));
+  }
+  perception::configureTorchRuntime(threads);
+  SalsaNext net(cfg.net);
+  perception::readCheckpoint(model, net);
+  // Training mode makes BatchNorm normalise by each batch's statistics and fold them into
+  // its running ones; without a momentum it keeps their cumulative mean. Dropout stays off.
+  net->train();
+  struct Layer {
+    torch::nn::BatchNorm2dImpl* bn;
+    torch::Tensor mean, var;
+    c10::optional<double> momentum;
+  };
+  std::vector<Layer> layers;
+  for (const auto& m : net->modules(/*include_self=*/false)) {
+    if (auto* bn = m->as<torch::nn::BatchNorm2d>()) {
+      layers.push_back({bn, bn->running_mean.clone(), bn->running_var.clone(), bn->options.momentum()});
+      bn->reset_running_stats();
+      bn->options.momentum(c10::nullopt);
+    } else if (auto* d = m->as<torch::nn::Dropout2d>()) {
+      d->eval();
+    }
+  }
+  if (layers.empty()) throw core::FileError(model, "the network has no BatchNorm layer to adapt");
+  // The input the network gets at inference on these scans (loadLidarNetwork): its rows and
+  // columns set to their sensor's when the set names one.
+  const perception::RangeImagePipeline pipeline(scans.sensorProjection() ? cfg.input.forSensor(*scans.sensorProjection()) : cfg.input);
+  {
+    torch::NoGradGuard no_grad;
+    for (std::size_t s = 0; s < scans.size(); ++s) {
+      TrainingSample sample = makeSample(scans[s].cloud, pipeline);
+      net->forward(perception::inputTensor(sample.input));
+      if (progress) progress(s + 1, scans.size());
+    }
+  }
+  BatchNormAdaptation r;
+  r.scans = scans.size();
+  r.layers = layers.size();
+  for (Layer& l : layers) {
+    const torch::Tensor sd = (l.var + l.bn->options.eps()).sqrt();
+    r.mean_shift += ((l.bn->running_mean - l.mean).abs() / sd).mean().item<double>() / static_cast<double>(layers.size());
+    r.std_ratio += ((l.bn->running_var + l.bn->options.eps()).sqrt() / sd).mean().item<double>() / static_cast<double>(layers.size());
+    l.bn->options.momentum(l.momentum);
+  }
+  net->eval();
+  perception::writeCheckpoint(out, net, cfg);
+  return r;
+}
+
 namespace {
 
 /// Where a run starts: a resumed run's weights, optimizer state, epochs so far and step

@@ -74,6 +74,27 @@ struct StepLosses {
 };
 StepLosses trainStepProbe(const TrainConfig& config, const ScanDataset& set, int steps);
 
+/// What adaptBatchNorm changed.
+struct BatchNormAdaptation {
+  std::size_t scans = 0, layers = 0;
+  double mean_shift = 0;  ///< the running means' mean |change|, in units of the source's standard deviation
+  double std_ratio = 0;   ///< the running standard deviations' mean ratio, target / source
+};
+
+/// AdaBN (Li, Wang, Shi, Liu, Hou, "Revisiting Batch Normalization for Practical Domain
+/// Adaptation", 2016): every BatchNorm layer's running mean and variance recomputed on
+/// unlabelled scans of the target domain, every weight kept. It carries the paper's adapted
+/// input statistics (Sec. 3.2: the target sensor's mean and deviation of z and intensity, no
+/// label needed) from the input to every layer. Each scan is one forward pass as the network
+/// sees it at inference (no augmentation, dropout off); the statistics are the mean over the
+/// scans. `input`, when given, replaces the checkpoint's input (its adapted normalisation,
+/// say) for the passes and in `out`. Writes `out` (no training state, atomically). Throws
+/// std::invalid_argument for an empty set or one of another label space, core::FileError
+/// naming an unreadable model.
+BatchNormAdaptation adaptBatchNorm(const std::filesystem::path& model, const ScanDataset& scans, const std::filesystem::path& out,
+                                   const perception::RangeInputConfig* input = nullptr, int threads = 0,
+                                   const std::function<void(std::size_t, std::size_t)>& progress = {});
+
 /// The Lovász-softmax loss (Berman et al. 2018) of probabilities P x C against labels
 /// (-1 ignored), over the classes present; exposed for its closed-form test.
 double lovaszSoftmax(const std::vector<float>& probs, const std::vector<std::int64_t>& labels, std::size_t classes);

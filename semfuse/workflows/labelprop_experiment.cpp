@@ -85,6 +85,7 @@ ExperimentArm readArm(const YAML::Node& node, const std::string& where, const fs
   r.read("intensity", a.intensity);
   r.read("trained", a.trained);
   r.read("repeated", a.repeated);
+  r.read("adabn", a.adabn);
   r.read("subsample", a.subsample);
   r.read("min_confidence", a.min_confidence);
   r.read("paper_miou", a.paper_miou);
@@ -96,6 +97,7 @@ ExperimentArm readArm(const YAML::Node& node, const std::string& where, const fs
     r.fail("id", "'" + a.id + "' names a folder: no slash, no '.seed'");
   }
   if (a.repeated && !a.trained) r.fail("repeated", "only a trained arm has training seeds to repeat");
+  if (a.adabn && a.trained) r.fail("adabn", "is an arm without training (the source network adapted): trained must be false");
   if (pseudo != "none") {
     try {
       a.pseudo = parsePseudoLabelSource(pseudo);
@@ -120,7 +122,9 @@ ExperimentConfig loadExperimentConfig(const fs::path& path) {
   const YAML::Node arms = top.child("arms");
   if (!arms.IsSequence() || arms.size() == 0) top.fail("arms", "must be a list of arms");
   for (std::size_t k = 0; k < arms.size(); ++k) c.arms.push_back(readArm(arms[k], "arms[" + std::to_string(k) + "]", path));
-  if (c.arms.front().trained || c.arms.front().pseudo) top.fail("arms[0]", "must be the source arm (not trained, no pseudo-labels)");
+  if (c.arms.front().trained || c.arms.front().pseudo || c.arms.front().adabn) {
+    top.fail("arms[0]", "must be the source arm (not trained, no pseudo-labels, no AdaBN)");
+  }
   {
     io::YamlMapReader r(top.child("modes"), "modes", path);
     for (const char* mode : {"full", "quick"}) c.modes[mode] = readSizes(r.child(mode), std::string("modes.") + mode, path);
@@ -236,7 +240,8 @@ std::string pseudoName(const ExperimentArm& a) {
 }
 
 std::string datasetsOf(const ExperimentArm& a) {
-  return a.trained ? (a.virtual_scans ? "source + virtual" : "source") : "source (pretrained)";
+  if (!a.trained) return a.adabn ? "source (pretrained), AdaBN" : "source (pretrained)";
+  return a.virtual_scans ? "source + virtual" : "source";
 }
 
 /// The pseudo-labels' own figures, kept beside them for a resumed run.
@@ -329,9 +334,19 @@ class Experiment {
     in.subsample = subsampleOf(a);
     return in.networkProjection().width;
   }
+  fs::path evalDir() const { return out_ / (o_.knn ? "eval-knn" : "eval"); }
+  /// results.md, .csv, metrics.json; with the kNN vote results-knn.md and so on, so that
+  /// neither run's tables overwrite the other's.
+  fs::path resultsFile(const std::string& stem, const std::string& ext) const { return out_ / (stem + (o_.knn ? "-knn" : "") + ext); }
   std::string modelOf(const ExperimentArm& a, int seed) const {
-    return a.trained ? (out_ / "arms" / runName(a, seed) / "last.pt").string() : o_.source_model;
+    if (a.trained) return (out_ / "arms" / runName(a, seed) / "last.pt").string();
+    return a.adabn ? (out_ / "arms" / a.id / "adapted.pt").string() : o_.source_model;
   }
+  /// The adapted input statistics an arm's network is run with: the source network's own
+  /// replaced by the target's (an AdaBN arm keeps them in its checkpoint, a trained one has
+  /// its own).
+  std::string normOf(const ExperimentArm& a) const { return a.trained || a.adabn ? "" : norm_.string(); }
+  void adaptArm(const ExperimentArm& a) const;
   std::string table5(const ExperimentResults& res, std::string& csv, nlohmann::ordered_json& arms_json) const;
   std::string findings(const ExperimentResults& res, std::string& best_lp) const;
   std::string tables4And6(const ExperimentResults& res, const std::string& best_lp) const;
@@ -489,6 +504,23 @@ void Experiment::trainArm(const ExperimentArm& a, int seed, const perception::Li
   io::atomicWriteText(dir / "done", "trained\n");
 }
 
+void Experiment::adaptArm(const ExperimentArm& a) const {
+  const fs::path model = modelOf(a, 1);
+  if (fs::exists(model)) return;
+  BatchNormAdaptOptions o;
+  o.model = {o_.source_model, norm_.string(), "z,intensity"};  // as the source arm runs, then every layer
+  for (const auto& dir : lp_dirs_) {
+    learning::DatasetSource d;
+    d.root = dir;
+    d.every = sz_.stats_every;  // as the input statistics are taken
+    o.data.push_back(d);
+  }
+  o.out = model.string();
+  o.threads = o_.threads;
+  fs::create_directories(model.parent_path());
+  adaptLidarBatchNorm(o, space_, feedback_);
+}
+
 RunSummary Experiment::evalRun(const fs::path& seq, const std::string& model, const std::string& norm_file, const fs::path& dir,
                                bool camera_only) const {
   RunOptions r;
@@ -499,8 +531,9 @@ RunSummary Experiment::evalRun(const fs::path& seq, const std::string& model, co
   r.images_every = 0;
   r.title = "semfuse experiment labelprop";
   if (!model.empty()) r.lidar = {model, norm_file, "z,intensity"};
-  r.adjust = [camera_only](pipeline::PipelineConfig& cfg) {
+  r.adjust = [camera_only, knn = o_.knn](pipeline::PipelineConfig& cfg) {
     cfg.image_fusion = false;  // the tables are of clouds and maps
+    cfg.lidar_knn = knn;
     if (camera_only) cfg.cloud.mode = fusion::FusionMode::kCameraOnly;
   };
   return runAndEvaluate(r, space_);
@@ -512,7 +545,7 @@ void Experiment::evaluate(ExperimentResults& res) {
   for (const auto& dir : held_dirs_) gts.push_back(*eval::loadGroundTruthMap(io::Sequence::open(dir)));
   steps_.run("evaluate the camera-only map", [&] {
     for (std::size_t f = 0; f < held_dirs_.size(); ++f) {
-      const RunSummary r = evalRun(held_dirs_[f], "", "", out_ / "eval" / "camera-only" / held_dirs_[f].filename(), true);
+      const RunSummary r = evalRun(held_dirs_[f], "", "", evalDir() / "camera-only" / held_dirs_[f].filename(), true);
       if (!r.evaluation.map || !r.evaluation.fused.has_map_truth) throw std::runtime_error(held_dirs_[f].string() + ": no ground-truth map");
       camera_maps.push_back(*r.evaluation.map);
       res.camera_map_fov.merge(r.evaluation.map->cm);
@@ -525,8 +558,8 @@ void Experiment::evaluate(ExperimentResults& res) {
       steps_.run("evaluate " + runName(a, seed), [&] {
         ArmRun run(space_.size(), seed);
         for (std::size_t f = 0; f < held_dirs_.size(); ++f) {
-          const fs::path dir = out_ / "eval" / runName(a, seed) / held_dirs_[f].filename();
-          const RunSummary r = evalRun(held_dirs_[f], modelOf(a, seed), a.trained ? "" : norm_.string(), dir, false);
+          const fs::path dir = evalDir() / runName(a, seed) / held_dirs_[f].filename();
+          const RunSummary r = evalRun(held_dirs_[f], modelOf(a, seed), normOf(a), dir, false);
           mergeRun(run, r, dir.string());
           if (a.id == cfg_.arms.front().id) {
             res.source_map_full.merge(r.evaluation.map->cm);
@@ -689,7 +722,9 @@ void Experiment::writeResults(ExperimentResults& res) {
      << " s each, never used for label propagation) in the online pipeline. Training: " << sz_.epochs << " epochs, batch "
      << cfg_.training.batch_size << ", from the source weights (`" << o_.source_model << "`), at most " << sz_.source_scans << " source, "
      << sz_.virtual_scans << " virtual and " << sz_.pseudo_scans << " pseudo-labelled scans per flight; the final weights, no model "
-     << "selection; the repeated arms with training seeds 1-" << sz_.repeats << ". The paper's 'Sem.KITTI' is our source domain (simulated car drives, HDL-64E-like), 'Paris' our virtual scans of a "
+     << "selection; the repeated arms with training seeds 1-" << sz_.repeats << "."
+     << (o_.knn ? " Every network's labels are refined by RangeNet++'s kNN vote in the back-projection (`--knn`)." : "")
+     << " The paper's 'Sem.KITTI' is our source domain (simulated car drives, HDL-64E-like), 'Paris' our virtual scans of a "
      << "tilted drive.\n\n";
   std::string csv, best_lp;
   nlohmann::ordered_json arms_json = nlohmann::ordered_json::object();
@@ -704,7 +739,7 @@ void Experiment::writeResults(ExperimentResults& res) {
   md << ".\n";
   // Parts of metrics.json are built apart and joined here: an ordered_json's members move
   // when another is added, so no reference into it may be kept.
-  nlohmann::ordered_json metrics = {{"mode", o_.quick ? "quick" : "full"}, {"source_model", o_.source_model}};
+  nlohmann::ordered_json metrics = {{"mode", o_.quick ? "quick" : "full"}, {"source_model", o_.source_model}, {"knn", o_.knn}};
   metrics["maps"] = {{"fused_cloud", res.source_map_full.meanIou()},
                      {"camera_only", res.camera_map_full.meanIou()},
                      {"camera_only_camera_fov", res.camera_map_fov.meanIou()},
@@ -714,9 +749,9 @@ void Experiment::writeResults(ExperimentResults& res) {
   metrics["seconds"] = steps_.seconds();
   metrics["total_seconds"] = steps_.total();
   res.results_md = md.str();
-  io::atomicWriteText(out_ / "results.md", res.results_md);
-  io::atomicWriteText(out_ / "results.csv", csv);
-  io::atomicWriteText(out_ / "metrics.json", metrics.dump(2) + "\n");
+  io::atomicWriteText(resultsFile("results", ".md"), res.results_md);
+  io::atomicWriteText(resultsFile("results", ".csv"), csv);
+  io::atomicWriteText(resultsFile("metrics", ".json"), metrics.dump(2) + "\n");
 }
 
 ExperimentResults Experiment::run() {
@@ -735,6 +770,7 @@ ExperimentResults Experiment::run() {
   // On the target sensor the source network keeps its rows: 512 of the OS0-128's 1024 columns.
   source_columns_ = source_cfg.input.forSensor(target_lidar_->projection()).networkProjection().width;
   for (const auto& a : arms_) {
+    if (a.adabn) steps_.run("adapt " + a.id, [&] { adaptArm(a); });
     if (!a.trained) continue;
     for (const int seed : seedsOf(a)) steps_.run("train " + runName(a, seed), [&] { trainArm(a, seed, source_cfg); });
   }

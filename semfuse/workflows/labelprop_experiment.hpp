@@ -7,7 +7,8 @@
 ///      map and single scans (propagateLabels), and virtual scans of the target sensor
 ///      (labelprop::writeVirtualScans, the Paris-CARLA-3D step);
 ///   3. one retraining of the source network per arm (learning::train), from the source
-///      weights, with and without the intensity channel;
+///      weights, with and without the intensity channel (or, for an AdaBN arm, the source
+///      network's BatchNorm statistics from the target scans);
 ///   4. every network in the online pipeline over the held-out flights (runAndEvaluate): the
 ///      point-vs-map IoU of its LiDAR-only and fused clouds, and its map against the map.
 /// Every step's output is cached in OUT: a run that stops goes on where it stopped (a
@@ -51,6 +52,10 @@ struct ExperimentArm {
   std::optional<PseudoLabelSource> pseudo;  ///< none: no label propagation
   bool virtual_scans = false, intensity = true, trained = true;
   bool repeated = false;  ///< trained once per training seed (the mode's repeats), reported as mean ± spread
+  /// Not trained: the source network with its BatchNorm statistics recomputed on the
+  /// label-propagation flights' scans (learning::adaptBatchNorm, AdaBN; no label used), after
+  /// the adapted input statistics. Not in the paper.
+  bool adabn = false;
   double min_confidence = 0.8;  ///< of the pseudo-labels (the paper's 80 %; Sec. 3.5)
   int subsample = 0;      ///< columns of the target projection kept (1: 1024 of the OS0-128's); 0: the recipe's
   double paper_miou = 0;  ///< the paper's Table 5 (or Table 4), for the row it stands for
@@ -85,6 +90,10 @@ struct ExperimentOptions {
   int epochs = 0;                 ///< > 0: instead of the mode's
   int repeats = 0;                ///< > 0: instead of the mode's repeats
   int threads = 0;                ///< LibTorch threads for training (0: all cores)
+  /// RangeNet++'s kNN vote in every network's back-projection on the held-out flights. The
+  /// trainings are shared with the run without it; its evaluations go to OUT/eval-knn and its
+  /// tables to results-knn.md (.csv, metrics-knn.json), beside the plain run's.
+  bool knn = false;
 };
 
 /// One trained network's results over the held-out flights (summed, as the paper averages

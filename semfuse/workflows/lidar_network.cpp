@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
+#include "semfuse/core/error.hpp"
 #include "semfuse/eval/pictures.hpp"
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/io/image_io.hpp"
@@ -129,6 +130,28 @@ eval::IouResult evaluateLidarNetwork(const LidarEvalOptions& o, const core::Labe
     io::atomicWriteText(out / "metrics.json", eval::iouJson(res, space));
   }
   return res.front();
+}
+
+learning::BatchNormAdaptation adaptLidarBatchNorm(const BatchNormAdaptOptions& o, const core::LabelSpace& space, const Feedback& feedback) {
+  if (o.out.empty()) throw std::invalid_argument("adapt-bn: no output file");
+  std::error_code ec;
+  if (fs::equivalent(o.model.model, o.out, ec)) throw core::FileError(o.out, "is the model itself: the adapted network goes to another file");
+  std::vector<learning::DatasetSource> data = o.data;
+  for (auto& d : data) d.labelled = false;
+  const learning::ScanDataset set = loadScanSet(data, space, "scans", feedback);
+  perception::RangeInputConfig input = perception::LidarSegmenter::load(o.model.model).config().input;
+  if (!o.model.norm.empty()) {
+    input.norm = perception::adaptNorm(input, perception::readNormYaml(o.model.norm), perception::parseLidarChannels(o.model.adapt));
+  }
+  feedback.line(o.model.model + ": BatchNorm statistics from " + std::to_string(set.size()) + " unlabelled scans" +
+                (set.sensorModel().empty() ? "" : " of " + set.sensorModel()) + ", input " + describeLidarInput(input));
+  const learning::BatchNormAdaptation r = learning::adaptBatchNorm(o.model.model, set, o.out, &input, o.threads,
+                                                                   [&](std::size_t d, std::size_t n) { feedback.step(d, n, "adapting"); });
+  std::ostringstream line;
+  line << std::fixed << std::setprecision(2) << r.layers << " BatchNorm layers adapted: means moved by " << r.mean_shift
+       << " source standard deviations on average, deviations scaled by " << r.std_ratio << "; wrote " << o.out;
+  feedback.line(line.str());
+  return r;
 }
 
 namespace {

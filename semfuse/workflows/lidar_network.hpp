@@ -11,6 +11,7 @@
 
 #include "semfuse/eval/report.hpp"
 #include "semfuse/learning/train_config.hpp"
+#include "semfuse/learning/trainer.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
 #include "semfuse/perception/sequence_perception.hpp"
 #include "semfuse/sim/error_models.hpp"
@@ -68,6 +69,19 @@ struct LidarEvalOptions {
 };
 /// `semfuse eval-lidar`: point-wise IoU of a network on labelled scans ("segmenting" progress).
 eval::IouResult evaluateLidarNetwork(const LidarEvalOptions& options, const core::LabelSpace& space, const Feedback& feedback = {});
+
+struct BatchNormAdaptOptions {
+  /// A checkpoint (a TorchScript file has its BatchNorm folded away); with `norm`, the adapted
+  /// input statistics are applied first and kept in the adapted checkpoint.
+  LidarModelChoice model;
+  std::vector<learning::DatasetSource> data;  ///< unlabelled scans of the target domain (their labels are not read)
+  std::string out;    ///< the adapted checkpoint; must not be the model itself
+  int threads = 0;    ///< LibTorch threads (0: all cores)
+};
+
+/// `semfuse adapt-bn`: learning::adaptBatchNorm on the scans of `data` ("adapting" progress).
+learning::BatchNormAdaptation adaptLidarBatchNorm(const BatchNormAdaptOptions& options, const core::LabelSpace& space,
+                                                  const Feedback& feedback = {});
 
 struct SegmentOptions {
   LidarModelChoice model;

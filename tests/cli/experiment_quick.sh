@@ -10,9 +10,12 @@ for f in results.md results.csv metrics.json arms/camera-map-nointensity/last.pt
   [ -f "$out/$f" ] || { echo "missing $out/$f"; exit 1; }
 done
 rows=$(sed -n '/^## Table 5/,/^The image projection/p' "$out/results.md" | grep -c '^| source')
-[ "$rows" -eq 14 ] || { echo "Table 5 has $rows rows, not 14"; exit 1; }
+[ "$rows" -eq 15 ] || { echo "Table 5 has $rows rows, not 15"; exit 1; }
 # One row per arm and training seed: the 4 repeated arms twice (the quick mode's repeats).
-[ "$(wc -l < "$out/results.csv")" -eq 19 ] || { echo "results.csv is not a header and 18 rows"; exit 1; }
+[ "$(wc -l < "$out/results.csv")" -eq 20 ] || { echo "results.csv is not a header and 19 rows"; exit 1; }
+# The AdaBN arm: the source network adapted, not trained, its statistics kept with it.
+[ -f "$out/arms/source-adabn/adapted.pt" ] || { echo "no AdaBN network"; exit 1; }
+grep -q '^| source (pretrained), AdaBN | - | yes | 512 |.*| - |$' "$out/results.md" || { echo "results.md: no untrained AdaBN row"; exit 1; }
 # The confidence sweep: its own pseudo-labels, less labelled at the higher threshold.
 grep -q '^| camera-map-c0.5 | campus-6 |' "$out/results.md" || { echo "results.md: no pseudo-labels at confidence 0.5"; exit 1; }
 grep -q '^| source + virtual | camera-map-c0.95 | yes | 512 |' "$out/results.md" || { echo "results.md: no 0.95 arm"; exit 1; }
@@ -31,4 +34,13 @@ cp "$out/results.csv" "$out.first.csv"
 "$semfuse" --log-level warn experiment labelprop --quick --config "$config" --source-model "$model" --out "$out" > "$out.log2" 2>&1 || { tail -30 "$out.log2"; exit 1; }
 if grep -q "training SalsaNext" "$out.log2"; then echo "the second run trained again"; exit 1; fi
 cmp "$out/results.csv" "$out.first.csv" || { echo "the resumed run gave other results"; exit 1; }
-echo "experiment quick: 14 arms, 4 of them over 2 training seeds, tables written, resumed run identical"
+# The kNN vote: the same trained networks evaluated again, into their own folder and tables;
+# the plain run's tables stay as they were.
+"$semfuse" --log-level warn experiment labelprop --quick --knn --arms camera-map --config "$config" --source-model "$model" --out "$out" > "$out.log3" 2>&1 || { tail -30 "$out.log3"; exit 1; }
+if grep -q "training SalsaNext" "$out.log3"; then echo "the kNN run trained again"; exit 1; fi
+grep -q '^  knn: true' "$out/eval-knn/camera-map.seed2/campus-1/config.yaml" || { echo "the kNN run's pipeline had no kNN vote"; exit 1; }
+grep -q '^  knn: false' "$out/eval/camera-map.seed2/campus-1/config.yaml" || { echo "the plain run's pipeline config was overwritten"; exit 1; }
+grep -q "kNN vote" "$out/results-knn.md" || { echo "results-knn.md does not say it used the kNN vote"; exit 1; }
+[ "$(wc -l < "$out/results-knn.csv")" -eq 4 ] || { echo "results-knn.csv is not a header and 3 rows (source, camera-map twice)"; exit 1; }
+cmp "$out/results.csv" "$out.first.csv" || { echo "the kNN run overwrote results.csv"; exit 1; }
+echo "experiment quick: 15 arms, 4 of them over 2 training seeds, tables written, resumed run identical, kNN run beside it"

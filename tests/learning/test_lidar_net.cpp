@@ -246,6 +246,53 @@ TEST(SalsaNext, FineTuningStartCopiesTheWeightsOfTheChannelsBothNetworksHave) {
   SEMFUSE_EXPECT_THROW_WITH(LidarSegmenter::createFrom(wide, dir / "five.pt"), "five.pt: initial weights are of another network");
 }
 
+TEST(AdaBN, TheStatisticsComeFromTheTargetScansAloneAndTheWeightsStay) {
+  test::TempDir dir;
+  LidarModelConfig cfg = smallModel();
+  cfg.net.dropout = 0.5;  // must be off during the passes, or a second adaptation would differ
+  const auto source = LidarSegmenter::create(cfg, 7);
+  source.save(dir / "source.pt");
+  // The target domain: the same scenes 0.7 m lower and twice as bright, without labels.
+  std::vector<LabelledScan> scans;
+  for (std::uint64_t s = 0; s < 3; ++s) {
+    core::PointCloud c = syntheticScan(20 + s);
+    for (std::size_t i = 0; i < c.size(); ++i) {
+      c.positions[i].z() -= 0.7f;
+      c.intensity[i] *= 2.0f;
+    }
+    c.labels.clear();
+    scans.push_back({std::move(c), "target " + std::to_string(s)});
+  }
+  const ScanDataset target(std::move(scans), kClasses);
+  const BatchNormAdaptation a = adaptBatchNorm(dir / "source.pt", target, dir / "a.pt", nullptr, 1);
+  EXPECT_EQ(a.scans, 3u);
+  EXPECT_EQ(a.layers, 42u);  // 2 in each context block, 4 in each residual and up block
+  // A new network's statistics are 0 and 1, which no layer's output has.
+  EXPECT_GT(a.mean_shift, 0.05);
+  // Adapted again on the same scans, nothing moves: the statistics are the scans', not the
+  // start's, and the passes are deterministic (dropout off).
+  const BatchNormAdaptation b = adaptBatchNorm(dir / "a.pt", target, dir / "b.pt", nullptr, 1);
+  EXPECT_LT(b.mean_shift, 1e-5);
+  EXPECT_NEAR(b.std_ratio, 1.0, 1e-5);
+  const auto adapted = LidarSegmenter::load(dir / "a.pt");
+  const auto in = adapted.pipeline().prepare(target[0].cloud);
+  EXPECT_EQ(LidarSegmenter::load(dir / "b.pt").forward(in), adapted.forward(in));
+  EXPECT_NE(source.forward(in), adapted.forward(in));
+  EXPECT_EQ(toJson(adapted.config()), toJson(source.config()));
+  EXPECT_EQ(adapted.numParameters(), source.numParameters());
+  // Another input (adapted statistics) is used for the passes and kept in the checkpoint.
+  perception::RangeInputConfig other = cfg.input;
+  other.norm[3] = {-0.7f, 1.0f};
+  adaptBatchNorm(dir / "source.pt", target, dir / "c.pt", &other, 1);
+  EXPECT_FLOAT_EQ(LidarSegmenter::load(dir / "c.pt").config().input.norm[3].mean, -0.7f);
+
+  SEMFUSE_EXPECT_THROW_WITH(adaptBatchNorm(dir / "source.pt", ScanDataset({}, kClasses), dir / "d.pt"), "no scans to adapt on");
+  SEMFUSE_EXPECT_THROW_WITH(adaptBatchNorm(dir / "source.pt", ScanDataset({{syntheticScan(1), "x"}}, 3), dir / "d.pt"),
+                            "has 4 classes, the scans' label space 3");
+  SEMFUSE_EXPECT_THROW_WITH(adaptBatchNorm(dir / "absent.pt", target, dir / "d.pt"), "absent.pt: no such file");
+  EXPECT_FALSE(std::filesystem::exists(dir / "d.pt"));
+}
+
 TEST(Lovasz, ClosedFormCases) {
   // Perfect predictions cost nothing; uniform ones cost 0.5 per present class.
   EXPECT_NEAR(lovaszSoftmax({1, 0, 0, 1}, {0, 1}, 2), 0.0, 1e-7);

@@ -225,9 +225,11 @@ TEST_F(Flight, RunAndEvaluateNamesABadConfig) {
 
 TEST(LabelpropExperiment, TheCommittedConfigHoldsTheTable5ArmsAndBothModes) {
   const ExperimentConfig c = loadExperimentConfig(std::filesystem::path(SEMFUSE_CONFIG_DIR) / "experiments" / "labelprop.yaml");
-  ASSERT_EQ(c.arms.size(), 14u);  // the paper's Table 5 rows, Table 4's 1024-column row, two confidence thresholds
+  ASSERT_EQ(c.arms.size(), 15u);  // the paper's Table 5 rows, AdaBN, Table 4's 1024-column row, two confidence thresholds
   EXPECT_EQ(c.arms.front().id, "source");
   EXPECT_FALSE(c.arms.front().trained);
+  EXPECT_TRUE(c.arms[1].adabn);
+  EXPECT_FALSE(c.arms[1].trained);
   std::size_t camera_map = 0, without_intensity = 0;
   for (const ExperimentArm& a : c.arms) {
     camera_map += a.pseudo == PseudoLabelSource::kCameraMap;
@@ -235,19 +237,19 @@ TEST(LabelpropExperiment, TheCommittedConfigHoldsTheTable5ArmsAndBothModes) {
   }
   EXPECT_EQ(camera_map, 7u);
   EXPECT_EQ(without_intensity, 6u);
-  const ExperimentArm& best = c.arms[10];
+  const ExperimentArm& best = c.arms[11];
   EXPECT_EQ(best.id, "camera-map-nointensity");
   EXPECT_DOUBLE_EQ(best.paper_miou, 63.2);
   EXPECT_EQ(best.subsample, 0);  // the recipe's: 512 x 64
   EXPECT_EQ(c.training.subsample, 2);
   EXPECT_DOUBLE_EQ(best.min_confidence, 0.8);  // the paper's
-  const ExperimentArm& wide = c.arms[11];
+  const ExperimentArm& wide = c.arms[12];
   EXPECT_EQ(wide.id, "camera-map-nointensity-1024");
   EXPECT_EQ(wide.subsample, 1);  // the OS0-128's 1024 x 128
   EXPECT_FALSE(wide.intensity);
   EXPECT_DOUBLE_EQ(wide.paper_miou, 60.7);
-  EXPECT_DOUBLE_EQ(c.arms[12].min_confidence, 0.5);
-  EXPECT_DOUBLE_EQ(c.arms[13].min_confidence, 0.95);
+  EXPECT_DOUBLE_EQ(c.arms[13].min_confidence, 0.5);
+  EXPECT_DOUBLE_EQ(c.arms[14].min_confidence, 0.95);
   const ExperimentSizes& full = c.modes.at("full");
   const ExperimentSizes& quick = c.modes.at("quick");
   ASSERT_EQ(full.held_out.size(), 2u);
@@ -310,23 +312,27 @@ TEST(LabelpropExperiment, BadConfigsAndUnknownArmsAreNamed) {
   };
   SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("held_out: [campus-1, disaster-1]", "held_out: [campus, disaster-1]")),
                             "'modes.full.held_out': 'campus' is not a world and a seed");
-  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("pseudo: fused-map", "pseudo: lidar-map")), "'arms[3].pseudo'");
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("pseudo: fused-map", "pseudo: lidar-map")), "'arms[4].pseudo'");
   SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("  subsample: 2", "  subsampling: 2")), "'training.subsampling': not a setting here");
   SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("trained: false,", "trained: false, repeated: true,")),
                             "'arms[0].repeated': only a trained arm");
   SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("repeats: 2", "repeats: 0")),
                             "'modes.quick': virtual_every, stats_every, epochs and repeats");
-  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("id: single-scan,", "id: single/scan,")), "'arms[5].id': 'single/scan' names a folder");
-  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("subsample: 1,", "subsample: -1,")), "'arms[11].subsample': must be 1 or more");
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("id: single-scan,", "id: single/scan,")), "'arms[6].id': 'single/scan' names a folder");
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("subsample: 1,", "subsample: -1,")), "'arms[12].subsample': must be 1 or more");
   SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("min_confidence: 0.5", "min_confidence: 1.5")),
-                            "'arms[12].min_confidence': must be in (0, 1]");
+                            "'arms[13].min_confidence': must be in (0, 1]");
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("trained: false, adabn: true", "trained: true, adabn: true")),
+                            "'arms[1].adabn': is an arm without training");
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("trained: false, paper_miou: 27.8", "trained: false, adabn: true, paper_miou: 27.8")),
+                            "'arms[0]': must be the source arm (not trained, no pseudo-labels, no AdaBN)");
   // An unknown arm is named with the arms there are, before anything is simulated.
   ExperimentOptions o;
   o.config = (std::filesystem::path(SEMFUSE_CONFIG_DIR) / "experiments" / "labelprop.yaml").string();
   o.out = (dir.path() / "exp").string();
   o.source_model = (dir.path() / "none.pt").string();
   o.arms = {"camera-map", "no-such-arm"};
-  SEMFUSE_EXPECT_THROW_WITH(runLabelpropExperiment(o, core::LabelSpace::semfuse15()), "unknown arm 'no-such-arm' (one of source, source+virtual,");
+  SEMFUSE_EXPECT_THROW_WITH(runLabelpropExperiment(o, core::LabelSpace::semfuse15()), "unknown arm 'no-such-arm' (one of source, source-adabn, source+virtual,");
   EXPECT_FALSE(std::filesystem::exists(dir.path() / "exp"));
 }
 
