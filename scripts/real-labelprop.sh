@@ -33,7 +33,8 @@
 # simulated drives of the mix arms (default data/lidar-realism/source). The committed
 # real_labelprop_hdl64 is the arm frames-4-missing with these defaults; docs/lidar.md's first
 # tables were made with INIT=models/lidar/source_hdl64_real/best.pt SIM_DATA=data/lidar-real/source.
-# VIEWS: eval-lidar's --views (test-time augmentation; default 1).
+# VIEWS: eval-lidar's --views (test-time augmentation; default 1). CONFIG: the training recipe the
+# arms start from (default config/train/real_labelprop_hdl64.yaml; its input must be INIT's).
 # About 4 minutes an arm and a fold on 2 cores. Writes OUT/summary.md (summary-vN.md with
 # VIEWS=N) and OUT/loo.md.
 set -euo pipefail
@@ -42,7 +43,7 @@ semfuse=${SEMFUSE:-build/apps/semfuse}
 shared=${SHARED:-../shared}
 init=${INIT:-models/lidar/source_hdl64_realism/best.pt}
 sim_data=${SIM_DATA:-data/lidar-realism/source}  # the simulated drives of the "mix" arms
-config=config/train/real_labelprop_hdl64.yaml
+config=${CONFIG:-config/train/real_labelprop_hdl64.yaml}  # the recipe every arm edits (its data, epochs, augmentation)
 arms=${ARMS:-sim-only frame-000008 frames-2 frames-4 frames-4-c0.5 frames-4-c0.95 frames-4-real-only real-only-c0.5 frames-4-missing frames-4-long real-only-missing self-training}
 loo_arms=${LOO_ARMS-frames-4 frames-4-real-only real-only-c0.5 real-only-missing self-training}
 views=${VIEWS:-1}  # eval-lidar --views: test-time augmentation of the measurement

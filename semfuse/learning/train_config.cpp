@@ -141,7 +141,7 @@ TrainSetup loadTrainSetup(const std::filesystem::path& path, const core::LabelSp
     }
     r.read("subsample", m.input.subsample);
     // A named choice, parsed when present; a bad name fails naming the key.
-    auto readChoice = [&r](const char* key, bool& out, bool (*parse)(const std::string&)) {
+    auto readChoice = [&r](const char* key, auto& out, auto parse) {
       std::string name;
       r.read(key, name);
       try {
@@ -151,7 +151,7 @@ TrainSetup loadTrainSetup(const std::filesystem::path& path, const core::LabelSp
       }
     };
     readChoice("rows", m.input.rows_from_rings, perception::parseRowSource);
-    readChoice("intensity", m.input.intensity_rank, perception::parseIntensityMode);
+    readChoice("intensity", m.input.intensity, perception::parseIntensityMode);
     std::string norm;
     r.read("norm", norm);
     r.finish();

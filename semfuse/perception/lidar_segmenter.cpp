@@ -70,7 +70,7 @@ std::string toJson(const LidarModelConfig& c) {
   for (const ChannelNorm& n : c.input.norm) norm.push_back({n.mean, n.std});
   j["input"] = {{"projection", proj}, {"subsample", c.input.subsample}, {"channels", channels}, {"norm", norm}};
   if (c.input.rows_from_rings) j["input"]["rows"] = "ring";  // absent: by elevation (the checkpoints before it)
-  if (c.input.intensity_rank) j["input"]["intensity"] = "rank";  // absent: raw
+  if (c.input.intensity != IntensityInput::kRaw) j["input"]["intensity"] = intensityInputName(c.input.intensity);  // absent: raw
   j["class_names"] = c.class_names;
   return j.dump();
 }
@@ -96,7 +96,7 @@ LidarModelConfig lidarModelConfigFromJson(const std::string& text) {
     q.beam_elevations_rad = p.at("beam_elevations_rad").get<std::vector<double>>();
     c.input.subsample = in.at("subsample").get<int>();
     if (in.contains("rows")) c.input.rows_from_rings = parseRowSource(in.at("rows").get<std::string>());
-    if (in.contains("intensity")) c.input.intensity_rank = parseIntensityMode(in.at("intensity").get<std::string>());
+    if (in.contains("intensity")) c.input.intensity = parseIntensityMode(in.at("intensity").get<std::string>());
     c.input.channels.clear();
     for (const auto& name : in.at("channels")) c.input.channels.push_back(parseLidarChannel(name.get<std::string>()));
     for (const auto& mn : in.at("norm")) c.input.norm.push_back({mn.at(0).get<float>(), mn.at(1).get<float>()});

@@ -30,10 +30,20 @@ bool parseRowSource(const std::string& name) {
   throw std::invalid_argument("rows '" + name + "': must be ring or elevation");
 }
 
-bool parseIntensityMode(const std::string& name) {
-  if (name == "rank") return true;
-  if (name == "raw") return false;
-  throw std::invalid_argument("intensity '" + name + "': must be rank or raw");
+IntensityInput parseIntensityMode(const std::string& name) {
+  for (IntensityInput m : {IntensityInput::kRaw, IntensityInput::kRank, IntensityInput::kRowRank}) {
+    if (name == intensityInputName(m)) return m;
+  }
+  throw std::invalid_argument("intensity '" + name + "': must be raw, rank or row-rank");
+}
+
+const char* intensityInputName(IntensityInput mode) {
+  switch (mode) {
+    case IntensityInput::kRaw: return "raw";
+    case IntensityInput::kRank: return "rank";
+    case IntensityInput::kRowRank: return "row-rank";
+  }
+  return "?";
 }
 
 std::vector<float> intensityRanks(const std::vector<float>& intensity) {
@@ -120,18 +130,44 @@ RangeInputConfig RangeInputConfig::forSensor(const geometry::SphericalProjection
 
 namespace {
 
-/// The value of one input channel for point i.
-float channelValue(LidarChannel c, const core::PointCloud& cloud, std::size_t i, float range, const std::vector<float>* ranks) {
+/// The value of one input channel for point i (`intensity`: the intensity channel's value).
+float channelValue(LidarChannel c, const core::PointCloud& cloud, std::size_t i, float range, float intensity) {
   switch (c) {
     case LidarChannel::kRange: return range;
     case LidarChannel::kX: return cloud.positions[i].x();
     case LidarChannel::kY: return cloud.positions[i].y();
     case LidarChannel::kZ: return cloud.positions[i].z();
-    case LidarChannel::kIntensity:
-      if (ranks) return (*ranks)[i];
-      return cloud.intensity.empty() ? 0.0f : cloud.intensity[i];
+    case LidarChannel::kIntensity: return intensity;
   }
   return 0.0f;
+}
+
+/// The intensity channel per pixel of `image` (0 where no point is), as `mode` says.
+std::vector<float> pixelIntensities(const core::PointCloud& cloud, const geometry::RangeImage& image, int width, IntensityInput mode) {
+  std::vector<float> out(image.index.size(), 0.0f);
+  if (cloud.intensity.size() != cloud.size()) return out;  // a cloud without intensity: 0
+  if (mode == IntensityInput::kRowRank) {
+    std::vector<float> values;
+    std::vector<std::size_t> pixels;
+    for (std::size_t row = 0; row * static_cast<std::size_t>(width) < out.size(); ++row) {
+      values.clear();
+      pixels.clear();
+      for (std::size_t pix = row * width; pix < (row + 1) * width; ++pix) {
+        if (image.index[pix] < 0) continue;
+        values.push_back(cloud.intensity[static_cast<std::size_t>(image.index[pix])]);
+        pixels.push_back(pix);
+      }
+      const std::vector<float> r = intensityRanks(values);
+      for (std::size_t k = 0; k < pixels.size(); ++k) out[pixels[k]] = r[k];
+    }
+    return out;
+  }
+  const std::vector<float> ranks = mode == IntensityInput::kRank ? intensityRanks(cloud.intensity) : std::vector<float>{};
+  for (std::size_t pix = 0; pix < out.size(); ++pix) {
+    const std::int32_t i = image.index[pix];
+    if (i >= 0) out[pix] = mode == IntensityInput::kRank ? ranks[static_cast<std::size_t>(i)] : cloud.intensity[static_cast<std::size_t>(i)];
+  }
+  return out;
 }
 
 }  // namespace
@@ -147,9 +183,9 @@ RangeInput RangeImagePipeline::prepare(const core::PointCloud& cloud) const {
   in.rows_from_rings = config_.rows_from_rings && cloud.ring.size() == cloud.size() && cloud.hasRings();
   in.image = in.rows_from_rings ? projection_.project(cloud.positions, &cloud.ring, config_.subsample) : projection_.project(cloud.positions);
   const std::size_t hw = static_cast<std::size_t>(in.width) * in.height;
-  std::vector<float> ranks;
-  const bool rank = config_.intensity_rank && cloud.intensity.size() == cloud.size();
-  if (rank) ranks = intensityRanks(cloud.intensity);
+  const bool uses_intensity =
+      std::find(config_.channels.begin(), config_.channels.end(), LidarChannel::kIntensity) != config_.channels.end();
+  const std::vector<float> intensity = uses_intensity ? pixelIntensities(cloud, in.image, in.width, config_.intensity) : std::vector<float>(hw, 0.0f);
   in.data.assign(hw * config_.channels.size(), 0.0f);
   in.mask.assign(hw, 0);
   for (std::size_t pix = 0; pix < hw; ++pix) {
@@ -157,7 +193,7 @@ RangeInput RangeImagePipeline::prepare(const core::PointCloud& cloud) const {
     if (i < 0) continue;
     in.mask[pix] = 1;
     for (std::size_t c = 0; c < config_.channels.size(); ++c) {
-      float v = channelValue(config_.channels[c], cloud, static_cast<std::size_t>(i), in.image.range_m[pix], rank ? &ranks : nullptr);
+      float v = channelValue(config_.channels[c], cloud, static_cast<std::size_t>(i), in.image.range_m[pix], intensity[pix]);
       if (!config_.norm.empty()) v = (v - config_.norm[c].mean) / config_.norm[c].std;
       in.data[c * hw + pix] = v;
     }

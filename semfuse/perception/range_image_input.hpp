@@ -28,9 +28,15 @@ std::vector<LidarChannel> parseLidarChannels(const std::string& list);
 /// "ring" (true) or "elevation" (false): where a range image's rows come from
 /// (RangeInputConfig::rows_from_rings); throws std::invalid_argument for another name.
 bool parseRowSource(const std::string& name);
-/// "rank" (true) or "raw" (false): RangeInputConfig::intensity_rank; throws
-/// std::invalid_argument for another name.
-bool parseIntensityMode(const std::string& name);
+/// What the intensity channel holds (RangeInputConfig::intensity).
+enum class IntensityInput {
+  kRaw,      ///< "raw": the value as the sensor gives it
+  kRank,     ///< "rank": its rank among the scan's intensities
+  kRowRank,  ///< "row-rank": its rank among the intensities of its row of the range image
+};
+/// "raw", "rank" or "row-rank"; throws std::invalid_argument for another name.
+IntensityInput parseIntensityMode(const std::string& name);
+const char* intensityInputName(IntensityInput mode);
 /// Each intensity's rank among all of them, in [0, 1] (ties at their middle), by a
 /// 1024-bin histogram between the smallest and the largest; non-finite values rank 0.
 std::vector<float> intensityRanks(const std::vector<float>& intensity);
@@ -49,11 +55,14 @@ struct RangeInputConfig {
   /// Rows from the points' beams (cloud.ring / subsample) when the cloud knows them, else
   /// (and when false) from their elevations. Spelled "ring" and "elevation".
   bool rows_from_rings = false;
-  /// The intensity channel as each point's rank among the scan's intensities (0..1, ties
-  /// at their middle; histogram equalisation over 1024 bins) instead of its value: a real
-  /// sensor's remission calibration, gain and units (0-1 remission, 0-255 reflectivity)
-  /// cancel, only the order within the scan stays. Spelled "rank" and "raw".
-  bool intensity_rank = false;
+  /// kRank: the intensity channel as each point's rank among the scan's intensities (0..1,
+  /// ties at their middle; histogram equalisation over 1024 bins) instead of its value: a
+  /// real sensor's remission calibration, gain and units (0-1 remission, 0-255
+  /// reflectivity) cancel, only the order within the scan stays. kRowRank: the rank among
+  /// the pixels of the same row of the network's image (one beam, or one elevation): each
+  /// laser's own gain cancels too, and on flat ground a row sees every surface at about one
+  /// range and incidence, so the rank compares materials rather than distances.
+  IntensityInput intensity = IntensityInput::kRaw;
   /// Throws std::invalid_argument naming the field.
   void validate() const;
   /// The projection the network sees (after subsampling).

@@ -24,7 +24,9 @@ std::string describeLidarInput(const perception::RangeInputConfig& in) {
   std::ostringstream s;
   const auto p = in.networkProjection();
   s << p.width << "x" << p.height << (p.beam_elevations_rad.empty() ? "" : " (beam table)") << (in.rows_from_rings ? ", rows from beams" : "")
-    << (in.intensity_rank ? ", intensity ranked in the scan" : "")
+    << (in.intensity == perception::IntensityInput::kRank      ? ", intensity ranked in the scan"
+        : in.intensity == perception::IntensityInput::kRowRank ? ", intensity ranked in its row"
+                                                                : "")
     << ", norm";
   for (std::size_t c = 0; c < in.channels.size(); ++c) {
     s << " " << perception::lidarChannelName(in.channels[c]);

@@ -275,7 +275,7 @@ augment: {rotation_deg: 90}
                                       "beam_elevations_deg: [2, 0, -3, -4, -5, -6, -7, -8, -9, -10, -11, -12, -13, -14, -15, -16]}}\naugment: {tilt_deg: 2, intensity_gain: 0.3}\n");
   const TrainSetup rows = loadTrainSetup(dir / "rows.yaml", space);
   EXPECT_TRUE(rows.train.model.input.rows_from_rings);
-  EXPECT_TRUE(rows.train.model.input.intensity_rank);
+  EXPECT_EQ(rows.train.model.input.intensity, perception::IntensityInput::kRank);
   EXPECT_EQ(rows.train.model.input.projection.height, 16);
   EXPECT_EQ(rows.train.model.input.projection.width, 64);
   EXPECT_NEAR(rows.train.model.input.projection.fov_down_rad, 16 * M_PI / 180, 1e-12);

@@ -137,9 +137,9 @@ TEST(SalsaNext, SaveLoadAndTorchScriptGiveTheSameOutputs) {
   // The rows' source is kept; a checkpoint without it (before it existed) reads as elevation.
   perception::LidarModelConfig by_ring = seg.config();
   by_ring.input.rows_from_rings = true;
-  by_ring.input.intensity_rank = true;
+  by_ring.input.intensity = perception::IntensityInput::kRowRank;
   EXPECT_TRUE(perception::lidarModelConfigFromJson(toJson(by_ring)).input.rows_from_rings);
-  EXPECT_TRUE(perception::lidarModelConfigFromJson(toJson(by_ring)).input.intensity_rank);
+  EXPECT_EQ(perception::lidarModelConfigFromJson(toJson(by_ring)).input.intensity, perception::IntensityInput::kRowRank);
   EXPECT_EQ(toJson(seg.config()).find("\"intensity\":"), std::string::npos);
   EXPECT_EQ(toJson(seg.config()).find("\"rows\""), std::string::npos);
   EXPECT_FALSE(perception::lidarModelConfigFromJson(toJson(seg.config())).input.rows_from_rings);

@@ -94,7 +94,7 @@ TEST(RealScans, RealScanModelsOnSemanticKittiAboveTheirFloors) {
     ASSERT_TRUE(std::filesystem::exists(c.model)) << c.model << " is committed with the repository";
     const auto seg = LidarSegmenter::load(c.model);
     ASSERT_TRUE(seg.config().input.rows_from_rings);
-    ASSERT_TRUE(seg.config().input.intensity_rank);
+    ASSERT_EQ(seg.config().input.intensity, perception::IntensityInput::kRank);
     learning::DatasetSource src;
     src.root = data / c.folder;
     src.encoding = learning::LabelEncoding::kSemanticKitti;

@@ -119,7 +119,7 @@ TEST(RangeImage, IntensityRanksAreTheOrderWithinTheScan) {
   // Through the pipeline: the channel holds the rank.
   RangeInputConfig c = smallSensor();
   c.channels = {LidarChannel::kIntensity};
-  c.intensity_rank = true;
+  c.intensity = IntensityInput::kRank;
   core::PointCloud cloud;
   cloud.push_back({5, 0, 0}, 0, 40, 0);
   cloud.push_back({0, 5, 0}, 0, 10, 0);
@@ -130,9 +130,47 @@ TEST(RangeImage, IntensityRanksAreTheOrderWithinTheScan) {
   };
   EXPECT_NEAR(at(0), 0.75f, 1e-6);
   EXPECT_NEAR(at(1), 0.25f, 1e-6);
-  EXPECT_TRUE(parseIntensityMode("rank"));
-  EXPECT_FALSE(parseIntensityMode("raw"));
-  SEMFUSE_EXPECT_THROW_WITH(parseIntensityMode("log"), "intensity 'log': must be rank or raw");
+  EXPECT_EQ(parseIntensityMode("rank"), IntensityInput::kRank);
+  EXPECT_EQ(parseIntensityMode("raw"), IntensityInput::kRaw);
+  EXPECT_EQ(parseIntensityMode("row-rank"), IntensityInput::kRowRank);
+  SEMFUSE_EXPECT_THROW_WITH(parseIntensityMode("log"), "intensity 'log': must be raw, rank or row-rank");
+}
+
+TEST(RangeImage, RowRanksAreTheOrderWithinEachRow) {
+  // Two rows of four points: the lower row (a nearer, brighter ground, say) ten times the
+  // upper one's intensities. Ranked in the scan the rows keep apart; ranked in their row both
+  // read the same.
+  RangeInputConfig c = smallSensor();
+  c.channels = {LidarChannel::kIntensity};
+  core::PointCloud cloud;
+  const float upper[4] = {1, 3, 2, 4};
+  for (int k = 0; k < 4; ++k) {
+    const double az = 0.3 * k;
+    cloud.push_back({static_cast<float>(5 * std::cos(az)), static_cast<float>(5 * std::sin(az)), 0.0f}, 0, upper[k], 0);
+    cloud.push_back({static_cast<float>(5 * std::cos(az)), static_cast<float>(5 * std::sin(az)), -2.0f}, 0, 10 * upper[k], 0);
+  }
+  const auto channel = [&](IntensityInput mode) {
+    c.intensity = mode;
+    const RangeInput in = RangeImagePipeline(c).prepare(cloud);
+    std::vector<float> v;
+    for (std::size_t i = 0; i < cloud.size(); ++i) {
+      const auto px = in.image.point_pixel[i];
+      v.push_back(in.data[static_cast<std::size_t>(px.v) * in.width + px.u]);
+    }
+    return v;
+  };
+  const auto row = channel(IntensityInput::kRowRank), scan = channel(IntensityInput::kRank);
+  for (int k = 0; k < 4; ++k) {
+    EXPECT_EQ(row[2 * k], row[2 * k + 1]) << k;  // the same place in its row
+    EXPECT_LT(scan[2 * k], scan[2 * k + 1]) << k;
+  }
+  EXPECT_NEAR(row[0], 0.125f, 1e-6);  // the dimmest of four
+  EXPECT_NEAR(row[6], 0.875f, 1e-6);
+  // Without intensity in the cloud the channel is 0, as for the other modes.
+  cloud.intensity.clear();
+  c.intensity = IntensityInput::kRowRank;
+  const RangeInput none = RangeImagePipeline(c).prepare(cloud);
+  EXPECT_EQ(*std::max_element(none.data.begin(), none.data.end()), 0.0f);
 }
 
 TEST(RangeImage, OccludedPointsTakeTheirPixelOrTheirNeighboursInRange) {
