@@ -2,6 +2,7 @@
 //   semfuse train              train SalsaNext from a YAML run description
 //   semfuse eval-lidar         point-wise IoU of a model on labelled scans
 //   semfuse adapt-bn           AdaBN: BatchNorm statistics from unlabelled target scans
+//   semfuse calibrate-lidar    temperature scaling of the network's class distribution
 //   semfuse segment            one scan through the network: class image PNG, PLY, class histogram
 //   semfuse export-torchscript a checkpoint as TorchScript
 #include <iostream>
@@ -63,9 +64,9 @@ struct ScanDataOptions {
   std::string encoding = "semfuse";
   std::size_t every = 1, first = 0, last = 0;
 
-  void add(CLI::App* cmd, const std::string& what) {
+  void add(CLI::App* cmd, const std::string& what, bool required = true) {
     cmd->add_option("--data", data, what + ": semfuse sequence folders, SemanticKITTI dataset roots or KITTI folders with velodyne/")
-        ->required();
+        ->required(required);
     cmd->add_option("--sequences", sequences, "SemanticKITTI sequence ids (default: all)");
     cmd->add_option("--encoding", encoding, "SemanticKITTI-layout labels: semfuse or semantickitti")->capture_default_str();
     cmd->add_option("--every", every, "every n-th scan")->capture_default_str();
@@ -144,6 +145,33 @@ void addAdaptBn(CLI::App& app, const GlobalOptions& global) {
   });
 }
 
+void addCalibrate(CLI::App& app, const GlobalOptions& global) {
+  auto* cmd = app.add_subcommand("calibrate-lidar",
+                                 "Temperature scaling: fit the soft-max temperature of a LiDAR network on labelled scans it was not trained on");
+  struct Opts {
+    workflows::CalibrateOptions calibrate;
+    ScanDataOptions data;
+  };
+  auto o = std::make_shared<Opts>();
+  cmd->add_option("--model", o->calibrate.model.model, "the network's checkpoint")->required();
+  cmd->add_option("--norm", o->calibrate.model.norm, "adapted statistics (semfuse lidar-stats YAML) for the --adapt channels, kept in OUT");
+  cmd->add_option("--adapt", o->calibrate.model.adapt, "channels whose statistics --norm replaces")->capture_default_str();
+  o->data.add(cmd, "labelled scans held out of the training (pseudo-labels do)", false);
+  cmd->add_option("--temperature", o->calibrate.temperature, "write this temperature instead of fitting one (no --data)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_flag("--knn", o->calibrate.knn, "calibrate the kNN-refined output");
+  cmd->add_option("--max-samples", o->calibrate.max_samples, "labelled points used, spread over the scans")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_option("--out", o->calibrate.out, "the calibrated checkpoint")->required();
+  cmd->callback([o, &global] {
+    o->calibrate.data = o->data.sources();
+    ConsoleFeedback feedback;
+    workflows::calibrateLidarNetwork(o->calibrate, loadLabelSpace(global), feedback);
+    feedback.finish();
+  });
+}
+
 void addSegment(CLI::App& app, const GlobalOptions& global) {
   auto* cmd = app.add_subcommand("segment", "One scan through the LiDAR network: class image PNG, PLY with probabilities");
   struct Opts {
@@ -200,6 +228,7 @@ void addLidarNetCommands(CLI::App& app, const GlobalOptions& global) {
   addTrain(app, global);
   addEvalLidar(app, global);
   addAdaptBn(app, global);
+  addCalibrate(app, global);
   addSegment(app, global);
   addExportTorchScript(app);
 }

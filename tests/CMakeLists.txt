@@ -69,7 +69,7 @@ semfuse_add_test(test_workflows
   LIBS semfuse::workflows nlohmann_json::nlohmann_json)
 target_compile_definitions(test_workflows PRIVATE SEMFUSE_CONFIG_DIR="${SEMFUSE_CONFIG_DIR}" SEMFUSE_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
 semfuse_add_test(test_learning
-  SOURCES learning/test_lidar_net.cpp learning/test_datasets.cpp learning/test_real_scans.cpp
+  SOURCES learning/test_lidar_net.cpp learning/test_datasets.cpp learning/test_real_scans.cpp learning/test_calibration.cpp
   LIBS semfuse::learning semfuse::io)
 target_compile_definitions(test_learning PRIVATE SEMFUSE_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
 target_compile_definitions(test_pipeline PRIVATE SEMFUSE_CONFIG_DIR="${SEMFUSE_CONFIG_DIR}" SEMFUSE_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
@@ -152,6 +152,23 @@ add_test(NAME cli.adapt_bn_onto_itself COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:
          --data flights/campus-1 --out ./run/best.pt)
 set_tests_properties(cli.adapt_bn_onto_itself PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_train
                      PASS_REGULAR_EXPRESSION "run/best.pt: is the model itself")
+# Temperature scaling on a labelled flight the network was not trained on; a given
+# temperature; neither or both.
+add_test(NAME cli.calibrate_lidar COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> calibrate-lidar --model run/best.pt
+         --data flights/disaster-1 --every 2 --max-samples 20000 --out run/calibrated.pt)
+set_tests_properties(cli.calibrate_lidar PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_train
+                     PASS_REGULAR_EXPRESSION "temperature from 5 labelled scans of os0-128.*temperature [0-9.]+ from [0-9]+ labelled points.*NLL [0-9.]+ -> [0-9.]+ nats.*wrote run/calibrated.pt")
+add_test(NAME cli.calibrate_lidar_given COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> calibrate-lidar --model run/best.pt
+         --temperature 1.5 --out run/t15.pt)
+set_tests_properties(cli.calibrate_lidar_given PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_train
+                     PASS_REGULAR_EXPRESSION "temperature 1.5 \\(given\\); wrote run/t15.pt")
+add_test(NAME cli.calibrate_lidar_no_data COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> calibrate-lidar --model run/best.pt --out run/t.pt)
+set_tests_properties(cli.calibrate_lidar_no_data PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_train
+                     PASS_REGULAR_EXPRESSION "no scans to fit the temperature on \\(--data\\), and no --temperature")
+add_test(NAME cli.calibrate_lidar_both COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> calibrate-lidar --model run/best.pt
+         --data flights/disaster-1 --temperature 2 --out run/t.pt)
+set_tests_properties(cli.calibrate_lidar_both PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_train
+                     PASS_REGULAR_EXPRESSION "or a temperature, not both")
 add_test(NAME cli.segment COMMAND ${CLI_EXPECT} ok $<TARGET_FILE:semfuse> segment --model run/best.pt --sequence flights/disaster-1 --scan 3 --knn --out seg)
 set_tests_properties(cli.segment PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_train
                      PASS_REGULAR_EXPRESSION "os0-128-3: [0-9]+ points.*predicted classes:.*os0-128-3_pred.png")
@@ -166,7 +183,7 @@ add_test(NAME cli.train_bad_key COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse
 set_tests_properties(cli.train_bad_key PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_lidar_data
                      PASS_REGULAR_EXPRESSION "train_bad_key.yaml: 'optimiser': not a setting here")
 # ctest runs tests side by side: one LibTorch thread each keeps them from stalling each other.
-set_tests_properties(cli.train cli.train_resume cli.eval_lidar_adapted cli.adapt_bn cli.segment cli.export_torchscript
+set_tests_properties(cli.train cli.train_resume cli.eval_lidar_adapted cli.adapt_bn cli.calibrate_lidar cli.segment cli.export_torchscript
                      cli.segment_torchscript PROPERTIES ENVIRONMENT SEMFUSE_TORCH_THREADS=1)
 add_test(NAME cli.segment_bad_views COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> segment --model run/best.pt --sequence flights/campus-1
          --views 3 --out seg-bad)

@@ -1,4 +1,4 @@
 semfuse_add_module(learning
-  SOURCES dataset.cpp train_config.cpp trainer.cpp
+  SOURCES calibration.cpp dataset.cpp train_config.cpp trainer.cpp
   PUBLIC_DEPS semfuse::perception semfuse::eval semfuse::io semfuse::core
   PRIVATE_DEPS ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json yaml-cpp)

@@ -51,6 +51,9 @@ void LidarModelConfig::validate() const {
     throw std::invalid_argument("LidarModelConfig: " + std::to_string(class_names.size()) + " class names for " +
                                 std::to_string(net.classes) + " network classes");
   }
+  if (!(std::isfinite(temperature) && temperature > 0.0)) {
+    throw std::invalid_argument("LidarModelConfig.temperature: must be finite and positive, not " + std::to_string(temperature));
+  }
   const auto p = input.networkProjection();
   if (p.width % 16 || p.height % 16) {
     throw std::invalid_argument("LidarModelConfig: the network's range image " + std::to_string(p.width) + "x" +
@@ -72,6 +75,7 @@ std::string toJson(const LidarModelConfig& c) {
   if (c.input.rows_from_rings) j["input"]["rows"] = "ring";  // absent: by elevation (the checkpoints before it)
   if (c.input.intensity != IntensityInput::kRaw) j["input"]["intensity"] = intensityInputName(c.input.intensity);  // absent: raw
   j["class_names"] = c.class_names;
+  if (c.temperature != 1.0) j["temperature"] = c.temperature;  // absent: 1 (the checkpoints before it)
   return j.dump();
 }
 
@@ -101,6 +105,7 @@ LidarModelConfig lidarModelConfigFromJson(const std::string& text) {
     for (const auto& name : in.at("channels")) c.input.channels.push_back(parseLidarChannel(name.get<std::string>()));
     for (const auto& mn : in.at("norm")) c.input.norm.push_back({mn.at(0).get<float>(), mn.at(1).get<float>()});
     c.class_names = j.at("class_names").get<std::vector<std::string>>();
+    if (j.contains("temperature")) c.temperature = j.at("temperature").get<double>();
   } catch (const nlohmann::json::exception& e) {
     throw std::invalid_argument(std::string("LiDAR model configuration: ") + e.what());
   }
@@ -536,6 +541,13 @@ void LidarSegmenter::setInput(const RangeInputConfig& input) {
   impl_->config = std::move(c);
 }
 
+void LidarSegmenter::setTemperature(double temperature) {
+  LidarModelConfig c = impl_->config;
+  c.temperature = temperature;
+  c.validate();
+  impl_->config = std::move(c);
+}
+
 bool LidarSegmenter::isTorchScript() const { return impl_->script.has_value(); }
 
 std::size_t LidarSegmenter::numParameters() const {
@@ -590,7 +602,12 @@ LidarSegmentStats LidarSegmenter::segment(core::PointCloud& cloud, const KnnConf
     core::PointCloud& view = v > 0 ? mirrored : cloud;
     const RangeInput input = impl_->pipeline.prepare(view);
     const auto p1 = Clock::now();
-    const std::vector<float> logits = forward(input);
+    std::vector<float> logits = forward(input);
+    if (impl_->config.temperature != 1.0) {
+      // softmax(z / T): the calibrated distribution (LidarModelConfig::temperature).
+      const float inv = static_cast<float>(1.0 / impl_->config.temperature);
+      for (float& z : logits) z *= inv;
+    }
     st.forward_ms += std::chrono::duration<double, std::milli>(Clock::now() - p1).count();
     const std::size_t without = impl_->pipeline.backProject(input, logits, C, view, knn);
     if (v == 0) {

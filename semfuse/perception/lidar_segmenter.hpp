@@ -37,6 +37,13 @@ struct LidarModelConfig {
   SalsaNextConfig net;
   RangeInputConfig input;
   std::vector<std::string> class_names;  ///< one per output class
+  /// The soft-max temperature T of the outputs: a point's class distribution is
+  /// softmax(z / T) of the logits z (Eq. 2 with T = 1). Temperature scaling (Guo, Pleiss, Sun,
+  /// Weinberger, "On Calibration of Modern Neural Networks", 2017) fits T > 1 to a network
+  /// that is more confident than it is right, so that Bayes' rule (Eq. 3) and the map's sum of
+  /// log-probabilities (Eq. 14) weigh its evidence against the cameras' as it deserves. The
+  /// arg-max of each point is unchanged. `semfuse calibrate-lidar` fits it.
+  double temperature = 1.0;
   /// Throws std::invalid_argument when the parts disagree (channels, classes).
   void validate() const;
 };
@@ -96,6 +103,9 @@ class LidarSegmenter {
   /// Throws std::invalid_argument when the channels differ from the network's or the image
   /// is not a multiple of 16.
   void setInput(const RangeInputConfig& input);
+  /// Sets LidarModelConfig::temperature (kept by save and exportTorchScript). Throws
+  /// std::invalid_argument unless it is finite and positive.
+  void setTemperature(double temperature);
 
   /// Network scores for one prepared input: C x H x W logits, planar. Throws
   /// std::invalid_argument when the input's channel count or size does not fit the model.

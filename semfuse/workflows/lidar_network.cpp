@@ -48,7 +48,9 @@ std::string trainLidarNetwork(learning::TrainSetup& setup, const core::LabelSpac
   if (setup.norm_from_training_set) cfg.model.input.norm = learning::normFromDataset(train_set, cfg.model.input);
   std::ostringstream head;
   head << "training SalsaNext width " << cfg.model.net.width << " on " << train_set.size() << " scans (" << val_set.size()
-       << " for validation), input " << describeLidarInput(cfg.model.input) << "\nclass shares of the training points:";
+       << " for validation), input " << describeLidarInput(cfg.model.input)
+       << (cfg.init_weights.empty() || !cfg.resume.empty() ? "" : ", starting from " + cfg.init_weights.string())
+       << "\nclass shares of the training points:";
   const auto freq = train_set.classFrequencies();
   for (std::size_t c = 0; c < freq.size(); ++c) {
     head << " " << space.nameOf(static_cast<core::ClassId>(c)) << " " << std::fixed << std::setprecision(2) << 100.0 * freq[c] << "%";
@@ -154,6 +156,63 @@ learning::BatchNormAdaptation adaptLidarBatchNorm(const BatchNormAdaptOptions& o
        << " source standard deviations on average, deviations scaled by " << r.std_ratio << "; wrote " << o.out;
   feedback.line(line.str());
   return r;
+}
+
+namespace {
+
+/// calibrateLidarNetwork's fit: the network at T = 1 on the labelled scans.
+learning::TemperatureFit fitOnScans(const CalibrateOptions& o, const core::LabelSpace& space, const Feedback& feedback) {
+  const learning::ScanDataset set = loadScanSet(o.data, space, "scans", feedback);
+  perception::LidarSegmenter raw = perception::loadLidarNetwork(o.model.model, set.sensorProjection() ? &*set.sensorProjection() : nullptr,
+                                                                o.model.norm, o.model.adapt);
+  if (raw.config().temperature != 1.0) {
+    feedback.line(o.model.model + " has temperature " + std::to_string(raw.config().temperature) + " already: fitted anew from T = 1");
+    raw.setTemperature(1.0);
+  }
+  feedback.line(o.model.model + ": temperature from " + std::to_string(set.size()) + " labelled scans" +
+                (set.sensorModel().empty() ? "" : " of " + set.sensorModel()) + ", input " + describeLidarInput(raw.config().input));
+  perception::KnnConfig knn;
+  knn.enabled = o.knn;
+  const learning::CalibrationSamples samples = learning::collectCalibrationSamples(
+      raw, set, knn, o.max_samples, [&](std::size_t d, std::size_t n) { feedback.step(d, n, "calibrating"); });
+  return learning::fitTemperature(samples);
+}
+
+}  // namespace
+
+learning::TemperatureFit calibrateLidarNetwork(const CalibrateOptions& o, const core::LabelSpace& space, const Feedback& feedback) {
+  if (o.out.empty()) throw std::invalid_argument("calibrate-lidar: no output file");
+  std::error_code ec;
+  if (fs::equivalent(o.model.model, o.out, ec)) throw core::FileError(o.out, "is the model itself: the calibrated network goes to another file");
+  perception::LidarSegmenter keep = perception::LidarSegmenter::load(o.model.model);
+  if (keep.isTorchScript()) throw core::FileError(o.model.model, "a TorchScript file: calibrate its semfuse checkpoint, then export it");
+  if (o.temperature > 0.0) {
+    if (!o.data.empty()) throw std::invalid_argument("calibrate-lidar: give scans to fit the temperature on, or a temperature, not both");
+  } else if (o.data.empty()) {
+    throw std::invalid_argument("calibrate-lidar: no scans to fit the temperature on (--data), and no --temperature");
+  }
+  learning::TemperatureFit fit;
+  fit.temperature = o.temperature;
+  if (o.temperature <= 0.0) fit = fitOnScans(o, space, feedback);
+  if (!o.model.norm.empty()) {
+    perception::RangeInputConfig input = keep.config().input;
+    input.norm = perception::adaptNorm(input, perception::readNormYaml(o.model.norm), perception::parseLidarChannels(o.model.adapt));
+    keep.setInput(input);
+  }
+  keep.setTemperature(fit.temperature);
+  keep.save(o.out);
+  std::ostringstream line;
+  if (fit.samples == 0) {
+    line << "temperature " << fit.temperature << " (given); wrote " << o.out;
+    feedback.line(line.str());
+    return fit;
+  }
+  line << std::fixed << std::setprecision(3) << "temperature " << fit.temperature << " from " << fit.samples << " labelled points (accuracy "
+       << std::setprecision(1) << 100 * fit.before.accuracy << " %): NLL " << std::setprecision(3) << fit.before.nll << " -> " << fit.after.nll
+       << " nats, ECE " << std::setprecision(1) << 100 * fit.before.ece << " -> " << 100 * fit.after.ece << " %, mean confidence "
+       << 100 * fit.before.confidence << " -> " << 100 * fit.after.confidence << " %; wrote " << o.out;
+  feedback.line(line.str());
+  return fit;
 }
 
 namespace {

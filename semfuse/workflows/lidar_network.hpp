@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "semfuse/eval/report.hpp"
+#include "semfuse/learning/calibration.hpp"
 #include "semfuse/learning/train_config.hpp"
 #include "semfuse/learning/trainer.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
@@ -82,6 +83,25 @@ struct BatchNormAdaptOptions {
 /// `semfuse adapt-bn`: learning::adaptBatchNorm on the scans of `data` ("adapting" progress).
 learning::BatchNormAdaptation adaptLidarBatchNorm(const BatchNormAdaptOptions& options, const core::LabelSpace& space,
                                                   const Feedback& feedback = {});
+
+struct CalibrateOptions {
+  /// A checkpoint; with `norm`, the adapted input statistics are applied first and kept in
+  /// the calibrated checkpoint.
+  LidarModelChoice model;
+  /// Labelled scans the network was not trained on: pseudo-labels do (a held-out flight's
+  /// camera-only map, Sec. 3.5), no ground truth is needed.
+  std::vector<learning::DatasetSource> data;
+  bool knn = false;                    ///< calibrate the kNN-refined output (the pipeline's lidar.knn)
+  std::size_t max_samples = 500'000;   ///< labelled points used, spread over the scans
+  double temperature = 0.0;            ///< > 0: written as it is, nothing fitted (`data` must be empty)
+  std::string out;                     ///< the calibrated checkpoint; must not be the model itself
+};
+
+/// `semfuse calibrate-lidar`: learning::fitTemperature on the network's output on `data`,
+/// the temperature written into a copy of the checkpoint ("calibrating" progress). With a
+/// given temperature, only the copy is written (TemperatureFit::samples 0).
+learning::TemperatureFit calibrateLidarNetwork(const CalibrateOptions& options, const core::LabelSpace& space,
+                                               const Feedback& feedback = {});
 
 struct SegmentOptions {
   LidarModelChoice model;

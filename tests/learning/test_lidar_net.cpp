@@ -3,12 +3,15 @@
 // run), datasets and training configurations on bad input.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <random>
 
 #include "semfuse/core/error.hpp"
+#include "semfuse/core/log_prob.hpp"
 #include "semfuse/io/kitti.hpp"
+#include "semfuse/learning/calibration.hpp"
 #include "semfuse/learning/train_config.hpp"
 #include "semfuse/learning/trainer.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
@@ -291,6 +294,61 @@ TEST(AdaBN, TheStatisticsComeFromTheTargetScansAloneAndTheWeightsStay) {
                             "has 4 classes, the scans' label space 3");
   SEMFUSE_EXPECT_THROW_WITH(adaptBatchNorm(dir / "absent.pt", target, dir / "d.pt"), "absent.pt: no such file");
   EXPECT_FALSE(std::filesystem::exists(dir / "d.pt"));
+}
+
+TEST(Temperature, SegmentSoftensTheDistributionAndCheckpointsKeepIt) {
+  test::TempDir dir;
+  auto seg = LidarSegmenter::create(smallModel(), 5);
+  EXPECT_EQ(toJson(seg.config()).find("temperature"), std::string::npos);  // T = 1 is the old checkpoints' form
+  const core::PointCloud scan = syntheticScan(8);
+  core::PointCloud plain = scan, soft = scan;
+  seg.segment(plain);
+  seg.setTemperature(2.0);
+  seg.segment(soft);
+  // log softmax(z / 2) = log softmax(log softmax(z) / 2): the same ranking, flatter.
+  double spread_plain = 0, spread_soft = 0;
+  std::vector<float> expect(kClasses);
+  for (std::size_t i = 0; i < scan.size(); ++i) {
+    const float* a = plain.logProbs(i);
+    const float* b = soft.logProbs(i);
+    for (int c = 0; c < kClasses; ++c) expect[c] = a[c] / 2;
+    core::normalizeLog(expect.data(), kClasses);
+    for (int c = 0; c < kClasses; ++c) EXPECT_NEAR(b[c], expect[c], 1e-4) << i << " " << c;
+    spread_plain += *std::max_element(a, a + kClasses) - *std::min_element(a, a + kClasses);
+    spread_soft += *std::max_element(b, b + kClasses) - *std::min_element(b, b + kClasses);
+  }
+  EXPECT_EQ(plain.argmaxLabels(), soft.argmaxLabels());
+  EXPECT_NEAR(spread_soft, spread_plain / 2, 1e-3 * spread_plain);
+  seg.save(dir / "t.pt");
+  seg.exportTorchScript(dir / "t.ts");
+  EXPECT_DOUBLE_EQ(LidarSegmenter::load(dir / "t.pt").config().temperature, 2.0);
+  EXPECT_DOUBLE_EQ(LidarSegmenter::load(dir / "t.ts").config().temperature, 2.0);
+  SEMFUSE_EXPECT_THROW_WITH(seg.setTemperature(0.0), "temperature: must be finite and positive");
+  SEMFUSE_EXPECT_THROW_WITH(seg.setTemperature(std::nan("")), "temperature: must be finite and positive");
+  EXPECT_DOUBLE_EQ(seg.config().temperature, 2.0);  // a refused value changes nothing
+}
+
+TEST(Temperature, SamplesComeFromTheLabelledPointsTheNetworkSees) {
+  const auto seg = LidarSegmenter::create(smallModel(), 5);
+  const ScanDataset set = syntheticSet(3, 60);
+  std::size_t labelled = 0;
+  for (std::size_t s = 0; s < set.size(); ++s) {
+    for (const auto l : set[s].cloud.labels) labelled += l != core::kUnknownClass;
+  }
+  const CalibrationSamples all = collectCalibrationSamples(seg, set);
+  EXPECT_EQ(all.size(), labelled);  // the synthetic scans: one point a pixel, every one labelled
+  EXPECT_EQ(all.log_probs.size(), labelled * kClasses);
+  const CalibrationSamples few = collectCalibrationSamples(seg, set, {}, 300);
+  EXPECT_LE(few.size(), 300u);
+  EXPECT_GE(few.size(), 240u);  // every stride-th of each scan's: near the cap, not far below
+  const TemperatureFit fit = fitTemperature(all);
+  EXPECT_LE(fit.after.nll, fit.before.nll);
+  SEMFUSE_EXPECT_THROW_WITH(collectCalibrationSamples(seg, ScanDataset({}, kClasses)), "no scans");
+  SEMFUSE_EXPECT_THROW_WITH(collectCalibrationSamples(seg, ScanDataset({{syntheticScan(1), "x"}}, 3)),
+                            "the network has 4 classes, the scans' label space 3");
+  core::PointCloud unlabelled = syntheticScan(2);
+  std::fill(unlabelled.labels.begin(), unlabelled.labels.end(), core::kUnknownClass);
+  SEMFUSE_EXPECT_THROW_WITH(collectCalibrationSamples(seg, ScanDataset({{unlabelled, "u"}}, kClasses)), "no labelled point");
 }
 
 TEST(Lovasz, ClosedFormCases) {
