@@ -10,7 +10,10 @@ arms:
   # arms; the source arm is deterministic); subsample: of the target projection's columns and
   # rows (the recipe's when left out); min_confidence: of the pseudo-labels (0.8 when left
   # out); adabn: not trained, the source network's BatchNorm statistics from the target scans;
-# paper_miou: the paper's Table 5 (Table 4 for 1024 columns) figure for the row the
+  # init: start from that (earlier, trained) arm's network instead of the source weights, and
+  # with fused-map pseudo-labels take that network's fused map (self-training); epochs: the
+  # arm's own schedule instead of the full mode's (the quick mode's stays);
+  # paper_miou: the paper's Table 5 (Table 4 for 1024 columns) figure for the row the
   # arm stands for.
   - {id: source,                           pseudo: none,        virtual: false, intensity: true,  trained: false, paper_miou: 27.8}
   # Not in the paper: the source network without training, its BatchNorm statistics
@@ -34,6 +37,12 @@ arms:
   # swept: fewer and surer labels, or more and noisier ones on the rare classes. Not in the paper.
   - {id: camera-map-c0.5,                  pseudo: camera-map,  virtual: true,  intensity: true,  trained: true,  min_confidence: 0.5}
   - {id: camera-map-c0.95,                 pseudo: camera-map,  virtual: true,  intensity: true,  trained: true,  min_confidence: 0.95}
+  # Not in the paper: a round of self-training. The camera-map network's own fused map (with
+  # the cameras) labels the flights anew, 99 % of the points against the camera-only map's 74 %,
+  # and training goes on from that network for 10 epochs; its control goes on as long on the
+  # camera-only map's labels.
+  - {id: camera-map-self,                  pseudo: fused-map,   virtual: true,  intensity: true,  trained: true,  init: camera-map, epochs: 10}
+  - {id: camera-map-more,                  pseudo: camera-map,  virtual: true,  intensity: true,  trained: true,  init: camera-map, epochs: 10}
 
 modes:
   full:

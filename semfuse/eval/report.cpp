@@ -48,10 +48,17 @@ std::string iouTableMarkdown(const std::vector<IouResult>& results, const core::
   return ss.str();
 }
 
+std::string csvField(const std::string& text) {
+  if (text.find_first_of(",\"\r\n") == std::string::npos) return text;
+  std::string out = "\"";
+  for (const char ch : text) out += ch == '"' ? std::string("\"\"") : std::string(1, ch);
+  return out + "\"";
+}
+
 std::string iouTableCsv(const std::vector<IouResult>& results, const core::LabelSpace& space) {
   std::ostringstream ss;
   ss << "class";
-  for (const auto& r : results) ss << ",\"" << r.name << " (" << r.kind << " IoU %)\"";
+  for (const auto& r : results) ss << "," << csvField(r.name + " (" + r.kind + " IoU %)");
   ss << "\n";
   for (std::size_t c = 0; c < space.size(); ++c) {
     ss << space.nameOf(static_cast<core::ClassId>(c));

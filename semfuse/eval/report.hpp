@@ -22,6 +22,9 @@ struct IouResult {
 /// One row per class and one column per result; classes absent from a result's ground
 /// truth are marked "absent", left out of its mean and listed below the table.
 std::string iouTableMarkdown(const std::vector<IouResult>& results, const core::LabelSpace& space);
+/// A CSV field (RFC 4180): as it is, or in double quotes (inner quotes doubled) when it holds
+/// a comma, a quote or a line break.
+std::string csvField(const std::string& text);
 /// The same as CSV: class, then one IoU column (percent; empty when absent) per result,
 /// then a "mean" row.
 std::string iouTableCsv(const std::vector<IouResult>& results, const core::LabelSpace& space);

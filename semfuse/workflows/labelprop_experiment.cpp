@@ -10,6 +10,7 @@
 
 #include "semfuse/core/error.hpp"
 #include "semfuse/eval/map_eval.hpp"
+#include "semfuse/eval/report.hpp"
 #include "semfuse/io/file_util.hpp"
 #include "semfuse/io/kitti_export.hpp"
 #include "semfuse/io/yaml_reader.hpp"
@@ -86,6 +87,8 @@ ExperimentArm readArm(const YAML::Node& node, const std::string& where, const fs
   r.read("trained", a.trained);
   r.read("repeated", a.repeated);
   r.read("adabn", a.adabn);
+  r.read("init", a.init);
+  r.read("epochs", a.epochs);
   r.read("subsample", a.subsample);
   r.read("min_confidence", a.min_confidence);
   r.read("paper_miou", a.paper_miou);
@@ -98,6 +101,8 @@ ExperimentArm readArm(const YAML::Node& node, const std::string& where, const fs
   }
   if (a.repeated && !a.trained) r.fail("repeated", "only a trained arm has training seeds to repeat");
   if (a.adabn && a.trained) r.fail("adabn", "is an arm without training (the source network adapted): trained must be false");
+  if (!a.init.empty() && !a.trained) r.fail("init", "starts a training: the arm must be trained");
+  if (a.epochs < 0) r.fail("epochs", "must be positive (0 or left out: the mode's)");
   if (pseudo != "none") {
     try {
       a.pseudo = parsePseudoLabelSource(pseudo);
@@ -124,6 +129,14 @@ ExperimentConfig loadExperimentConfig(const fs::path& path) {
   for (std::size_t k = 0; k < arms.size(); ++k) c.arms.push_back(readArm(arms[k], "arms[" + std::to_string(k) + "]", path));
   if (c.arms.front().trained || c.arms.front().pseudo || c.arms.front().adabn) {
     top.fail("arms[0]", "must be the source arm (not trained, no pseudo-labels, no AdaBN)");
+  }
+  for (std::size_t k = 0; k < c.arms.size(); ++k) {
+    const std::string& init = c.arms[k].init;
+    if (init.empty()) continue;
+    const auto it = std::find_if(c.arms.begin(), c.arms.begin() + static_cast<std::ptrdiff_t>(k), [&](const ExperimentArm& a) { return a.id == init; });
+    if (it == c.arms.begin() + static_cast<std::ptrdiff_t>(k) || !it->trained) {
+      top.fail("arms[" + std::to_string(k) + "].init", "'" + init + "' is not a trained arm listed before it");
+    }
   }
   {
     io::YamlMapReader r(top.child("modes"), "modes", path);
@@ -225,12 +238,16 @@ nlohmann::ordered_json spreadJson(const MeanSpread& m) {
   return {{"mean", m.mean}, {"sd", m.sd}, {"min", m.min}, {"max", m.max}, {"n", m.n}};
 }
 
+/// Self-training: the fused map that labels the arm's scans is the network's it starts from.
+bool selfTrained(const ExperimentArm& a) { return !a.init.empty() && a.pseudo == PseudoLabelSource::kFusedMap; }
+
 /// An arm's pseudo-labels: their folder under pseudo/ and their name in the tables, the
 /// source's name ("camera-map"), with the confidence threshold where it is not the paper's
 /// ("camera-map-c0.5").
 std::string pseudoName(const ExperimentArm& a) {
   if (!a.pseudo) return "-";
   std::string name = pseudoLabelSourceName(*a.pseudo);
+  if (selfTrained(a)) name += "-of-" + a.init;
   if (a.min_confidence != LabelPropagationConfig{}.min_confidence) {
     std::ostringstream c;
     c << a.min_confidence;
@@ -241,7 +258,7 @@ std::string pseudoName(const ExperimentArm& a) {
 
 std::string datasetsOf(const ExperimentArm& a) {
   if (!a.trained) return a.adabn ? "source (pretrained), AdaBN" : "source (pretrained)";
-  return a.virtual_scans ? "source + virtual" : "source";
+  return std::string(a.virtual_scans ? "source + virtual" : "source") + (a.init.empty() ? "" : " (from " + a.init + ")");
 }
 
 /// The pseudo-labels' own figures, kept beside them for a resumed run.
@@ -302,6 +319,15 @@ std::vector<ExperimentArm> chooseArms(const ExperimentConfig& cfg, const std::ve
   }
   // The source arm is every table's reference.
   if (arms.front().id != cfg.arms.front().id) arms.insert(arms.begin(), cfg.arms.front());
+  // An arm that starts from another's network needs that one trained first.
+  for (std::size_t k = 0; k < arms.size(); ++k) {
+    const std::string init = arms[k].init;
+    if (init.empty() || std::any_of(arms.begin(), arms.begin() + static_cast<std::ptrdiff_t>(k), [&](const ExperimentArm& a) { return a.id == init; })) {
+      continue;
+    }
+    arms.insert(arms.begin() + static_cast<std::ptrdiff_t>(k), *std::find_if(cfg.arms.begin(), cfg.arms.end(), [&](const ExperimentArm& a) { return a.id == init; }));
+    k = 0;  // the inserted arm may need its own start
+  }
   return arms;
 }
 
@@ -315,6 +341,26 @@ class Experiment {
   void simulateOnce(const fs::path& dir, const WorldSeed& w, double duration_s, bool drive, double tilt_deg, bool gt_map) const;
   void simulateData();
   void pseudoLabels();
+  /// One set of pseudo-labels of the label-propagation flights into `root` (cached), the
+  /// fused map's from `net`; their figures under `name` in the tables.
+  void makePseudoLabels(const ExperimentArm& a, const fs::path& root, const std::string& name, const LidarModelChoice& net);
+  /// The arm whose network an arm starts from (ExperimentArm::init), and the training seed of
+  /// that network: the same, or 1 for an arm trained once.
+  const ExperimentArm& initArm(const ExperimentArm& a) const {
+    return *std::find_if(cfg_.arms.begin(), cfg_.arms.end(), [&](const ExperimentArm& b) { return b.id == a.init; });
+  }
+  int initSeed(const ExperimentArm& a, int seed) const { return initArm(a).repeated ? seed : 1; }
+  /// The folder of the pseudo-labels an arm's run trains on: a self-trained arm's are its start
+  /// network's, one set per seed of it.
+  fs::path pseudoRoot(const ExperimentArm& a, int seed) const {
+    const int s = selfTrained(a) ? initSeed(a, seed) : 1;
+    return out_ / "pseudo" / (pseudoName(a) + (s == 1 ? "" : ".seed" + std::to_string(s)));
+  }
+  /// Self-training's pseudo-labels: the fused map of the network the arm starts from.
+  void selfTrainingLabels(const ExperimentArm& a, int seed) {
+    const fs::path root = pseudoRoot(a, seed);
+    makePseudoLabels(a, root, root.filename().string(), {modelOf(initArm(a), initSeed(a, seed)), normOf(initArm(a)), "z,intensity"});
+  }
   void virtualScans();
   void trainArm(const ExperimentArm& a, int seed, const perception::LidarModelConfig& source);
   RunSummary evalRun(const fs::path& seq, const std::string& model, const std::string& norm_file, const fs::path& dir, bool camera_only) const;
@@ -430,31 +476,33 @@ void Experiment::pseudoLabels() {
   // One set of pseudo-labels per source and confidence threshold the arms use.
   std::vector<const ExperimentArm*> kinds;
   for (const auto& a : arms_) {
+    if (selfTrained(a)) continue;  // made before its training, from the network it starts from
     if (a.pseudo && std::none_of(kinds.begin(), kinds.end(), [&](const ExperimentArm* k) { return pseudoName(*k) == pseudoName(a); })) {
       kinds.push_back(&a);
     }
   }
   const LidarModelChoice source_net{o_.source_model, norm_.string(), "z,intensity"};
   for (const ExperimentArm* kind : kinds) {
-    const PseudoLabelSource src = *kind->pseudo;
     const std::string name = pseudoName(*kind);
-    steps_.run(std::string("pseudo-labels: ") + name, [&] {
-      for (std::size_t k = 0; k < lp_dirs_.size(); ++k) {
-        const fs::path root = out_ / "pseudo" / name, stats = root / ("stats-" + sequenceId(k) + ".json");
-        if (!done(root, sequenceId(k)) || !fs::exists(stats)) {
-          const io::Sequence seq = io::Sequence::open(lp_dirs_[k]);
-          const OfflinePerception perception(seq, space_, src == PseudoLabelSource::kFusedMap ? source_net : LidarModelChoice{}, feedback_);
-          const pipeline::ScanFusion sf(seq, space_, perception.get());
-          LabelPropagationConfig cfg;
-          cfg.source = src;
-          cfg.min_confidence = kind->min_confidence;
-          cfg.sequence_id = sequenceId(k);
-          const auto st = propagateLabels(sf, space_, cfg, root, feedback_.progress);
-          io::atomicWriteText(stats, pseudoLabelJson(st).dump(2) + "\n");
-        }
-        pseudo_json_[name][sz_.lp_flights[k].name()] = nlohmann::ordered_json::parse(io::readTextFile(stats));
-      }
-    });
+    steps_.run(std::string("pseudo-labels: ") + name, [&] { makePseudoLabels(*kind, out_ / "pseudo" / name, name, source_net); });
+  }
+}
+
+void Experiment::makePseudoLabels(const ExperimentArm& a, const fs::path& root, const std::string& name, const LidarModelChoice& net) {
+  for (std::size_t k = 0; k < lp_dirs_.size(); ++k) {
+    const fs::path stats = root / ("stats-" + sequenceId(k) + ".json");
+    if (!done(root, sequenceId(k)) || !fs::exists(stats)) {
+      const io::Sequence seq = io::Sequence::open(lp_dirs_[k]);
+      const OfflinePerception perception(seq, space_, a.pseudo == PseudoLabelSource::kFusedMap ? net : LidarModelChoice{}, feedback_);
+      const pipeline::ScanFusion sf(seq, space_, perception.get());
+      LabelPropagationConfig cfg;
+      cfg.source = *a.pseudo;
+      cfg.min_confidence = a.min_confidence;
+      cfg.sequence_id = sequenceId(k);
+      const auto st = propagateLabels(sf, space_, cfg, root, feedback_.progress);
+      io::atomicWriteText(stats, pseudoLabelJson(st).dump(2) + "\n");
+    }
+    pseudo_json_[name][sz_.lp_flights[k].name()] = nlohmann::ordered_json::parse(io::readTextFile(stats));
   }
 }
 
@@ -482,7 +530,7 @@ void Experiment::trainArm(const ExperimentArm& a, int seed, const perception::Li
   if (a.intensity) t.model.input.channels.push_back(LidarChannel::kIntensity);
   t.model.net.in_channels = static_cast<int>(t.model.input.channels.size());
   setup.norm_from_training_set = true;
-  t.epochs = sz_.epochs;
+  t.epochs = a.epochs > 0 && !o_.quick ? a.epochs : sz_.epochs;  // the quick mode trains every arm alike
   t.batch_size = cfg_.training.batch_size;
   t.learning_rate = cfg_.training.learning_rate;
   t.warmup_epochs = cfg_.training.warmup_epochs;
@@ -490,12 +538,13 @@ void Experiment::trainArm(const ExperimentArm& a, int seed, const perception::Li
   t.seed = static_cast<std::uint64_t>(seed);  // the sampling order, augmentation and dropout of this run
   t.augment = cfg_.training.augment;
   t.init_weights = o_.source_model;
+  if (!a.init.empty()) t.init_weights = modelOf(initArm(a), initSeed(a, seed));
   t.out_dir = dir;
   if (fs::exists(dir / "last.pt")) t.resume = dir / "last.pt";
   setup.train_data.push_back({source_root_, {}, learning::LabelEncoding::kSemfuse, 1, 0, 0, sz_.source_scans});
   if (a.virtual_scans) setup.train_data.push_back({out_ / "virtual", {}, learning::LabelEncoding::kSemfuse, 1, 0, 0, sz_.virtual_scans});
   if (a.pseudo) {
-    const fs::path root = out_ / "pseudo" / pseudoName(a);
+    const fs::path root = pseudoRoot(a, seed);
     for (std::size_t k = 0; k < lp_dirs_.size(); ++k) {
       setup.train_data.push_back({root, {sequenceId(k)}, learning::LabelEncoding::kSemfuse, 1, 0, 0, sz_.pseudo_scans});
     }
@@ -599,7 +648,7 @@ std::string Experiment::table5(const ExperimentResults& res, std::string& csv_te
     for (const ArmRun& x : r.runs) {
       const std::string model = modelOf(a, x.seed);
       train_s.push_back(a.trained ? trainingSeconds(out_ / "arms" / runName(a, x.seed) / "train_log.csv") : 0.0);
-      csv << a.id << "," << x.seed << "," << datasetsOf(a) << "," << lp << "," << a.intensity << "," << columnsOf(a) << ","
+      csv << a.id << "," << x.seed << "," << eval::csvField(datasetsOf(a)) << "," << eval::csvField(lp) << "," << a.intensity << "," << columnsOf(a) << ","
           << x.lidar_pvm.meanIou() << ","
           << x.lidar_pw.meanIou() << "," << x.fused_pvm.meanIou() << "," << x.map.meanIou() << "," << a.paper_miou / 100 << "\n";
       runs.push_back({{"seed", x.seed}, {"point_vs_map_miou", x.lidar_pvm.meanIou()}, {"point_vs_map_miou_per_flight", x.lidar_pvm_per_flight},
@@ -772,7 +821,12 @@ ExperimentResults Experiment::run() {
   for (const auto& a : arms_) {
     if (a.adabn) steps_.run("adapt " + a.id, [&] { adaptArm(a); });
     if (!a.trained) continue;
-    for (const int seed : seedsOf(a)) steps_.run("train " + runName(a, seed), [&] { trainArm(a, seed, source_cfg); });
+    for (const int seed : seedsOf(a)) {
+      if (selfTrained(a)) {
+        steps_.run("pseudo-labels: " + pseudoRoot(a, seed).filename().string(), [&] { selfTrainingLabels(a, seed); });
+      }
+      steps_.run("train " + runName(a, seed), [&] { trainArm(a, seed, source_cfg); });
+    }
   }
   ExperimentResults res(space_.size());
   evaluate(res);

@@ -56,6 +56,11 @@ struct ExperimentArm {
   /// label-propagation flights' scans (learning::adaptBatchNorm, AdaBN; no label used), after
   /// the adapted input statistics. Not in the paper.
   bool adabn = false;
+  /// Another trained arm whose network (of the same training seed, or its only one) this arm
+  /// starts from instead of the source weights. With fused-map pseudo-labels, the fused map
+  /// is that network's (with the cameras): a round of self-training. Not in the paper.
+  std::string init;
+  int epochs = 0;  ///< > 0: this arm's schedule instead of the full mode's (and --epochs); the quick mode's stays
   double min_confidence = 0.8;  ///< of the pseudo-labels (the paper's 80 %; Sec. 3.5)
   int subsample = 0;      ///< columns of the target projection kept (1: 1024 of the OS0-128's); 0: the recipe's
   double paper_miou = 0;  ///< the paper's Table 5 (or Table 4), for the row it stands for

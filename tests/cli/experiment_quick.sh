@@ -10,9 +10,20 @@ for f in results.md results.csv metrics.json arms/camera-map-nointensity/last.pt
   [ -f "$out/$f" ] || { echo "missing $out/$f"; exit 1; }
 done
 rows=$(sed -n '/^## Table 5/,/^The image projection/p' "$out/results.md" | grep -c '^| source')
-[ "$rows" -eq 15 ] || { echo "Table 5 has $rows rows, not 15"; exit 1; }
+[ "$rows" -eq 17 ] || { echo "Table 5 has $rows rows, not 17"; exit 1; }
 # One row per arm and training seed: the 4 repeated arms twice (the quick mode's repeats).
-[ "$(wc -l < "$out/results.csv")" -eq 20 ] || { echo "results.csv is not a header and 19 rows"; exit 1; }
+[ "$(wc -l < "$out/results.csv")" -eq 22 ] || { echo "results.csv is not a header and 21 rows"; exit 1; }
+# Every row has the header's fields (a name with a comma is quoted).
+/usr/bin/python3 -c 'import csv, sys; rows = list(csv.reader(open(sys.argv[1]))); bad = [r[0] for r in rows if len(r) != len(rows[0])]; sys.exit("results.csv rows with another field count: %s" % bad if bad else 0)' "$out/results.csv"
+# Self-training: the camera-map network (seed 1) starts both continued arms, and its own fused
+# map labels the flights of one of them.
+for arm in camera-map-self camera-map-more; do
+  grep -q "experiment arm $arm\b" "$out/arms/$arm/report.md" || { echo "no training report of $arm"; exit 1; }
+done
+[ "$(grep -c "starting from $out/arms/camera-map/last.pt" "$out.log")" -eq 2 ] || { echo "the continued arms did not start from the camera-map network"; exit 1; }
+[ -f "$out/pseudo/fused-map-of-camera-map/sequences/01/poses.txt" ] || { echo "no self-training pseudo-labels"; exit 1; }
+grep -q '^| fused-map-of-camera-map | campus-6 |' "$out/results.md" || { echo "results.md: no self-training pseudo-label row"; exit 1; }
+grep -q '^| source + virtual (from camera-map) | fused-map-of-camera-map | yes | 512 |' "$out/results.md" || { echo "results.md: no self-training arm"; exit 1; }
 # The AdaBN arm: the source network adapted, not trained, its statistics kept with it.
 [ -f "$out/arms/source-adabn/adapted.pt" ] || { echo "no AdaBN network"; exit 1; }
 grep -q '^| source (pretrained), AdaBN | - | yes | 512 |.*| - |$' "$out/results.md" || { echo "results.md: no untrained AdaBN row"; exit 1; }
@@ -43,4 +54,4 @@ grep -q '^  knn: false' "$out/eval/camera-map.seed2/campus-1/config.yaml" || { e
 grep -q "kNN vote" "$out/results-knn.md" || { echo "results-knn.md does not say it used the kNN vote"; exit 1; }
 [ "$(wc -l < "$out/results-knn.csv")" -eq 4 ] || { echo "results-knn.csv is not a header and 3 rows (source, camera-map twice)"; exit 1; }
 cmp "$out/results.csv" "$out.first.csv" || { echo "the kNN run overwrote results.csv"; exit 1; }
-echo "experiment quick: 15 arms, 4 of them over 2 training seeds, tables written, resumed run identical, kNN run beside it"
+echo "experiment quick: 17 arms, 4 of them over 2 training seeds, tables written, resumed run identical, kNN run beside it"

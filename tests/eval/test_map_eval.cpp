@@ -14,6 +14,14 @@
 namespace semfuse::eval {
 namespace {
 
+TEST(Report, CsvFieldsAreQuotedOnlyWhenTheyMustBe) {
+  EXPECT_EQ(eval::csvField("camera-map"), "camera-map");
+  EXPECT_EQ(eval::csvField("source (pretrained), AdaBN"), "\"source (pretrained), AdaBN\"");
+  EXPECT_EQ(eval::csvField("a \"b\""), "\"a \"\"b\"\"\"");
+  EXPECT_EQ(eval::csvField("two\nlines"), "\"two\nlines\"");
+  EXPECT_EQ(eval::csvField(""), "");
+}
+
 TEST(MapEval, RealSemanticKittiIouEqualsTheDefinition) {
   SEMFUSE_REQUIRE_SHARED_DATA(data);
   const auto dir = data / "semantickitti_seq01";

@@ -225,7 +225,9 @@ TEST_F(Flight, RunAndEvaluateNamesABadConfig) {
 
 TEST(LabelpropExperiment, TheCommittedConfigHoldsTheTable5ArmsAndBothModes) {
   const ExperimentConfig c = loadExperimentConfig(std::filesystem::path(SEMFUSE_CONFIG_DIR) / "experiments" / "labelprop.yaml");
-  ASSERT_EQ(c.arms.size(), 15u);  // the paper's Table 5 rows, AdaBN, Table 4's 1024-column row, two confidence thresholds
+  // The paper's Table 5 rows, AdaBN, Table 4's 1024-column row, two confidence thresholds,
+  // self-training and its control.
+  ASSERT_EQ(c.arms.size(), 17u);
   EXPECT_EQ(c.arms.front().id, "source");
   EXPECT_FALSE(c.arms.front().trained);
   EXPECT_TRUE(c.arms[1].adabn);
@@ -235,7 +237,7 @@ TEST(LabelpropExperiment, TheCommittedConfigHoldsTheTable5ArmsAndBothModes) {
     camera_map += a.pseudo == PseudoLabelSource::kCameraMap;
     without_intensity += !a.intensity;
   }
-  EXPECT_EQ(camera_map, 7u);
+  EXPECT_EQ(camera_map, 8u);
   EXPECT_EQ(without_intensity, 6u);
   const ExperimentArm& best = c.arms[11];
   EXPECT_EQ(best.id, "camera-map-nointensity");
@@ -250,6 +252,13 @@ TEST(LabelpropExperiment, TheCommittedConfigHoldsTheTable5ArmsAndBothModes) {
   EXPECT_DOUBLE_EQ(wide.paper_miou, 60.7);
   EXPECT_DOUBLE_EQ(c.arms[13].min_confidence, 0.5);
   EXPECT_DOUBLE_EQ(c.arms[14].min_confidence, 0.95);
+  for (const std::size_t k : {15, 16}) {
+    EXPECT_EQ(c.arms[k].init, "camera-map");
+    EXPECT_EQ(c.arms[k].epochs, 10);
+    EXPECT_TRUE(c.arms[k].virtual_scans && c.arms[k].intensity);
+  }
+  EXPECT_EQ(c.arms[15].pseudo, PseudoLabelSource::kFusedMap);  // the camera-map network's own fused map
+  EXPECT_EQ(c.arms[16].pseudo, PseudoLabelSource::kCameraMap);
   const ExperimentSizes& full = c.modes.at("full");
   const ExperimentSizes& quick = c.modes.at("quick");
   ASSERT_EQ(full.held_out.size(), 2u);
@@ -326,6 +335,18 @@ TEST(LabelpropExperiment, BadConfigsAndUnknownArmsAreNamed) {
                             "'arms[1].adabn': is an arm without training");
   SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("trained: false, paper_miou: 27.8", "trained: false, adabn: true, paper_miou: 27.8")),
                             "'arms[0]': must be the source arm (not trained, no pseudo-labels, no AdaBN)");
+  // A start from another arm's network: a trained arm listed before, a positive schedule.
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("min_confidence: 0.5}", "min_confidence: 0.5, init: source}")),
+                            "'arms[13].init': 'source' is not a trained arm listed before it");
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("min_confidence: 0.5}", "min_confidence: 0.5, init: camera-map-c0.95}")),
+                            "'arms[13].init': 'camera-map-c0.95' is not a trained arm listed before it");
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("min_confidence: 0.5}", "min_confidence: 0.5, epochs: -2}")),
+                            "'arms[13].epochs': must be positive");
+  SEMFUSE_EXPECT_THROW_WITH(loadExperimentConfig(edited("trained: false, adabn: true", "trained: false, adabn: true, init: camera-map")),
+                            "'arms[1].init': starts a training: the arm must be trained");
+  const ExperimentConfig chained = loadExperimentConfig(edited("min_confidence: 0.95}", "min_confidence: 0.95, init: camera-map-c0.5, epochs: 3}"));
+  EXPECT_EQ(chained.arms[14].init, "camera-map-c0.5");
+  EXPECT_EQ(chained.arms[14].epochs, 3);
   // An unknown arm is named with the arms there are, before anything is simulated.
   ExperimentOptions o;
   o.config = (std::filesystem::path(SEMFUSE_CONFIG_DIR) / "experiments" / "labelprop.yaml").string();
