@@ -124,6 +124,14 @@ void addEvalLidar(CLI::App& app, const GlobalOptions& global) {
   });
 }
 
+/// The checkpoint a command writes a changed copy of (adapt-bn, calibrate-lidar), and the
+/// adapted input statistics kept in the copy.
+void addRewrittenModelOptions(CLI::App* cmd, workflows::LidarModelChoice& m) {
+  cmd->add_option("--model", m.model, "the network's checkpoint")->required();
+  cmd->add_option("--norm", m.norm, "adapted statistics (semfuse lidar-stats YAML) for the --adapt channels, kept in OUT");
+  cmd->add_option("--adapt", m.adapt, "channels whose statistics --norm replaces")->capture_default_str();
+}
+
 void addAdaptBn(CLI::App& app, const GlobalOptions& global) {
   auto* cmd = app.add_subcommand("adapt-bn", "AdaBN: a LiDAR network's BatchNorm statistics recomputed on unlabelled scans of the target domain");
   struct Opts {
@@ -131,9 +139,7 @@ void addAdaptBn(CLI::App& app, const GlobalOptions& global) {
     ScanDataOptions data;
   };
   auto o = std::make_shared<Opts>();
-  cmd->add_option("--model", o->adapt.model.model, "the network's checkpoint")->required();
-  cmd->add_option("--norm", o->adapt.model.norm, "adapted statistics (semfuse lidar-stats YAML) for the --adapt channels, kept in OUT");
-  cmd->add_option("--adapt", o->adapt.model.adapt, "channels whose statistics --norm replaces")->capture_default_str();
+  addRewrittenModelOptions(cmd, o->adapt.model);
   o->data.add(cmd, "the unlabelled scans (labels are not read)");
   cmd->add_option("--out", o->adapt.out, "the adapted checkpoint")->required();
   cmd->add_option("--threads", o->adapt.threads, "LibTorch threads (0: all cores)")->capture_default_str();
@@ -153,9 +159,7 @@ void addCalibrate(CLI::App& app, const GlobalOptions& global) {
     ScanDataOptions data;
   };
   auto o = std::make_shared<Opts>();
-  cmd->add_option("--model", o->calibrate.model.model, "the network's checkpoint")->required();
-  cmd->add_option("--norm", o->calibrate.model.norm, "adapted statistics (semfuse lidar-stats YAML) for the --adapt channels, kept in OUT");
-  cmd->add_option("--adapt", o->calibrate.model.adapt, "channels whose statistics --norm replaces")->capture_default_str();
+  addRewrittenModelOptions(cmd, o->calibrate.model);
   o->data.add(cmd, "labelled scans held out of the training (pseudo-labels do)", false);
   cmd->add_option("--temperature", o->calibrate.temperature, "write this temperature instead of fitting one (no --data)")
       ->check(CLI::PositiveNumber);

@@ -165,6 +165,10 @@ set_tests_properties(cli.calibrate_lidar_given PROPERTIES WORKING_DIRECTORY ${LI
 add_test(NAME cli.calibrate_lidar_no_data COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> calibrate-lidar --model run/best.pt --out run/t.pt)
 set_tests_properties(cli.calibrate_lidar_no_data PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_train
                      PASS_REGULAR_EXPRESSION "no scans to fit the temperature on \\(--data\\), and no --temperature")
+add_test(NAME cli.calibrate_lidar_onto_itself COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> calibrate-lidar --model run/best.pt
+         --temperature 2 --out ./run/best.pt)
+set_tests_properties(cli.calibrate_lidar_onto_itself PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_train
+                     PASS_REGULAR_EXPRESSION "run/best.pt: is the model itself: the calibrated network goes to another file")
 add_test(NAME cli.calibrate_lidar_both COMMAND ${CLI_EXPECT} fail $<TARGET_FILE:semfuse> calibrate-lidar --model run/best.pt
          --data flights/disaster-1 --temperature 2 --out run/t.pt)
 set_tests_properties(cli.calibrate_lidar_both PROPERTIES WORKING_DIRECTORY ${LIDAR_DIR} FIXTURES_REQUIRED cli_train

@@ -136,17 +136,28 @@ eval::IouResult evaluateLidarNetwork(const LidarEvalOptions& o, const core::Labe
   return res.front();
 }
 
-learning::BatchNormAdaptation adaptLidarBatchNorm(const BatchNormAdaptOptions& o, const core::LabelSpace& space, const Feedback& feedback) {
-  if (o.out.empty()) throw std::invalid_argument("adapt-bn: no output file");
+namespace {
+
+/// The commands that write a changed copy of a checkpoint (adapt-bn, calibrate-lidar): an
+/// output that is not the model, and the model's input with the adapted statistics applied
+/// (kept in the copy).
+perception::RangeInputConfig rewrittenModelInput(const LidarModelChoice& m, const std::string& out, const std::string& command,
+                                                 const std::string& what) {
+  if (out.empty()) throw std::invalid_argument(command + ": no output file");
   std::error_code ec;
-  if (fs::equivalent(o.model.model, o.out, ec)) throw core::FileError(o.out, "is the model itself: the adapted network goes to another file");
+  if (fs::equivalent(m.model, out, ec)) throw core::FileError(out, "is the model itself: the " + what + " network goes to another file");
+  perception::RangeInputConfig input = perception::LidarSegmenter::load(m.model).config().input;
+  if (!m.norm.empty()) input.norm = perception::adaptNorm(input, perception::readNormYaml(m.norm), perception::parseLidarChannels(m.adapt));
+  return input;
+}
+
+}  // namespace
+
+learning::BatchNormAdaptation adaptLidarBatchNorm(const BatchNormAdaptOptions& o, const core::LabelSpace& space, const Feedback& feedback) {
+  const perception::RangeInputConfig input = rewrittenModelInput(o.model, o.out, "adapt-bn", "adapted");
   std::vector<learning::DatasetSource> data = o.data;
   for (auto& d : data) d.labelled = false;
   const learning::ScanDataset set = loadScanSet(data, space, "scans", feedback);
-  perception::RangeInputConfig input = perception::LidarSegmenter::load(o.model.model).config().input;
-  if (!o.model.norm.empty()) {
-    input.norm = perception::adaptNorm(input, perception::readNormYaml(o.model.norm), perception::parseLidarChannels(o.model.adapt));
-  }
   feedback.line(o.model.model + ": BatchNorm statistics from " + std::to_string(set.size()) + " unlabelled scans" +
                 (set.sensorModel().empty() ? "" : " of " + set.sensorModel()) + ", input " + describeLidarInput(input));
   const learning::BatchNormAdaptation r = learning::adaptBatchNorm(o.model.model, set, o.out, &input, o.threads,
@@ -181,9 +192,7 @@ learning::TemperatureFit fitOnScans(const CalibrateOptions& o, const core::Label
 }  // namespace
 
 learning::TemperatureFit calibrateLidarNetwork(const CalibrateOptions& o, const core::LabelSpace& space, const Feedback& feedback) {
-  if (o.out.empty()) throw std::invalid_argument("calibrate-lidar: no output file");
-  std::error_code ec;
-  if (fs::equivalent(o.model.model, o.out, ec)) throw core::FileError(o.out, "is the model itself: the calibrated network goes to another file");
+  const perception::RangeInputConfig input = rewrittenModelInput(o.model, o.out, "calibrate-lidar", "calibrated");
   perception::LidarSegmenter keep = perception::LidarSegmenter::load(o.model.model);
   if (keep.isTorchScript()) throw core::FileError(o.model.model, "a TorchScript file: calibrate its semfuse checkpoint, then export it");
   if (o.temperature > 0.0) {
@@ -194,11 +203,7 @@ learning::TemperatureFit calibrateLidarNetwork(const CalibrateOptions& o, const 
   learning::TemperatureFit fit;
   fit.temperature = o.temperature;
   if (o.temperature <= 0.0) fit = fitOnScans(o, space, feedback);
-  if (!o.model.norm.empty()) {
-    perception::RangeInputConfig input = keep.config().input;
-    input.norm = perception::adaptNorm(input, perception::readNormYaml(o.model.norm), perception::parseLidarChannels(o.model.adapt));
-    keep.setInput(input);
-  }
+  keep.setInput(input);
   keep.setTemperature(fit.temperature);
   keep.save(o.out);
   std::ostringstream line;
