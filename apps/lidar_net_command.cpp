@@ -163,7 +163,6 @@ void addCalibrate(CLI::App& app, const GlobalOptions& global) {
   o->data.add(cmd, "labelled scans held out of the training (pseudo-labels do)", false);
   cmd->add_option("--temperature", o->calibrate.temperature, "write this temperature instead of fitting one (no --data)")
       ->check(CLI::PositiveNumber);
-  cmd->add_flag("--knn", o->calibrate.knn, "calibrate the kNN-refined output");
   cmd->add_option("--max-samples", o->calibrate.max_samples, "labelled points used, spread over the scans")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();

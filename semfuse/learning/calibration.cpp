@@ -75,7 +75,7 @@ TemperatureFit fitTemperature(const CalibrationSamples& s) {
 }
 
 CalibrationSamples collectCalibrationSamples(const perception::LidarSegmenter& network, const ScanDataset& scans,
-                                             const perception::KnnConfig& knn, std::size_t max_samples,
+                                             std::size_t max_samples,
                                              const std::function<void(std::size_t, std::size_t)>& progress) {
   const std::size_t C = static_cast<std::size_t>(network.config().net.classes);
   if (scans.empty()) throw std::invalid_argument("calibration: no scans");
@@ -91,7 +91,7 @@ CalibrationSamples collectCalibrationSamples(const perception::LidarSegmenter& n
   for (std::size_t s = 0; s < scans.size(); ++s) {
     core::PointCloud cloud = scans[s].cloud;
     std::vector<bool> with_pixel;
-    network.segment(cloud, knn, 1, &with_pixel);
+    network.segment(cloud, {}, 1, &with_pixel);
     chosen.clear();
     for (std::size_t i = 0; i < cloud.size(); ++i) {
       if (with_pixel[i] && i < cloud.labels.size() && cloud.labels[i] != core::kUnknownClass) chosen.push_back(i);

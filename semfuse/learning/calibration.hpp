@@ -50,12 +50,13 @@ struct TemperatureFit {
 /// log T finds it.
 TemperatureFit fitTemperature(const CalibrationSamples& samples);
 
-/// Samples from running `network` (as it is set up: input, kNN) on the scans' labelled
-/// points: at most `max_samples` in all, evenly spread over each scan's labelled points
-/// with a pixel. Throws std::invalid_argument for an empty set, a set without labelled
+/// Samples from running `network` (as it is set up: its input; at T = 1 for a fit) on the
+/// scans' labelled points: at most `max_samples` in all, evenly spread over each scan's
+/// labelled points with a pixel. Without the kNN vote: T scales the logits before a vote,
+/// which a fit on the voted output would not match. Throws std::invalid_argument for an empty set, a set without labelled
 /// points, or a label space of another size than the network's.
 CalibrationSamples collectCalibrationSamples(const perception::LidarSegmenter& network, const ScanDataset& scans,
-                                             const perception::KnnConfig& knn = {}, std::size_t max_samples = 2'000'000,
+                                             std::size_t max_samples = 2'000'000,
                                              const std::function<void(std::size_t, std::size_t)>& progress = {});
 
 }  // namespace semfuse::learning

@@ -182,10 +182,8 @@ learning::TemperatureFit fitOnScans(const CalibrateOptions& o, const core::Label
   }
   feedback.line(o.model.model + ": temperature from " + std::to_string(set.size()) + " labelled scans" +
                 (set.sensorModel().empty() ? "" : " of " + set.sensorModel()) + ", input " + describeLidarInput(raw.config().input));
-  perception::KnnConfig knn;
-  knn.enabled = o.knn;
   const learning::CalibrationSamples samples = learning::collectCalibrationSamples(
-      raw, set, knn, o.max_samples, [&](std::size_t d, std::size_t n) { feedback.step(d, n, "calibrating"); });
+      raw, set, o.max_samples, [&](std::size_t d, std::size_t n) { feedback.step(d, n, "calibrating"); });
   return learning::fitTemperature(samples);
 }
 

@@ -91,7 +91,6 @@ struct CalibrateOptions {
   /// Labelled scans the network was not trained on: pseudo-labels do (a held-out flight's
   /// camera-only map, Sec. 3.5), no ground truth is needed.
   std::vector<learning::DatasetSource> data;
-  bool knn = false;                    ///< calibrate the kNN-refined output (the pipeline's lidar.knn)
   std::size_t max_samples = 500'000;   ///< labelled points used, spread over the scans
   double temperature = 0.0;            ///< > 0: written as it is, nothing fitted (`data` must be empty)
   std::string out;                     ///< the calibrated checkpoint; must not be the model itself

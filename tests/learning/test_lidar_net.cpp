@@ -338,7 +338,7 @@ TEST(Temperature, SamplesComeFromTheLabelledPointsTheNetworkSees) {
   const CalibrationSamples all = collectCalibrationSamples(seg, set);
   EXPECT_EQ(all.size(), labelled);  // the synthetic scans: one point a pixel, every one labelled
   EXPECT_EQ(all.log_probs.size(), labelled * kClasses);
-  const CalibrationSamples few = collectCalibrationSamples(seg, set, {}, 300);
+  const CalibrationSamples few = collectCalibrationSamples(seg, set, 300);
   EXPECT_LE(few.size(), 300u);
   EXPECT_GE(few.size(), 240u);  // every stride-th of each scan's: near the cap, not far below
   const TemperatureFit fit = fitTemperature(all);
