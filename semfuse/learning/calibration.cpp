@@ -17,7 +17,7 @@ CalibrationScore scoreCalibration(const CalibrationSamples& s, double temperatur
                                 " samples of " + std::to_string(s.classes) + " classes");
   }
   constexpr int kBins = 15;  // Guo et al.'s reliability diagram
-  std::vector<double> bin_conf(kBins, 0.0), bin_hits(kBins, 0.0), bin_n(kBins, 0.0);
+  std::vector<double> bin_conf(kBins, 0.0), bin_hits(kBins, 0.0);
   const double inv = 1.0 / temperature;
   const std::size_t C = s.classes;
   CalibrationScore r;
@@ -41,7 +41,7 @@ CalibrationScore scoreCalibration(const CalibrationSamples& s, double temperatur
     r.confidence += p_top;
     r.accuracy += hit;
     const int b = std::min(kBins - 1, static_cast<int>(p_top * kBins));
-    bin_conf[b] += p_top, bin_hits[b] += hit, bin_n[b] += 1.0;
+    bin_conf[b] += p_top, bin_hits[b] += hit;
   }
   const double n = static_cast<double>(s.size());
   for (int b = 0; b < kBins; ++b) r.ece += std::abs(bin_hits[b] - bin_conf[b]) / n;  // sum_b |B_b|/n |acc_b - conf_b|
