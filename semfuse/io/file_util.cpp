@@ -4,6 +4,7 @@
 
 #include <atomic>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <limits>
 #include <fstream>
@@ -29,6 +30,23 @@ std::vector<char> readBinaryFile(const std::filesystem::path& path) {
 std::string readTextFile(const std::filesystem::path& path) {
   const std::vector<char> bytes = readBinaryFile(path);
   return std::string(bytes.begin(), bytes.end());
+}
+
+std::string contentDigest(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw FileError(path, "cannot open for reading");
+  std::uint64_t h = 14695981039346656037ull;  // FNV-1a's offset basis and prime
+  std::vector<char> buf(1 << 16);
+  while (in) {
+    in.read(buf.data(), static_cast<std::streamsize>(buf.size()));
+    for (std::streamsize i = 0; i < in.gcount(); ++i) {
+      h = (h ^ static_cast<unsigned char>(buf[static_cast<std::size_t>(i)])) * 1099511628211ull;
+    }
+  }
+  if (in.bad()) throw FileError(path, "read failed");
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
+  return hex;
 }
 
 void atomicWrite(const std::filesystem::path& path,

@@ -17,6 +17,11 @@ std::vector<char> readBinaryFile(const std::filesystem::path& path);
 /// The text of a file; core::FileError when it cannot be opened or read.
 std::string readTextFile(const std::filesystem::path& path);
 
+/// A digest of a file's bytes (64-bit FNV-1a, as 16 hex digits): whether a cached result was
+/// made from this very file (a network's weights), not a cryptographic hash. core::FileError
+/// when it cannot be read.
+std::string contentDigest(const std::filesystem::path& path);
+
 /// Writes via `write` into "<path>.tmp-<pid>-<n>" and renames it onto `path`. Creates the
 /// parent folder. On any failure (the callback throws, the stream fails) the temporary is
 /// removed, `path` is left as it was, and core::FileError names the path.

@@ -3,6 +3,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <set>
 
@@ -52,19 +53,38 @@ std::vector<DatasetSource> readSources(const YAML::Node& list, const std::string
 
 }  // namespace
 
+namespace {
+
+/// The keys of an `augment:` map and the fields they set, for the reader and the writer.
+constexpr std::pair<const char*, double AugmentConfig::*> kAugmentKeys[] = {
+    {"rotation_deg", &AugmentConfig::rotation_deg},
+    {"flip_probability", &AugmentConfig::flip_probability},
+    {"translate_xy_m", &AugmentConfig::translate_xy_m},
+    {"translate_z_m", &AugmentConfig::translate_z_m},
+    {"scale", &AugmentConfig::scale},
+    {"dropout_max", &AugmentConfig::dropout_max},
+    {"tilt_deg", &AugmentConfig::tilt_deg},
+    {"intensity_gain", &AugmentConfig::intensity_gain},
+    {"missing_intensity_probability", &AugmentConfig::missing_intensity_probability},
+    {"missing_rings_probability", &AugmentConfig::missing_rings_probability},
+};
+
+}  // namespace
+
 void readAugmentConfig(const YAML::Node& node, const std::string& where, const std::filesystem::path& file, AugmentConfig& a) {
   YamlMapReader r(node, where, file);
-  r.read("rotation_deg", a.rotation_deg);
-  r.read("flip_probability", a.flip_probability);
-  r.read("translate_xy_m", a.translate_xy_m);
-  r.read("translate_z_m", a.translate_z_m);
-  r.read("scale", a.scale);
-  r.read("dropout_max", a.dropout_max);
-  r.read("tilt_deg", a.tilt_deg);
-  r.read("intensity_gain", a.intensity_gain);
-  r.read("missing_intensity_probability", a.missing_intensity_probability);
-  r.read("missing_rings_probability", a.missing_rings_probability);
+  for (const auto& [key, field] : kAugmentKeys) r.read(key, a.*field);
   r.finish();
+}
+
+std::string augmentJson(const AugmentConfig& a) {
+  std::string json = "{";
+  for (const auto& [key, field] : kAugmentKeys) {
+    char value[32];
+    std::snprintf(value, sizeof value, "%.17g", a.*field);
+    json += std::string(json.size() > 1 ? ", " : "") + "\"" + key + "\": " + value;
+  }
+  return json + "}";
 }
 
 TrainSetup loadTrainSetup(const std::filesystem::path& path, const core::LabelSpace& space) {

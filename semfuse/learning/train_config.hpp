@@ -19,6 +19,7 @@
 ///             translate_z_m: 0.1, scale: 0.05, dropout_max: 0.1}
 
 #include <filesystem>
+#include <string>
 #include <vector>
 
 #include "semfuse/core/label_space.hpp"
@@ -45,6 +46,9 @@ TrainSetup loadTrainSetup(const std::filesystem::path& path, const core::LabelSp
 /// or a bad value is a core::FileError naming it. Other YAML files with an augmentation
 /// (the experiment's recipe) read it here too.
 void readAugmentConfig(const YAML::Node& node, const std::string& where, const std::filesystem::path& file, AugmentConfig& out);
+/// The same fields as a JSON object with the same keys (a cached training's record of its
+/// recipe).
+std::string augmentJson(const AugmentConfig& config);
 
 /// Channel statistics over every `every`-th scan of a set (the source-domain normalisation).
 std::vector<perception::ChannelNorm> normFromDataset(const ScanDataset& set, const perception::RangeInputConfig& input,

@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "semfuse/core/error.hpp"
+#include "semfuse/core/logging.hpp"
 #include "semfuse/eval/map_eval.hpp"
 #include "semfuse/eval/report.hpp"
 #include "semfuse/io/file_util.hpp"
@@ -283,6 +284,75 @@ double trainingSeconds(const fs::path& csv) {
   return total;
 }
 
+/// A setting's value in an error message, shortened.
+std::string shortJson(const nlohmann::ordered_json& v) {
+  std::string s = v.dump();
+  return s.size() <= 60 ? s : s.substr(0, 57) + "...";
+}
+
+/// The experiment's cache: a result made earlier (a trained network, a set of pseudo-labels)
+/// is reused when its folder holds it. `settings` is what decides it, recorded beside it in
+/// `file` when it is made. A result made with other settings (a larger --epochs, another
+/// source network, a start network trained again) is an error naming the settings that
+/// differ, rather than an old result reported under the new settings. `cached`: a result (or a
+/// resumable part of one) is there; one made before settings were recorded is reused with a
+/// warning.
+void checkCache(const fs::path& file, const nlohmann::ordered_json& settings, bool cached, const std::string& what) {
+  if (!cached) {
+    io::atomicWriteText(file, settings.dump(2) + "\n");
+    return;
+  }
+  if (!fs::exists(file)) {
+    core::logWarn(file.parent_path().string() + ": " + what + " made before its settings were recorded (no " + file.filename().string() +
+                  "); reused unchecked");
+    return;
+  }
+  nlohmann::ordered_json had;
+  try {
+    had = nlohmann::ordered_json::parse(io::readTextFile(file));
+  } catch (const nlohmann::json::exception& e) {
+    throw core::FileError(file, std::string("unreadable: ") + e.what());
+  }
+  if (had == settings) return;
+  std::string diff;
+  const auto note = [&](const std::string& key, const nlohmann::ordered_json* then, const nlohmann::ordered_json* now) {
+    diff += (diff.empty() ? "" : "; ") + key + ": " + (then ? shortJson(*then) : "absent") + " then, " + (now ? shortJson(*now) : "absent") + " now";
+  };
+  for (const auto& [key, value] : settings.items()) {
+    const auto it = had.find(key);
+    if (it == had.end()) note(key, nullptr, &value);
+    else if (*it != value) note(key, &*it, &value);
+  }
+  for (const auto& [key, value] : had.items()) {
+    if (!settings.contains(key)) note(key, &value, nullptr);
+  }
+  throw core::FileError(file, what + " was made with other settings (" + diff + "): remove " + file.parent_path().string() +
+                                  " to make it anew, or choose another --out");
+}
+
+/// A network file as the cache knows it: the digest of its bytes (a copy is the same network,
+/// one trained again under the same name is not); "" for none.
+std::string networkDigest(const std::string& path) { return path.empty() ? "" : io::contentDigest(path); }
+
+/// A data folder as the cache knows it, whatever the current folder or a link on the way.
+std::string folderIdentity(const fs::path& dir) { return fs::weakly_canonical(dir).string(); }
+
+/// What decides a trained arm's network: the recipe, the weights it starts from and its data.
+nlohmann::ordered_json trainingSettings(const learning::TrainSetup& s) {
+  const learning::TrainConfig& t = s.train;
+  nlohmann::ordered_json data = nlohmann::ordered_json::array();
+  for (const auto& d : s.train_data) data.push_back({{"root", folderIdentity(d.root)}, {"sequences", d.sequences}, {"scans", d.scans}});
+  return {{"model", nlohmann::ordered_json::parse(perception::toJson(t.model))},
+          {"epochs", t.epochs},
+          {"batch_size", t.batch_size},
+          {"learning_rate", t.learning_rate},
+          {"warmup_epochs", t.warmup_epochs},
+          {"seed", t.seed},
+          {"augment", nlohmann::ordered_json::parse(learning::augmentJson(t.augment))},
+          {"init_digest", networkDigest(t.init_weights.string())},
+          {"data", data}};
+}
+
 void mergeRun(ArmRun& a, const RunSummary& r, const std::string& where) {
   const RunEvaluation& ev = r.evaluation;
   if (!ev.fused.has_map_truth || !ev.fused.has_point_truth || !ev.map) {
@@ -489,11 +559,23 @@ void Experiment::pseudoLabels() {
 }
 
 void Experiment::makePseudoLabels(const ExperimentArm& a, const fs::path& root, const std::string& name, const LidarModelChoice& net) {
+  nlohmann::ordered_json flights = nlohmann::ordered_json::array();
+  bool cached = false;
+  for (std::size_t k = 0; k < lp_dirs_.size(); ++k) {
+    flights.push_back(folderIdentity(lp_dirs_[k]));
+    cached = cached || done(root, sequenceId(k));
+  }
+  const bool fused = a.pseudo == PseudoLabelSource::kFusedMap;
+  checkCache(root / "settings.json",
+             {{"source", pseudoLabelSourceName(*a.pseudo)}, {"min_confidence", a.min_confidence},
+              {"network_digest", fused ? networkDigest(net.model) : ""},
+              {"network_norm", fused && !net.norm.empty() ? io::readTextFile(net.norm) : ""}, {"flights", flights}, {"flight_s", sz_.flight_s}},
+             cached, "the pseudo-labels " + name);
   for (std::size_t k = 0; k < lp_dirs_.size(); ++k) {
     const fs::path stats = root / ("stats-" + sequenceId(k) + ".json");
     if (!done(root, sequenceId(k)) || !fs::exists(stats)) {
       const io::Sequence seq = io::Sequence::open(lp_dirs_[k]);
-      const OfflinePerception perception(seq, space_, a.pseudo == PseudoLabelSource::kFusedMap ? net : LidarModelChoice{}, feedback_);
+      const OfflinePerception perception(seq, space_, fused ? net : LidarModelChoice{}, feedback_);
       const pipeline::ScanFusion sf(seq, space_, perception.get());
       LabelPropagationConfig cfg;
       cfg.source = *a.pseudo;
@@ -518,7 +600,6 @@ void Experiment::virtualScans() {
 
 void Experiment::trainArm(const ExperimentArm& a, int seed, const perception::LidarModelConfig& source_cfg) {
   const fs::path dir = out_ / "arms" / runName(a, seed);
-  if (fs::exists(dir / "done")) return;
   learning::TrainSetup setup;
   learning::TrainConfig& t = setup.train;
   t.model.net = source_cfg.net;
@@ -549,24 +630,35 @@ void Experiment::trainArm(const ExperimentArm& a, int seed, const perception::Li
       setup.train_data.push_back({root, {sequenceId(k)}, learning::LabelEncoding::kSemfuse, 1, 0, 0, sz_.pseudo_scans});
     }
   }
+  // A trained network is reused, and a run cut short (last.pt) goes on, only under the
+  // settings it began with.
+  const bool trained = fs::exists(dir / "done");
+  fs::create_directories(dir);
+  checkCache(dir / "recipe.json", trainingSettings(setup), trained || !t.resume.empty(), "the network of arm " + runName(a, seed));
+  if (trained) return;
   trainLidarNetwork(setup, space_, "experiment arm " + runName(a, seed), feedback_);
   io::atomicWriteText(dir / "done", "trained\n");
 }
 
 void Experiment::adaptArm(const ExperimentArm& a) const {
   const fs::path model = modelOf(a, 1);
-  if (fs::exists(model)) return;
   BatchNormAdaptOptions o;
   o.model = {o_.source_model, norm_.string(), "z,intensity"};  // as the source arm runs, then every layer
+  nlohmann::ordered_json data = nlohmann::ordered_json::array();
   for (const auto& dir : lp_dirs_) {
     learning::DatasetSource d;
     d.root = dir;
     d.every = sz_.stats_every;  // as the input statistics are taken
     o.data.push_back(d);
+    data.push_back(folderIdentity(dir));
   }
+  fs::create_directories(model.parent_path());
+  checkCache(model.parent_path() / "recipe.json",
+             {{"source_digest", networkDigest(o_.source_model)}, {"norm", io::readTextFile(norm_)}, {"data", data}, {"every", sz_.stats_every}},
+             fs::exists(model), "the adapted network of arm " + a.id);
+  if (fs::exists(model)) return;
   o.out = model.string();
   o.threads = o_.threads;
-  fs::create_directories(model.parent_path());
   adaptLidarBatchNorm(o, space_, feedback_);
 }
 

@@ -54,4 +54,13 @@ grep -q '^  knn: false' "$out/eval/camera-map.seed2/campus-1/config.yaml" || { e
 grep -q "kNN vote" "$out/results-knn.md" || { echo "results-knn.md does not say it used the kNN vote"; exit 1; }
 [ "$(wc -l < "$out/results-knn.csv")" -eq 4 ] || { echo "results-knn.csv is not a header and 3 rows (source, camera-map twice)"; exit 1; }
 cmp "$out/results.csv" "$out.first.csv" || { echo "the kNN run overwrote results.csv"; exit 1; }
-echo "experiment quick: 17 arms, 4 of them over 2 training seeds, tables written, resumed run identical, kNN run beside it"
+# The cache is reused only under the settings it was made with: another schedule for a trained
+# arm is an error naming the arm's recipe and what differs, and nothing is trained or written.
+if "$semfuse" --log-level warn experiment labelprop --quick --epochs 2 --arms camera-map --config "$config" --source-model "$model" --out "$out" > "$out.log4" 2>&1; then
+  echo "a rerun with another --epochs reused the trained arms"; exit 1
+fi
+grep -q "arms/camera-map/recipe.json: the network of arm camera-map was made with other settings (epochs: 1 then, 2 now)" "$out.log4" \
+  || { echo "the stale cache was not named:"; tail -5 "$out.log4"; exit 1; }
+if grep -q "training SalsaNext" "$out.log4"; then echo "the refused run trained"; exit 1; fi
+cmp "$out/results.csv" "$out.first.csv" || { echo "the refused run overwrote results.csv"; exit 1; }
+echo "experiment quick: 17 arms, 4 of them over 2 training seeds, tables written, resumed run identical, kNN run beside it, a stale cache refused"

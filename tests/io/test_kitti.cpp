@@ -220,5 +220,27 @@ TEST(AtomicWrite, AFailedWriteLeavesTheOldFileAndNoTemporary) {
   EXPECT_EQ(readTextFile(dir / "sub" / "new.txt"), "fresh");
 }
 
+TEST(ContentDigest, IsFnv1aOfTheBytesAcrossReadChunks) {
+  TempDir dir;
+  // FNV-1a 64's published test vectors.
+  const std::pair<const char*, const char*> known[] = {{"", "cbf29ce484222325"}, {"a", "af63dc4c8601ec8c"}, {"foobar", "85944171f73967e8"}};
+  for (const auto& [text, digest] : known) {
+    atomicWriteText(dir / "f.bin", text);
+    EXPECT_EQ(contentDigest(dir / "f.bin"), digest) << "'" << text << "'";
+  }
+  // Larger than one read (64 KiB): one changed byte past the first chunk changes the digest,
+  // the same bytes give the same one.
+  std::string big(200000, 'x');
+  atomicWriteText(dir / "big.bin", big);
+  const std::string d = contentDigest(dir / "big.bin");
+  big[150000] = 'y';
+  atomicWriteText(dir / "big2.bin", big);
+  EXPECT_NE(contentDigest(dir / "big2.bin"), d);
+  big[150000] = 'x';
+  atomicWriteText(dir / "big3.bin", big);
+  EXPECT_EQ(contentDigest(dir / "big3.bin"), d);
+  SEMFUSE_EXPECT_THROW_WITH(contentDigest(dir / "missing.pt"), "missing.pt");
+}
+
 }  // namespace
 }  // namespace semfuse::io
