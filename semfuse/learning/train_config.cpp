@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <map>
 #include <set>
+#include <utility>
 
 #include "semfuse/core/error.hpp"
 #include "semfuse/io/file_util.hpp"
@@ -50,10 +51,6 @@ std::vector<DatasetSource> readSources(const YAML::Node& list, const std::string
   }
   return out;
 }
-
-}  // namespace
-
-namespace {
 
 /// The keys of an `augment:` map and the fields they set, for the reader and the writer.
 constexpr std::pair<const char*, double AugmentConfig::*> kAugmentKeys[] = {

@@ -290,6 +290,35 @@ augment: {rotation_deg: 90}
   SEMFUSE_EXPECT_THROW_WITH(loadTrainSetup(dir / "badchan.yaml", space), "'colour' is not one of");
 }
 
+TEST(TrainConfigYaml, AugmentJsonReadsBackAsTheSameAugmentation) {
+  test::TempDir dir;
+  AugmentConfig a;
+  a.rotation_deg = 90;
+  a.flip_probability = 0.25;
+  a.translate_xy_m = 2;
+  a.translate_z_m = 0.3;
+  a.scale = 0.15;
+  a.dropout_max = 0.2;
+  a.tilt_deg = 1.5;
+  a.intensity_gain = 0.1;
+  a.missing_intensity_probability = 0.2;
+  a.missing_rings_probability = 1.0 / 3;  // not a short decimal: the text keeps every bit
+  // JSON is YAML: the writer's output is an `augment:` map the training config reads.
+  test::writeBytes(dir / "a.yaml", "train: [{root: x}]\naugment: " + augmentJson(a) + "\n");
+  const AugmentConfig b = loadTrainSetup(dir / "a.yaml", core::LabelSpace::semfuse15()).train.augment;
+  EXPECT_EQ(b.rotation_deg, a.rotation_deg);
+  EXPECT_EQ(b.flip_probability, a.flip_probability);
+  EXPECT_EQ(b.translate_xy_m, a.translate_xy_m);
+  EXPECT_EQ(b.translate_z_m, a.translate_z_m);
+  EXPECT_EQ(b.scale, a.scale);
+  EXPECT_EQ(b.dropout_max, a.dropout_max);
+  EXPECT_EQ(b.tilt_deg, a.tilt_deg);
+  EXPECT_EQ(b.intensity_gain, a.intensity_gain);
+  EXPECT_EQ(b.missing_intensity_probability, a.missing_intensity_probability);
+  EXPECT_EQ(b.missing_rings_probability, a.missing_rings_probability);
+  EXPECT_EQ(augmentJson(b), augmentJson(a));
+}
+
 TEST(TrainConfigYaml, NormFilesRoundTripAndAdaptOnlyTheNamedChannels) {
   test::TempDir dir;
   perception::RangeInputConfig cfg;
