@@ -44,7 +44,8 @@ find_package(embree 3 REQUIRED)
 find_package(TBB REQUIRED)
 find_package(tsl-robin-map REQUIRED)
 # LibTorch (Debian libtorch-dev, CPU): the LiDAR network. Its headers compile slowly, so only
-# perception/lidar_segmenter.cpp and learning/trainer.cpp include them.
+# perception/lidar_segmenter.cpp, perception/espnetv2.cpp, learning/trainer.cpp and
+# bench/bench_lidar.cpp include them.
 find_package(Torch REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(PCAP REQUIRED IMPORTED_TARGET libpcap)

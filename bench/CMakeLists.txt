@@ -17,7 +17,8 @@ target_include_directories(bench_mapping SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 semfuse_target_options(bench_mapping)
 
 add_executable(bench_lidar bench_lidar.cpp)
-target_link_libraries(bench_lidar PRIVATE semfuse::perception benchmark::benchmark)
+# LibTorch too: BM_ForwardLayout runs the module itself (perception/salsanext.hpp).
+target_link_libraries(bench_lidar PRIVATE semfuse::perception benchmark::benchmark ${TORCH_LIBRARIES})
 semfuse_target_options(bench_lidar)
 
 add_executable(bench_perception bench_perception.cpp)

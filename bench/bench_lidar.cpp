@@ -1,7 +1,8 @@
 // The LiDAR network (paper Sec. 3.2, Table 1): SalsaNext's forward pass at batch 1 for the
 // full width and the lighter variants, at 512x64 (the OS0-128 scan subsampled 2x) and
-// 1024x128, on 1 and 2 LibTorch threads; and one whole scan through the segmenter
-// (projection, network, back-projection to every point).
+// 1024x128, on 1 and 2 LibTorch threads; the module alone on an NCHW against a channels-last
+// batch (what LidarSegmenter::Impl::run chooses, and why); and one whole scan through the
+// segmenter (projection, network, back-projection to every point).
 //   bench_lidar --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 // SEMFUSE_DEFAULT_MALLOC=1 keeps glibc's malloc defaults, for the comparison.
 #include <benchmark/benchmark.h>
@@ -9,6 +10,7 @@
 #include <random>
 
 #include "semfuse/perception/lidar_segmenter.hpp"
+#include "semfuse/perception/salsanext.hpp"
 
 namespace {
 
@@ -51,6 +53,28 @@ BENCHMARK(BM_Forward)
     ->Args({100, 1024, 128, 2})
     ->Args({50, 1024, 128, 2})
     ->Args({25, 1024, 128, 2})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
+// The module's forward pass on a 1 x 5 x 64 x 512 batch in NCHW (layout 0) or channels-last
+// (1) memory, 2 threads. Args: width x 100, layout.
+void BM_ForwardLayout(benchmark::State& state) {
+  perception::configureTorchRuntime(2);
+  perception::SalsaNextConfig c;
+  c.width = static_cast<double>(state.range(0)) / 100.0;
+  c.in_channels = 5;
+  torch::manual_seed(1);
+  perception::SalsaNext net(c);
+  net->eval();
+  c10::InferenceMode guard;
+  torch::Tensor x = torch::randn({1, 5, 64, 512});
+  if (state.range(1)) x = x.contiguous(at::MemoryFormat::ChannelsLast);
+  for (int i = 0; i < 2; ++i) benchmark::DoNotOptimize(net->forward(x));  // warm-up
+  for (auto _ : state) benchmark::DoNotOptimize(net->forward(x));
+}
+BENCHMARK(BM_ForwardLayout)
+    ->ArgNames({"width%", "nhwc"})
+    ->ArgsProduct({{50, 25}, {0, 1}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 

@@ -463,8 +463,13 @@ torch::Tensor inputTensor(const RangeInput& input) {
 
 torch::Tensor LidarSegmenter::Impl::run(const torch::Tensor& batch) const {
   c10::InferenceMode guard;
-  if (script) return script->forward({batch}).toTensor();
-  return net->forward(batch);
+  // Channels-last: LibTorch 1.13 convolves a batch of one in NHWC memory far faster than in
+  // NCHW (bench_lidar's BM_ForwardLayout at 512x64, 2 threads: width 0.25 14 ms instead of
+  // 23, width 0.5 32 instead of 43; docs/lidar.md, "Speed"); every later layer keeps the
+  // layout. Only the input is converted: the weights stay NCHW, as training shares them.
+  const torch::Tensor x = batch.contiguous(at::MemoryFormat::ChannelsLast);
+  if (script) return script->forward({x}).toTensor();
+  return net->forward(x);
 }
 
 LidarSegmenter::LidarSegmenter(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}

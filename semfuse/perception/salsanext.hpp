@@ -118,7 +118,8 @@ struct LidarSegmenter::Impl {
   mutable SalsaNext net{nullptr};  ///< the C++ module (checkpoints, created models)
   mutable std::optional<torch::jit::Module> script;  ///< or a TorchScript module
   explicit Impl(LidarModelConfig c) : config(std::move(c)), pipeline(config.input) {}
-  /// Runs the network on an N x C x H x W batch (eval mode, inference mode).
+  /// Runs the network on an N x C x H x W batch (eval mode, inference mode); the logits come
+  /// back in channels-last memory (contiguous() before reading them as NCHW).
   torch::Tensor run(const torch::Tensor& batch) const;
 };
 
